@@ -1,0 +1,4 @@
+"""esostc: symbolic ESO-STC controller -> discretised law -> verified embedded C."""
+
+__version__ = "0.1.0"
+GENERATOR = f"esostc {__version__}"

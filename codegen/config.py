@@ -1,0 +1,291 @@
+"""TOML configuration -> frozen dataclasses.
+
+Every problem with a configuration is reported as a ``ConfigError`` that names the
+offending field (``section.key``) and says why, so the CLI can print one line and
+exit with status 2 before anything is written.
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import keyword
+import math
+import re
+import tomllib
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+C_KEYWORDS = frozenset(
+    """auto break case char const continue default do double else enum extern float for goto if
+    inline int long register restrict return short signed sizeof static struct switch typedef union
+    unsigned void volatile while _Bool _Complex _Imaginary""".split()
+)
+PREFIX_MAX_LEN = 24  # keeps every emitted identifier within C99's 31 significant characters
+DISCRETIZATIONS = ("zoh", "euler", "tustin")
+NUMBER_FORMATS = ("float32",)
+
+
+class ConfigError(Exception):
+    """A configuration value is missing, malformed or unsafe."""
+
+    def __init__(self, field_name: str, reason: str):
+        super().__init__(f"{field_name}: {reason}")
+        self.field = field_name
+        self.reason = reason
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """The ESO-STC controller (paper eq. 6-8, 19, 23) and how it is discretised."""
+
+    beta1: float = 113.4          # observer gain, 1/s
+    beta2: float = 1.4e5          # observer gain, 1/s^2
+    beta3: float = 1.0e6          # observer gain, 1/s^3
+    c1: float = 173.9             # sliding-surface slope, 1/s
+    k1: float = 7.97              # super-twisting proportional gain, (m/s^2)/sqrt(m/s)
+    k2: float = 193.6             # super-twisting integral gain, (m/s^3)/(m/s)^0
+    g0: float = 100.4             # nominal input gain, (m/s^2)/bar
+    sample_time: float = 0.001    # control period, s
+    u_min: float = 0.0            # command lower limit, bar
+    u_max: float = 6.0            # command upper limit, bar
+    discretization: str = "zoh"   # zoh | euler | tustin (the observer); the STC integral is Euler
+    stability_margin: float = 1e-3  # required: spectral radius of the discrete observer <= 1 - margin
+    prefix: str = "esostc"        # C identifier prefix of every emitted symbol
+    number_format: str = "float32"
+
+
+@dataclass(frozen=True)
+class RangesConfig:
+    """Declared operating ranges of the controller inputs (used for verification vectors)."""
+
+    y: tuple[float, float] = (0.0, 0.2)          # measured position, m
+    r: tuple[float, float] = (0.0, 0.2)          # reference position, m
+    r_dot: tuple[float, float] = (-0.5, 0.5)     # reference velocity, m/s
+    r_ddot: tuple[float, float] = (-10.0, 10.0)  # reference acceleration, m/s^2
+
+
+@dataclass(frozen=True)
+class ReferenceConfig:
+    """The paper's reference, eq. (34): x1d = amplitude sin(2 pi frequency t) + offset."""
+
+    amplitude: float = 0.015  # m
+    offset: float = 0.015     # m
+    frequency: float = 0.25   # Hz
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """Three-element PMA model (paper eq. 1-2) with valve and sensor; nominal values of paper.md."""
+
+    mass: float = 2.9            # moving mass without load, kg
+    load: float = 0.0            # extra load mass, kg
+    f0: float = -165.0           # force offset, N
+    f1: float = 292.0            # force per pressure, N/bar
+    k0: float = 4600.0           # stiffness, N/m
+    k1: float = 4600.0           # stiffness per pressure, N/(m bar)
+    b0i: float = 2900.0          # damping while inflating (velocity >= 0), N s/m
+    b1i: float = 0.0             # damping per pressure while inflating, N s/(m bar)
+    b0d: float = 1570.0          # damping while deflating, N s/m
+    b1d: float = 0.0             # damping per pressure while deflating, N s/(m bar)
+    gravity: float = 9.81        # m/s^2
+    valve_tau: float = 0.0       # valve first-order lag, s (0 = ideal valve)
+    p_min: float = 0.0           # valve pressure clamp, bar
+    p_max: float = 6.0           # bar
+    sensor_range: float = 0.2    # m over the full ADC scale
+    sensor_bits: int = 16        # ADC resolution
+    sensor_noise: float = 0.0    # standard deviation of Gaussian noise, m
+    sensor_bias: float = 0.0     # constant sensor offset, m
+    seed: int = 1                # noise seed
+    substeps: int = 20           # plant integration steps per control period (RK4)
+    x0: float | None = None      # initial position, m (None: static equilibrium at the first command)
+
+
+@dataclass(frozen=True)
+class VerifyConfig:
+    """How ``esostc verify`` exercises the generated code."""
+
+    vectors: int = 10000    # random open-loop vectors (edge cases are added to these)
+    seed: int = 12345
+    duration: float = 8.0   # closed-loop run, s
+
+
+@dataclass(frozen=True)
+class Config:
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    ranges: RangesConfig = field(default_factory=RangesConfig)
+    reference: ReferenceConfig = field(default_factory=ReferenceConfig)
+    plant: PlantConfig = field(default_factory=PlantConfig)
+    verify: VerifyConfig = field(default_factory=VerifyConfig)
+    source: str = ""  # path the config was read from (not part of the hash)
+
+    def codegen_hash(self) -> str:
+        """SHA-256 of everything the emitted C depends on (controller and ranges, canonical JSON)."""
+        payload = {
+            "controller": dataclasses.asdict(self.controller),
+            "ranges": dataclasses.asdict(self.ranges),
+        }
+        text = json.dumps(payload, sort_keys=True, separators=(",", ":"), allow_nan=False)
+        return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+SECTIONS = {
+    "controller": ControllerConfig,
+    "ranges": RangesConfig,
+    "reference": ReferenceConfig,
+    "plant": PlantConfig,
+    "verify": VerifyConfig,
+}
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _as_float(name: str, v: Any) -> float:
+    if not _is_number(v):
+        raise ConfigError(name, f"expected a number, got {type(v).__name__} {v!r}")
+    x = float(v)
+    if not math.isfinite(x):
+        raise ConfigError(name, f"must be finite, got {x}")
+    return x
+
+
+def _as_int(name: str, v: Any) -> int:
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise ConfigError(name, f"expected an integer, got {type(v).__name__} {v!r}")
+    return v
+
+
+def _as_str(name: str, v: Any) -> str:
+    if not isinstance(v, str):
+        raise ConfigError(name, f"expected a string, got {type(v).__name__} {v!r}")
+    return v
+
+
+def _as_range(name: str, v: Any) -> tuple[float, float]:
+    if not isinstance(v, list) or len(v) != 2:
+        raise ConfigError(name, f"expected [min, max], got {v!r}")
+    lo, hi = _as_float(name, v[0]), _as_float(name, v[1])
+    if not lo < hi:
+        raise ConfigError(name, f"min must be below max, got [{lo}, {hi}]")
+    return (lo, hi)
+
+
+def _convert(section: str, cls: type, table: Any) -> Any:
+    if not isinstance(table, dict):
+        raise ConfigError(section, f"expected a table [{section}], got {type(table).__name__}")
+    known = {f.name: f for f in fields(cls)}
+    for key in table:
+        if key not in known:
+            raise ConfigError(f"{section}.{key}", f"unknown key (known: {', '.join(known)})")
+    values = {}
+    for key, raw in table.items():
+        name = f"{section}.{key}"
+        default = known[key].default
+        if isinstance(default, tuple):
+            values[key] = _as_range(name, raw)
+        elif isinstance(default, str):
+            values[key] = _as_str(name, raw)
+        elif isinstance(default, bool):
+            raise AssertionError("no boolean settings yet")
+        elif isinstance(default, int) and not isinstance(default, float):
+            values[key] = _as_int(name, raw)
+        else:
+            values[key] = _as_float(name, raw)
+    return cls(**values)
+
+
+def _positive(name: str, v: float) -> None:
+    if not v > 0.0:
+        raise ConfigError(name, f"must be positive, got {v}")
+
+
+def _validate(cfg: Config) -> None:
+    c = cfg.controller
+    for key in ("beta1", "beta2", "beta3", "c1", "k1", "k2", "g0", "sample_time"):
+        _positive(f"controller.{key}", getattr(c, key))
+    if c.sample_time > 1.0:
+        raise ConfigError("controller.sample_time", f"{c.sample_time} s is not a control period (expected <= 1 s)")
+    if not c.u_min < c.u_max:
+        raise ConfigError("controller.u_min", f"must be below controller.u_max ({c.u_min} >= {c.u_max})")
+    if c.discretization not in DISCRETIZATIONS:
+        raise ConfigError("controller.discretization", f"{c.discretization!r} is not one of {', '.join(DISCRETIZATIONS)}")
+    if c.number_format not in NUMBER_FORMATS:
+        raise ConfigError("controller.number_format", f"{c.number_format!r} is not one of {', '.join(NUMBER_FORMATS)}")
+    if not 0.0 <= c.stability_margin < 1.0:
+        raise ConfigError("controller.stability_margin", f"must be in [0, 1), got {c.stability_margin}")
+    validate_prefix("controller.prefix", c.prefix)
+
+    ref = cfg.reference
+    _positive("reference.frequency", ref.frequency)
+    if ref.amplitude < 0.0:
+        raise ConfigError("reference.amplitude", f"must not be negative, got {ref.amplitude}")
+
+    p = cfg.plant
+    for key in ("mass", "f1", "k0", "sensor_range", "gravity"):
+        _positive(f"plant.{key}", getattr(p, key))
+    for key in ("load", "k1", "b0i", "b1i", "b0d", "b1d", "valve_tau", "sensor_noise"):
+        if getattr(p, key) < 0.0:
+            raise ConfigError(f"plant.{key}", f"must not be negative, got {getattr(p, key)}")
+    if not p.p_min < p.p_max:
+        raise ConfigError("plant.p_min", f"must be below plant.p_max ({p.p_min} >= {p.p_max})")
+    if not 1 <= p.sensor_bits <= 32:
+        raise ConfigError("plant.sensor_bits", f"must be in 1..32, got {p.sensor_bits}")
+    if not 1 <= p.substeps <= 10000:
+        raise ConfigError("plant.substeps", f"must be in 1..10000, got {p.substeps}")
+
+    v = cfg.verify
+    if not 100 <= v.vectors <= 10_000_000:
+        raise ConfigError("verify.vectors", f"must be in 100..10000000, got {v.vectors}")
+    if not 0.0 < v.duration <= 3600.0:
+        raise ConfigError("verify.duration", f"must be in (0, 3600] s, got {v.duration}")
+
+
+_IDENT = re.compile(r"[A-Za-z][A-Za-z0-9_]*\Z")
+
+
+def validate_prefix(name: str, prefix: str) -> None:
+    """A prefix must be a plain C identifier that cannot collide with keywords or reserved names."""
+    if not _IDENT.match(prefix):
+        raise ConfigError(name, f"{prefix!r} is not a C identifier (letters, digits, '_', starting with a letter)")
+    if prefix in C_KEYWORDS or keyword.iskeyword(prefix):
+        raise ConfigError(name, f"{prefix!r} is a C keyword")
+    if len(prefix) > PREFIX_MAX_LEN:
+        raise ConfigError(name, f"{prefix!r} is longer than {PREFIX_MAX_LEN} characters")
+    if prefix.endswith("_"):
+        raise ConfigError(name, f"{prefix!r} must not end with '_' (one is added)")
+
+
+def parse_config(data: dict, source: str = "") -> Config:
+    """Build and validate a Config from a parsed TOML document."""
+    for key in data:
+        if key not in SECTIONS:
+            raise ConfigError(key, f"unknown section (known: {', '.join(SECTIONS)})")
+    parts = {name: _convert(name, cls, data.get(name, {})) for name, cls in SECTIONS.items()}
+    cfg = Config(**parts, source=source)
+    _validate(cfg)
+    return cfg
+
+
+def load_config(path: str | Path) -> Config:
+    """Read, parse and validate a TOML config file."""
+    p = Path(path)
+    try:
+        raw = p.read_bytes()
+    except FileNotFoundError:
+        raise ConfigError("--config", f"{p}: no such file") from None
+    except IsADirectoryError:
+        raise ConfigError("--config", f"{p}: is a directory") from None
+    except OSError as exc:
+        raise ConfigError("--config", f"{p}: {exc.strerror}") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ConfigError("--config", f"{p}: not UTF-8 text") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError("--config", f"{p}: TOML syntax error: {exc}") from None
+    return parse_config(data, source=str(p))

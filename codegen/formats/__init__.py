@@ -1,0 +1,1 @@
+"""Number formats of the emitted C (literal printing, operation rules, error analysis)."""

@@ -1,0 +1,91 @@
+"""IEEE-754 binary32: literal printing and a forward error bound against float64.
+
+``error_bound`` walks the very expressions of a DiscreteLaw and returns, per sample, a
+bound on |float32 C result - float64 reference| from the standard model of rounding
+(each +, -, *, sqrt rounds with relative error at most u = 2^-24; every constant is
+rounded once to binary32).  Discontinuities are handled explicitly: where the error of
+``s`` can reach zero, sgn(s) may differ (bound 2), and where the unsaturated command is
+within its error of a limit the anti-windup decision may differ (bound |dv|).  The
+bound assumes no fused multiply-add contraction (targets build with -ffp-contract=off;
+contraction would only lower the error).
+"""
+from __future__ import annotations
+
+import numpy as np
+import sympy as sp
+
+from .. import model
+
+NAME = "float32"
+C_TYPE = "float"
+UNIT_ROUNDOFF = 2.0 ** -24
+
+
+def to_float32(x: float) -> float:
+    """The binary32 value nearest to x, as a Python float."""
+    return float(np.float32(x))
+
+
+def literal(x: float) -> str:
+    """Shortest decimal that reads back to the same binary32, with the ``f`` suffix."""
+    f = np.float32(x)
+    if not np.isfinite(f):
+        raise ValueError(f"constant {x!r} is not finite in float32")
+    pos = np.format_float_positional(f, unique=True, trim="0")
+    sci = np.format_float_scientific(f, unique=True, trim="0")
+    text = pos if len(pos) <= len(sci) else sci
+    assert np.float32(text) == f, (x, text)
+    return text + "f"
+
+
+def _sqrt_err(a: np.ndarray, ea: np.ndarray) -> np.ndarray:
+    ra = np.sqrt(np.abs(a))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lin = np.where(ra > 0.0, ea / ra, np.inf)
+    return np.minimum(lin, np.sqrt(ea)) + UNIT_ROUNDOFF * (ra + np.sqrt(ea))
+
+
+def error_bound(expr: sp.Expr, env: dict) -> tuple[np.ndarray, np.ndarray]:
+    """Evaluate ``expr`` in float64 and bound the float32 error.
+
+    ``env`` maps each free symbol to ``(value, error)`` arrays.  Returns ``(value, error)``.
+    """
+    u = UNIT_ROUNDOFF
+    if isinstance(expr, sp.Symbol):
+        return env[expr]
+    if expr.is_Integer:
+        return np.float64(int(expr)), np.float64(0.0)
+    if expr.is_Number:
+        c = float(expr)
+        return np.float64(c), np.float64(abs(c - to_float32(c)))
+    args = [error_bound(a, env) for a in expr.args]
+    if isinstance(expr, sp.Add):
+        val = sum(a for a, _ in args)
+        err = sum(e for _, e in args)
+        mag = sum(np.abs(a) + e for a, e in args)
+        return val, err + (len(args) - 1) * u * mag
+    if isinstance(expr, sp.Mul):
+        val, err = args[0]
+        for b, eb in args[1:]:
+            prod = val * b
+            err = np.abs(val) * eb + np.abs(b) * err + err * eb + u * (np.abs(prod) + err)
+            val = prod
+        return val, err
+    if isinstance(expr, sp.Pow) and expr.exp == sp.Rational(1, 2):
+        a, ea = args[0]
+        return np.sqrt(a), _sqrt_err(a, ea)
+    if isinstance(expr, sp.Abs):
+        a, ea = args[0]
+        return np.abs(a), ea
+    if isinstance(expr, sp.sign):
+        a, ea = args[0]
+        return np.sign(a), np.where(np.abs(a) <= ea, 2.0, 0.0)
+    if isinstance(expr, model.Saturate):
+        (x, ex), (lo, _), (hi, _) = args
+        return model.Saturate.numpy_impl(x, lo, hi), ex      # a clamp is 1-Lipschitz
+    if isinstance(expr, model.IntegralGate):
+        (dv, edv), (ueq, eu), (lo, _), (hi, _) = args
+        val = model.IntegralGate.numpy_impl(dv, ueq, lo, hi)
+        unsure = (np.abs(ueq - hi) <= eu) | (np.abs(ueq - lo) <= eu) | (np.abs(dv) <= edv)
+        return val, np.where(unsure, np.abs(dv) + edv, edv)
+    raise NotImplementedError(f"no float32 error rule for {type(expr).__name__}: {expr}")

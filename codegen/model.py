@@ -1,0 +1,140 @@
+"""The continuous ESO-STC of the paper as sympy expressions with named symbols.
+
+This module is the single source of truth of the mathematics: the discretisation turns
+it into a ``DiscreteLaw``, from which both the emitted C and the float64 reference come.
+
+Equations (numbers as in ../shared/paper.md):
+  observer (6)-(8):  x1_hat' = x2_hat + beta1 e,  x2_hat' = d_hat + beta2 e + g0 u,
+                     d_hat' = beta3 e,            e = y - x1_hat
+  sliding variable (19): s = c1 (y - r) + (x2_hat - r_dot)
+  control (23):      u = (r_ddot - c1 e2 - beta2 e - k1 |s|^(1/2) sgn(s) - v - d_hat) / g0,
+                     e2 = x2_hat - r_dot,  v' = k2 sgn(s)
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import sympy as sp
+
+
+class Saturate(sp.Function):
+    """``Saturate(x, lo, hi)``: x limited to [lo, hi]; a NaN maps to ``lo``.
+
+    NaN goes to the lower limit because the lower limit (0 bar, vent) is the actuator's
+    safe side; a plain ``min(max())`` would let NaN through or pick a side by accident.
+    """
+
+    nargs = 3
+
+    @classmethod
+    def eval(cls, x, lo, hi):
+        if x.is_Number and lo.is_Number and hi.is_Number:
+            return lo if not x > lo else (x if x < hi else hi)
+        return None
+
+    @staticmethod
+    def numpy_impl(x, lo, hi):
+        return np.where(x > lo, np.where(x < hi, x, hi), lo)
+
+
+class IntegralGate(sp.Function):
+    """``IntegralGate(dv, u_eq, lo, hi)``: the direction ``dv`` of the STC integral, or 0.
+
+    Anti-windup by conditional integration: while the unsaturated command ``u_eq`` is above
+    ``hi`` the integral may only move so as to lower the command (``v`` enters u with a
+    minus sign, so ``dv > 0``); below ``lo`` only ``dv < 0`` passes.  Inside the limits
+    ``dv`` passes unchanged, so the law is exactly eq. (23) whenever it is not saturated.
+    """
+
+    nargs = 4
+
+    @staticmethod
+    def numpy_impl(dv, u_eq, lo, hi):
+        blocked = ((u_eq > hi) & (dv < 0.0)) | ((u_eq < lo) & (dv > 0.0))
+        return np.where(blocked, 0.0, dv)
+
+
+@dataclass(frozen=True)
+class Step:
+    """One assignment of the control step: ``target = expr``, with the equation it implements."""
+
+    target: sp.Symbol
+    expr: sp.Expr
+    equation: str
+    comment: str
+
+
+# Named symbols.  Inputs of the step, states, gains and limits.
+y, r, r_dot, r_ddot = sp.symbols("y r r_dot r_ddot", real=True)
+x1_hat, x2_hat, d_hat, v = sp.symbols("x1_hat x2_hat d_hat v", real=True)
+beta1, beta2, beta3, c1, k1, k2, g0 = sp.symbols("beta1 beta2 beta3 c1 k1 k2 g0", positive=True)
+u_min, u_max, T = sp.symbols("u_min u_max T", real=True)
+u = sp.Symbol("u", real=True)
+
+INPUTS = (y, r, r_dot, r_ddot)
+OBSERVER_STATES = (x1_hat, x2_hat, d_hat)
+STATES = OBSERVER_STATES + (v,)
+GAINS = (beta1, beta2, beta3, c1, k1, k2, g0)
+LIMITS = (u_min, u_max)
+
+# Intermediate quantities of the step (locals in the emitted C).
+e, e2, ey, s, sg, ssq, w, u_eq, sgi = sp.symbols("e e2 ey s sg ssq w u_eq sgi", real=True)
+
+
+def observer_matrices() -> tuple[sp.Matrix, sp.Matrix]:
+    """Continuous ESO, eq. (6)-(8), as x_hat' = A x_hat + B [u, y]^T.
+
+    ``A`` is the error-dynamics matrix A1 of eq. (12)-(13).
+    """
+    A = sp.Matrix([[-beta1, 1, 0], [-beta2, 0, 1], [-beta3, 0, 0]])
+    B = sp.Matrix([[0, beta1], [g0, beta2], [0, beta3]])
+    return A, B
+
+
+def control_law_paper() -> sp.Expr:
+    """Eq. (23) as printed (with e1' read as e2 = x2_hat - r_dot, see paper.md)."""
+    s_expr = c1 * (y - r) + (x2_hat - r_dot)
+    return (r_ddot - c1 * (x2_hat - r_dot) - beta2 * (y - x1_hat)
+            - k1 * sp.sqrt(sp.Abs(s_expr)) * sp.sign(s_expr) - v - d_hat) / g0
+
+
+def control_steps() -> tuple[Step, ...]:
+    """The control part of one step, as a chain of small assignments.
+
+    The chain is algebraically identical to ``control_law_paper()`` (checked by
+    ``check_control_steps``) but names the shared subexpressions so that each is computed
+    once and numeric constants are folded per assignment, not distributed over sums.
+    """
+    return (
+        Step(e, y - x1_hat, "eq. (6)-(8)", "output error of the observer"),
+        Step(e2, x2_hat - r_dot, "eq. (19), (23)", "estimated velocity error"),
+        Step(ey, y - r, "eq. (19)", "position error"),
+        Step(s, c1 * ey + e2, "eq. (19)", "sliding variable"),
+        Step(sg, sp.sign(s), "eq. (23)", "sgn(s), with sgn(0) = 0"),
+        Step(ssq, sp.sqrt(sp.Abs(s)) * sg, "eq. (23)", "|s|^(1/2) sgn(s)"),
+        Step(w, r_ddot - v - d_hat, "eq. (23)", "feed-forward minus integral and disturbance estimate"),
+        Step(u_eq, w / g0 - (c1 / g0) * e2 - (beta2 / g0) * e - (k1 / g0) * ssq, "eq. (23)",
+             "unsaturated command"),
+        Step(u, Saturate(u_eq, u_min, u_max), "saturation", "applied command, limited to [u_min, u_max]"),
+    )
+
+
+def integral_steps() -> tuple[Step, Step]:
+    """v' = k2 sgn(s) by forward Euler, gated against wind-up (see IntegralGate).
+
+    Returns the gate (a local, computed with the control) and the update of ``v``.
+    """
+    return (Step(sgi, IntegralGate(sg, u_eq, u_min, u_max), "anti-windup",
+                 "sgn(s) while integrating, 0 while the integral would deepen saturation"),
+            Step(v, v + (T * k2) * sgi, "eq. (23), forward Euler", "STC integral"))
+
+
+def check_control_steps() -> None:
+    """Raise if the step chain no longer equals eq. (23): a guard against editing mistakes."""
+    subs = {}
+    for st in control_steps()[:-1]:
+        subs[st.target] = st.expr.xreplace(subs)
+    diff = sp.simplify(subs[u_eq] - control_law_paper())
+    if diff != 0:
+        raise AssertionError(f"control steps differ from eq. (23) by {diff}")

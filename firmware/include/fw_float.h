@@ -1,0 +1,37 @@
+/**
+ * @file fw_float.h
+ * @brief Small float32 helpers shared by the firmware modules.
+ *
+ * The checks work on the IEEE-754 bit pattern, so they stay correct even if
+ * a build accidentally enables value-unsafe optimisations (-ffast-math).
+ */
+#ifndef FW_FLOAT_H
+#define FW_FLOAT_H
+
+#include <stdbool.h>
+
+/**
+ * @brief Tell whether a float is finite.
+ * @param x any value.
+ * @return true when x is neither NaN nor +/-infinity.
+ */
+bool fw_float_is_finite(float x);
+
+/**
+ * @brief Absolute value.
+ * @param x any value; NaN is returned as a NaN with the sign bit cleared.
+ * @return |x|.
+ */
+float fw_float_abs(float x);
+
+/**
+ * @brief Clamp a value into [lo, hi].
+ * @param x  value; a NaN input returns lo (callers that must react to NaN
+ *           check fw_float_is_finite() first).
+ * @param lo lower bound.
+ * @param hi upper bound, must be >= lo (otherwise lo is returned).
+ * @return x limited to [lo, hi].
+ */
+float fw_float_clamp(float x, float lo, float hi);
+
+#endif /* FW_FLOAT_H */
