@@ -139,6 +139,10 @@ SECTIONS = {
 }
 
 
+# Gains and period must be stated: a silently defaulted gain is a surprise on a real rig.
+REQUIRED_CONTROLLER_KEYS = ("beta1", "beta2", "beta3", "c1", "k1", "k2", "g0", "sample_time")
+
+
 def _is_number(v: Any) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
@@ -244,6 +248,7 @@ def _validate(cfg: Config) -> None:
 
 
 _IDENT = re.compile(r"[A-Za-z][A-Za-z0-9_]*\Z")
+_RESERVED = re.compile(r"(str|mem|wcs|is|to)[a-z]|E[0-9A-Z]")
 
 
 def validate_prefix(name: str, prefix: str) -> None:
@@ -254,6 +259,9 @@ def validate_prefix(name: str, prefix: str) -> None:
         raise ConfigError(name, f"{prefix!r} is a C keyword")
     if len(prefix) > PREFIX_MAX_LEN:
         raise ConfigError(name, f"{prefix!r} is longer than {PREFIX_MAX_LEN} characters")
+    if _RESERVED.match(prefix):
+        raise ConfigError(name, f"{prefix!r} starts like an identifier the C library reserves "
+                                "(str*, mem*, wcs*, is*, to* + lowercase, E + digit/uppercase)")
     if prefix.endswith("_"):
         raise ConfigError(name, f"{prefix!r} must not end with '_' (one is added)")
 
@@ -263,6 +271,12 @@ def parse_config(data: dict, source: str = "") -> Config:
     for key in data:
         if key not in SECTIONS:
             raise ConfigError(key, f"unknown section (known: {', '.join(SECTIONS)})")
+    if "controller" not in data:
+        raise ConfigError("controller", "missing section [controller] (gains and sample_time are required)")
+    if isinstance(data["controller"], dict):
+        for key in REQUIRED_CONTROLLER_KEYS:
+            if key not in data["controller"]:
+                raise ConfigError(f"controller.{key}", "missing (required: no default gain is assumed)")
     parts = {name: _convert(name, cls, data.get(name, {})) for name, cls in SECTIONS.items()}
     cfg = Config(**parts, source=source)
     _validate(cfg)

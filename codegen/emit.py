@@ -137,6 +137,13 @@ def write_output(files: list[GeneratedFile], out: Path) -> None:
     """Write ``files`` into ``out`` atomically: all of them appear, or nothing changes."""
     out = Path(out)
     check_output_dir(out)
+    try:
+        _swap_in(files, out)
+    except OSError as exc:
+        raise OutputError("--out", f"cannot write {out}: {exc.strerror or exc}") from None
+
+
+def _swap_in(files: list[GeneratedFile], out: Path) -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.esostc-", dir=out.parent))
     try:

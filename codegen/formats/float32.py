@@ -45,6 +45,11 @@ def _sqrt_err(a: np.ndarray, ea: np.ndarray) -> np.ndarray:
     return np.minimum(lin, np.sqrt(ea)) + UNIT_ROUNDOFF * (ra + np.sqrt(ea))
 
 
+def _near(x: np.ndarray, e: np.ndarray) -> np.ndarray:
+    """Where a value known to within ``e`` may lie on either side of zero (never when exact)."""
+    return (np.abs(x) <= e) & (e > 0.0)
+
+
 def error_bound(expr: sp.Expr, env: dict) -> tuple[np.ndarray, np.ndarray]:
     """Evaluate ``expr`` in float64 and bound the float32 error.
 
@@ -68,7 +73,8 @@ def error_bound(expr: sp.Expr, env: dict) -> tuple[np.ndarray, np.ndarray]:
         val, err = args[0]
         for b, eb in args[1:]:
             prod = val * b
-            err = np.abs(val) * eb + np.abs(b) * err + err * eb + u * (np.abs(prod) + err)
+            carried = np.abs(val) * eb + np.abs(b) * err + err * eb   # |a~ b~ - a b|
+            err = carried + u * (np.abs(prod) + carried)               # plus rounding of a~ b~
             val = prod
         return val, err
     if isinstance(expr, sp.Pow) and expr.exp == sp.Rational(1, 2):
@@ -79,13 +85,13 @@ def error_bound(expr: sp.Expr, env: dict) -> tuple[np.ndarray, np.ndarray]:
         return np.abs(a), ea
     if isinstance(expr, sp.sign):
         a, ea = args[0]
-        return np.sign(a), np.where(np.abs(a) <= ea, 2.0, 0.0)
+        return np.sign(a), np.where(_near(a, ea), 2.0, 0.0)
     if isinstance(expr, model.Saturate):
         (x, ex), (lo, _), (hi, _) = args
         return model.Saturate.numpy_impl(x, lo, hi), ex      # a clamp is 1-Lipschitz
     if isinstance(expr, model.IntegralGate):
         (dv, edv), (ueq, eu), (lo, _), (hi, _) = args
         val = model.IntegralGate.numpy_impl(dv, ueq, lo, hi)
-        unsure = (np.abs(ueq - hi) <= eu) | (np.abs(ueq - lo) <= eu) | (np.abs(dv) <= edv)
+        unsure = _near(ueq - hi, eu) | _near(ueq - lo, eu) | _near(dv, edv)
         return val, np.where(unsure, np.abs(dv) + edv, edv)
     raise NotImplementedError(f"no float32 error rule for {type(expr).__name__}: {expr}")

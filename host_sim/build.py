@@ -1,0 +1,109 @@
+"""cffi build of generated C, exactly as emitted, into an importable module.
+
+The module name carries a hash of every input of the build (sources, headers, cdef,
+flags), and built modules are kept in a cache folder, so a module is compiled once per
+distinct source and re-imported afterwards.
+"""
+from __future__ import annotations
+
+import hashlib
+import importlib.machinery
+import importlib.util
+import os
+import re
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+from types import ModuleType
+
+import cffi
+
+# The strict flags of the project's C standard, plus no FMA contraction so the host build
+# rounds like the target profiles (which also pass -ffp-contract=off).
+STRICT_CFLAGS = ["-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion", "-Wsign-conversion",
+                 "-Wdouble-promotion", "-Wshadow", "-Werror"]
+HOST_CFLAGS = ["-O2", "-ffp-contract=off", "-fno-math-errno"]
+
+
+class BuildError(Exception):
+    pass
+
+
+def cache_dir() -> Path:
+    root = os.environ.get("ESOSTC_CACHE") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "esostc")
+    path = Path(root) / "cffi"
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def cdef_from_header(text: str) -> str:
+    """Declarations of a generated header in the form cffi's parser takes (no preprocessor lines)."""
+    return "\n".join(line for line in text.splitlines() if not line.lstrip().startswith("#"))
+
+
+def build_module(name: str, cdef: str, sources: list[Path], include_dirs: list[Path],
+                 prelude: str, extra_cflags: list[str] | None = None) -> ModuleType:
+    """Compile ``sources`` (unmodified) into a cffi module and import it; cached by content."""
+    flags = STRICT_CFLAGS + HOST_CFLAGS + list(extra_cflags or [])
+    digest = hashlib.sha256()
+    for part in [cdef, prelude, " ".join(flags), sys.version, cffi.__version__]:
+        digest.update(part.encode("utf-8") + b"\0")
+    for src in sources:
+        digest.update(Path(src).read_bytes() + b"\0")
+    for inc in include_dirs:
+        for h in sorted(Path(inc).glob("*.h")):
+            digest.update(h.name.encode() + h.read_bytes() + b"\0")
+    modname = f"_{name}_{digest.hexdigest()[:16]}"
+    if modname in sys.modules:
+        return sys.modules[modname]
+    out = cache_dir()
+    suffix = importlib.machinery.EXTENSION_SUFFIXES[0]
+    so_path = out / f"{modname}{suffix}"
+    if not so_path.exists():
+        incs = [f"-I{Path(i).resolve()}" for i in include_dirs]
+        with tempfile.TemporaryDirectory(prefix="esostc-cffi-", dir=out) as tmp:
+            # The project's sources are compiled on their own with the strict flags (the
+            # cffi wrapper itself is not pedantic-clean), then linked into the module.
+            objects = []
+            for i, src in enumerate(sources):
+                obj = Path(tmp) / f"src{i}_{Path(src).stem}.o"
+                cmd = [os.environ.get("CC", "gcc"), *flags, "-fPIC", *incs, "-c", str(src), "-o", str(obj)]
+                proc = subprocess.run(cmd, capture_output=True, text=True)
+                if proc.returncode != 0:
+                    raise BuildError(f"host build of {src} failed:\n{proc.stderr.strip()}")
+                objects.append(str(obj))
+            ffi = cffi.FFI()
+            ffi.cdef(cdef)
+            ffi.set_source(modname, prelude, include_dirs=[str(Path(i).resolve()) for i in include_dirs],
+                           extra_objects=objects, extra_compile_args=["-O2"], libraries=["m"])
+            try:
+                built = Path(ffi.compile(tmpdir=tmp, verbose=False))
+            except Exception as exc:  # setuptools raises several types
+                raise BuildError(f"host build of {name} failed: {exc}") from None
+            os.replace(built, so_path)
+    spec = importlib.util.spec_from_file_location(modname, so_path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    sys.modules[modname] = module
+    return module
+
+
+def build_controller(c_dir: Path, prefix: str) -> ModuleType:
+    """Build the generated controller ``<prefix>.h/.c`` found in ``c_dir``."""
+    c_dir = Path(c_dir)
+    header = c_dir / f"{prefix}.h"
+    source = c_dir / f"{prefix}.c"
+    for p in (header, source):
+        if not p.is_file():
+            raise BuildError(f"{p}: generated file missing")
+    cdef = cdef_from_header(header.read_text(encoding="utf-8"))
+    return build_module(f"ctrl_{prefix}", cdef, [source], [c_dir], f'#include "{prefix}.h"\n')
+
+
+def header_macros(c_dir: Path, prefix: str) -> dict[str, float]:
+    """The float macros of a generated header (sample time, limits), for the host side."""
+    text = (Path(c_dir) / f"{prefix}.h").read_text(encoding="utf-8")
+    pat = re.compile(rf"#define\s+({prefix.upper()}_\w+)\s+\(([-+0-9.eE]+)f\)")
+    return {m.group(1): float(m.group(2)) for m in pat.finditer(text)}

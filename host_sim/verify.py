@@ -1,0 +1,328 @@
+"""Verification of the generated C against the float64 reference of the same DiscreteLaw.
+
+(a) Open loop: random states and inputs across the declared ranges plus edge cases; one
+    C step and one reference step from the same float32 state; every output and next state
+    must lie within the float32 error bound of ``codegen.formats.float32.error_bound``
+    (times ``BOUND_FACTOR``, which covers the second-order terms the first-order bound drops).
+(b) Closed loop on the nominal plant following the paper's reference: the same per-step
+    check along the C's own trajectory ("shadow" reference), and an independent float64
+    closed loop whose tracking metrics must agree with the C's within ``METRIC_RTOL``
+    (relative) plus one sensor quantum (absolute).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import sympy as sp
+
+from codegen import model
+from codegen.config import Config
+from codegen.discretize import DiscreteLaw
+from codegen.formats import float32
+
+from .plant import PmaPlant
+from .reference import Float64Reference
+
+BOUND_FACTOR = 2.0
+METRIC_RTOL = 0.02
+
+
+@dataclass
+class Check:
+    name: str
+    value: float
+    limit: float
+    ok: bool
+    note: str = ""
+
+
+@dataclass
+class VerifyResult:
+    checks: list[Check] = field(default_factory=list)
+    lines: list[str] = field(default_factory=list)
+
+    @property
+    def passed(self) -> bool:
+        return all(c.ok for c in self.checks)
+
+
+def reference_signal(cfg: Config, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Eq. (34): r = A sin(2 pi f t) + B and its first two derivatives."""
+    ref = cfg.reference
+    wt = 2.0 * math.pi * ref.frequency
+    return (ref.amplitude * np.sin(wt * t) + ref.offset, ref.amplitude * wt * np.cos(wt * t),
+            -ref.amplitude * wt * wt * np.sin(wt * t))
+
+
+# ----------------------------------------------------------------------------- bounds
+def float32_bounds(law: DiscreteLaw, state: dict, inputs: dict) -> tuple[dict, dict]:
+    """Per-sample error bounds of every local and next state (inputs and state exact in float32)."""
+    env = {sp.Symbol(k, real=True): (np.asarray(v, float), np.zeros_like(np.asarray(v, float)))
+           for k, v in {**state, **inputs}.items()}
+    for st in law.steps:
+        env[st.target] = float32.error_bound(st.expr, env)
+    nxt = {st.target.name: float32.error_bound(st.expr, env) for st in law.updates}
+    return {k.name: v for k, v in env.items()}, nxt
+
+
+# ----------------------------------------------------------------------------- C stepping
+class CController:
+    """Thin wrapper around the cffi module of one generated controller."""
+
+    def __init__(self, module, law: DiscreteLaw):
+        self.ffi, self.lib = module.ffi, module.lib
+        self.prefix = law.prefix
+        self.state_names = [s.name for s in law.states]
+        self._step = getattr(self.lib, f"{law.prefix}_step")
+        self._init = getattr(self.lib, f"{law.prefix}_init")
+        self.st = self.ffi.new(f"{law.prefix}_state_t *")
+
+    def init(self, y0: float) -> None:
+        self._init(self.st, y0)
+
+    def get_state(self) -> dict:
+        return {n: getattr(self.st, n) for n in self.state_names}
+
+    def set_state(self, values: dict) -> None:
+        for n in self.state_names:
+            setattr(self.st, n, float(values[n]))
+
+    def step(self, y: float, r: float, r_dot: float, r_ddot: float) -> float:
+        return self._step(self.st, y, r, r_dot, r_ddot)
+
+    def step_batch(self, state: dict, inputs: dict) -> tuple[np.ndarray, dict]:
+        n = len(inputs["y"])
+        u = np.empty(n)
+        nxt = {k: np.empty(n) for k in self.state_names}
+        cols = [np.asarray(state[k], dtype=np.float32).tolist() for k in self.state_names]
+        ins = [np.asarray(inputs[k], dtype=np.float32).tolist() for k in ("y", "r", "r_dot", "r_ddot")]
+        st, step = self.st, self._step
+        for i in range(n):
+            for k, col in zip(self.state_names, cols):
+                setattr(st, k, col[i])
+            u[i] = step(st, ins[0][i], ins[1][i], ins[2][i], ins[3][i])
+            for k in self.state_names:
+                nxt[k][i] = getattr(st, k)
+        return u, nxt
+
+
+# ----------------------------------------------------------------------------- open loop
+def open_loop_vectors(law: DiscreteLaw, cfg: Config, n: int, seed: int) -> tuple[dict, dict, int]:
+    """Random float32 states and inputs, then edge cases; returns (state, inputs, edge count)."""
+    rng = np.random.default_rng(seed)
+    rg = {i.name: i.range for i in law.inputs}
+    c = cfg.controller
+    span_u = c.u_max - c.u_min
+    inputs = {k: rng.uniform(lo, hi, n) for k, (lo, hi) in rg.items()}
+    vmax = max(abs(v) for v in rg["r_dot"])
+    ylo, yhi = rg["y"]
+    state = {
+        "x1_hat": rng.uniform(ylo - 0.1 * (yhi - ylo), yhi + 0.1 * (yhi - ylo), n),
+        "x2_hat": rng.uniform(-4.0 * vmax, 4.0 * vmax, n),
+        "d_hat": rng.uniform(-2.0 * c.g0 * span_u, 2.0 * c.g0 * span_u, n),
+        "v": rng.uniform(-c.g0 * span_u, c.g0 * span_u, n),
+    }
+    # Half the vectors are placed in the operating region: the observer error small and the
+    # unsaturated command spread over the limits, by solving eq. (23) for d_hat.
+    half = np.arange(n) < n // 2
+    state["x1_hat"] = np.where(half, inputs["y"] + rng.normal(0.0, 1e-3, n), state["x1_hat"])
+    u_target = rng.uniform(c.u_min - 0.2 * span_u, c.u_max + 0.2 * span_u, n)
+    state["d_hat"] = np.where(half, _d_hat_for_command(c, state, inputs, u_target), state["d_hat"])
+
+    edges = _edge_cases(c, rg, rng)
+    m = len(edges["y"])
+    for k in inputs:
+        inputs[k] = np.concatenate([inputs[k], edges[k]])
+    for k in state:
+        state[k] = np.concatenate([state[k], edges[k]])
+    state = {k: v.astype(np.float32).astype(float) for k, v in state.items()}
+    inputs = {k: v.astype(np.float32).astype(float) for k, v in inputs.items()}
+    return state, inputs, m
+
+
+def _d_hat_for_command(c, state, inputs, u_target):
+    e = inputs["y"] - state["x1_hat"]
+    e2 = state["x2_hat"] - inputs["r_dot"]
+    s = c.c1 * (inputs["y"] - inputs["r"]) + e2
+    ssq = np.sign(s) * np.sqrt(np.abs(s))
+    w = c.g0 * u_target + c.c1 * e2 + c.beta2 * e + c.k1 * ssq
+    return inputs["r_ddot"] - state["v"] - w
+
+
+def _edge_cases(c, rg, rng) -> dict:
+    rows = []
+    ylo, yhi = rg["y"]
+    rlo, rhi = rg["r"]
+    mid = 0.5 * (ylo + yhi)
+    base = dict(y=mid, r=mid, r_dot=0.0, r_ddot=0.0, x1_hat=mid, x2_hat=0.0, d_hat=0.0, v=0.0)
+    rows.append(dict(base))                                           # everything at rest
+    for rd in (rg["r_dot"][0], 0.0, rg["r_dot"][1]):                   # s = 0 exactly
+        rows.append(dict(base, r_dot=rd, x2_hat=rd, d_hat=-c.g0 * 0.5 * (c.u_min + c.u_max)))
+    for ds in (1e-7, -1e-7, 1e-3, -1e-3):                              # s just off zero
+        rows.append(dict(base, x2_hat=ds))
+    for dh in (-1e4, -1e3, 1e3, 1e4):                                  # saturation on both sides
+        for vv in (-500.0, 0.0, 500.0):
+            rows.append(dict(base, d_hat=dh, v=vv))
+    for y, r in ((ylo, rhi), (yhi, rlo), (ylo, rlo), (yhi, rhi)):      # large errors
+        for x1 in (ylo, yhi):
+            rows.append(dict(base, y=y, r=r, x1_hat=x1, r_ddot=rg["r_ddot"][1]))
+            rows.append(dict(base, y=y, r=r, x1_hat=x1, r_ddot=rg["r_ddot"][0]))
+    for lim in (c.u_min, c.u_max):                                     # at the limits exactly
+        for off in (-1e-4, 0.0, 1e-4):
+            rows.append(dict(base, d_hat=-c.g0 * (lim + off)))
+    for k in range(64):                                                # random s = 0 cases
+        y = float(np.float32(rng.uniform(ylo, yhi)))
+        rd = float(np.float32(rng.uniform(*rg["r_dot"])))
+        rows.append(dict(base, y=y, r=y, r_dot=rd, x2_hat=rd, x1_hat=y + rng.normal(0, 1e-4),
+                         d_hat=rng.uniform(-600, 600), v=rng.uniform(-300, 300)))
+    return {k: np.array([row[k] for row in rows], dtype=float) for k in base}
+
+
+def _compare(name: str, c_val: np.ndarray, ref: np.ndarray, bound: np.ndarray, res: VerifyResult,
+             prefix: str) -> None:
+    tol = BOUND_FACTOR * bound
+    err = np.abs(c_val - ref)
+    bad = ~(err <= tol)
+    # relative to |ref|, floored at 0.1 % of the largest |ref| so values near 0 do not dominate
+    rel = err / np.maximum(np.abs(ref), 1e-3 * max(float(np.max(np.abs(ref))), 1e-30))
+    ratio = np.where(tol > 0, err / np.where(tol > 0, tol, 1.0), np.where(err > 0, np.inf, 0.0))
+    worst = int(np.argmax(ratio))
+    res.checks.append(Check(f"{prefix} {name}", float(ratio[worst]), 1.0, not bad.any(),
+                            f"{int(bad.sum())} samples over the bound" if bad.any() else ""))
+    res.lines.append(f"  {name:7s} max abs err {err.max():.3e}  max rel err {rel.max():.3e}  "
+                     f"worst err/bound {ratio[worst]:.3f}" + (f"  FAIL: {int(bad.sum())} samples" if bad.any() else ""))
+
+
+def verify_open_loop(law: DiscreteLaw, cfg: Config, ctrl: CController, res: VerifyResult) -> None:
+    n = cfg.verify.vectors
+    state, inputs, m = open_loop_vectors(law, cfg, n, cfg.verify.seed)
+    ref = Float64Reference(law)
+    u_ref, nxt_ref, _ = ref.step(state, inputs)
+    env, nxt_bound = float32_bounds(law, state, inputs)
+    u_c, nxt_c = ctrl.step_batch(state, inputs)
+    sat_hi = int(np.sum(u_ref >= law.u_max))
+    sat_lo = int(np.sum(u_ref <= law.u_min))
+    s_zero = int(np.sum(env["s"][0] == 0.0))
+    res.lines.append(f"open loop: {n} random + {m} edge-case vectors ({sat_lo} saturated low, "
+                     f"{sat_hi} saturated high, {s_zero} with s = 0)")
+    _compare("u", u_c, u_ref, env[law.output.name][1], res, "open-loop")
+    for k in ctrl.state_names:
+        _compare(k, nxt_c[k], nxt_ref[k], nxt_bound[k][1], res, "open-loop")
+
+
+# ----------------------------------------------------------------------------- closed loop
+def initial_pressure(cfg: Config, x: float) -> float:
+    """Pressure holding the muscle at rest at x (static balance of eq. 1)."""
+    p = cfg.plant
+    m = p.mass + p.load
+    return (p.k0 * x - p.f0 + m * p.gravity) / (p.f1 - p.k1 * x)
+
+
+@dataclass
+class Run:
+    t: np.ndarray
+    r: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    u: np.ndarray
+    states: dict      # controller state before each step
+    inputs: dict
+
+
+def tracking_errors(run: Run, start: float = 0.0) -> tuple[float, float]:
+    """Eq. (36), (37): mean and max of |x1d - x1| over samples with t >= start."""
+    sel = run.t >= start
+    err = np.abs(run.r[sel] - run.x[sel])
+    return float(err.mean()), float(err.max())
+
+
+def closed_loop(cfg: Config, controller_step, controller_init, state_getter, duration: float,
+                plant_cfg=None) -> Run:
+    """Generic Python-stepped closed loop: controller (float32 C or float64 reference) + plant."""
+    T = cfg.controller.sample_time
+    n = int(round(duration / T))
+    t = np.arange(n) * T
+    r, rd, rdd = reference_signal(cfg, t)
+    plant = PmaPlant(plant_cfg or cfg.plant, T)
+    x0 = cfg.plant.x0 if cfg.plant.x0 is not None else float(r[0])
+    plant.reset(x0=x0, p0=initial_pressure(cfg, x0))
+    y0 = plant.measure()
+    controller_init(y0)
+    xs, ys, us = np.empty(n), np.empty(n), np.empty(n)
+    names = None
+    hist = {}
+    for k in range(n):
+        y = plant.measure()
+        st = state_getter()
+        if names is None:
+            names = list(st)
+            hist = {nm: np.empty(n) for nm in names}
+        for nm in names:
+            hist[nm][k] = st[nm]
+        xs[k], ys[k] = plant.x, y
+        u = controller_step(y, r[k], rd[k], rdd[k])
+        us[k] = u
+        plant.step(u)
+    return Run(t, r, xs, ys, us, hist, {"y": ys, "r": r, "r_dot": rd, "r_ddot": rdd})
+
+
+def run_c_closed_loop(cfg: Config, ctrl: CController, duration: float) -> Run:
+    f32 = np.float32
+    run = closed_loop(cfg, lambda y, r, rd, rdd: ctrl.step(y, r, rd, rdd), ctrl.init, ctrl.get_state,
+                      duration)
+    # the C saw float32 inputs: record them as such for the shadow comparison
+    run.inputs = {k: v.astype(f32).astype(float) for k, v in run.inputs.items()}
+    return run
+
+
+def run_reference_closed_loop(cfg: Config, law: DiscreteLaw, duration: float) -> Run:
+    ref = Float64Reference(law)
+    holder = {}
+
+    def init(y0):
+        holder["st"] = {k: float(v) for k, v in ref.initial_state(y0).items()}
+
+    def step(y, r, rd, rdd):
+        u, nxt, _ = ref.step(holder["st"], {"y": y, "r": r, "r_dot": rd, "r_ddot": rdd})
+        holder["st"] = {k: float(v) for k, v in nxt.items()}
+        return float(u)
+
+    return closed_loop(cfg, step, init, lambda: dict(holder["st"]), duration)
+
+
+def verify_closed_loop(law: DiscreteLaw, cfg: Config, ctrl: CController, res: VerifyResult) -> None:
+    dur = cfg.verify.duration
+    run_c = run_c_closed_loop(cfg, ctrl, dur)
+    # shadow: the reference from the C's own state at every step
+    ref = Float64Reference(law)
+    u_ref, nxt_ref, _ = ref.step(run_c.states, run_c.inputs)
+    env, nxt_bound = float32_bounds(law, run_c.states, run_c.inputs)
+    res.lines.append(f"closed loop: {len(run_c.t)} steps ({dur:g} s) on the nominal plant, "
+                     f"step-by-step against the reference from the C's state")
+    _compare("u", run_c.u, u_ref, env[law.output.name][1], res, "closed-loop")
+    for k in ctrl.state_names:
+        c_next = np.append(run_c.states[k][1:], getattr(ctrl.st, k))
+        _compare(k, c_next, nxt_ref[k], nxt_bound[k][1], res, "closed-loop")
+
+    run_r = run_reference_closed_loop(cfg, law, dur)
+    q = cfg.plant.sensor_range / 2 ** cfg.plant.sensor_bits
+    ea_c, eb_c = tracking_errors(run_c)
+    ea_r, eb_r = tracking_errors(run_r)
+    res.lines.append("closed loop, independent float32 C and float64 reference loops:")
+    res.lines.append(f"  Error_a  C {ea_c:.4e} m   reference {ea_r:.4e} m")
+    res.lines.append(f"  Error_b  C {eb_c:.4e} m   reference {eb_r:.4e} m")
+    res.lines.append(f"  largest difference: u {np.max(np.abs(run_c.u - run_r.u)):.3e} bar, "
+                     f"x {np.max(np.abs(run_c.x - run_r.x)):.3e} m")
+    for name, a, b in (("Error_a", ea_c, ea_r), ("Error_b", eb_c, eb_r)):
+        lim = METRIC_RTOL * abs(b) + q
+        res.checks.append(Check(f"closed-loop {name}", abs(a - b), lim, abs(a - b) <= lim))
+
+
+def verify(law: DiscreteLaw, cfg: Config, module) -> VerifyResult:
+    res = VerifyResult()
+    ctrl = CController(module, law)
+    verify_open_loop(law, cfg, ctrl, res)
+    verify_closed_loop(law, cfg, ctrl, res)
+    return res

@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# One-time (and idempotent) set-up of a machine for esostc: Debian packages for the C side,
+# then the Python package itself with its test extras. Quick when everything is present.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+APT_PACKAGES=(gcc gcc-arm-none-eabi libnewlib-arm-none-eabi libcmocka-dev qemu-system-arm cmake)
+missing=()
+for p in "${APT_PACKAGES[@]}"; do
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ ${#missing[@]} -gt 0 ]; then
+    echo "setup: installing Debian packages: ${missing[*]}"
+    SUDO=""
+    [ "$(id -u)" -eq 0 ] || SUDO="sudo"
+    $SUDO apt-get update -qq
+    # --no-install-recommends keeps the ARM toolchain at about 0.9 GB instead of 3.4 GB
+    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+fi
+
+PY=${PYTHON:-python3}
+stamp_dir=build
+stamp="$stamp_dir/.setup-stamp"
+want=$(cat pyproject.toml scripts/setup.sh | sha256sum | cut -d' ' -f1)
+if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ] || ! "$PY" -c "import codegen, host_sim, numpy, scipy, sympy, jinja2, cffi, pytest, matplotlib" 2>/dev/null \
+   || ! command -v esostc >/dev/null; then
+    echo "setup: installing the esostc Python package (editable) with test extras"
+    "$PY" -m pip install -q --disable-pip-version-check -e ".[test,plots]" 2>&1 | grep -v "Running pip as the 'root' user" || true
+    "$PY" -c "import codegen, host_sim" || { echo "setup: the Python install failed" >&2; exit 1; }
+    mkdir -p "$stamp_dir"
+    echo "$want" > "$stamp"
+fi
+echo "setup: ready ($(arm-none-eabi-gcc --version | head -n1); $("$PY" --version))"

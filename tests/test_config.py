@@ -1,0 +1,174 @@
+"""Bad configs and command lines: one clear line naming the field, exit 2, nothing written."""
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+from conftest import PAPER, paper_text, run_cli, tree_digest, write_config
+
+from codegen.config import Config, ConfigError, load_config
+
+
+def _sub(pattern: str, repl: str) -> str:
+    text, n = re.subn(pattern, repl, paper_text(), count=1, flags=re.M)
+    assert n == 1, pattern
+    return text
+
+
+# (id, config text, field expected in the message, word expected in the reason)
+BAD_CONFIGS = [
+    ("toml-syntax", _sub(r"^beta1 = 113.4", "beta1 = = 113.4"), "--config", "TOML syntax"),
+    ("unknown-section", paper_text() + "\n[gains]\nk = 1\n", "gains", "unknown section"),
+    ("unknown-key", _sub(r"^c1 = 173.9", "c1 = 173.9\ngamma = 2.0"), "controller.gamma", "unknown key"),
+    ("missing-section", re.sub(r"(?s)\[controller\].*?\n\[ranges\]", "[ranges]", paper_text()),
+     "controller", "missing section"),
+    ("missing-gain", _sub(r"^k2 = 193.6.*$", ""), "controller.k2", "missing"),
+    ("string-gain", _sub(r"^beta1 = 113.4", 'beta1 = "113.4"'), "controller.beta1", "expected a number"),
+    ("bool-gain", _sub(r"^beta1 = 113.4", "beta1 = true"), "controller.beta1", "expected a number"),
+    ("nan-gain", _sub(r"^beta2 = 1.4e5", "beta2 = nan"), "controller.beta2", "finite"),
+    ("inf-gain", _sub(r"^beta3 = 1.0e6", "beta3 = inf"), "controller.beta3", "finite"),
+    ("negative-gain", _sub(r"^k1 = 7.97", "k1 = -7.97"), "controller.k1", "positive"),
+    ("zero-g0", _sub(r"^g0 = 100.4", "g0 = 0.0"), "controller.g0", "positive"),
+    ("zero-period", _sub(r"^sample_time = 0.001", "sample_time = 0"), "controller.sample_time", "positive"),
+    ("huge-period", _sub(r"^sample_time = 0.001", "sample_time = 5.0"), "controller.sample_time", "period"),
+    ("limits-crossed", _sub(r"^u_min = 0.0", "u_min = 7.0"), "controller.u_min", "below"),
+    ("bad-method", _sub(r'^discretization = "zoh"', 'discretization = "rk4"'), "controller.discretization",
+     "not one of"),
+    ("euler-unstable", _sub(r'^discretization = "zoh"', 'discretization = "euler"'),
+     "controller.discretization", "unstable"),
+    ("not-hurwitz", _sub(r"^beta3 = 1.0e6", "beta3 = 1.0e8"), "controller.beta3", "Hurwitz"),
+    ("bad-margin", _sub(r"^stability_margin = 0.001", "stability_margin = 1.5"),
+     "controller.stability_margin", "[0, 1)"),
+    ("prefix-keyword", _sub(r'^prefix = "esostc"', 'prefix = "while"'), "controller.prefix", "keyword"),
+    ("prefix-digit", _sub(r'^prefix = "esostc"', 'prefix = "9ctl"'), "controller.prefix", "identifier"),
+    ("prefix-dash", _sub(r'^prefix = "esostc"', 'prefix = "my-ctl"'), "controller.prefix", "identifier"),
+    ("prefix-long", _sub(r'^prefix = "esostc"', 'prefix = "' + "c" * 40 + '"'), "controller.prefix", "longer"),
+    ("prefix-reserved", _sub(r'^prefix = "esostc"', 'prefix = "strain"'), "controller.prefix", "reserves"),
+    ("prefix-type", _sub(r'^prefix = "esostc"', "prefix = 3"), "controller.prefix", "expected a string"),
+    ("bad-format", _sub(r'^number_format = "float32"', 'number_format = "float64"'),
+     "controller.number_format", "not one of"),
+    ("range-reversed", _sub(r"^y = \[0.0, 0.2\]", "y = [0.2, 0.0]"), "ranges.y", "below"),
+    ("range-type", _sub(r"^r = \[0.0, 0.2\]", 'r = "wide"'), "ranges.r", "[min, max]"),
+    ("negative-mass", _sub(r"^mass = 2.9", "mass = -2.9"), "plant.mass", "positive"),
+    ("float-bits", _sub(r"^sensor_bits = 16", "sensor_bits = 16.5"), "plant.sensor_bits", "integer"),
+    ("few-vectors", _sub(r"^vectors = 10000", "vectors = 5"), "verify.vectors", "100"),
+    ("zero-frequency", _sub(r"^frequency = 0.25", "frequency = 0.0"), "reference.frequency", "positive"),
+    ("section-not-table", "controller = 3\n", "controller", "table"),
+]
+
+
+def _assert_one_clear_line(rc: int, out: str, err: str, field: str, word: str) -> None:
+    assert rc == 2, (rc, out, err)
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("esostc: error: "), err
+    assert field in lines[0] and word in lines[0], err
+    assert "Traceback" not in err + out
+
+
+@pytest.mark.parametrize("name,text,field,word", BAD_CONFIGS, ids=[c[0] for c in BAD_CONFIGS])
+def test_bad_config_is_refused_without_writing(tmp_path, capsys, name, text, field, word):
+    cfg = write_config(tmp_path, text)
+    # a fresh output path stays absent ...
+    out_new = tmp_path / "new_out"
+    rc, out, err = run_cli(capsys, "generate", "--config", cfg, "--out", out_new)
+    _assert_one_clear_line(rc, out, err, field, word)
+    assert not out_new.exists()
+    # ... and an existing generated folder stays byte-identical
+    existing = tmp_path / "existing"
+    assert run_cli(capsys, "generate", "--config", PAPER, "--out", existing)[0] == 0
+    before = tree_digest(tmp_path)
+    rc, out, err = run_cli(capsys, "generate", "--config", cfg, "--out", existing)
+    _assert_one_clear_line(rc, out, err, field, word)
+    assert tree_digest(tmp_path) == before
+    # verify refuses the same config the same way
+    rc, out, err = run_cli(capsys, "verify", "--config", cfg)
+    _assert_one_clear_line(rc, out, err, field, word)
+
+
+def test_missing_and_directory_config(tmp_path, capsys):
+    rc, out, err = run_cli(capsys, "generate", "--config", tmp_path / "nope.toml", "--out", tmp_path / "o")
+    _assert_one_clear_line(rc, out, err, "--config", "no such file")
+    rc, out, err = run_cli(capsys, "generate", "--config", tmp_path, "--out", tmp_path / "o")
+    _assert_one_clear_line(rc, out, err, "--config", "directory")
+    assert not (tmp_path / "o").exists()
+
+
+def test_bad_command_lines(tmp_path, capsys):
+    for args, word in ((["generate", "--config", PAPER], "--out"),
+                       (["frobnicate"], "invalid choice"),
+                       (["verify", "--config", PAPER, "--vectors", "ten"], "invalid int"),
+                       (["verify", "--config", PAPER, "--vectors", "5"], "--vectors")):
+        rc, out, err = run_cli(capsys, *args)
+        assert rc == 2 and len(err.strip().splitlines()) == 1 and word in err, (args, err)
+
+
+def test_output_path_is_a_file(tmp_path, capsys):
+    target = tmp_path / "file.txt"
+    target.write_text("mine\n")
+    rc, out, err = run_cli(capsys, "generate", "--config", PAPER, "--out", target)
+    _assert_one_clear_line(rc, out, err, "--out", "not a directory")
+    assert target.read_text() == "mine\n"
+
+
+def test_output_folder_with_user_files_is_refused(tmp_path, capsys):
+    out_dir = tmp_path / "gen"
+    out_dir.mkdir()
+    (out_dir / "notes.txt").write_text("my notes\n")
+    before = tree_digest(tmp_path)
+    rc, out, err = run_cli(capsys, "generate", "--config", PAPER, "--out", out_dir)
+    _assert_one_clear_line(rc, out, err, "--out", "notes.txt")
+    assert tree_digest(tmp_path) == before
+
+
+def test_edited_generated_file_is_refused(tmp_path, capsys):
+    out_dir = tmp_path / "gen"
+    assert run_cli(capsys, "generate", "--config", PAPER, "--out", out_dir)[0] == 0
+    src = out_dir / "esostc.c"
+    src.write_text(src.read_text().replace("173.9f", "170.0f"))
+    before = tree_digest(tmp_path)
+    rc, out, err = run_cli(capsys, "generate", "--config", PAPER, "--out", out_dir)
+    _assert_one_clear_line(rc, out, err, "--out", "esostc.c was edited")
+    assert tree_digest(tmp_path) == before
+
+
+def test_unwritable_location(capsys):
+    rc, out, err = run_cli(capsys, "generate", "--config", PAPER, "--out", "/proc/esostc-out")
+    _assert_one_clear_line(rc, out, err, "--out", "/proc")
+
+
+def test_defaults_fill_optional_sections(tmp_path):
+    text = "[controller]\n" + "\n".join(
+        f"{k} = {v}" for k, v in dict(beta1=113.4, beta2=1.4e5, beta3=1.0e6, c1=173.9, k1=7.97, k2=193.6,
+                                      g0=100.4, sample_time=0.001).items())
+    cfg = load_config(write_config(tmp_path, text))
+    assert cfg.controller == Config().controller
+    assert cfg.plant.mass == 2.9 and cfg.controller.discretization == "zoh"
+
+
+def test_paper_example_spells_out_every_setting():
+    """examples/paper.toml documents the format: every known key appears in it."""
+    import dataclasses
+    import tomllib
+
+    from codegen.config import SECTIONS
+
+    data = tomllib.loads(paper_text())
+    for section, cls in SECTIONS.items():
+        for f in dataclasses.fields(cls):
+            if f.name == "x0":   # optional, shown as a comment
+                assert "# x0 =" in paper_text()
+                continue
+            assert f.name in data[section], f"{section}.{f.name} missing from examples/paper.toml"
+    # and the file equals the defaults, so it documents them too
+    assert load_config(PAPER).controller == Config().controller
+    assert load_config(PAPER).plant == Config().plant
+
+
+def test_config_error_carries_field():
+    with pytest.raises(ConfigError) as exc:
+        from codegen.config import parse_config
+        parse_config({"controller": {"beta1": "x"}})
+    assert exc.value.field.startswith("controller.")

@@ -1,0 +1,146 @@
+"""Emitted C: strict compilation (host and Cortex-M4F), determinism, provenance, coding rules."""
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+
+import pytest
+
+from conftest import CORTEX_M4F, PAPER, ROOT, STRICT, compile_c, paper_text, run_cli, write_config
+
+
+@pytest.fixture(scope="module")
+def generated(tmp_path_factory):
+    out = tmp_path_factory.mktemp("gen") / "paper"
+    from codegen.cli import main
+    assert main(["generate", "--config", str(PAPER), "--out", str(out)]) == 0
+    return out
+
+
+def test_writes_the_pair(generated):
+    assert sorted(p.name for p in generated.iterdir()) == ["esostc.c", "esostc.h"]
+
+
+@pytest.mark.parametrize("opt", ["-O0", "-O2", "-Os"])
+def test_host_gcc_strict(generated, tmp_path, opt):
+    proc = compile_c("gcc", STRICT + [opt], generated / "esostc.c", tmp_path / "h.o")
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr == ""
+
+
+@pytest.mark.parametrize("opt", ["-O0", "-O2", "-Os"])
+def test_arm_cortex_m4f_strict(generated, tmp_path, opt):
+    proc = compile_c("arm-none-eabi-gcc", STRICT + CORTEX_M4F + [opt], generated / "esostc.c", tmp_path / "a.o")
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr == ""
+    # hard-float code, no double-precision helpers from libgcc
+    nm = subprocess.run(["arm-none-eabi-nm", str(tmp_path / "a.o")], capture_output=True, text=True).stdout
+    assert not re.search(r"__aeabi_d|__adddf3|__muldf3", nm), nm
+
+
+def test_header_compiles_alone(generated, tmp_path):
+    src = tmp_path / "only_header.c"
+    src.write_text('#include "esostc.h"\nint main(void) { esostc_state_t st; esostc_init(&st, 0.0f); '
+                   'return (int)esostc_step(&st, 0.0f, 0.0f, 0.0f, 0.0f); }\n')
+    proc = compile_c("gcc", STRICT + [f"-I{generated}"], src, tmp_path / "x.o")
+    assert proc.returncode == 0, proc.stderr
+
+
+def test_coding_rules(generated):
+    for name in ("esostc.c", "esostc.h"):
+        text = (generated / name).read_text()
+        code = re.sub(r"/\*.*?\*/", "", text, flags=re.S)
+        assert "double" not in code
+        assert not re.search(r"\b(malloc|free|calloc|realloc|pow|sqrt|fabs)\s*\(", code)
+        # every floating literal carries the f suffix
+        for lit in re.findall(r"(?<![\w.])(\d+\.\d*(?:e[-+]?\d+)?|\d+e[-+]?\d+)(f?)", code):
+            assert lit[1] == "f", lit
+        assert "#include <math.h>" in text or name.endswith(".h")
+    header = (generated / "esostc.h").read_text()
+    for fn in ("void esostc_init(esostc_state_t *st, float y0);",
+               "float esostc_step(esostc_state_t *st, float y, float r, float r_dot, float r_ddot);"):
+        assert fn in header
+
+
+def test_provenance_and_equations(generated):
+    from codegen import __version__
+    from codegen.config import load_config
+
+    text = (generated / "esostc.c").read_text()
+    assert f"generator:     esostc {__version__}" in text
+    assert f"config hash:   sha256:{load_config(PAPER).codegen_hash()}" in text
+    for eq in ("eq. (6)-(8)", "eq. (19)", "eq. (23)", "anti-windup", "saturation"):
+        assert eq in text
+    assert "zoh at T = 0.001 s" in text
+
+
+def test_byte_identical_regeneration(tmp_path):
+    """Same config, same bytes: in-process twice and in a fresh interpreter with another hash seed."""
+    outs = []
+    for i, seed in enumerate(("0", "12345")):
+        out = tmp_path / f"o{i}"
+        env = dict(os.environ, PYTHONHASHSEED=seed)
+        proc = subprocess.run([sys.executable, "-m", "codegen.cli", "generate", "--config", str(PAPER),
+                               "--out", str(out)], capture_output=True, text=True, env=env, cwd=ROOT)
+        assert proc.returncode == 0, proc.stderr
+        outs.append({p.name: p.read_bytes() for p in out.iterdir()})
+    assert outs[0] == outs[1]
+    # regenerating into the same folder is allowed (it holds esostc's own files) and keeps bytes
+    proc = subprocess.run([sys.executable, "-m", "codegen.cli", "generate", "--config", str(PAPER),
+                           "--out", str(tmp_path / "o0")], capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    assert {p.name: p.read_bytes() for p in (tmp_path / "o0").iterdir()} == outs[0]
+
+
+def test_gain_change_changes_code(tmp_path, capsys):
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert run_cli(capsys, "generate", "--config", PAPER, "--out", a)[0] == 0
+    cfg = write_config(tmp_path, paper_text().replace("k1 = 7.97", "k1 = 9.5"))
+    assert run_cli(capsys, "generate", "--config", cfg, "--out", b)[0] == 0
+    ca, cb = (a / "esostc.c").read_text(), (b / "esostc.c").read_text()
+    assert ca != cb
+    # k1/g0 = 9.5/100.4 appears as the binary32 literal of the new gain
+    from codegen.formats.float32 import literal
+    assert literal(9.5 / 100.4) in cb and literal(9.5 / 100.4) not in ca
+
+
+def test_prefix_renames_everything(tmp_path, capsys):
+    cfg = write_config(tmp_path, paper_text().replace('prefix = "esostc"', 'prefix = "pma_left"'))
+    out = tmp_path / "p"
+    assert run_cli(capsys, "generate", "--config", cfg, "--out", out)[0] == 0
+    assert sorted(p.name for p in out.iterdir()) == ["pma_left.c", "pma_left.h"]
+    text = (out / "pma_left.h").read_text()
+    assert "pma_left_step(" in text and "PMA_LEFT_H" in text and "esostc_" not in text
+    proc = compile_c("gcc", STRICT, out / "pma_left.c", tmp_path / "p.o")
+    assert proc.returncode == 0, proc.stderr
+
+
+def test_templates_ship_in_a_non_editable_install(tmp_path):
+    """The wheel (what `pip install .` installs) carries the templates and renders from them."""
+    proc = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q",
+                           "-w", str(tmp_path), str(ROOT)], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    import zipfile
+    wheel = next(tmp_path.glob("esostc-*.whl"))
+    names = zipfile.ZipFile(wheel).namelist()
+    for t in ("controller.c.j2", "controller.h.j2", "provenance.j2"):
+        assert f"codegen/templates/{t}" in names, names
+    # installed from the wheel alone (the source tree out of the path), it generates the same bytes
+    site = tmp_path / "site"
+    proc = subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(site),
+                           str(wheel)], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    env = dict(os.environ, PYTHONPATH=str(site))
+    proc = subprocess.run([sys.executable, "-c", "import codegen, sys; print(codegen.__file__); "
+                           "from codegen.cli import main; sys.exit(main(sys.argv[1:]))", "generate",
+                           "--config", str(PAPER), "--out", str(tmp_path / "o")],
+                          capture_output=True, text=True, env=env, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.startswith(str(site)), proc.stdout
+    from codegen.pipeline import render
+    from codegen.config import load_config
+    _, files = render(load_config(PAPER))
+    for f in files:
+        assert (tmp_path / "o" / f.name).read_text() == f.text

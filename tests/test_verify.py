@@ -1,0 +1,140 @@
+"""The verifier: the generated C equals the reference, and a wrong emission is caught."""
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+
+import numpy as np
+import pytest
+
+from conftest import PAPER, paper_text, run_cli, write_config
+
+from codegen.config import load_config
+from codegen.pipeline import render
+from codegen.emit import write_output
+from host_sim.build import build_controller, header_macros
+from host_sim.verify import CController, verify
+
+
+@pytest.fixture(scope="module")
+def paper_build(tmp_path_factory, cache_env):
+    cfg = load_config(PAPER)
+    law, files = render(cfg)
+    out = tmp_path_factory.mktemp("c") / "c"
+    write_output(files, out)
+    return cfg, law, out, build_controller(out, law.prefix)
+
+
+def test_cli_verify_passes_and_prints_figures(capsys, cache_env):
+    rc, out, err = run_cli(capsys, "verify", "--config", PAPER)
+    assert rc == 0, out + err
+    assert "PASS" in out.splitlines()[-1]
+    for word in ("open loop: 10000 random", "max abs err", "max rel err", "Error_a", "Error_b"):
+        assert word in out
+
+
+def test_open_and_closed_loop_equivalence(paper_build):
+    cfg, law, out, mod = paper_build
+    res = verify(law, cfg, mod)
+    assert res.passed, "\n".join(res.lines)
+    names = [c.name for c in res.checks]
+    for k in ("u", "x1_hat", "x2_hat", "d_hat", "v"):
+        assert f"open-loop {k}" in names and f"closed-loop {k}" in names
+    # the closed loop actually tracks (the paper's controller on the nominal plant)
+    ea = float(re.search(r"Error_a  C ([0-9.e+-]+)", "\n".join(res.lines)).group(1))
+    assert ea < 5e-4
+
+
+def test_perturbed_constant_is_caught(paper_build, tmp_path):
+    """Change one literal of the emitted C by 1e-4 relative: verify must fail."""
+    cfg, law, out, _ = paper_build
+    src = (out / "esostc.c").read_text()
+    bad = src.replace("0.93318987f*x2_hat", "0.93328320f*x2_hat")
+    assert bad != src
+    d = tmp_path / "bad"
+    d.mkdir()
+    (d / "esostc.h").write_text((out / "esostc.h").read_text())
+    (d / "esostc.c").write_text(bad)
+    res = verify(law, cfg, build_controller(d, law.prefix))
+    assert not res.passed
+    failed = {c.name for c in res.checks if not c.ok}
+    assert "open-loop x2_hat" in failed
+
+
+def test_wrong_sign_of_sgn_is_caught(paper_build, tmp_path):
+    cfg, law, out, _ = paper_build
+    src = (out / "esostc.c").read_text()
+    bad = src.replace("((s < 0.0f) ? -1.0f : 0.0f)", "((s < 0.0f) ? -1.0f : 1.0f)")   # sgn(0) = 1
+    assert bad != src
+    d = tmp_path / "bad"
+    d.mkdir()
+    (d / "esostc.h").write_text((out / "esostc.h").read_text())
+    (d / "esostc.c").write_text(bad)
+    res = verify(law, cfg, build_controller(d, law.prefix))
+    assert not res.passed
+
+
+def test_c_semantics(paper_build):
+    cfg, law, out, mod = paper_build
+    ctrl = CController(mod, law)
+    c = cfg.controller
+    # init: observer at y0, at rest
+    ctrl.init(0.0123)
+    assert ctrl.get_state() == {"x1_hat": pytest.approx(0.0123), "x2_hat": 0.0, "d_hat": 0.0, "v": 0.0}
+    # sgn(0) = 0: at the reference with zero estimates the integral does not move
+    ctrl.init(0.02)
+    ctrl.step(0.02, 0.02, 0.0, 0.0)
+    assert ctrl.get_state()["v"] == 0.0
+    # below the reference (s < 0) with a large demanded acceleration: saturates at u_max, and
+    # the integral, which would lower v and so raise u further, is held (anti-windup)
+    ctrl.init(0.0)
+    u = ctrl.step(0.0, 0.1, 0.0, 700.0)
+    assert u == pytest.approx(c.u_max) and ctrl.get_state()["v"] == 0.0
+    # the same error without saturation: v moves by -T k2
+    ctrl.init(0.0)
+    u = ctrl.step(0.0, 0.1, 0.0, 0.0)
+    assert c.u_min < u < c.u_max
+    assert ctrl.get_state()["v"] == pytest.approx(-c.sample_time * c.k2, rel=1e-6)
+    # above the reference: u_eq < u_min, so u = u_min and v is held again
+    ctrl.init(0.1)
+    assert ctrl.step(0.1, 0.0, 0.0, 0.0) == c.u_min
+    assert ctrl.get_state()["v"] == 0.0
+    # NaN input: the command goes to the safe lower limit, never NaN
+    ctrl.init(0.01)
+    u = ctrl.step(float("nan"), 0.01, 0.0, 0.0)
+    assert u == c.u_min and not math.isnan(u)
+    # macros in the header
+    macros = header_macros(out, "esostc")
+    assert macros == {"ESOSTC_SAMPLE_TIME_S": 0.001, "ESOSTC_U_MIN": 0.0, "ESOSTC_U_MAX": 6.0}
+
+
+def test_changed_gain_still_verifies(tmp_path, capsys, cache_env):
+    cfg = write_config(tmp_path, paper_text().replace("k1 = 7.97", "k1 = 9.5").replace("vectors = 10000", "vectors = 2000")
+                       .replace("duration = 8.0", "duration = 2.0"))
+    rc, out, err = run_cli(capsys, "verify", "--config", cfg)
+    assert rc == 0, out + err
+
+
+@pytest.mark.parametrize("method", ["tustin"])
+def test_other_discretisation_verifies(tmp_path, capsys, cache_env, method):
+    cfg = write_config(tmp_path, paper_text().replace('discretization = "zoh"', f'discretization = "{method}"')
+                       .replace("vectors = 10000", "vectors = 2000").replace("duration = 8.0", "duration = 2.0"))
+    rc, out, err = run_cli(capsys, "verify", "--config", cfg)
+    assert rc == 0, out + err
+
+
+def test_rebuild_only_when_sources_change(paper_build, cache_env):
+    cfg, law, out, mod = paper_build
+    before = sorted(p.name for p in (cache_env / "cffi").iterdir())
+    again = build_controller(out, law.prefix)
+    assert again is mod
+    assert sorted(p.name for p in (cache_env / "cffi").iterdir()) == before
+
+
+def test_keep_writes_verified_code(tmp_path, capsys, cache_env):
+    cfg = write_config(tmp_path, paper_text().replace("vectors = 10000", "vectors = 500")
+                       .replace("duration = 8.0", "duration = 0.5"))
+    rc, out, err = run_cli(capsys, "verify", "--config", cfg, "--keep", tmp_path / "kept")
+    assert rc == 0, out + err
+    assert sorted(p.name for p in (tmp_path / "kept").iterdir()) == ["esostc.c", "esostc.h"]
