@@ -10,6 +10,7 @@ from pathlib import Path
 
 from . import __version__
 from .config import ConfigError, load_config
+from .discretize import KINDS
 from .emit import OutputError
 from host_sim.build import BuildError
 
@@ -32,7 +33,8 @@ def _generate(args) -> int:
 
     cfg = load_config(args.config)
     out = Path(args.out)
-    files = generate(cfg, out)
+    kinds = KINDS if args.controller == "all" else (args.controller,)
+    files = generate(cfg, out, kinds)
     for f in files:
         print(f"wrote {out / f.name}")
     return EXIT_OK
@@ -47,7 +49,7 @@ def _verify(args) -> int:
         if args.vectors < 100:
             raise UsageError("--vectors: must be at least 100")
         cfg = dataclasses.replace(cfg, verify=dataclasses.replace(cfg.verify, vectors=args.vectors))
-    result, law = verify(cfg, keep=Path(args.keep) if args.keep else None)
+    result, law = verify(cfg, keep=Path(args.keep) if args.keep else None, kind=args.controller)
     print(f"verify {cfg.source or 'config'}: {law.prefix}, {law.method} at T = {law.sample_time:g} s, "
           f"float32 C against the float64 reference")
     for line in result.lines:
@@ -73,6 +75,8 @@ def build_parser() -> argparse.ArgumentParser:
                        "unedited output).")
     g.add_argument("--config", required=True, metavar="F", help="TOML config (see examples/paper.toml)")
     g.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    g.add_argument("--controller", choices=KINDS + ("all",), default="eso-stc",
+                   help="which law: the ESO-STC (default), a baseline (stc: no observer; pid), or all three")
     g.set_defaults(func=_generate)
 
     v = sub.add_parser("verify", help="prove the generated C equals the float64 reference",
@@ -84,6 +88,7 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--config", required=True, metavar="F", help="TOML config")
     v.add_argument("--vectors", type=int, metavar="N", help="random open-loop vectors (default: [verify] vectors)")
     v.add_argument("--keep", metavar="DIR", help="also write the verified C into DIR")
+    v.add_argument("--controller", choices=KINDS, default="eso-stc", help="which law to verify (default eso-stc)")
     v.set_defaults(func=_verify)
     return p
 

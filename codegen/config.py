@@ -57,6 +57,34 @@ class ControllerConfig:
 
 
 @dataclass(frozen=True)
+class StcConfig:
+    """Baseline: the STC of eq. (19), (23) without observer (velocity by filtered difference).
+
+    Shares sample_time and limits with [controller]; the gains default to the paper's."""
+
+    c1: float = 173.9
+    k1: float = 7.97
+    k2: float = 193.6
+    g0: float = 100.4
+    velocity_tau: float = 0.002   # s, low-pass of the position difference
+    prefix: str = "esostc_stc"
+
+
+@dataclass(frozen=True)
+class PidConfig:
+    """Baseline PID with a filtered derivative on the measurement and conditional integration.
+
+    Shares sample_time and limits with [controller].  Defaults tuned on the nominal plant
+    (see README)."""
+
+    kp: float = 200.0             # bar/m
+    ki: float = 4000.0            # bar/(m s)
+    kd: float = 2.0               # bar s/m
+    derivative_tau: float = 0.005  # s, low-pass of the position difference
+    prefix: str = "esostc_pid"
+
+
+@dataclass(frozen=True)
 class RangesConfig:
     """Declared operating ranges of the controller inputs (used for verification vectors)."""
 
@@ -114,24 +142,33 @@ class VerifyConfig:
 @dataclass(frozen=True)
 class Config:
     controller: ControllerConfig = field(default_factory=ControllerConfig)
+    stc: StcConfig = field(default_factory=StcConfig)
+    pid: PidConfig = field(default_factory=PidConfig)
     ranges: RangesConfig = field(default_factory=RangesConfig)
     reference: ReferenceConfig = field(default_factory=ReferenceConfig)
     plant: PlantConfig = field(default_factory=PlantConfig)
     verify: VerifyConfig = field(default_factory=VerifyConfig)
     source: str = ""  # path the config was read from (not part of the hash)
 
-    def codegen_hash(self) -> str:
-        """SHA-256 of everything the emitted C depends on (controller and ranges, canonical JSON)."""
+    def codegen_hash(self, kind: str = "eso-stc") -> str:
+        """SHA-256 of everything the emitted C of ``kind`` depends on (canonical JSON)."""
         payload = {
+            "kind": kind,
             "controller": dataclasses.asdict(self.controller),
             "ranges": dataclasses.asdict(self.ranges),
         }
+        if kind == "stc":
+            payload["stc"] = dataclasses.asdict(self.stc)
+        elif kind == "pid":
+            payload["pid"] = dataclasses.asdict(self.pid)
         text = json.dumps(payload, sort_keys=True, separators=(",", ":"), allow_nan=False)
         return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
 SECTIONS = {
     "controller": ControllerConfig,
+    "stc": StcConfig,
+    "pid": PidConfig,
     "ranges": RangesConfig,
     "reference": ReferenceConfig,
     "plant": PlantConfig,
@@ -221,6 +258,16 @@ def _validate(cfg: Config) -> None:
     if not 0.0 <= c.stability_margin < 1.0:
         raise ConfigError("controller.stability_margin", f"must be in [0, 1), got {c.stability_margin}")
     validate_prefix("controller.prefix", c.prefix)
+
+    for key in ("c1", "k1", "k2", "g0", "velocity_tau"):
+        _positive(f"stc.{key}", getattr(cfg.stc, key))
+    for key in ("kp", "derivative_tau"):
+        _positive(f"pid.{key}", getattr(cfg.pid, key))
+    for key in ("ki", "kd"):
+        if getattr(cfg.pid, key) < 0.0:
+            raise ConfigError(f"pid.{key}", f"must not be negative, got {getattr(cfg.pid, key)}")
+    validate_prefix("stc.prefix", cfg.stc.prefix)
+    validate_prefix("pid.prefix", cfg.pid.prefix)
 
     ref = cfg.reference
     _positive("reference.frequency", ref.frequency)

@@ -11,6 +11,7 @@ must be stable with margin: spectral radius of Ad <= 1 - stability_margin.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,6 +49,9 @@ class Constant:
 class DiscreteLaw:
     """Everything downstream needs about one discrete controller; nothing re-derives the maths."""
 
+    kind: str                            # "eso-stc" | "stc" | "pid"
+    title: str                           # one line, for the file headers
+    summary: tuple[str, ...]             # a few lines describing the law, for the header
     prefix: str
     method: str
     sample_time: float
@@ -59,12 +63,20 @@ class DiscreteLaw:
     u_min: float
     u_max: float
     constants: tuple[Constant, ...]      # numeric constants folded into the steps, for the docs
-    Ad: tuple[tuple[float, ...], ...]
-    Bd: tuple[tuple[float, ...], ...]    # columns: u, y
-    spectral_radius: float
-    stability_margin: float
     config_hash: str
+    Ad: tuple[tuple[float, ...], ...] = ()   # observer (eso-stc only)
+    Bd: tuple[tuple[float, ...], ...] = ()   # columns: u, y
+    spectral_radius: float | None = None
+    stability_margin: float = 0.0
     generator: str = GENERATOR
+
+    @property
+    def method_note(self) -> str:
+        if self.spectral_radius is None:
+            return f"{self.method} at T = {self.sample_time:g} s"
+        return (f"observer {self.method} at T = {self.sample_time:g} s, spectral radius "
+                f"{self.spectral_radius:.6f} (limit {1.0 - self.stability_margin:.6f}); "
+                f"STC integral forward Euler")
 
 
 def observer_numeric(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
@@ -147,8 +159,80 @@ def _numeric(expr: sp.Expr, vals: dict) -> sp.Expr:
     return expr.xreplace({k: sp.Float(float(vv), 17) for k, vv in vals.items()})
 
 
-def discretize(cfg: Config) -> DiscreteLaw:
-    """Build the DiscreteLaw of the configured controller, refusing an unstable observer."""
+def _inputs(cfg: Config) -> tuple[InputSpec, ...]:
+    ranges = cfg.ranges
+    return (
+        InputSpec("y", "m", "measured position x1", ranges.y),
+        InputSpec("r", "m", "reference position x1d", ranges.r),
+        InputSpec("r_dot", "m/s", "reference velocity x1d'", ranges.r_dot),
+        InputSpec("r_ddot", "m/s^2", "reference acceleration x1d''", ranges.r_ddot),
+    )
+
+
+def _numeric_steps(steps, vals) -> tuple[model.Step, ...]:
+    return tuple(model.Step(st.target, _numeric(st.expr, vals), st.equation, st.comment) for st in steps)
+
+
+KINDS = ("eso-stc", "stc", "pid")
+
+
+def discretize(cfg: Config, kind: str = "eso-stc") -> DiscreteLaw:
+    """The DiscreteLaw of one configured controller: the ESO-STC or a baseline."""
+    if kind == "eso-stc":
+        return discretize_eso_stc(cfg)
+    if kind == "stc":
+        return discretize_stc(cfg)
+    if kind == "pid":
+        return discretize_pid(cfg)
+    raise ValueError(f"unknown controller kind {kind!r}")
+
+
+def discretize_stc(cfg: Config) -> DiscreteLaw:
+    c, b = cfg.controller, cfg.stc
+    vals = {model.c1: b.c1, model.k1: b.k1, model.k2: b.k2, model.g0: b.g0, model.tau_v: b.velocity_tau,
+            model.T: c.sample_time, model.u_min: c.u_min, model.u_max: c.u_max}
+    local, updates = model.stc_steps()
+    a = math.exp(-c.sample_time / b.velocity_tau)
+    return DiscreteLaw(
+        kind="stc", title="STC baseline (no observer)",
+        summary=("Baseline of the paper's comparison: the super-twisting law of eq. (19), (23)",
+                 "with the velocity from a filtered difference of the measured position and",
+                 "no disturbance estimate."),
+        prefix=b.prefix, method="filtered difference, forward Euler", sample_time=c.sample_time,
+        states=(StateSpec("y_prev", "y0", "m", "previous measured position"),
+                StateSpec("x2_f", "0", "m/s", "filtered velocity"),
+                StateSpec("v", "0", "m/s^2", "super-twisting integral state")),
+        inputs=_inputs(cfg), steps=_numeric_steps(local, vals), updates=_numeric_steps(updates, vals),
+        output=model.u, u_min=c.u_min, u_max=c.u_max,
+        constants=(Constant("a_v", a, "velocity filter pole exp(-T/velocity_tau)"),
+                   Constant("1/g0", 1.0 / b.g0, "inverse nominal input gain"),
+                   Constant("T*k2", c.sample_time * b.k2, "Euler step of the STC integral")),
+        config_hash=cfg.codegen_hash("stc"))
+
+
+def discretize_pid(cfg: Config) -> DiscreteLaw:
+    c, p = cfg.controller, cfg.pid
+    vals = {model.kp: p.kp, model.ki: p.ki, model.kd: p.kd, model.tau_d: p.derivative_tau,
+            model.T: c.sample_time, model.u_min: c.u_min, model.u_max: c.u_max}
+    local, updates = model.pid_steps()
+    a = math.exp(-c.sample_time / p.derivative_tau)
+    return DiscreteLaw(
+        kind="pid", title="PID baseline",
+        summary=("Baseline of the paper's comparison: PID with the derivative on the filtered",
+                 "measured velocity (no kick from the reference) and conditional integration."),
+        prefix=p.prefix, method="filtered difference, forward Euler", sample_time=c.sample_time,
+        states=(StateSpec("y_prev", "y0", "m", "previous measured position"),
+                StateSpec("v_f", "0", "m/s", "filtered velocity"),
+                StateSpec("i_pid", "0", "bar", "integral term")),
+        inputs=_inputs(cfg), steps=_numeric_steps(local, vals), updates=_numeric_steps(updates, vals),
+        output=model.u, u_min=c.u_min, u_max=c.u_max,
+        constants=(Constant("a_d", a, "derivative filter pole exp(-T/derivative_tau)"),
+                   Constant("ki*T", p.ki * c.sample_time, "Euler step of the integral")),
+        config_hash=cfg.codegen_hash("pid"))
+
+
+def discretize_eso_stc(cfg: Config) -> DiscreteLaw:
+    """Build the DiscreteLaw of the configured ESO-STC, refusing an unstable observer."""
     c = cfg.controller
     model.check_control_steps()
     A, B = observer_numeric(cfg)
@@ -165,13 +249,7 @@ def discretize(cfg: Config) -> DiscreteLaw:
     updates.append(model.Step(v_update.target, _numeric(v_update.expr, vals), v_update.equation,
                               v_update.comment))
 
-    ranges = cfg.ranges
-    inputs = (
-        InputSpec("y", "m", "measured position x1", ranges.y),
-        InputSpec("r", "m", "reference position x1d", ranges.r),
-        InputSpec("r_dot", "m/s", "reference velocity x1d'", ranges.r_dot),
-        InputSpec("r_ddot", "m/s^2", "reference acceleration x1d''", ranges.r_ddot),
-    )
+    inputs = _inputs(cfg)
     states = (
         StateSpec("x1_hat", "y0", "m", "ESO estimate of the position x1"),
         StateSpec("x2_hat", "0", "m/s", "ESO estimate of the velocity x2"),
@@ -190,6 +268,9 @@ def discretize(cfg: Config) -> DiscreteLaw:
         for i in range(3) for j in range(2))
 
     return DiscreteLaw(
+        kind="eso-stc", title="ESO-STC controller",
+        summary=("ESO-STC controller: a third-order linear extended state observer (eq. 6-8) and a",
+                 "super-twisting sliding-mode law (eq. 19, 23) for a pneumatic muscle actuator."),
         prefix=c.prefix, method=c.discretization, sample_time=c.sample_time,
         states=states, inputs=inputs, steps=tuple(steps), updates=tuple(updates), output=model.u,
         u_min=c.u_min, u_max=c.u_max, constants=constants,

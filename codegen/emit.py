@@ -55,6 +55,7 @@ def render_controller(law: DiscreteLaw) -> tuple[GeneratedFile, GeneratedFile]:
     env = _environment()
     lit = float32.literal
     header = f"{law.prefix}.h"
+    used = {sym.name for st in law.steps + law.updates for sym in st.expr.free_symbols}
     ctx = {
         "prefix": law.prefix,
         "PREFIX": law.prefix.upper(),
@@ -72,13 +73,13 @@ def render_controller(law: DiscreteLaw) -> tuple[GeneratedFile, GeneratedFile]:
         "steps": [_block(st) for st in law.steps],
         "updates": [_block(st) for st in law.updates],
         "output": str(law.output),
+        "summary": law.summary,
+        "unused_inputs": [i.name for i in law.inputs if i.name not in used],
     }
-    method_note = (f"observer {law.method} at T = {law.sample_time:g} s, spectral radius "
-                   f"{law.spectral_radius:.6f} (limit {1.0 - law.stability_margin:.6f}); "
-                   f"STC integral forward Euler")
+    method_note = law.method_note
     files = []
-    for name, template, title in ((header, "controller.h.j2", "ESO-STC controller interface"),
-                                  (f"{law.prefix}.c", "controller.c.j2", "ESO-STC controller step")):
+    for name, template, title in ((header, "controller.h.j2", f"{law.title}: interface"),
+                                  (f"{law.prefix}.c", "controller.c.j2", f"{law.title}: step")):
         body = env.get_template(template).render(ctx)
         prov = env.get_template("provenance.j2").render(
             filename=name, title=title, generator=law.generator, config_hash=law.config_hash,

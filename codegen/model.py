@@ -39,19 +39,21 @@ class Saturate(sp.Function):
 
 
 class IntegralGate(sp.Function):
-    """``IntegralGate(dv, u_eq, lo, hi)``: the direction ``dv`` of the STC integral, or 0.
+    """``IntegralGate(dv, u_eq, lo, hi, sense)``: the integral's increment ``dv``, or 0.
 
-    Anti-windup by conditional integration: while the unsaturated command ``u_eq`` is above
-    ``hi`` the integral may only move so as to lower the command (``v`` enters u with a
-    minus sign, so ``dv > 0``); below ``lo`` only ``dv < 0`` passes.  Inside the limits
-    ``dv`` passes unchanged, so the law is exactly eq. (23) whenever it is not saturated.
+    Anti-windup by conditional integration.  ``sense`` (+1 or -1) is the sign with which the
+    integral enters the command.  While the unsaturated command ``u_eq`` is above ``hi`` an
+    increment that would raise u further (``sense * dv > 0``) is dropped; below ``lo`` one
+    that would lower it.  Inside the limits ``dv`` passes unchanged, so the law is exact
+    whenever it is not saturated.  For the STC integral v of eq. (23), sense = -1.
     """
 
-    nargs = 4
+    nargs = 5
 
     @staticmethod
-    def numpy_impl(dv, u_eq, lo, hi):
-        blocked = ((u_eq > hi) & (dv < 0.0)) | ((u_eq < lo) & (dv > 0.0))
+    def numpy_impl(dv, u_eq, lo, hi, sense):
+        push = sense * dv
+        blocked = ((u_eq > hi) & (push > 0.0)) | ((u_eq < lo) & (push < 0.0))
         return np.where(blocked, 0.0, dv)
 
 
@@ -125,9 +127,74 @@ def integral_steps() -> tuple[Step, Step]:
 
     Returns the gate (a local, computed with the control) and the update of ``v``.
     """
-    return (Step(sgi, IntegralGate(sg, u_eq, u_min, u_max), "anti-windup",
+    return (Step(sgi, IntegralGate(sg, u_eq, u_min, u_max, -1), "anti-windup",
                  "sgn(s) while integrating, 0 while the integral would deepen saturation"),
             Step(v, v + (T * k2) * sgi, "eq. (23), forward Euler", "STC integral"))
+
+
+# ----------------------------------------------------------------------------- baselines
+# STC without observer: the velocity comes from a filtered difference of the position.
+y_prev, x2_f = sp.symbols("y_prev x2_f", real=True)
+tau_v, tau_d, kp, ki, kd = sp.symbols("tau_v tau_d kp ki kd", positive=True)
+x2n, e_i, e_g, i_pid, v_f, vn, ed = sp.symbols("x2n e_i e_g i_pid v_f vn ed", real=True)
+STC_STATES = (y_prev, x2_f, v)
+PID_STATES = (y_prev, v_f, i_pid)
+
+
+dy = sp.Symbol("dy", real=True)
+
+
+def filtered_difference(state: sp.Symbol, tau: sp.Symbol) -> sp.Expr:
+    """First-order low-pass (time constant tau, exact for a held input) of dy/T, dy = y - y_prev."""
+    a = sp.exp(-T / tau)
+    return a * state + ((1 - a) / T) * dy
+
+
+def stc_steps() -> tuple[tuple[Step, ...], tuple[Step, ...]]:
+    """Baseline STC of the paper's comparison: eq. (19), (23) with x2_hat replaced by a filtered
+    difference of y and no disturbance estimate.  Returns (locals, state updates)."""
+    local = (
+        Step(dy, y - y_prev, "baseline", "position difference over one period"),
+        Step(x2n, filtered_difference(x2_f, tau_v), "baseline", "velocity by filtered difference"),
+        Step(e2, x2n - r_dot, "eq. (19)", "velocity error"),
+        Step(ey, y - r, "eq. (19)", "position error"),
+        Step(s, c1 * ey + e2, "eq. (19)", "sliding variable"),
+        Step(sg, sp.sign(s), "eq. (23)", "sgn(s), with sgn(0) = 0"),
+        Step(ssq, sp.sqrt(sp.Abs(s)) * sg, "eq. (23)", "|s|^(1/2) sgn(s)"),
+        Step(w, r_ddot - v, "eq. (23)", "feed-forward minus integral"),
+        Step(u_eq, w / g0 - (c1 / g0) * e2 - (k1 / g0) * ssq, "eq. (23) without d_hat",
+             "unsaturated command"),
+        Step(u, Saturate(u_eq, u_min, u_max), "saturation", "applied command, limited to [u_min, u_max]"),
+        Step(sgi, IntegralGate(sg, u_eq, u_min, u_max, -1), "anti-windup",
+             "sgn(s) while integrating, 0 while the integral would deepen saturation"),
+    )
+    updates = (
+        Step(y_prev, y, "baseline", "position for the next difference"),
+        Step(x2_f, x2n, "baseline", "filtered velocity"),
+        Step(v, v + (T * k2) * sgi, "eq. (23), forward Euler", "STC integral"),
+    )
+    return local, updates
+
+
+def pid_steps() -> tuple[tuple[Step, ...], tuple[Step, ...]]:
+    """Baseline PID: u = kp e + i + kd (r_dot - filtered y'), derivative on the measurement (no
+    kick from a reference step), integral by forward Euler with conditional integration."""
+    local = (
+        Step(e_i, r - y, "PID", "position error"),
+        Step(dy, y - y_prev, "PID", "position difference over one period"),
+        Step(vn, filtered_difference(v_f, tau_d), "PID", "velocity by filtered difference"),
+        Step(ed, r_dot - vn, "PID", "derivative of the error (reference rate minus filtered y')"),
+        Step(u_eq, kp * e_i + i_pid + kd * ed, "PID", "unsaturated command"),
+        Step(u, Saturate(u_eq, u_min, u_max), "saturation", "applied command, limited to [u_min, u_max]"),
+        Step(e_g, IntegralGate(e_i, u_eq, u_min, u_max, 1), "anti-windup",
+             "error while integrating, 0 while the integral would deepen saturation"),
+    )
+    updates = (
+        Step(y_prev, y, "PID", "position for the next difference"),
+        Step(v_f, vn, "PID", "filtered velocity"),
+        Step(i_pid, i_pid + (ki * T) * e_g, "PID, forward Euler", "integral term"),
+    )
+    return local, updates
 
 
 def check_control_steps() -> None:

@@ -48,8 +48,10 @@ class Float32Printer(C99CodePrinter):
         return f"(({x} > {lo}) ? (({x} < {hi}) ? {x} : {hi}) : {lo})"
 
     def _print_IntegralGate(self, expr):
-        dv, ueq, lo, hi = (self._print(a) for a in expr.args)
-        return (f"((({ueq} > {hi}) && ({dv} < 0.0f)) || (({ueq} < {lo}) && ({dv} > 0.0f))) "
+        dv, ueq, lo, hi = (self._print(a) for a in expr.args[:4])
+        sense = int(expr.args[4])
+        up, down = (">", "<") if sense > 0 else ("<", ">")   # dv that raises / lowers u
+        return (f"((({ueq} > {hi}) && ({dv} {up} 0.0f)) || (({ueq} < {lo}) && ({dv} {down} 0.0f))) "
                 f"? 0.0f : {dv}")
 
     def _print_Function(self, expr):

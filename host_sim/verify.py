@@ -109,6 +109,26 @@ class CController:
 
 
 # ----------------------------------------------------------------------------- open loop
+def state_sampling_ranges(law: DiscreteLaw, cfg: Config) -> dict[str, tuple[float, float]]:
+    """Where random states are drawn from: wider than the closed loop visits, documented here.
+
+    Positions: the declared y range widened by 10 %; velocities: +/- 4 max|r_dot|; the
+    disturbance estimate: +/- 2 g0 (u_max - u_min); the STC integral: +/- g0 (u_max - u_min);
+    the PID integral: the command range widened by its own width on both sides.
+    """
+    rg = {i.name: i.range for i in law.inputs}
+    c = cfg.controller
+    span_u = c.u_max - c.u_min
+    vmax = max(abs(v) for v in rg["r_dot"])
+    ylo, yhi = rg["y"]
+    pos = (ylo - 0.1 * (yhi - ylo), yhi + 0.1 * (yhi - ylo))
+    g0 = cfg.stc.g0 if law.kind == "stc" else c.g0
+    table = {"x1_hat": pos, "y_prev": pos, "x2_hat": (-4 * vmax, 4 * vmax), "x2_f": (-4 * vmax, 4 * vmax),
+             "v_f": (-4 * vmax, 4 * vmax), "d_hat": (-2 * g0 * span_u, 2 * g0 * span_u),
+             "v": (-g0 * span_u, g0 * span_u), "i_pid": (c.u_min - span_u, c.u_max + span_u)}
+    return {s.name: table[s.name] for s in law.states}
+
+
 def open_loop_vectors(law: DiscreteLaw, cfg: Config, n: int, seed: int) -> tuple[dict, dict, int]:
     """Random float32 states and inputs, then edge cases; returns (state, inputs, edge count)."""
     rng = np.random.default_rng(seed)
@@ -116,22 +136,21 @@ def open_loop_vectors(law: DiscreteLaw, cfg: Config, n: int, seed: int) -> tuple
     c = cfg.controller
     span_u = c.u_max - c.u_min
     inputs = {k: rng.uniform(lo, hi, n) for k, (lo, hi) in rg.items()}
-    vmax = max(abs(v) for v in rg["r_dot"])
-    ylo, yhi = rg["y"]
-    state = {
-        "x1_hat": rng.uniform(ylo - 0.1 * (yhi - ylo), yhi + 0.1 * (yhi - ylo), n),
-        "x2_hat": rng.uniform(-4.0 * vmax, 4.0 * vmax, n),
-        "d_hat": rng.uniform(-2.0 * c.g0 * span_u, 2.0 * c.g0 * span_u, n),
-        "v": rng.uniform(-c.g0 * span_u, c.g0 * span_u, n),
-    }
-    # Half the vectors are placed in the operating region: the observer error small and the
-    # unsaturated command spread over the limits, by solving eq. (23) for d_hat.
-    half = np.arange(n) < n // 2
-    state["x1_hat"] = np.where(half, inputs["y"] + rng.normal(0.0, 1e-3, n), state["x1_hat"])
-    u_target = rng.uniform(c.u_min - 0.2 * span_u, c.u_max + 0.2 * span_u, n)
-    state["d_hat"] = np.where(half, _d_hat_for_command(c, state, inputs, u_target), state["d_hat"])
-
-    edges = _edge_cases(c, rg, rng)
+    state = {k: rng.uniform(lo, hi, n) for k, (lo, hi) in state_sampling_ranges(law, cfg).items()}
+    if law.kind == "eso-stc":
+        # Half the vectors are placed in the operating region: the observer error small and the
+        # unsaturated command spread over the limits, by solving eq. (23) for d_hat.
+        half = np.arange(n) < n // 2
+        state["x1_hat"] = np.where(half, inputs["y"] + rng.normal(0.0, 1e-3, n), state["x1_hat"])
+        u_target = rng.uniform(c.u_min - 0.2 * span_u, c.u_max + 0.2 * span_u, n)
+        state["d_hat"] = np.where(half, _d_hat_for_command(c, state, inputs, u_target), state["d_hat"])
+        edges = _edge_cases(c, rg, rng)
+    else:
+        # Half the vectors near rest at the measured position (small differences, as in a run).
+        half = np.arange(n) < n // 2
+        if "y_prev" in state:
+            state["y_prev"] = np.where(half, inputs["y"] + rng.normal(0.0, 1e-5, n), state["y_prev"])
+        edges = _edge_cases_generic(law, cfg, rg, rng)
     m = len(edges["y"])
     for k in inputs:
         inputs[k] = np.concatenate([inputs[k], edges[k]])
@@ -140,6 +159,24 @@ def open_loop_vectors(law: DiscreteLaw, cfg: Config, n: int, seed: int) -> tuple
     state = {k: v.astype(np.float32).astype(float) for k, v in state.items()}
     inputs = {k: v.astype(np.float32).astype(float) for k, v in inputs.items()}
     return state, inputs, m
+
+
+def _edge_cases_generic(law: DiscreteLaw, cfg: Config, rg, rng) -> dict:
+    """Rest, input extremes and integral states at and beyond the limits, for the baselines."""
+    ranges = state_sampling_ranges(law, cfg)
+    rows = []
+    ylo, yhi = rg["y"]
+    for y in (ylo, 0.5 * (ylo + yhi), yhi):
+        for r in (rg["r"][0], y, rg["r"][1]):
+            for rd in (rg["r_dot"][0], 0.0, rg["r_dot"][1]):
+                for integ in ("lo", "mid", "hi"):
+                    row = dict(y=y, r=r, r_dot=rd, r_ddot=float(rng.choice(rg["r_ddot"])))
+                    for st in law.states:
+                        lo, hi = ranges[st.name]
+                        row[st.name] = y if st.init == "y0" else {"lo": lo, "mid": 0.0, "hi": hi}[integ]
+                    rows.append(row)
+    keys = list(rows[0])
+    return {k: np.array([row[k] for row in rows], dtype=float) for k in keys}
 
 
 def _d_hat_for_command(c, state, inputs, u_target):
@@ -204,9 +241,9 @@ def verify_open_loop(law: DiscreteLaw, cfg: Config, ctrl: CController, res: Veri
     u_c, nxt_c = ctrl.step_batch(state, inputs)
     sat_hi = int(np.sum(u_ref >= law.u_max))
     sat_lo = int(np.sum(u_ref <= law.u_min))
-    s_zero = int(np.sum(env["s"][0] == 0.0))
+    s_zero = f", {int(np.sum(env['s'][0] == 0.0))} with s = 0" if "s" in env else ""
     res.lines.append(f"open loop: {n} random + {m} edge-case vectors ({sat_lo} saturated low, "
-                     f"{sat_hi} saturated high, {s_zero} with s = 0)")
+                     f"{sat_hi} saturated high{s_zero})")
     _compare("u", u_c, u_ref, env[law.output.name][1], res, "open-loop")
     for k in ctrl.state_names:
         _compare(k, nxt_c[k], nxt_ref[k], nxt_bound[k][1], res, "open-loop")
@@ -299,7 +336,7 @@ def verify_closed_loop(law: DiscreteLaw, cfg: Config, ctrl: CController, res: Ve
     ref = Float64Reference(law)
     u_ref, nxt_ref, _ = ref.step(run_c.states, run_c.inputs)
     env, nxt_bound = float32_bounds(law, run_c.states, run_c.inputs)
-    res.lines.append(f"closed loop: {len(run_c.t)} steps ({dur:g} s) on the nominal plant, "
+    res.lines.append(f"closed loop: {len(run_c.t)} steps ({dur:g} s) on the configured plant, "
                      f"step-by-step against the reference from the C's state")
     _compare("u", run_c.u, u_ref, env[law.output.name][1], res, "closed-loop")
     for k in ctrl.state_names:
