@@ -28,7 +28,7 @@ def generate(cfg: Config, out: Path, kinds: tuple[str, ...] = ("eso-stc",)) -> l
 
 def verify(cfg: Config, keep: Path | None = None, kind: str = "eso-stc"):
     """Generate into a temporary folder, build exactly those files, verify; returns (result, law)."""
-    from host_sim.build import build_controller
+    from host_sim.build import build_closed_loop
     from host_sim.verify import verify as run_verify
 
     if keep is not None:
@@ -36,7 +36,7 @@ def verify(cfg: Config, keep: Path | None = None, kind: str = "eso-stc"):
     law, files = render(cfg, kind)
     with tempfile.TemporaryDirectory(prefix="esostc-verify-") as tmp:
         write_output(files, Path(tmp) / "c")
-        module = build_controller(Path(tmp) / "c", law.prefix)
+        module = build_closed_loop(Path(tmp) / "c", law.prefix)
     result = run_verify(law, cfg, module)
     if keep is not None:
         write_output(files, keep)

@@ -102,6 +102,32 @@ def build_controller(c_dir: Path, prefix: str) -> ModuleType:
     return build_module(f"ctrl_{prefix}", cdef, [source], [c_dir], f'#include "{prefix}.h"\n')
 
 
+CSRC_DIR = Path(__file__).resolve().parent / "csrc"
+
+
+def build_closed_loop(c_dir: Path, prefix: str) -> ModuleType:
+    """Build the generated controller together with the C plant and the C closed loop.
+
+    The module exposes the controller API too, so one build serves per-step calls from
+    Python and whole runs in C.
+    """
+    from .plant import c_cdef
+
+    c_dir = Path(c_dir)
+    header = c_dir / f"{prefix}.h"
+    source = c_dir / f"{prefix}.c"
+    for p in (header, source):
+        if not p.is_file():
+            raise BuildError(f"{p}: generated file missing")
+    loop_h = (CSRC_DIR / "closed_loop.h").read_text(encoding="utf-8")
+    loop_cdef = loop_h[loop_h.index("/* CDEF-BEGIN */") + 16:loop_h.index("/* CDEF-END */")]
+    cdef = "\n".join([cdef_from_header(header.read_text(encoding="utf-8")), c_cdef(), loop_cdef])
+    return build_module(f"loop_{prefix}", cdef,
+                        [source, CSRC_DIR / "pma_plant.c", CSRC_DIR / "closed_loop.c"], [c_dir, CSRC_DIR],
+                        f'#include "{prefix}.h"\n#include "closed_loop.h"\n',
+                        extra_cflags=[f'-DCTRL_HEADER="{prefix}.h"', f"-DCTRL_PREFIX={prefix}"])
+
+
 def header_macros(c_dir: Path, prefix: str) -> dict[str, float]:
     """The float macros of a generated header (sample time, limits), for the host side."""
     text = (Path(c_dir) / f"{prefix}.h").read_text(encoding="utf-8")

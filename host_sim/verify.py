@@ -11,7 +11,6 @@
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -22,8 +21,8 @@ from codegen.config import Config
 from codegen.discretize import DiscreteLaw
 from codegen.formats import float32
 
-from .plant import PmaPlant
 from .reference import Float64Reference
+from .simulate import LoopModule, run_reference, tracking_errors
 
 BOUND_FACTOR = 2.0
 METRIC_RTOL = 0.02
@@ -48,14 +47,6 @@ class VerifyResult:
         return all(c.ok for c in self.checks)
 
 
-def reference_signal(cfg: Config, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Eq. (34): r = A sin(2 pi f t) + B and its first two derivatives."""
-    ref = cfg.reference
-    wt = 2.0 * math.pi * ref.frequency
-    return (ref.amplitude * np.sin(wt * t) + ref.offset, ref.amplitude * wt * np.cos(wt * t),
-            -ref.amplitude * wt * wt * np.sin(wt * t))
-
-
 # ----------------------------------------------------------------------------- bounds
 def float32_bounds(law: DiscreteLaw, state: dict, inputs: dict) -> tuple[dict, dict]:
     """Per-sample error bounds of every local and next state (inputs and state exact in float32)."""
@@ -72,6 +63,7 @@ class CController:
     """Thin wrapper around the cffi module of one generated controller."""
 
     def __init__(self, module, law: DiscreteLaw):
+        self.module = module
         self.ffi, self.lib = module.ffi, module.lib
         self.prefix = law.prefix
         self.state_names = [s.name for s in law.states]
@@ -250,88 +242,11 @@ def verify_open_loop(law: DiscreteLaw, cfg: Config, ctrl: CController, res: Veri
 
 
 # ----------------------------------------------------------------------------- closed loop
-def initial_pressure(cfg: Config, x: float) -> float:
-    """Pressure holding the muscle at rest at x (static balance of eq. 1)."""
-    p = cfg.plant
-    m = p.mass + p.load
-    return (p.k0 * x - p.f0 + m * p.gravity) / (p.f1 - p.k1 * x)
-
-
-@dataclass
-class Run:
-    t: np.ndarray
-    r: np.ndarray
-    x: np.ndarray
-    y: np.ndarray
-    u: np.ndarray
-    states: dict      # controller state before each step
-    inputs: dict
-
-
-def tracking_errors(run: Run, start: float = 0.0) -> tuple[float, float]:
-    """Eq. (36), (37): mean and max of |x1d - x1| over samples with t >= start."""
-    sel = run.t >= start
-    err = np.abs(run.r[sel] - run.x[sel])
-    return float(err.mean()), float(err.max())
-
-
-def closed_loop(cfg: Config, controller_step, controller_init, state_getter, duration: float,
-                plant_cfg=None) -> Run:
-    """Generic Python-stepped closed loop: controller (float32 C or float64 reference) + plant."""
-    T = cfg.controller.sample_time
-    n = int(round(duration / T))
-    t = np.arange(n) * T
-    r, rd, rdd = reference_signal(cfg, t)
-    plant = PmaPlant(plant_cfg or cfg.plant, T)
-    x0 = cfg.plant.x0 if cfg.plant.x0 is not None else float(r[0])
-    plant.reset(x0=x0, p0=initial_pressure(cfg, x0))
-    y0 = plant.measure()
-    controller_init(y0)
-    xs, ys, us = np.empty(n), np.empty(n), np.empty(n)
-    names = None
-    hist = {}
-    for k in range(n):
-        y = plant.measure()
-        st = state_getter()
-        if names is None:
-            names = list(st)
-            hist = {nm: np.empty(n) for nm in names}
-        for nm in names:
-            hist[nm][k] = st[nm]
-        xs[k], ys[k] = plant.x, y
-        u = controller_step(y, r[k], rd[k], rdd[k])
-        us[k] = u
-        plant.step(u)
-    return Run(t, r, xs, ys, us, hist, {"y": ys, "r": r, "r_dot": rd, "r_ddot": rdd})
-
-
-def run_c_closed_loop(cfg: Config, ctrl: CController, duration: float) -> Run:
-    f32 = np.float32
-    run = closed_loop(cfg, lambda y, r, rd, rdd: ctrl.step(y, r, rd, rdd), ctrl.init, ctrl.get_state,
-                      duration)
-    # the C saw float32 inputs: record them as such for the shadow comparison
-    run.inputs = {k: v.astype(f32).astype(float) for k, v in run.inputs.items()}
-    return run
-
-
-def run_reference_closed_loop(cfg: Config, law: DiscreteLaw, duration: float) -> Run:
-    ref = Float64Reference(law)
-    holder = {}
-
-    def init(y0):
-        holder["st"] = {k: float(v) for k, v in ref.initial_state(y0).items()}
-
-    def step(y, r, rd, rdd):
-        u, nxt, _ = ref.step(holder["st"], {"y": y, "r": r, "r_dot": rd, "r_ddot": rdd})
-        holder["st"] = {k: float(v) for k, v in nxt.items()}
-        return float(u)
-
-    return closed_loop(cfg, step, init, lambda: dict(holder["st"]), duration)
-
-
 def verify_closed_loop(law: DiscreteLaw, cfg: Config, ctrl: CController, res: VerifyResult) -> None:
     dur = cfg.verify.duration
-    run_c = run_c_closed_loop(cfg, ctrl, dur)
+    run_c = LoopModule(ctrl.module, law).run_c(cfg, dur)
+    # the C saw float32 inputs: compare the reference on exactly those
+    run_c.inputs = {k: v.astype(np.float32).astype(float) for k, v in run_c.inputs.items()}
     # shadow: the reference from the C's own state at every step
     ref = Float64Reference(law)
     u_ref, nxt_ref, _ = ref.step(run_c.states, run_c.inputs)
@@ -339,11 +254,10 @@ def verify_closed_loop(law: DiscreteLaw, cfg: Config, ctrl: CController, res: Ve
     res.lines.append(f"closed loop: {len(run_c.t)} steps ({dur:g} s) on the configured plant, "
                      f"step-by-step against the reference from the C's state")
     _compare("u", run_c.u, u_ref, env[law.output.name][1], res, "closed-loop")
-    for k in ctrl.state_names:
-        c_next = np.append(run_c.states[k][1:], getattr(ctrl.st, k))
-        _compare(k, c_next, nxt_ref[k], nxt_bound[k][1], res, "closed-loop")
+    for k in ctrl.state_names:   # the last step's successor is not recorded
+        _compare(k, run_c.states[k][1:], nxt_ref[k][:-1], nxt_bound[k][1][:-1], res, "closed-loop")
 
-    run_r = run_reference_closed_loop(cfg, law, dur)
+    run_r = run_reference(cfg, law, dur)
     q = cfg.plant.sensor_range / 2 ** cfg.plant.sensor_bits
     ea_c, eb_c = tracking_errors(run_c)
     ea_r, eb_r = tracking_errors(run_r)

@@ -13,7 +13,7 @@ from conftest import PAPER, paper_text, run_cli, write_config
 from codegen.config import load_config
 from codegen.pipeline import render
 from codegen.emit import write_output
-from host_sim.build import build_controller, header_macros
+from host_sim.build import build_closed_loop as build_controller, header_macros
 from host_sim.verify import CController, verify
 
 

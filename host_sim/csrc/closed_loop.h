@@ -1,0 +1,32 @@
+/*
+ * closed_loop.h -- a whole closed-loop run in C: generated controller + PMA plant.
+ *
+ * The controller is chosen at build time: CTRL_HEADER names its generated header and
+ * CTRL_PREFIX its prefix (e.g. -DCTRL_HEADER="\"esostc.h\"" -DCTRL_PREFIX=esostc); the
+ * generated files are linked unmodified. One call runs every period of a run.
+ */
+#ifndef CLOSED_LOOP_H
+#define CLOSED_LOOP_H
+
+#include <stddef.h>
+#include "pma_plant.h"
+
+/* CDEF-BEGIN */
+/**
+ * Run n control periods. Per period k: measure y, record x, y and the controller state
+ * (before the step), step the controller with (y, r[k], r_dot[k], r_ddot[k]), record u and
+ * advance the plant one period holding u.  The controller is initialised with a first
+ * measurement taken before period 0 (the same order as host_sim.simulate's Python loop).
+ *
+ * state_out may be NULL; otherwise it receives n * closed_loop_state_floats() floats.
+ * x0 NaN starts the plant at the static equilibrium of p0.  Returns n.
+ */
+size_t closed_loop_run(const pma_plant_params_t *params, double dt, double x0, double p0,
+                       const double *r, const double *r_dot, const double *r_ddot, size_t n,
+                       double *x_out, double *y_out, double *u_out, float *state_out);
+
+/** Number of floats in the controller's state struct. */
+size_t closed_loop_state_floats(void);
+/* CDEF-END */
+
+#endif /* CLOSED_LOOP_H */

@@ -1,0 +1,168 @@
+"""Closed-loop simulation of a generated controller on the PMA plant.
+
+Two loops with the same order of operations:
+  * ``run_c``: the whole run in C (``csrc/closed_loop.c``: the generated controller,
+    unmodified, and ``csrc/pma_plant.c``), one cffi call per run;
+  * ``run_python``: stepped from Python (the plant in Python, the controller either the
+    cffi build or the float64 reference), for debugging and for the reference loop.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from codegen.config import Config, PlantConfig
+from codegen.discretize import DiscreteLaw
+from codegen.emit import write_output
+from codegen.pipeline import render
+
+from .build import build_closed_loop
+from .plant import PmaPlant, c_x0, params_to_c
+
+
+@dataclass
+class Run:
+    t: np.ndarray
+    r: np.ndarray
+    x: np.ndarray        # true position, m
+    y: np.ndarray        # measured position, m
+    u: np.ndarray        # command, bar
+    states: dict         # controller state before each step
+    inputs: dict         # what the controller was given (y, r, r_dot, r_ddot)
+
+
+def reference_signal(cfg: Config, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Eq. (34): r = A sin(2 pi f t) + B and its first two derivatives."""
+    ref = cfg.reference
+    wt = 2.0 * math.pi * ref.frequency
+    return (ref.amplitude * np.sin(wt * t) + ref.offset, ref.amplitude * wt * np.cos(wt * t),
+            -ref.amplitude * wt * wt * np.sin(wt * t))
+
+
+def tracking_errors(run: Run, start: float = 0.0) -> tuple[float, float]:
+    """Eq. (36), (37): Error_a = mean |x1d - x1|, Error_b = max |x1d - x1| over t >= start."""
+    sel = run.t >= start - 1e-12
+    err = np.abs(run.r[sel] - run.x[sel])
+    return float(err.mean()), float(err.max())
+
+
+def initial_pressure(plant: PlantConfig, x: float) -> float:
+    """Pressure holding the muscle at rest at x (static balance of eq. 1)."""
+    m = plant.mass + plant.load
+    return (plant.k0 * x - plant.f0 + m * plant.gravity) / (plant.f1 - plant.k1 * x)
+
+
+def _start(cfg: Config, plant: PlantConfig, r0: float) -> tuple[float, float]:
+    x0 = plant.x0 if plant.x0 is not None else r0
+    return x0, min(max(initial_pressure(plant, x0), plant.p_min), plant.p_max)
+
+
+def with_load(cfg: Config, load: float | None) -> Config:
+    if load is None:
+        return cfg
+    return dataclasses.replace(cfg, plant=dataclasses.replace(cfg.plant, load=float(load)))
+
+
+def time_base(cfg: Config, duration: float):
+    T = cfg.controller.sample_time
+    n = int(round(duration / T))
+    t = np.arange(n) * T
+    return t, reference_signal(cfg, t)
+
+
+def run_python(cfg: Config, step: Callable, init: Callable, get_state: Callable, duration: float) -> Run:
+    """Python-stepped loop: plant in Python, controller given as callables."""
+    T = cfg.controller.sample_time
+    t, (r, rd, rdd) = time_base(cfg, duration)
+    n = len(t)
+    plant = PmaPlant(cfg.plant, T)
+    x0, p0 = _start(cfg, cfg.plant, float(r[0]))
+    plant.reset(x0=x0, p0=p0)
+    init(plant.measure())
+    xs, ys, us = np.empty(n), np.empty(n), np.empty(n)
+    hist: dict = {}
+    for k in range(n):
+        y = plant.measure()
+        st = get_state()
+        for nm, val in st.items():
+            hist.setdefault(nm, np.empty(n))[k] = val
+        xs[k], ys[k] = plant.x, y
+        u = step(y, r[k], rd[k], rdd[k])
+        us[k] = u
+        plant.step(u)
+    return Run(t, r, xs, ys, us, hist, {"y": ys, "r": r, "r_dot": rd, "r_ddot": rdd})
+
+
+class LoopModule:
+    """A cffi build of one generated controller with the C plant and C loop."""
+
+    def __init__(self, module, law: DiscreteLaw):
+        self.module = module
+        self.ffi, self.lib = module.ffi, module.lib
+        self.law = law
+
+    @classmethod
+    def build(cls, cfg: Config, kind: str = "eso-stc") -> "LoopModule":
+        law, files = render(cfg, kind)
+        with tempfile.TemporaryDirectory(prefix="esostc-sim-") as tmp:
+            write_output(files, Path(tmp) / "c")
+            module = build_closed_loop(Path(tmp) / "c", law.prefix)
+        return cls(module, law)
+
+    def run_c(self, cfg: Config, duration: float) -> Run:
+        """The whole run in C: one call."""
+        ffi, lib = self.ffi, self.lib
+        T = cfg.controller.sample_time
+        t, (r, rd, rdd) = time_base(cfg, duration)
+        n = len(t)
+        x0, p0 = _start(cfg, cfg.plant, float(r[0]))
+        params = ffi.new("pma_plant_params_t *", params_to_c(cfg.plant))
+        x, y, u = np.empty(n), np.empty(n), np.empty(n)
+        nst = int(lib.closed_loop_state_floats())
+        st = np.empty(n * nst, dtype=np.float32)
+        r_c, rd_c, rdd_c = (np.ascontiguousarray(a, dtype=float) for a in (r, rd, rdd))
+
+        def ptr(a, ctype):
+            return ffi.cast(ctype, ffi.from_buffer(a))
+
+        lib.closed_loop_run(params, T, c_x0(x0), p0, ptr(r_c, "double *"), ptr(rd_c, "double *"),
+                            ptr(rdd_c, "double *"), n, ptr(x, "double *"), ptr(y, "double *"),
+                            ptr(u, "double *"), ptr(st, "float *"))
+        st = st.reshape(n, nst).astype(float)
+        states = {s.name: st[:, i] for i, s in enumerate(self.law.states)}
+        inputs = {"y": y, "r": r, "r_dot": rd, "r_ddot": rdd}
+        return Run(t, r, x, y, u, states, inputs)
+
+    def run_python(self, cfg: Config, duration: float) -> Run:
+        """The same run stepped from Python, calling the generated step through cffi each period."""
+        ffi, lib, law = self.ffi, self.lib, self.law
+        st = ffi.new(f"{law.prefix}_state_t *")
+        step = getattr(lib, f"{law.prefix}_step")
+        init = getattr(lib, f"{law.prefix}_init")
+        names = [s.name for s in law.states]
+        return run_python(cfg, lambda y, r, rd, rdd: step(st, y, r, rd, rdd), lambda y0: init(st, y0),
+                          lambda: {nm: getattr(st, nm) for nm in names}, duration)
+
+
+def run_reference(cfg: Config, law: DiscreteLaw, duration: float) -> Run:
+    """The float64 reference controller in the Python loop."""
+    from .reference import Float64Reference
+
+    ref = Float64Reference(law)
+    holder: dict = {}
+
+    def init(y0):
+        holder["st"] = {k: float(v) for k, v in ref.initial_state(y0).items()}
+
+    def step(y, r, rd, rdd):
+        u, nxt, _ = ref.step(holder["st"], {"y": y, "r": r, "r_dot": rd, "r_ddot": rdd})
+        holder["st"] = {k: float(v) for k, v in nxt.items()}
+        return float(u)
+
+    return run_python(cfg, step, init, lambda: dict(holder["st"]), duration)
