@@ -17,6 +17,11 @@ from host_sim.build import BuildError
 EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
 
 
+def _default_config() -> Path:
+    here = Path(__file__).resolve().parent.parent / "examples" / "paper.toml"
+    return here
+
+
 class UsageError(Exception):
     pass
 
@@ -61,7 +66,65 @@ def _verify(args) -> int:
     return EXIT_OK if not bad else EXIT_FAIL
 
 
+def _simulate(args) -> int:
+    from host_sim import experiments, plots
+
+    cfg = load_config(args.config)
+    if args.load is not None and not (args.load >= 0.0 and args.load < 1e3):
+        raise UsageError(f"--load: must be in [0, 1000) kg, got {args.load}")
+    if args.duration is not None and not (0.0 < args.duration <= 3600.0):
+        raise UsageError(f"--duration: must be in (0, 3600] s, got {args.duration}")
+    for opt, path in (("--plot", args.plot), ("--csv", args.csv)):
+        if path is not None:
+            _check_new_file(opt, Path(path))
+    sim = experiments.Simulator(cfg)
+    run_cfg, run = sim.run(args.controller, args.load, args.duration)
+    m = experiments.metrics(run_cfg, args.controller, run_cfg.plant.load, run)
+    print(f"simulate {experiments.LABELS[args.controller]}: load {run_cfg.plant.load:g} kg, "
+          f"{run.t[-1] + run_cfg.controller.sample_time:g} s at T = {run_cfg.controller.sample_time:g} s "
+          f"({len(run.t)} steps, generated C in the C loop)")
+    print(f"Error_a = {m.error_a:.4e} m   Error_b = {m.error_b:.4e} m   (whole run)")
+    print(f"Error_a = {experiments._fmt(m.error_a_settled)} m   Error_b = {experiments._fmt(m.error_b_settled)} m"
+          f"   (after the first period of the reference)")
+    if args.plot:
+        plots.save(plots.single(run_cfg, run, f"{experiments.LABELS[args.controller]}, load "
+                                f"{run_cfg.plant.load:g} kg"), Path(args.plot))
+        print(f"wrote {args.plot}")
+    if args.csv:
+        experiments.write_csv(Path(args.csv), run_cfg, run)
+        print(f"wrote {args.csv}")
+    return EXIT_OK
+
+
+def _check_new_file(opt: str, path: Path) -> None:
+    if path.exists() and path.is_dir():
+        raise UsageError(f"{opt}: {path} is a directory")
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise UsageError(f"{opt}: folder {parent} does not exist")
+
+
+def _reproduce(args) -> int:
+    from host_sim import experiments
+
+    cfg = load_config(args.config)
+    if args.duration is not None and not (0.0 < args.duration <= 3600.0):
+        raise UsageError(f"--duration: must be in (0, 3600] s, got {args.duration}")
+    out = Path(args.out)
+    experiments.check_report_dir(out)
+    table, load_table = experiments.reproduce(cfg, out, args.duration)
+    print("Table 1 analogue (simulated muscle; paper: hardware)")
+    print(experiments.table_markdown(table))
+    print()
+    print("ESO-STC under loads (Fig. 5 analogue)")
+    print(experiments.load_table_markdown(load_table))
+    print(f"wrote {out / 'report.md'} and its figures")
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
+    from . import design
+
     p = _Parser(prog="esostc", description="Generate and verify embedded C for an ESO-based "
                 "super-twisting controller of a pneumatic muscle actuator.")
     p.add_argument("--version", action="version", version=f"esostc {__version__}")
@@ -90,6 +153,32 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--keep", metavar="DIR", help="also write the verified C into DIR")
     v.add_argument("--controller", choices=KINDS, default="eso-stc", help="which law to verify (default eso-stc)")
     v.set_defaults(func=_verify)
+    design.register(sub)
+
+    sm = sub.add_parser("simulate", help="run one controller's generated C on the simulated muscle",
+                        description="Generate the chosen controller, build it with the C plant and "
+                        "closed loop, follow the configured reference and print Error_a = mean "
+                        "|x1d - x1| and Error_b = max |x1d - x1| (eq. 36, 37), over the whole run "
+                        "and after the first period of the reference.")
+    sm.add_argument("--config", required=True, metavar="F", help="TOML config")
+    sm.add_argument("--controller", choices=KINDS, default="eso-stc", help="default eso-stc")
+    sm.add_argument("--load", type=float, metavar="KG", help="extra load mass (default: [plant] load)")
+    sm.add_argument("--duration", type=float, metavar="S",
+                    help="run length, s (default: two periods of the reference, at least 8 s)")
+    sm.add_argument("--plot", metavar="FILE", help="write a PNG of position, error and command")
+    sm.add_argument("--csv", metavar="FILE", help="write the time series as CSV")
+    sm.set_defaults(func=_simulate)
+
+    rp = sub.add_parser("reproduce", help="the paper's experiments: figures, table and report.md",
+                        description="Run ESO-STC, STC and PID on the nominal plant and the ESO-STC "
+                        "under loads of 0, 1.5 and 2.5 kg; write PNG figures (Fig. 1, 2, 4, 5 "
+                        "analogues and the valve command), CSV time series and report.md into DIR.")
+    rp.add_argument("--out", required=True, metavar="DIR", help="output folder (replaced if it holds a previous report)")
+    rp.add_argument("--config", default=str(_default_config()), metavar="F",
+                    help="TOML config (default: examples/paper.toml)")
+    rp.add_argument("--duration", type=float, metavar="S",
+                    help="run length, s (default: two periods of the reference, at least 8 s)")
+    rp.set_defaults(func=_reproduce)
     return p
 
 

@@ -35,6 +35,8 @@ class Run:
     u: np.ndarray        # command, bar
     states: dict         # controller state before each step
     inputs: dict         # what the controller was given (y, r, r_dot, r_ddot)
+    xdot: np.ndarray | None = None      # true velocity, m/s
+    pressure: np.ndarray | None = None  # muscle pressure, bar
 
 
 def reference_signal(cfg: Config, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -85,18 +87,18 @@ def run_python(cfg: Config, step: Callable, init: Callable, get_state: Callable,
     x0, p0 = _start(cfg, cfg.plant, float(r[0]))
     plant.reset(x0=x0, p0=p0)
     init(plant.measure())
-    xs, ys, us = np.empty(n), np.empty(n), np.empty(n)
+    xs, ys, us, vs, ps = (np.empty(n) for _ in range(5))
     hist: dict = {}
     for k in range(n):
         y = plant.measure()
         st = get_state()
         for nm, val in st.items():
             hist.setdefault(nm, np.empty(n))[k] = val
-        xs[k], ys[k] = plant.x, y
+        xs[k], ys[k], vs[k], ps[k] = plant.x, y, plant.xdot, plant.pressure
         u = step(y, r[k], rd[k], rdd[k])
         us[k] = u
         plant.step(u)
-    return Run(t, r, xs, ys, us, hist, {"y": ys, "r": r, "r_dot": rd, "r_ddot": rdd})
+    return Run(t, r, xs, ys, us, hist, {"y": ys, "r": r, "r_dot": rd, "r_ddot": rdd}, vs, ps)
 
 
 class LoopModule:
@@ -123,7 +125,7 @@ class LoopModule:
         n = len(t)
         x0, p0 = _start(cfg, cfg.plant, float(r[0]))
         params = ffi.new("pma_plant_params_t *", params_to_c(cfg.plant))
-        x, y, u = np.empty(n), np.empty(n), np.empty(n)
+        x, xdot, pres, y, u = (np.empty(n) for _ in range(5))
         nst = int(lib.closed_loop_state_floats())
         st = np.empty(n * nst, dtype=np.float32)
         r_c, rd_c, rdd_c = (np.ascontiguousarray(a, dtype=float) for a in (r, rd, rdd))
@@ -132,12 +134,13 @@ class LoopModule:
             return ffi.cast(ctype, ffi.from_buffer(a))
 
         lib.closed_loop_run(params, T, c_x0(x0), p0, ptr(r_c, "double *"), ptr(rd_c, "double *"),
-                            ptr(rdd_c, "double *"), n, ptr(x, "double *"), ptr(y, "double *"),
+                            ptr(rdd_c, "double *"), n, ptr(x, "double *"), ptr(xdot, "double *"),
+                            ptr(pres, "double *"), ptr(y, "double *"),
                             ptr(u, "double *"), ptr(st, "float *"))
         st = st.reshape(n, nst).astype(float)
         states = {s.name: st[:, i] for i, s in enumerate(self.law.states)}
         inputs = {"y": y, "r": r, "r_dot": rd, "r_ddot": rdd}
-        return Run(t, r, x, y, u, states, inputs)
+        return Run(t, r, x, y, u, states, inputs, xdot, pres)
 
     def run_python(self, cfg: Config, duration: float) -> Run:
         """The same run stepped from Python, calling the generated step through cffi each period."""
@@ -148,6 +151,19 @@ class LoopModule:
         names = [s.name for s in law.states]
         return run_python(cfg, lambda y, r, rd, rdd: step(st, y, r, rd, rdd), lambda y0: init(st, y0),
                           lambda: {nm: getattr(st, nm) for nm in names}, duration)
+
+
+def true_disturbance(cfg: Config, run: Run) -> np.ndarray:
+    """The lumped disturbance d* = x2' - g0 u of eq. (3) along a run, from the plant's state.
+
+    ``u`` here is the muscle pressure the plant actually has (equal to the command with an
+    ideal valve), so this is what the ESO's d_hat estimates.
+    """
+    p = cfg.plant
+    m = p.mass + p.load
+    b = np.where(run.xdot >= 0.0, p.b0i + p.b1i * run.pressure, p.b0d + p.b1d * run.pressure)
+    acc = (p.f0 + p.f1 * run.pressure - m * p.gravity - b * run.xdot - (p.k0 + p.k1 * run.pressure) * run.x) / m
+    return acc - cfg.controller.g0 * run.pressure
 
 
 def run_reference(cfg: Config, law: DiscreteLaw, duration: float) -> Run:

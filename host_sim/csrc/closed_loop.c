@@ -20,7 +20,8 @@ size_t closed_loop_state_floats(void)
 
 size_t closed_loop_run(const pma_plant_params_t *params, double dt, double x0, double p0,
                        const double *r, const double *r_dot, const double *r_ddot, size_t n,
-                       double *x_out, double *y_out, double *u_out, float *state_out)
+                       double *x_out, double *xdot_out, double *p_out, double *y_out,
+                       double *u_out, float *state_out)
 {
     pma_plant_t plant;
     CTRL_STATE_T st;
@@ -35,6 +36,8 @@ size_t closed_loop_run(const pma_plant_params_t *params, double dt, double x0, d
         const double y = pma_plant_measure(&plant);
         float u = 0.0f;
         x_out[k] = pma_plant_x(&plant);
+        xdot_out[k] = pma_plant_xdot(&plant);
+        p_out[k] = pma_plant_pressure(&plant);
         y_out[k] = y;
         if (state_out != NULL) {
             memcpy(&state_out[k * nstate], &st, sizeof st);

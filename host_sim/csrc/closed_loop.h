@@ -18,12 +18,14 @@
  * advance the plant one period holding u.  The controller is initialised with a first
  * measurement taken before period 0 (the same order as host_sim.simulate's Python loop).
  *
- * state_out may be NULL; otherwise it receives n * closed_loop_state_floats() floats.
+ * x_out, xdot_out, p_out record the plant's position, velocity and muscle pressure at the
+ * measurement. state_out may be NULL; otherwise it receives n * closed_loop_state_floats() floats.
  * x0 NaN starts the plant at the static equilibrium of p0.  Returns n.
  */
 size_t closed_loop_run(const pma_plant_params_t *params, double dt, double x0, double p0,
                        const double *r, const double *r_dot, const double *r_ddot, size_t n,
-                       double *x_out, double *y_out, double *u_out, float *state_out);
+                       double *x_out, double *xdot_out, double *p_out, double *y_out,
+                       double *u_out, float *state_out);
 
 /** Number of floats in the controller's state struct. */
 size_t closed_loop_state_floats(void);

@@ -1,0 +1,125 @@
+"""Figures of the experiments (matplotlib, non-interactive)."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+MM = 1e3
+
+
+def save(fig, path: Path) -> None:
+    # no timestamp in the PNG metadata, so the same run gives the same file
+    fig.savefig(path, dpi=110, metadata={"Software": None})
+    plt.close(fig)
+
+
+def observer(cfg, run, d_true):
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True, constrained_layout=True)
+    a1.plot(run.t, run.y * MM, label="measured position y", lw=1.2)
+    a1.plot(run.t, run.states["x1_hat"] * MM, "--", label="ESO estimate x1_hat", lw=1.0)
+    a1.set_ylabel("position (mm)")
+    a1.legend(loc="upper right")
+    a1.set_title("Fig. 1 analogue: extended state observer")
+    a2.plot(run.t, d_true, label="lumped disturbance d* (plant)", lw=1.2)
+    a2.plot(run.t, run.states["d_hat"], "--", label="ESO estimate d_hat", lw=1.0)
+    a2.set_ylabel("disturbance (m/s^2)")
+    a2.set_xlabel("time (s)")
+    a2.legend(loc="upper right")
+    return fig
+
+
+def tracking(cfg, run):
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True, constrained_layout=True)
+    a1.plot(run.t, run.r * MM, label="reference x1d", lw=1.2)
+    a1.plot(run.t, run.x * MM, "--", label="position x1 (ESO-STC)", lw=1.0)
+    a1.set_ylabel("position (mm)")
+    a1.legend(loc="upper right")
+    a1.set_title("Fig. 2 analogue: ESO-STC tracking")
+    a2.plot(run.t, (run.r - run.x) * MM, lw=1.0)
+    a2.set_ylabel("error x1d - x1 (mm)")
+    a2.set_xlabel("time (s)")
+    _zoom_error(a2, run, cfg)
+    return fig
+
+
+def _zoom_error(ax, run, cfg):
+    """Scale the error axis to the settled error (the start-up transient would hide it)."""
+    period = 1.0 / cfg.reference.frequency
+    sel = run.t >= min(period, run.t[-1] / 2)
+    lim = max(np.max(np.abs(run.r[sel] - run.x[sel])) * MM * 1.5, 1e-3)
+    ax.set_ylim(-lim, lim)
+    ax.text(0.01, 0.95, "axis scaled to the error after the first period", transform=ax.transAxes,
+            va="top", fontsize=8, color="0.4")
+
+
+def controllers(cfg, runs: dict):
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True, constrained_layout=True)
+    first = next(iter(runs.values()))
+    a1.plot(first.t, first.r * MM, "k", label="reference", lw=1.4)
+    for name, run in runs.items():
+        a1.plot(run.t, run.x * MM, "--", label=name, lw=1.0)
+        a2.plot(run.t, (run.r - run.x) * MM, label=name, lw=1.0)
+    a1.set_ylabel("position (mm)")
+    a1.legend(loc="upper right")
+    a1.set_title("Fig. 4 analogue: ESO-STC, STC and PID")
+    a2.set_ylabel("error (mm)")
+    a2.set_xlabel("time (s)")
+    a2.legend(loc="upper right")
+    _zoom_error(a2, max(runs.values(), key=lambda r: _settled(cfg, r)), cfg)
+    return fig
+
+
+def _settled(cfg, run):
+    sel = run.t >= min(1.0 / cfg.reference.frequency, run.t[-1] / 2)
+    return float(np.max(np.abs(run.r[sel] - run.x[sel])))
+
+
+def loads(cfg, runs: dict):
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True, constrained_layout=True)
+    first = next(iter(runs.values()))
+    a1.plot(first.t, first.r * MM, "k", label="reference", lw=1.4)
+    for name, run in runs.items():
+        a1.plot(run.t, run.x * MM, "--", label=f"load {name}", lw=1.0)
+        a2.plot(run.t, (run.r - run.x) * MM, label=f"load {name}", lw=1.0)
+    a1.set_ylabel("position (mm)")
+    a1.legend(loc="upper right")
+    a1.set_title("Fig. 5 analogue: ESO-STC under loads")
+    a2.set_ylabel("error (mm)")
+    a2.set_xlabel("time (s)")
+    a2.legend(loc="upper right")
+    _zoom_error(a2, max(runs.values(), key=lambda r: _settled(cfg, r)), cfg)
+    return fig
+
+
+def commands(cfg, runs: dict):
+    fig, ax = plt.subplots(1, 1, figsize=(8, 3.5), constrained_layout=True)
+    for name, run in runs.items():
+        ax.plot(run.t, run.u, label=name, lw=1.0)
+    ax.axhline(cfg.controller.u_min, color="0.5", lw=0.8, ls=":")
+    ax.axhline(cfg.controller.u_max, color="0.5", lw=0.8, ls=":")
+    ax.set_ylabel("valve command u (bar)")
+    ax.set_xlabel("time (s)")
+    ax.set_title("Valve command")
+    ax.legend(loc="upper right")
+    return fig
+
+
+def single(cfg, run, title: str):
+    fig, (a1, a2, a3) = plt.subplots(3, 1, figsize=(8, 7), sharex=True, constrained_layout=True)
+    a1.plot(run.t, run.r * MM, label="reference", lw=1.2)
+    a1.plot(run.t, run.x * MM, "--", label="position", lw=1.0)
+    a1.set_ylabel("position (mm)")
+    a1.legend(loc="upper right")
+    a1.set_title(title)
+    a2.plot(run.t, (run.r - run.x) * MM, lw=1.0)
+    a2.set_ylabel("error (mm)")
+    _zoom_error(a2, run, cfg)
+    a3.plot(run.t, run.u, lw=1.0)
+    a3.set_ylabel("command (bar)")
+    a3.set_xlabel("time (s)")
+    return fig
