@@ -2,14 +2,16 @@
  * @file fw_float.h
  * @brief Small float32 helpers shared by the firmware modules.
  *
- * The checks work on the IEEE-754 bit pattern, so they stay correct even if
- * a build accidentally enables value-unsafe optimisations (-ffast-math).
+ * IEEE-754 semantics are required: fw_float.c refuses to build with -ffast-math or
+ * -ffinite-math-only.
  */
 #ifndef FW_FLOAT_H
 #define FW_FLOAT_H
 
 #include <stdbool.h>
 
+/* MISRA 8.7 deviation (advisory): the functions below are this module's public API, called from
+   translation units outside the analysed set (application, tests, host simulator). */
 /**
  * @brief Tell whether a float is finite.
  * @param x any value.
@@ -19,7 +21,7 @@ bool fw_float_is_finite(float x);
 
 /**
  * @brief Absolute value.
- * @param x any value; NaN is returned as a NaN with the sign bit cleared.
+ * @param x any value; NaN is returned unchanged.
  * @return |x|.
  */
 float fw_float_abs(float x);

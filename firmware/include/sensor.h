@@ -25,12 +25,12 @@
 
 /** @name Sensor fault bits (sensor_result_t::faults) */
 /** @{ */
-#define SENSOR_FAULT_NONE         (0x00UL) /**< sample plausible */
-#define SENSOR_FAULT_COUNTS_RANGE (0x01UL) /**< raw counts outside [min_counts, max_counts] */
-#define SENSOR_FAULT_POS_RANGE    (0x02UL) /**< position outside [min_position_m, max_position_m] */
-#define SENSOR_FAULT_RATE         (0x04UL) /**< sample-to-sample change above max_rate * dt */
-#define SENSOR_FAULT_STUCK        (0x08UL) /**< stuck_samples identical consecutive samples */
-#define SENSOR_FAULT_NOT_INIT     (0x10UL) /**< NULL handle or sensor_init() not successful */
+#define SENSOR_FAULT_NONE         (0x00U) /**< sample plausible */
+#define SENSOR_FAULT_COUNTS_RANGE (0x01U) /**< raw counts outside [min_counts, max_counts] */
+#define SENSOR_FAULT_POS_RANGE    (0x02U) /**< position outside [min_position_m, max_position_m] */
+#define SENSOR_FAULT_RATE         (0x04U) /**< sample-to-sample change above max_rate * dt */
+#define SENSOR_FAULT_STUCK        (0x08U) /**< stuck_samples identical consecutive samples */
+#define SENSOR_FAULT_NOT_INIT     (0x10U) /**< NULL handle or sensor_init() not successful */
 /** @} */
 
 /** Largest supported ADC resolution in bits. */
@@ -74,6 +74,8 @@ typedef struct {
     uint32_t faults;     /**< SENSOR_FAULT_* bitmask, SENSOR_FAULT_NONE when plausible */
 } sensor_result_t;
 
+/* MISRA 8.7 deviation (advisory): the functions below are this module's public API, called from
+   translation units outside the analysed set (application, tests, host simulator). */
 /**
  * @brief Validate a configuration without touching any instance.
  * @param cfg configuration (may be NULL).

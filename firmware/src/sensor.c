@@ -93,9 +93,9 @@ uint16_t sensor_position_to_counts(const sensor_config_t *cfg, float position_m)
 
     if ((cfg != NULL) && sensor_bits_valid(cfg->adc_bits) && (cfg->gain_m_per_count != 0.0f) &&
         fw_float_is_finite(cfg->gain_m_per_count) && (position_m == position_m)) {
-        const float full = (float)sensor_full_scale(cfg->adc_bits);
+        const float full_scale = (float)sensor_full_scale(cfg->adc_bits);
         const float ideal = (position_m - cfg->offset_m) / cfg->gain_m_per_count;
-        const float limited = fw_float_clamp(ideal, 0.0f, full);
+        const float limited = fw_float_clamp(ideal, 0.0f, full_scale);
         const float rounded = limited + 0.5f;
         counts = (uint16_t)rounded;
     }

@@ -1,0 +1,131 @@
+# Firmware build.
+#   Host port (library for tests / host simulator):
+#     cmake -S firmware -B build-fw-host -DFIRMWARE_PORT=host [-DESOSTC_GENERATED_DIR=<dir>]
+#   STM32F405 (ELF + BIN + HEX + map):
+#     cmake -S firmware -B build-fw -DCMAKE_TOOLCHAIN_FILE=firmware/cmake/arm-none-eabi.cmake \
+#           -DFIRMWARE_PORT=stm32f405 -DESOSTC_GENERATED_DIR=<dir with esostc.h/esostc.c>
+cmake_minimum_required(VERSION 3.16)
+
+# CMake resolves a relative CMAKE_TOOLCHAIN_FILE against the build and source directories only;
+# also accept one relative to the invocation directory or to the repository root, so that
+# "-DCMAKE_TOOLCHAIN_FILE=firmware/cmake/arm-none-eabi.cmake" works from the repository root.
+if(CMAKE_TOOLCHAIN_FILE AND NOT IS_ABSOLUTE "${CMAKE_TOOLCHAIN_FILE}")
+    foreach(_fw_base "$ENV{PWD}" "${CMAKE_CURRENT_LIST_DIR}/.." "${CMAKE_CURRENT_LIST_DIR}")
+        if(_fw_base AND EXISTS "${_fw_base}/${CMAKE_TOOLCHAIN_FILE}")
+            get_filename_component(_fw_tc "${_fw_base}/${CMAKE_TOOLCHAIN_FILE}" ABSOLUTE)
+            set(CMAKE_TOOLCHAIN_FILE "${_fw_tc}" CACHE FILEPATH "Toolchain file" FORCE)
+            break()
+        endif()
+    endforeach()
+endif()
+
+project(esostc_firmware C)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+    set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
+endif()
+
+set(FIRMWARE_PORT "host" CACHE STRING "Hardware port: host or stm32f405")
+set_property(CACHE FIRMWARE_PORT PROPERTY STRINGS host stm32f405)
+set(ESOSTC_GENERATED_DIR "" CACHE PATH "Directory holding the generated esostc.h and esostc.c")
+option(FIRMWARE_HOST_SHARED "Host port: also build libesostc_fw_host.so (all modules, host HAL, controller) for FFI use" OFF)
+option(ESOSTC_GENERATED_STRICT "Compile the generated controller with the strict warning flags" ON)
+
+include(${CMAKE_CURRENT_LIST_DIR}/cmake/strict_flags.cmake)
+
+if(NOT FIRMWARE_PORT STREQUAL "host" AND NOT FIRMWARE_PORT STREQUAL "stm32f405")
+    message(FATAL_ERROR "FIRMWARE_PORT must be host or stm32f405, got '${FIRMWARE_PORT}'")
+endif()
+
+set(FW_DIR ${CMAKE_CURRENT_LIST_DIR})
+
+# ---- hardware-independent modules ----
+add_library(fw_modules STATIC
+    ${FW_DIR}/src/fw_float.c
+    ${FW_DIR}/src/sensor.c
+    ${FW_DIR}/src/valve.c
+    ${FW_DIR}/src/trajectory.c
+)
+target_include_directories(fw_modules PUBLIC ${FW_DIR}/include)
+target_compile_options(fw_modules PRIVATE ${FW_STRICT_C_FLAGS})
+if(NOT CMAKE_C_COMPILER_ID STREQUAL "MSVC")
+    find_library(FW_LIBM m)
+    if(FW_LIBM OR CMAKE_CROSSCOMPILING)
+        target_link_libraries(fw_modules PUBLIC m)
+    endif()
+endif()
+
+# ---- generated controller + control task ----
+set(FW_HAVE_CONTROLLER OFF)
+if(ESOSTC_GENERATED_DIR)
+    get_filename_component(ESOSTC_GENERATED_DIR_ABS "${ESOSTC_GENERATED_DIR}" ABSOLUTE
+                           BASE_DIR "${CMAKE_BINARY_DIR}")
+    if(NOT EXISTS "${ESOSTC_GENERATED_DIR_ABS}/esostc.h" OR NOT EXISTS "${ESOSTC_GENERATED_DIR_ABS}/esostc.c")
+        message(FATAL_ERROR "ESOSTC_GENERATED_DIR=${ESOSTC_GENERATED_DIR_ABS} lacks esostc.h/esostc.c")
+    endif()
+    add_library(esostc_generated STATIC ${ESOSTC_GENERATED_DIR_ABS}/esostc.c)
+    target_include_directories(esostc_generated PUBLIC ${ESOSTC_GENERATED_DIR_ABS})
+    if(ESOSTC_GENERATED_STRICT)
+        target_compile_options(esostc_generated PRIVATE ${FW_STRICT_C_FLAGS})
+    else()
+        target_compile_options(esostc_generated PRIVATE -std=c99 -Wno-error)
+    endif()
+    target_link_libraries(esostc_generated PUBLIC fw_modules)  # libm
+    set(FW_HAVE_CONTROLLER ON)
+endif()
+
+# ---- port ----
+if(FIRMWARE_PORT STREQUAL "host")
+    add_library(fw_hal_host STATIC ${FW_DIR}/ports/host/hal_host.c)
+    target_include_directories(fw_hal_host PUBLIC ${FW_DIR}/include ${FW_DIR}/ports/host)
+    target_compile_options(fw_hal_host PRIVATE ${FW_STRICT_C_FLAGS})
+    if(FW_HAVE_CONTROLLER)
+        add_library(fw_control STATIC ${FW_DIR}/src/control_task.c)
+        target_compile_options(fw_control PRIVATE ${FW_STRICT_C_FLAGS})
+        target_link_libraries(fw_control PUBLIC fw_modules esostc_generated fw_hal_host)
+        if(FIRMWARE_HOST_SHARED)
+            add_library(esostc_fw_host SHARED
+                ${FW_DIR}/src/fw_float.c ${FW_DIR}/src/sensor.c ${FW_DIR}/src/valve.c
+                ${FW_DIR}/src/trajectory.c ${FW_DIR}/src/control_task.c
+                ${FW_DIR}/ports/host/hal_host.c ${ESOSTC_GENERATED_DIR_ABS}/esostc.c)
+            target_include_directories(esostc_fw_host PUBLIC
+                ${FW_DIR}/include ${FW_DIR}/ports/host ${ESOSTC_GENERATED_DIR_ABS})
+            target_compile_options(esostc_fw_host PRIVATE ${FW_STRICT_C_FLAGS})
+            target_link_libraries(esostc_fw_host PRIVATE m)
+        endif()
+    else()
+        message(STATUS "ESOSTC_GENERATED_DIR not set: building modules and host HAL only")
+    endif()
+else()
+    if(NOT FW_HAVE_CONTROLLER)
+        message(FATAL_ERROR "FIRMWARE_PORT=stm32f405 needs -DESOSTC_GENERATED_DIR=<dir>")
+    endif()
+    if(NOT CMAKE_CROSSCOMPILING)
+        message(FATAL_ERROR "FIRMWARE_PORT=stm32f405 needs -DCMAKE_TOOLCHAIN_FILE=firmware/cmake/arm-none-eabi.cmake")
+    endif()
+    enable_language(ASM)
+    set(PORT_DIR ${FW_DIR}/ports/stm32f405)
+    set(FW_LINKER_SCRIPT ${PORT_DIR}/stm32f405.ld)
+    add_executable(esostc_fw
+        ${FW_DIR}/src/control_task.c
+        ${PORT_DIR}/hal_stm32f405.c
+        ${PORT_DIR}/startup_stm32f405.c
+        ${PORT_DIR}/hal_stm32f405_cpu.S
+        ${PORT_DIR}/main.c
+    )
+    set_target_properties(esostc_fw PROPERTIES SUFFIX ".elf" LINK_DEPENDS ${FW_LINKER_SCRIPT})
+    target_include_directories(esostc_fw PRIVATE ${FW_DIR}/include ${PORT_DIR})
+    target_compile_options(esostc_fw PRIVATE $<$<COMPILE_LANGUAGE:C>:${FW_STRICT_C_FLAGS}>)
+    target_link_libraries(esostc_fw PRIVATE fw_modules esostc_generated m)
+    target_link_options(esostc_fw PRIVATE
+        -T${FW_LINKER_SCRIPT}
+        -Wl,-Map=${CMAKE_CURRENT_BINARY_DIR}/esostc_fw.map
+        -Wl,--print-memory-usage)
+    add_custom_command(TARGET esostc_fw POST_BUILD
+        COMMAND ${CMAKE_OBJCOPY} -O binary $<TARGET_FILE:esostc_fw> ${CMAKE_CURRENT_BINARY_DIR}/esostc_fw.bin
+        COMMAND ${CMAKE_OBJCOPY} -O ihex   $<TARGET_FILE:esostc_fw> ${CMAKE_CURRENT_BINARY_DIR}/esostc_fw.hex
+        COMMAND ${CMAKE_SIZE} $<TARGET_FILE:esostc_fw>
+        BYPRODUCTS ${CMAKE_CURRENT_BINARY_DIR}/esostc_fw.bin ${CMAKE_CURRENT_BINARY_DIR}/esostc_fw.hex
+                   ${CMAKE_CURRENT_BINARY_DIR}/esostc_fw.map
+        COMMENT "objcopy: esostc_fw.bin / esostc_fw.hex")
+endif()

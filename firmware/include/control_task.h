@@ -1,0 +1,162 @@
+/**
+ * @file control_task.h
+ * @brief Periodic control step: sensor (via HAL) -> trajectory -> generated ESO-STC -> valve
+ *        -> HAL output, with fault latching and overrun detection.
+ *
+ * One control_task_step() per sample period, normally from the sample-timer interrupt:
+ *  1. re-entrancy guard: if a step is already running, the nested call latches
+ *     CONTROL_FAULT_REENTRY | CONTROL_FAULT_OVERRUN, writes the safe DAC value and returns;
+ *  2. cycle counter +1; ADC read; sensor conversion and checks; trajectory point;
+ *  3. if no fault is latched: (first step after init/clear: esostc_init(y)) esostc_step();
+ *     a non-finite u latches CONTROL_FAULT_CONTROLLER; valve_update(u) (clamp, slew, counts);
+ *  4. overrun check before the output: elapsed cycles since entry > cycle_budget (when
+ *     cycle_budget != 0) or hal_tick_overrun_pending() latches CONTROL_FAULT_OVERRUN;
+ *  5. output: the valve counts, or the safe (vent) counts if any fault is latched, so a fault
+ *     reaches the DAC within the period in which it is detected.
+ * Faults stay latched until control_task_fault_clear(). Time per step is bounded (no loops
+ * depend on data, no blocking; the ADC read has a bounded wait on hardware).
+ *
+ * Note: the generated controller clamps u to [u_min, u_max] and feeds that to its observer; the
+ * valve slew limit is applied after it, so keep slew_bar_per_s fast enough (or 0) for the
+ * observer's u to match the applied pressure.
+ */
+#ifndef CONTROL_TASK_H
+#define CONTROL_TASK_H
+
+#include <stdbool.h>
+#include <stdint.h>
+
+#include "esostc.h"
+#include "sensor.h"
+#include "trajectory.h"
+#include "valve.h"
+
+/** @name Fault codes (bitmask; control_task_faults(), control_task_first_fault()) */
+/** @{ */
+#define CONTROL_FAULT_NONE       (0x00U) /**< running normally */
+#define CONTROL_FAULT_SENSOR     (0x01U) /**< sensor check failed (details: control_task_sensor_faults()) */
+#define CONTROL_FAULT_ADC_READ   (0x02U) /**< hal_adc_read() failed */
+#define CONTROL_FAULT_CONTROLLER (0x04U) /**< non-finite controller output */
+#define CONTROL_FAULT_OVERRUN    (0x08U) /**< step exceeded its budget or the next tick was pending */
+#define CONTROL_FAULT_REENTRY    (0x10U) /**< step entered while the previous one was running */
+#define CONTROL_FAULT_VALVE      (0x20U) /**< valve driver refused the command */
+#define CONTROL_FAULT_NOT_INIT   (0x40U) /**< control_task_init() not successful */
+/** @} */
+
+/** Status of configuration calls. */
+typedef enum {
+    CONTROL_TASK_OK = 0,      /**< success */
+    CONTROL_TASK_ERR_NULL,    /**< NULL pointer */
+    CONTROL_TASK_ERR_CONFIG   /**< a sub-configuration was rejected */
+} control_task_status_t;
+
+/** Complete runtime configuration. */
+typedef struct {
+    sensor_config_t     sensor;        /**< position sensor */
+    valve_config_t      valve;         /**< pressure valve */
+    trajectory_config_t trajectory;    /**< reference */
+    uint32_t            cycle_budget;  /**< max hal_cycles_now() ticks from step entry to the
+                                            output write; 0 disables this check */
+    bool                disable_valve_on_fault; /**< also de-assert valve enable on a fault
+                                                     (false: keep the valve powered so it actively
+                                                     vents to 0 bar) */
+} control_task_config_t;
+
+/** Values of the last completed step, for telemetry/logging. */
+typedef struct {
+    float    y_m;        /**< measured position, m */
+    float    r_m;        /**< reference, m */
+    float    r_dot;      /**< reference velocity, m/s */
+    float    r_ddot;     /**< reference acceleration, m/s^2 */
+    float    u_bar;      /**< controller output, bar (0 when not run) */
+    float    applied_bar;/**< pressure actually commanded after clamp/slew (0 in safe state) */
+    uint16_t adc_counts; /**< raw ADC counts */
+    uint16_t dac_counts; /**< DAC counts written */
+} control_task_telemetry_t;
+
+/** Task instance (statically allocated; treat members as private, use the accessors). */
+typedef struct {
+    control_task_config_t    cfg;          /**< accepted configuration */
+    sensor_t                 sensor;       /**< sensor instance */
+    valve_t                  valve;        /**< valve instance */
+    trajectory_t             traj;         /**< reference instance */
+    esostc_state_t           ctrl;         /**< generated controller state */
+    control_task_telemetry_t tm;           /**< last step */
+    uint32_t                 cycle_count;  /**< steps started (wraps) */
+    uint32_t                 faults;       /**< latched CONTROL_FAULT_* bits */
+    uint32_t                 first_fault;  /**< bits latched by the first faulty step */
+    uint32_t                 fault_cycle;  /**< cycle_count of that step */
+    uint32_t                 sensor_faults;/**< SENSOR_FAULT_* bits latched */
+    uint32_t                 overrun_count;/**< number of overruns detected (saturating) */
+    uint32_t                 last_exec_cycles; /**< cycles from entry to output, last step */
+    uint32_t                 max_exec_cycles;  /**< maximum of last_exec_cycles */
+    volatile bool            in_step;      /**< re-entrancy flag */
+    bool                     ctrl_needs_init; /**< run esostc_init() on the next good sample */
+    bool                     initialised;  /**< true after a successful control_task_init() */
+} control_task_t;
+
+/* MISRA 8.7 deviation (advisory): the functions below are this module's public API, called from
+   translation units outside the analysed set (application, tests, host simulator). */
+/**
+ * @brief Validate and apply the configuration, put the valve in the vented state
+ *        (DAC = safe counts, valve enabled) and arm the task. Does not read the ADC: the
+ *        controller observer is initialised at the first measured position.
+ * @param task instance (not NULL).
+ * @param cfg  configuration (not NULL; every sub-configuration must be valid; when the generated
+ *             esostc.h defines ESOSTC_SAMPLE_TIME_S, every dt_s must equal it (relative 1e-6), and
+ *             when it defines ESOSTC_U_MIN/ESOSTC_U_MAX, [p_min_bar, p_max_bar] must contain them).
+ * @return CONTROL_TASK_OK, or an error: the task then stays in CONTROL_FAULT_NOT_INIT and every
+ *         step writes DAC 0 and disables the valve.
+ */
+control_task_status_t control_task_init(control_task_t *task, const control_task_config_t *cfg);
+
+/**
+ * @brief One control period (see file comment). Bounded time, never blocks.
+ * @param task instance; NULL is ignored; uninitialised -> DAC 0 and valve disabled.
+ */
+void control_task_step(control_task_t *task);
+
+/**
+ * @brief Clear every latched fault (task, valve), forget the sensor history, and re-initialise
+ *        the controller observer at the next measured position. Runs with interrupts disabled.
+ *        If the fault is still present it latches again on the next step.
+ * @param task instance (not NULL, initialised).
+ * @return CONTROL_TASK_OK, CONTROL_TASK_ERR_NULL, or CONTROL_TASK_ERR_CONFIG if not initialised.
+ */
+control_task_status_t control_task_fault_clear(control_task_t *task);
+
+/** @brief Latched CONTROL_FAULT_* bits. @param task instance (NULL: CONTROL_FAULT_NOT_INIT). @return bits. */
+uint32_t control_task_faults(const control_task_t *task);
+
+/** @brief Bits latched by the first faulty step since init/clear. @param task instance. @return bits. */
+uint32_t control_task_first_fault(const control_task_t *task);
+
+/** @brief Cycle count of the first faulty step. @param task instance (NULL: 0). @return count. */
+uint32_t control_task_fault_cycle(const control_task_t *task);
+
+/** @brief Latched SENSOR_FAULT_* bits. @param task instance (NULL: 0). @return bits. */
+uint32_t control_task_sensor_faults(const control_task_t *task);
+
+/** @brief Number of steps started since init (wraps at 2^32). @param task instance (NULL: 0). @return count. */
+uint32_t control_task_cycle_count(const control_task_t *task);
+
+/** @brief Overrun flag (latched with CONTROL_FAULT_OVERRUN). @param task instance (NULL: false). @return flag. */
+bool control_task_overrun(const control_task_t *task);
+
+/** @brief Number of overruns detected (saturating). @param task instance (NULL: 0). @return count. */
+uint32_t control_task_overrun_count(const control_task_t *task);
+
+/** @brief Largest measured step time, hal_cycles_now() ticks. @param task instance (NULL: 0). @return cycles. */
+uint32_t control_task_max_exec_cycles(const control_task_t *task);
+
+/** @brief True when the output is held in the safe state. @param task instance (NULL: true). @return flag. */
+bool control_task_is_safe(const control_task_t *task);
+
+/**
+ * @brief Copy of the last step's values.
+ * @param task instance (NULL returns all zeros).
+ * @return telemetry.
+ */
+control_task_telemetry_t control_task_telemetry(const control_task_t *task);
+
+#endif /* CONTROL_TASK_H */

@@ -1,0 +1,23 @@
+#!/bin/sh
+# MISRA C:2012 check (cppcheck misra addon) of the firmware sources, one run per port
+# (the ports define the same HAL functions, so they must not be analysed together).
+# Usage: firmware/misra_check.sh <dir with esostc.h>   (the generated controller header)
+# Exit status non-zero when any finding is reported. Findings that are deviations are
+# suppressed inline (with the reason) or by cppcheck-suppressions.txt; see MISRA_DEVIATIONS.md.
+set -eu
+here=$(cd "$(dirname "$0")" && pwd)
+gen=${1:?usage: misra_check.sh <ESOSTC_GENERATED_DIR>}
+status=0
+for port in host stm32f405; do
+    for plat in native unix32; do
+        out=$(cppcheck --addon=misra --std=c99 --enable=style,warning,performance,portability \
+              --platform="$plat" --inline-suppr --suppressions-list="$here/cppcheck-suppressions.txt" \
+              --error-exitcode=1 -q -I"$here/include" -I"$here/ports/$port" -I"$gen" \
+              "$here/src" "$here/ports/$port" "$here/include" 2>&1) || status=1
+        if [ -n "$out" ]; then
+            echo "== $port ($plat)"; echo "$out"; status=1
+        fi
+    done
+done
+[ "$status" -eq 0 ] && echo "misra_check: no findings (host, stm32f405; native and 32-bit platforms)"
+exit "$status"

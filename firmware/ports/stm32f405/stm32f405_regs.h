@@ -1,0 +1,155 @@
+/**
+ * @file stm32f405_regs.h
+ * @brief The few STM32F405 / Cortex-M4 register addresses and bits this port uses.
+ *
+ * Addresses and bit positions are taken from the STM32F405/415 reference manual RM0090
+ * (register names as in its memory map and register description chapters) and, for core
+ * registers (SCB, NVIC, DWT), from the ARMv7-M architecture reference manual. No vendor header
+ * is used. Access goes through stm32_reg_*() only (one place for the integer-to-pointer cast).
+ */
+#ifndef STM32F405_REGS_H
+#define STM32F405_REGS_H
+
+#include <stdint.h>
+
+/* ---- base addresses (RM0090 memory map) ---- */
+#define STM32_TIM2_BASE   (0x40000000U) /**< APB1 */
+#define STM32_PWR_BASE    (0x40007000U) /**< APB1 */
+#define STM32_DAC_BASE    (0x40007400U) /**< APB1 */
+#define STM32_ADC1_BASE   (0x40012000U) /**< APB2 */
+#define STM32_ADC_COMMON  (0x40012300U) /**< APB2, common registers of ADC1..3 */
+#define STM32_GPIOA_BASE  (0x40020000U) /**< AHB1 */
+#define STM32_RCC_BASE    (0x40023800U) /**< AHB1 */
+#define STM32_FLASH_BASE  (0x40023C00U) /**< AHB1, flash interface registers */
+
+/* ---- RCC (RM0090 section "Reset and clock control") ---- */
+#define RCC_CR         (STM32_RCC_BASE + 0x00U)
+#define RCC_PLLCFGR    (STM32_RCC_BASE + 0x04U)
+#define RCC_CFGR       (STM32_RCC_BASE + 0x08U)
+#define RCC_AHB1ENR    (STM32_RCC_BASE + 0x30U)
+#define RCC_APB1ENR    (STM32_RCC_BASE + 0x40U)
+#define RCC_APB2ENR    (STM32_RCC_BASE + 0x44U)
+#define RCC_CR_HSION        ((uint32_t)1U << 0U)
+#define RCC_CR_HSIRDY       ((uint32_t)1U << 1U)
+#define RCC_CR_PLLON        ((uint32_t)1U << 24U)
+#define RCC_CR_PLLRDY       ((uint32_t)1U << 25U)
+#define RCC_PLLCFGR_PLLM_POS (0U)   /**< PLLM[5:0] input divider */
+#define RCC_PLLCFGR_PLLN_POS (6U)   /**< PLLN[14:6] VCO multiplier */
+#define RCC_PLLCFGR_PLLP_POS (16U)  /**< PLLP[17:16]: 0 = /2 */
+#define RCC_PLLCFGR_PLLQ_POS (24U)  /**< PLLQ[27:24] USB/SDIO divider */
+#define RCC_CFGR_SW_MASK     ((uint32_t)3U << 0U)
+#define RCC_CFGR_SW_PLL      ((uint32_t)2U << 0U)
+#define RCC_CFGR_SWS_MASK    ((uint32_t)3U << 2U)
+#define RCC_CFGR_SWS_PLL     ((uint32_t)2U << 2U)
+#define RCC_CFGR_PPRE1_DIV4  ((uint32_t)5U << 10U) /**< APB1 = HCLK / 4 */
+#define RCC_CFGR_PPRE2_DIV2  ((uint32_t)4U << 13U) /**< APB2 = HCLK / 2 */
+#define RCC_CFGR_PRE_MASK    (((uint32_t)0xFU << 4U) | ((uint32_t)7U << 10U) | ((uint32_t)7U << 13U)) /**< HPRE, PPRE1, PPRE2 */
+#define RCC_AHB1ENR_GPIOAEN  ((uint32_t)1U << 0U)
+#define RCC_APB1ENR_TIM2EN   ((uint32_t)1U << 0U)
+#define RCC_APB1ENR_PWREN    ((uint32_t)1U << 28U)
+#define RCC_APB1ENR_DACEN    ((uint32_t)1U << 29U)
+#define RCC_APB2ENR_ADC1EN   ((uint32_t)1U << 8U)
+
+/* ---- PWR ---- */
+#define PWR_CR         (STM32_PWR_BASE + 0x00U)
+#define PWR_CR_VOS     ((uint32_t)1U << 14U) /**< regulator scale 1 (needed for 168 MHz) */
+
+/* ---- Flash interface ---- */
+#define FLASH_ACR          (STM32_FLASH_BASE + 0x00U)
+#define FLASH_ACR_LATENCY_5WS ((uint32_t)5U << 0U) /**< 5 wait states: 150..168 MHz at 2.7..3.6 V */
+#define FLASH_ACR_PRFTEN   ((uint32_t)1U << 8U)
+#define FLASH_ACR_ICEN     ((uint32_t)1U << 9U)
+#define FLASH_ACR_DCEN     ((uint32_t)1U << 10U)
+
+/* ---- GPIOA ---- */
+#define GPIOA_MODER    (STM32_GPIOA_BASE + 0x00U)
+#define GPIOA_OTYPER   (STM32_GPIOA_BASE + 0x04U)
+#define GPIOA_BSRR     (STM32_GPIOA_BASE + 0x18U)
+#define GPIOA_MODER_PA0_ANALOG ((uint32_t)3U << 0U)   /**< PA0 = ADC123_IN0, position sensor */
+#define GPIOA_MODER_PA4_ANALOG ((uint32_t)3U << 8U)   /**< PA4 = DAC_OUT1, valve setpoint */
+#define GPIOA_MODER_PA8_MASK   ((uint32_t)3U << 16U)
+#define GPIOA_MODER_PA8_OUTPUT ((uint32_t)1U << 16U)  /**< PA8 = valve enable, push-pull output */
+#define GPIOA_OTYPER_PA8       ((uint32_t)1U << 8U)
+#define GPIOA_BSRR_PA8_SET     ((uint32_t)1U << 8U)
+#define GPIOA_BSRR_PA8_RESET   ((uint32_t)1U << 24U)
+
+/* ---- TIM2 (32-bit general-purpose timer) ---- */
+#define TIM2_CR1       (STM32_TIM2_BASE + 0x00U)
+#define TIM2_DIER      (STM32_TIM2_BASE + 0x0CU)
+#define TIM2_SR        (STM32_TIM2_BASE + 0x10U)
+#define TIM2_EGR       (STM32_TIM2_BASE + 0x14U)
+#define TIM2_CNT       (STM32_TIM2_BASE + 0x24U)
+#define TIM2_PSC       (STM32_TIM2_BASE + 0x28U)
+#define TIM2_ARR       (STM32_TIM2_BASE + 0x2CU)
+#define TIM_CR1_CEN    ((uint32_t)1U << 0U)
+#define TIM_CR1_ARPE   ((uint32_t)1U << 7U)
+#define TIM_DIER_UIE   ((uint32_t)1U << 0U)
+#define TIM_SR_UIF     ((uint32_t)1U << 0U)  /**< rc_w0: write 0 clears, 1 has no effect */
+#define TIM_EGR_UG     ((uint32_t)1U << 0U)
+#define TIM2_IRQN      (28U)        /**< TIM2 global interrupt position in the vector table */
+
+/* ---- ADC1 ---- */
+#define ADC1_SR        (STM32_ADC1_BASE + 0x00U)
+#define ADC1_CR1       (STM32_ADC1_BASE + 0x04U)
+#define ADC1_CR2       (STM32_ADC1_BASE + 0x08U)
+#define ADC1_SMPR2     (STM32_ADC1_BASE + 0x10U)
+#define ADC1_SQR1      (STM32_ADC1_BASE + 0x2CU)
+#define ADC1_SQR3      (STM32_ADC1_BASE + 0x34U)
+#define ADC1_DR        (STM32_ADC1_BASE + 0x4CU)
+#define ADC_CCR        (STM32_ADC_COMMON + 0x04U)
+#define ADC_SR_EOC     ((uint32_t)1U << 1U)
+#define ADC_CR2_ADON   ((uint32_t)1U << 0U)
+#define ADC_CR2_ALIGN  ((uint32_t)1U << 11U)  /**< left-aligned data */
+#define ADC_CR2_SWSTART ((uint32_t)1U << 30U)
+#define ADC_SMPR2_SMP0_56 ((uint32_t)3U << 0U) /**< channel 0 sample time 56 cycles */
+#define ADC_CCR_ADCPRE_DIV4 ((uint32_t)1U << 16U) /**< ADCCLK = PCLK2 / 4 = 21 MHz */
+
+/* ---- DAC ---- */
+#define DAC_CR         (STM32_DAC_BASE + 0x00U)
+#define DAC_DHR12R1    (STM32_DAC_BASE + 0x08U)
+#define DAC_CR_EN1     ((uint32_t)1U << 0U)
+#define DAC_DHR12_MASK (0x0FFFU)
+
+/* ---- Cortex-M4 core ---- */
+#define SCB_CPACR      (0xE000ED88U) /**< coprocessor access control */
+#define SCB_CPACR_CP10_CP11_FULL ((uint32_t)0xFU << 20U)
+#define NVIC_ISER0     (0xE000E100U)
+#define NVIC_IPR_BASE  (0xE000E400U) /**< 8-bit priority fields, 4 per word */
+#define DEMCR          (0xE000EDFCU)
+#define DEMCR_TRCENA   ((uint32_t)1U << 24U)
+#define DWT_CTRL       (0xE0001000U)
+#define DWT_CYCCNT     (0xE0001004U)
+#define DWT_CTRL_CYCCNTENA ((uint32_t)1U << 0U)
+
+/**
+ * @brief Read a 32-bit memory-mapped register.
+ * @param addr register address (one of the macros above).
+ * @return value.
+ */
+uint32_t stm32_reg_read(uint32_t addr);
+
+/**
+ * @brief Write a 32-bit memory-mapped register.
+ * @param addr register address.
+ * @param value value.
+ */
+void stm32_reg_write(uint32_t addr, uint32_t value);
+
+/**
+ * @brief Read-modify-write: reg = (reg & ~clear) | set.
+ * @param addr  register address.
+ * @param clear bits to clear.
+ * @param set   bits to set (after clearing).
+ */
+void stm32_reg_modify(uint32_t addr, uint32_t clear, uint32_t set);
+
+/** @brief Data and instruction synchronisation barrier (DSB; ISB), in hal_stm32f405_cpu.S. */
+void stm32_barrier(void);
+
+/** @brief Put the valve in the vented state directly (DAC 0); used by fault handlers. */
+void hal_stm32f405_emergency_vent(void);
+
+/** @brief TIM2 update interrupt handler (vector table entry). */
+void TIM2_IRQHandler(void);
+
+#endif /* STM32F405_REGS_H */

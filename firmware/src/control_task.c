@@ -1,0 +1,294 @@
+/**
+ * @file control_task.c
+ * @brief Periodic control step, see control_task.h.
+ */
+#include "control_task.h"
+
+#include <stddef.h>
+
+#include "fw_float.h"
+#include "hal.h"
+
+/**
+ * When the generated header publishes its sample period and output range, refuse a runtime
+ * configuration that disagrees: a different period breaks the discretised observer, and a valve
+ * range narrower than [u_min, u_max] would make the applied pressure differ from the u the
+ * observer is fed.
+ */
+static bool control_task_matches_controller(const control_task_config_t *cfg)
+{
+    bool ok = (cfg != NULL); /* also keeps cfg used when the header publishes no constants */
+#if defined(ESOSTC_SAMPLE_TIME_S)
+    {
+        const float ts = ESOSTC_SAMPLE_TIME_S;
+        const float tol = ts * 1.0e-6f;
+        ok = ok && (fw_float_abs(cfg->sensor.dt_s - ts) <= tol) && (fw_float_abs(cfg->valve.dt_s - ts) <= tol) &&
+             (fw_float_abs(cfg->trajectory.dt_s - ts) <= tol);
+    }
+#endif
+#if defined(ESOSTC_U_MIN) && defined(ESOSTC_U_MAX)
+    ok = ok && (cfg->valve.p_min_bar <= ESOSTC_U_MIN) && (cfg->valve.p_max_bar >= ESOSTC_U_MAX);
+#endif
+    return ok;
+}
+
+static void control_task_latch(control_task_t *task, uint32_t bits)
+{
+    if (bits != CONTROL_FAULT_NONE) {
+        if (task->faults == CONTROL_FAULT_NONE) {
+            task->first_fault = bits;
+            task->fault_cycle = task->cycle_count;
+        } else if (task->fault_cycle == task->cycle_count) {
+            task->first_fault |= bits; /* several faults found in the first faulty step */
+        } else {
+            /* later fault: recorded in task->faults only */
+        }
+        task->faults |= bits;
+    }
+}
+
+static void control_task_count_overrun(control_task_t *task)
+{
+    if (task->overrun_count < UINT32_MAX) {
+        task->overrun_count++;
+    }
+}
+
+/** Write the output: the valve counts, or the safe counts when a fault is latched. */
+static void control_task_output(control_task_t *task, uint16_t counts)
+{
+    uint16_t out = counts;
+    if (task->faults != CONTROL_FAULT_NONE) {
+        out = valve_enter_safe_state(&task->valve, VALVE_FAULT_EXTERNAL);
+        if (task->cfg.disable_valve_on_fault) {
+            hal_valve_enable(false);
+        }
+    }
+    hal_dac_write(out);
+    task->tm.dac_counts = out;
+    task->tm.applied_bar = valve_applied_bar(&task->valve);
+}
+
+/** Controller and valve for one good sample; returns the DAC counts to write. */
+static uint16_t control_task_control(control_task_t *task, float y, const trajectory_point_t *ref)
+{
+    uint16_t counts = valve_safe_counts(&task->valve);
+    float u = 0.0f;
+
+    if (task->ctrl_needs_init) {
+        esostc_init(&task->ctrl, y);
+        task->ctrl_needs_init = false;
+    }
+    u = esostc_step(&task->ctrl, y, ref->x, ref->x_dot, ref->x_ddot);
+    task->tm.u_bar = u;
+    if (!fw_float_is_finite(u)) {
+        control_task_latch(task, CONTROL_FAULT_CONTROLLER);
+    } else {
+        counts = valve_update(&task->valve, u);
+        if (valve_is_latched(&task->valve)) {
+            control_task_latch(task, CONTROL_FAULT_VALVE);
+        }
+    }
+    return counts;
+}
+
+/** Body of one step, called with the re-entrancy flag set. */
+static void control_task_run(control_task_t *task, uint32_t t_entry)
+{
+    uint16_t adc = 0U;
+    uint16_t dac = valve_safe_counts(&task->valve);
+    uint32_t elapsed = 0U;
+    bool late = false;
+    const bool read_ok = hal_adc_read(&adc);
+    sensor_result_t meas = { 0.0f, adc, SENSOR_FAULT_NONE };
+
+    task->cycle_count++;
+    if (read_ok) {
+        meas = sensor_convert(&task->sensor, adc);
+        if (meas.faults != SENSOR_FAULT_NONE) {
+            task->sensor_faults |= meas.faults;
+            control_task_latch(task, CONTROL_FAULT_SENSOR);
+        }
+    } else {
+        control_task_latch(task, CONTROL_FAULT_ADC_READ);
+    }
+    const trajectory_point_t ref = trajectory_step(&task->traj);
+
+    task->tm.adc_counts = adc;
+    task->tm.y_m = meas.position_m;
+    task->tm.r_m = ref.x;
+    task->tm.r_dot = ref.x_dot;
+    task->tm.r_ddot = ref.x_ddot;
+    task->tm.u_bar = 0.0f;
+
+    if (task->faults == CONTROL_FAULT_NONE) {
+        dac = control_task_control(task, meas.position_m, &ref);
+    }
+
+    elapsed = hal_cycles_now() - t_entry; /* modulo 2^32: valid across one wrap */
+    task->last_exec_cycles = elapsed;
+    if (elapsed > task->max_exec_cycles) {
+        task->max_exec_cycles = elapsed;
+    }
+    late = hal_tick_overrun_pending();
+    if ((task->cfg.cycle_budget != 0U) && (elapsed > task->cfg.cycle_budget)) {
+        late = true;
+    }
+    if (late) {
+        control_task_count_overrun(task);
+        control_task_latch(task, CONTROL_FAULT_OVERRUN);
+    }
+    control_task_output(task, dac);
+}
+
+void control_task_step(control_task_t *task)
+{
+    if (task != NULL) {
+        const uint32_t t_entry = hal_cycles_now();
+        if (!task->initialised) {
+            hal_dac_write(0U);
+            hal_valve_enable(false);
+        } else {
+            /* test-and-set of the re-entrancy flag must not be split by an interrupt */
+            const uint32_t irq = hal_irq_save_disable();
+            const bool busy = task->in_step;
+            task->in_step = true;
+            hal_irq_restore(irq);
+
+            if (busy) {
+                /* nested call: the outer step is still running; do not touch its state
+                   beyond latching, and vent at once (the outer step will output safe too) */
+                control_task_count_overrun(task);
+                control_task_latch(task, CONTROL_FAULT_REENTRY | CONTROL_FAULT_OVERRUN);
+                control_task_output(task, valve_safe_counts(&task->valve));
+            } else {
+                control_task_run(task, t_entry);
+                task->in_step = false;
+            }
+        }
+    }
+}
+
+control_task_status_t control_task_init(control_task_t *task, const control_task_config_t *cfg)
+{
+    control_task_status_t st = CONTROL_TASK_ERR_NULL;
+
+    if (task != NULL) {
+        const control_task_telemetry_t tm0 = { 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0U, 0U };
+        task->initialised = false;
+        task->in_step = false;
+        task->ctrl_needs_init = true;
+        task->tm = tm0;
+        task->cycle_count = 0U;
+        task->faults = CONTROL_FAULT_NOT_INIT;
+        task->first_fault = CONTROL_FAULT_NOT_INIT;
+        task->fault_cycle = 0U;
+        task->sensor_faults = SENSOR_FAULT_NONE;
+        task->overrun_count = 0U;
+        task->last_exec_cycles = 0U;
+        task->max_exec_cycles = 0U;
+        esostc_init(&task->ctrl, 0.0f);
+
+        if (cfg != NULL) {
+            const sensor_status_t s_st = sensor_init(&task->sensor, &cfg->sensor);
+            const valve_status_t v_st = valve_init(&task->valve, &cfg->valve);
+            const trajectory_status_t t_st = trajectory_init(&task->traj, &cfg->trajectory);
+            if ((s_st == SENSOR_OK) && (v_st == VALVE_OK) && (t_st == TRAJECTORY_OK) &&
+                control_task_matches_controller(cfg)) {
+                task->cfg = *cfg;
+                task->faults = CONTROL_FAULT_NONE;
+                task->first_fault = CONTROL_FAULT_NONE;
+                task->initialised = true;
+                st = CONTROL_TASK_OK;
+            } else {
+                st = CONTROL_TASK_ERR_CONFIG;
+            }
+        }
+        if (task->initialised) {
+            hal_dac_write(valve_safe_counts(&task->valve));
+            task->tm.dac_counts = valve_safe_counts(&task->valve);
+            hal_valve_enable(true);
+        } else {
+            hal_dac_write(0U);
+            hal_valve_enable(false);
+        }
+    }
+    return st;
+}
+
+control_task_status_t control_task_fault_clear(control_task_t *task)
+{
+    control_task_status_t st = CONTROL_TASK_ERR_NULL;
+    if (task != NULL) {
+        if (!task->initialised) {
+            st = CONTROL_TASK_ERR_CONFIG;
+        } else {
+            const uint32_t irq = hal_irq_save_disable();
+            task->faults = CONTROL_FAULT_NONE;
+            task->first_fault = CONTROL_FAULT_NONE;
+            task->fault_cycle = 0U;
+            task->sensor_faults = SENSOR_FAULT_NONE;
+            task->ctrl_needs_init = true;
+            sensor_reset(&task->sensor);
+            valve_fault_clear(&task->valve);
+            hal_valve_enable(true);
+            hal_irq_restore(irq);
+            st = CONTROL_TASK_OK;
+        }
+    }
+    return st;
+}
+
+uint32_t control_task_faults(const control_task_t *task)
+{
+    return (task != NULL) ? task->faults : CONTROL_FAULT_NOT_INIT;
+}
+
+uint32_t control_task_first_fault(const control_task_t *task)
+{
+    return (task != NULL) ? task->first_fault : CONTROL_FAULT_NOT_INIT;
+}
+
+uint32_t control_task_fault_cycle(const control_task_t *task)
+{
+    return (task != NULL) ? task->fault_cycle : 0U;
+}
+
+uint32_t control_task_sensor_faults(const control_task_t *task)
+{
+    return (task != NULL) ? task->sensor_faults : SENSOR_FAULT_NONE;
+}
+
+uint32_t control_task_cycle_count(const control_task_t *task)
+{
+    return (task != NULL) ? task->cycle_count : 0U;
+}
+
+bool control_task_overrun(const control_task_t *task)
+{
+    return (task != NULL) && ((task->faults & CONTROL_FAULT_OVERRUN) != 0U);
+}
+
+uint32_t control_task_overrun_count(const control_task_t *task)
+{
+    return (task != NULL) ? task->overrun_count : 0U;
+}
+
+uint32_t control_task_max_exec_cycles(const control_task_t *task)
+{
+    return (task != NULL) ? task->max_exec_cycles : 0U;
+}
+
+bool control_task_is_safe(const control_task_t *task)
+{
+    return (task == NULL) || (task->faults != CONTROL_FAULT_NONE);
+}
+
+control_task_telemetry_t control_task_telemetry(const control_task_t *task)
+{
+    control_task_telemetry_t tm = { 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0U, 0U };
+    if (task != NULL) {
+        tm = task->tm;
+    }
+    return tm;
+}

@@ -1,0 +1,31 @@
+/**
+ * @file esostc.h (test double)
+ * @brief Same API as the generated controller header; implemented by esostc_fake.c for the
+ *        control_task unit tests. The real header comes from ESOSTC_GENERATED_DIR.
+ */
+#ifndef ESOSTC_H
+#define ESOSTC_H
+
+/** Sample period and output range, as the generated header publishes them. */
+#define ESOSTC_SAMPLE_TIME_S (0.001f)
+#define ESOSTC_U_MIN (0.0f)
+#define ESOSTC_U_MAX (6.0f)
+
+/** Controller state (opaque to the firmware). */
+typedef struct {
+    float x1_hat; /**< position estimate */
+    float x2_hat; /**< velocity estimate */
+    float d_hat;  /**< disturbance estimate */
+    float v;      /**< super-twisting integral */
+} esostc_state_t;
+
+/** @brief Start the observer at y0, at rest. @param st state. @param y0 position, m. */
+void esostc_init(esostc_state_t *st, float y0);
+
+/**
+ * @brief One controller step.
+ * @return u, bar (programmable in the fake).
+ */
+float esostc_step(esostc_state_t *st, float y, float r, float r_dot, float r_ddot);
+
+#endif /* ESOSTC_H */
