@@ -24,7 +24,7 @@ C_KEYWORDS = frozenset(
 )
 PREFIX_MAX_LEN = 24  # keeps every emitted identifier within C99's 31 significant characters
 DISCRETIZATIONS = ("zoh", "euler", "tustin")
-NUMBER_FORMATS = ("float32",)
+NUMBER_FORMATS = ("auto", "float32", "fixed")
 
 
 class ConfigError(Exception):
@@ -53,7 +53,14 @@ class ControllerConfig:
     discretization: str = "zoh"   # zoh | euler | tustin (the observer); the STC integral is Euler
     stability_margin: float = 1e-3  # required: spectral radius of the discrete observer <= 1 - margin
     prefix: str = "esostc"        # C identifier prefix of every emitted symbol
-    number_format: str = "float32"
+    number_format: str = "auto"   # auto (the target's default; float32 without a target) | float32 | fixed
+
+
+@dataclass(frozen=True)
+class TargetConfig:
+    """The MCU the code is for (see codegen/targets.py); empty: portable C, host only."""
+
+    name: str = ""
 
 
 @dataclass(frozen=True)
@@ -148,6 +155,7 @@ class Config:
     reference: ReferenceConfig = field(default_factory=ReferenceConfig)
     plant: PlantConfig = field(default_factory=PlantConfig)
     verify: VerifyConfig = field(default_factory=VerifyConfig)
+    target: TargetConfig = field(default_factory=TargetConfig)
     source: str = ""  # path the config was read from (not part of the hash)
 
     def codegen_hash(self, kind: str = "eso-stc") -> str:
@@ -156,7 +164,13 @@ class Config:
             "kind": kind,
             "controller": dataclasses.asdict(self.controller),
             "ranges": dataclasses.asdict(self.ranges),
+            "target": dataclasses.asdict(self.target),
         }
+        from .targets import resolve_number_format
+        if resolve_number_format(self.controller.number_format, self.target.name or None) == "fixed":
+            # fixed-point ranges are widened by a closed-loop simulation of the plant
+            payload["plant"] = dataclasses.asdict(self.plant)
+            payload["verify_duration"] = self.verify.duration
         if kind == "stc":
             payload["stc"] = dataclasses.asdict(self.stc)
         elif kind == "pid":
@@ -173,6 +187,7 @@ SECTIONS = {
     "reference": ReferenceConfig,
     "plant": PlantConfig,
     "verify": VerifyConfig,
+    "target": TargetConfig,
 }
 
 
@@ -286,6 +301,11 @@ def _validate(cfg: Config) -> None:
         raise ConfigError("plant.sensor_bits", f"must be in 1..32, got {p.sensor_bits}")
     if not 1 <= p.substeps <= 10000:
         raise ConfigError("plant.substeps", f"must be in 1..10000, got {p.substeps}")
+
+    if cfg.target.name:
+        from .targets import TARGETS
+        if cfg.target.name not in TARGETS:
+            raise ConfigError("target.name", f"{cfg.target.name!r} is not one of {', '.join(TARGETS)}")
 
     v = cfg.verify
     if not 100 <= v.vectors <= 10_000_000:

@@ -76,14 +76,71 @@ def render_controller(law: DiscreteLaw) -> tuple[GeneratedFile, GeneratedFile]:
         "summary": law.summary,
         "unused_inputs": [i.name for i in law.inputs if i.name not in used],
     }
-    method_note = law.method_note
+    return _with_provenance(env, law, ctx, law.method_note, float32.NAME,
+                            (("controller.h.j2", f"{law.title}: interface"),
+                             ("controller.c.j2", f"{law.title}: step")))
+
+
+def render_fixed(plan) -> tuple[GeneratedFile, GeneratedFile]:
+    """Header and source of the integer-only (Q-format) build of one controller."""
+    from .formats import fixed
+    from .printer import FixedPrinter, _int_literal
+
+    law = plan.law
+    env = _environment()
+    pr = FixedPrinter(plan, law.prefix)
+    frac, rng = plan.frac, plan.ranges
+    used = {f for op in plan.ops for t in op.terms for f in t.factors} | \
+        {a for op in plan.ops for a in op.args if isinstance(a, str)}
+    units = {i.name: i.unit for i in law.inputs}
+    descr = {i.name: i.description for i in law.inputs}
+    u_clamp = next(op for op in plan.ops if op.target == plan.output)
+    io = [{"NAME": n.upper(), "frac": frac[n], "q": fixed.q_name(frac[n]), "lo": f"{rng[n].lo:g}",
+           "hi": f"{rng[n].hi:g}", "unit": units[n], "doc": descr[n]} for n in plan.inputs]
+    io.append({"NAME": "U", "frac": frac[plan.output], "q": fixed.q_name(frac[plan.output]),
+               "lo": f"{law.u_min:g}", "hi": f"{law.u_max:g}", "unit": "bar", "doc": "command u"})
+    fy = frac["y"]
+    states = []
+    for s in law.states:
+        fs = frac[s.name]
+        lo, hi = (fixed._to_raw(rng[s.name].lo, fs), fixed._to_raw(rng[s.name].hi, fs))
+        if s.init == "y0":
+            k = fs - fy
+            conv = (f"{law.prefix}_q_sat({law.prefix}_q_rshift((int64_t)y0, {-k}U))" if k < 0 else
+                    f"{law.prefix}_q_sat((int64_t)y0 * {_int_literal(1 << k)})")
+            init = f"{law.prefix}_q_clamp({conv}, {_int_literal(lo)}, {_int_literal(hi)})"
+        else:
+            init = "0"
+        states.append({"name": s.name, "unit": s.unit, "description": s.description,
+                       "q": fixed.q_name(fs), "init": init})
+    inputs = [{"name": n, "q": fixed.q_name(frac[n]), "lo": f"{rng[n].lo:g}", "hi": f"{rng[n].hi:g}",
+               "unit": units[n], "lo_raw": _int_literal(fixed._to_raw(rng[n].lo, frac[n])),
+               "hi_raw": _int_literal(fixed._to_raw(rng[n].hi, frac[n]))} for n in plan.inputs if n in used]
+    ops = [{"target": op.target, "rhs": pr.rhs(op), "equation": op.equation, "comment": op.comment,
+            "fmt": pr.describe(op), "store": op.target[:-len("_next")] if op.is_update else None}
+           for op in plan.ops]
+    ctx = {
+        "prefix": law.prefix, "PREFIX": law.prefix.upper(), "guard": f"{law.prefix.upper()}_H",
+        "header": f"{law.prefix}.h", "summary": law.summary, "sample_time_text": f"{law.sample_time:g}",
+        "sample_time_ns": _int_literal(int(round(law.sample_time * 1e9))), "io_formats": io,
+        "u_min_raw": _int_literal(u_clamp.args[1]), "u_max_raw": _int_literal(u_clamp.args[2]),
+        "states": states, "inputs": inputs, "unused_inputs": [f"{n}_raw" for n in plan.inputs if n not in used],
+        "ops": ops, "output": plan.output, "sqrt_iterations": fixed.SQRT_ITERATIONS,
+        "y_lo_raw": _int_literal(fixed._to_raw(rng["y"].lo, fy)), "y_hi_raw": _int_literal(fixed._to_raw(rng["y"].hi, fy)),
+    }
+    method_note = law.method_note + "; Q-format int32/int64"
+    return _with_provenance(env, law, ctx, method_note, fixed.NAME,
+                            (("controller_fixed.h.j2", f"{law.title}: interface"),
+                             ("controller_fixed.c.j2", f"{law.title}: step")))
+
+
+def _with_provenance(env, law, ctx, method_note, number_format, templates):
     files = []
-    for name, template, title in ((header, "controller.h.j2", f"{law.title}: interface"),
-                                  (f"{law.prefix}.c", "controller.c.j2", f"{law.title}: step")):
+    for (template, title), name in zip(templates, (f"{law.prefix}.h", f"{law.prefix}.c")):
         body = env.get_template(template).render(ctx)
         prov = env.get_template("provenance.j2").render(
             filename=name, title=title, generator=law.generator, config_hash=law.config_hash,
-            content_hash=_content_hash(body), number_format=float32.NAME, method_note=method_note)
+            content_hash=_content_hash(body), number_format=number_format, method_note=method_note)
         files.append(GeneratedFile(name, prov + "\n" + body))
     return files[0], files[1]
 

@@ -65,3 +65,62 @@ def print_expr(expr: sp.Expr) -> str:
 def print_step(step: model.Step) -> str:
     """The right-hand side of one assignment."""
     return print_expr(step.expr)
+
+
+# ----------------------------------------------------------------------------- fixed point
+def _int_literal(v: int) -> str:
+    """An integer literal of the right type: plain within int32, LL beyond (int64_t)."""
+    if -2147483647 <= v <= 2147483647:
+        return str(v)
+    return f"{v}LL"
+
+
+class FixedPrinter:
+    """Prints the operations of a ``formats.fixed.FixedPlan`` as integer-only C99."""
+
+    def __init__(self, plan, prefix: str):
+        self.plan = plan
+        self.p = prefix
+
+    def _term(self, t) -> str:
+        prod = " * ".join(f"(int64_t){f}" for f in t.factors)
+        if t.shift:
+            prod = f"{self.p}_q_rshift({prod}, {t.shift}U)"
+        return f"({prod} * {_int_literal(t.mult)})"
+
+    def rhs(self, op) -> str:
+        frac = self.plan.frac
+        p = self.p
+        if op.kind == "lin":
+            parts = [self._term(t) for t in op.terms]
+            if op.const_raw:
+                parts.append(_int_literal(op.const_raw) if abs(op.const_raw) > 2147483647
+                             else f"(int64_t){op.const_raw}")
+            acc = " + ".join(parts) if parts else "(int64_t)0"
+            shift = op.acc_frac - frac[op.target]
+            return f"{p}_q_sat({p}_q_rshift({acc}, {shift}U))" if shift > 0 else f"{p}_q_sat({acc})"
+        if op.kind == "clamp":
+            x, lo, hi = op.args
+            return f"{p}_q_clamp({x}, {_int_literal(lo)}, {_int_literal(hi)})"
+        if op.kind == "gate":
+            dv, ueq, lo, hi, sense = op.args
+            up, down = (">", "<") if sense > 0 else ("<", ">")
+            return (f"((({ueq} > {_int_literal(hi)}) && ({dv} {up} 0)) || (({ueq} < {_int_literal(lo)}) && "
+                    f"({dv} {down} 0))) ? 0 : {dv}")
+        if op.kind == "sign":
+            return f"{p}_q_sgn({op.args[0]})"
+        if op.kind == "sqrt_abs":
+            x = op.args[0]
+            k = op.sqrt_shift
+            mag = f"{p}_q_abs({x})"
+            if k > 0:
+                mag = f"({mag} << {k}U)"
+            elif k < 0:
+                mag = f"(({mag} + {1 << (-k - 1)}U) >> {-k}U)"
+            return f"{p}_q_sqrt({mag})"
+        raise AssertionError(op.kind)
+
+    def describe(self, op) -> str:
+        from .formats.fixed import q_name
+        iv = self.plan.ranges[op.target]
+        return f"{q_name(self.plan.frac[op.target])}, proved range [{iv.lo:.6g}, {iv.hi:.6g}]"

@@ -47,7 +47,7 @@ BAD_CONFIGS = [
     ("prefix-long", _sub(r'^prefix = "esostc"', 'prefix = "' + "c" * 40 + '"'), "controller.prefix", "longer"),
     ("prefix-reserved", _sub(r'^prefix = "esostc"', 'prefix = "strain"'), "controller.prefix", "reserves"),
     ("prefix-type", _sub(r'^prefix = "esostc"', "prefix = 3"), "controller.prefix", "expected a string"),
-    ("bad-format", _sub(r'^number_format = "float32"', 'number_format = "float64"'),
+    ("bad-format", _sub(r'^number_format = "auto"', 'number_format = "float64"'),
      "controller.number_format", "not one of"),
     ("range-reversed", _sub(r"^y = \[0.0, 0.2\]", "y = [0.2, 0.0]"), "ranges.y", "below"),
     ("range-type", _sub(r"^r = \[0.0, 0.2\]", 'r = "wide"'), "ranges.r", "[min, max]"),
@@ -56,6 +56,7 @@ BAD_CONFIGS = [
     ("few-vectors", _sub(r"^vectors = 10000", "vectors = 5"), "verify.vectors", "100"),
     ("zero-frequency", _sub(r"^frequency = 0.25", "frequency = 0.0"), "reference.frequency", "positive"),
     ("section-not-table", "controller = 3\n", "controller", "table"),
+    ("bad-target", _sub(r'^name = ""', 'name = "cortex-a53"'), "target.name", "not one of"),
 ]
 
 

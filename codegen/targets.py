@@ -1,0 +1,56 @@
+"""Target profiles: the CPU, its default number format, the cross compiler and its flags.
+
+Every profile compiles with the project's strict warning flags and without floating-point
+contraction (``-ffp-contract=off``), so a target rounds exactly like the host build the
+verification ran; ``-fno-math-errno`` lets ``sqrtf`` become the FPU's square root.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+STRICT_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion", "-Wsign-conversion",
+                "-Wdouble-promotion", "-Wshadow", "-Werror")
+COMMON_FLAGS = ("-O2", "-ffp-contract=off", "-fno-math-errno", "-ffunction-sections", "-fdata-sections")
+
+
+@dataclass(frozen=True)
+class Target:
+    name: str
+    description: str
+    number_format: str          # default when the config says "auto"
+    compiler: str
+    cpu_flags: tuple[str, ...]
+    isa: str                    # for the emulator: thumb | riscv32
+    fpu: bool
+
+    @property
+    def cflags(self) -> tuple[str, ...]:
+        return STRICT_FLAGS + COMMON_FLAGS + self.cpu_flags
+
+    @property
+    def size_tool(self) -> str:
+        return self.compiler.replace("-gcc", "-size")
+
+
+TARGETS = {
+    "cortex-m4f": Target("cortex-m4f", "Arm Cortex-M4 with single-precision FPU", "float32",
+                         "arm-none-eabi-gcc",
+                         ("-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16"), "thumb", True),
+    "cortex-m7": Target("cortex-m7", "Arm Cortex-M7 with single-precision FPU", "float32", "arm-none-eabi-gcc",
+                        ("-mcpu=cortex-m7", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv5-sp-d16"), "thumb", True),
+    "cortex-m3": Target("cortex-m3", "Arm Cortex-M3, no FPU", "fixed", "arm-none-eabi-gcc",
+                        ("-mcpu=cortex-m3", "-mthumb", "-mfloat-abi=soft"), "thumb", False),
+    "cortex-m0plus": Target("cortex-m0plus", "Arm Cortex-M0+, no FPU", "fixed", "arm-none-eabi-gcc",
+                            ("-mcpu=cortex-m0plus", "-mthumb", "-mfloat-abi=soft"), "thumb", False),
+    "rv32imac": Target("rv32imac", "RISC-V RV32IMAC, no FPU", "fixed", "riscv64-unknown-elf-gcc",
+                       ("-march=rv32imac", "-mabi=ilp32", "--specs=picolibc.specs"), "riscv32", False),
+}
+
+
+def resolve_number_format(requested: str, target: str | None) -> str:
+    """The number format to emit: the config's, or the target's default for "auto"."""
+    if requested != "auto":
+        return requested
+    if target:
+        return TARGETS[target].number_format
+    return "float32"
