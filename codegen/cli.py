@@ -39,7 +39,7 @@ def _generate(args) -> int:
     cfg = load_config(args.config)
     out = Path(args.out)
     kinds = KINDS if args.controller == "all" else (args.controller,)
-    files = generate(cfg, out, kinds)
+    files = generate(cfg, out, kinds, with_tests=args.tests)
     for f in files:
         print(f"wrote {out / f.name}")
     return EXIT_OK
@@ -123,7 +123,8 @@ def _reproduce(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import design
+    from . import design, firmware, misra
+    from host_sim import pil
 
     p = _Parser(prog="esostc", description="Generate and verify embedded C for an ESO-based "
                 "super-twisting controller of a pneumatic muscle actuator.")
@@ -140,6 +141,8 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--out", required=True, metavar="DIR", help="output folder")
     g.add_argument("--controller", choices=KINDS + ("all",), default="eso-stc",
                    help="which law: the ESO-STC (default), a baseline (stc: no observer; pid), or all three")
+    g.add_argument("--tests", action="store_true",
+                   help="also write <prefix>_test.c: a cmocka test with golden vectors of the float64 reference")
     g.set_defaults(func=_generate)
 
     v = sub.add_parser("verify", help="prove the generated C equals the float64 reference",
@@ -154,6 +157,9 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--controller", choices=KINDS, default="eso-stc", help="which law to verify (default eso-stc)")
     v.set_defaults(func=_verify)
     design.register(sub)
+    firmware.register(sub)
+    pil.register(sub)
+    misra.register(sub)
 
     sm = sub.add_parser("simulate", help="run one controller's generated C on the simulated muscle",
                         description="Generate the chosen controller, build it with the C plant and "

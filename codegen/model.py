@@ -18,11 +18,15 @@ import numpy as np
 import sympy as sp
 
 
-class Saturate(sp.Function):
-    """``Saturate(x, lo, hi)``: x limited to [lo, hi]; a NaN maps to ``lo``.
+FLT_MAX = float(np.finfo(np.float32).max)   # the largest finite value of every supported format
 
-    NaN goes to the lower limit because the lower limit (0 bar, vent) is the actuator's
-    safe side; a plain ``min(max())`` would let NaN through or pick a side by accident.
+
+class Saturate(sp.Function):
+    """``Saturate(x, lo, hi)``: x limited to [lo, hi]; a non-finite x (NaN, +/-inf) maps to ``lo``.
+
+    Non-finite values go to the lower limit because the lower limit (0 bar, vent) is the
+    actuator's safe side; a plain ``min(max())`` would let NaN through or send +inf to the
+    upper limit.  A finite x beyond a limit saturates at that limit as usual.
     """
 
     nargs = 3
@@ -35,7 +39,7 @@ class Saturate(sp.Function):
 
     @staticmethod
     def numpy_impl(x, lo, hi):
-        return np.where(x > lo, np.where(x < hi, x, hi), lo)
+        return np.where((x > lo) & (x <= FLT_MAX), np.where(x < hi, x, hi), lo)
 
 
 class IntegralGate(sp.Function):

@@ -8,6 +8,9 @@ from . import model
 from .formats import float32
 
 
+FLT_MAX_LITERAL = "3.40282347e+38f"
+
+
 class Float32Printer(C99CodePrinter):
     """Prints the expressions of a DiscreteLaw as float32 C.
 
@@ -20,6 +23,21 @@ class Float32Printer(C99CodePrinter):
 
     def _print_Float(self, expr):
         return float32.literal(float(expr))
+
+    def _print_Add(self, expr, order=None):
+        # MISRA C:2012 rule 12.1: a product inside a sum gets its own parentheses.
+        out = []
+        for i, term in enumerate(self._as_ordered_terms(expr, order=order)):
+            neg = term.could_extract_minus_sign()
+            mag = -term if neg else term
+            text = self._print(mag)
+            if isinstance(mag, sp.Mul):
+                text = f"({text})"
+            if i == 0:
+                out.append(f"-{text}" if neg else text)
+            else:
+                out.append(f"- {text}" if neg else f"+ {text}")
+        return " ".join(out)
 
     def _print_Integer(self, expr):
         return float32.literal(float(expr))
@@ -44,8 +62,8 @@ class Float32Printer(C99CodePrinter):
 
     def _print_Saturate(self, expr):
         x, lo, hi = (self._print(a) for a in expr.args)
-        # NaN fails both comparisons and lands on lo (see model.Saturate).
-        return f"(({x} > {lo}) ? (({x} < {hi}) ? {x} : {hi}) : {lo})"
+        # NaN fails both comparisons and +inf fails the second: both land on lo (see model.Saturate).
+        return f"((({x} > {lo}) && ({x} <= {FLT_MAX_LITERAL})) ? (({x} < {hi}) ? {x} : {hi}) : {lo})"
 
     def _print_IntegralGate(self, expr):
         dv, ueq, lo, hi = (self._print(a) for a in expr.args[:4])
@@ -101,7 +119,10 @@ class FixedPrinter:
             return f"{p}_q_sat({p}_q_rshift({acc}, {shift}U))" if shift > 0 else f"{p}_q_sat({acc})"
         if op.kind == "clamp":
             x, lo, hi = op.args
-            return f"{p}_q_clamp({x}, {_int_literal(lo)}, {_int_literal(hi)})"
+            clamped = f"{p}_q_clamp({x}, {_int_literal(lo)}, {_int_literal(hi)})"
+            if op.out_shift:   # exact: the clamped value fits the finer format by construction
+                return f"{p}_q_sat((int64_t){clamped} * {_int_literal(1 << op.out_shift)})"
+            return clamped
         if op.kind == "gate":
             dv, ueq, lo, hi, sense = op.args
             up, down = (">", "<") if sense > 0 else ("<", ">")

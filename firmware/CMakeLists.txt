@@ -4,6 +4,10 @@
 #   STM32F405 (ELF + BIN + HEX + map):
 #     cmake -S firmware -B build-fw -DCMAKE_TOOLCHAIN_FILE=firmware/cmake/arm-none-eabi.cmake \
 #           -DFIRMWARE_PORT=stm32f405 -DESOSTC_GENERATED_DIR=<dir with esostc.h/esostc.c>
+#   PIL image (same memory map and startup, HAL over semihosting, for qemu netduinoplus2):
+#     ... -DFIRMWARE_PORT=pil -DFW_FAULT_INJECTION=ON
+#   Options: -DBOARD_CONFIG_DIR=<dir> takes board_config.h from <dir> (esostc firmware writes
+#   one generated from the TOML) instead of include/board_config.h (hand-written defaults).
 cmake_minimum_required(VERSION 3.16)
 
 # CMake resolves a relative CMAKE_TOOLCHAIN_FILE against the build and source directories only;
@@ -25,16 +29,30 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
     set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
 endif()
 
-set(FIRMWARE_PORT "host" CACHE STRING "Hardware port: host or stm32f405")
-set_property(CACHE FIRMWARE_PORT PROPERTY STRINGS host stm32f405)
+set(FIRMWARE_PORT "host" CACHE STRING "Hardware port: host, stm32f405 or pil")
+set_property(CACHE FIRMWARE_PORT PROPERTY STRINGS host stm32f405 pil)
+set(BOARD_CONFIG_DIR "" CACHE PATH "Directory holding a board_config.h that replaces include/board_config.h")
+option(FW_FAULT_INJECTION "Compile the fault-injection test hooks (host simulator and PIL builds only)" OFF)
 set(ESOSTC_GENERATED_DIR "" CACHE PATH "Directory holding the generated esostc.h and esostc.c")
 option(FIRMWARE_HOST_SHARED "Host port: also build libesostc_fw_host.so (all modules, host HAL, controller) for FFI use" OFF)
 option(ESOSTC_GENERATED_STRICT "Compile the generated controller with the strict warning flags" ON)
 
 include(${CMAKE_CURRENT_LIST_DIR}/cmake/strict_flags.cmake)
 
-if(NOT FIRMWARE_PORT STREQUAL "host" AND NOT FIRMWARE_PORT STREQUAL "stm32f405")
-    message(FATAL_ERROR "FIRMWARE_PORT must be host or stm32f405, got '${FIRMWARE_PORT}'")
+if(NOT FIRMWARE_PORT MATCHES "^(host|stm32f405|pil)$")
+    message(FATAL_ERROR "FIRMWARE_PORT must be host, stm32f405 or pil, got '${FIRMWARE_PORT}'")
+endif()
+if(BOARD_CONFIG_DIR)
+    get_filename_component(BOARD_CONFIG_DIR_ABS "${BOARD_CONFIG_DIR}" ABSOLUTE BASE_DIR "${CMAKE_BINARY_DIR}")
+    if(NOT EXISTS "${BOARD_CONFIG_DIR_ABS}/board_config.h")
+        message(FATAL_ERROR "BOARD_CONFIG_DIR=${BOARD_CONFIG_DIR_ABS} lacks board_config.h")
+    endif()
+    # searched before include/, so the generated board_config.h wins
+    include_directories(BEFORE ${BOARD_CONFIG_DIR_ABS})
+endif()
+if(FW_FAULT_INJECTION)
+    # changes control_task_t: every translation unit must see it
+    add_compile_definitions(FW_FAULT_INJECTION=1)
 endif()
 
 set(FW_DIR ${CMAKE_CURRENT_LIST_DIR})
@@ -98,34 +116,44 @@ if(FIRMWARE_PORT STREQUAL "host")
     endif()
 else()
     if(NOT FW_HAVE_CONTROLLER)
-        message(FATAL_ERROR "FIRMWARE_PORT=stm32f405 needs -DESOSTC_GENERATED_DIR=<dir>")
+        message(FATAL_ERROR "FIRMWARE_PORT=${FIRMWARE_PORT} needs -DESOSTC_GENERATED_DIR=<dir>")
     endif()
     if(NOT CMAKE_CROSSCOMPILING)
-        message(FATAL_ERROR "FIRMWARE_PORT=stm32f405 needs -DCMAKE_TOOLCHAIN_FILE=firmware/cmake/arm-none-eabi.cmake")
+        message(FATAL_ERROR "FIRMWARE_PORT=${FIRMWARE_PORT} needs -DCMAKE_TOOLCHAIN_FILE=firmware/cmake/arm-none-eabi.cmake")
     endif()
     enable_language(ASM)
-    set(PORT_DIR ${FW_DIR}/ports/stm32f405)
-    set(FW_LINKER_SCRIPT ${PORT_DIR}/stm32f405.ld)
-    add_executable(esostc_fw
+    set(STM_DIR ${FW_DIR}/ports/stm32f405)
+    set(FW_LINKER_SCRIPT ${STM_DIR}/stm32f405.ld)
+    if(FIRMWARE_PORT STREQUAL "stm32f405")
+        set(FW_IMAGE esostc_fw)
+        set(FW_PORT_SOURCES ${STM_DIR}/hal_stm32f405.c ${STM_DIR}/main.c)
+        set(FW_PORT_INCLUDES ${STM_DIR})
+    else()
+        # PIL: the STM32F405 memory map, startup and core instructions, HAL over semihosting
+        set(FW_IMAGE esostc_fw_pil)
+        set(FW_PORT_SOURCES ${FW_DIR}/ports/pil/hal_pil.c ${FW_DIR}/ports/pil/main_pil.c
+                            ${FW_DIR}/ports/pil/pil_semihost.S)
+        set(FW_PORT_INCLUDES ${FW_DIR}/ports/pil ${STM_DIR})
+    endif()
+    add_executable(${FW_IMAGE}
         ${FW_DIR}/src/control_task.c
-        ${PORT_DIR}/hal_stm32f405.c
-        ${PORT_DIR}/startup_stm32f405.c
-        ${PORT_DIR}/hal_stm32f405_cpu.S
-        ${PORT_DIR}/main.c
+        ${STM_DIR}/startup_stm32f405.c
+        ${STM_DIR}/hal_stm32f405_cpu.S
+        ${FW_PORT_SOURCES}
     )
-    set_target_properties(esostc_fw PROPERTIES SUFFIX ".elf" LINK_DEPENDS ${FW_LINKER_SCRIPT})
-    target_include_directories(esostc_fw PRIVATE ${FW_DIR}/include ${PORT_DIR})
-    target_compile_options(esostc_fw PRIVATE $<$<COMPILE_LANGUAGE:C>:${FW_STRICT_C_FLAGS}>)
-    target_link_libraries(esostc_fw PRIVATE fw_modules esostc_generated m)
-    target_link_options(esostc_fw PRIVATE
+    set_target_properties(${FW_IMAGE} PROPERTIES SUFFIX ".elf" LINK_DEPENDS ${FW_LINKER_SCRIPT})
+    target_include_directories(${FW_IMAGE} PRIVATE ${FW_DIR}/include ${FW_PORT_INCLUDES})
+    target_compile_options(${FW_IMAGE} PRIVATE $<$<COMPILE_LANGUAGE:C>:${FW_STRICT_C_FLAGS}>)
+    target_link_libraries(${FW_IMAGE} PRIVATE fw_modules esostc_generated m)
+    target_link_options(${FW_IMAGE} PRIVATE
         -T${FW_LINKER_SCRIPT}
-        -Wl,-Map=${CMAKE_CURRENT_BINARY_DIR}/esostc_fw.map
+        -Wl,-Map=${CMAKE_CURRENT_BINARY_DIR}/${FW_IMAGE}.map
         -Wl,--print-memory-usage)
-    add_custom_command(TARGET esostc_fw POST_BUILD
-        COMMAND ${CMAKE_OBJCOPY} -O binary $<TARGET_FILE:esostc_fw> ${CMAKE_CURRENT_BINARY_DIR}/esostc_fw.bin
-        COMMAND ${CMAKE_OBJCOPY} -O ihex   $<TARGET_FILE:esostc_fw> ${CMAKE_CURRENT_BINARY_DIR}/esostc_fw.hex
-        COMMAND ${CMAKE_SIZE} $<TARGET_FILE:esostc_fw>
-        BYPRODUCTS ${CMAKE_CURRENT_BINARY_DIR}/esostc_fw.bin ${CMAKE_CURRENT_BINARY_DIR}/esostc_fw.hex
-                   ${CMAKE_CURRENT_BINARY_DIR}/esostc_fw.map
-        COMMENT "objcopy: esostc_fw.bin / esostc_fw.hex")
+    add_custom_command(TARGET ${FW_IMAGE} POST_BUILD
+        COMMAND ${CMAKE_OBJCOPY} -O binary $<TARGET_FILE:${FW_IMAGE}> ${CMAKE_CURRENT_BINARY_DIR}/${FW_IMAGE}.bin
+        COMMAND ${CMAKE_OBJCOPY} -O ihex   $<TARGET_FILE:${FW_IMAGE}> ${CMAKE_CURRENT_BINARY_DIR}/${FW_IMAGE}.hex
+        COMMAND ${CMAKE_SIZE} $<TARGET_FILE:${FW_IMAGE}>
+        BYPRODUCTS ${CMAKE_CURRENT_BINARY_DIR}/${FW_IMAGE}.bin ${CMAKE_CURRENT_BINARY_DIR}/${FW_IMAGE}.hex
+                   ${CMAKE_CURRENT_BINARY_DIR}/${FW_IMAGE}.map
+        COMMENT "objcopy: ${FW_IMAGE}.bin / ${FW_IMAGE}.hex")
 endif()

@@ -105,7 +105,7 @@ def build_controller(c_dir: Path, prefix: str) -> ModuleType:
 CSRC_DIR = Path(__file__).resolve().parent / "csrc"
 
 
-def build_closed_loop(c_dir: Path, prefix: str) -> ModuleType:
+def build_closed_loop(c_dir: Path, prefix: str, fixed: bool = False) -> ModuleType:
     """Build the generated controller together with the C plant and the C closed loop.
 
     The module exposes the controller API too, so one build serves per-step calls from
@@ -122,10 +122,12 @@ def build_closed_loop(c_dir: Path, prefix: str) -> ModuleType:
     loop_h = (CSRC_DIR / "closed_loop.h").read_text(encoding="utf-8")
     loop_cdef = loop_h[loop_h.index("/* CDEF-BEGIN */") + 16:loop_h.index("/* CDEF-END */")]
     cdef = "\n".join([cdef_from_header(header.read_text(encoding="utf-8")), c_cdef(), loop_cdef])
+    flags = [f'-DCTRL_HEADER="{prefix}.h"', f"-DCTRL_PREFIX={prefix}", f"-DCTRL_PREFIX_UPPER={prefix.upper()}"]
+    if fixed:
+        flags.append("-DCTRL_FIXED")
     return build_module(f"loop_{prefix}", cdef,
                         [source, CSRC_DIR / "pma_plant.c", CSRC_DIR / "closed_loop.c"], [c_dir, CSRC_DIR],
-                        f'#include "{prefix}.h"\n#include "closed_loop.h"\n',
-                        extra_cflags=[f'-DCTRL_HEADER="{prefix}.h"', f"-DCTRL_PREFIX={prefix}"])
+                        f'#include "{prefix}.h"\n#include "closed_loop.h"\n', extra_cflags=flags)
 
 
 def header_macros(c_dir: Path, prefix: str) -> dict[str, float]:

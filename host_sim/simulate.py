@@ -20,10 +20,12 @@ import numpy as np
 from codegen.config import Config, PlantConfig
 from codegen.discretize import DiscreteLaw
 from codegen.emit import write_output
-from codegen.pipeline import render
+from codegen.pipeline import render_full
 
 from .build import build_closed_loop
 from .plant import PmaPlant, c_x0, params_to_c
+
+RAW_MAX = 2 ** 31 - 1
 
 
 @dataclass
@@ -104,18 +106,26 @@ def run_python(cfg: Config, step: Callable, init: Callable, get_state: Callable,
 class LoopModule:
     """A cffi build of one generated controller with the C plant and C loop."""
 
-    def __init__(self, module, law: DiscreteLaw):
+    def __init__(self, module, law: DiscreteLaw, plan=None):
         self.module = module
         self.ffi, self.lib = module.ffi, module.lib
         self.law = law
+        self.plan = plan          # formats.fixed.FixedPlan for a fixed-point build
 
     @classmethod
     def build(cls, cfg: Config, kind: str = "eso-stc") -> "LoopModule":
-        law, files = render(cfg, kind)
+        r = render_full(cfg, kind)
         with tempfile.TemporaryDirectory(prefix="esostc-sim-") as tmp:
-            write_output(files, Path(tmp) / "c")
-            module = build_closed_loop(Path(tmp) / "c", law.prefix)
-        return cls(module, law)
+            write_output(list(r.files), Path(tmp) / "c")
+            module = build_closed_loop(Path(tmp) / "c", r.law.prefix, fixed=r.plan is not None)
+        return cls(module, r.law, r.plan)
+
+    def _to_raw(self, name: str, v: float) -> int:
+        raw = int(np.rint(v * 2.0 ** self.plan.frac[name]))
+        return max(-RAW_MAX, min(RAW_MAX, raw))
+
+    def state_value(self, name: str, raw) -> float:
+        return raw * 2.0 ** -self.plan.frac[name] if self.plan is not None else raw
 
     def run_c(self, cfg: Config, duration: float) -> Run:
         """The whole run in C: one call."""
@@ -126,8 +136,8 @@ class LoopModule:
         x0, p0 = _start(cfg, cfg.plant, float(r[0]))
         params = ffi.new("pma_plant_params_t *", params_to_c(cfg.plant))
         x, xdot, pres, y, u = (np.empty(n) for _ in range(5))
-        nst = int(lib.closed_loop_state_floats())
-        st = np.empty(n * nst, dtype=np.float32)
+        nst = int(lib.closed_loop_state_words())
+        st = np.empty(n * nst, dtype=np.int32 if self.plan is not None else np.float32)
         r_c, rd_c, rdd_c = (np.ascontiguousarray(a, dtype=float) for a in (r, rd, rdd))
 
         def ptr(a, ctype):
@@ -136,9 +146,9 @@ class LoopModule:
         lib.closed_loop_run(params, T, c_x0(x0), p0, ptr(r_c, "double *"), ptr(rd_c, "double *"),
                             ptr(rdd_c, "double *"), n, ptr(x, "double *"), ptr(xdot, "double *"),
                             ptr(pres, "double *"), ptr(y, "double *"),
-                            ptr(u, "double *"), ptr(st, "float *"))
+                            ptr(u, "double *"), ffi.from_buffer(st))
         st = st.reshape(n, nst).astype(float)
-        states = {s.name: st[:, i] for i, s in enumerate(self.law.states)}
+        states = {s.name: self.state_value(s.name, st[:, i]) for i, s in enumerate(self.law.states)}
         inputs = {"y": y, "r": r, "r_dot": rd, "r_ddot": rdd}
         return Run(t, r, x, y, u, states, inputs, xdot, pres)
 
@@ -149,8 +159,14 @@ class LoopModule:
         step = getattr(lib, f"{law.prefix}_step")
         init = getattr(lib, f"{law.prefix}_init")
         names = [s.name for s in law.states]
-        return run_python(cfg, lambda y, r, rd, rdd: step(st, y, r, rd, rdd), lambda y0: init(st, y0),
-                          lambda: {nm: getattr(st, nm) for nm in names}, duration)
+        if self.plan is None:
+            return run_python(cfg, lambda y, r, rd, rdd: step(st, y, r, rd, rdd), lambda y0: init(st, y0),
+                              lambda: {nm: getattr(st, nm) for nm in names}, duration)
+        q, fu = self._to_raw, self.plan.frac[self.plan.output]
+        return run_python(cfg, lambda y, r, rd, rdd: step(st, q("y", y), q("r", r), q("r_dot", rd),
+                                                          q("r_ddot", rdd)) * 2.0 ** -fu,
+                          lambda y0: init(st, q("y", y0)),
+                          lambda: {nm: self.state_value(nm, getattr(st, nm)) for nm in names}, duration)
 
 
 def true_disturbance(cfg: Config, run: Run) -> np.ndarray:

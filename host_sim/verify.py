@@ -271,9 +271,159 @@ def verify_closed_loop(law: DiscreteLaw, cfg: Config, ctrl: CController, res: Ve
         res.checks.append(Check(f"closed-loop {name}", abs(a - b), lim, abs(a - b) <= lim))
 
 
-def verify(law: DiscreteLaw, cfg: Config, module) -> VerifyResult:
+def verify(rendered, cfg: Config, module) -> VerifyResult:
+    """Verify one rendered controller (``codegen.pipeline.Rendered``, or a bare float DiscreteLaw)."""
     res = VerifyResult()
+    plan = getattr(rendered, "plan", None)
+    law = getattr(rendered, "law", rendered)
+    if plan is not None:
+        verify_fixed_open_loop(plan, cfg, module, res)
+        verify_fixed_closed_loop(plan, cfg, module, res)
+        return res
     ctrl = CController(module, law)
     verify_open_loop(law, cfg, ctrl, res)
     verify_closed_loop(law, cfg, ctrl, res)
     return res
+
+
+# ----------------------------------------------------------------------------- fixed point
+FIXED_BOUND_SLACK = 1e-9      # relative slack on the (rigorous) fixed-point bound for float64 noise
+FIXED_METRIC_RTOL = 0.05      # closed loop: Error_a within 5 % of the float32 build's
+
+
+def _fixed_vectors(plan, cfg: Config, n: int, seed: int):
+    """Raw int32 states inside their proved ranges, inputs across (and 10 % beyond) the declared ones."""
+    rng = np.random.default_rng(seed)
+    state = {k: rng.uniform(plan.ranges[k].lo, plan.ranges[k].hi, n) for k in plan.states}
+    inputs = {}
+    for k in plan.inputs:
+        lo, hi = plan.ranges[k].lo, plan.ranges[k].hi
+        pad = 0.1 * (hi - lo)
+        inputs[k] = rng.uniform(lo - pad, hi + pad, n)
+    if plan.law.kind == "eso-stc":   # half in the operating region, as for float32
+        half = np.arange(n) < n // 2
+        state["x1_hat"] = np.where(half, np.clip(inputs["y"] + rng.normal(0, 1e-3, n), plan.ranges["x1_hat"].lo,
+                                                 plan.ranges["x1_hat"].hi), state["x1_hat"])
+        c = cfg.controller
+        u_t = rng.uniform(c.u_min - 1.0, c.u_max + 1.0, n)
+        d = _d_hat_for_command(c, state, {k: np.clip(v, plan.ranges[k].lo, plan.ranges[k].hi)
+                                          for k, v in inputs.items()}, u_t)
+        state["d_hat"] = np.where(half & (d > plan.ranges["d_hat"].lo) & (d < plan.ranges["d_hat"].hi), d,
+                                  state["d_hat"])
+        zero = np.arange(n) % 50 == 0          # s = 0 exactly: y = r and x2_hat = r_dot
+        inputs["r"] = np.where(zero, inputs["y"], inputs["r"])
+    raw_state = {k: np.array([plan.raw(k, x) for x in v], dtype=np.int64) for k, v in state.items()}
+    raw_in = {k: np.clip(np.array([plan.raw(k, x) for x in v], dtype=np.int64), -(2**31 - 1), 2**31 - 1)
+              for k, v in inputs.items()}
+    if plan.law.kind == "eso-stc":
+        fx, fr = plan.frac["x2_hat"], plan.frac["r_dot"]
+        zero = np.arange(n) % 50 == 0
+        rd = np.clip(raw_in["r_dot"], -(2 ** min(30, fx)), 2 ** min(30, fx))
+        common = (rd >> max(0, fr - fx)) << max(0, fr - fx) if fr > fx else rd
+        raw_in["r_dot"] = np.where(zero, common, raw_in["r_dot"])
+        raw_state["x2_hat"] = np.where(zero, common * 2 ** (fx - fr) if fx >= fr else common >> (fr - fx),
+                                       raw_state["x2_hat"])
+    return raw_state, raw_in
+
+
+def _fixed_real(plan, raw: dict, suffix: str = "") -> dict:
+    return {k: np.asarray(v, dtype=float) * 2.0 ** -plan.frac[k + suffix] for k, v in raw.items()}
+
+
+def _fixed_compare(plan, name, c_raw, ref, bound, res, prefix):
+    c_val = np.asarray(c_raw, dtype=float) * 2.0 ** -plan.frac[name if name in plan.frac else name]
+    tol = bound * (1.0 + FIXED_BOUND_SLACK) + 1e-300
+    err = np.abs(c_val - ref)
+    bad = ~(err <= tol)
+    ratio = err / tol
+    worst = int(np.argmax(ratio))
+    label = name.replace("_next", "")
+    res.checks.append(Check(f"{prefix} {label}", float(ratio[worst]), 1.0, not bad.any(),
+                            f"{int(bad.sum())} samples over the bound" if bad.any() else ""))
+    res.lines.append(f"  {label:7s} max abs err {err.max():.3e}  bound (max) {bound.max():.3e}  "
+                     f"worst err/bound {ratio[worst]:.3f}" + (f"  FAIL: {int(bad.sum())} samples" if bad.any() else ""))
+
+
+def verify_fixed_open_loop(plan, cfg: Config, module, res: VerifyResult) -> None:
+    from codegen.formats import fixed
+
+    n = cfg.verify.vectors
+    raw_state, raw_in = _fixed_vectors(plan, cfg, n, cfg.verify.seed)
+    lib, ffi = module.lib, module.ffi
+    p = plan.law.prefix
+    step = getattr(lib, f"{p}_step")
+    st = ffi.new(f"{p}_state_t *")
+    u_c = np.empty(n, dtype=np.int64)
+    nxt_c = {k: np.empty(n, dtype=np.int64) for k in plan.states}
+    mismatches = 0
+    sats = 0
+    cols = {k: v.tolist() for k, v in raw_state.items()}
+    ins = [raw_in[k].tolist() for k in ("y", "r", "r_dot", "r_ddot")]
+    for i in range(n):
+        for k in plan.states:
+            setattr(st, k, cols[k][i])
+        u_c[i] = step(st, ins[0][i], ins[1][i], ins[2][i], ins[3][i])
+        for k in plan.states:
+            nxt_c[k][i] = getattr(st, k)
+        ue, ne, _, s_count = fixed.emulate(plan, {k: cols[k][i] for k in plan.states},
+                                           {k: raw_in[k][i] for k in raw_in})
+        sats += s_count
+        if ue != u_c[i] or any(ne[k] != nxt_c[k][i] for k in plan.states):
+            mismatches += 1
+    res.lines.append(f"open loop: {n} vectors, states inside their proved ranges, inputs across and 10 % "
+                     f"beyond the declared ranges (limited on entry)")
+    res.lines.append(f"  C step vs the plan's bit-exact integer model: {mismatches} mismatches; "
+                     f"internal saturations: {sats}")
+    res.checks.append(Check("open-loop bit-exact model", mismatches, 0, mismatches == 0))
+    res.checks.append(Check("open-loop no internal saturation", sats, 0, sats == 0))
+    state_real = _fixed_real(plan, raw_state)
+    in_real = _fixed_real(plan, raw_in)
+    u_ref, nxt_ref, _ = Float64Reference(plan.law).step(state_real, in_real)
+    env = fixed.error_bound(plan, state_real, in_real)
+    flips = np.zeros(n, dtype=bool)
+    for name in ("sg", "sgi", "e_g"):
+        if name in env:
+            flips |= np.asarray(env[name][1]) >= 1.0
+    smooth = ~flips
+    ub = np.asarray(env[plan.output][1]) * np.ones(n)
+    res.lines.append(f"  per-step error bound of u against float64: {ub[smooth].max():.3e} bar "
+                     f"({int(flips.sum())} samples next to a sgn switch excluded, where the jump is allowed)")
+    _fixed_compare(plan, plan.output, u_c, u_ref, ub, res, "open-loop")
+    for k in plan.states:
+        b = np.asarray(env[k + "_next"][1]) * np.ones(n)
+        _fixed_compare(plan, k + "_next", nxt_c[k], nxt_ref[k], b, res, "open-loop")
+
+
+def verify_fixed_closed_loop(plan, cfg: Config, module, res: VerifyResult) -> None:
+    import dataclasses as dc
+
+    from codegen.formats import fixed
+
+    dur = cfg.verify.duration
+    lm = LoopModule(module, plan.law, plan)
+    run = lm.run_c(cfg, dur)
+    inputs = {k: _fixed_real(plan, {k: np.array([lm._to_raw(k, x) for x in v])})[k]
+              for k, v in run.inputs.items()}
+    u_ref, nxt_ref, _ = Float64Reference(plan.law).step(run.states, inputs)
+    env = fixed.error_bound(plan, run.states, inputs)
+    res.lines.append(f"closed loop: {len(run.t)} steps ({dur:g} s), step-by-step against the reference "
+                     f"from the C's state")
+    n = len(run.t)
+    _fixed_compare(plan, plan.output, np.rint(run.u * 2.0 ** plan.frac[plan.output]), u_ref,
+                   np.asarray(env[plan.output][1]) * np.ones(n), res, "closed-loop")
+    for k in plan.states:
+        b = np.asarray(env[k + "_next"][1]) * np.ones(n)
+        _fixed_compare(plan, k + "_next", np.rint(run.states[k][1:] * 2.0 ** plan.frac[k]), nxt_ref[k][:-1],
+                       b[:-1], res, "closed-loop")
+    float_cfg = dc.replace(cfg, controller=dc.replace(cfg.controller, number_format="float32"),
+                           target=dc.replace(cfg.target, name=""))
+    run_f = LoopModule.build(float_cfg, plan.law.kind).run_c(float_cfg, dur)
+    ea_q, eb_q = tracking_errors(run)
+    ea_f, eb_f = tracking_errors(run_f)
+    res.lines.append("closed loop, fixed-point C and float32 C of the same law:")
+    res.lines.append(f"  Error_a  fixed {ea_q:.4e} m   float32 {ea_f:.4e} m   ({100 * (ea_q - ea_f) / ea_f:+.2f} %)")
+    res.lines.append(f"  Error_b  fixed {eb_q:.4e} m   float32 {eb_f:.4e} m")
+    res.lines.append(f"  largest difference: u {np.max(np.abs(run.u - run_f.u)):.3e} bar, "
+                     f"x {np.max(np.abs(run.x - run_f.x)):.3e} m")
+    res.checks.append(Check("closed-loop Error_a within 5 % of float32", abs(ea_q - ea_f),
+                            FIXED_METRIC_RTOL * ea_f, abs(ea_q - ea_f) <= FIXED_METRIC_RTOL * ea_f))

@@ -111,6 +111,7 @@ class Op:
     is_update: bool = False     # writes a state (then limited to the state's range)
     const_value: float = 0.0    # lin: the exact constant term (the reference's)
     limits: tuple = ()          # clamp, gate: the exact (lo, hi) of the law
+    out_shift: int = 0          # clamp: exact left shift of the result into the target's format
 
 
 @dataclass(frozen=True)
@@ -191,9 +192,12 @@ def build_plan(law: DiscreteLaw, state_ranges: dict) -> FixedPlan:
             f = frac[xn]
             lo_v, hi_v = float(lo), float(hi)
             ranges[target] = ranges[xn].clip(lo_v, hi_v)
-            frac[target] = f
+            # a state is stored in its own (narrower, so finer) format: an exact left shift
+            frac[target] = frac[target[:-len("_next")]] if is_update else f
+            if frac[target] < f:
+                raise AssertionError(f"{target}: state format coarser than its update")
             ops.append(Op(target, "clamp", eq, comment, args=(xn, _to_raw(lo_v, f), _to_raw(hi_v, f)),
-                          is_update=is_update, limits=(lo_v, hi_v)))
+                          is_update=is_update, limits=(lo_v, hi_v), out_shift=frac[target] - f))
             return
         if isinstance(expr, model.IntegralGate):
             dv, ueq, lo, hi, sense = expr.args
@@ -350,7 +354,7 @@ def emulate(plan: FixedPlan, state: dict, inputs: dict) -> tuple[int, dict, dict
             env[op.target] = sat(v)
         elif op.kind == "clamp":
             x, lo, hi = op.args
-            env[op.target] = min(max(env[x], lo), hi)
+            env[op.target] = min(max(env[x], lo), hi) << op.out_shift
         elif op.kind == "gate":
             dv, ueq, lo, hi, sense = op.args
             push = sense * env[dv]

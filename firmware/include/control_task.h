@@ -93,6 +93,9 @@ typedef struct {
     volatile bool            in_step;      /**< re-entrancy flag */
     bool                     ctrl_needs_init; /**< run esostc_init() on the next good sample */
     bool                     initialised;  /**< true after a successful control_task_init() */
+#if defined(FW_FAULT_INJECTION) && (FW_FAULT_INJECTION != 0)
+    bool                     inject_nan;   /**< test hook: replace the next controller output by NaN */
+#endif
 } control_task_t;
 
 /* MISRA 8.7 deviation (advisory): the functions below are this module's public API, called from
@@ -158,5 +161,16 @@ bool control_task_is_safe(const control_task_t *task);
  * @return telemetry.
  */
 control_task_telemetry_t control_task_telemetry(const control_task_t *task);
+
+#if defined(FW_FAULT_INJECTION) && (FW_FAULT_INJECTION != 0)
+/**
+ * @brief Test hook, compiled only with -DFW_FAULT_INJECTION=1 (host simulator and PIL builds,
+ *        never the production image): the controller output of the next step that runs the
+ *        controller is replaced by NaN, exactly as if esostc_step() had returned NaN (the
+ *        generated step itself maps a NaN to u_min, so this path cannot be reached otherwise).
+ * @param task instance; NULL is ignored.
+ */
+void control_task_inject_nan(control_task_t *task);
+#endif
 
 #endif /* CONTROL_TASK_H */

@@ -5,6 +5,9 @@
 #include "control_task.h"
 
 #include <stddef.h>
+#if defined(FW_FAULT_INJECTION) && (FW_FAULT_INJECTION != 0)
+#include <math.h>
+#endif
 
 #include "fw_float.h"
 #include "hal.h"
@@ -80,6 +83,12 @@ static uint16_t control_task_control(control_task_t *task, float y, const trajec
         task->ctrl_needs_init = false;
     }
     u = esostc_step(&task->ctrl, y, ref->x, ref->x_dot, ref->x_ddot);
+#if defined(FW_FAULT_INJECTION) && (FW_FAULT_INJECTION != 0)
+    if (task->inject_nan) {
+        u = NAN;
+        task->inject_nan = false;
+    }
+#endif
     task->tm.u_bar = u;
     if (!fw_float_is_finite(u)) {
         control_task_latch(task, CONTROL_FAULT_CONTROLLER);
@@ -178,6 +187,9 @@ control_task_status_t control_task_init(control_task_t *task, const control_task
         task->initialised = false;
         task->in_step = false;
         task->ctrl_needs_init = true;
+#if defined(FW_FAULT_INJECTION) && (FW_FAULT_INJECTION != 0)
+        task->inject_nan = false;
+#endif
         task->tm = tm0;
         task->cycle_count = 0U;
         task->faults = CONTROL_FAULT_NOT_INIT;
@@ -292,3 +304,12 @@ control_task_telemetry_t control_task_telemetry(const control_task_t *task)
     }
     return tm;
 }
+
+#if defined(FW_FAULT_INJECTION) && (FW_FAULT_INJECTION != 0)
+void control_task_inject_nan(control_task_t *task)
+{
+    if (task != NULL) {
+        task->inject_nan = true;
+    }
+}
+#endif

@@ -25,10 +25,10 @@
 size_t closed_loop_run(const pma_plant_params_t *params, double dt, double x0, double p0,
                        const double *r, const double *r_dot, const double *r_ddot, size_t n,
                        double *x_out, double *xdot_out, double *p_out, double *y_out,
-                       double *u_out, float *state_out);
+                       double *u_out, void *state_out);
 
-/** Number of floats in the controller's state struct. */
-size_t closed_loop_state_floats(void);
+/** Number of 32-bit words in the controller's state struct. */
+size_t closed_loop_state_words(void);
 /* CDEF-END */
 
 #endif /* CLOSED_LOOP_H */

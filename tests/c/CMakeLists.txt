@@ -58,6 +58,12 @@ fw_add_test(test_control_task
     SOURCES test_control_task.c ${FW_CONTROL_SOURCES} doubles/esostc_fake.c
     INCLUDES ${CMAKE_CURRENT_LIST_DIR}/doubles ${FW_DIR}/ports/host)
 
+# the fault-injection hook of the host-simulator / PIL builds
+fw_add_test(test_control_task_inject
+    SOURCES test_control_task_inject.c ${FW_CONTROL_SOURCES} doubles/esostc_fake.c
+    INCLUDES ${CMAKE_CURRENT_LIST_DIR}/doubles ${FW_DIR}/ports/host
+    DEFINES FW_FAULT_INJECTION=1)
+
 if(ESOSTC_GENERATED_DIR)
     get_filename_component(ESOSTC_GENERATED_DIR_ABS "${ESOSTC_GENERATED_DIR}" ABSOLUTE
                            BASE_DIR "${CMAKE_BINARY_DIR}")

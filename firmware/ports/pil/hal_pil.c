@@ -1,0 +1,200 @@
+/**
+ * @file hal_pil.c
+ * @brief PIL port of hal.h over ARM semihosting, see hal_pil.h and pil_protocol.h.
+ */
+#include "hal_pil.h"
+
+#include <stddef.h>
+
+#include "stm32f405_regs.h"
+
+#define PIL_SYS_OPEN   (0x01U)
+#define PIL_SYS_WRITE  (0x05U)
+#define PIL_SYS_READ   (0x06U)
+#define PIL_SYS_EXIT   (0x18U)
+#define PIL_OPEN_R     (0U)   /**< mode "r" */
+#define PIL_OPEN_W     (4U)   /**< mode "w" */
+#define PIL_EXIT_OK    (0x20026U) /**< ADP_Stopped_ApplicationExit */
+#define PIL_EXIT_FAIL  (0x20023U) /**< ADP_Stopped_RunTimeErrorUnknown */
+#define PIL_READ_TRIES (64U)  /**< bound on partial reads per frame */
+
+static uint32_t      s_fd_in = 0U;
+static uint32_t      s_fd_out = 0U;
+static uint16_t      s_adc = 0U;
+static bool          s_adc_fail = false;
+static bool          s_overrun = false;
+static uint16_t      s_dac = 0U;
+static bool          s_valve_enable = false;
+static hal_tick_fn_t s_tick_fn = NULL;
+
+/** Address of an object as the 32-bit word semihosting expects. */
+static uint32_t hal_pil_addr(const void *p)
+{
+    /* cppcheck-suppress misra-c2012-11.4 ; MISRA 11.4 deviation: semihosting passes addresses as words */
+    return (uint32_t)(uintptr_t)p;
+}
+
+static uint32_t hal_pil_open_mode(uint32_t mode)
+{
+    static const char tt[] = ":tt";
+    uint32_t blk[3];
+    blk[0] = hal_pil_addr(tt);
+    blk[1] = mode;
+    blk[2] = (uint32_t)(sizeof(tt) - 1U);
+    return pil_semihost_call(PIL_SYS_OPEN, hal_pil_addr(blk));
+}
+
+bool hal_pil_open(void)
+{
+    s_fd_in = hal_pil_open_mode(PIL_OPEN_R);
+    s_fd_out = hal_pil_open_mode(PIL_OPEN_W);
+    return (s_fd_in != UINT32_MAX) && (s_fd_out != UINT32_MAX);
+}
+
+bool hal_pil_read(uint8_t *buf, uint32_t n)
+{
+    uint32_t got = 0U;
+    uint32_t tries = 0U;
+    while ((got < n) && (tries < PIL_READ_TRIES)) {
+        uint32_t blk[3];
+        uint32_t left = 0U;
+        blk[0] = s_fd_in;
+        blk[1] = hal_pil_addr(&buf[got]);
+        blk[2] = n - got;
+        left = pil_semihost_call(PIL_SYS_READ, hal_pil_addr(blk));
+        if ((left > (n - got)) || (left == (n - got))) {
+            tries = PIL_READ_TRIES; /* error or end of file */
+        } else {
+            got = n - left;
+            tries++;
+        }
+    }
+    return got == n;
+}
+
+bool hal_pil_write(const uint8_t *buf, uint32_t n)
+{
+    uint32_t blk[3];
+    blk[0] = s_fd_out;
+    blk[1] = hal_pil_addr(buf);
+    blk[2] = n;
+    return pil_semihost_call(PIL_SYS_WRITE, hal_pil_addr(blk)) == 0U;
+}
+
+void hal_pil_exit(bool ok)
+{
+    /* AArch32 semihosting: r1 holds the reason code itself */
+    (void)pil_semihost_call(PIL_SYS_EXIT, ok ? PIL_EXIT_OK : PIL_EXIT_FAIL);
+}
+
+void hal_pil_set_inputs(uint16_t counts, bool adc_fail, bool overrun)
+{
+    s_adc = counts;
+    s_adc_fail = adc_fail;
+    s_overrun = overrun;
+}
+
+uint16_t hal_pil_dac(void)
+{
+    return s_dac;
+}
+
+bool hal_pil_valve_enabled(void)
+{
+    return s_valve_enable;
+}
+
+bool hal_pil_tick(void)
+{
+    bool called = false;
+    if (s_tick_fn != NULL) {
+        s_tick_fn();
+        called = true;
+    }
+    return called;
+}
+
+void hal_init(void)
+{
+    s_dac = 0U;
+    s_valve_enable = false;
+}
+
+bool hal_adc_read(uint16_t *counts)
+{
+    bool ok = false;
+    if (counts != NULL) {
+        if (s_adc_fail) {
+            *counts = 0U;
+        } else {
+            *counts = s_adc;
+            ok = true;
+        }
+    }
+    return ok;
+}
+
+void hal_dac_write(uint16_t counts)
+{
+    s_dac = counts;
+}
+
+void hal_valve_enable(bool enable)
+{
+    s_valve_enable = enable;
+}
+
+uint32_t hal_cycles_now(void)
+{
+    return 0U; /* frozen, as the host port's default: the budget check never fires by itself */
+}
+
+uint32_t hal_cycles_per_second(void)
+{
+    return 168000000U;
+}
+
+bool hal_tick_overrun_pending(void)
+{
+    return s_overrun;
+}
+
+void hal_timer_start(uint32_t sample_rate_hz, hal_tick_fn_t fn)
+{
+    s_tick_fn = ((sample_rate_hz != 0U) && (fn != NULL)) ? fn : NULL;
+}
+
+/* Symbols the shared STM32F405 startup file refers to (the FPU enable in Reset_Handler writes
+   SCB_CPACR through stm32_reg_modify; the emulated core honours it). */
+uint32_t stm32_reg_read(uint32_t addr)
+{
+    /* cppcheck-suppress misra-c2012-11.4 ; MISRA 11.4 deviation: memory-mapped register access needs an integer-to-pointer cast */
+    const volatile uint32_t *reg = (const volatile uint32_t *)addr;
+    return *reg;
+}
+
+void stm32_reg_write(uint32_t addr, uint32_t value)
+{
+    /* cppcheck-suppress misra-c2012-11.4 ; MISRA 11.4 deviation: memory-mapped register access needs an integer-to-pointer cast */
+    volatile uint32_t *reg = (volatile uint32_t *)addr;
+    *reg = value;
+}
+
+void stm32_reg_modify(uint32_t addr, uint32_t clear, uint32_t set)
+{
+    const uint32_t v = (stm32_reg_read(addr) & (~clear)) | set;
+    stm32_reg_write(addr, v);
+}
+
+void hal_stm32f405_emergency_vent(void)
+{
+    s_dac = 0U;
+}
+
+void TIM2_IRQHandler(void)
+{
+    /* no timer in the PIL port: the host's command frame is the sample tick */
+}
+
+/* hal_irq_save_disable, hal_irq_restore, hal_irq_enable, hal_irq_disable and hal_idle come
+   from ports/stm32f405/hal_stm32f405_cpu.S (real PRIMASK on the emulated core). */

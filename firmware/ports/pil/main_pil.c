@@ -1,0 +1,128 @@
+/**
+ * @file main_pil.c
+ * @brief PIL firmware entry: the same control task as the STM32F405 image, stepped once per
+ *        command frame from the host (pil_protocol.h) instead of from the TIM2 interrupt.
+ */
+#include <stdint.h>
+#include <string.h>
+
+#include "board_config.h"
+#include "control_task.h"
+#include "hal_pil.h"
+#include "pil_protocol.h"
+
+static control_task_t s_task = { 0 };
+
+static void main_on_tick(void)
+{
+    control_task_step(&s_task);
+}
+
+static void main_put_u32(uint8_t *p, uint32_t v)
+{
+    p[0] = (uint8_t)(v & 0xFFU);
+    p[1] = (uint8_t)((v >> 8U) & 0xFFU);
+    p[2] = (uint8_t)((v >> 16U) & 0xFFU);
+    p[3] = (uint8_t)((v >> 24U) & 0xFFU);
+}
+
+static void main_put_u16(uint8_t *p, uint16_t v)
+{
+    p[0] = (uint8_t)(v & 0xFFU);
+    p[1] = (uint8_t)((v >> 8U) & 0xFFU);
+}
+
+static uint32_t main_float_bits(float f)
+{
+    uint32_t u = 0U;
+    (void)memcpy(&u, &f, sizeof u); /* the IEEE bit pattern is sent as is */
+    return u;
+}
+
+/** Handle one command frame; returns false when the session ends. */
+static bool main_serve(const uint8_t *cmd)
+{
+    uint8_t reply[PIL_REPLY_SIZE];
+    bool more = true;
+    const uint16_t seq = (uint16_t)((uint16_t)cmd[6] | (uint16_t)((uint16_t)cmd[7] << 8U));
+
+    (void)memset(reply, 0, sizeof reply);
+    reply[0] = (uint8_t)PIL_REPLY_MAGIC;
+    main_put_u16(&reply[2], seq);
+    if ((cmd[0] != (uint8_t)PIL_CMD_MAGIC) || (cmd[1] != (uint8_t)PIL_CMD_STEP)) {
+        if ((cmd[0] == (uint8_t)PIL_CMD_MAGIC) && (cmd[1] == (uint8_t)PIL_CMD_EXIT)) {
+            hal_pil_exit(true);
+            more = false;
+        }
+#if defined(FW_FAULT_INJECTION) && (FW_FAULT_INJECTION != 0)
+        else if ((cmd[0] == (uint8_t)PIL_CMD_MAGIC) && (cmd[1] == (uint8_t)PIL_CMD_HANG)) {
+            for (;;) {
+                /* deliberate: stop answering, the host must time out */
+            }
+        }
+#endif
+        else {
+            reply[1] = (uint8_t)'e';
+            more = hal_pil_write(reply, PIL_REPLY_SIZE);
+        }
+    } else {
+        const uint8_t flags = cmd[2];
+        const uint16_t counts = (uint16_t)((uint16_t)cmd[4] | (uint16_t)((uint16_t)cmd[5] << 8U));
+        control_task_telemetry_t tm;
+        if ((flags & (uint8_t)PIL_FLAG_CLEAR) != 0U) {
+            (void)control_task_fault_clear(&s_task);
+        }
+#if defined(FW_FAULT_INJECTION) && (FW_FAULT_INJECTION != 0)
+        if ((flags & (uint8_t)PIL_FLAG_INJECT_NAN) != 0U) {
+            control_task_inject_nan(&s_task);
+        }
+#endif
+        hal_pil_set_inputs(counts, (flags & (uint8_t)PIL_FLAG_ADC_FAIL) != 0U,
+                           (flags & (uint8_t)PIL_FLAG_OVERRUN) != 0U);
+        (void)hal_pil_tick();
+        tm = control_task_telemetry(&s_task);
+        reply[1] = (uint8_t)'s';
+        main_put_u16(&reply[4], hal_pil_dac());
+        reply[6] = hal_pil_valve_enabled() ? 1U : 0U;
+        main_put_u32(&reply[8], control_task_faults(&s_task));
+        main_put_u32(&reply[12], main_float_bits(tm.u_bar));
+        more = hal_pil_write(reply, PIL_REPLY_SIZE);
+    }
+    return more;
+}
+
+int main(void)
+{
+    const control_task_config_t cfg = BOARD_CONTROL_TASK_CONFIG_INIT;
+    uint8_t hello[PIL_HELLO_SIZE];
+    uint8_t cmd[PIL_CMD_SIZE];
+    control_task_status_t st = CONTROL_TASK_OK;
+    bool more = true;
+
+    hal_irq_disable();
+    hal_init();
+    st = control_task_init(&s_task, &cfg);
+    hal_timer_start(BOARD_SAMPLE_RATE_HZ, &main_on_tick);
+    if (!hal_pil_open()) {
+        hal_pil_exit(false);
+    }
+    (void)memset(hello, 0, sizeof hello);
+    (void)memset(cmd, 0, sizeof cmd);
+    hello[0] = (uint8_t)'E';
+    hello[1] = (uint8_t)'P';
+    hello[2] = (uint8_t)'I';
+    hello[3] = (uint8_t)'L';
+    hello[4] = (uint8_t)PIL_VERSION;
+#if defined(FW_FAULT_INJECTION) && (FW_FAULT_INJECTION != 0)
+    hello[5] = 1U;
+#endif
+    main_put_u16(&hello[6], (uint16_t)PIL_REPLY_SIZE);
+    main_put_u32(&hello[8], BOARD_SAMPLE_RATE_HZ);
+    main_put_u32(&hello[12], (uint32_t)st);
+    more = hal_pil_write(hello, PIL_HELLO_SIZE);
+    while (more) {
+        more = hal_pil_read(cmd, PIL_CMD_SIZE) && main_serve(cmd);
+    }
+    hal_pil_exit(false); /* host closed the pipe without PIL_CMD_EXIT */
+    return 0;
+}

@@ -1,0 +1,172 @@
+"""Host simulation of the firmware itself: the firmware modules with the host HAL port and the
+generated controller, in closed loop with the C plant (``csrc/fw_loop.c``, one cffi call per run).
+
+Per period: plant position -> ADC counts through the board calibration of the generated
+``board_config.h`` (the same centred 16-bit span as on target) -> ``hal_host_set_adc`` ->
+``hal_host_tick`` (``control_task_step``) -> ``hal_host_get_dac`` -> valve counts -> bar -> plant.
+
+Fault scenarios (``fault_flags``): ``sensor-range`` (ADC reads 0 counts from the start period on:
+a broken wire), ``stuck`` (the ADC repeats the last healthy counts from the start period on),
+``nan`` (the controller output of the start period is NaN; test hook compiled with
+``-DFW_FAULT_INJECTION=1``), ``overrun`` (the next tick is already pending in the start period),
+``adc-fail`` (the conversion fails in the start period). Each latches a fault and the DAC gets the
+vent code in the period the fault is detected (for ``stuck``: when the run of identical counts
+reaches ``BOARD_SENSOR_STUCK_SAMPLES``).
+"""
+from __future__ import annotations
+
+import math
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from codegen.config import Config
+from codegen.firmware import FIRMWARE_DIR, TARGETS, board_values, render_sources
+
+from .build import CSRC_DIR, build_module
+from .plant import c_cdef, c_x0, params_to_c
+from .simulate import _start, reference_signal
+
+FLAGS = {"adc-fail": 1, "overrun": 2, "nan": 4, "clear": 8, "sensor-range": 16, "stuck": 32}
+FAULTS = ("sensor-range", "stuck", "nan", "overrun", "adc-fail")
+PERSISTENT = ("sensor-range", "stuck")   # plant-side faults that stay from the start period on
+
+CONTROL_FAULT_BITS = {0x01: "SENSOR", 0x02: "ADC_READ", 0x04: "CONTROLLER", 0x08: "OVERRUN",
+                      0x10: "REENTRY", 0x20: "VALVE", 0x40: "NOT_INIT"}
+
+
+def fault_names(bits: int) -> str:
+    return "|".join(n for b, n in CONTROL_FAULT_BITS.items() if bits & b) or "none"
+
+
+@dataclass
+class FwRun:
+    t: np.ndarray
+    r: np.ndarray          # exact reference (float64), m
+    x: np.ndarray          # plant position at the sample, m
+    adc: np.ndarray        # ADC counts given to the firmware
+    dac: np.ndarray        # DAC counts the firmware wrote
+    u: np.ndarray          # controller output (float32), bar
+    pressure: np.ndarray   # valve pressure applied to the plant, bar
+    faults: np.ndarray     # latched CONTROL_FAULT_* bits after each step
+    flags: np.ndarray      # FW_SIM_* flags of each period
+
+    def errors(self, start: float = 0.0) -> tuple[float, float]:
+        """Error_a = mean |x1d - x1|, Error_b = max |x1d - x1| over t >= start (eq. 36, 37)."""
+        sel = self.t >= start - 1e-12
+        e = np.abs(self.r[sel] - self.x[sel])
+        return float(e.mean()), float(e.max())
+
+
+def fault_flags(n: int, kind: str | None = None, start: int = 0) -> np.ndarray:
+    """Per-period FW_SIM_* flags for one fault scenario."""
+    flags = np.zeros(n, dtype=np.uint8)
+    if kind is None:
+        return flags
+    if kind not in FLAGS:
+        raise ValueError(f"unknown fault {kind!r}; known: {', '.join(FAULTS)}")
+    if kind in PERSISTENT:
+        flags[start:] |= FLAGS[kind]
+    else:
+        flags[start] |= FLAGS[kind]
+    return flags
+
+
+def loop_cdef() -> str:
+    text = (CSRC_DIR / "fw_loop.h").read_text(encoding="utf-8")
+    return text[text.index("/* CDEF-BEGIN */") + 16:text.index("/* CDEF-END */")]
+
+
+FW_SOURCES = ["src/fw_float.c", "src/sensor.c", "src/valve.c", "src/trajectory.c", "src/control_task.c",
+              "ports/host/hal_host.c"]
+
+
+class FirmwareSim:
+    """One cffi build of the firmware modules + host HAL + generated controller + plant."""
+
+    def __init__(self, module, cfg: Config, board: dict):
+        self.module, self.ffi, self.lib = module, module.ffi, module.lib
+        self.cfg = cfg
+        self.board = board
+
+    @classmethod
+    def build(cls, cfg: Config, target: str = "cortex-m4f") -> "FirmwareSim":
+        tgt = TARGETS[target]
+        files = render_sources(cfg, tgt)
+        with tempfile.TemporaryDirectory(prefix="esostc-fwsim-") as tmp:
+            gen = Path(tmp) / "gen"
+            gen.mkdir()
+            for f in files:
+                (gen / f.name).write_text(f.text, encoding="utf-8", newline="\n")
+            sources = [gen / "esostc.c"] + [FIRMWARE_DIR / s for s in FW_SOURCES] + \
+                      [CSRC_DIR / "pma_plant.c", CSRC_DIR / "fw_loop.c"]
+            module = build_module("fwsim", c_cdef() + loop_cdef(), sources,
+                                  [gen, FIRMWARE_DIR / "include", FIRMWARE_DIR / "ports" / "host", CSRC_DIR],
+                                  '#include "fw_loop.h"\n', extra_cflags=["-DFW_FAULT_INJECTION=1"])
+        return cls(module, cfg, board_values(cfg, tgt))
+
+    # the plant's start, shared with the PIL driver
+    def start(self) -> tuple[float, float]:
+        r0 = float(reference_signal(self.cfg, np.zeros(1))[0][0])
+        return _start(self.cfg, self.cfg.plant, r0)
+
+    def periods(self, duration: float) -> int:
+        return int(round(duration / self.cfg.controller.sample_time))
+
+    def run(self, duration: float, flags: np.ndarray | None = None) -> FwRun:
+        ffi, lib = self.ffi, self.lib
+        T = self.cfg.controller.sample_time
+        n = self.periods(duration) if flags is None else len(flags)
+        flags = np.zeros(n, dtype=np.uint8) if flags is None else np.ascontiguousarray(flags, dtype=np.uint8)
+        t = np.arange(n) * T
+        r = reference_signal(self.cfg, t)[0]
+        x0, p0 = self.start()
+        params = ffi.new("pma_plant_params_t *", params_to_c(self.cfg.plant))
+        x, p = np.empty(n), np.empty(n)
+        adc, dac = np.empty(n, dtype=np.uint16), np.empty(n, dtype=np.uint16)
+        u = np.empty(n, dtype=np.float32)
+        faults = np.empty(n, dtype=np.uint32)
+
+        def ptr(a, ctype):
+            return ffi.cast(ctype, ffi.from_buffer(a))
+
+        lib.fw_loop_run(params, T, c_x0(x0), p0, n, ptr(flags, "uint8_t *"), ptr(x, "double *"),
+                        ptr(adc, "uint16_t *"), ptr(dac, "uint16_t *"), ptr(u, "float *"), ptr(p, "double *"),
+                        ptr(faults, "uint32_t *"))
+        if lib.fw_loop_init_status() != 0:
+            raise RuntimeError(f"control_task_init() refused board_config.h (status {lib.fw_loop_init_status()})")
+        return FwRun(t, r, x, adc, dac, u, p, faults, flags)
+
+    def new_plant(self):
+        """A fresh plant side (fw_plant_t) at the run's start, for the PIL driver."""
+        fp = self.ffi.new("fw_plant_t *")
+        params = self.ffi.new("pma_plant_params_t *", params_to_c(self.cfg.plant))
+        x0, p0 = self.start()
+        self.lib.fw_plant_begin(fp, params, self.cfg.controller.sample_time, c_x0(x0), p0)
+        return fp
+
+
+def settle_start(cfg: Config) -> float:
+    """Metrics 'after the first period of the reference'."""
+    return 1.0 / cfg.reference.frequency
+
+
+def safe_within_one_period(run: FwRun, start: int, safe_counts: int = 0) -> tuple[int, bool]:
+    """(first period with a latched fault, DAC at the vent code from that period on)."""
+    idx = np.flatnonzero(run.faults != 0)
+    if len(idx) == 0:
+        return -1, False
+    k = int(idx[0])
+    return k, bool(np.all(run.dac[k:] == safe_counts))
+
+
+def max_slew(run: FwRun, T: float) -> float:
+    """Largest |du|/T of the controller output (bar/s), to size a non-binding slew limit."""
+    u = run.u.astype(float)
+    return float(np.max(np.abs(np.diff(u))) / T) if len(u) > 1 else 0.0
+
+
+__all__ = ["FirmwareSim", "FwRun", "fault_flags", "FAULTS", "FLAGS", "fault_names", "settle_start",
+           "safe_within_one_period", "max_slew", "math"]

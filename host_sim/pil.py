@@ -1,0 +1,373 @@
+"""Processor-in-the-loop: the firmware cross-built with the ``pil`` port runs in
+``qemu-system-arm`` (``netduinoplus2``: STM32F405 memory map, Cortex-M4F) and exchanges one
+sensor sample and one valve command per control period with the host plant, in lock step.
+
+Transport: ARM semihosting SYS_READ / SYS_WRITE on ``:tt``, i.e. qemu's stdin and stdout, as
+fixed-size binary frames (``firmware/ports/pil/pil_protocol.h``): host -> target 8 bytes
+(magic, command, fault flags, ADC counts, sequence), target -> host 16 bytes (magic, status,
+sequence, DAC counts, valve enable, latched faults, controller output as float32 bits).
+Why semihosting rather than an emulated UART: it needs no peripheral model (qemu 7.2's STM32F405
+has no RCC, so the USART clock set-up of a real port would not run as on hardware), it is part
+of every Cortex-M machine of qemu, it is binary-clean over pipes, and a blocking SYS_READ is
+exactly the lock step we need (no timing, no polling). One qemu process per run, started once.
+
+The plant side is the C of ``csrc/fw_loop.c`` (``fw_plant_adc`` / ``fw_plant_apply``), shared with
+the host simulation of the same firmware modules (``firmware_sim``); so with ``-ffp-contract=off``
+on both sides and IEEE single precision on both (SSE on the host, FPv4-SP on the target) the
+commands must be bit-identical, and ``compare`` checks that.
+
+Failures: no reply within ``timeout`` seconds (qemu hanging), qemu exiting, or a malformed frame
+raise ``PilError``; its ``run`` holds every sample received so far.
+"""
+from __future__ import annotations
+
+import csv
+import hashlib
+import os
+import select
+import shutil
+import struct
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from codegen.config import Config, ConfigError, load_config
+from codegen.firmware import FIRMWARE_DIR, TARGETS, Target, cmake_build, render_sources
+
+from .build import BuildError, cache_dir
+from .firmware_sim import FAULTS, FirmwareSim, FwRun, fault_flags, fault_names, settle_start
+
+HELLO = struct.Struct("<4sBBHII")
+CMD = struct.Struct("<BBBBHH")
+REPLY = struct.Struct("<BBHHBBIf")
+CMD_MAGIC, REPLY_MAGIC = 0xA5, 0x5A
+CMD_STEP, CMD_EXIT, CMD_HANG = 0x53, 0x58, 0x48
+PIL_FLAGS_MASK = 0x0F   # the firmware-side flags; plant-side ones stay on the host
+DEFAULT_TIMEOUT = 10.0
+DEFAULT_DURATION = 8.0
+
+
+class PilError(Exception):
+    """The PIL session failed; ``run`` keeps the samples received so far."""
+
+    def __init__(self, message: str, run: "PilRun"):
+        super().__init__(message)
+        self.run = run
+
+
+@dataclass
+class PilRun:
+    n: int = 0                     # periods completed
+    t: list = field(default_factory=list)
+    x: list = field(default_factory=list)
+    adc: list = field(default_factory=list)
+    dac: list = field(default_factory=list)
+    u: list = field(default_factory=list)      # float32 values
+    u_bits: list = field(default_factory=list)
+    faults: list = field(default_factory=list)
+    enable: list = field(default_factory=list)
+    pressure: list = field(default_factory=list)
+    elapsed: float = 0.0
+    startup: float = 0.0
+
+    def arrays(self, cfg: Config) -> FwRun:
+        from .simulate import reference_signal
+        t = np.asarray(self.t, dtype=float)
+        return FwRun(t, reference_signal(cfg, t)[0], np.asarray(self.x), np.asarray(self.adc, dtype=np.uint16),
+                     np.asarray(self.dac, dtype=np.uint16), np.asarray(self.u, dtype=np.float32),
+                     np.asarray(self.pressure), np.asarray(self.faults, dtype=np.uint32),
+                     np.zeros(len(t), dtype=np.uint8))
+
+    def write_csv(self, path: Path) -> None:
+        with open(path, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(["t", "x", "adc", "dac", "u", "u_bits", "faults", "valve_enable", "pressure"])
+            for row in zip(self.t, self.x, self.adc, self.dac, self.u, self.u_bits, self.faults, self.enable,
+                           self.pressure):
+                w.writerow([f"{row[0]:.6f}", repr(row[1]), *row[2:4], repr(row[4]), f"0x{row[5]:08x}", *row[6:8],
+                            repr(row[8])])
+
+
+def _digest(files, extra: str) -> str:
+    h = hashlib.sha256(extra.encode())
+    for f in files:
+        h.update(f.name.encode() + b"\0" + f.text.encode() + b"\0")
+    for p in sorted(FIRMWARE_DIR.rglob("*")):
+        if p.is_file() and p.suffix in (".c", ".h", ".S", ".ld", ".txt", ".cmake"):
+            h.update(str(p.relative_to(FIRMWARE_DIR)).encode() + b"\0" + p.read_bytes() + b"\0")
+    return h.hexdigest()[:20]
+
+
+def build_image(cfg: Config, target: Target, port: str = "pil", fault_injection: bool = True) -> Path:
+    """Cross-build the PIL image (cached by the content of every input)."""
+    files = render_sources(cfg, target)
+    key = _digest(files, f"{target.name}:{port}:{fault_injection}")
+    root = cache_dir().parent / "pil" / key
+    elf = root / f"{'esostc_fw_pil' if port == 'pil' else 'esostc_fw'}.elf"
+    if elf.is_file():
+        return elf
+    root.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="esostc-pil-", dir=root.parent) as tmp:
+        src = Path(tmp) / "src"
+        src.mkdir()
+        for f in files:
+            (src / f.name).write_text(f.text, encoding="utf-8", newline="\n")
+        built, _ = cmake_build(src, src, Path(tmp) / "build", target, port, fault_injection)
+        stage = Path(tmp) / "out"
+        stage.mkdir()
+        shutil.copy2(built, stage / elf.name)
+        try:
+            os.replace(stage, root)
+        except OSError:
+            if not elf.is_file():
+                raise
+    return elf
+
+
+def qemu_command(target: Target, elf: Path) -> list[str]:
+    return ["qemu-system-arm", "-M", target.qemu_machine, "-nographic", "-monitor", "none", "-serial", "none",
+            "-semihosting-config", "enable=on,target=native", "-kernel", str(elf)]
+
+
+class PilSession:
+    """One qemu process running the PIL image; ``step`` is one control period."""
+
+    def __init__(self, target: Target, elf: Path, timeout: float):
+        if shutil.which("qemu-system-arm") is None:
+            raise BuildError("pil: qemu-system-arm not found (run scripts/setup.sh)")
+        self.timeout = timeout
+        self.err = tempfile.TemporaryFile()
+        self.proc = subprocess.Popen(qemu_command(target, elf), stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                     stderr=self.err, bufsize=0)
+        self.fin, self.fout = self.proc.stdin.fileno(), self.proc.stdout.fileno()
+        self.seq = 0
+
+    def _stderr(self) -> str:
+        try:
+            self.err.seek(0)
+            text = self.err.read().decode(errors="replace").strip()
+        except (OSError, ValueError):
+            text = ""
+        return (": " + " / ".join(text.splitlines()[-3:])) if text else ""
+
+    def read(self, n: int, what: str) -> bytes:
+        data = b""
+        deadline = time.monotonic() + self.timeout
+        while len(data) < n:
+            left = deadline - time.monotonic()
+            ready = select.select([self.fout], [], [], max(left, 0.0))[0] if left > 0 else []
+            if not ready:
+                raise TimeoutError(f"qemu did not answer within {self.timeout:g} s ({what})")
+            chunk = os.read(self.fout, n - len(data))
+            if not chunk:
+                rc = self.proc.poll()
+                if rc is None:
+                    try:
+                        rc = self.proc.wait(timeout=1.0)
+                    except subprocess.TimeoutExpired:
+                        rc = "?"
+                raise EOFError(f"qemu exited (status {rc}) while waiting for {what}{self._stderr()}")
+            data += chunk
+        return data
+
+    def hello(self) -> tuple:
+        magic, version, inject, reply_size, rate, status = HELLO.unpack(self.read(HELLO.size, "the hello frame"))
+        if magic != b"EPIL" or version != 1 or reply_size != REPLY.size:
+            raise ValueError(f"not a PIL image: hello frame {magic!r} version {version} reply size {reply_size}")
+        return inject, rate, status
+
+    def send(self, cmd: int, flags: int = 0, adc: int = 0) -> None:
+        try:
+            os.write(self.fin, CMD.pack(CMD_MAGIC, cmd, flags, 0, adc, self.seq & 0xFFFF))
+        except (BrokenPipeError, OSError) as exc:
+            raise EOFError(f"qemu stopped reading ({exc.strerror or exc}){self._stderr()}") from None
+
+    def step(self, adc: int, flags: int) -> tuple[int, int, int, float, int]:
+        self.send(CMD_STEP, flags, adc)
+        raw = self.read(REPLY.size, f"the reply of period {self.seq}")
+        magic, status, seq, dac, enable, _, faults, u = REPLY.unpack(raw)
+        if magic != REPLY_MAGIC or status != ord("s") or seq != (self.seq & 0xFFFF):
+            raise ValueError(f"bad reply frame in period {self.seq}: {raw.hex()}")
+        self.seq += 1
+        return dac, enable, faults, u, struct.unpack("<I", raw[12:16])[0]
+
+    def close(self, polite: bool = True) -> None:
+        if polite and self.proc.poll() is None:
+            try:
+                self.send(CMD_EXIT)
+                self.proc.wait(timeout=2.0)
+            except (EOFError, subprocess.TimeoutExpired):
+                pass
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait()
+        for f in (self.proc.stdin, self.proc.stdout):
+            try:
+                f.close()
+            except OSError:
+                pass
+        self.err.close()
+
+
+def run_pil(sim: FirmwareSim, elf: Path, target: Target, n: int, flags: np.ndarray | None = None,
+            timeout: float = DEFAULT_TIMEOUT, hang_at: int | None = None) -> PilRun:
+    """n periods of the PIL image against a fresh plant; ``hang_at``: send the hang command there
+    (fault-injection images; tests the timeout). Raises PilError with the samples so far."""
+    lib = sim.lib
+    T = sim.cfg.controller.sample_time
+    flags = np.zeros(n, dtype=np.uint8) if flags is None else np.asarray(flags, dtype=np.uint8)
+    run = PilRun()
+    t0 = time.monotonic()
+    sess = PilSession(target, elf, timeout)
+    polite = False
+    try:
+        try:
+            inject, rate, status = sess.hello()
+            if status != 0:
+                raise ValueError(f"control_task_init() on target refused board_config.h (status {status})")
+            if rate != int(round(1.0 / T)):
+                raise ValueError(f"image runs at {rate} Hz, config at {1.0 / T:g} Hz")
+            if np.any(flags & 0x04) and not inject:
+                raise ValueError("image built without FW_FAULT_INJECTION")
+            fp = sim.new_plant()
+            run.startup = time.monotonic() - t0
+            t1 = time.monotonic()
+            for k in range(n):
+                if hang_at is not None and k == hang_at:
+                    sess.send(CMD_HANG)
+                f = int(flags[k])
+                adc = lib.fw_plant_adc(fp, f)
+                x = lib.fw_plant_x(fp)
+                dac, enable, faults, u, bits = sess.step(adc, f & PIL_FLAGS_MASK)
+                p = lib.fw_plant_apply(fp, dac)
+                run.t.append(k * T)
+                run.x.append(x)
+                run.adc.append(adc)
+                run.dac.append(dac)
+                run.u.append(u)
+                run.u_bits.append(bits)
+                run.faults.append(faults)
+                run.enable.append(enable)
+                run.pressure.append(p)
+                run.n = k + 1
+            run.elapsed = time.monotonic() - t1
+            polite = True
+        except (TimeoutError, EOFError, ValueError) as exc:
+            run.elapsed = time.monotonic() - t0
+            raise PilError(f"pil: {exc}; {run.n} samples received and kept", run) from None
+    finally:
+        sess.close(polite)   # after a failure qemu is killed at once
+    return run
+
+
+@dataclass
+class Comparison:
+    n: int
+    identical_u: int
+    identical_dac: int
+    max_du: float
+    max_ddac: int
+    first_mismatch: int | None
+
+    @property
+    def ok(self) -> bool:
+        return self.first_mismatch is None
+
+
+def compare(host: FwRun, pil: PilRun) -> Comparison:
+    n = pil.n
+    hu = host.u[:n].astype(np.float32)
+    pu = np.asarray(pil.u, dtype=np.float32)
+    hb, pb = hu.view(np.uint32), np.asarray(pil.u_bits, dtype=np.uint32)
+    hd, pd = host.dac[:n].astype(int), np.asarray(pil.dac, dtype=int)
+    hf, pf = host.faults[:n].astype(np.uint32), np.asarray(pil.faults, dtype=np.uint32)
+    same_u = hb == pb
+    same_d = hd == pd
+    same_all = same_u & same_d & (hf == pf) & (host.adc[:n] == np.asarray(pil.adc))
+    bad = np.flatnonzero(~same_all)
+    with np.errstate(invalid="ignore"):
+        du = np.abs(hu.astype(float) - pu.astype(float))
+    du = du[np.isfinite(du)]
+    return Comparison(n, int(same_u.sum()), int(same_d.sum()), float(du.max()) if len(du) else 0.0,
+                      int(np.abs(hd - pd).max()) if n else 0, int(bad[0]) if len(bad) else None)
+
+
+def _cmd(args) -> int:
+    from codegen.cli import UsageError
+
+    cfg = load_config(args.config)
+    if not (0.0 < args.duration <= 3600.0):
+        raise UsageError(f"--duration: must be in (0, 3600] s, got {args.duration:g}")
+    if not (0.0 < args.timeout <= 600.0):
+        raise UsageError(f"--timeout: must be in (0, 600] s, got {args.timeout:g}")
+    if args.samples:
+        sp = Path(args.samples)
+        if sp.is_dir() or not (sp.parent if str(sp.parent) else Path(".")).is_dir():
+            raise UsageError(f"--samples: cannot write {sp}")
+    target = TARGETS[args.target]
+    sim = FirmwareSim.build(cfg, args.target)
+    n = sim.periods(args.duration)
+    flags = None
+    if args.fault:
+        start = int(round(args.fault_at / cfg.controller.sample_time))
+        if not 0 <= start < n:
+            raise UsageError(f"--fault-at: must be inside the run, got {args.fault_at:g} s")
+        flags = fault_flags(n, args.fault, start)
+    host = sim.run(args.duration, flags)
+    elf = build_image(cfg, target)
+    try:
+        pil = run_pil(sim, elf, target, n, host.flags, timeout=args.timeout)
+    except PilError as exc:
+        if args.samples:
+            exc.run.write_csv(Path(args.samples))
+            print(f"wrote {exc.run.n} samples to {args.samples}", file=sys.stderr)
+        raise BuildError(str(exc)) from None
+    if args.samples:
+        pil.write_csv(Path(args.samples))
+    cmp_ = compare(host, pil)
+    pr = pil.arrays(cfg)
+    st = settle_start(cfg)
+    print(f"pil: {elf.name} on qemu-system-arm -M {target.qemu_machine} (semihosting, lock step), "
+          f"{pil.n} periods in {pil.elapsed:.2f} s = {pil.n / max(pil.elapsed, 1e-9):.0f} periods/s "
+          f"(qemu start {pil.startup:.2f} s)")
+    if args.fault:
+        print(f"fault {args.fault} at {args.fault_at:g} s: host latched {fault_names(int(host.faults[-1]))}, "
+              f"PIL latched {fault_names(int(pil.faults[-1]))}; DAC at vent from period "
+              f"{int(np.flatnonzero(pr.faults != 0)[0]) if np.any(pr.faults) else -1}")
+    for name, r in (("host sim", host), ("PIL     ", pr)):
+        ea, eb = r.errors()
+        sa, sb = r.errors(st) if r.t[-1] >= st else (float("nan"), float("nan"))
+        print(f"{name}: Error_a = {ea:.4e} m  Error_b = {eb:.4e} m (whole run);  after the first period: "
+              f"Error_a = {sa:.4e} m  Error_b = {sb:.4e} m")
+    print(f"commands: {cmp_.identical_u} of {cmp_.n} controller outputs and {cmp_.identical_dac} of {cmp_.n} "
+          f"DAC codes bit-identical; largest difference |du| = {cmp_.max_du:.3g} bar, |dDAC| = {cmp_.max_ddac}")
+    if cmp_.ok:
+        print("PASS: PIL commands are bit-identical to the host simulation of the same firmware")
+        return 0
+    print(f"FAIL: first mismatch at period {cmp_.first_mismatch}")
+    return 1
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "pil", help="processor-in-the-loop: the firmware on an emulated Cortex-M4F against the host plant",
+        description="Build the firmware with the pil port, run it in qemu-system-arm (semihosting, binary "
+        "frames, one exchange per control period in lock step with the simulated muscle), follow the "
+        "configured reference and compare every command bit for bit with the host simulation of the same "
+        "firmware modules. Exit status: 0 identical, 1 mismatch or qemu failure (timeout, exit), 2 bad input.")
+    p.add_argument("--config", required=True, metavar="F", help="TOML config")
+    p.add_argument("--target", default="cortex-m4f", choices=sorted(TARGETS), help="default cortex-m4f")
+    p.add_argument("--duration", type=float, default=DEFAULT_DURATION, metavar="S",
+                   help=f"run length, s (default {DEFAULT_DURATION:g}: two periods of the paper's reference)")
+    p.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT, metavar="S",
+                   help=f"longest wait for one reply of qemu, s (default {DEFAULT_TIMEOUT:g})")
+    p.add_argument("--fault", choices=FAULTS, help="inject a fault (both sides)")
+    p.add_argument("--fault-at", type=float, default=2.0, metavar="S", help="when, s (default 2)")
+    p.add_argument("--samples", metavar="FILE", help="write the PIL samples as CSV (also those received "
+                   "before a failure)")
+    p.set_defaults(func=_cmd)
