@@ -11,8 +11,10 @@ from pathlib import Path
 from . import __version__
 from .config import ConfigError, load_config
 from .discretize import KINDS
+from .targets import TARGETS
 from .emit import OutputError
 from host_sim.build import BuildError
+from .crossbuild import CrossBuildError
 
 EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
 
@@ -36,29 +38,49 @@ class _Parser(argparse.ArgumentParser):
 def _generate(args) -> int:
     from .pipeline import generate
 
-    cfg = load_config(args.config)
+    from .pipeline import number_format, with_target
+
+    cfg = with_target(load_config(args.config), args.target)
     out = Path(args.out)
     kinds = KINDS if args.controller == "all" else (args.controller,)
     files = generate(cfg, out, kinds, with_tests=args.tests)
     for f in files:
         print(f"wrote {out / f.name}")
+    if cfg.target.name:
+        from .crossbuild import build_sizes
+        from .targets import TARGETS
+
+        t = TARGETS[cfg.target.name]
+        print(f"target {t.name} ({t.description}), {number_format(cfg)}: {t.compiler} {' '.join(t.cflags)}")
+        for s in build_sizes(out, t.name):
+            print(f"  {s.source:18s} .text {s.text:6d}  .data {s.data:4d}  .bss {s.bss:4d}  bytes")
     return EXIT_OK
 
 
 def _verify(args) -> int:
-    from .pipeline import verify
+    from .pipeline import verify, with_target
 
-    cfg = load_config(args.config)
+    cfg = with_target(load_config(args.config), args.target)
     if args.vectors is not None:
         import dataclasses
         if args.vectors < 100:
             raise UsageError("--vectors: must be at least 100")
         cfg = dataclasses.replace(cfg, verify=dataclasses.replace(cfg.verify, vectors=args.vectors))
     result, law = verify(cfg, keep=Path(args.keep) if args.keep else None, kind=args.controller)
+    from .pipeline import number_format
+
+    fmt = number_format(cfg)
     print(f"verify {cfg.source or 'config'}: {law.prefix}, {law.method} at T = {law.sample_time:g} s, "
-          f"float32 C against the float64 reference")
+          f"{fmt} C against the float64 reference")
     for line in result.lines:
         print(line)
+    if cfg.target.name:
+        from host_sim import emulate
+
+        ok, lines = emulate.emulate_report(cfg, args.controller, cfg.target.name, args.emulate_vectors)
+        for line in lines:
+            print(line)
+        result.checks.append(emulate.as_check(ok, cfg.target.name))
     bad = [c for c in result.checks if not c.ok]
     for c in bad:
         print(f"FAIL {c.name}: {c.value:.4g} > {c.limit:.4g} {c.note}".rstrip())
@@ -141,6 +163,9 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--out", required=True, metavar="DIR", help="output folder")
     g.add_argument("--controller", choices=KINDS + ("all",), default="eso-stc",
                    help="which law: the ESO-STC (default), a baseline (stc: no observer; pid), or all three")
+    g.add_argument("--target", choices=sorted(TARGETS), metavar="T",
+                   help=f"target profile ({', '.join(sorted(TARGETS))}): picks the number format for "
+                   "number_format = \"auto\", compiles the output with its cross compiler and prints the sizes")
     g.add_argument("--tests", action="store_true",
                    help="also write <prefix>_test.c: a cmocka test with golden vectors of the float64 reference")
     g.set_defaults(func=_generate)
@@ -155,6 +180,11 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--vectors", type=int, metavar="N", help="random open-loop vectors (default: [verify] vectors)")
     v.add_argument("--keep", metavar="DIR", help="also write the verified C into DIR")
     v.add_argument("--controller", choices=KINDS, default="eso-stc", help="which law to verify (default eso-stc)")
+    v.add_argument("--target", choices=sorted(TARGETS), metavar="T",
+                   help="target profile: its number format (for \"auto\"), and the cross-compiled step run in an "
+                   "instruction-set emulator on the open-loop vectors, bit-identical to the host build")
+    v.add_argument("--emulate-vectors", type=int, default=1000, metavar="N",
+                   help="vectors for the emulator comparison with --target (default 1000)")
     v.set_defaults(func=_verify)
     design.register(sub)
     firmware.register(sub)
@@ -199,7 +229,7 @@ def main(argv: list[str] | None = None) -> int:
     except UsageError as exc:
         print(f"esostc: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
-    except BuildError as exc:
+    except (BuildError, CrossBuildError) as exc:
         print(f"esostc: error: {exc}", file=sys.stderr)
         return EXIT_FAIL
     except KeyboardInterrupt:

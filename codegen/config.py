@@ -99,6 +99,7 @@ class RangesConfig:
     r: tuple[float, float] = (0.0, 0.2)          # reference position, m
     r_dot: tuple[float, float] = (-0.5, 0.5)     # reference velocity, m/s
     r_ddot: tuple[float, float] = (-10.0, 10.0)  # reference acceleration, m/s^2
+    max_command_error: float = 1e-3               # bar: fixed point is refused above this per-step bound
 
 
 @dataclass(frozen=True)
@@ -283,6 +284,8 @@ def _validate(cfg: Config) -> None:
             raise ConfigError(f"pid.{key}", f"must not be negative, got {getattr(cfg.pid, key)}")
     validate_prefix("stc.prefix", cfg.stc.prefix)
     validate_prefix("pid.prefix", cfg.pid.prefix)
+
+    _positive("ranges.max_command_error", cfg.ranges.max_command_error)
 
     ref = cfg.reference
     _positive("reference.frequency", ref.frequency)

@@ -126,6 +126,9 @@ def render_fixed(plan) -> tuple[GeneratedFile, GeneratedFile]:
         "u_min_raw": _int_literal(u_clamp.args[1]), "u_max_raw": _int_literal(u_clamp.args[2]),
         "states": states, "inputs": inputs, "unused_inputs": [f"{n}_raw" for n in plan.inputs if n not in used],
         "ops": ops, "output": plan.output, "sqrt_iterations": fixed.SQRT_ITERATIONS,
+        "uses_sqrt": any(op.kind == "sqrt_abs" for op in plan.ops),
+        "uses_sgn": any(op.kind == "sign" for op in plan.ops),
+        "uses_rshift": any("_q_rshift(" in o["rhs"] for o in ops) or any("_q_rshift(" in s["init"] for s in states),
         "y_lo_raw": _int_literal(fixed._to_raw(rng["y"].lo, fy)), "y_hi_raw": _int_literal(fixed._to_raw(rng["y"].hi, fy)),
     }
     method_note = law.method_note + "; Q-format int32/int64"

@@ -47,6 +47,7 @@ def render_full(cfg: Config, kind: str = "eso-stc") -> Rendered:
     from .formats import fixed
     simulated = simulated_state_ranges(cfg, kind)
     plan = fixed.build_plan(law, fixed.state_ranges_from(law, simulated, cfg.ranges.y))
+    fixed.check_feasible(plan, cfg.ranges.max_command_error)
     return Rendered(plan.law, fmt, plan, tuple(render_fixed(plan)))
 
 

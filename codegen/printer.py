@@ -120,8 +120,10 @@ class FixedPrinter:
         if op.kind == "clamp":
             x, lo, hi = op.args
             clamped = f"{p}_q_clamp({x}, {_int_literal(lo)}, {_int_literal(hi)})"
-            if op.out_shift:   # exact: the clamped value fits the finer format by construction
+            if op.out_shift > 0:   # exact: the clamped value fits the finer format by construction
                 return f"{p}_q_sat((int64_t){clamped} * {_int_literal(1 << op.out_shift)})"
+            if op.out_shift < 0:
+                return f"{p}_q_sat({p}_q_rshift((int64_t){clamped}, {-op.out_shift}U))"
             return clamped
         if op.kind == "gate":
             dv, ueq, lo, hi, sense = op.args

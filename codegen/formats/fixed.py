@@ -111,7 +111,7 @@ class Op:
     is_update: bool = False     # writes a state (then limited to the state's range)
     const_value: float = 0.0    # lin: the exact constant term (the reference's)
     limits: tuple = ()          # clamp, gate: the exact (lo, hi) of the law
-    out_shift: int = 0          # clamp: exact left shift of the result into the target's format
+    out_shift: int = 0          # clamp: shift into the target's format (> 0 exact left, < 0 rounded right)
 
 
 @dataclass(frozen=True)
@@ -192,10 +192,9 @@ def build_plan(law: DiscreteLaw, state_ranges: dict) -> FixedPlan:
             f = frac[xn]
             lo_v, hi_v = float(lo), float(hi)
             ranges[target] = ranges[xn].clip(lo_v, hi_v)
-            # a state is stored in its own (narrower, so finer) format: an exact left shift
+            # a state is stored in its own format: an exact left shift into a finer one, or a
+            # rounded right shift into a coarser one (a state copied from a wider input)
             frac[target] = frac[target[:-len("_next")]] if is_update else f
-            if frac[target] < f:
-                raise AssertionError(f"{target}: state format coarser than its update")
             ops.append(Op(target, "clamp", eq, comment, args=(xn, _to_raw(lo_v, f), _to_raw(hi_v, f)),
                           is_update=is_update, limits=(lo_v, hi_v), out_shift=frac[target] - f))
             return
@@ -354,7 +353,8 @@ def emulate(plan: FixedPlan, state: dict, inputs: dict) -> tuple[int, dict, dict
             env[op.target] = sat(v)
         elif op.kind == "clamp":
             x, lo, hi = op.args
-            env[op.target] = min(max(env[x], lo), hi) << op.out_shift
+            c = min(max(env[x], lo), hi)
+            env[op.target] = c << op.out_shift if op.out_shift >= 0 else rshift_round(c, -op.out_shift)
         elif op.kind == "gate":
             dv, ueq, lo, hi, sense = op.args
             push = sense * env[dv]
@@ -370,6 +370,40 @@ def emulate(plan: FixedPlan, state: dict, inputs: dict) -> tuple[int, dict, dict
             env[op.target] = isqrt_round(a)
     nxt = {s: env[s + "_next"] for s in plan.states}
     return env[plan.output], nxt, env, saturations
+
+
+# ----------------------------------------------------------------------------- feasibility
+def worst_command_error(plan: FixedPlan, n: int = 2000, seed: int = 0) -> float:
+    """Largest per-step error bound of the command over the proved region, away from sgn switches.
+
+    Sampled deterministically: every corner of the inputs' and states' ranges plus ``n``
+    uniform points.
+    """
+    import itertools
+
+    names = list(plan.inputs) + list(plan.states)
+    corners = np.array(list(itertools.product((0.0, 1.0), repeat=len(names))))
+    rng = np.random.default_rng(seed)
+    unit = np.vstack([corners, rng.uniform(0.0, 1.0, (n, len(names)))])
+    vals = {nm: plan.ranges[nm].lo + unit[:, i] * (plan.ranges[nm].hi - plan.ranges[nm].lo)
+            for i, nm in enumerate(names)}
+    env = error_bound(plan, {k: vals[k] for k in plan.states}, {k: vals[k] for k in plan.inputs})
+    flips = np.zeros(len(unit), dtype=bool)
+    for op in plan.ops:
+        if op.kind in ("sign", "gate"):
+            flips |= np.asarray(env[op.target][1]) * np.ones(len(unit)) >= 1.0
+    err = np.asarray(env[plan.output][1]) * np.ones(len(unit))
+    return float(err[~flips].max()) if (~flips).any() else float("inf")
+
+
+def check_feasible(plan: FixedPlan, max_command_error: float) -> float:
+    """Refuse a plan whose command cannot be computed to ``max_command_error`` (bar) per step."""
+    worst = worst_command_error(plan)
+    if not worst <= max_command_error:
+        raise ConfigError("ranges.max_command_error",
+                          f"fixed point: the declared ranges allow a per-step command error of {worst:.3g} bar, "
+                          f"above {max_command_error:g} bar; narrow the declared ranges or use float32")
+    return worst
 
 
 # ----------------------------------------------------------------------------- error bound
@@ -425,7 +459,8 @@ def _op_bound(plan: FixedPlan, op: Op, env: dict):
         f = plan.frac[x]
         lo_t, hi_t = op.limits
         val = np.where(xv > lo_t, np.where(xv < hi_t, xv, hi_t), lo_t)
-        return val, xe + max(abs(lo * 2.0 ** -f - lo_t), abs(hi * 2.0 ** -f - hi_t))
+        rounding = 0.5 * 2.0 ** -ft if op.out_shift < 0 else 0.0
+        return val, xe + max(abs(lo * 2.0 ** -f - lo_t), abs(hi * 2.0 ** -f - hi_t)) + rounding
     if op.kind == "gate":
         dv, ueq, lo, hi, sense = op.args
         (dvv, dve), (uv, ue) = env[dv], env[ueq]

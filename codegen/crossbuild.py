@@ -1,0 +1,52 @@
+"""Build stage for a target: compile the emitted C with the profile's cross compiler, report size."""
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+from .targets import TARGETS
+
+
+class CrossBuildError(Exception):
+    """The cross compiler is missing or refused the code."""
+
+
+@dataclass(frozen=True)
+class ObjectSize:
+    source: str
+    text: int
+    data: int
+    bss: int
+
+
+def compile_for_target(c_file: Path, target: str, out_obj: Path) -> None:
+    t = TARGETS[target]
+    if shutil.which(t.compiler) is None:
+        raise CrossBuildError(f"{t.compiler} not found (scripts/setup.sh installs it)")
+    cmd = [t.compiler, *t.cflags, "-c", str(c_file), "-o", str(out_obj)]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0 or proc.stderr.strip():
+        raise CrossBuildError(f"{t.compiler} on {c_file.name}: {proc.stderr.strip() or 'failed'}")
+
+
+def object_size(obj: Path, target: str) -> tuple[int, int, int]:
+    proc = subprocess.run([TARGETS[target].size_tool, str(obj)], capture_output=True, text=True, check=True)
+    m = re.search(r"^\s*(\d+)\s+(\d+)\s+(\d+)", proc.stdout.splitlines()[1])
+    return int(m.group(1)), int(m.group(2)), int(m.group(3))
+
+
+def build_sizes(c_dir: Path, target: str) -> list[ObjectSize]:
+    """Compile every controller source in ``c_dir`` (not the cmocka tests) and return its sizes."""
+    out = []
+    with tempfile.TemporaryDirectory(prefix="esostc-cross-") as tmp:
+        for src in sorted(Path(c_dir).glob("*.c")):
+            if src.name.endswith("_test.c"):
+                continue
+            obj = Path(tmp) / (src.stem + ".o")
+            compile_for_target(src, target, obj)
+            out.append(ObjectSize(src.name, *object_size(obj, target)))
+    return out

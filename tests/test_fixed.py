@@ -1,0 +1,174 @@
+"""Fixed-point code generation: ranges, no overflow, accuracy bound, integer-only output, profiles."""
+from __future__ import annotations
+
+import itertools
+import math
+import re
+import subprocess
+
+import numpy as np
+import pytest
+
+from conftest import PAPER, STRICT, compile_c, paper_text, run_cli, write_config
+
+from codegen.config import load_config
+from codegen.formats import fixed
+from codegen.formats.fixed import Interval
+from codegen.pipeline import render_full, with_target
+from codegen.emit import write_output
+from host_sim.build import build_closed_loop
+from host_sim.verify import verify
+
+
+@pytest.fixture(scope="module")
+def m0(tmp_path_factory, cache_env):
+    cfg = with_target(load_config(PAPER), "cortex-m0plus")
+    r = render_full(cfg)
+    out = tmp_path_factory.mktemp("q") / "c"
+    write_output(list(r.files), out)
+    return cfg, r, out, build_closed_loop(out, r.law.prefix, fixed=True)
+
+
+def test_interval_arithmetic_by_hand():
+    x, y = Interval(1.0, 2.0), Interval(-1.0, 4.0)
+    # 2x - 3y: [2, 4] + [-12, 3] = [-10, 7]
+    iv = x.scale(2.0) + y.scale(-3.0)
+    assert (iv.lo, iv.hi) == (-10.0, 7.0)
+    # x * y: corners 1*-1, 1*4, 2*-1, 2*4 -> [-2, 8]
+    p = x * y
+    assert (p.lo, p.hi) == (-2.0, 8.0)
+    assert Interval(-3.0, 9.0).clip(0.0, 6.0) == Interval(0.0, 6.0)
+
+
+def test_plan_ranges_match_hand_derivation(m0):
+    cfg, r, _, _ = m0
+    plan, c = r.plan, cfg.controller
+    R = plan.ranges
+    ylo, yhi = cfg.ranges.y
+    rlo, rhi = cfg.ranges.r
+    # e = y - x1_hat, ey = y - r, e2 = x2_hat - r_dot, s = c1 ey + e2
+    assert R["e"] == Interval(ylo - R["x1_hat"].hi, yhi - R["x1_hat"].lo)
+    assert R["ey"] == Interval(ylo - rhi, yhi - rlo)
+    assert R["e2"].lo == pytest.approx(R["x2_hat"].lo - cfg.ranges.r_dot[1])
+    assert R["e2"].hi == pytest.approx(R["x2_hat"].hi - cfg.ranges.r_dot[0])
+    assert R["s"].hi == pytest.approx(c.c1 * R["ey"].hi + R["e2"].hi)
+    assert R["s"].lo == pytest.approx(c.c1 * R["ey"].lo + R["e2"].lo)
+    sq = next(op.target for op in plan.ops if op.kind == "sqrt_abs")
+    assert R[sq].lo == 0.0 and R[sq].hi == pytest.approx(math.sqrt(R["s"].mag))
+    assert R["u"] == Interval(c.u_min, c.u_max)
+    # every proved range fits its format with the headroom bit to spare
+    for name, iv in R.items():
+        assert iv.mag * 2.0 ** plan.frac[name] <= 2 ** 30, name
+
+
+def test_state_ranges_cover_the_simulation(m0):
+    """States: simulated ranges widened by the documented margin, positions cover the sensor range."""
+    cfg, r, _, _ = m0
+    R = r.plan.ranges
+    assert R["x1_hat"].lo <= cfg.ranges.y[0] and R["x1_hat"].hi >= cfg.ranges.y[1]
+    # the paper's nominal run needs d_hat down to about -230 m/s^2 (d* of the muscle)
+    assert R["d_hat"].lo < -300.0
+
+
+def test_corners_never_saturate_inside(m0):
+    """Inputs and states at every corner of their ranges: no internal saturation, C == model."""
+    cfg, r, out, mod = m0
+    plan = r.plan
+    lib, ffi = mod.lib, mod.ffi
+    st = ffi.new("esostc_state_t *")
+    names_in, names_st = list(plan.inputs), list(plan.states)
+    count = 0
+    for ins in itertools.product(*[(plan.ranges[k].lo, plan.ranges[k].hi) for k in names_in]):
+        for sts in itertools.product(*[(plan.ranges[k].lo, plan.ranges[k].hi) for k in names_st]):
+            raw_in = {k: plan.raw(k, v) for k, v in zip(names_in, ins)}
+            raw_st = {k: plan.raw(k, v) for k, v in zip(names_st, sts)}
+            u, nxt, env, sats = fixed.emulate(plan, raw_st, raw_in)
+            assert sats == 0
+            for k in names_st:
+                setattr(st, k, raw_st[k])
+            assert lib.esostc_step(st, raw_in["y"], raw_in["r"], raw_in["r_dot"], raw_in["r_ddot"]) == u
+            assert {k: getattr(st, k) for k in names_st} == nxt
+            count += 1
+    assert count == 256
+
+
+def test_integer_sqrt_rounds_to_nearest():
+    rng = np.random.default_rng(1)
+    for n in list(rng.integers(0, 2 ** 32, 20000)) + [0, 1, 2, 3, 2 ** 32 - 1, 65535 ** 2, 65535 ** 2 + 65535]:
+        r = fixed.isqrt_round(int(n))
+        assert abs(r - math.sqrt(int(n))) <= 0.5 + 1e-12
+
+
+def test_fixed_verify_within_printed_bound(m0, cache_env):
+    cfg, r, out, mod = m0
+    res = verify(r, cfg, mod)
+    assert res.passed, "\n".join(res.lines)
+    text = "\n".join(res.lines)
+    assert "0 mismatches; internal saturations: 0" in text
+    bound = float(re.search(r"per-step error bound of u against float64: ([0-9.e+-]+) bar", text).group(1))
+    assert 0.0 < bound < cfg.ranges.max_command_error
+    ea_q, ea_f = (float(x) for x in re.search(r"Error_a  fixed ([0-9.e+-]+) m   float32 ([0-9.e+-]+) m", text).groups())
+    assert abs(ea_q - ea_f) <= 0.05 * ea_f
+
+
+def test_perturbed_multiplier_is_caught(m0, tmp_path, cache_env):
+    cfg, r, out, _ = m0
+    src = (out / "esostc.c").read_text()
+    m = re.search(r"\(\(int64_t\)d_hat \* (\d+)\)", src)
+    bad = src.replace(m.group(0), f"((int64_t)d_hat * {int(m.group(1)) + 1})", 1)
+    d = tmp_path / "bad"
+    d.mkdir()
+    (d / "esostc.h").write_text((out / "esostc.h").read_text())
+    (d / "esostc.c").write_text(bad)
+    res = verify(r, cfg, build_closed_loop(d, "esostc", fixed=True))
+    failed = {c.name for c in res.checks if not c.ok}
+    assert "open-loop bit-exact model" in failed
+
+
+def test_m0plus_output_is_integer_only(tmp_path, capsys, cache_env):
+    out = tmp_path / "m0"
+    rc, stdout, err = run_cli(capsys, "generate", "--config", PAPER, "--target", "cortex-m0plus", "--out", out)
+    assert rc == 0, err
+    for f in out.iterdir():
+        code = re.sub(r"/\*.*?\*/", "", f.read_text(), flags=re.S)
+        assert not re.search(r"\b(float|double)\b", code), f.name
+        assert "math.h" not in code
+    assert re.search(r"esostc\.c\s+\.text\s+\d+\s+\.data\s+0\s+\.bss\s+0", stdout), stdout
+    proc = compile_c("gcc", STRICT + ["-O2"], out / "esostc.c", tmp_path / "h.o")
+    assert proc.returncode == 0 and not proc.stderr, proc.stderr
+    obj = tmp_path / "m0.o"
+    proc = compile_c("arm-none-eabi-gcc", STRICT + ["-O2", "-mcpu=cortex-m0plus", "-mthumb", "-mfloat-abi=soft"],
+                     out / "esostc.c", obj)
+    assert proc.returncode == 0 and not proc.stderr, proc.stderr
+    nm = subprocess.run(["arm-none-eabi-nm", str(obj)], capture_output=True, text=True).stdout
+    assert not re.search(r"__aeabi_[fd]|__(add|sub|mul|div)[sd]f3", nm), nm   # no soft-float helpers
+
+
+@pytest.mark.parametrize("target,fmt", [("cortex-m4f", "float32"), ("cortex-m7", "float32"),
+                                        ("cortex-m3", "fixed"), ("cortex-m0plus", "fixed"), ("rv32imac", "fixed")])
+def test_every_profile_compiles_strict_and_reports_size(tmp_path, capsys, cache_env, target, fmt):
+    rc, stdout, err = run_cli(capsys, "generate", "--config", PAPER, "--target", target, "--out", tmp_path / "o",
+                              "--controller", "all")
+    assert rc == 0, err
+    assert f"target {target}" in stdout and f"), {fmt}:" in stdout
+    assert "-ffp-contract=off" in stdout and "-Werror" in stdout
+    sizes = re.findall(r"(\S+\.c)\s+\.text\s+(\d+)", stdout)
+    assert {s for s, _ in sizes} == {"esostc.c", "esostc_stc.c", "esostc_pid.c"}
+    assert all(int(t) > 100 for _, t in sizes)
+
+
+def test_infeasible_ranges_are_refused(tmp_path, capsys, cache_env):
+    cfg = write_config(tmp_path, paper_text().replace("r_ddot = [-10.0, 10.0]", "r_ddot = [-1.0e9, 1.0e9]"))
+    rc, out, err = run_cli(capsys, "generate", "--config", cfg, "--target", "cortex-m0plus", "--out", tmp_path / "o")
+    assert rc == 2 and "ranges.max_command_error" in err and len(err.strip().splitlines()) == 1, err
+    assert not (tmp_path / "o").exists()
+    # the same ranges are fine in float32
+    rc, out, err = run_cli(capsys, "generate", "--config", cfg, "--target", "cortex-m4f", "--out", tmp_path / "f")
+    assert rc == 0, err
+
+
+def test_fixed_generation_is_deterministic(tmp_path, capsys, cache_env):
+    for name in ("a", "b"):
+        assert run_cli(capsys, "generate", "--config", PAPER, "--target", "cortex-m3", "--out", tmp_path / name)[0] == 0
+    for f in ("esostc.c", "esostc.h"):
+        assert (tmp_path / "a" / f).read_bytes() == (tmp_path / "b" / f).read_bytes()
