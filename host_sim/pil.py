@@ -323,10 +323,13 @@ def _cmd(args) -> int:
     try:
         pil = run_pil(sim, elf, target, n, host.flags, timeout=args.timeout)
     except PilError as exc:
+        msg = str(exc)
         if args.samples:
             exc.run.write_csv(Path(args.samples))
-            print(f"wrote {exc.run.n} samples to {args.samples}", file=sys.stderr)
-        raise BuildError(str(exc)) from None
+            msg += f" (written to {args.samples})"
+        else:
+            msg += " (give --samples FILE to write them)"
+        raise BuildError(msg) from None
     if args.samples:
         pil.write_csv(Path(args.samples))
     cmp_ = compare(host, pil)

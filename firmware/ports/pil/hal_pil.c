@@ -27,21 +27,29 @@ static uint16_t      s_dac = 0U;
 static bool          s_valve_enable = false;
 static hal_tick_fn_t s_tick_fn = NULL;
 
-/** Address of an object as the 32-bit word semihosting expects. */
-static uint32_t hal_pil_addr(const void *p)
+/* Addresses of objects as the 32-bit words semihosting expects (the target has 32-bit pointers). */
+static uint32_t hal_pil_addr(const uint8_t *p)
 {
     /* cppcheck-suppress misra-c2012-11.4 ; MISRA 11.4 deviation: semihosting passes addresses as words */
-    return (uint32_t)(uintptr_t)p;
+    const uintptr_t a = (uintptr_t)p;
+    return (uint32_t)a;
+}
+
+static uint32_t hal_pil_block(const uint32_t *p)
+{
+    /* cppcheck-suppress misra-c2012-11.4 ; MISRA 11.4 deviation: semihosting passes addresses as words */
+    const uintptr_t a = (uintptr_t)p;
+    return (uint32_t)a;
 }
 
 static uint32_t hal_pil_open_mode(uint32_t mode)
 {
-    static const char tt[] = ":tt";
+    static const uint8_t tt[3] = { (uint8_t)':', (uint8_t)'t', (uint8_t)'t' };
     uint32_t blk[3];
     blk[0] = hal_pil_addr(tt);
     blk[1] = mode;
-    blk[2] = (uint32_t)(sizeof(tt) - 1U);
-    return pil_semihost_call(PIL_SYS_OPEN, hal_pil_addr(blk));
+    blk[2] = (uint32_t)sizeof(tt);
+    return pil_semihost_call(PIL_SYS_OPEN, hal_pil_block(blk));
 }
 
 bool hal_pil_open(void)
@@ -61,7 +69,7 @@ bool hal_pil_read(uint8_t *buf, uint32_t n)
         blk[0] = s_fd_in;
         blk[1] = hal_pil_addr(&buf[got]);
         blk[2] = n - got;
-        left = pil_semihost_call(PIL_SYS_READ, hal_pil_addr(blk));
+        left = pil_semihost_call(PIL_SYS_READ, hal_pil_block(blk));
         if ((left > (n - got)) || (left == (n - got))) {
             tries = PIL_READ_TRIES; /* error or end of file */
         } else {
@@ -78,7 +86,7 @@ bool hal_pil_write(const uint8_t *buf, uint32_t n)
     blk[0] = s_fd_out;
     blk[1] = hal_pil_addr(buf);
     blk[2] = n;
-    return pil_semihost_call(PIL_SYS_WRITE, hal_pil_addr(blk)) == 0U;
+    return pil_semihost_call(PIL_SYS_WRITE, hal_pil_block(blk)) == 0U;
 }
 
 void hal_pil_exit(bool ok)

@@ -32,11 +32,14 @@ static void main_put_u16(uint8_t *p, uint16_t v)
     p[1] = (uint8_t)((v >> 8U) & 0xFFU);
 }
 
-static uint32_t main_float_bits(float f)
+/** The IEEE bit pattern of f, in the target's (little-endian) byte order, as the protocol wants. */
+static void main_put_f32(uint8_t *p, float f)
 {
-    uint32_t u = 0U;
-    (void)memcpy(&u, &f, sizeof u); /* the IEEE bit pattern is sent as is */
-    return u;
+    const uint8_t *b = (const uint8_t *)&f; /* MISRA 11.3 permits the view as character bytes */
+    uint32_t i = 0U;
+    for (i = 0U; i < 4U; i++) {
+        p[i] = b[i];
+    }
 }
 
 /** Handle one command frame; returns false when the session ends. */
@@ -85,7 +88,7 @@ static bool main_serve(const uint8_t *cmd)
         main_put_u16(&reply[4], hal_pil_dac());
         reply[6] = hal_pil_valve_enabled() ? 1U : 0U;
         main_put_u32(&reply[8], control_task_faults(&s_task));
-        main_put_u32(&reply[12], main_float_bits(tm.u_bar));
+        main_put_f32(&reply[12], tm.u_bar);
         more = hal_pil_write(reply, PIL_REPLY_SIZE);
     }
     return more;
