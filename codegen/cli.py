@@ -15,6 +15,7 @@ from .targets import TARGETS
 from .emit import OutputError
 from host_sim.build import BuildError
 from .crossbuild import CrossBuildError
+from host_sim.emulate import EmulateError
 
 EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
 
@@ -77,10 +78,15 @@ def _verify(args) -> int:
     if cfg.target.name:
         from host_sim import emulate
 
-        ok, lines = emulate.emulate_report(cfg, args.controller, cfg.target.name, args.emulate_vectors)
-        for line in lines:
+        from host_sim.verify import Check
+
+        if args.emulate_vectors < 10:
+            raise UsageError("--emulate-vectors: must be at least 10")
+        rep = emulate.compare_with_host(cfg, args.controller, cfg.target.name, args.emulate_vectors)
+        for line in rep.lines():
             print(line)
-        result.checks.append(emulate.as_check(ok, cfg.target.name))
+        result.checks.append(Check(f"emulated {cfg.target.name} bit-identical", 0.0 if rep.passed else 1.0,
+                                   0.0, rep.passed))
     bad = [c for c in result.checks if not c.ok]
     for c in bad:
         print(f"FAIL {c.name}: {c.value:.4g} > {c.limit:.4g} {c.note}".rstrip())
@@ -229,7 +235,7 @@ def main(argv: list[str] | None = None) -> int:
     except UsageError as exc:
         print(f"esostc: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
-    except (BuildError, CrossBuildError) as exc:
+    except (BuildError, CrossBuildError, EmulateError) as exc:
         print(f"esostc: error: {exc}", file=sys.stderr)
         return EXIT_FAIL
     except KeyboardInterrupt:

@@ -9,6 +9,19 @@ sample (``host_sim.verify.float32_bounds``, the bound ``esostc verify`` uses) pl
 rounding of the float64 expected value to binary32 (the printed literal is that rounding),
 rounded up to binary32.  The file carries the same provenance block as the controller files
 (rendered by ``codegen.emit``'s template environment, provenance template and content hash).
+
+A fixed-point controller (``number_format = "fixed"``, e.g. ``--target cortex-m0plus``) gets raw
+int32 vectors instead (``fixed_golden_vectors``): ``GOLDEN_RANDOM`` drawn like the fixed-point
+open loop of ``esostc verify`` (``host_sim.verify._fixed_vectors``: states inside their proved
+ranges, inputs across and 10 % beyond the declared ones) plus edge cases (inputs at INT32_MIN,
+INT32_MAX and the declared-range corners; states at the corners of their proved ranges). Each
+vector carries two expectations per output and next state:
+
+* the float64 reference (``Float64Reference`` of ``plan.law``, from the real values the raw ones
+  stand for) converted to raw (rounded to nearest) with a tolerance in raw LSBs: the per-sample
+  bound ``fixed.error_bound`` (times ``1 + FIXED_BOUND_SLACK``, as ``esostc verify``) in LSBs plus
+  half an LSB for the rounding of the expected value, rounded up;
+* the plan's bit-exact integer model ``fixed.emulate``: the C must equal it exactly.
 """
 from __future__ import annotations
 
@@ -57,18 +70,164 @@ def golden_vectors(cfg: Config, law: DiscreteLaw, n: int = GOLDEN_RANDOM, seed: 
     return [c for c, _ in cols], rows, n, m
 
 
+INT32_MIN = -(2 ** 31)
+INT32_MAX = 2 ** 31 - 1
+
+
+def _edge_fixed_vectors(plan):
+    """Edge cases of raw inputs and states: (raw_state, raw_inputs) dicts of int lists."""
+    import itertools
+
+    from .formats.fixed import _to_raw
+
+    ins, sts = list(plan.inputs), list(plan.states)
+
+    def bounds(k):
+        iv = plan.ranges[k]
+        return _to_raw(iv.lo, plan.frac[k]), _to_raw(iv.hi, plan.frac[k])
+
+    def mid(k):
+        lo, hi = bounds(k)
+        return (lo + hi) // 2
+
+    rows = []
+    # every corner of the declared input ranges, states at the middle of their proved ranges
+    for corner in itertools.product((0, 1), repeat=len(ins)):
+        rows.append(({k: mid(k) for k in sts}, {k: bounds(k)[c] for k, c in zip(ins, corner)}))
+    # every corner of the proved state ranges, inputs at the middle of the declared ones
+    for corner in itertools.product((0, 1), repeat=len(sts)):
+        rows.append(({k: bounds(k)[c] for k, c in zip(sts, corner)}, {k: mid(k) for k in ins}))
+    # inputs at the int32 extremes (limited on entry), states at their corners alternately
+    for j, ext in enumerate((INT32_MIN, INT32_MAX, INT32_MIN + 1, INT32_MAX - 1)):
+        for i, k in enumerate(ins + ["all"]):
+            raw_in = {n: (ext if (n == k or k == "all") else mid(n)) for n in ins}
+            rows.append(({s: bounds(s)[(i + j + q) % 2] for q, s in enumerate(sts)}, raw_in))
+    # zero everywhere (s = 0 exactly for the sliding laws)
+    rows.append(({k: 0 for k in sts}, {k: 0 for k in ins}))
+    return ({k: [r[0][k] for r in rows] for k in sts}, {k: [r[1][k] for r in rows] for k in ins})
+
+
+def fixed_golden_vectors(cfg: Config, plan, n: int = GOLDEN_RANDOM, seed: int = GOLDEN_SEED):
+    """(columns, rows of int values, random count, edge count) for a fixed-point test file.
+
+    Columns: states and inputs (raw int32), then ``u``, ``u_tol`` (reference, raw LSB
+    tolerance), ``u_exact`` (bit-exact model), and per state ``next_<s>``, ``tol_<s>``,
+    ``exact_<s>``.
+    """
+    import math
+
+    from host_sim.reference import Float64Reference
+    from host_sim.verify import FIXED_BOUND_SLACK, _fixed_vectors
+
+    from .formats import fixed
+
+    rs, ri = _fixed_vectors(plan, cfg, n, seed)
+    es, ei = _edge_fixed_vectors(plan)
+    m = len(next(iter(es.values())))
+    raw_state = {k: [int(x) for x in rs[k]] + es[k] for k in plan.states}
+    raw_in = {k: [int(x) for x in ri[k]] + ei[k] for k in plan.inputs}
+    n_all = n + m
+    real = lambda raw, k: np.asarray(raw, dtype=float) * 2.0 ** -plan.frac[k]  # noqa: E731
+    state_real = {k: real(v, k) for k, v in raw_state.items()}
+    in_real = {k: real(v, k) for k, v in raw_in.items()}
+    u_ref, nxt_ref, _ = Float64Reference(plan.law).step(state_real, in_real)
+    env = fixed.error_bound(plan, state_real, in_real)
+    exact = [fixed.emulate(plan, {k: raw_state[k][i] for k in plan.states},
+                           {k: raw_in[k][i] for k in plan.inputs}) for i in range(n_all)]
+
+    def expect(ref, bound, f):
+        ref = np.broadcast_to(np.asarray(ref, float), (n_all,))
+        bound = np.broadcast_to(np.asarray(bound, float), (n_all,))
+        want = [int(round(x * 2.0 ** f)) for x in ref]
+        tol = [int(math.ceil(b * (1.0 + FIXED_BOUND_SLACK) * 2.0 ** f + 0.5)) for b in bound]
+        return want, tol
+
+    def frac_of(name):
+        return plan.frac.get(name, plan.frac[name.replace("_next", "")])
+
+    cols = [(k, raw_state[k]) for k in plan.states] + [(k, raw_in[k]) for k in plan.inputs]
+    want, tol = expect(u_ref, env[plan.output][1], plan.frac[plan.output])
+    cols += [("u", want), ("u_tol", tol), ("u_exact", [e[0] for e in exact])]
+    for k in plan.states:
+        f = frac_of(k + "_next")
+        if f != plan.frac[k]:
+            raise AssertionError(f"{k}: next-state format Q{f} differs from the state's Q{plan.frac[k]}")
+        want, tol = expect(nxt_ref[k], env[k + "_next"][1], f)
+        cols += [(f"next_{k}", want), (f"tol_{k}", tol), (f"exact_{k}", [e[1][k] for e in exact])]
+    rows = [[int(c[1][i]) for c in cols] for i in range(n_all)]
+    return [c for c, _ in cols], rows, n, m
+
+
+def _int32_literal(v: int) -> str:
+    if not INT32_MIN <= v <= INT32_MAX:
+        raise AssertionError(f"{v} is not an int32 value")
+    return "INT32_MIN" if v == INT32_MIN else str(v)
+
+
+def _int64_literal(v: int) -> str:
+    return f"{v}LL" if not INT32_MIN < v <= INT32_MAX else str(v)
+
+
+def _render_fixed_tests(cfg: Config, rendered) -> emit.GeneratedFile:
+    from host_sim.verify import FIXED_BOUND_SLACK
+
+    from .formats import fixed
+
+    plan, law = rendered.plan, rendered.law
+    columns, rows, n, m = fixed_golden_vectors(cfg, plan)
+    wide = {"u", "u_tol"} | {f"{p}_{k}" for k in plan.states for p in ("next", "tol")}
+    name = f"{law.prefix}_test.c"
+    lo, hi = plan.ranges["y"].lo, plan.ranges["y"].hi
+    y0_real = 0.5 * (lo + hi)
+    y0_raw = plan.raw("y", y0_real)
+    init_checks = []
+    for s in law.states:
+        if s.init == "y0":
+            init_checks.append({"name": s.name, "value": _int32_literal(plan.raw(s.name, y0_raw * 2.0 ** -plan.frac["y"])),
+                                "tol": 1})
+        else:
+            init_checks.append({"name": s.name, "value": "0", "tol": 0})
+    ctx = {
+        "fixed": True,
+        "prefix": law.prefix,
+        "PREFIX": law.prefix.upper(),
+        "header": f"{law.prefix}.h",
+        "test_file": name,
+        "states": list(plan.states),
+        "inputs": list(plan.inputs),
+        "formats": [{"name": k, "q": fixed.q_name(plan.frac[k]), "lo": f"{plan.ranges[k].lo:g}",
+                     "hi": f"{plan.ranges[k].hi:g}"} for k in list(plan.states) + list(plan.inputs) + [plan.output]],
+        "columns": ", ".join(columns),
+        "rows": [", ".join((_int64_literal if c in wide else _int32_literal)(v) for c, v in zip(columns, row))
+                 for row in rows],
+        "n_vectors": len(rows), "n_random": n, "n_edge": m, "seed": GOLDEN_SEED,
+        "slack": f"{FIXED_BOUND_SLACK:g}",
+        "y0": _int32_literal(y0_raw), "y0_real": f"{y0_real:g}",
+        "init_checks": init_checks,
+    }
+    env = emit._environment()
+    body = env.get_template("controller_test.c.j2").render(ctx)
+    prov = env.get_template("provenance.j2").render(
+        filename=name, title=f"{law.title}: cmocka test against float64 golden vectors and the bit-exact model",
+        generator=law.generator, config_hash=law.config_hash, content_hash=emit._content_hash(body),
+        number_format=rendered.number_format, method_note=law.method_note)
+    return emit.GeneratedFile(name, prov + "\n" + body)
+
+
 def render_tests(cfg: Config, rendered) -> emit.GeneratedFile:
     """The cmocka test file ``<prefix>_test.c`` of one generated controller.
 
-    ``rendered`` is a ``pipeline.Rendered`` (or a float32 ``DiscreteLaw``).  Only float32
-    controllers have golden vectors so far: a fixed-point one is refused (ConfigError).
+    ``rendered`` is a ``pipeline.Rendered`` (or a float32 ``DiscreteLaw``).  A fixed-point one
+    gets raw int32 vectors with two expectations each (module docstring).
     """
     from host_sim.verify import BOUND_FACTOR
 
     law = getattr(rendered, "law", rendered)
     fmt = getattr(rendered, "number_format", float32.NAME)
+    if fmt == "fixed" and getattr(rendered, "plan", None) is not None:
+        return _render_fixed_tests(cfg, rendered)
     if fmt != float32.NAME:
-        raise ConfigError("--tests", f"golden-vector tests exist for float32 controllers only, not {fmt}")
+        raise ConfigError("--tests", f"golden-vector tests exist for float32 and fixed controllers, not {fmt}")
 
     columns, rows, n, m = golden_vectors(cfg, law)
     lit = float32.literal
@@ -76,6 +235,7 @@ def render_tests(cfg: Config, rendered) -> emit.GeneratedFile:
     y_lo, y_hi = dict((i.name, i.range) for i in law.inputs)["y"]
     y0 = float32.to_float32(0.5 * (y_lo + y_hi))
     ctx = {
+        "fixed": False,
         "prefix": law.prefix,
         "PREFIX": law.prefix.upper(),
         "header": f"{law.prefix}.h",

@@ -3,11 +3,14 @@
 Cppcheck with its MISRA addon (``cppcheck --addon=misra --std=c99 --enable=style
 --inline-suppr``), once per platform model (native LP64 and ``unix32``), over
 
-* a fresh generation of every controller kind into a temporary folder (paths reported as
-  ``generated/<file>``), and
+* a fresh generation of every controller kind in each number format into temporary folders:
+  float32 (the config as given, forced to float32; paths reported as ``generated/<file>``) and
+  fixed point (the config with ``--target FIXED_TARGET``; ``generated-fixed/<file>``), and
 * ``firmware/src/*.c`` with ``firmware/ports/<port>/*.c``, one run per port (the ports define
-  the same HAL functions), includes ``firmware/include``, the port and the generated folder;
-  skipped, and said so, while the firmware is absent.
+  the same HAL functions), includes ``firmware/include``, the port (plus the folders the port's
+  build also includes, ``PORT_EXTRA_INCLUDES``, as firmware/CMakeLists.txt does) and the float32
+  generated folder (the firmware uses the float32 API); skipped, and said so, while the
+  firmware is absent.
 
 Cppcheck runs without a suppressions list; every finding is classified against the single
 list of justified deviations ``misra/suppressions.txt`` (Cppcheck's own suppression syntax
@@ -30,6 +33,13 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 SUPPRESSIONS = ROOT / "misra" / "suppressions.txt"
 PLATFORMS = ("native", "unix32")
+# The fixed-point generation is checked through this target profile (its default number format is fixed).
+FIXED_TARGET = "cortex-m0plus"
+# Report folder per number format (distinct temporary folders, distinct suppression globs).
+GENERATED_DIRS = {"float32": "generated", "fixed": "generated-fixed"}
+# Port folders whose build also includes another port's folder (firmware/CMakeLists.txt:
+# the PIL image reuses the STM32F405 memory map, startup and register helpers).
+PORT_EXTRA_INCLUDES = {"pil": ("stm32f405",)}
 _SEP = "@@"
 _TEMPLATE = _SEP.join(["{file}", "{line}", "{column}", "{severity}", "{id}", "{message}"])
 _LINE_RE = re.compile(_SEP.join([r"(?P<file>.*?)", r"(?P<line>\d+)", r"(?P<column>\d+)", r"(?P<severity>\w+)",
@@ -149,13 +159,29 @@ def firmware_analyses(firmware: Path, generated_dir: Path) -> tuple[list[Analysi
     out = []
     for port in ports or [None]:
         files = [rel(p) for p in src] + ([rel(p) for p in sorted(port.glob("*.c"))] if port else [])
-        inc = [rel(firmware / "include")] + ([rel(port)] if port else []) + [str(generated_dir)]
+        extra = [firmware / "ports" / d for d in PORT_EXTRA_INCLUDES.get(port.name, ())] if port else []
+        inc = ([rel(firmware / "include")] + ([rel(port)] if port else []) + [rel(d) for d in extra if d.is_dir()]
+               + [str(generated_dir)])
         out.append(Analysis(f"firmware ({port.name if port else 'no port'})", base, files, inc))
     return out, []
 
 
+def generation_configs(cfg) -> dict:
+    """The config once per number format: {"float32": ..., "fixed": ...}."""
+    import dataclasses
+
+    from .pipeline import with_target
+
+    c = cfg.controller
+    as_float = dataclasses.replace(cfg, controller=dataclasses.replace(c, number_format="float32"),
+                                   target=dataclasses.replace(cfg.target, name=""))
+    as_fixed = with_target(dataclasses.replace(cfg, controller=dataclasses.replace(c, number_format="fixed")),
+                           FIXED_TARGET)
+    return {"float32": as_float, "fixed": as_fixed}
+
+
 def check(cfg, firmware: Path | None = ROOT / "firmware", suppressions: Path = SUPPRESSIONS) -> Report:
-    """Generate every controller kind into a temporary folder and run the checks."""
+    """Generate every controller kind in each number format into temporary folders and run the checks."""
     from .discretize import KINDS
     from .emit import write_output
     from .pipeline import render
@@ -163,12 +189,17 @@ def check(cfg, firmware: Path | None = ROOT / "firmware", suppressions: Path = S
     sups = load_suppressions(suppressions)
     cppcheck()
     rep = Report()
+    gens = {}
     with tempfile.TemporaryDirectory(prefix="esostc-misra-") as tmp:
-        gen = Path(tmp) / "generated"
-        write_output([f for kind in KINDS for f in render(cfg, kind)[1]], gen)
-        rep.analyses.append(Analysis(f"generated ({', '.join(KINDS)})", Path(tmp),
-                                     [f"generated/{p.name}" for p in sorted(gen.glob("*.c"))], ["generated"]))
-        rep.headers |= {f"generated/{p.name}" for p in gen.glob("*.h")}
+        for fmt, cfg_fmt in generation_configs(cfg).items():
+            name = GENERATED_DIRS[fmt]
+            gen = Path(tmp) / name
+            write_output([f for kind in KINDS for f in render(cfg_fmt, kind)[1]], gen)
+            gens[name] = gen
+            rep.analyses.append(Analysis(f"{name} ({fmt}: {', '.join(KINDS)})", Path(tmp),
+                                         [f"{name}/{p.name}" for p in sorted(gen.glob("*.c"))], [name]))
+            rep.headers |= {f"{name}/{p.name}" for p in gen.glob("*.h")}
+        gen = gens[GENERATED_DIRS["float32"]]
         if firmware is not None:
             fw, notes = firmware_analyses(Path(firmware), gen)
             rep.analyses += fw
@@ -182,8 +213,9 @@ def check(cfg, firmware: Path | None = ROOT / "firmware", suppressions: Path = S
     seen = set()
     for res in results:
         for f in res:
-            if os.path.isabs(f.file) and Path(f.file).is_relative_to(gen):   # a firmware file included it
-                f = Finding("generated/" + Path(f.file).relative_to(gen).as_posix(), *list(vars(f).values())[1:])
+            for name, g in gens.items():
+                if os.path.isabs(f.file) and Path(f.file).is_relative_to(g):   # a firmware file included it
+                    f = Finding(f"{name}/" + Path(f.file).relative_to(g).as_posix(), *list(vars(f).values())[1:])
             key = (f.file, f.line, f.column, f.id)
             if key not in seen:
                 seen.add(key)

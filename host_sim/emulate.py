@@ -30,14 +30,22 @@ cortex-m0plus  ``CORTEX_M0``          M0 and M0+ implement the same ISA (ARMv6-M
 rv32imac       ``RISCV32_SIFIVE_E31`` SiFive E31 = RV32IMAC, exactly the target's ISA
 =============  =====================  ===================================================
 
-The M-profile system control space (CPACR at 0xE000ED88) is not emulated by Unicorn; its
-M-profile reset already grants CP10/CP11 access (a VFP instruction runs without a NOCP fault,
-``_probe_fpu`` checks it). FPSCR is written before every call: 0 = round to nearest, FZ = 0
-(subnormals kept), DN = 0 -- the IEEE default the host (SSE, MXCSR default) computes with.
+The engine is opened in ``UC_MODE_THUMB`` without ``UC_MODE_MCLASS``: with MCLASS, Unicorn
+2.1.4 builds a Cortex-M33 whatever ``ctl_set_cpu_model`` asked for (``ctl_get_cpu_model``
+answers 11); the M models chosen here are M-profile CPUs by themselves (``mrs r0, msp`` runs,
+the M0 model rejects ``smull``, the M3 model rejects VFP; tests/test_emulate.py checks both).
+
+The M-profile system control space (CPACR at 0xE000ED88) is not emulated by Unicorn (the address
+is unmapped); its reset of the FPU models already grants CP10/CP11 access (a VFP instruction
+runs without a NOCP fault, ``_probe_fpu`` checks it). FPSCR is written before every call:
+0 = round to nearest, FZ = 0 (subnormals kept), DN = 0 -- the IEEE default the host (SSE, MXCSR
+default) computes with. On a chip, the step matches the host only if the FPSCR it runs with has
+FZ, DN and RMode at 0 (check the startup code, and FPDSCR, whose mode bits a handler's FP
+context starts from): any other rounding mode changes nearly every vector, and FZ = 1 changes a
+step from a subnormal state (x2_hat = 1e-40 with y = r, r_dot = 0: sgn(s) = 0 instead of 1).
 """
 from __future__ import annotations
 
-import os
 import shutil
 import statistics
 import struct

@@ -8,7 +8,9 @@
  *     CONTROL_FAULT_REENTRY | CONTROL_FAULT_OVERRUN, writes the safe DAC value and returns;
  *  2. cycle counter +1; ADC read; sensor conversion and checks; trajectory point;
  *  3. if no fault is latched: (first step after init/clear: esostc_init(y)) esostc_step();
- *     a non-finite u latches CONTROL_FAULT_CONTROLLER; valve_update(u) (clamp, slew, counts);
+ *     a non-finite u, or (float32 controller) a non-finite state after the step
+ *     (esostc_state_is_finite()), latches CONTROL_FAULT_CONTROLLER; valve_update(u) (clamp,
+ *     slew, counts);
  *  4. overrun check before the output: elapsed cycles since entry > cycle_budget (when
  *     cycle_budget != 0) or hal_tick_overrun_pending() latches CONTROL_FAULT_OVERRUN;
  *  5. output: the valve counts, or the safe (vent) counts if any fault is latched, so a fault
@@ -36,7 +38,7 @@
 #define CONTROL_FAULT_NONE       (0x00U) /**< running normally */
 #define CONTROL_FAULT_SENSOR     (0x01U) /**< sensor check failed (details: control_task_sensor_faults()) */
 #define CONTROL_FAULT_ADC_READ   (0x02U) /**< hal_adc_read() failed */
-#define CONTROL_FAULT_CONTROLLER (0x04U) /**< non-finite controller output */
+#define CONTROL_FAULT_CONTROLLER (0x04U) /**< non-finite controller output or state */
 #define CONTROL_FAULT_OVERRUN    (0x08U) /**< step exceeded its budget or the next tick was pending */
 #define CONTROL_FAULT_REENTRY    (0x10U) /**< step entered while the previous one was running */
 #define CONTROL_FAULT_VALVE      (0x20U) /**< valve driver refused the command */

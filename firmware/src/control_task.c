@@ -92,7 +92,16 @@ static uint16_t control_task_control(control_task_t *task, float y, const trajec
     task->tm.u_bar = u;
     if (!fw_float_is_finite(u)) {
         control_task_latch(task, CONTROL_FAULT_CONTROLLER);
-    } else {
+    }
+#if defined(ESOSTC_SAMPLE_TIME_S)
+    /* float32 controller (its header publishes ESOSTC_SAMPLE_TIME_S; a fixed-point one publishes
+       ESOSTC_SAMPLE_TIME_NS and has no non-finite values): from a non-finite state the generated
+       step returns U_MIN, a valid command, so only the state itself reveals the fault. */
+    else if (!esostc_state_is_finite(&task->ctrl)) {
+        control_task_latch(task, CONTROL_FAULT_CONTROLLER);
+    }
+#endif
+    else {
         counts = valve_update(&task->valve, u);
         if (valve_is_latched(&task->valve)) {
             control_task_latch(task, CONTROL_FAULT_VALVE);

@@ -267,6 +267,49 @@ static void test_controller_inf(void **state)
     assert_safe_latched(CONTROL_FAULT_CONTROLLER);
 }
 
+/* The generated float32 step returns U_MIN (a valid command) from a non-finite state: the task
+   must look at the state after every step and latch CONTROLLER although the output is finite. */
+static void test_controller_state_nonfinite(void **state)
+{
+    (void)state;
+    run_normal(3U, 2.0f);
+    assert_int_equal(esostc_fake_state_checks(), esostc_fake_step_calls()); /* checked after each step */
+    const uint32_t writes = hal_host_get_dac_writes();
+    esostc_fake_set_output(0.0f); /* U_MIN, as the generated step returns it then */
+    esostc_fake_set_state_finite(false);
+    step_at(0.015f, 0U);
+    assert_int_equal(hal_host_get_dac_writes(), writes + 1U);
+    assert_safe_latched(CONTROL_FAULT_CONTROLLER);
+    assert_int_equal(control_task_first_fault(&g_task), CONTROL_FAULT_CONTROLLER);
+    assert_true(control_task_telemetry(&g_task).u_bar == 0.0f); /* the output alone looked fine */
+    /* latched: the state becoming finite again does not release it, the controller is not run */
+    const uint32_t steps = esostc_fake_step_calls();
+    esostc_fake_set_state_finite(true);
+    esostc_fake_set_output(2.0f);
+    step_at(0.015f, 1U);
+    assert_safe_latched(CONTROL_FAULT_CONTROLLER);
+    assert_int_equal(esostc_fake_step_calls(), steps);
+    /* clear: the controller is re-initialised at the next sample and drives the valve again */
+    const uint32_t inits = esostc_fake_init_calls();
+    assert_int_equal(control_task_fault_clear(&g_task), CONTROL_TASK_OK);
+    step_at(0.015f, 0U);
+    assert_int_equal(esostc_fake_init_calls(), inits + 1U);
+    assert_int_equal(control_task_faults(&g_task), CONTROL_FAULT_NONE);
+    assert_int_equal(hal_host_get_dac(), dac_of(2.0f));
+}
+
+/* A non-finite output is found first; the state check is not needed then (one fault bit). */
+static void test_controller_nan_output_and_state(void **state)
+{
+    (void)state;
+    run_normal(1U, 2.0f);
+    esostc_fake_set_output(NAN);
+    esostc_fake_set_state_finite(false);
+    step_at(0.015f, 0U);
+    assert_safe_latched(CONTROL_FAULT_CONTROLLER);
+    assert_int_equal(control_task_first_fault(&g_task), CONTROL_FAULT_CONTROLLER);
+}
+
 static void test_overrun_budget(void **state)
 {
     (void)state;
@@ -480,6 +523,8 @@ int main(void)
         T(test_adc_read_failure),
         T(test_controller_nan),
         T(test_controller_inf),
+        T(test_controller_state_nonfinite),
+        T(test_controller_nan_output_and_state),
         T(test_overrun_budget),
         T(test_overrun_budget_disabled),
         T(test_overrun_tick_pending),

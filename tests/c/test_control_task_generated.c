@@ -92,10 +92,45 @@ static void test_closed_loop_sinusoid(void **state)
     assert_true(sum_err / (double)n < ESOSTC_IT_MAX_MEAN_ERR_M);
 }
 
+/* The real generated step maps a non-finite state to u = U_MIN (a valid command): the task's
+   esostc_state_is_finite() check after the step is what latches the fault and vents. */
+static void test_nonfinite_state_latches_controller_fault(void **state)
+{
+    (void)state;
+    control_task_config_t cfg = BOARD_CONTROL_TASK_CONFIG_INIT;
+    uint32_t k = 0U;
+    cfg.sensor.stuck_samples = 0U;
+    cfg.cycle_budget = 0U;
+    hal_host_reset();
+    assert_int_equal(control_task_init(&g_task, &cfg), CONTROL_TASK_OK);
+    for (k = 0U; k < 10U; k++) {
+        hal_host_set_adc(sensor_position_to_counts(&cfg.sensor, 0.015f));
+        control_task_step(&g_task);
+        assert_int_equal(control_task_faults(&g_task), CONTROL_FAULT_NONE);
+    }
+    g_task.ctrl.d_hat = (float)INFINITY; /* e.g. a radiation upset, or a corrupted RAM word */
+    assert_false(esostc_state_is_finite(&g_task.ctrl));
+    hal_host_set_adc(sensor_position_to_counts(&cfg.sensor, 0.015f));
+    control_task_step(&g_task);
+    const control_task_telemetry_t tm = control_task_telemetry(&g_task);
+    assert_true(tm.u_bar == ESOSTC_U_MIN);           /* the output alone does not reveal it */
+    assert_int_equal(control_task_faults(&g_task), CONTROL_FAULT_CONTROLLER);
+    assert_int_equal(control_task_first_fault(&g_task), CONTROL_FAULT_CONTROLLER);
+    assert_true(control_task_is_safe(&g_task));
+    assert_int_equal(hal_host_get_dac(), valve_safe_counts(&g_task.valve));
+    /* clearing re-initialises the controller at the next sample: finite again, no fault */
+    assert_int_equal(control_task_fault_clear(&g_task), CONTROL_TASK_OK);
+    hal_host_set_adc(sensor_position_to_counts(&cfg.sensor, 0.015f));
+    control_task_step(&g_task);
+    assert_int_equal(control_task_faults(&g_task), CONTROL_FAULT_NONE);
+    assert_true(esostc_state_is_finite(&g_task.ctrl));
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_closed_loop_sinusoid),
+        cmocka_unit_test(test_nonfinite_state_latches_controller_fault),
     };
     return cmocka_run_group_tests_name("control_task_generated", tests, NULL, NULL);
 }

@@ -6,7 +6,7 @@
 
 #include <stddef.h>
 
-#include "stm32f405_regs.h"
+#include "stm32f405_core.h"
 
 #define PIL_SYS_OPEN   (0x01U)
 #define PIL_SYS_WRITE  (0x05U)

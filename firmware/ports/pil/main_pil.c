@@ -42,6 +42,19 @@ static void main_put_f32(uint8_t *p, float f)
     }
 }
 
+/** True for a request this image cannot honour: the fault-injection codes (PIL_CMD_HANG, the
+    PIL_FLAG_INJECT_NAN flag) sent to an image built without FW_FAULT_INJECTION; such a frame
+    is answered 'e' (bad frame) and does not step, so the host learns it was not honoured. */
+static bool main_refused(const uint8_t *cmd)
+{
+#if defined(FW_FAULT_INJECTION) && (FW_FAULT_INJECTION != 0)
+    (void)cmd;
+    return false;
+#else
+    return (cmd[1] == (uint8_t)PIL_CMD_HANG) || ((cmd[2] & (uint8_t)PIL_FLAG_INJECT_NAN) != 0U);
+#endif
+}
+
 /** Handle one command frame; returns false when the session ends. */
 static bool main_serve(const uint8_t *cmd)
 {
@@ -52,7 +65,7 @@ static bool main_serve(const uint8_t *cmd)
     (void)memset(reply, 0, sizeof reply);
     reply[0] = (uint8_t)PIL_REPLY_MAGIC;
     main_put_u16(&reply[2], seq);
-    if ((cmd[0] != (uint8_t)PIL_CMD_MAGIC) || (cmd[1] != (uint8_t)PIL_CMD_STEP)) {
+    if ((cmd[0] != (uint8_t)PIL_CMD_MAGIC) || (cmd[1] != (uint8_t)PIL_CMD_STEP) || main_refused(cmd)) {
         if ((cmd[0] == (uint8_t)PIL_CMD_MAGIC) && (cmd[1] == (uint8_t)PIL_CMD_EXIT)) {
             hal_pil_exit(true);
             more = false;

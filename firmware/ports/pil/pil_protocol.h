@@ -34,11 +34,13 @@
 
 #define PIL_CMD_STEP     (0x53U) /**< 'S': one control period */
 #define PIL_CMD_EXIT     (0x58U) /**< 'X': stop the emulator (SYS_EXIT, status 0) */
-#define PIL_CMD_HANG     (0x48U) /**< 'H': stop answering (fault-injection builds; tests the host's timeout) */
+#define PIL_CMD_HANG     (0x48U) /**< 'H': stop answering (fault-injection builds; tests the host's timeout;
+                                          an image without FW_FAULT_INJECTION answers 'e') */
 
 #define PIL_FLAG_ADC_FAIL   (0x01U) /**< hal_adc_read() fails in this period */
 #define PIL_FLAG_OVERRUN    (0x02U) /**< hal_tick_overrun_pending() is true in this period */
-#define PIL_FLAG_INJECT_NAN (0x04U) /**< control_task_inject_nan() before the step (fault-injection builds) */
+#define PIL_FLAG_INJECT_NAN (0x04U) /**< control_task_inject_nan() before the step (fault-injection builds;
+                                          an image without FW_FAULT_INJECTION answers 'e', no step) */
 #define PIL_FLAG_CLEAR      (0x08U) /**< control_task_fault_clear() before the step */
 
 #endif /* PIL_PROTOCOL_H */

@@ -12,6 +12,8 @@
 
 #include <stdint.h>
 
+#include "stm32f405_core.h" /* stm32_reg_*(), the handlers the startup file refers to */
+
 /* ---- base addresses (RM0090 memory map) ---- */
 #define STM32_TIM2_BASE   (0x40000000U) /**< APB1 */
 #define STM32_PWR_BASE    (0x40007000U) /**< APB1 */
@@ -120,36 +122,5 @@
 #define DWT_CTRL       (0xE0001000U)
 #define DWT_CYCCNT     (0xE0001004U)
 #define DWT_CTRL_CYCCNTENA ((uint32_t)1U << 0U)
-
-/**
- * @brief Read a 32-bit memory-mapped register.
- * @param addr register address (one of the macros above).
- * @return value.
- */
-uint32_t stm32_reg_read(uint32_t addr);
-
-/**
- * @brief Write a 32-bit memory-mapped register.
- * @param addr register address.
- * @param value value.
- */
-void stm32_reg_write(uint32_t addr, uint32_t value);
-
-/**
- * @brief Read-modify-write: reg = (reg & ~clear) | set.
- * @param addr  register address.
- * @param clear bits to clear.
- * @param set   bits to set (after clearing).
- */
-void stm32_reg_modify(uint32_t addr, uint32_t clear, uint32_t set);
-
-/** @brief Data and instruction synchronisation barrier (DSB; ISB), in hal_stm32f405_cpu.S. */
-void stm32_barrier(void);
-
-/** @brief Put the valve in the vented state directly (DAC 0); used by fault handlers. */
-void hal_stm32f405_emergency_vent(void);
-
-/** @brief TIM2 update interrupt handler (vector table entry). */
-void TIM2_IRQHandler(void);
 
 #endif /* STM32F405_REGS_H */

@@ -6,6 +6,8 @@
 #ifndef ESOSTC_H
 #define ESOSTC_H
 
+#include <stdbool.h>
+
 /** Sample period and output range, as the generated header publishes them. */
 #define ESOSTC_SAMPLE_TIME_S (0.001f)
 #define ESOSTC_U_MIN (0.0f)
@@ -27,5 +29,11 @@ void esostc_init(esostc_state_t *st, float y0);
  * @return u, bar (programmable in the fake).
  */
 float esostc_step(esostc_state_t *st, float y, float r, float r_dot, float r_ddot);
+
+/**
+ * @brief Whether every state variable is finite (the float32 generated API).
+ * @return programmable in the fake (esostc_fake_set_state_finite()); true after a reset.
+ */
+bool esostc_state_is_finite(const esostc_state_t *st);
 
 #endif /* ESOSTC_H */

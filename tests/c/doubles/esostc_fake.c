@@ -16,6 +16,8 @@ static float              s_y = 0.0f;
 static float              s_r = 0.0f;
 static float              s_r_dot = 0.0f;
 static float              s_r_ddot = 0.0f;
+static bool               s_state_finite = true;
+static uint32_t           s_state_checks = 0U;
 
 void esostc_fake_reset(void)
 {
@@ -28,6 +30,8 @@ void esostc_fake_reset(void)
     s_r = 0.0f;
     s_r_dot = 0.0f;
     s_r_ddot = 0.0f;
+    s_state_finite = true;
+    s_state_checks = 0U;
 }
 
 void esostc_fake_set_output(float u) { s_output = u; }
@@ -39,6 +43,8 @@ float esostc_fake_last_y(void) { return s_y; }
 float esostc_fake_last_r(void) { return s_r; }
 float esostc_fake_last_r_dot(void) { return s_r_dot; }
 float esostc_fake_last_r_ddot(void) { return s_r_ddot; }
+void esostc_fake_set_state_finite(bool finite) { s_state_finite = finite; }
+uint32_t esostc_fake_state_checks(void) { return s_state_checks; }
 
 void esostc_init(esostc_state_t *st, float y0)
 {
@@ -64,4 +70,11 @@ float esostc_step(esostc_state_t *st, float y, float r, float r_dot, float r_ddo
         s_hook();
     }
     return s_output;
+}
+
+bool esostc_state_is_finite(const esostc_state_t *st)
+{
+    (void)st;
+    s_state_checks++;
+    return s_state_finite;
 }
