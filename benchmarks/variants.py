@@ -65,8 +65,8 @@ def _plain_exprs(law: DiscreteLaw):
     """The law's steps with its two special functions written with Min/Max and Piecewise."""
     def plain(e):
         e = e.replace(model.Saturate, lambda x, lo, hi: sp.Min(sp.Max(x, lo), hi))
-        return e.replace(model.IntegralGate, lambda dv, ueq, lo, hi, sense: sp.Piecewise(
-            (0, sp.Or(sp.And(ueq > hi, sense * dv > 0), sp.And(ueq < lo, sense * dv < 0))), (dv, True)))
+        return e.replace(model.IntegralGate, lambda dv, ueq, u, sense: sp.Piecewise(
+            (0, sense * dv * (ueq - u) > 0), (dv, True)))
     return [(st.target, plain(st.expr)) for st in law.steps], [(st.target, plain(st.expr)) for st in law.updates]
 
 
@@ -191,7 +191,9 @@ def op_count(law: DiscreteLaw) -> dict[str, int]:
         elif isinstance(e, model.Saturate):
             counts["compare"] += 2
         elif isinstance(e, model.IntegralGate):
-            counts["compare"] += 4
+            counts["add"] += 1       # the excess u_eq - u
+            counts["mul"] += 1       # times the increment
+            counts["compare"] += 1
         for a in e.args:
             if isinstance(e, model.IntegralGate) and a is not e.args[0]:
                 continue

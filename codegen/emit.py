@@ -127,6 +127,8 @@ def render_fixed(plan) -> tuple[GeneratedFile, GeneratedFile]:
         "states": states, "inputs": inputs, "unused_inputs": [f"{n}_raw" for n in plan.inputs if n not in used],
         "ops": ops, "output": plan.output, "sqrt_iterations": fixed.SQRT_ITERATIONS,
         "uses_sqrt": any(op.kind == "sqrt_abs" for op in plan.ops),
+        "uses_mul": any("_q_mul(" in o["rhs"] for o in ops),
+        "uses_mul_sign": any("_q_mul_sign(" in o["rhs"] for o in ops),
         "uses_sgn": any(op.kind == "sign" for op in plan.ops),
         "uses_rshift": any("_q_rshift(" in o["rhs"] for o in ops) or any("_q_rshift(" in s["init"] for s in states),
         "y_lo_raw": _int_literal(fixed._to_raw(rng["y"].lo, fy)), "y_hi_raw": _int_literal(fixed._to_raw(rng["y"].hi, fy)),

@@ -18,15 +18,12 @@ import numpy as np
 import sympy as sp
 
 
-FLT_MAX = float(np.finfo(np.float32).max)   # the largest finite value of every supported format
-
-
 class Saturate(sp.Function):
-    """``Saturate(x, lo, hi)``: x limited to [lo, hi]; a non-finite x (NaN, +/-inf) maps to ``lo``.
+    """``Saturate(x, lo, hi)``: x limited to [lo, hi]; a NaN maps to ``lo``.
 
-    Non-finite values go to the lower limit because the lower limit (0 bar, vent) is the
-    actuator's safe side; a plain ``min(max())`` would let NaN through or send +inf to the
-    upper limit.  A finite x beyond a limit saturates at that limit as usual.
+    NaN goes to the lower limit because the lower limit (0 bar, vent) is the actuator's safe
+    side; a plain ``min(max())`` would let NaN through.  +/-inf saturate like any large value;
+    a non-finite state is reported by ``<prefix>_state_is_finite()`` for the caller to latch.
     """
 
     nargs = 3
@@ -39,25 +36,26 @@ class Saturate(sp.Function):
 
     @staticmethod
     def numpy_impl(x, lo, hi):
-        return np.where((x > lo) & (x <= FLT_MAX), np.where(x < hi, x, hi), lo)
+        return np.where(x > lo, np.where(x < hi, x, hi), lo)
 
 
 class IntegralGate(sp.Function):
-    """``IntegralGate(dv, u_eq, lo, hi, sense)``: the integral's increment ``dv``, or 0.
+    """``IntegralGate(dv, u_eq, u, sense)``: the integral's increment ``dv``, or 0.
 
     Anti-windup by conditional integration.  ``sense`` (+1 or -1) is the sign with which the
-    integral enters the command.  While the unsaturated command ``u_eq`` is above ``hi`` an
-    increment that would raise u further (``sense * dv > 0``) is dropped; below ``lo`` one
-    that would lower it.  Inside the limits ``dv`` passes unchanged, so the law is exact
-    whenever it is not saturated.  For the STC integral v of eq. (23), sense = -1.
+    integral enters the command, ``u_eq - u`` the excess the saturation cut off.  An
+    increment is dropped when it would push the command further into the saturation it is
+    in: ``sense * dv * (u_eq - u) > 0``.  Inside the limits ``u = u_eq`` and ``dv`` passes
+    unchanged, so the law is exact whenever it is not saturated.  For the STC integral v of
+    eq. (23), sense = -1.  (A non-finite excess compares false: the increment passes.)
     """
 
-    nargs = 5
+    nargs = 4
 
     @staticmethod
-    def numpy_impl(dv, u_eq, lo, hi, sense):
-        push = sense * dv
-        blocked = ((u_eq > hi) & (push > 0.0)) | ((u_eq < lo) & (push < 0.0))
+    def numpy_impl(dv, u_eq, u, sense):
+        with np.errstate(invalid="ignore"):
+            blocked = sense * dv * (u_eq - u) > 0.0
         return np.where(blocked, 0.0, dv)
 
 
@@ -131,7 +129,7 @@ def integral_steps() -> tuple[Step, Step]:
 
     Returns the gate (a local, computed with the control) and the update of ``v``.
     """
-    return (Step(sgi, IntegralGate(sg, u_eq, u_min, u_max, -1), "anti-windup",
+    return (Step(sgi, IntegralGate(sg, u_eq, u, -1), "anti-windup",
                  "sgn(s) while integrating, 0 while the integral would deepen saturation"),
             Step(v, v + (T * k2) * sgi, "eq. (23), forward Euler", "STC integral"))
 
@@ -169,7 +167,7 @@ def stc_steps() -> tuple[tuple[Step, ...], tuple[Step, ...]]:
         Step(u_eq, w / g0 - (c1 / g0) * e2 - (k1 / g0) * ssq, "eq. (23) without d_hat",
              "unsaturated command"),
         Step(u, Saturate(u_eq, u_min, u_max), "saturation", "applied command, limited to [u_min, u_max]"),
-        Step(sgi, IntegralGate(sg, u_eq, u_min, u_max, -1), "anti-windup",
+        Step(sgi, IntegralGate(sg, u_eq, u, -1), "anti-windup",
              "sgn(s) while integrating, 0 while the integral would deepen saturation"),
     )
     updates = (
@@ -190,7 +188,7 @@ def pid_steps() -> tuple[tuple[Step, ...], tuple[Step, ...]]:
         Step(ed, r_dot - vn, "PID", "derivative of the error (reference rate minus filtered y')"),
         Step(u_eq, kp * e_i + i_pid + kd * ed, "PID", "unsaturated command"),
         Step(u, Saturate(u_eq, u_min, u_max), "saturation", "applied command, limited to [u_min, u_max]"),
-        Step(e_g, IntegralGate(e_i, u_eq, u_min, u_max, 1), "anti-windup",
+        Step(e_g, IntegralGate(e_i, u_eq, u, 1), "anti-windup",
              "error while integrating, 0 while the integral would deepen saturation"),
     )
     updates = (

@@ -8,9 +8,6 @@ from . import model
 from .formats import float32
 
 
-FLT_MAX_LITERAL = "3.40282347e+38f"
-
-
 class Float32Printer(C99CodePrinter):
     """Prints the expressions of a DiscreteLaw as float32 C.
 
@@ -62,15 +59,14 @@ class Float32Printer(C99CodePrinter):
 
     def _print_Saturate(self, expr):
         x, lo, hi = (self._print(a) for a in expr.args)
-        # NaN fails both comparisons and +inf fails the second: both land on lo (see model.Saturate).
-        return f"((({x} > {lo}) && ({x} <= {FLT_MAX_LITERAL})) ? (({x} < {hi}) ? {x} : {hi}) : {lo})"
+        # NaN fails the first comparison and lands on lo (see model.Saturate).
+        return f"(({x} > {lo}) ? (({x} < {hi}) ? {x} : {hi}) : {lo})"
 
     def _print_IntegralGate(self, expr):
-        dv, ueq, lo, hi = (self._print(a) for a in expr.args[:4])
-        sense = int(expr.args[4])
-        up, down = (">", "<") if sense > 0 else ("<", ">")   # dv that raises / lowers u
-        return (f"((({ueq} > {hi}) && ({dv} {up} 0.0f)) || (({ueq} < {lo}) && ({dv} {down} 0.0f))) "
-                f"? 0.0f : {dv}")
+        dv, ueq, u = (self._print(a) for a in expr.args[:3])
+        rel = ">" if int(expr.args[3]) > 0 else "<"
+        # the increment is dropped when it pushes further into the saturation (u_eq - u != 0)
+        return f"((({ueq} - {u}) * {dv}) {rel} 0.0f) ? 0.0f : {dv}"
 
     def _print_Function(self, expr):
         raise NotImplementedError(f"function {expr.func} has no float32 emission")
@@ -100,11 +96,32 @@ class FixedPrinter:
         self.plan = plan
         self.p = prefix
 
+    def _is_sign(self, name: str) -> bool:
+        """A factor whose values are -1, 0, 1 (sgn and its gated copies): multiplying by it is a
+        conditional negation, never a widening multiply."""
+        return self.plan.frac[name] == 0 and self.plan.ranges[name].mag <= 1.0
+
     def _term(self, t) -> str:
-        prod = " * ".join(f"(int64_t){f}" for f in t.factors)
-        if t.shift:
-            prod = f"{self.p}_q_rshift({prod}, {t.shift}U)"
-        return f"({prod} * {_int_literal(t.mult)})"
+        p = self.p
+        up = (t.mult & -t.mult).bit_length() - 1 if t.mult else 0     # mult = k * 2^up, k odd
+        k = t.mult >> up if t.mult else 0
+        scale = f" * {_int_literal(1 << up)}" if up else ""
+        if len(t.factors) == 2:
+            a, b = t.factors
+            if self._is_sign(a) or self._is_sign(b):
+                sgn, x = (a, b) if self._is_sign(a) else (b, a)
+                prod = f"(int64_t){p}_q_mul_sign({sgn}, {x})"
+            else:
+                prod = f"{p}_q_mul({a}, {b})"
+            if t.shift:
+                prod = f"{p}_q_rshift({prod}, {t.shift}U)"
+            return f"({prod} * {_int_literal(t.mult)})"
+        (x,) = t.factors
+        if abs(k) == 1:                       # a power of two: the compiler shifts
+            return f"((int64_t){x} * {_int_literal(t.mult)})"
+        if self._is_sign(x):
+            return f"((int64_t){p}_q_mul_sign({x}, {_int_literal(k)}){scale})"
+        return f"({p}_q_mul({x}, {_int_literal(k)}){scale})"
 
     def rhs(self, op) -> str:
         frac = self.plan.frac
@@ -126,10 +143,9 @@ class FixedPrinter:
                 return f"{p}_q_sat({p}_q_rshift((int64_t){clamped}, {-op.out_shift}U))"
             return clamped
         if op.kind == "gate":
-            dv, ueq, lo, hi, sense = op.args
+            dv, ueq, u, sense = op.args
             up, down = (">", "<") if sense > 0 else ("<", ">")
-            return (f"((({ueq} > {_int_literal(hi)}) && ({dv} {up} 0)) || (({ueq} < {_int_literal(lo)}) && "
-                    f"({dv} {down} 0))) ? 0 : {dv}")
+            return f"((({ueq} > {u}) && ({dv} {up} 0)) || (({ueq} < {u}) && ({dv} {down} 0))) ? 0 : {dv}"
         if op.kind == "sign":
             return f"{p}_q_sgn({op.args[0]})"
         if op.kind == "sqrt_abs":

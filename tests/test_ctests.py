@@ -80,3 +80,114 @@ def test_perturbed_constant_fails(generated, tmp_path):
     assert run.returncode != 0, out
     assert re.search(r"\[  FAILED  \] test_golden_vectors", out), out
     assert "expected" in out                          # the failing vector is named
+
+
+# ----------------------------------------------------------------------------- fixed point
+FIXED_PREFIXES = ["esostc", "esostc_stc", "esostc_pid"]
+HAVE_CMOCKA = __import__("os").path.exists("/usr/include/cmocka.h")
+
+
+@pytest.fixture(scope="module")
+def generated_fixed(tmp_path_factory):
+    from codegen.cli import main
+    out = tmp_path_factory.mktemp("gentests_fixed") / "m0plus"
+    assert main(["generate", "--config", str(PAPER), "--out", str(out), "--controller", "all",
+                 "--target", "cortex-m0plus", "--tests"]) == 0
+    return out
+
+
+def _build_and_run_fixed(src_dir, prefix, tmp_path, controller_c=None):
+    exe = tmp_path / f"{prefix}_fixed_test"
+    ctrl = controller_c or (src_dir / f"{prefix}.c")
+    proc = subprocess.run(["gcc", *STRICT, "-O2", "-I", str(src_dir), str(src_dir / f"{prefix}_test.c"), str(ctrl),
+                           "-lcmocka", "-o", str(exe)], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr == ""
+    return subprocess.run([str(exe)], capture_output=True, text=True, timeout=60)
+
+
+def test_fixed_files_raw_vectors_with_both_expectations(generated_fixed):
+    from codegen.emit import is_pristine_generated
+    names = sorted(p.name for p in generated_fixed.iterdir())
+    assert names == sorted(f"{p}{s}" for p in FIXED_PREFIXES for s in (".c", ".h", "_test.c"))
+    for p in FIXED_PREFIXES:
+        f = generated_fixed / f"{p}_test.c"
+        assert is_pristine_generated(f)
+        text = f.read_text()
+        assert "number format: fixed" in text and "bit-exact model" in text
+        n = int(re.search(r"^ \* (\d+) vectors", text, re.M).group(1))
+        assert 200 <= n <= 320
+        assert text.count("\n    { ") == n
+        cols = re.search(r"/\* \{ (.*) \} \*/", text).group(1).split(", ")
+        assert {"u", "u_tol", "u_exact"} <= set(cols)
+        body = text.split("k_vectors[] = {")[1].split("};")[0]
+        assert "." not in body and "f," not in body            # integers only
+        assert "INT32_MIN" in body and "2147483647" in body      # the int32 extremes as inputs
+        for s in re.findall(r"^    int32_t exact_(\w+);$", text, re.M):
+            assert f"next_{s}" in cols and f"tol_{s}" in cols
+        code = re.sub(r"/\*.*?\*/", "", text, flags=re.S)
+        assert not re.search(r"\b(float|double)\b", code)          # integer-only test, like the controller
+
+
+def test_fixed_vectors_match_the_model_and_the_reference():
+    """In Python: the exact column is fixed.emulate, the reference column lies within its tolerance of it."""
+    from codegen.config import load_config
+    from codegen.ctests import fixed_golden_vectors
+    from codegen.pipeline import render_full, with_target
+    cfg = with_target(load_config(PAPER), "cortex-m0plus")
+    r = render_full(cfg, "eso-stc")
+    cols, rows, n, m = fixed_golden_vectors(cfg, r.plan)
+    assert n == 192 and m > 20 and len(rows) == n + m
+    ix = {c: i for i, c in enumerate(cols)}
+    for row in rows:
+        assert abs(row[ix["u"]] - row[ix["u_exact"]]) <= row[ix["u_tol"]]
+        for s in r.plan.states:
+            assert abs(row[ix[f"next_{s}"]] - row[ix[f"exact_{s}"]]) <= row[ix[f"tol_{s}"]]
+    tol = sorted(row[ix["u_tol"]] for row in rows)
+    assert tol[len(tol) // 2] <= 16                              # a few LSBs, not a blanket tolerance
+
+
+@pytest.mark.skipif(not HAVE_CMOCKA, reason="needs libcmocka-dev")
+@pytest.mark.parametrize("prefix", FIXED_PREFIXES)
+def test_fixed_cmocka_passes(generated_fixed, tmp_path, prefix):
+    run = _build_and_run_fixed(generated_fixed, prefix, tmp_path)
+    out = run.stdout + run.stderr
+    assert run.returncode == 0, out
+    m = PASSED_RE.search(out)
+    assert m and int(m.group(1)) == 4, out
+    for name in ("test_golden_vectors_reference", "test_golden_vectors_exact", "test_command_within_limits"):
+        assert f"[       OK ] {name}" in out
+
+
+@pytest.mark.skipif(not HAVE_CMOCKA, reason="needs libcmocka-dev")
+def test_fixed_perturbed_multiplier_fails(generated_fixed, tmp_path):
+    """A 1e-4 relative change of the 1/g0 multiplier of u_eq fails both the reference and the exact check."""
+    src = (generated_fixed / "esostc.c").read_text()
+    m = re.search(r"const int32_t u_eq = .*?\(\(int64_t\)w \* (\d+)\)", src)
+    assert m, "u_eq = ... w * <multiplier> not found"
+    k = int(m.group(1))
+    bad_line = m.group(0).replace(f"* {k})", f"* {round(k * (1 + 1e-4))})")
+    bad = tmp_path / "esostc.c"
+    bad.write_text(src.replace(m.group(0), bad_line))
+    run = _build_and_run_fixed(generated_fixed, "esostc", tmp_path, controller_c=bad)
+    out = run.stdout + run.stderr
+    assert run.returncode != 0, out
+    assert re.search(r"\[  FAILED  \] test_golden_vectors_exact", out), out
+    assert re.search(r"\[  FAILED  \] test_golden_vectors_reference", out), out
+    assert "(bit-exact model)" in out and "(reference)" in out
+
+
+@pytest.mark.skipif(not HAVE_CMOCKA, reason="needs libcmocka-dev")
+def test_fixed_one_lsb_off_fails_only_the_exact_check(generated_fixed, tmp_path):
+    """Rounding changed by one LSB (halves down instead of up) stays within the reference tolerance but is not
+    the bit-exact model: the exact check is what catches it."""
+    src = (generated_fixed / "esostc.c").read_text()
+    old = "const uint64_t half_u = (uint64_t)1U << k;"
+    assert old in src
+    bad = tmp_path / "esostc.c"
+    bad.write_text(src.replace(old, "const uint64_t half_u = ((uint64_t)1U << k) - 1U;"))
+    run = _build_and_run_fixed(generated_fixed, "esostc", tmp_path, controller_c=bad)
+    out = run.stdout + run.stderr
+    assert run.returncode != 0, out
+    assert re.search(r"\[  FAILED  \] test_golden_vectors_exact", out), out
+    assert "[       OK ] test_golden_vectors_reference" in out, out

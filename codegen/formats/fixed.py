@@ -106,11 +106,11 @@ class Op:
     terms: tuple[Term, ...] = ()
     const_raw: int = 0          # lin: constant term in the accumulator format
     acc_frac: int = 0           # lin: accumulator fraction bits
-    args: tuple = ()            # clamp: (x, lo_raw, hi_raw); gate: (dv, u_eq, lo_raw, hi_raw, sense)
+    args: tuple = ()            # clamp: (x, lo_raw, hi_raw); gate: (dv, u_eq, u, sense)
     sqrt_shift: int = 0         # sqrt_abs: left shift (>0) or rounded right shift (<0) of |x|
     is_update: bool = False     # writes a state (then limited to the state's range)
     const_value: float = 0.0    # lin: the exact constant term (the reference's)
-    limits: tuple = ()          # clamp, gate: the exact (lo, hi) of the law
+    limits: tuple = ()          # clamp: the exact (lo, hi) of the law
     out_shift: int = 0          # clamp: shift into the target's format (> 0 exact left, < 0 rounded right)
 
 
@@ -199,14 +199,13 @@ def build_plan(law: DiscreteLaw, state_ranges: dict) -> FixedPlan:
                           is_update=is_update, limits=(lo_v, hi_v), out_shift=frac[target] - f))
             return
         if isinstance(expr, model.IntegralGate):
-            dv, ueq, lo, hi, sense = expr.args
-            dvn, un = _operand(dv, target, eq, comment), _operand(ueq, target, eq, comment)
-            f = frac[un]
+            dv, ueq, u_sat, sense = expr.args
+            dvn, un, usn = (_operand(a, target, eq, comment) for a in (dv, ueq, u_sat))
+            if frac[un] != frac[usn]:
+                raise AssertionError("the gate compares u_eq and u in one format")
             ranges[target] = ranges[dvn].hull(Interval(0.0, 0.0))
             frac[target] = frac[dvn]
-            ops.append(Op(target, "gate", eq, comment,
-                          args=(dvn, un, _to_raw(float(lo), f), _to_raw(float(hi), f), int(sense)),
-                          limits=(float(lo), float(hi))))
+            ops.append(Op(target, "gate", eq, comment, args=(dvn, un, usn, int(sense))))
             return
         if isinstance(expr, sp.sign):
             xn = _operand(expr.args[0], target, eq, comment)
@@ -356,9 +355,8 @@ def emulate(plan: FixedPlan, state: dict, inputs: dict) -> tuple[int, dict, dict
             c = min(max(env[x], lo), hi)
             env[op.target] = c << op.out_shift if op.out_shift >= 0 else rshift_round(c, -op.out_shift)
         elif op.kind == "gate":
-            dv, ueq, lo, hi, sense = op.args
-            push = sense * env[dv]
-            blocked = (env[ueq] > hi and push > 0) or (env[ueq] < lo and push < 0)
+            dv, ueq, usat, sense = op.args
+            blocked = sense * env[dv] * (env[ueq] - env[usat]) > 0
             env[op.target] = 0 if blocked else env[dv]
         elif op.kind == "sign":
             x = env[op.args[0]]
@@ -462,13 +460,10 @@ def _op_bound(plan: FixedPlan, op: Op, env: dict):
         rounding = 0.5 * 2.0 ** -ft if op.out_shift < 0 else 0.0
         return val, xe + max(abs(lo * 2.0 ** -f - lo_t), abs(hi * 2.0 ** -f - hi_t)) + rounding
     if op.kind == "gate":
-        dv, ueq, lo, hi, sense = op.args
-        (dvv, dve), (uv, ue) = env[dv], env[ueq]
-        f = plan.frac[ueq]
-        lo_t, hi_t = op.limits
-        lim_err = max(abs(lo * 2.0 ** -f - lo_t), abs(hi * 2.0 ** -f - hi_t))
-        val = model.IntegralGate.numpy_impl(dvv, uv, lo_t, hi_t, sense)
-        unsure = _near(uv - hi_t, ue + lim_err) | _near(uv - lo_t, ue + lim_err) | _near(dvv, dve)
+        dv, ueq, usat, sense = op.args
+        (dvv, dve), (uv, ue), (usv, use) = env[dv], env[ueq], env[usat]
+        val = model.IntegralGate.numpy_impl(dvv, uv, usv, sense)
+        unsure = _near(uv - usv, ue + use) | _near(dvv, dve)
         return val, np.where(unsure, np.abs(dvv) + dve, dve)
     if op.kind == "sign":
         xv, xe = env[op.args[0]]
