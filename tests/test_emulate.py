@@ -61,7 +61,7 @@ def _nudge(pattern: str, bump):
     # float32: the first coefficient of the d_hat update changed in its 7th digit
     ("cortex-m4f", r"st->d_hat = \(([0-9.]+)f", lambda s: f"{float(s) * (1 + 1e-6):.9g}"),
     # fixed point: the raw d_hat coefficient of the d_hat update off by 1 ppm
-    ("cortex-m3", r"d_hat_next_t\d+ = .*?\(int64_t\)d_hat \* ([0-9]+)", lambda s: str(int(s) + int(s) // 1_000_000)),
+    ("cortex-m3", r"d_hat_next_t\d+ = .*?_q_mul\(d_hat, ([0-9]+)\)", lambda s: str(int(s) + int(s) // 1_000_000)),
 ])
 def test_a_difference_is_detected(cache_env, cfg, target, pattern, bump):
     _needs(target)
