@@ -105,12 +105,16 @@ class EmulateError(Exception):
 
 
 # ----------------------------------------------------------------------------- build
-def build_target_object(c_dir: Path, prefix: str, target: str, out_dir: Path | None = None) -> Path:
+def build_target_object(c_dir: Path, prefix: str, target: str, out_dir: Path | None = None,
+                        cflags: tuple[str, ...] | None = None) -> Path:
     """Compile ``<prefix>.c`` for ``target`` (its compiler and flags) and link an emulator image.
 
-    Returns the ELF image; the object it was linked from is ``<image>.o`` beside it (sizes).
+    ``cflags`` replaces the profile's flags (benchmarks build third-party code that is not
+    written for the strict warning set). Returns the ELF image; the object it was linked from
+    is ``<image>.o`` beside it (sizes).
     """
     t = TARGETS[target]
+    flags = tuple(t.cflags) if cflags is None else tuple(cflags)
     c_dir = Path(c_dir)
     src = c_dir / f"{prefix}.c"
     if not src.is_file():
@@ -122,10 +126,10 @@ def build_target_object(c_dir: Path, prefix: str, target: str, out_dir: Path | N
     obj = out / f"{prefix}.o"
     elf = out / f"{prefix}.elf"
     ld = out / "image.ld"
-    _run([t.compiler, *t.cflags, f"-I{c_dir}", "-c", str(src), "-o", str(obj)], f"{target} compile of {src}")
+    _run([t.compiler, *flags, f"-I{c_dir}", "-c", str(src), "-o", str(obj)], f"{target} compile of {src}")
     ld.write_text(LINKER_SCRIPT.format(entry=f"{prefix}_step", rom=ROM_BASE, romlen=ROM_SIZE - 0x1000,
                                        ram=RAM_BASE), encoding="utf-8")
-    _run([t.compiler, *t.cflags, "-nostartfiles", f"-T{ld}", "-Wl,--gc-sections",
+    _run([t.compiler, *flags, "-nostartfiles", f"-T{ld}", "-Wl,--gc-sections",
           f"-Wl,-e,{prefix}_step", f"-Wl,-u,{prefix}_init", "-Wl,--no-warn-rwx-segments" if _ld_has_rwx(t) else "",
           str(obj), "-Wl,--start-group", "-lm", "-lc", "-lgcc", "-Wl,--end-group", "-o", str(elf)],
          f"{target} link of {obj}")
