@@ -186,8 +186,12 @@ def check_output_dir(out: Path) -> None:
         for entry in sorted(out.iterdir()):
             if not is_pristine_generated(entry):
                 raise OutputError("--out", f"{entry} {_why_not_generated(entry)}; refusing to replace {out}")
-    parent = out.parent if out.parent != Path("") else Path(".")
-    probe = parent
+    check_parent_writable(out)
+
+
+def check_parent_writable(out: Path) -> None:
+    """The nearest existing ancestor of ``out`` must be a writable directory."""
+    probe = out.parent if out.parent != Path("") else Path(".")
     while not probe.exists():
         probe = probe.parent
     if not probe.is_dir():
@@ -206,6 +210,20 @@ def write_output(files: list[GeneratedFile], out: Path) -> None:
         raise OutputError("--out", f"cannot write {out}: {exc.strerror or exc}") from None
 
 
+def replace_dir(stage: Path, out: Path) -> None:
+    """Put the finished folder ``stage`` at ``out`` by renames (the old ``out`` goes last)."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    if out.exists():
+        old = out.with_name(f".{out.name}.esostc-old")
+        if old.exists():
+            shutil.rmtree(old)
+        os.replace(out, old)
+        os.replace(stage, out)
+        shutil.rmtree(old)
+    else:
+        os.replace(stage, out)
+
+
 def _swap_in(files: list[GeneratedFile], out: Path) -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.esostc-", dir=out.parent))
@@ -215,15 +233,7 @@ def _swap_in(files: list[GeneratedFile], out: Path) -> None:
         os.chmod(tmp, 0o777 & ~mask)   # mkdtemp makes 0700; the result should look like mkdir's
         for f in files:
             (tmp / f.name).write_text(f.text, encoding="utf-8", newline="\n")
-        if out.exists():
-            old = out.with_name(f".{out.name}.esostc-old")
-            if old.exists():
-                shutil.rmtree(old)
-            os.replace(out, old)
-            os.replace(tmp, out)
-            shutil.rmtree(old)
-        else:
-            os.replace(tmp, out)
+        replace_dir(tmp, out)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise

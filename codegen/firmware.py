@@ -40,7 +40,7 @@ import numpy as np
 
 from . import GENERATOR
 from .config import Config, ConfigError, load_config
-from .emit import GeneratedFile, OutputError
+from .emit import GeneratedFile, OutputError, check_parent_writable, replace_dir
 
 ROOT = Path(__file__).resolve().parent.parent
 FIRMWARE_DIR = ROOT / "firmware"
@@ -492,24 +492,7 @@ def check_firmware_out(out: Path) -> None:
                     hashlib.sha256(entry.read_bytes()).hexdigest() != want:
                 raise OutputError("--out", f"{entry} is not esostc firmware output (or was edited); "
                                   f"refusing to replace {out}")
-    probe = out.parent if str(out.parent) else Path(".")
-    while not probe.exists():
-        probe = probe.parent
-    if not probe.is_dir() or not os.access(probe, os.W_OK | os.X_OK):
-        raise OutputError("--out", f"{probe} is not a writable directory")
-
-
-def _install(stage: Path, out: Path) -> None:
-    out.parent.mkdir(parents=True, exist_ok=True)
-    if out.exists():
-        old = out.with_name(f".{out.name}.esostc-old")
-        if old.exists():
-            shutil.rmtree(old)
-        os.replace(out, old)
-        os.replace(stage, out)
-        shutil.rmtree(old)
-    else:
-        os.replace(stage, out)
+    check_parent_writable(out)
 
 
 @dataclass
@@ -552,7 +535,7 @@ def build(cfg: Config, target_name: str, out: Path) -> FirmwareResult:
                         "files": {n: hashlib.sha256((stage / n).read_bytes()).hexdigest() for n in names}}
             (stage / MANIFEST).write_text(json.dumps(manifest, indent=1) + "\n")
             os.chmod(stage, 0o755)
-            _install(stage, out)
+            replace_dir(stage, out)
         except BaseException:
             shutil.rmtree(stage, ignore_errors=True)
             raise

@@ -6,13 +6,11 @@ closed loop; nothing here stands in for the controller.
 from __future__ import annotations
 
 import csv
-import dataclasses
 import os
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 
 from codegen.config import Config
 

@@ -28,7 +28,6 @@ import select
 import shutil
 import struct
 import subprocess
-import sys
 import tempfile
 import time
 from dataclasses import dataclass, field
@@ -36,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from codegen.config import Config, ConfigError, load_config
+from codegen.config import Config, load_config
 from codegen.firmware import FIRMWARE_DIR, TARGETS, Target, cmake_build, render_sources
 
 from .build import BuildError, cache_dir

@@ -16,7 +16,6 @@ from dataclasses import dataclass, field
 import numpy as np
 import sympy as sp
 
-from codegen import model
 from codegen.config import Config
 from codegen.discretize import DiscreteLaw
 from codegen.formats import float32

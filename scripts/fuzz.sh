@@ -14,7 +14,8 @@
 # Environment: CONFIG (default examples/paper.toml), CONTROLLERS (default "eso-stc stc pid"),
 # FIXED_TARGET (default cortex-m0plus), PARTS (default "float32 fixed firmware").
 # Exit status 0 only if every run reports no failure and no sanitizer finding.
-# At the default N the whole script takes about 10 s on one core, most of it generation.
+# At the default N the whole script takes about 20 s on one core (this machine), about half of it
+# generation and builds.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 N=${1:-1000000}

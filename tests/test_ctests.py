@@ -163,10 +163,11 @@ def test_fixed_cmocka_passes(generated_fixed, tmp_path, prefix):
 def test_fixed_perturbed_multiplier_fails(generated_fixed, tmp_path):
     """A 1e-4 relative change of the 1/g0 multiplier of u_eq fails both the reference and the exact check."""
     src = (generated_fixed / "esostc.c").read_text()
-    m = re.search(r"const int32_t u_eq = .*?\(\(int64_t\)w \* (\d+)\)", src)
+    # the product w * K is printed as `(int64_t)w * K` or `<prefix>_q_mul(w, K)`
+    m = re.search(r"const int32_t u_eq = .*?(\(int64_t\)w \* |_q_mul\(w, )(\d+)\)", src)
     assert m, "u_eq = ... w * <multiplier> not found"
-    k = int(m.group(1))
-    bad_line = m.group(0).replace(f"* {k})", f"* {round(k * (1 + 1e-4))})")
+    k = int(m.group(2))
+    bad_line = m.group(0)[:m.start(2) - m.start(0)] + f"{round(k * (1 + 1e-4))})"
     bad = tmp_path / "esostc.c"
     bad.write_text(src.replace(m.group(0), bad_line))
     run = _build_and_run_fixed(generated_fixed, "esostc", tmp_path, controller_c=bad)

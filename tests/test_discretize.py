@@ -8,7 +8,7 @@ import pytest
 import sympy as sp
 
 from codegen import model
-from codegen.config import Config, ConfigError, ControllerConfig
+from codegen.config import Config, ConfigError
 from codegen.discretize import discretize, observer_numeric
 from host_sim.reference import Float64Reference
 

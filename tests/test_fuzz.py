@@ -82,3 +82,129 @@ def test_harness_catches_command_outside_limits(tmp_path):
     run = subprocess.run([str(exe), "2000"], capture_output=True, text=True)
     assert run.returncode == 1 and "FAIL C1" in run.stdout
     assert not re.search(r"failures=0\b", run.stdout)
+
+
+# ----------------------------------------------------------------------------- fixed point
+N_CI_FIXED = 200_000
+FIXED_RE = re.compile(r"^FUZZ-SUMMARY controller=(\S+) format=fixed inputs=(\d+) seed=(\d+) .*failures=(\d+)$", re.M)
+
+
+@pytest.fixture(scope="module")
+def generated_fixed(tmp_path_factory):
+    from codegen.cli import main
+    gen = tmp_path_factory.mktemp("fuzz_fixed") / "gen"
+    assert main(["generate", "--config", str(PAPER), "--out", str(gen), "--controller", "all",
+                 "--target", "cortex-m0plus"]) == 0
+    return gen
+
+
+def _build_fixed(gen, prefix, tmp_path):
+    exe = tmp_path / f"build-fixed-{prefix}" / "fuzz_fixed_step"
+    proc = subprocess.run(["bash", str(ROOT / "tests" / "fuzz" / "build_fixed.sh"), str(PAPER), str(gen), prefix,
+                           str(exe), "cortex-m0plus"], capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    return exe
+
+
+@pytest.mark.parametrize("prefix", ["esostc", "esostc_stc", "esostc_pid"])
+def test_fuzz_fixed_step(generated_fixed, tmp_path, prefix):
+    exe = _build_fixed(generated_fixed, prefix, tmp_path)
+    cfg_h = (exe.parent / "fuzz_fixed_config.h").read_text()
+    # the ranges the harness checks are the ones the generated source states
+    src = (generated_fixed / f"{prefix}.c").read_text()
+    for name, lo, hi in re.findall(r"X\((\w+), (-?\d+|INT32_MIN), (-?\d+)\)", cfg_h):
+        assert f"st->{name} = " in src
+    run = subprocess.run([str(exe), str(N_CI_FIXED), "7"], capture_output=True, text=True, timeout=120)
+    assert not SANITIZER_RE.search(run.stderr + run.stdout), run.stderr[-3000:]
+    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
+    m = FIXED_RE.search(run.stdout)
+    assert m, run.stdout
+    assert m.group(1) == f"{prefix}.h" and int(m.group(2)) == N_CI_FIXED and m.group(3) == "7" and m.group(4) == "0"
+    draws = re.search(r"bit patterns (\d+), int32 corners (\d+), declared-range corners (\d+), in range (\d+); "
+                      r"command at U_MIN_RAW (\d+), at U_MAX_RAW (\d+)", run.stdout)
+    assert draws and all(int(g) > N_CI_FIXED // 20 for g in draws.groups()), run.stdout
+
+
+def _fake_fixed_controller(d, body: str):
+    d.mkdir()
+    (d / "fakefx.h").write_text(
+        "#ifndef FAKEFX_H\n#define FAKEFX_H\n#include <stdint.h>\n#define FAKEFX_U_MIN_RAW (0)\n"
+        "#define FAKEFX_U_MAX_RAW (6291456)\ntypedef struct { int32_t a; } fakefx_state_t;\n"
+        "void fakefx_init(fakefx_state_t *st, int32_t y0_raw);\n"
+        "int32_t fakefx_step(fakefx_state_t *st, int32_t y_raw, int32_t r_raw, int32_t r_dot_raw, int32_t r_ddot_raw);\n"
+        "#endif\n")
+    (d / "fakefx.c").write_text(
+        '#include "fakefx.h"\nvoid fakefx_init(fakefx_state_t *st, int32_t y0_raw) { (void)y0_raw; st->a = 0; }\n'
+        "int32_t fakefx_step(fakefx_state_t *st, int32_t y_raw, int32_t r_raw, int32_t r_dot_raw, int32_t r_ddot_raw)\n"
+        "{\n    (void)r_raw; (void)r_dot_raw; (void)r_ddot_raw;\n" + body + "\n}\n")
+    (d / "fuzz_fixed_config.h").write_text(
+        '#define CTRL_HEADER "fakefx.h"\n#define CTRL_PREFIX fakefx\n#define CTRL_UPREFIX FAKEFX\n'
+        "#define STATE_FIELDS X(a, -1000, 1000)\n#define INPUT_LO_RAW { 0, 0, 0, 0 }\n#define INPUT_HI_RAW { 1, 1, 1, 1 }\n")
+
+
+def _build_fake_fixed(d, tmp_path):
+    exe = tmp_path / "fakefx_fuzz"
+    proc = subprocess.run(["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-fsanitize=address,undefined",
+                           "-fno-sanitize-recover=all", "-O1", "-g", f"-I{d}",
+                           str(ROOT / "tests" / "fuzz" / "fuzz_fixed_step.c"), str(d / "fakefx.c"), "-o", str(exe)],
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    return exe
+
+
+def test_fixed_harness_catches_signed_overflow(tmp_path):
+    """An int32 product without an int64 intermediate (the classic fixed-point bug) aborts the run."""
+    _fake_fixed_controller(tmp_path / "ovf", "    const int32_t q = y_raw * 4;\n    st->a = 0;\n"
+                                            "    return (q > 0) ? 6291456 : 0;")
+    run = subprocess.run([str(_build_fake_fixed(tmp_path / "ovf", tmp_path)), "5000"], capture_output=True, text=True)
+    assert run.returncode != 0 and "runtime error" in run.stderr and "overflow" in run.stderr
+
+
+def test_fixed_harness_catches_command_and_state_outside_their_ranges(tmp_path):
+    _fake_fixed_controller(tmp_path / "rng", "    st->a = y_raw;\n    return y_raw;")
+    run = subprocess.run([str(_build_fake_fixed(tmp_path / "rng", tmp_path)), "5000"], capture_output=True, text=True)
+    assert run.returncode == 1, run.stdout + run.stderr
+    assert "FAIL F1" in run.stdout and "FAIL F2 state outside its proved range a" in run.stdout
+
+
+# ----------------------------------------------------------------------------- firmware modules
+N_CI_FIRMWARE = 200_000
+
+
+def test_fuzz_firmware_modules(tmp_path):
+    from codegen.config import load_config
+    from codegen.emit import write_output
+    from codegen.pipeline import render
+    gen = tmp_path / "gen"
+    write_output(render(load_config(PAPER), "eso-stc")[1], gen)
+    exe = tmp_path / "build-fw" / "fuzz_firmware"
+    proc = subprocess.run(["bash", str(ROOT / "tests" / "fuzz" / "build_firmware.sh"), str(gen), str(exe)],
+                          capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    run = subprocess.run([str(exe), str(N_CI_FIRMWARE), "7"], capture_output=True, text=True, timeout=120)
+    assert not SANITIZER_RE.search(run.stderr + run.stdout), run.stderr[-3000:]
+    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
+    for target in ("sensor", "valve", "trajectory", "control_task"):
+        assert re.search(rf"^FUZZ-SUMMARY target={target} inputs={N_CI_FIRMWARE}\b", run.stdout, re.M), run.stdout
+    assert re.search(rf"^FUZZ-SUMMARY firmware inputs_per_target={N_CI_FIRMWARE} seed=7 failures=0$",
+                     run.stdout, re.M), run.stdout
+    # the faults were really provoked: valve latches, refused trajectories, faulted and cleared control steps
+    assert int(re.search(r"latches=(\d+)", run.stdout).group(1)) > 100
+    assert int(re.search(r"refused=(\d+)", run.stdout).group(1)) > 10
+    ct = re.search(r"target=control_task inputs=\d+ faulted_steps=(\d+) clears=(\d+)", run.stdout)
+    assert int(ct.group(1)) > 1000 and int(ct.group(2)) > 100
+
+
+def test_fuzz_script_runs_every_part():
+    """scripts/fuzz.sh (default 1,000,000 inputs per target) with a CI-sized N: float32 and fixed point of the
+    three kinds and the firmware modules, all through the sanitizers, all passing."""
+    script = (ROOT / "scripts" / "fuzz.sh").read_text()
+    assert "N=${1:-1000000}" in script and "default 1000000" in script
+    run = subprocess.run(["bash", str(ROOT / "scripts" / "fuzz.sh"), "2000", "3"], capture_output=True, text=True,
+                         cwd=ROOT, timeout=300)
+    out = run.stdout + run.stderr
+    assert run.returncode == 0 and "fuzz: PASS" in run.stdout, out[-3000:]
+    assert not SANITIZER_RE.search(out), out[-3000:]
+    sections = re.findall(r"^== (float32|fixed|firmware)\b", run.stdout, re.M)
+    assert sections.count("float32") == 3 and sections.count("fixed") == 3 and sections.count("firmware") == 1
+    assert len(re.findall(r"^FUZZ-SUMMARY .*failures=0$", run.stdout, re.M)) == 7

@@ -11,7 +11,7 @@ from conftest import PAPER, paper_text, run_cli, tree_digest, write_config
 
 from codegen.config import load_config
 from host_sim import experiments
-from host_sim.simulate import LoopModule, tracking_errors, true_disturbance, with_load
+from host_sim.simulate import LoopModule, tracking_errors, true_disturbance
 
 
 @pytest.fixture(scope="module")

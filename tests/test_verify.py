@@ -1,11 +1,9 @@
 """The verifier: the generated C equals the reference, and a wrong emission is caught."""
 from __future__ import annotations
 
-import dataclasses
 import math
 import re
 
-import numpy as np
 import pytest
 
 from conftest import PAPER, paper_text, run_cli, write_config

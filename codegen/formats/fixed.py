@@ -195,7 +195,9 @@ def build_plan(law: DiscreteLaw, state_ranges: dict) -> FixedPlan:
             # a state is stored in its own format: an exact left shift into a finer one, or a
             # rounded right shift into a coarser one (a state copied from a wider input)
             frac[target] = frac[target[:-len("_next")]] if is_update else f
-            ops.append(Op(target, "clamp", eq, comment, args=(xn, _to_raw(lo_v, f), _to_raw(hi_v, f)),
+            # limits rounded inwards, so the clamped value never leaves the proved range
+            ops.append(Op(target, "clamp", eq, comment, args=(xn, _to_raw_inward(lo_v, f, up=True),
+                                                              _to_raw_inward(hi_v, f, up=False)),
                           is_update=is_update, limits=(lo_v, hi_v), out_shift=frac[target] - f))
             return
         if isinstance(expr, model.IntegralGate):
@@ -300,6 +302,11 @@ def _strip_input_limits(expr: sp.Expr, input_ranges: dict) -> sp.Expr:
 
 def _to_raw(v: float, f: int) -> int:
     r = round(v * 2.0 ** f)
+    return max(-RAW_MAX, min(RAW_MAX, r))
+
+
+def _to_raw_inward(v: float, f: int, up: bool) -> int:
+    r = math.ceil(v * 2.0 ** f) if up else math.floor(v * 2.0 ** f)
     return max(-RAW_MAX, min(RAW_MAX, r))
 
 
