@@ -5,6 +5,8 @@ import re
 
 import pytest
 
+from pathlib import Path
+
 from conftest import PAPER, paper_text, run_cli, tree_digest, write_config
 
 from codegen.config import Config, ConfigError, load_config
@@ -56,6 +58,8 @@ BAD_CONFIGS = [
     ("zero-frequency", _sub(r"^frequency = 0.25", "frequency = 0.0"), "reference.frequency", "positive"),
     ("section-not-table", "controller = 3\n", "controller", "table"),
     ("bad-target", _sub(r'^name = ""', 'name = "cortex-a53"'), "target.name", "not one of"),
+    ("infeasible-q-ranges", _sub(r'^name = ""', 'name = "cortex-m0plus"').replace(
+        "r_ddot = [-10.0, 10.0]", "r_ddot = [-1.0e9, 1.0e9]"), "ranges.max_command_error", "fixed point"),
 ]
 
 
@@ -86,6 +90,54 @@ def test_bad_config_is_refused_without_writing(tmp_path, capsys, name, text, fie
     # verify refuses the same config the same way
     rc, out, err = run_cli(capsys, "verify", "--config", cfg)
     _assert_one_clear_line(rc, out, err, field, word)
+
+
+def _bad_command_lines(tmp: Path):
+    """(id, argv, expected word) for command lines that must be refused; paths below ``tmp``."""
+    gen = tmp / "generated"
+    user = tmp / "users_folder"
+    afile = tmp / "a_file.txt"
+    return [
+        ("out-is-a-file", ["generate", "--config", PAPER, "--out", afile], "not a directory"),
+        ("out-unwritable", ["generate", "--config", PAPER, "--out", "/proc/esostc-out"], "/proc"),
+        ("out-has-user-files", ["generate", "--config", PAPER, "--out", user], "notes.txt"),
+        ("out-edited", ["generate", "--config", PAPER, "--out", gen], "was edited"),
+        ("config-missing", ["generate", "--config", tmp / "nope.toml", "--out", tmp / "o"], "no such file"),
+        ("config-is-dir", ["generate", "--config", tmp, "--out", tmp / "o"], "directory"),
+        ("no-command", [], "required"),
+        ("unknown-command", ["frobnicate"], "invalid choice"),
+        ("bad-target-option", ["generate", "--config", PAPER, "--out", tmp / "o", "--target", "z80"], "invalid choice"),
+        ("bad-controller", ["verify", "--config", PAPER, "--controller", "lqr"], "invalid choice"),
+        ("vectors-not-int", ["verify", "--config", PAPER, "--vectors", "ten"], "invalid int"),
+        ("vectors-few", ["verify", "--config", PAPER, "--vectors", "5"], "--vectors"),
+        ("load-negative", ["simulate", "--config", PAPER, "--load", "-1"], "--load"),
+        ("duration-zero", ["simulate", "--config", PAPER, "--duration", "0"], "--duration"),
+        ("plot-is-dir", ["simulate", "--config", PAPER, "--plot", tmp], "--plot"),
+        ("reproduce-into-user-folder", ["reproduce", "--out", user, "--duration", "1"], "refusing"),
+        ("design-bad-gamma", ["design", "--out", tmp / "d.toml", "--L", "100", "--chi", "1", "--alpha", "0.5",
+                              "--beta", "0.5", "--gamma", "0.5"], "--gamma"),
+        ("design-out-exists", ["design", "--out", afile], "exists"),
+        ("firmware-bad-target", ["firmware", "--config", PAPER, "--target", "z80", "--out", tmp / "fw"], "invalid choice"),
+    ]
+
+
+def test_bad_command_lines_table(tmp_path, capsys):
+    """Each bad command line: one clear line, exit 2, no traceback, every existing file unchanged."""
+    (tmp_path / "a_file.txt").write_text("mine\n")
+    (tmp_path / "users_folder").mkdir()
+    (tmp_path / "users_folder" / "notes.txt").write_text("my notes\n")
+    assert run_cli(capsys, "generate", "--config", PAPER, "--out", tmp_path / "generated")[0] == 0
+    src = tmp_path / "generated" / "esostc.c"
+    src.write_text(src.read_text().replace("173.9f", "170.0f"))
+    cases = _bad_command_lines(tmp_path)
+    assert len(cases) + len(BAD_CONFIGS) >= 30
+    before = tree_digest(tmp_path)
+    for name, argv, word in cases:
+        rc, out, err = run_cli(capsys, *argv)
+        lines = err.strip().splitlines()
+        assert rc == 2 and len(lines) == 1 and lines[0].startswith("esostc") and word in lines[0], (name, err)
+        assert "Traceback" not in out + err, name
+        assert tree_digest(tmp_path) == before, name
 
 
 def test_missing_and_directory_config(tmp_path, capsys):
