@@ -95,7 +95,7 @@ class PidConfig:
 class RangesConfig:
     """Declared operating ranges of the controller inputs (used for verification vectors)."""
 
-    y: tuple[float, float] = (0.0, 0.2)          # measured position, m
+    y: tuple[float, float] = (-0.05, 0.2)        # measured position, m
     r: tuple[float, float] = (0.0, 0.2)          # reference position, m
     r_dot: tuple[float, float] = (-0.5, 0.5)     # reference velocity, m/s
     r_ddot: tuple[float, float] = (-10.0, 10.0)  # reference acceleration, m/s^2

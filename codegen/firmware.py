@@ -2,7 +2,8 @@
 
 Steps (``build(cfg, target, out)``):
 
-1. render the ESO-STC C (``codegen.pipeline.render``) and ``board_config.h`` from the TOML
+1. render the ESO-STC C (``codegen.pipeline.render``; for ``cortex-m0plus``, the STM32G071 image,
+   ``render_full`` of the config with that target, i.e. the fixed-point format) and ``board_config.h`` from the TOML
    (``render_board_config``; what comes from which key is listed there, the rest are the
    documented ``FW_*`` constants below);
 2. configure and build ``firmware/`` with CMake and the target's toolchain file in a temporary
@@ -15,7 +16,8 @@ Steps (``build(cfg, target, out)``):
    ELF (``bl``/``b.w`` targets, so newlib's functions are included; for those, which have no
    ``.su``, the frame is read from the prologue: ``push``/``stmdb``/``vpush``/``sub sp``), the one
    indirect call (the tick callback registered with ``hal_timer_start``) from the target table,
-   plus the exception frame the core stacks on entry (with the FPU context: 26 words + alignment);
+   plus the exception frame the core stacks on entry (Cortex-M4F with the FPU context: 26 words +
+   alignment; Cortex-M0+: 8 words + alignment);
 4. write ``esostc.h``, ``esostc.c``, ``board_config.h``, the ELF, BIN, HEX, map,
    ``stack_usage.txt`` and ``firmware.json`` (figures and a hash of every file) into DIR,
    atomically. An existing DIR is replaced only if ``firmware.json`` lists exactly its files,
@@ -85,6 +87,8 @@ class Target:
     isr: str                  # the control interrupt handler
     indirect: tuple           # (caller, callee) edges through function pointers
     qemu_machine: str         # emulated board for PIL
+    frame_note: str = "FPU context"   # what exception_frame covers, for the report
+    profile: str = ""         # codegen.targets profile: CPU flags, number format ("" = the config's own)
 
 
 TARGETS = {
@@ -94,9 +98,20 @@ TARGETS = {
         timer_hz=84_000_000, flash_origin=0x08000000, flash_size=1024 * 1024, ram_origin=0x20000000,
         ram_size=128 * 1024, exception_frame=26 * 4 + 4, isr="TIM2_IRQHandler",
         indirect=(("TIM2_IRQHandler", "main_on_tick"),), qemu_machine="netduinoplus2"),
+    # Cortex-M0+, no FPU: the controller is regenerated in the target's fixed-point format (the
+    # firmware modules stay float32, soft float). timer_hz is TIM3's counter clock after its
+    # prescaler (1 MHz), which the sample rate must divide. The ARMv6-M exception frame is
+    # 8 words (no FPU context) plus up to one word to align the stack to 8 bytes.
+    "cortex-m0plus": Target(
+        name="cortex-m0plus", board="STM32G071 (Cortex-M0+, 64 MHz, 128 KiB flash, 36 KiB SRAM)",
+        port="stm32g071", toolchain="cmake/arm-none-eabi.cmake", prefix="arm-none-eabi-",
+        core_hz=64_000_000, timer_hz=1_000_000, flash_origin=0x08000000, flash_size=128 * 1024,
+        ram_origin=0x20000000, ram_size=36 * 1024, exception_frame=8 * 4 + 4, isr="TIM3_IRQHandler",
+        indirect=(("TIM3_IRQHandler", "main_on_tick"),), qemu_machine="",
+        frame_note="no FPU context: 8 words + 4 B alignment", profile="cortex-m0plus"),
 }
 
-IMAGE_NAMES = {"stm32f405": "esostc_fw", "pil": "esostc_fw_pil"}
+IMAGE_NAMES = {"stm32f405": "esostc_fw", "stm32g071": "esostc_fw", "pil": "esostc_fw_pil"}
 
 
 def f32(x: float) -> str:
@@ -133,8 +148,10 @@ def board_values(cfg: Config, target: Target) -> dict:
     gain = span / full
     offset = -span / 2.0 if FW_SENSOR_CENTRED else 0.0
     margin = max(1, int(round(full * FW_SENSOR_MARGIN_FRACTION)))
-    pos_lo = offset + FW_SENSOR_PLAUSIBLE_FRACTION * span
-    pos_hi = offset + (1.0 - FW_SENSOR_PLAUSIBLE_FRACTION) * span
+    # plausible: inside the sensor's span (less a margin) and inside the controller's declared
+    # y range, so a position the (fixed-point) controller would have to clamp is a fault
+    pos_lo = max(offset + FW_SENSOR_PLAUSIBLE_FRACTION * span, cfg.ranges.y[0])
+    pos_hi = min(offset + (1.0 - FW_SENSOR_PLAUSIBLE_FRACTION) * span, cfg.ranges.y[1])
     lo_ref, hi_ref = ref.offset - abs(ref.amplitude), ref.offset + abs(ref.amplitude)
     if lo_ref < pos_lo or hi_ref > pos_hi:
         raise ConfigError("reference.amplitude", f"the reference spans [{lo_ref:g}, {hi_ref:g}] m, outside the "
@@ -293,12 +310,26 @@ def render_board_config(cfg: Config, target: Target) -> GeneratedFile:
 
 
 def render_sources(cfg: Config, target: Target) -> list[GeneratedFile]:
-    """The controller files and board_config.h (ConfigError on anything the firmware cannot take)."""
-    from .pipeline import render
+    """The controller files and board_config.h (ConfigError on anything the firmware cannot take).
+
+    A target with a codegen profile (cortex-m0plus) regenerates the controller for that profile,
+    i.e. in its number format (fixed point unless the config asks for float32 explicitly); the
+    firmware's controller adapter (firmware/src/controller.c) takes either API."""
+    from .pipeline import render, render_full, with_target
 
     board = render_board_config(cfg, target)
-    _, files = render(cfg, "eso-stc")
+    if target.profile:
+        files = render_full(with_target(cfg, target.profile), "eso-stc").files
+    else:
+        _, files = render(cfg, "eso-stc")
     return list(files) + [board]
+
+
+def cpu_flags(target: Target) -> str:
+    """The CPU flags of the target's codegen profile (the toolchain file's default: Cortex-M4F)."""
+    from .targets import TARGETS as PROFILES
+
+    return " ".join(PROFILES[target.profile or target.name].cpu_flags)
 
 
 # ------------------------------------------------------------------------------------- build
@@ -329,6 +360,7 @@ def cmake_build(src_dir: Path, board_dir: Path, build_dir: Path, target: Target,
     """Configure and build one image; returns (ELF path, the build log)."""
     cmd = ["cmake", "-S", str(FIRMWARE_DIR), "-B", str(build_dir),
            f"-DCMAKE_TOOLCHAIN_FILE={FIRMWARE_DIR / target.toolchain}", f"-DFIRMWARE_PORT={port}",
+           f"-DFW_CPU_FLAGS={cpu_flags(target)}",
            f"-DESOSTC_GENERATED_DIR={src_dir}", f"-DBOARD_CONFIG_DIR={board_dir}",
            f"-DFW_FAULT_INJECTION={'ON' if fault_injection else 'OFF'}"]
     log = _run(cmd, "cmake configure")
@@ -450,7 +482,7 @@ def stack_report(elf: Path, build_dir: Path, target: Target) -> dict:
         raise _build_error(f"stack analysis: {target.isr} not found in {elf.name}")
     depth, path = worst(target.isr, ())
     return {"isr": target.isr, "call_chain": depth, "exception_frame": target.exception_frame,
-            "total": depth + target.exception_frame,
+            "total": depth + target.exception_frame, "frame_note": target.frame_note,
             "path": [(fn, *frame(fn)) for fn in path],
             "unresolved_indirect": sorted(unresolved), "recursion": sorted(recursion),
             "dynamic": sorted(fn for fn in memo if fn in su and su[fn][1] != "static")}
@@ -458,7 +490,7 @@ def stack_report(elf: Path, build_dir: Path, target: Target) -> dict:
 
 def _format_stack(st: dict) -> list[str]:
     lines = [f"worst-case stack of {st['isr']}: {st['total']} B = {st['call_chain']} B call chain + "
-             f"{st['exception_frame']} B exception frame (FPU context)"]
+             f"{st['exception_frame']} B exception frame ({st.get('frame_note', 'FPU context')})"]
     for fn, size, how in st["path"]:
         lines.append(f"  {size:5d} B  {fn}  [{how}]")
     if st["unresolved_indirect"]:

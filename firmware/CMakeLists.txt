@@ -4,6 +4,8 @@
 #   STM32F405 (ELF + BIN + HEX + map):
 #     cmake -S firmware -B build-fw -DCMAKE_TOOLCHAIN_FILE=firmware/cmake/arm-none-eabi.cmake \
 #           -DFIRMWARE_PORT=stm32f405 -DESOSTC_GENERATED_DIR=<dir with esostc.h/esostc.c>
+#   STM32G071 (Cortex-M0+, soft float; the toolchain takes the CPU flags from -DFW_CPU_FLAGS):
+#     ... -DFIRMWARE_PORT=stm32g071 -DFW_CPU_FLAGS="-mcpu=cortex-m0plus -mthumb -mfloat-abi=soft"
 #   PIL image (same memory map and startup, HAL over semihosting, for qemu netduinoplus2):
 #     ... -DFIRMWARE_PORT=pil -DFW_FAULT_INJECTION=ON
 #   Options: -DBOARD_CONFIG_DIR=<dir> takes board_config.h from <dir> (esostc firmware writes
@@ -29,8 +31,8 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
     set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
 endif()
 
-set(FIRMWARE_PORT "host" CACHE STRING "Hardware port: host, stm32f405 or pil")
-set_property(CACHE FIRMWARE_PORT PROPERTY STRINGS host stm32f405 pil)
+set(FIRMWARE_PORT "host" CACHE STRING "Hardware port: host, stm32f405, stm32g071 or pil")
+set_property(CACHE FIRMWARE_PORT PROPERTY STRINGS host stm32f405 stm32g071 pil)
 set(BOARD_CONFIG_DIR "" CACHE PATH "Directory holding a board_config.h that replaces include/board_config.h")
 option(FW_FAULT_INJECTION "Compile the fault-injection test hooks (host simulator and PIL builds only)" OFF)
 set(ESOSTC_GENERATED_DIR "" CACHE PATH "Directory holding the generated esostc.h and esostc.c")
@@ -39,8 +41,8 @@ option(ESOSTC_GENERATED_STRICT "Compile the generated controller with the strict
 
 include(${CMAKE_CURRENT_LIST_DIR}/cmake/strict_flags.cmake)
 
-if(NOT FIRMWARE_PORT MATCHES "^(host|stm32f405|pil)$")
-    message(FATAL_ERROR "FIRMWARE_PORT must be host, stm32f405 or pil, got '${FIRMWARE_PORT}'")
+if(NOT FIRMWARE_PORT MATCHES "^(host|stm32f405|stm32g071|pil)$")
+    message(FATAL_ERROR "FIRMWARE_PORT must be host, stm32f405, stm32g071 or pil, got '${FIRMWARE_PORT}'")
 endif()
 if(BOARD_CONFIG_DIR)
     get_filename_component(BOARD_CONFIG_DIR_ABS "${BOARD_CONFIG_DIR}" ABSOLUTE BASE_DIR "${CMAKE_BINARY_DIR}")
@@ -98,13 +100,13 @@ if(FIRMWARE_PORT STREQUAL "host")
     target_include_directories(fw_hal_host PUBLIC ${FW_DIR}/include ${FW_DIR}/ports/host)
     target_compile_options(fw_hal_host PRIVATE ${FW_STRICT_C_FLAGS})
     if(FW_HAVE_CONTROLLER)
-        add_library(fw_control STATIC ${FW_DIR}/src/control_task.c)
+        add_library(fw_control STATIC ${FW_DIR}/src/control_task.c ${FW_DIR}/src/controller.c)
         target_compile_options(fw_control PRIVATE ${FW_STRICT_C_FLAGS})
         target_link_libraries(fw_control PUBLIC fw_modules esostc_generated fw_hal_host)
         if(FIRMWARE_HOST_SHARED)
             add_library(esostc_fw_host SHARED
                 ${FW_DIR}/src/fw_float.c ${FW_DIR}/src/sensor.c ${FW_DIR}/src/valve.c
-                ${FW_DIR}/src/trajectory.c ${FW_DIR}/src/control_task.c
+                ${FW_DIR}/src/trajectory.c ${FW_DIR}/src/control_task.c ${FW_DIR}/src/controller.c
                 ${FW_DIR}/ports/host/hal_host.c ${ESOSTC_GENERATED_DIR_ABS}/esostc.c)
             target_include_directories(esostc_fw_host PUBLIC
                 ${FW_DIR}/include ${FW_DIR}/ports/host ${ESOSTC_GENERATED_DIR_ABS})
@@ -124,10 +126,22 @@ else()
     enable_language(ASM)
     set(STM_DIR ${FW_DIR}/ports/stm32f405)
     set(FW_LINKER_SCRIPT ${STM_DIR}/stm32f405.ld)
+    set(FW_STARTUP_SOURCES ${STM_DIR}/startup_stm32f405.c ${STM_DIR}/hal_stm32f405_cpu.S)
     if(FIRMWARE_PORT STREQUAL "stm32f405")
         set(FW_IMAGE esostc_fw)
         set(FW_PORT_SOURCES ${STM_DIR}/hal_stm32f405.c ${STM_DIR}/main.c)
         set(FW_PORT_INCLUDES ${STM_DIR})
+    elseif(FIRMWARE_PORT STREQUAL "stm32g071")
+        # Cortex-M0+: own memory map, startup (no FPU) and core instructions
+        set(G0_DIR ${FW_DIR}/ports/stm32g071)
+        if(NOT FW_CPU_FLAGS MATCHES "cortex-m0plus")
+            message(FATAL_ERROR "FIRMWARE_PORT=stm32g071 needs -DFW_CPU_FLAGS=\"-mcpu=cortex-m0plus -mthumb -mfloat-abi=soft\", got '${FW_CPU_FLAGS}'")
+        endif()
+        set(FW_IMAGE esostc_fw)
+        set(FW_LINKER_SCRIPT ${G0_DIR}/stm32g071.ld)
+        set(FW_STARTUP_SOURCES ${G0_DIR}/startup_stm32g071.c ${G0_DIR}/hal_stm32g071_cpu.S)
+        set(FW_PORT_SOURCES ${G0_DIR}/hal_stm32g071.c ${G0_DIR}/main.c)
+        set(FW_PORT_INCLUDES ${G0_DIR})
     else()
         # PIL: the STM32F405 memory map, startup and core instructions, HAL over semihosting
         set(FW_IMAGE esostc_fw_pil)
@@ -137,8 +151,8 @@ else()
     endif()
     add_executable(${FW_IMAGE}
         ${FW_DIR}/src/control_task.c
-        ${STM_DIR}/startup_stm32f405.c
-        ${STM_DIR}/hal_stm32f405_cpu.S
+        ${FW_DIR}/src/controller.c
+        ${FW_STARTUP_SOURCES}
         ${FW_PORT_SOURCES}
     )
     set_target_properties(${FW_IMAGE} PROPERTIES SUFFIX ".elf" LINK_DEPENDS ${FW_LINKER_SCRIPT})

@@ -8,7 +8,7 @@ set -eu
 here=$(cd "$(dirname "$0")" && pwd)
 gen=${1:?usage: misra_check.sh <ESOSTC_GENERATED_DIR>}
 status=0
-for port in host stm32f405 pil; do
+for port in host stm32f405 stm32g071 pil; do
     # the pil port reuses the STM32F405 startup header (only part of its register macros: 2.5) and
     # is analysed with the fault-injection hooks it is always built with
     extra=""
@@ -26,5 +26,5 @@ for port in host stm32f405 pil; do
         fi
     done
 done
-[ "$status" -eq 0 ] && echo "misra_check: no findings (host, stm32f405, pil; native and 32-bit platforms)"
+[ "$status" -eq 0 ] && echo "misra_check: no findings (host, stm32f405, stm32g071, pil; native and 32-bit platforms)"
 exit "$status"

@@ -9,7 +9,9 @@ Fault scenarios (``fault_flags``): ``sensor-range`` (ADC reads 0 counts from the
 a broken wire), ``stuck`` (the ADC repeats the last healthy counts from the start period on),
 ``nan`` (the controller output of the start period is NaN; test hook compiled with
 ``-DFW_FAULT_INJECTION=1``), ``overrun`` (the next tick is already pending in the start period),
-``adc-fail`` (the conversion fails in the start period). Each latches a fault and the DAC gets the
+``adc-fail`` (the conversion fails in the start period); host only (not in ``FAULTS``, no PIL
+frame flag): ``nan-input`` (the controller adapter's position input of the start period is NaN).
+Each latches a fault and the DAC gets the
 vent code in the period the fault is detected (for ``stuck``: when the run of identical counts
 reaches ``BOARD_SENSOR_STUCK_SAMPLES``).
 """
@@ -29,7 +31,7 @@ from .build import CSRC_DIR, build_module
 from .plant import c_cdef, c_x0, params_to_c
 from .simulate import _start, reference_signal
 
-FLAGS = {"adc-fail": 1, "overrun": 2, "nan": 4, "clear": 8, "sensor-range": 16, "stuck": 32}
+FLAGS = {"adc-fail": 1, "overrun": 2, "nan": 4, "clear": 8, "sensor-range": 16, "stuck": 32, "nan-input": 64}
 FAULTS = ("sensor-range", "stuck", "nan", "overrun", "adc-fail")
 PERSISTENT = ("sensor-range", "stuck")   # plant-side faults that stay from the start period on
 
@@ -80,7 +82,7 @@ def loop_cdef() -> str:
 
 
 FW_SOURCES = ["src/fw_float.c", "src/sensor.c", "src/valve.c", "src/trajectory.c", "src/control_task.c",
-              "ports/host/hal_host.c"]
+              "src/controller.c", "ports/host/hal_host.c"]
 
 
 class FirmwareSim:

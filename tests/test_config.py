@@ -50,7 +50,7 @@ BAD_CONFIGS = [
     ("prefix-type", _sub(r'^prefix = "esostc"', "prefix = 3"), "controller.prefix", "expected a string"),
     ("bad-format", _sub(r'^number_format = "auto"', 'number_format = "float64"'),
      "controller.number_format", "not one of"),
-    ("range-reversed", _sub(r"^y = \[0.0, 0.2\]", "y = [0.2, 0.0]"), "ranges.y", "below"),
+    ("range-reversed", _sub(r"^y = \[-0.05, 0.2\]", "y = [0.2, -0.05]"), "ranges.y", "below"),
     ("range-type", _sub(r"^r = \[0.0, 0.2\]", 'r = "wide"'), "ranges.r", "[min, max]"),
     ("negative-mass", _sub(r"^mass = 2.9", "mass = -2.9"), "plant.mass", "positive"),
     ("float-bits", _sub(r"^sensor_bits = 16", "sensor_bits = 16.5"), "plant.sensor_bits", "integer"),

@@ -11,6 +11,8 @@ contraction would only lower the error).
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import sympy as sp
 
@@ -45,6 +47,11 @@ def _sqrt_err(a: np.ndarray, ea: np.ndarray) -> np.ndarray:
     return np.minimum(lin, np.sqrt(ea)) + UNIT_ROUNDOFF * (ra + np.sqrt(ea))
 
 
+def _is_power_of_two(c: float) -> bool:
+    m, _ = math.frexp(abs(c))
+    return c != 0.0 and m == 0.5
+
+
 def _near(x: np.ndarray, e: np.ndarray) -> np.ndarray:
     """Where a value known to within ``e`` may lie on either side of zero (never when exact)."""
     return (np.abs(x) <= e) & (e > 0.0)
@@ -67,14 +74,21 @@ def error_bound(expr: sp.Expr, env: dict) -> tuple[np.ndarray, np.ndarray]:
     if isinstance(expr, sp.Add):
         val = sum(a for a, _ in args)
         err = sum(e for _, e in args)
+        if len(args) == 2:
+            # one rounding, relative to the computed sum: exact when the two cancel (Sterbenz)
+            return val, err + u * (np.abs(val) + err)
+        # n terms in any order: each partial sum is at most the sum of magnitudes
         mag = sum(np.abs(a) + e for a, e in args)
         return val, err + (len(args) - 1) * u * mag
     if isinstance(expr, sp.Mul):
         val, err = args[0]
-        for b, eb in args[1:]:
+        first_exact = expr.args[0].is_Number and _is_power_of_two(float(expr.args[0]))
+        for i, (node, (b, eb)) in enumerate(zip(expr.args[1:], args[1:])):
             prod = val * b
             carried = np.abs(val) * eb + np.abs(b) * err + err * eb   # |a~ b~ - a b|
-            err = carried + u * (np.abs(prod) + carried)               # plus rounding of a~ b~
+            # scaling by a power of two (e.g. a negation) rounds nothing
+            exact = (node.is_Number and _is_power_of_two(float(node))) or (i == 0 and first_exact)
+            err = carried if exact else carried + u * (np.abs(prod) + carried)
             val = prod
         return val, err
     if isinstance(expr, sp.Pow) and expr.exp == sp.Rational(1, 2):

@@ -7,10 +7,11 @@
  *  1. re-entrancy guard: if a step is already running, the nested call latches
  *     CONTROL_FAULT_REENTRY | CONTROL_FAULT_OVERRUN, writes the safe DAC value and returns;
  *  2. cycle counter +1; ADC read; sensor conversion and checks; trajectory point;
- *  3. if no fault is latched: (first step after init/clear: esostc_init(y)) esostc_step();
- *     a non-finite u, or (float32 controller) a non-finite state after the step
- *     (esostc_state_is_finite()), latches CONTROL_FAULT_CONTROLLER; valve_update(u) (clamp,
- *     slew, counts);
+ *  3. if no fault is latched: (first step after init/clear: controller_init(y))
+ *     controller_step() (controller.h: the generated esostc_step(), float32 or fixed point);
+ *     a non-finite u, (float32 controller) a non-finite state after the step
+ *     (esostc_state_is_finite()) or (fixed point) a non-finite input latches
+ *     CONTROL_FAULT_CONTROLLER; valve_update(u) (clamp, slew, counts);
  *  4. overrun check before the output: elapsed cycles since entry > cycle_budget (when
  *     cycle_budget != 0) or hal_tick_overrun_pending() latches CONTROL_FAULT_OVERRUN;
  *  5. output: the valve counts, or the safe (vent) counts if any fault is latched, so a fault
@@ -97,6 +98,7 @@ typedef struct {
     bool                     initialised;  /**< true after a successful control_task_init() */
 #if defined(FW_FAULT_INJECTION) && (FW_FAULT_INJECTION != 0)
     bool                     inject_nan;   /**< test hook: replace the next controller output by NaN */
+    bool                     inject_nan_input; /**< test hook: replace the next controller input y by NaN */
 #endif
 } control_task_t;
 
@@ -173,6 +175,15 @@ control_task_telemetry_t control_task_telemetry(const control_task_t *task);
  * @param task instance; NULL is ignored.
  */
 void control_task_inject_nan(control_task_t *task);
+
+/**
+ * @brief Test hook (-DFW_FAULT_INJECTION=1 only): the measured position handed to the controller
+ *        adapter in the next step that runs the controller is NaN. The fixed-point adapter then
+ *        refuses to step (u = u_min, CONTROL_FAULT_CONTROLLER latched, DAC vented); the
+ *        float32 generated step maps it to u_min and its state check latches the fault.
+ * @param task instance; NULL is ignored.
+ */
+void control_task_inject_nan_input(control_task_t *task);
 #endif
 
 #endif /* CONTROL_TASK_H */

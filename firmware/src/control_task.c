@@ -9,6 +9,7 @@
 #include <math.h>
 #endif
 
+#include "controller.h"
 #include "fw_float.h"
 #include "hal.h"
 
@@ -20,19 +21,10 @@
  */
 static bool control_task_matches_controller(const control_task_config_t *cfg)
 {
-    bool ok = (cfg != NULL); /* also keeps cfg used when the header publishes no constants */
-#if defined(ESOSTC_SAMPLE_TIME_S)
-    {
-        const float ts = ESOSTC_SAMPLE_TIME_S;
-        const float tol = ts * 1.0e-6f;
-        ok = ok && (fw_float_abs(cfg->sensor.dt_s - ts) <= tol) && (fw_float_abs(cfg->valve.dt_s - ts) <= tol) &&
-             (fw_float_abs(cfg->trajectory.dt_s - ts) <= tol);
-    }
-#endif
-#if defined(ESOSTC_U_MIN) && defined(ESOSTC_U_MAX)
-    ok = ok && (cfg->valve.p_min_bar <= ESOSTC_U_MIN) && (cfg->valve.p_max_bar >= ESOSTC_U_MAX);
-#endif
-    return ok;
+    /* controller.c compares with the constants the generated header publishes (either API) */
+    return (cfg != NULL) && controller_matches(cfg->sensor.dt_s, cfg->valve.p_min_bar, cfg->valve.p_max_bar) &&
+           controller_matches(cfg->valve.dt_s, cfg->valve.p_min_bar, cfg->valve.p_max_bar) &&
+           controller_matches(cfg->trajectory.dt_s, cfg->valve.p_min_bar, cfg->valve.p_max_bar);
 }
 
 static void control_task_latch(control_task_t *task, uint32_t bits)
@@ -77,12 +69,23 @@ static uint16_t control_task_control(control_task_t *task, float y, const trajec
 {
     uint16_t counts = valve_safe_counts(&task->valve);
     float u = 0.0f;
+    float y_in = y;
 
     if (task->ctrl_needs_init) {
-        esostc_init(&task->ctrl, y);
+        controller_init(&task->ctrl, y);
         task->ctrl_needs_init = false;
     }
-    u = esostc_step(&task->ctrl, y, ref->x, ref->x_dot, ref->x_ddot);
+#if defined(FW_FAULT_INJECTION) && (FW_FAULT_INJECTION != 0)
+    if (task->inject_nan_input) {
+        y_in = NAN;
+        task->inject_nan_input = false;
+    }
+#endif
+    /* float32 controller: u is esostc_step()'s own result, and ok also covers the state (from a
+       non-finite state the generated step returns U_MIN, a valid command, so only the state
+       itself reveals the fault); fixed point: ok is false for a non-finite input (u = u_min) */
+    const controller_output_t out = controller_step(&task->ctrl, y_in, ref->x, ref->x_dot, ref->x_ddot);
+    u = out.u;
 #if defined(FW_FAULT_INJECTION) && (FW_FAULT_INJECTION != 0)
     if (task->inject_nan) {
         u = NAN;
@@ -90,18 +93,9 @@ static uint16_t control_task_control(control_task_t *task, float y, const trajec
     }
 #endif
     task->tm.u_bar = u;
-    if (!fw_float_is_finite(u)) {
+    if ((!out.ok) || (!fw_float_is_finite(u))) {
         control_task_latch(task, CONTROL_FAULT_CONTROLLER);
-    }
-#if defined(ESOSTC_SAMPLE_TIME_S)
-    /* float32 controller (its header publishes ESOSTC_SAMPLE_TIME_S; a fixed-point one publishes
-       ESOSTC_SAMPLE_TIME_NS and has no non-finite values): from a non-finite state the generated
-       step returns U_MIN, a valid command, so only the state itself reveals the fault. */
-    else if (!esostc_state_is_finite(&task->ctrl)) {
-        control_task_latch(task, CONTROL_FAULT_CONTROLLER);
-    }
-#endif
-    else {
+    } else {
         counts = valve_update(&task->valve, u);
         if (valve_is_latched(&task->valve)) {
             control_task_latch(task, CONTROL_FAULT_VALVE);
@@ -198,6 +192,7 @@ control_task_status_t control_task_init(control_task_t *task, const control_task
         task->ctrl_needs_init = true;
 #if defined(FW_FAULT_INJECTION) && (FW_FAULT_INJECTION != 0)
         task->inject_nan = false;
+        task->inject_nan_input = false;
 #endif
         task->tm = tm0;
         task->cycle_count = 0U;
@@ -208,7 +203,7 @@ control_task_status_t control_task_init(control_task_t *task, const control_task
         task->overrun_count = 0U;
         task->last_exec_cycles = 0U;
         task->max_exec_cycles = 0U;
-        esostc_init(&task->ctrl, 0.0f);
+        controller_init(&task->ctrl, 0.0f);
 
         if (cfg != NULL) {
             const sensor_status_t s_st = sensor_init(&task->sensor, &cfg->sensor);
@@ -319,6 +314,15 @@ void control_task_inject_nan(control_task_t *task)
 {
     if (task != NULL) {
         task->inject_nan = true;
+    }
+}
+#endif
+
+#if defined(FW_FAULT_INJECTION) && (FW_FAULT_INJECTION != 0)
+void control_task_inject_nan_input(control_task_t *task)
+{
+    if (task != NULL) {
+        task->inject_nan_input = true;
     }
 }
 #endif

@@ -97,6 +97,9 @@ size_t fw_loop_run(const pma_plant_params_t *params, double dt, double x0, doubl
         if ((f & (uint32_t)FW_SIM_INJECT_NAN) != 0U) {
             control_task_inject_nan(&g_task);
         }
+        if ((f & (uint32_t)FW_SIM_INJECT_NAN_INPUT) != 0U) {
+            control_task_inject_nan_input(&g_task);
+        }
         hal_host_set_adc(adc);
         hal_host_set_adc_fail((f & (uint32_t)FW_SIM_ADC_FAIL) != 0U);
         hal_host_set_tick_overrun((f & (uint32_t)FW_SIM_OVERRUN) != 0U);

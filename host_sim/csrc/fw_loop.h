@@ -26,6 +26,7 @@
 #define FW_SIM_CLEAR       8   /* control_task_fault_clear() before the step */
 #define FW_SIM_SENSOR_LOW  16  /* sensor wire broken: ADC reads 0 counts (out of range) */
 #define FW_SIM_STUCK       32  /* sensor stuck: ADC repeats the last healthy counts */
+#define FW_SIM_INJECT_NAN_INPUT 64 /* the controller's position input of this period is NaN */
 
 typedef struct {
     pma_plant_t plant;

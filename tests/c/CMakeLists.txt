@@ -51,7 +51,7 @@ fw_add_test(test_trajectory
     LINK_OPTIONS -Wl,--wrap=sinf -Wl,--wrap=cosf -Wl,--wrap=sincosf)
 
 set(FW_CONTROL_SOURCES
-    ${FW_DIR}/src/control_task.c ${FW_DIR}/src/sensor.c ${FW_DIR}/src/valve.c
+    ${FW_DIR}/src/control_task.c ${FW_DIR}/src/controller.c ${FW_DIR}/src/sensor.c ${FW_DIR}/src/valve.c
     ${FW_DIR}/src/trajectory.c ${FW_DIR}/src/fw_float.c ${FW_DIR}/ports/host/hal_host.c)
 
 fw_add_test(test_control_task

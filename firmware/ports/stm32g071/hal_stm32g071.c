@@ -1,0 +1,242 @@
+/**
+ * @file hal_stm32g071.c
+ * @brief Register-level STM32G071 (Cortex-M0+) port of hal.h, written from RM0444.
+ *
+ * Resources: HSI16 -> PLL (M = 1, N = 8: VCO 128 MHz, R = 2) 64 MHz SYSCLK = HCLK = PCLK, flash
+ * 2 wait states; TIM3 (16-bit) update interrupt at the sample rate, counting at 1 MHz
+ * (PSC = core / 1 MHz - 1, ARR = 1 MHz / rate - 1: 16 Hz .. 500 kHz); TIM2 (32-bit)
+ * free-running at the core clock as the cycle counter (the Cortex-M0+ has no DWT_CYCCNT);
+ * ADC channel 0 (PA0) single software-started conversion, 12 bit left aligned (16-bit scaled
+ * result), ADC clock PCLK/2, after the voltage regulator start-up and a calibration; DAC1
+ * channel 1 (PA4) 12 bit right aligned, normal mode with the output buffer, no trigger; valve
+ * enable on PA8 (push-pull, high = enabled). If the PLL does not lock the core stays on HSI16
+ * and the clock values used for the timers and hal_cycles_per_second() follow.
+ */
+#include "hal.h"
+
+#include <stddef.h>
+
+#include "stm32g071_regs.h"
+
+#define HAL_HSI_HZ            (16000000U)
+#define HAL_PLL_CORE_HZ       (64000000U)
+#define HAL_PLL_M_FIELD       ((uint32_t)0U)  /**< M = 1: 16 MHz VCO input */
+#define HAL_PLL_N             ((uint32_t)8U)  /**< VCO 128 MHz */
+#define HAL_PLL_R_FIELD       ((uint32_t)1U)  /**< R = 2: 64 MHz */
+#define HAL_TICK_COUNT_HZ     (1000000U)      /**< TIM3 counter clock after the prescaler */
+#define HAL_CLOCK_WAIT_LOOPS  (100000U)       /**< bound on PLL lock / switch polling */
+#define HAL_ADC_WAIT_LOOPS    (4000U)         /**< bound on end-of-conversion polling */
+#define HAL_ADC_VREG_LOOPS    (2000U)         /**< > 20 us regulator start-up (t_ADCVREG_STUP) */
+#define HAL_ADC_CAL_LOOPS     (20000U)        /**< bound on calibration polling */
+#define HAL_TIM3_IRQ_PRIORITY ((uint32_t)0x40U) /**< priority 1 of 0..3 (bits 7:6 used) */
+
+static uint32_t      s_core_hz = HAL_HSI_HZ;
+static hal_tick_fn_t s_tick_fn = NULL;
+
+uint32_t stm32_reg_read(uint32_t addr)
+{
+    /* cppcheck-suppress misra-c2012-11.4 ; MISRA 11.4 deviation: memory-mapped register access needs an integer-to-pointer cast */
+    const volatile uint32_t *reg = (const volatile uint32_t *)addr;
+    return *reg;
+}
+
+void stm32_reg_write(uint32_t addr, uint32_t value)
+{
+    /* cppcheck-suppress misra-c2012-11.4 ; MISRA 11.4 deviation: memory-mapped register access needs an integer-to-pointer cast */
+    volatile uint32_t *reg = (volatile uint32_t *)addr;
+    *reg = value;
+}
+
+void stm32_reg_modify(uint32_t addr, uint32_t clear, uint32_t set)
+{
+    const uint32_t v = (stm32_reg_read(addr) & (~clear)) | set;
+    stm32_reg_write(addr, v);
+}
+
+/** Poll until (reg & mask) == want or the bound is reached. @return true on success. */
+static bool hal_wait_bits(uint32_t addr, uint32_t mask, uint32_t want, uint32_t loops)
+{
+    bool done = false;
+    uint32_t i = 0U;
+    for (i = 0U; (i < loops) && (!done); i++) {
+        done = (stm32_reg_read(addr) & mask) == want;
+    }
+    return done;
+}
+
+static void hal_clock_init(void)
+{
+    bool ok = false;
+
+    stm32_reg_modify(RCC_CR, 0U, RCC_CR_HSION);
+    (void)hal_wait_bits(RCC_CR, RCC_CR_HSIRDY, RCC_CR_HSIRDY, HAL_CLOCK_WAIT_LOOPS);
+
+    /* voltage range 1 (PWR_CR1.VOS = 01) is the reset value: 64 MHz allowed with 2 wait states;
+       the latency must be in effect before the clock is raised */
+    stm32_reg_modify(FLASH_ACR, FLASH_ACR_LATENCY_MASK, FLASH_ACR_LATENCY_2WS | FLASH_ACR_PRFTEN | FLASH_ACR_ICEN);
+    if (hal_wait_bits(FLASH_ACR, FLASH_ACR_LATENCY_MASK, FLASH_ACR_LATENCY_2WS, HAL_CLOCK_WAIT_LOOPS)) {
+        stm32_reg_write(RCC_PLLCFGR, RCC_PLLCFGR_PLLSRC_HSI16 | (HAL_PLL_M_FIELD << RCC_PLLCFGR_PLLM_POS) |
+                                     (HAL_PLL_N << RCC_PLLCFGR_PLLN_POS) | RCC_PLLCFGR_PLLREN |
+                                     (HAL_PLL_R_FIELD << RCC_PLLCFGR_PLLR_POS));
+        stm32_reg_modify(RCC_CFGR, RCC_CFGR_PRE_MASK, 0U); /* AHB /1, APB /1 */
+        stm32_reg_modify(RCC_CR, 0U, RCC_CR_PLLON);
+        if (hal_wait_bits(RCC_CR, RCC_CR_PLLRDY, RCC_CR_PLLRDY, HAL_CLOCK_WAIT_LOOPS)) {
+            stm32_reg_modify(RCC_CFGR, RCC_CFGR_SW_MASK, RCC_CFGR_SW_PLLR);
+            ok = hal_wait_bits(RCC_CFGR, RCC_CFGR_SWS_MASK, RCC_CFGR_SWS_PLLR, HAL_CLOCK_WAIT_LOOPS);
+        }
+    }
+    /* APB prescaler 1: the timer clock equals PCLK = HCLK */
+    s_core_hz = ok ? HAL_PLL_CORE_HZ : HAL_HSI_HZ;
+}
+
+static void hal_gpio_init(void)
+{
+    stm32_reg_modify(RCC_IOPENR, 0U, RCC_IOPENR_GPIOAEN);
+    (void)stm32_reg_read(RCC_IOPENR); /* let the clock enable take effect */
+    stm32_reg_write(GPIOA_BSRR, GPIOA_BSRR_PA8_RESET); /* valve disabled first */
+    stm32_reg_modify(GPIOA_OTYPER, GPIOA_OTYPER_PA8, 0U);
+    stm32_reg_modify(GPIOA_MODER, GPIOA_MODER_PA0_ANALOG | GPIOA_MODER_PA4_ANALOG | GPIOA_MODER_PA8_MASK,
+                     GPIOA_MODER_PA0_ANALOG | GPIOA_MODER_PA4_ANALOG | GPIOA_MODER_PA8_OUTPUT);
+}
+
+static void hal_adc_init(void)
+{
+    uint32_t i = 0U;
+    stm32_reg_modify(RCC_APBENR2, 0U, RCC_APBENR2_ADCEN);
+    (void)stm32_reg_read(RCC_APBENR2);
+    /* with ADEN = 0: clock, regulator, calibration, then the configuration */
+    stm32_reg_write(ADC_CFGR2, ADC_CFGR2_CKMODE_PCLK_DIV2);
+    stm32_reg_modify(ADC_CR, 0U, ADC_CR_ADVREGEN);
+    for (i = 0U; i < HAL_ADC_VREG_LOOPS; i++) {
+        (void)stm32_reg_read(ADC_ISR); /* regulator start-up time */
+    }
+    stm32_reg_modify(ADC_CR, 0U, ADC_CR_ADCAL);
+    (void)hal_wait_bits(ADC_CR, ADC_CR_ADCAL, 0U, HAL_ADC_CAL_LOOPS);
+    stm32_reg_write(ADC_CFGR1, ADC_CFGR1_ALIGN);       /* 12 bit, single, software start */
+    stm32_reg_write(ADC_SMPR, ADC_SMPR_SMP1_160);      /* every channel uses SMP1 (SMPSEL = 0) */
+    stm32_reg_write(ADC_ISR, ADC_ISR_CCRDY);           /* rc_w1 */
+    stm32_reg_write(ADC_CHSELR, ADC_CHSELR_CH0);
+    (void)hal_wait_bits(ADC_ISR, ADC_ISR_CCRDY, ADC_ISR_CCRDY, HAL_ADC_WAIT_LOOPS);
+    stm32_reg_write(ADC_ISR, ADC_ISR_ADRDY);
+    stm32_reg_modify(ADC_CR, 0U, ADC_CR_ADEN);         /* >= 2 ADC clocks after ADCAL cleared */
+    (void)hal_wait_bits(ADC_ISR, ADC_ISR_ADRDY, ADC_ISR_ADRDY, HAL_ADC_WAIT_LOOPS);
+}
+
+static void hal_dac_init(void)
+{
+    stm32_reg_modify(RCC_APBENR1, 0U, RCC_APBENR1_DAC1EN);
+    (void)stm32_reg_read(RCC_APBENR1);
+    stm32_reg_modify(DAC_MCR, DAC_MCR_MODE1_MASK, 0U); /* normal mode, buffer on, to the pin */
+    stm32_reg_write(DAC_DHR12R1, 0U);
+    stm32_reg_write(DAC_CR, DAC_CR_EN1);               /* no trigger: DHR -> DOR at once */
+}
+
+static void hal_cycle_counter_init(void)
+{
+    stm32_reg_modify(RCC_APBENR1, 0U, RCC_APBENR1_TIM2EN);
+    (void)stm32_reg_read(RCC_APBENR1);
+    stm32_reg_write(TIM2_CR1, 0U);
+    stm32_reg_write(TIM2_PSC, 0U);
+    stm32_reg_write(TIM2_ARR, 0xFFFFFFFFU);
+    stm32_reg_write(TIM2_EGR, TIM_EGR_UG);
+    stm32_reg_write(TIM2_CNT, 0U);
+    stm32_reg_write(TIM2_CR1, TIM_CR1_CEN);
+}
+
+void hal_init(void)
+{
+    hal_clock_init();
+    hal_gpio_init();
+    hal_dac_init();
+    hal_adc_init();
+    hal_cycle_counter_init();
+}
+
+bool hal_adc_read(uint16_t *counts)
+{
+    bool ok = false;
+    if (counts != NULL) {
+        *counts = 0U;
+        (void)stm32_reg_read(ADC_DR); /* reading DR clears a stale EOC */
+        stm32_reg_write(ADC_ISR, ADC_ISR_EOC | ADC_ISR_EOS | ADC_ISR_OVR);
+        stm32_reg_modify(ADC_CR, 0U, ADC_CR_ADSTART);
+        if (hal_wait_bits(ADC_ISR, ADC_ISR_EOC, ADC_ISR_EOC, HAL_ADC_WAIT_LOOPS)) {
+            *counts = (uint16_t)(stm32_reg_read(ADC_DR) & 0xFFFFU);
+            ok = true;
+        }
+    }
+    return ok;
+}
+
+void hal_dac_write(uint16_t counts)
+{
+    stm32_reg_write(DAC_DHR12R1, (uint32_t)counts & DAC_DHR12_MASK);
+}
+
+void hal_valve_enable(bool enable)
+{
+    stm32_reg_write(GPIOA_BSRR, enable ? GPIOA_BSRR_PA8_SET : GPIOA_BSRR_PA8_RESET);
+}
+
+void hal_stm32g071_emergency_vent(void)
+{
+    stm32_reg_modify(RCC_APBENR1, 0U, RCC_APBENR1_DAC1EN);
+    stm32_reg_write(DAC_DHR12R1, 0U);
+    stm32_reg_modify(DAC_CR, 0U, DAC_CR_EN1);
+}
+
+uint32_t hal_cycles_now(void)
+{
+    return stm32_reg_read(TIM2_CNT);
+}
+
+uint32_t hal_cycles_per_second(void)
+{
+    return s_core_hz;
+}
+
+bool hal_tick_overrun_pending(void)
+{
+    /* UIF is cleared on ISR entry; set again means the next period already started */
+    return (stm32_reg_read(TIM3_SR) & TIM_SR_UIF) != 0U;
+}
+
+void hal_timer_start(uint32_t sample_rate_hz, hal_tick_fn_t fn)
+{
+    const uint32_t ipr_addr = NVIC_IPR_BASE + ((TIM3_IRQN / 4U) * 4U);
+    const uint32_t ipr_shift = (TIM3_IRQN % 4U) * 8U;
+
+    stm32_reg_modify(RCC_APBENR1, 0U, RCC_APBENR1_TIM3EN);
+    (void)stm32_reg_read(RCC_APBENR1);
+    stm32_reg_write(TIM3_CR1, 0U);
+    stm32_reg_write(TIM3_DIER, 0U);
+    s_tick_fn = NULL;
+    if ((sample_rate_hz != 0U) && (fn != NULL) && (sample_rate_hz <= (HAL_TICK_COUNT_HZ / 2U)) &&
+        ((HAL_TICK_COUNT_HZ / sample_rate_hz) <= (TIM3_ARR_MAX + 1U))) {
+        s_tick_fn = fn;
+        stm32_reg_write(TIM3_PSC, (s_core_hz / HAL_TICK_COUNT_HZ) - 1U);
+        stm32_reg_write(TIM3_ARR, (HAL_TICK_COUNT_HZ / sample_rate_hz) - 1U);
+        stm32_reg_write(TIM3_CNT, 0U);
+        stm32_reg_write(TIM3_EGR, TIM_EGR_UG);         /* load PSC/ARR */
+        stm32_reg_write(TIM3_SR, 0U);                  /* drop the UIF set by UG */
+        /* ARMv6-M: the NVIC priority registers take word accesses only */
+        stm32_reg_modify(ipr_addr, (uint32_t)0xFFU << ipr_shift, HAL_TIM3_IRQ_PRIORITY << ipr_shift);
+        stm32_reg_write(NVIC_ISER0, (uint32_t)1U << TIM3_IRQN);
+        stm32_reg_write(TIM3_DIER, TIM_DIER_UIE);
+        stm32_reg_write(TIM3_CR1, TIM_CR1_ARPE | TIM_CR1_CEN);
+    }
+}
+
+void TIM3_IRQHandler(void)
+{
+    if ((stm32_reg_read(TIM3_SR) & TIM_SR_UIF) != 0U) {
+        stm32_reg_write(TIM3_SR, ~TIM_SR_UIF); /* rc_w0: clears UIF only */
+        if (s_tick_fn != NULL) {
+            s_tick_fn();
+        }
+    }
+}
+
+/* hal_irq_save_disable, hal_irq_restore, hal_irq_enable, hal_irq_disable and hal_idle are
+   implemented in hal_stm32g071_cpu.S (PRIMASK, CPSIE/CPSID and WFI need instructions that C
+   cannot express). */
