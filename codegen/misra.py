@@ -132,7 +132,7 @@ def cppcheck_version() -> str:
 
 
 def _run_one(a: Analysis, platform: str) -> list[Finding]:
-    cmd = [cppcheck(), "--addon=misra", "--std=c99", "--enable=style", "--inline-suppr",
+    cmd = [cppcheck(), "--addon=misra", "--std=c99", "--enable=style",
            f"--platform={platform}", "--error-exitcode=1", "-q", f"--template={_TEMPLATE}"]
     cmd += [f"-I{i}" for i in a.includes] + a.files
     proc = subprocess.run(cmd, cwd=a.cwd, capture_output=True, text=True)

@@ -94,11 +94,11 @@ def test_suppressions_file_is_the_deviation_table():
     sups = misra.load_suppressions()
     text = (ROOT / "misra" / "deviations.md").read_text()
     table = text.split("## Not deviations")[0]
-    rows = [r for r in table.splitlines() if re.match(r"\| \d+\.\d+ \|", r)]
+    rows = [r for r in table.splitlines() if re.match(r"\| (\d+\.\d+|unusedStructMember) \|", r)]
     assert len(rows) == len(sups)
     for s, row in zip(sups, rows):
         rule = row.split("|")[1].strip()
-        assert s.id == f"misra-c2012-{rule}"
+        assert s.id == (f"misra-c2012-{rule}" if rule[0].isdigit() else rule)
         assert f"`{s.file.rstrip('*').rstrip('/')}" in row or f"`{s.file}" in row, (s, row)
 
 

@@ -9,7 +9,7 @@
 #include "fw_float.h"
 
 #if CONTROLLER_FIXED_POINT
-/* cppcheck-suppress misra-c2012-20.9 ; evaluated for a fixed-point esostc.h only, which defines every *_FRAC_BITS */
+/* MISRA 20.9 deviation (misra/deviations.md): evaluated for a fixed-point esostc.h only, which defines every FRAC_BITS macro */
 #if (ESOSTC_Y_FRAC_BITS < 0) || (ESOSTC_Y_FRAC_BITS > 62) || (ESOSTC_R_FRAC_BITS < 0) || \
     (ESOSTC_R_FRAC_BITS > 62) || (ESOSTC_R_DOT_FRAC_BITS < 0) || (ESOSTC_R_DOT_FRAC_BITS > 62) || \
     (ESOSTC_R_DDOT_FRAC_BITS < 0) || (ESOSTC_R_DDOT_FRAC_BITS > 62) || (ESOSTC_U_FRAC_BITS < 0) || \

@@ -30,14 +30,14 @@ static hal_tick_fn_t s_tick_fn = NULL;
 /* Addresses of objects as the 32-bit words semihosting expects (the target has 32-bit pointers). */
 static uint32_t hal_pil_addr(const uint8_t *p)
 {
-    /* cppcheck-suppress misra-c2012-11.4 ; MISRA 11.4 deviation: semihosting passes addresses as words */
+    /* MISRA 11.4 deviation (misra/deviations.md): semihosting passes addresses as words */
     const uintptr_t a = (uintptr_t)p;
     return (uint32_t)a;
 }
 
 static uint32_t hal_pil_block(const uint32_t *p)
 {
-    /* cppcheck-suppress misra-c2012-11.4 ; MISRA 11.4 deviation: semihosting passes addresses as words */
+    /* MISRA 11.4 deviation (misra/deviations.md): semihosting passes addresses as words */
     const uintptr_t a = (uintptr_t)p;
     return (uint32_t)a;
 }
@@ -176,14 +176,14 @@ void hal_timer_start(uint32_t sample_rate_hz, hal_tick_fn_t fn)
    SCB_CPACR through stm32_reg_modify; the emulated core honours it). */
 uint32_t stm32_reg_read(uint32_t addr)
 {
-    /* cppcheck-suppress misra-c2012-11.4 ; MISRA 11.4 deviation: memory-mapped register access needs an integer-to-pointer cast */
+    /* MISRA 11.4 deviation (misra/deviations.md): memory-mapped register access needs an integer-to-pointer cast */
     const volatile uint32_t *reg = (const volatile uint32_t *)addr;
     return *reg;
 }
 
 void stm32_reg_write(uint32_t addr, uint32_t value)
 {
-    /* cppcheck-suppress misra-c2012-11.4 ; MISRA 11.4 deviation: memory-mapped register access needs an integer-to-pointer cast */
+    /* MISRA 11.4 deviation (misra/deviations.md): memory-mapped register access needs an integer-to-pointer cast */
     volatile uint32_t *reg = (volatile uint32_t *)addr;
     *reg = value;
 }

@@ -31,14 +31,14 @@ static hal_tick_fn_t s_tick_fn = NULL;
 
 uint32_t stm32_reg_read(uint32_t addr)
 {
-    /* cppcheck-suppress misra-c2012-11.4 ; MISRA 11.4 deviation: memory-mapped register access needs an integer-to-pointer cast */
+    /* MISRA 11.4 deviation (misra/deviations.md): memory-mapped register access needs an integer-to-pointer cast */
     const volatile uint32_t *reg = (const volatile uint32_t *)addr;
     return *reg;
 }
 
 void stm32_reg_write(uint32_t addr, uint32_t value)
 {
-    /* cppcheck-suppress misra-c2012-11.4 ; MISRA 11.4 deviation: memory-mapped register access needs an integer-to-pointer cast */
+    /* MISRA 11.4 deviation (misra/deviations.md): memory-mapped register access needs an integer-to-pointer cast */
     volatile uint32_t *reg = (volatile uint32_t *)addr;
     *reg = value;
 }

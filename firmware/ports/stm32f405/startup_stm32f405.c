@@ -19,17 +19,17 @@ typedef void (*startup_vector_t)(void);
 
 /** Vector table layout: initial SP followed by the exception/interrupt handlers. */
 typedef struct {
-    uint32_t        *initial_sp;                   /* cppcheck-suppress unusedStructMember ; read by the core */
-    startup_vector_t vectors[STARTUP_VECTOR_COUNT]; /* cppcheck-suppress unusedStructMember ; read by the core */
+    uint32_t        *initial_sp;                   /* cppcheck unusedStructMember deviation (misra/deviations.md): read by the core */
+    startup_vector_t vectors[STARTUP_VECTOR_COUNT]; /* cppcheck unusedStructMember deviation (misra/deviations.md): read by the core */
 } startup_table_t;
 
 /* MISRA 8.11 deviation (advisory), six lines: linker symbols, their size is not known in C */
-extern uint32_t fw_estack[]; /* cppcheck-suppress misra-c2012-8.11 */
-extern uint32_t fw_sidata[]; /* cppcheck-suppress misra-c2012-8.11 */
-extern uint32_t fw_sdata[];  /* cppcheck-suppress misra-c2012-8.11 */
-extern uint32_t fw_edata[];  /* cppcheck-suppress misra-c2012-8.11 */
-extern uint32_t fw_sbss[];   /* cppcheck-suppress misra-c2012-8.11 */
-extern uint32_t fw_ebss[];   /* cppcheck-suppress misra-c2012-8.11 */
+extern uint32_t fw_estack[]; /* MISRA 8.11 deviation (misra/deviations.md) */
+extern uint32_t fw_sidata[]; /* MISRA 8.11 deviation (misra/deviations.md) */
+extern uint32_t fw_sdata[];  /* MISRA 8.11 deviation (misra/deviations.md) */
+extern uint32_t fw_edata[];  /* MISRA 8.11 deviation (misra/deviations.md) */
+extern uint32_t fw_sbss[];   /* MISRA 8.11 deviation (misra/deviations.md) */
+extern uint32_t fw_ebss[];   /* MISRA 8.11 deviation (misra/deviations.md) */
 
 extern int main(void);
 
@@ -40,9 +40,9 @@ void startup_default_handler(void);
 static uint32_t startup_words(const uint32_t *start, const uint32_t *end)
 {
     /* MISRA 11.4 deviation: linker-defined section bounds are compared as addresses */
-    /* cppcheck-suppress misra-c2012-11.4 */
+    /* MISRA 11.4 deviation (misra/deviations.md) */
     const uintptr_t s = (uintptr_t)start;
-    /* cppcheck-suppress misra-c2012-11.4 */
+    /* MISRA 11.4 deviation (misra/deviations.md) */
     const uintptr_t e = (uintptr_t)end;
     uint32_t n = 0U;
     if (e > s) {
