@@ -65,7 +65,7 @@ def _plain_exprs(law: DiscreteLaw):
     """The law's steps with its two special functions written with Min/Max and Piecewise."""
     def plain(e):
         e = e.replace(model.Saturate, lambda x, lo, hi: sp.Min(sp.Max(x, lo), hi))
-        return e.replace(model.IntegralGate, lambda dv, ueq, u, sense: sp.Piecewise(
+        return e.replace(model.IntegralGate, lambda dv, ueq, u, sense, lo, hi: sp.Piecewise(
             (0, sense * dv * (ueq - u) > 0), (dv, True)))
     return [(st.target, plain(st.expr)) for st in law.steps], [(st.target, plain(st.expr)) for st in law.updates]
 

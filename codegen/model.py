@@ -40,7 +40,7 @@ class Saturate(sp.Function):
 
 
 class IntegralGate(sp.Function):
-    """``IntegralGate(dv, u_eq, u, sense)``: the integral's increment ``dv``, or 0.
+    """``IntegralGate(dv, u_eq, u, sense, lo, hi)``: the integral's increment ``dv``, or 0.
 
     Anti-windup by conditional integration.  ``sense`` (+1 or -1) is the sign with which the
     integral enters the command, ``u_eq - u`` the excess the saturation cut off.  An
@@ -48,12 +48,14 @@ class IntegralGate(sp.Function):
     in: ``sense * dv * (u_eq - u) > 0``.  Inside the limits ``u = u_eq`` and ``dv`` passes
     unchanged, so the law is exact whenever it is not saturated.  For the STC integral v of
     eq. (23), sense = -1.  (A non-finite excess compares false: the increment passes.)
+    ``lo`` and ``hi`` are the limits ``u`` was saturated to; the decision does not use them, the
+    error analysis does (the decision can only differ between two evaluations next to a limit).
     """
 
-    nargs = 4
+    nargs = 6
 
     @staticmethod
-    def numpy_impl(dv, u_eq, u, sense):
+    def numpy_impl(dv, u_eq, u, sense, lo=None, hi=None):
         with np.errstate(invalid="ignore"):
             blocked = sense * dv * (u_eq - u) > 0.0
         return np.where(blocked, 0.0, dv)
@@ -129,7 +131,7 @@ def integral_steps() -> tuple[Step, Step]:
 
     Returns the gate (a local, computed with the control) and the update of ``v``.
     """
-    return (Step(sgi, IntegralGate(sg, u_eq, u, -1), "anti-windup",
+    return (Step(sgi, IntegralGate(sg, u_eq, u, -1, u_min, u_max), "anti-windup",
                  "sgn(s) while integrating, 0 while the integral would deepen saturation"),
             Step(v, v + (T * k2) * sgi, "eq. (23), forward Euler", "STC integral"))
 
@@ -167,7 +169,7 @@ def stc_steps() -> tuple[tuple[Step, ...], tuple[Step, ...]]:
         Step(u_eq, w / g0 - (c1 / g0) * e2 - (k1 / g0) * ssq, "eq. (23) without d_hat",
              "unsaturated command"),
         Step(u, Saturate(u_eq, u_min, u_max), "saturation", "applied command, limited to [u_min, u_max]"),
-        Step(sgi, IntegralGate(sg, u_eq, u, -1), "anti-windup",
+        Step(sgi, IntegralGate(sg, u_eq, u, -1, u_min, u_max), "anti-windup",
              "sgn(s) while integrating, 0 while the integral would deepen saturation"),
     )
     updates = (
@@ -188,7 +190,7 @@ def pid_steps() -> tuple[tuple[Step, ...], tuple[Step, ...]]:
         Step(ed, r_dot - vn, "PID", "derivative of the error (reference rate minus filtered y')"),
         Step(u_eq, kp * e_i + i_pid + kd * ed, "PID", "unsaturated command"),
         Step(u, Saturate(u_eq, u_min, u_max), "saturation", "applied command, limited to [u_min, u_max]"),
-        Step(e_g, IntegralGate(e_i, u_eq, u, 1), "anti-windup",
+        Step(e_g, IntegralGate(e_i, u_eq, u, 1, u_min, u_max), "anti-windup",
              "error while integrating, 0 while the integral would deepen saturation"),
     )
     updates = (

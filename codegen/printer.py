@@ -63,7 +63,7 @@ class Float32Printer(C99CodePrinter):
         return f"(({x} > {lo}) ? (({x} < {hi}) ? {x} : {hi}) : {lo})"
 
     def _print_IntegralGate(self, expr):
-        dv, ueq, u = (self._print(a) for a in expr.args[:3])
+        dv, ueq, u = (self._print(a) for a in expr.args[:3])   # lo, hi: for the error analysis only
         rel = ">" if int(expr.args[3]) > 0 else "<"
         # the increment is dropped when it pushes further into the saturation (u_eq - u != 0)
         return f"((({ueq} - {u}) * {dv}) {rel} 0.0f) ? 0.0f : {dv}"

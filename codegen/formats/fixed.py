@@ -110,7 +110,7 @@ class Op:
     sqrt_shift: int = 0         # sqrt_abs: left shift (>0) or rounded right shift (<0) of |x|
     is_update: bool = False     # writes a state (then limited to the state's range)
     const_value: float = 0.0    # lin: the exact constant term (the reference's)
-    limits: tuple = ()          # clamp: the exact (lo, hi) of the law
+    limits: tuple = ()          # clamp, gate: the exact (lo, hi) of the law
     out_shift: int = 0          # clamp: shift into the target's format (> 0 exact left, < 0 rounded right)
 
 
@@ -201,13 +201,14 @@ def build_plan(law: DiscreteLaw, state_ranges: dict) -> FixedPlan:
                           is_update=is_update, limits=(lo_v, hi_v), out_shift=frac[target] - f))
             return
         if isinstance(expr, model.IntegralGate):
-            dv, ueq, u_sat, sense = expr.args
+            dv, ueq, u_sat, sense, lo, hi = expr.args
             dvn, un, usn = (_operand(a, target, eq, comment) for a in (dv, ueq, u_sat))
             if frac[un] != frac[usn]:
                 raise AssertionError("the gate compares u_eq and u in one format")
             ranges[target] = ranges[dvn].hull(Interval(0.0, 0.0))
             frac[target] = frac[dvn]
-            ops.append(Op(target, "gate", eq, comment, args=(dvn, un, usn, int(sense))))
+            ops.append(Op(target, "gate", eq, comment, args=(dvn, un, usn, int(sense)),
+                          limits=(float(lo), float(hi))))
             return
         if isinstance(expr, sp.sign):
             xn = _operand(expr.args[0], target, eq, comment)
@@ -468,9 +469,13 @@ def _op_bound(plan: FixedPlan, op: Op, env: dict):
         return val, xe + max(abs(lo * 2.0 ** -f - lo_t), abs(hi * 2.0 ** -f - hi_t)) + rounding
     if op.kind == "gate":
         dv, ueq, usat, sense = op.args
-        (dvv, dve), (uv, ue), (usv, use) = env[dv], env[ueq], env[usat]
+        (dvv, dve), (uv, ue), (usv, _) = env[dv], env[ueq], env[usat]
         val = model.IntegralGate.numpy_impl(dvv, uv, usv, sense)
-        unsure = _near(uv - usv, ue + use) | _near(dvv, dve)
+        lo_t, hi_t = op.limits
+        # the C clamps at the limits rounded inwards: within that of a limit the excess is unsure
+        clamp = next(o for o in plan.ops if o.target == usat)
+        lim_err = max(abs(clamp.args[1] * 2.0 ** -plan.frac[ueq] - lo_t), abs(clamp.args[2] * 2.0 ** -plan.frac[ueq] - hi_t))
+        unsure = _near(uv - lo_t, ue + lim_err) | _near(uv - hi_t, ue + lim_err) | _near(dvv, dve)
         return val, np.where(unsure, np.abs(dvv) + dve, dve)
     if op.kind == "sign":
         xv, xe = env[op.args[0]]

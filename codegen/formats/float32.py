@@ -104,9 +104,10 @@ def error_bound(expr: sp.Expr, env: dict) -> tuple[np.ndarray, np.ndarray]:
         (x, ex), (lo, _), (hi, _) = args
         return model.Saturate.numpy_impl(x, lo, hi), ex      # a clamp is 1-Lipschitz
     if isinstance(expr, model.IntegralGate):
-        (dv, edv), (ueq, eu), (uv, euv), (sense, _) = args
+        (dv, edv), (ueq, eu), (uv, _), (sense, _), (lo, _), (hi, _) = args
         val = model.IntegralGate.numpy_impl(dv, ueq, uv, sense)
-        # the decision may differ where the excess u_eq - u or dv may have either sign
-        unsure = _near(ueq - uv, eu + euv) | _near(dv, edv)
+        # the decision may differ only where u_eq is within its error of a limit (the excess
+        # changes sign or vanishes there) or where dv may have either sign
+        unsure = _near(ueq - lo, eu) | _near(ueq - hi, eu) | _near(dv, edv)
         return val, np.where(unsure, np.abs(dv) + edv, edv)
     raise NotImplementedError(f"no float32 error rule for {type(expr).__name__}: {expr}")
