@@ -65,3 +65,17 @@ def cache_env(tmp_path_factory):
 
 def have(tool: str) -> bool:
     return shutil.which(tool) is not None
+
+
+REQUIRED_TOOLS = ("gcc", "cmake", "ctest", "arm-none-eabi-gcc", "riscv64-unknown-elf-gcc", "qemu-system-arm",
+                  "cppcheck")
+
+
+@pytest.fixture(scope="session", autouse=True)
+def required_tools():
+    """Everything the suite needs is installed by scripts/setup.sh: a missing tool is a set-up
+    defect, reported once and loudly, never a silently skipped test."""
+    missing = [t for t in REQUIRED_TOOLS if not have(t)]
+    if not Path("/usr/include/cmocka.h").exists():
+        missing.append("libcmocka-dev (/usr/include/cmocka.h)")
+    assert not missing, f"missing {', '.join(missing)}: run scripts/setup.sh"

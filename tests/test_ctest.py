@@ -10,14 +10,14 @@ from codegen.config import load_config
 from codegen.emit import write_output
 from codegen.pipeline import render
 
-from conftest import PAPER, ROOT, have
+from conftest import PAPER, ROOT
 
 # test_sensor, test_valve, test_trajectory, test_control_task, test_control_task_inject, and with
 # the generated controller test_control_task_generated
 EXPECTED = {"test_sensor", "test_valve", "test_trajectory", "test_control_task", "test_control_task_inject",
             "test_control_task_generated"}
 
-pytestmark = pytest.mark.skipif(not (have("cmake") and have("ctest")), reason="cmake/ctest missing")
+pytestmark = pytest.mark.usefixtures("required_tools")
 
 
 def test_ctest_all_pass(tmp_path):

@@ -6,9 +6,8 @@ import subprocess
 
 import pytest
 
-from conftest import PAPER, STRICT, have, run_cli
+from conftest import PAPER, STRICT, run_cli
 
-pytestmark = pytest.mark.skipif(not have("gcc"), reason="needs gcc")
 
 PASSED_RE = re.compile(r"\[  PASSED  \] (\d+) test\(s\)\.")
 
@@ -55,7 +54,6 @@ def test_regenerate_over_own_output(generated, capsys):
     assert "esostc_test.c" in out
 
 
-@pytest.mark.skipif(not __import__("os").path.exists("/usr/include/cmocka.h"), reason="needs libcmocka-dev")
 @pytest.mark.parametrize("prefix", ["esostc", "esostc_stc", "esostc_pid"])
 def test_cmocka_passes(generated, tmp_path, prefix):
     run = _build_and_run(generated, prefix, tmp_path)
@@ -66,7 +64,6 @@ def test_cmocka_passes(generated, tmp_path, prefix):
     assert "FAILED" not in out
 
 
-@pytest.mark.skipif(not __import__("os").path.exists("/usr/include/cmocka.h"), reason="needs libcmocka-dev")
 def test_perturbed_constant_fails(generated, tmp_path):
     """A 1e-4 relative change of the sliding slope c1 in the C makes the golden-vector test fail."""
     from codegen.formats.float32 import literal
@@ -84,7 +81,6 @@ def test_perturbed_constant_fails(generated, tmp_path):
 
 # ----------------------------------------------------------------------------- fixed point
 FIXED_PREFIXES = ["esostc", "esostc_stc", "esostc_pid"]
-HAVE_CMOCKA = __import__("os").path.exists("/usr/include/cmocka.h")
 
 
 @pytest.fixture(scope="module")
@@ -147,7 +143,6 @@ def test_fixed_vectors_match_the_model_and_the_reference():
     assert tol[len(tol) // 2] <= 16                              # a few LSBs, not a blanket tolerance
 
 
-@pytest.mark.skipif(not HAVE_CMOCKA, reason="needs libcmocka-dev")
 @pytest.mark.parametrize("prefix", FIXED_PREFIXES)
 def test_fixed_cmocka_passes(generated_fixed, tmp_path, prefix):
     run = _build_and_run_fixed(generated_fixed, prefix, tmp_path)
@@ -159,7 +154,6 @@ def test_fixed_cmocka_passes(generated_fixed, tmp_path, prefix):
         assert f"[       OK ] {name}" in out
 
 
-@pytest.mark.skipif(not HAVE_CMOCKA, reason="needs libcmocka-dev")
 def test_fixed_perturbed_multiplier_fails(generated_fixed, tmp_path):
     """A 1e-4 relative change of the 1/g0 multiplier of u_eq fails both the reference and the exact check."""
     src = (generated_fixed / "esostc.c").read_text()
@@ -178,7 +172,6 @@ def test_fixed_perturbed_multiplier_fails(generated_fixed, tmp_path):
     assert "(bit-exact model)" in out and "(reference)" in out
 
 
-@pytest.mark.skipif(not HAVE_CMOCKA, reason="needs libcmocka-dev")
 def test_fixed_one_lsb_off_fails_only_the_exact_check(generated_fixed, tmp_path):
     """Rounding changed by one LSB (halves down instead of up) stays within the reference tolerance but is not
     the bit-exact model: the exact check is what catches it."""

@@ -13,9 +13,9 @@ import pytest
 from codegen import firmware
 from codegen.config import load_config
 
-from conftest import PAPER, have, paper_text, run_cli, write_config
+from conftest import PAPER, paper_text, run_cli, write_config
 
-needs_arm = pytest.mark.skipif(not have("arm-none-eabi-gcc") or not have("cmake"), reason="no ARM toolchain")
+needs_arm = pytest.mark.usefixtures("required_tools")  # scripts/setup.sh installs the toolchain
 
 # the host-simulated firmware must track the paper's reference at least this well after the first
 # period of the reference (measured: Error_a 4.93e-5 m, Error_b 8.72e-5 m with a 12-bit valve DAC)

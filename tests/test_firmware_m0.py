@@ -15,9 +15,9 @@ import pytest
 from codegen import firmware
 from codegen.config import load_config
 
-from conftest import PAPER, have
+from conftest import PAPER
 
-needs_arm = pytest.mark.skipif(not have("arm-none-eabi-gcc") or not have("cmake"), reason="no ARM toolchain")
+needs_arm = pytest.mark.usefixtures("required_tools")  # scripts/setup.sh installs the toolchain
 
 RAW_MAX = 2 ** 31 - 1
 FLASH, RAM = 128 * 1024, 36 * 1024

@@ -6,9 +6,8 @@ import subprocess
 
 import pytest
 
-from conftest import PAPER, ROOT, have
+from conftest import PAPER, ROOT
 
-pytestmark = pytest.mark.skipif(not have("gcc"), reason="needs gcc")
 
 N_CI = 50_000
 SUMMARY_RE = re.compile(r"^FUZZ-SUMMARY controller=(\S+) inputs=(\d+) seed=(\d+) .*failures=(\d+)$", re.M)

@@ -7,10 +7,9 @@ import pytest
 from codegen.config import load_config
 from codegen.firmware import TARGETS
 
-from conftest import PAPER, have, run_cli
+from conftest import PAPER, run_cli
 
-pytestmark = pytest.mark.skipif(not (have("qemu-system-arm") and have("arm-none-eabi-gcc") and have("cmake")),
-                                reason="qemu-system-arm / ARM toolchain missing")
+pytestmark = pytest.mark.usefixtures("required_tools")
 
 TARGET = TARGETS["cortex-m4f"]
 

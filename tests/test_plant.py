@@ -52,9 +52,7 @@ def closed_form_eq(cfg: PlantConfig, p: float) -> float:
 # --------------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def clib(tmp_path_factory):
-    cffi = pytest.importorskip("cffi")
-    if shutil.which("gcc") is None and shutil.which("cc") is None:
-        pytest.skip("no C compiler")
+    import cffi
     tmp = tmp_path_factory.mktemp("pma_plant_cffi")
     ffi = cffi.FFI()
     ffi.cdef(c_cdef())
@@ -104,8 +102,7 @@ class CPlant:
 
 def test_c_compiles_warning_free(tmp_path):
     gcc = shutil.which("gcc")
-    if gcc is None:
-        pytest.skip("gcc not available")
+    assert gcc is not None, "gcc not installed: run scripts/setup.sh"
     flags = "-std=c99 -Wall -Wextra -Wpedantic -Wconversion -Wsign-conversion -Wshadow -Werror".split()
     res = subprocess.run(
         [gcc, *flags, "-c", str(C_SOURCE), "-o", str(tmp_path / "pma_plant.o")],
