@@ -133,18 +133,11 @@ def step_costs(cfg, n: int, work: Path) -> tuple[list[dict], dict]:
 
 
 def host_figures(cfg) -> dict:
+    from closed_loop_speed import rate
     from host_sim.simulate import LoopModule, run_reference
 
     T = cfg.controller.sample_time
     lm = LoopModule.build(cfg)
-
-    def rate(fn, steps, reps):
-        ts = []
-        for _ in range(reps):
-            t0 = time.perf_counter()
-            fn()
-            ts.append(time.perf_counter() - t0)
-        return steps / statistics.median(ts)
 
     out = {"c_loop": rate(lambda: lm.run_c(cfg, 60.0), int(60 / T), 5),
            "py_loop": rate(lambda: lm.run_python(cfg, 2.0), int(2 / T), 3),

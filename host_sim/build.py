@@ -90,14 +90,18 @@ def build_module(name: str, cdef: str, sources: list[Path], include_dirs: list[P
     return module
 
 
-def build_controller(c_dir: Path, prefix: str) -> ModuleType:
-    """Build the generated controller ``<prefix>.h/.c`` found in ``c_dir``."""
-    c_dir = Path(c_dir)
-    header = c_dir / f"{prefix}.h"
-    source = c_dir / f"{prefix}.c"
+def _generated_pair(c_dir: Path, prefix: str) -> tuple[Path, Path]:
+    """The generated ``<prefix>.h`` and ``<prefix>.c`` in ``c_dir``, which must both exist."""
+    header, source = Path(c_dir) / f"{prefix}.h", Path(c_dir) / f"{prefix}.c"
     for p in (header, source):
         if not p.is_file():
             raise BuildError(f"{p}: generated file missing")
+    return header, source
+
+
+def build_controller(c_dir: Path, prefix: str) -> ModuleType:
+    """Build the generated controller ``<prefix>.h/.c`` found in ``c_dir``."""
+    header, source = _generated_pair(c_dir, prefix)
     cdef = cdef_from_header(header.read_text(encoding="utf-8"))
     return build_module(f"ctrl_{prefix}", cdef, [source], [c_dir], f'#include "{prefix}.h"\n')
 
@@ -114,11 +118,7 @@ def build_closed_loop(c_dir: Path, prefix: str, fixed: bool = False) -> ModuleTy
     from .plant import c_cdef
 
     c_dir = Path(c_dir)
-    header = c_dir / f"{prefix}.h"
-    source = c_dir / f"{prefix}.c"
-    for p in (header, source):
-        if not p.is_file():
-            raise BuildError(f"{p}: generated file missing")
+    header, source = _generated_pair(c_dir, prefix)
     loop_h = (CSRC_DIR / "closed_loop.h").read_text(encoding="utf-8")
     loop_cdef = loop_h[loop_h.index("/* CDEF-BEGIN */") + 16:loop_h.index("/* CDEF-END */")]
     cdef = "\n".join([cdef_from_header(header.read_text(encoding="utf-8")), c_cdef(), loop_cdef])

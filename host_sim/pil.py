@@ -363,7 +363,9 @@ def register(sub) -> None:
         "configured reference and compare every command bit for bit with the host simulation of the same "
         "firmware modules. Exit status: 0 identical, 1 mismatch or qemu failure (timeout, exit), 2 bad input.")
     p.add_argument("--config", required=True, metavar="F", help="TOML config")
-    p.add_argument("--target", default="cortex-m4f", choices=sorted(TARGETS), help="default cortex-m4f")
+    pil_targets = sorted(t for t, v in TARGETS.items() if v.qemu_machine)
+    p.add_argument("--target", default="cortex-m4f", choices=pil_targets,
+                   help=f"a target with an emulated board ({', '.join(pil_targets)}); default cortex-m4f")
     p.add_argument("--duration", type=float, default=DEFAULT_DURATION, metavar="S",
                    help=f"run length, s (default {DEFAULT_DURATION:g}: two periods of the paper's reference)")
     p.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT, metavar="S",

@@ -57,21 +57,26 @@ def _zoom_error(ax, run, cfg):
             va="top", fontsize=8, color="0.4")
 
 
-def controllers(cfg, runs: dict):
+def _overlay(cfg, runs: dict, title: str, label: str):
+    """Reference and each run's position above, each run's error below."""
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True, constrained_layout=True)
     first = next(iter(runs.values()))
     a1.plot(first.t, first.r * MM, "k", label="reference", lw=1.4)
     for name, run in runs.items():
-        a1.plot(run.t, run.x * MM, "--", label=name, lw=1.0)
-        a2.plot(run.t, (run.r - run.x) * MM, label=name, lw=1.0)
+        a1.plot(run.t, run.x * MM, "--", label=label.format(name), lw=1.0)
+        a2.plot(run.t, (run.r - run.x) * MM, label=label.format(name), lw=1.0)
     a1.set_ylabel("position (mm)")
     a1.legend(loc="upper right")
-    a1.set_title("Fig. 4 analogue: ESO-STC, STC and PID")
+    a1.set_title(title)
     a2.set_ylabel("error (mm)")
     a2.set_xlabel("time (s)")
     a2.legend(loc="upper right")
     _zoom_error(a2, max(runs.values(), key=lambda r: _settled(cfg, r)), cfg)
     return fig
+
+
+def controllers(cfg, runs: dict):
+    return _overlay(cfg, runs, "Fig. 4 analogue: ESO-STC, STC and PID", "{}")
 
 
 def _settled(cfg, run):
@@ -80,20 +85,7 @@ def _settled(cfg, run):
 
 
 def loads(cfg, runs: dict):
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True, constrained_layout=True)
-    first = next(iter(runs.values()))
-    a1.plot(first.t, first.r * MM, "k", label="reference", lw=1.4)
-    for name, run in runs.items():
-        a1.plot(run.t, run.x * MM, "--", label=f"load {name}", lw=1.0)
-        a2.plot(run.t, (run.r - run.x) * MM, label=f"load {name}", lw=1.0)
-    a1.set_ylabel("position (mm)")
-    a1.legend(loc="upper right")
-    a1.set_title("Fig. 5 analogue: ESO-STC under loads")
-    a2.set_ylabel("error (mm)")
-    a2.set_xlabel("time (s)")
-    a2.legend(loc="upper right")
-    _zoom_error(a2, max(runs.values(), key=lambda r: _settled(cfg, r)), cfg)
-    return fig
+    return _overlay(cfg, runs, "Fig. 5 analogue: ESO-STC under loads", "load {}")
 
 
 def commands(cfg, runs: dict):
