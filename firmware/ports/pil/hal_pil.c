@@ -172,29 +172,10 @@ void hal_timer_start(uint32_t sample_rate_hz, hal_tick_fn_t fn)
     s_tick_fn = ((sample_rate_hz != 0U) && (fn != NULL)) ? fn : NULL;
 }
 
-/* Symbols the shared STM32F405 startup file refers to (the FPU enable in Reset_Handler writes
-   SCB_CPACR through stm32_reg_modify; the emulated core honours it). */
-uint32_t stm32_reg_read(uint32_t addr)
-{
-    /* MISRA 11.4 deviation (misra/deviations.md): memory-mapped register access needs an integer-to-pointer cast */
-    const volatile uint32_t *reg = (const volatile uint32_t *)addr;
-    return *reg;
-}
-
-void stm32_reg_write(uint32_t addr, uint32_t value)
-{
-    /* MISRA 11.4 deviation (misra/deviations.md): memory-mapped register access needs an integer-to-pointer cast */
-    volatile uint32_t *reg = (volatile uint32_t *)addr;
-    *reg = value;
-}
-
-void stm32_reg_modify(uint32_t addr, uint32_t clear, uint32_t set)
-{
-    const uint32_t v = (stm32_reg_read(addr) & (~clear)) | set;
-    stm32_reg_write(addr, v);
-}
-
-void hal_stm32f405_emergency_vent(void)
+/* Symbols the shared startup (ports/cortex_m/startup_cortex_m.c and the STM32F405 vector table)
+   refers to; the FPU enable writes SCB_CPACR through the inline accessors of cortex_m_core.h
+   (the emulated core honours it). */
+void port_emergency_vent(void)
 {
     s_dac = 0U;
 }
@@ -205,4 +186,4 @@ void TIM2_IRQHandler(void)
 }
 
 /* hal_irq_save_disable, hal_irq_restore, hal_irq_enable, hal_irq_disable and hal_idle come
-   from ports/stm32f405/hal_stm32f405_cpu.S (real PRIMASK on the emulated core). */
+   from ports/cortex_m/cortex_m_cpu.S (real PRIMASK on the emulated core). */

@@ -29,43 +29,12 @@ static uint32_t      s_core_hz = HAL_HSI_HZ;
 static uint32_t      s_tim_hz = HAL_HSI_HZ;
 static hal_tick_fn_t s_tick_fn = NULL;
 
-uint32_t stm32_reg_read(uint32_t addr)
-{
-    /* MISRA 11.4 deviation (misra/deviations.md): memory-mapped register access needs an integer-to-pointer cast */
-    const volatile uint32_t *reg = (const volatile uint32_t *)addr;
-    return *reg;
-}
-
-void stm32_reg_write(uint32_t addr, uint32_t value)
-{
-    /* MISRA 11.4 deviation (misra/deviations.md): memory-mapped register access needs an integer-to-pointer cast */
-    volatile uint32_t *reg = (volatile uint32_t *)addr;
-    *reg = value;
-}
-
-void stm32_reg_modify(uint32_t addr, uint32_t clear, uint32_t set)
-{
-    const uint32_t v = (stm32_reg_read(addr) & (~clear)) | set;
-    stm32_reg_write(addr, v);
-}
-
-/** Poll until (reg & mask) == want or the bound is reached. @return true on success. */
-static bool hal_wait_bits(uint32_t addr, uint32_t mask, uint32_t want, uint32_t loops)
-{
-    bool done = false;
-    uint32_t i = 0U;
-    for (i = 0U; (i < loops) && (!done); i++) {
-        done = (stm32_reg_read(addr) & mask) == want;
-    }
-    return done;
-}
-
 static void hal_clock_init(void)
 {
     bool ok = false;
 
     stm32_reg_modify(RCC_CR, 0U, RCC_CR_HSION);
-    (void)hal_wait_bits(RCC_CR, RCC_CR_HSIRDY, RCC_CR_HSIRDY, HAL_CLOCK_WAIT_LOOPS);
+    (void)stm32_wait_bits(RCC_CR, RCC_CR_HSIRDY, RCC_CR_HSIRDY, HAL_CLOCK_WAIT_LOOPS);
 
     stm32_reg_modify(RCC_APB1ENR, 0U, RCC_APB1ENR_PWREN);
     stm32_reg_modify(PWR_CR, 0U, PWR_CR_VOS);
@@ -76,9 +45,9 @@ static void hal_clock_init(void)
                                  ((uint32_t)0U << RCC_PLLCFGR_PLLP_POS) | (HAL_PLL_Q << RCC_PLLCFGR_PLLQ_POS));
     stm32_reg_modify(RCC_CFGR, RCC_CFGR_PRE_MASK, RCC_CFGR_PPRE1_DIV4 | RCC_CFGR_PPRE2_DIV2);
     stm32_reg_modify(RCC_CR, 0U, RCC_CR_PLLON);
-    if (hal_wait_bits(RCC_CR, RCC_CR_PLLRDY, RCC_CR_PLLRDY, HAL_CLOCK_WAIT_LOOPS)) {
+    if (stm32_wait_bits(RCC_CR, RCC_CR_PLLRDY, RCC_CR_PLLRDY, HAL_CLOCK_WAIT_LOOPS)) {
         stm32_reg_modify(RCC_CFGR, RCC_CFGR_SW_MASK, RCC_CFGR_SW_PLL);
-        ok = hal_wait_bits(RCC_CFGR, RCC_CFGR_SWS_MASK, RCC_CFGR_SWS_PLL, HAL_CLOCK_WAIT_LOOPS);
+        ok = stm32_wait_bits(RCC_CFGR, RCC_CFGR_SWS_MASK, RCC_CFGR_SWS_PLL, HAL_CLOCK_WAIT_LOOPS);
     }
     if (ok) {
         s_core_hz = HAL_PLL_CORE_HZ;
@@ -146,7 +115,7 @@ bool hal_adc_read(uint16_t *counts)
         *counts = 0U;
         (void)stm32_reg_read(ADC1_DR); /* reading DR clears a stale EOC */
         stm32_reg_modify(ADC1_CR2, 0U, ADC_CR2_SWSTART);
-        if (hal_wait_bits(ADC1_SR, ADC_SR_EOC, ADC_SR_EOC, HAL_ADC_WAIT_LOOPS)) {
+        if (stm32_wait_bits(ADC1_SR, ADC_SR_EOC, ADC_SR_EOC, HAL_ADC_WAIT_LOOPS)) {
             *counts = (uint16_t)(stm32_reg_read(ADC1_DR) & 0xFFFFU);
             ok = true;
         }
@@ -164,7 +133,7 @@ void hal_valve_enable(bool enable)
     stm32_reg_write(GPIOA_BSRR, enable ? GPIOA_BSRR_PA8_SET : GPIOA_BSRR_PA8_RESET);
 }
 
-void hal_stm32f405_emergency_vent(void)
+void port_emergency_vent(void)
 {
     stm32_reg_modify(RCC_APB1ENR, 0U, RCC_APB1ENR_DACEN);
     stm32_reg_write(DAC_DHR12R1, 0U);
@@ -189,9 +158,6 @@ bool hal_tick_overrun_pending(void)
 
 void hal_timer_start(uint32_t sample_rate_hz, hal_tick_fn_t fn)
 {
-    const uint32_t ipr_addr = NVIC_IPR_BASE + ((TIM2_IRQN / 4U) * 4U);
-    const uint32_t ipr_shift = (TIM2_IRQN % 4U) * 8U;
-
     stm32_reg_modify(RCC_APB1ENR, 0U, RCC_APB1ENR_TIM2EN);
     (void)stm32_reg_read(RCC_APB1ENR);
     stm32_reg_write(TIM2_CR1, 0U);
@@ -204,8 +170,7 @@ void hal_timer_start(uint32_t sample_rate_hz, hal_tick_fn_t fn)
         stm32_reg_write(TIM2_CNT, 0U);
         stm32_reg_write(TIM2_EGR, TIM_EGR_UG);         /* load PSC/ARR */
         stm32_reg_write(TIM2_SR, 0U);                  /* drop the UIF set by UG */
-        stm32_reg_modify(ipr_addr, (uint32_t)0xFFU << ipr_shift, HAL_TIM2_IRQ_PRIORITY << ipr_shift);
-        stm32_reg_write(NVIC_ISER0, (uint32_t)1U << TIM2_IRQN);
+        cortex_m_nvic_enable(TIM2_IRQN, HAL_TIM2_IRQ_PRIORITY);
         stm32_reg_write(TIM2_DIER, TIM_DIER_UIE);
         stm32_reg_write(TIM2_CR1, TIM_CR1_ARPE | TIM_CR1_CEN);
     }
@@ -222,5 +187,5 @@ void TIM2_IRQHandler(void)
 }
 
 /* hal_irq_save_disable, hal_irq_restore, hal_irq_enable, hal_irq_disable and hal_idle are
-   implemented in hal_stm32f405_cpu.S (PRIMASK, CPSIE/CPSID and WFI need instructions that C
+   implemented in ports/cortex_m/cortex_m_cpu.S (PRIMASK, CPSIE/CPSID and WFI need instructions that C
    cannot express). */

@@ -1,11 +1,11 @@
 /**
  * @file startup_stm32f405.c
- * @brief Reset handler and vector table for the STM32F405 (Cortex-M4F).
+ * @brief Vector table and startup hooks of the STM32F405 (Cortex-M4F); also used by the PIL
+ *        image. Reset_Handler and startup_default_handler are the shared ones of
+ *        ports/cortex_m/startup_cortex_m.c.
  *
- * Reset: enable the FPU (CPACR CP10/CP11 full access) before any float instruction, copy .data
- * from flash, zero .bss, call main(). Unused interrupts and faults vent the valve (DAC 0) and
- * stop in a loop (the watchdog, when added, then resets the part).
- * Linker symbols (stm32f405.ld): fw_estack, fw_sidata, fw_sdata, fw_edata, fw_sbss, fw_ebss.
+ * Early init: enable the FPU (CPACR CP10/CP11 full access) before any float instruction (and
+ * before .data/.bss are initialised). Linker symbol (stm32f405.ld): fw_estack.
  */
 #include <stddef.h>
 #include <stdint.h>
@@ -23,59 +23,18 @@ typedef struct {
     startup_vector_t vectors[STARTUP_VECTOR_COUNT]; /* cppcheck unusedStructMember deviation (misra/deviations.md): read by the core */
 } startup_table_t;
 
-/* MISRA 8.11 deviation (advisory), six lines: linker symbols, their size is not known in C */
+/* MISRA 8.11 deviation (advisory): linker symbol, its size is not known in C */
 extern uint32_t fw_estack[]; /* MISRA 8.11 deviation (misra/deviations.md) */
-extern uint32_t fw_sidata[]; /* MISRA 8.11 deviation (misra/deviations.md) */
-extern uint32_t fw_sdata[];  /* MISRA 8.11 deviation (misra/deviations.md) */
-extern uint32_t fw_edata[];  /* MISRA 8.11 deviation (misra/deviations.md) */
-extern uint32_t fw_sbss[];   /* MISRA 8.11 deviation (misra/deviations.md) */
-extern uint32_t fw_ebss[];   /* MISRA 8.11 deviation (misra/deviations.md) */
 
-extern int main(void);
-
-void Reset_Handler(void);
-void startup_default_handler(void);
-
-/** Number of 32-bit words between two linker symbols (end >= start, both word aligned). */
-static uint32_t startup_words(const uint32_t *start, const uint32_t *end)
+void startup_port_early_init(void)
 {
-    /* MISRA 11.4 deviation: linker-defined section bounds are compared as addresses */
-    /* MISRA 11.4 deviation (misra/deviations.md) */
-    const uintptr_t s = (uintptr_t)start;
-    /* MISRA 11.4 deviation (misra/deviations.md) */
-    const uintptr_t e = (uintptr_t)end;
-    uint32_t n = 0U;
-    if (e > s) {
-        n = (uint32_t)((e - s) / 4U);
-    }
-    return n;
-}
-
-void Reset_Handler(void)
-{
-    const uint32_t data_words = startup_words(fw_sdata, fw_edata);
-    const uint32_t bss_words = startup_words(fw_sbss, fw_ebss);
-    uint32_t i = 0U;
-
     stm32_reg_modify(SCB_CPACR, 0U, SCB_CPACR_CP10_CP11_FULL);
-    stm32_barrier(); /* DSB + ISB so the FPU enable takes effect before any FP instruction */
-
-    for (i = 0U; i < data_words; i++) {
-        fw_sdata[i] = fw_sidata[i];
-    }
-    for (i = 0U; i < bss_words; i++) {
-        fw_sbss[i] = 0U;
-    }
-    (void)main();
-    startup_default_handler();
+    cortex_m_barrier(); /* DSB + ISB so the FPU enable takes effect before any FP instruction */
 }
 
-void startup_default_handler(void)
+void startup_port_late_init(void)
 {
-    hal_stm32f405_emergency_vent();
-    /* deliberate endless loop: a fault stops the firmware with the valve vented */
-    for (;;) {
-    }
+    /* nothing: the FPU is on since startup_port_early_init() */
 }
 
 /** The vector table, placed at the start of flash by the linker script (KEEP(.isr_vector)).

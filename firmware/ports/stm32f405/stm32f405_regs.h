@@ -12,7 +12,7 @@
 
 #include <stdint.h>
 
-#include "stm32f405_core.h" /* stm32_reg_*(), the handlers the startup file refers to */
+#include "stm32f405_core.h" /* stm32_reg_*(), the NVIC, the handlers the startup file refers to */
 
 /* ---- base addresses (RM0090 memory map) ---- */
 #define STM32_TIM2_BASE   (0x40000000U) /**< APB1 */
@@ -115,8 +115,6 @@
 /* ---- Cortex-M4 core ---- */
 #define SCB_CPACR      (0xE000ED88U) /**< coprocessor access control */
 #define SCB_CPACR_CP10_CP11_FULL ((uint32_t)0xFU << 20U)
-#define NVIC_ISER0     (0xE000E100U)
-#define NVIC_IPR_BASE  (0xE000E400U) /**< 8-bit priority fields, 4 per word */
 #define DEMCR          (0xE000EDFCU)
 #define DEMCR_TRCENA   ((uint32_t)1U << 24U)
 #define DWT_CTRL       (0xE0001000U)

@@ -33,56 +33,25 @@
 static uint32_t      s_core_hz = HAL_HSI_HZ;
 static hal_tick_fn_t s_tick_fn = NULL;
 
-uint32_t stm32_reg_read(uint32_t addr)
-{
-    /* MISRA 11.4 deviation (misra/deviations.md): memory-mapped register access needs an integer-to-pointer cast */
-    const volatile uint32_t *reg = (const volatile uint32_t *)addr;
-    return *reg;
-}
-
-void stm32_reg_write(uint32_t addr, uint32_t value)
-{
-    /* MISRA 11.4 deviation (misra/deviations.md): memory-mapped register access needs an integer-to-pointer cast */
-    volatile uint32_t *reg = (volatile uint32_t *)addr;
-    *reg = value;
-}
-
-void stm32_reg_modify(uint32_t addr, uint32_t clear, uint32_t set)
-{
-    const uint32_t v = (stm32_reg_read(addr) & (~clear)) | set;
-    stm32_reg_write(addr, v);
-}
-
-/** Poll until (reg & mask) == want or the bound is reached. @return true on success. */
-static bool hal_wait_bits(uint32_t addr, uint32_t mask, uint32_t want, uint32_t loops)
-{
-    bool done = false;
-    uint32_t i = 0U;
-    for (i = 0U; (i < loops) && (!done); i++) {
-        done = (stm32_reg_read(addr) & mask) == want;
-    }
-    return done;
-}
-
 static void hal_clock_init(void)
 {
     bool ok = false;
 
     stm32_reg_modify(RCC_CR, 0U, RCC_CR_HSION);
-    (void)hal_wait_bits(RCC_CR, RCC_CR_HSIRDY, RCC_CR_HSIRDY, HAL_CLOCK_WAIT_LOOPS);
+    (void)stm32_wait_bits(RCC_CR, RCC_CR_HSIRDY, RCC_CR_HSIRDY, HAL_CLOCK_WAIT_LOOPS);
 
     /* voltage range 1 (PWR_CR1.VOS = 01) is the reset value: 64 MHz allowed with 2 wait states;
        the latency must be in effect before the clock is raised */
     stm32_reg_modify(FLASH_ACR, FLASH_ACR_LATENCY_MASK, FLASH_ACR_LATENCY_2WS | FLASH_ACR_PRFTEN | FLASH_ACR_ICEN);
-    if (hal_wait_bits(FLASH_ACR, FLASH_ACR_LATENCY_MASK, FLASH_ACR_LATENCY_2WS, HAL_CLOCK_WAIT_LOOPS)) {
+    if (stm32_wait_bits(FLASH_ACR, FLASH_ACR_LATENCY_MASK, FLASH_ACR_LATENCY_2WS, HAL_CLOCK_WAIT_LOOPS)) {
         stm32_reg_write(RCC_PLLCFGR, RCC_PLLCFGR_PLLSRC_HSI16 | (HAL_PLL_M_FIELD << RCC_PLLCFGR_PLLM_POS) |
                                      (HAL_PLL_N << RCC_PLLCFGR_PLLN_POS) | RCC_PLLCFGR_PLLREN |
                                      (HAL_PLL_R_FIELD << RCC_PLLCFGR_PLLR_POS));
         stm32_reg_modify(RCC_CFGR, RCC_CFGR_PRE_MASK, 0U); /* AHB /1, APB /1 */
         stm32_reg_modify(RCC_CR, 0U, RCC_CR_PLLON);
-        if (hal_wait_bits(RCC_CR, RCC_CR_PLLRDY, RCC_CR_PLLRDY, HAL_CLOCK_WAIT_LOOPS)) {
+        if (stm32_wait_bits(RCC_CR, RCC_CR_PLLRDY, RCC_CR_PLLRDY, HAL_CLOCK_WAIT_LOOPS)) {
             stm32_reg_modify(RCC_CFGR, RCC_CFGR_SW_MASK, RCC_CFGR_SW_PLLR);
-            ok = hal_wait_bits(RCC_CFGR, RCC_CFGR_SWS_MASK, RCC_CFGR_SWS_PLLR, HAL_CLOCK_WAIT_LOOPS);
+            ok = stm32_wait_bits(RCC_CFGR, RCC_CFGR_SWS_MASK, RCC_CFGR_SWS_PLLR, HAL_CLOCK_WAIT_LOOPS);
         }
     }
     /* APB prescaler 1: the timer clock equals PCLK = HCLK */
@@ -111,15 +80,15 @@ static void hal_adc_init(void)
         (void)stm32_reg_read(ADC_ISR); /* regulator start-up time */
     }
     stm32_reg_modify(ADC_CR, 0U, ADC_CR_ADCAL);
-    (void)hal_wait_bits(ADC_CR, ADC_CR_ADCAL, 0U, HAL_ADC_CAL_LOOPS);
+    (void)stm32_wait_bits(ADC_CR, ADC_CR_ADCAL, 0U, HAL_ADC_CAL_LOOPS);
     stm32_reg_write(ADC_CFGR1, ADC_CFGR1_ALIGN);       /* 12 bit, single, software start */
     stm32_reg_write(ADC_SMPR, ADC_SMPR_SMP1_160);      /* every channel uses SMP1 (SMPSEL = 0) */
     stm32_reg_write(ADC_ISR, ADC_ISR_CCRDY);           /* rc_w1 */
     stm32_reg_write(ADC_CHSELR, ADC_CHSELR_CH0);
-    (void)hal_wait_bits(ADC_ISR, ADC_ISR_CCRDY, ADC_ISR_CCRDY, HAL_ADC_WAIT_LOOPS);
+    (void)stm32_wait_bits(ADC_ISR, ADC_ISR_CCRDY, ADC_ISR_CCRDY, HAL_ADC_WAIT_LOOPS);
     stm32_reg_write(ADC_ISR, ADC_ISR_ADRDY);
     stm32_reg_modify(ADC_CR, 0U, ADC_CR_ADEN);         /* >= 2 ADC clocks after ADCAL cleared */
-    (void)hal_wait_bits(ADC_ISR, ADC_ISR_ADRDY, ADC_ISR_ADRDY, HAL_ADC_WAIT_LOOPS);
+    (void)stm32_wait_bits(ADC_ISR, ADC_ISR_ADRDY, ADC_ISR_ADRDY, HAL_ADC_WAIT_LOOPS);
 }
 
 static void hal_dac_init(void)
@@ -160,7 +129,7 @@ bool hal_adc_read(uint16_t *counts)
         (void)stm32_reg_read(ADC_DR); /* reading DR clears a stale EOC */
         stm32_reg_write(ADC_ISR, ADC_ISR_EOC | ADC_ISR_EOS | ADC_ISR_OVR);
         stm32_reg_modify(ADC_CR, 0U, ADC_CR_ADSTART);
-        if (hal_wait_bits(ADC_ISR, ADC_ISR_EOC, ADC_ISR_EOC, HAL_ADC_WAIT_LOOPS)) {
+        if (stm32_wait_bits(ADC_ISR, ADC_ISR_EOC, ADC_ISR_EOC, HAL_ADC_WAIT_LOOPS)) {
             *counts = (uint16_t)(stm32_reg_read(ADC_DR) & 0xFFFFU);
             ok = true;
         }
@@ -178,7 +147,7 @@ void hal_valve_enable(bool enable)
     stm32_reg_write(GPIOA_BSRR, enable ? GPIOA_BSRR_PA8_SET : GPIOA_BSRR_PA8_RESET);
 }
 
-void hal_stm32g071_emergency_vent(void)
+void port_emergency_vent(void)
 {
     stm32_reg_modify(RCC_APBENR1, 0U, RCC_APBENR1_DAC1EN);
     stm32_reg_write(DAC_DHR12R1, 0U);
@@ -203,9 +172,6 @@ bool hal_tick_overrun_pending(void)
 
 void hal_timer_start(uint32_t sample_rate_hz, hal_tick_fn_t fn)
 {
-    const uint32_t ipr_addr = NVIC_IPR_BASE + ((TIM3_IRQN / 4U) * 4U);
-    const uint32_t ipr_shift = (TIM3_IRQN % 4U) * 8U;
-
     stm32_reg_modify(RCC_APBENR1, 0U, RCC_APBENR1_TIM3EN);
     (void)stm32_reg_read(RCC_APBENR1);
     stm32_reg_write(TIM3_CR1, 0U);
@@ -219,9 +185,7 @@ void hal_timer_start(uint32_t sample_rate_hz, hal_tick_fn_t fn)
         stm32_reg_write(TIM3_CNT, 0U);
         stm32_reg_write(TIM3_EGR, TIM_EGR_UG);         /* load PSC/ARR */
         stm32_reg_write(TIM3_SR, 0U);                  /* drop the UIF set by UG */
-        /* ARMv6-M: the NVIC priority registers take word accesses only */
-        stm32_reg_modify(ipr_addr, (uint32_t)0xFFU << ipr_shift, HAL_TIM3_IRQ_PRIORITY << ipr_shift);
-        stm32_reg_write(NVIC_ISER0, (uint32_t)1U << TIM3_IRQN);
+        cortex_m_nvic_enable(TIM3_IRQN, HAL_TIM3_IRQ_PRIORITY);
         stm32_reg_write(TIM3_DIER, TIM_DIER_UIE);
         stm32_reg_write(TIM3_CR1, TIM_CR1_ARPE | TIM_CR1_CEN);
     }
@@ -238,5 +202,5 @@ void TIM3_IRQHandler(void)
 }
 
 /* hal_irq_save_disable, hal_irq_restore, hal_irq_enable, hal_irq_disable and hal_idle are
-   implemented in hal_stm32g071_cpu.S (PRIMASK, CPSIE/CPSID and WFI need instructions that C
+   implemented in ports/cortex_m/cortex_m_cpu.S (PRIMASK, CPSIE/CPSID and WFI need instructions that C
    cannot express). */

@@ -13,7 +13,7 @@
 
 #include <stdint.h>
 
-#include "stm32g071_core.h" /* stm32_reg_*(), the handlers the startup file refers to */
+#include "stm32g071_core.h" /* stm32_reg_*(), the NVIC, the handlers the startup file refers to */
 
 /* ---- base addresses (RM0444 memory map, "STM32G0x1 peripheral register boundary addresses") ---- */
 #define TIM2_BASE   (0x40000000U)
@@ -127,9 +127,7 @@
 #define DAC_MCR_MODE1_MASK ((uint32_t)7U)            /* 000: normal, buffer on, external pin */
 #define DAC_DHR12_MASK    (0xFFFU)
 
-/* ---- Cortex-M0+ core (ARMv6-M: NVIC priority registers are word access only, 2 bits used) ---- */
-#define NVIC_ISER0        (0xE000E100U)
-#define NVIC_IPR_BASE     (0xE000E400U)
+/* ---- Cortex-M0+ core (NVIC: cortex_m_nvic_enable(), ARMv6-M priority bits 7:6 used) ---- */
 #define TIM3_IRQN         (16U)
 
 #endif /* STM32G071_REGS_H */

@@ -1,7 +1,9 @@
 /**
  * @file main.c
- * @brief STM32G071 (Cortex-M0+) firmware entry: configure, then run the control step from the TIM3
- *        update interrupt at BOARD_SAMPLE_RATE_HZ. The main loop only sleeps.
+ * @brief Firmware entry of the Cortex-M target ports (STM32F405, STM32G071): configure, then
+ *        run the control step from the port's sample-timer update interrupt (TIM2 on the
+ *        STM32F405, TIM3 on the STM32G071) at BOARD_SAMPLE_RATE_HZ. The main loop only sleeps.
+ *        (The PIL port has its own entry, ports/pil/main_pil.c.)
  */
 #include "board_config.h"
 #include "control_task.h"

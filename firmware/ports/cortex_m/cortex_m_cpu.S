@@ -1,6 +1,8 @@
-/* Cortex-M0+ (ARMv6-M) core instructions that C cannot express (kept out of C sources: MISRA Dir 4.3).
+/* Cortex-M core instructions that C cannot express (kept out of C sources: MISRA Dir 4.3).
+   Only instructions common to ARMv6-M (Cortex-M0+) and ARMv7-M (Cortex-M4F), so every Cortex-M
+   port assembles this one file with its own -mcpu (STM32F405, STM32G071, PIL).
    Implements from hal.h: hal_irq_save_disable, hal_irq_restore, hal_irq_enable,
-   hal_irq_disable, hal_idle; from stm32g071_core.h: stm32_barrier. AAPCS: r0 = arg/result. */
+   hal_irq_disable, hal_idle; from cortex_m_core.h: cortex_m_barrier. AAPCS: r0 = arg/result. */
     .syntax unified
     .thumb
     .text
@@ -47,11 +49,11 @@ hal_idle:
     bx      lr
     .size   hal_idle, . - hal_idle
 
-    .global stm32_barrier
-    .type   stm32_barrier, %function
-    .section .text.stm32_barrier, "ax", %progbits
-stm32_barrier:
+    .global cortex_m_barrier
+    .type   cortex_m_barrier, %function
+    .section .text.cortex_m_barrier, "ax", %progbits
+cortex_m_barrier:
     dsb
     isb
     bx      lr
-    .size   stm32_barrier, . - stm32_barrier
+    .size   cortex_m_barrier, . - cortex_m_barrier
