@@ -40,36 +40,11 @@
 #include "sensor.h"
 #include "trajectory.h"
 #include "valve.h"
+#include "fuzz_common.h"
 
 #define MAX_REPORTED 20UL
 
-static uint64_t g_rng;
 static unsigned long g_failures;
-
-static uint64_t rng_next(void)
-{
-    uint64_t z = (g_rng += 0x9E3779B97F4A7C15ULL);
-    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
-    z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
-    return z ^ (z >> 31);
-}
-
-static uint32_t rng_below(uint32_t n)
-{
-    return (uint32_t)(rng_next() % (uint64_t)n);
-}
-
-static float rng_unit(void)
-{
-    return (float)(uint32_t)(rng_next() >> 40) * (1.0f / 16777216.0f);
-}
-
-static float bits_to_float(uint32_t b)
-{
-    float f;
-    memcpy(&f, &b, sizeof f);
-    return f;
-}
 
 static void fail(const char *target, const char *what, unsigned long i, double value)
 {

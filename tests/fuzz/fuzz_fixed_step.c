@@ -27,30 +27,11 @@
 
 #include "fuzz_fixed_config.h" /* CTRL_HEADER, CTRL_PREFIX, CTRL_UPREFIX, STATE_FIELDS, INPUT_LO/HI_RAW */
 #include CTRL_HEADER
-
-#define CAT2_(a, b) a##_##b
-#define CAT2(a, b) CAT2_(a, b)
-#define CTRL(name) CAT2(CTRL_PREFIX, name)
-#define CTRL_MACRO(name) CAT2(CTRL_UPREFIX, name)
+#include "fuzz_common.h"
 
 #define N_INPUTS 4
 #define MAX_EPISODE 64U
 #define MAX_REPORTED 20UL
-
-static uint64_t g_rng;
-
-static uint64_t rng_next(void)
-{
-    uint64_t z = (g_rng += 0x9E3779B97F4A7C15ULL);
-    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
-    z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
-    return z ^ (z >> 31);
-}
-
-static uint32_t rng_below(uint32_t n)
-{
-    return (uint32_t)(rng_next() % (uint64_t)n);
-}
 
 static int32_t bits_to_int32(uint32_t b)
 {

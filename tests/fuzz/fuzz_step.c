@@ -34,45 +34,12 @@
 
 #include "fuzz_config.h"   /* CTRL_HEADER, CTRL_PREFIX, CTRL_UPREFIX, RANGE_* (tests/fuzz/build.sh) */
 #include CTRL_HEADER
-
-#define CAT2_(a, b) a##_##b
-#define CAT2(a, b) CAT2_(a, b)
-#define CTRL(name) CAT2(CTRL_PREFIX, name)
-#define CTRL_MACRO(name) CAT2(CTRL_UPREFIX, name)
+#include "fuzz_common.h"
 
 #define N_INPUTS 4
 #define MAX_EPISODE 64U
 #define RECOVERY_STEPS 100U
 #define MAX_REPORTED 20UL
-
-/* ------------------------------------------------------------------ PRNG (splitmix64) */
-static uint64_t g_rng;
-
-static uint64_t rng_next(void)
-{
-    uint64_t z = (g_rng += 0x9E3779B97F4A7C15ULL);
-    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
-    z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
-    return z ^ (z >> 31);
-}
-
-static uint32_t rng_below(uint32_t n)
-{
-    return (uint32_t)(rng_next() % (uint64_t)n);
-}
-
-/* uniform in [0, 1) with 24 random bits: exact in float */
-static float rng_unit(void)
-{
-    return (float)(uint32_t)(rng_next() >> 40) * (1.0f / 16777216.0f);
-}
-
-static float bits_to_float(uint32_t b)
-{
-    float f;
-    memcpy(&f, &b, sizeof f);
-    return f;
-}
 
 /* ------------------------------------------------------------------ the drawn sample */
 typedef enum { CAT_IN_RANGE = 0, CAT_OUTSIDE, CAT_SPECIAL, CAT_BITS } category_t;
