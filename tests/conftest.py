@@ -1,21 +1,17 @@
-"""Shared helpers of the test suite."""
+"""Fixtures, hooks and command-line options of the test suite (shared helper functions: tests/helpers.py)."""
 from __future__ import annotations
 
-import hashlib
 import os
-import shutil
-import subprocess
 from pathlib import Path
 
 import pytest
 
-from codegen.targets import STRICT_FLAGS
+# PAPER is not used here: re-exported only for tests/test_cycles.py (`from conftest import PAPER, have`)
+# until that file imports from helpers like the others
+from helpers import PAPER, have  # noqa: F401
 
-ROOT = Path(__file__).resolve().parent.parent
-PAPER = ROOT / "examples" / "paper.toml"
-
-STRICT = list(STRICT_FLAGS)   # the project's warning flags (one definition: codegen.targets)
-CORTEX_M4F = ["-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16", "-ffp-contract=off"]
+REQUIRED_TOOLS = ("gcc", "cmake", "ctest", "arm-none-eabi-gcc", "riscv64-unknown-elf-gcc", "qemu-system-arm",
+                  "cppcheck")
 
 
 def pytest_addoption(parser):
@@ -30,39 +26,6 @@ def update_goldens(request) -> bool:
     return bool(request.config.getoption("--update-goldens"))
 
 
-def run_cli(capsys, *args: str) -> tuple[int, str, str]:
-    """Run ``esostc`` in-process; returns (exit status, stdout, stderr)."""
-    from esostc.cli import main
-
-    rc = main([str(a) for a in args])
-    out = capsys.readouterr()
-    return rc, out.out, out.err
-
-
-def tree_digest(path: Path) -> dict[str, str]:
-    """Every file under ``path`` with its sha256 (to prove nothing changed)."""
-    if not path.exists():
-        return {}
-    if path.is_file():
-        return {path.name: hashlib.sha256(path.read_bytes()).hexdigest()}
-    return {str(p.relative_to(path)): hashlib.sha256(p.read_bytes()).hexdigest()
-            for p in sorted(path.rglob("*")) if p.is_file()}
-
-
-def paper_text() -> str:
-    return PAPER.read_text()
-
-
-def write_config(tmp_path: Path, text: str, name: str = "cfg.toml") -> Path:
-    p = tmp_path / name
-    p.write_text(text)
-    return p
-
-
-def compile_c(compiler: str, flags: list[str], src: Path, out: Path) -> subprocess.CompletedProcess:
-    return subprocess.run([compiler, *flags, "-c", str(src), "-o", str(out)], capture_output=True, text=True)
-
-
 @pytest.fixture(scope="session")
 def cache_env(tmp_path_factory):
     """One cffi build cache for the whole session (keeps host builds out of the user's cache)."""
@@ -74,14 +37,6 @@ def cache_env(tmp_path_factory):
         os.environ.pop("ESOSTC_CACHE", None)
     else:
         os.environ["ESOSTC_CACHE"] = old
-
-
-def have(tool: str) -> bool:
-    return shutil.which(tool) is not None
-
-
-REQUIRED_TOOLS = ("gcc", "cmake", "ctest", "arm-none-eabi-gcc", "riscv64-unknown-elf-gcc", "qemu-system-arm",
-                  "cppcheck")
 
 
 @pytest.fixture(scope="session", autouse=True)

@@ -8,11 +8,12 @@ import warnings
 from pathlib import Path
 
 import pytest
-from attacks import APPEND, ATTACKS, Attack
-from conftest import PAPER, ROOT, paper_text, run_cli, tree_digest
 
 from codegen.config import C_STD_HEADERS, PROJECT_FILE_NAMES, ConfigError, parse_config
 from codegen.errors import OutputError, UsageError
+
+from attacks import APPEND, ATTACKS, Attack
+from helpers import PAPER, ROOT, paper_text, run_cli, tree_digest
 
 
 def mutate(text: str, config) -> str:

@@ -11,7 +11,6 @@ import subprocess
 import numpy as np
 import pytest
 import sympy as sp
-from conftest import PAPER, STRICT
 
 from codegen import discretize as disc
 from codegen import firmware, model
@@ -26,6 +25,8 @@ from codegen.reference import Float64Reference
 from host_sim import experiments
 from host_sim.build import build_closed_loop
 from host_sim.simulate import LoopModule, _start, rendered_for, run_reference, tracking_errors
+
+from helpers import PAPER, STRICT
 
 FORMATS = {"float32": None, "fixed": "cortex-m0plus"}
 U0S = (0.0, 0.3, 1.1769013, 2.5, 4.75, 6.0)          # bar, across [u_min, u_max]

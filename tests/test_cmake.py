@@ -7,13 +7,14 @@ import re
 import subprocess
 
 import pytest
-from conftest import PAPER, ROOT, run_cli
 
 from codegen import emit
 from codegen.boards import BOARDS
 from codegen.config import load_config
 from codegen.firmware import render_sources
 from esostc.cli import main
+
+from helpers import PAPER, ROOT, run_cli
 
 pytestmark = pytest.mark.usefixtures("required_tools")
 TOOLCHAIN = ROOT / "firmware" / "cmake" / "arm-none-eabi.cmake"

@@ -1,15 +1,16 @@
 """Bad configs and command lines: one clear line naming the field, exit 2, nothing written."""
 from __future__ import annotations
 
+import dataclasses
 import re
+import tomllib
+from pathlib import Path
 
 import pytest
 
-from pathlib import Path
+from codegen.config import SECTIONS, Config, ConfigError, load_config, parse_config
 
-from conftest import PAPER, paper_text, run_cli, tree_digest, write_config
-
-from codegen.config import Config, ConfigError, load_config
+from helpers import PAPER, paper_text, run_cli, tree_digest, write_config
 
 
 def _sub(pattern: str, repl: str) -> str:
@@ -117,7 +118,8 @@ def _bad_command_lines(tmp: Path):
         ("design-bad-gamma", ["design", "--out", tmp / "d.toml", "--L", "100", "--chi", "1", "--alpha", "0.5",
                               "--beta", "0.5", "--gamma", "0.5"], "--gamma"),
         ("design-out-exists", ["design", "--out", afile], "exists"),
-        ("firmware-bad-target", ["firmware", "--config", PAPER, "--target", "z80", "--out", tmp / "fw"], "invalid choice"),
+        ("firmware-bad-target", ["firmware", "--config", PAPER, "--target", "z80", "--out", tmp / "fw"],
+         "invalid choice"),
     ]
 
 
@@ -202,10 +204,7 @@ def test_defaults_fill_optional_sections(tmp_path):
 
 def test_paper_example_spells_out_every_setting():
     """examples/paper.toml documents the format: every known key appears in it."""
-    import dataclasses
-    import tomllib
 
-    from codegen.config import SECTIONS
 
     data = tomllib.loads(paper_text())
     for section, cls in SECTIONS.items():
@@ -225,6 +224,5 @@ def test_paper_example_spells_out_every_setting():
 
 def test_config_error_carries_field():
     with pytest.raises(ConfigError) as exc:
-        from codegen.config import parse_config
         parse_config({"controller": {"beta1": "x"}})
     assert exc.value.field.startswith("controller.")

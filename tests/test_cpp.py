@@ -8,12 +8,13 @@ import re
 import subprocess
 
 import pytest
-from conftest import PAPER, ROOT, STRICT
 
 from codegen.config import load_config
 from codegen.firmware import render_controller_api
 from codegen.pipeline import with_target
 from host_sim.simulate import rendered_for
+
+from helpers import PAPER, ROOT, STRICT
 
 pytestmark = pytest.mark.usefixtures("required_tools")
 FW = ROOT / "firmware"

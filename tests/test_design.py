@@ -7,10 +7,10 @@ from pathlib import Path
 
 import pytest
 
-from conftest import PAPER, run_cli, tree_digest, write_config
-
 from codegen.config import Config, ConfigError, load_config
-from codegen.design import (SETTLE_ERROR_B, config_to_toml, observer_gains_from_bandwidth, stc_gains)
+from codegen.design import SETTLE_ERROR_B, config_to_toml, observer_gains_from_bandwidth, stc_gains
+
+from helpers import PAPER, run_cli, tree_digest, write_config
 
 # One admissible parameter set, checked by hand:
 #   (33) lhs = chi - (2/gamma) alpha = 1 - 0.2 * 0.5 = 0.9
@@ -41,7 +41,7 @@ def _one_line_error(rc, out, err, *words):
 # --- the equations --------------------------------------------------------------------------
 
 def test_eq_30_31_hand_values():
-    L, chi, alpha, beta, gamma = GOOD["L"], GOOD["chi"], GOOD["alpha"], GOOD["beta"], GOOD["gamma"]
+    chi, alpha, beta, gamma = GOOD["chi"], GOOD["alpha"], GOOD["beta"], GOOD["gamma"]
     assert chi - (2 / gamma) * alpha > alpha ** 2 - beta * (1 + chi) * alpha + (1 + chi) ** 2 / 4
     k1, k2 = stc_gains(**GOOD)
     assert k1 == pytest.approx(89.44271909999159, rel=1e-12)

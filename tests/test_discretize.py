@@ -6,6 +6,8 @@ import dataclasses
 import numpy as np
 import pytest
 import sympy as sp
+from scipy.integrate import solve_ivp
+from scipy.signal import cont2discrete
 
 from codegen import model
 from codegen.config import Config, ConfigError
@@ -56,7 +58,6 @@ def test_zoh_against_eigendecomposition():
 
 def test_zoh_against_ode_integration():
     """The ZOH step equals integrating the observer ODE over one period with held inputs."""
-    from scipy.integrate import solve_ivp
 
     law = discretize(PAPER)
     A, B = _paper_A_B()
@@ -97,8 +98,6 @@ def test_zoh_and_euler_states_are_the_estimates():
 
 
 def _bilinear(T_s=T):
-    from scipy.signal import cont2discrete
-
     A, B = _paper_A_B()
     return cont2discrete((A, B, np.eye(3), np.zeros((3, 2))), T_s, method="bilinear")[:4]
 

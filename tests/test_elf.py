@@ -8,7 +8,6 @@ import subprocess
 from pathlib import Path
 
 import pytest
-from conftest import PAPER
 
 from codegen.config import load_config
 from codegen.emit import write_output
@@ -18,6 +17,8 @@ from codegen.targets import TARGETS
 from host_sim import elf, firmware_build
 from host_sim.simulate import rendered_for
 from host_sim.target_build import build_target_object
+
+from helpers import PAPER
 
 needs_tools = pytest.mark.usefixtures("required_tools")   # scripts/setup.sh installs the toolchains
 

@@ -5,16 +5,22 @@ import os
 import re
 import subprocess
 import sys
+import zipfile
 
 import pytest
 
-from conftest import CORTEX_M4F, PAPER, ROOT, STRICT, compile_c, paper_text, run_cli, write_config
+from codegen import __version__
+from codegen.config import load_config
+from codegen.formats.float32 import literal
+from codegen.pipeline import render
+from esostc.cli import main
+
+from helpers import CORTEX_M4F, PAPER, ROOT, STRICT, compile_c, paper_text, run_cli, write_config
 
 
 @pytest.fixture(scope="module")
 def generated(tmp_path_factory):
     out = tmp_path_factory.mktemp("gen") / "paper"
-    from esostc.cli import main
     assert main(["generate", "--config", str(PAPER), "--out", str(out)]) == 0
     return out
 
@@ -65,9 +71,6 @@ def test_coding_rules(generated):
 
 
 def test_provenance_and_equations(generated):
-    from codegen import __version__
-    from codegen.config import load_config
-
     text = (generated / "esostc.c").read_text()
     assert f"generator:     esostc {__version__}" in text
     assert f"config hash:   sha256:{load_config(PAPER).codegen_hash()}" in text
@@ -102,7 +105,6 @@ def test_gain_change_changes_code(tmp_path, capsys):
     ca, cb = (a / "esostc.c").read_text(), (b / "esostc.c").read_text()
     assert ca != cb
     # k1/g0 = 9.5/100.4 appears as the binary32 literal of the new gain
-    from codegen.formats.float32 import literal
     assert literal(9.5 / 100.4) in cb and literal(9.5 / 100.4) not in ca
 
 
@@ -125,7 +127,6 @@ def test_templates_ship_in_a_non_editable_install(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q",
                            "-w", str(tmp_path), str(ROOT)], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
-    import zipfile
     wheel = next(tmp_path.glob("esostc-*.whl"))
     names = zipfile.ZipFile(wheel).namelist()
     for t in ("controller.c.j2", "controller.h.j2", "provenance.j2"):
@@ -142,8 +143,6 @@ def test_templates_ship_in_a_non_editable_install(tmp_path):
                           capture_output=True, text=True, env=env, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.startswith(str(site)), proc.stdout
-    from codegen.pipeline import render
-    from codegen.config import load_config
     _, files = render(load_config(PAPER))
     for f in files:
         assert (tmp_path / "o" / f.name).read_text() == f.text

@@ -6,17 +6,16 @@ import struct
 
 import numpy as np
 import pytest
+import unicorn  # noqa: F401  (installed by scripts/setup.sh with the test extras)
 
-from conftest import PAPER, have
-
-import unicorn  # noqa: F401,E402  (installed by scripts/setup.sh with the test extras)
-
-from codegen.config import load_config  # noqa: E402
+from codegen.config import load_config
 from codegen.pipeline import with_target
-from host_sim.simulate import rendered_for  # noqa: E402
-from codegen.targets import TARGETS  # noqa: E402
-from codegen.transform import stored_states  # noqa: E402
-from host_sim import emulate  # noqa: E402
+from codegen.targets import TARGETS
+from codegen.transform import stored_states
+from host_sim import emulate
+from host_sim.simulate import rendered_for
+
+from helpers import PAPER, have
 
 N = 1000
 

@@ -1,7 +1,9 @@
 """`esostc firmware` (cross build, figures, output policy) and the host simulation of the firmware."""
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import io
 import json
 import re
 import struct
@@ -11,10 +13,20 @@ import numpy as np
 import pytest
 
 from codegen import boards
-from host_sim import firmware_build
 from codegen.config import load_config
+from esostc.cli import main
+from host_sim.firmware_sim import (
+    FLAGS,
+    FirmwareSim,
+    fault_flags,
+    fault_names,
+    max_slew,
+    safe_within_one_period,
+    settle_start,
+)
+from host_sim.simulate import LoopModule, tracking_errors, with_load
 
-from conftest import PAPER, paper_text, run_cli, write_config
+from helpers import PAPER, paper_text, run_cli, write_config
 
 needs_arm = pytest.mark.usefixtures("required_tools")  # scripts/setup.sh installs the toolchain
 
@@ -27,9 +39,6 @@ ERROR_B_SETTLED = 2.0e-4
 @pytest.fixture(scope="module")
 def fw_out(tmp_path_factory):
     out = tmp_path_factory.mktemp("fw") / "out"
-    from esostc.cli import main
-    import contextlib
-    import io
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf):
         rc = main(["firmware", "--config", str(PAPER), "--target", "cortex-m4f", "--out", str(out)])
@@ -134,14 +143,10 @@ def test_build_failure_exit_1(tmp_path, capsys, monkeypatch):
 
 @pytest.fixture(scope="module")
 def sim(cache_env):
-    from host_sim.firmware_sim import FirmwareSim
     return FirmwareSim.build(load_config(PAPER))
 
 
 def test_host_sim_tracks_paper_reference(sim):
-    from host_sim.firmware_sim import max_slew, settle_start
-    from host_sim.simulate import LoopModule, tracking_errors
-
     cfg = sim.cfg
     run = sim.run(8.0)
     assert np.all(run.faults == 0)
@@ -159,8 +164,6 @@ def test_host_sim_tracks_paper_reference(sim):
 
 @pytest.mark.parametrize("kind", ["sensor-range", "stuck", "nan", "overrun", "adc-fail"])
 def test_host_sim_fault_vents_within_one_period(sim, kind):
-    from host_sim.firmware_sim import fault_flags, fault_names, safe_within_one_period
-
     start, n = 2000, 3000
     run = sim.run(0.0, fault_flags(n, kind, start))
     k, safe = safe_within_one_period(run, start)
@@ -206,8 +209,6 @@ def still_command_change(run, board) -> float:
 @pytest.fixture(scope="module")
 def load_sims(cache_env):
     """The firmware generated for the paper's config with each of its loads (0, 1.5, 2.5 kg)."""
-    from host_sim.firmware_sim import FirmwareSim
-    from host_sim.simulate import with_load
     return {load: FirmwareSim.build(with_load(load_config(PAPER), load)) for load in (0.0, 1.5, 2.5)}
 
 
@@ -220,7 +221,6 @@ def test_host_sim_plausibility_no_false_trip(load_sims, load):
     """Nominal and uncertain plants (sensor noise up to 5 um, the [uncertainty] valve lag and delay)
     run 8 s without a fault, with the command moving by at most 75 % of the monitor's threshold while
     the reading stands still, and below the stroke limit; also after a vent and a fault clear."""
-    from host_sim.firmware_sim import FLAGS, fault_flags
 
     sim = load_sims[load]
     base = sim.cfg
@@ -266,7 +266,6 @@ def test_host_sim_plausibility_uncertain_plants(sim):
 def test_host_sim_plausibility_no_false_trip_m0(cache_env):
     """The fixed-point M0+ firmware (paper config) on the plants with the largest still-reading
     command changes (the slowest valve, 5 um of noise) at each load: no fault either."""
-    from host_sim.firmware_sim import FirmwareSim
 
     sim = FirmwareSim.build(load_config(PAPER), "cortex-m0plus")
     for load in (0.0, 1.5, 2.5):
@@ -282,7 +281,6 @@ def test_host_sim_stuck_vents_within_50_ms(sim, at):
     mid-stroke, moving down) or mid-stroke moving up (0.5 s, 4 s, where the old 0.5 s window let the
     command climb to 6 bar and the muscle to 46-48 mm) vents within 50 ms, with the command and the
     true position near where they were."""
-    from host_sim.firmware_sim import fault_flags, fault_names
 
     start = int(round(at / sim.cfg.controller.sample_time))
     run = sim.run(0.0, fault_flags(start + 600, "stuck", start))

@@ -6,11 +6,12 @@ import re
 
 import numpy as np
 import pytest
-from conftest import PAPER, paper_text, run_cli, write_config
 
 from codegen.boards import BOARDS
 from codegen.config import Config, ConfigError, FirmwareConfig, load_config
 from codegen.firmware import board_values, render_board_config
+
+from helpers import PAPER, paper_text, run_cli, write_config
 
 
 def _macros(text: str) -> dict[str, str]:

@@ -12,12 +12,18 @@ import subprocess
 import numpy as np
 import pytest
 
-from codegen import boards, firmware
-from host_sim import firmware_build
+from codegen import boards
 from codegen.config import load_config
+from codegen.firmware import render_controller_api
 from codegen.formats.fixed import RAW_MAX
+from codegen.pipeline import with_target
+from esostc.cli import main
+from host_sim import firmware_build
+from host_sim.build import build_module
+from host_sim.firmware_sim import FirmwareSim, fault_flags, safe_within_one_period, settle_start
+from host_sim.simulate import rendered_for
 
-from conftest import PAPER
+from helpers import PAPER
 
 needs_arm = pytest.mark.usefixtures("required_tools")  # scripts/setup.sh installs the toolchain
 
@@ -27,7 +33,6 @@ FLASH, RAM = 128 * 1024, 36 * 1024
 @pytest.fixture(scope="module")
 def m0_out(tmp_path_factory):
     out = tmp_path_factory.mktemp("fw_m0") / "out"
-    from esostc.cli import main
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf):
         rc = main(["firmware", "--config", str(PAPER), "--target", "cortex-m0plus", "--out", str(out)])
@@ -158,11 +163,6 @@ bool controller_matches(float dt_s, float p_min_bar, float p_max_bar);
 
 @pytest.fixture(scope="module")
 def adapter(tmp_path_factory):
-    from codegen.firmware import render_controller_api
-    from codegen.pipeline import with_target
-    from host_sim.simulate import rendered_for
-    from host_sim.build import build_module
-
     cfg = load_config(PAPER)
     r = rendered_for(with_target(cfg, "cortex-m0plus"), "eso-stc")
     assert r.plan is not None
@@ -290,7 +290,6 @@ def test_m0_firmware_host_sim_tracks_and_latches_nan_input():
     """The M0+ firmware (fixed-point controller through the adapter) on the host HAL: tracks the
     paper's reference like the float32 build, and a NaN position input latches
     CONTROL_FAULT_CONTROLLER with u = u_min and the vent code in the same period."""
-    from host_sim.firmware_sim import FirmwareSim, fault_flags, safe_within_one_period, settle_start
 
     cfg = load_config(PAPER)
     sim = FirmwareSim.build(cfg, "cortex-m0plus")

@@ -9,16 +9,16 @@ import subprocess
 import numpy as np
 import pytest
 
-from conftest import PAPER, STRICT, compile_c, paper_text, run_cli, write_config
-
 from codegen.config import load_config
+from codegen.emit import write_output
 from codegen.formats import fixed
 from codegen.formats.fixed import Interval
 from codegen.pipeline import with_target
-from host_sim.simulate import rendered_for
-from codegen.emit import write_output
 from host_sim.build import build_closed_loop
+from host_sim.simulate import rendered_for
 from host_sim.verify import verify
+
+from helpers import PAPER, STRICT, compile_c, paper_text, run_cli, write_config
 
 
 @pytest.fixture(scope="module")

@@ -5,12 +5,13 @@ import re
 
 import numpy as np
 import pytest
-from conftest import PAPER
 
 from codegen.config import KINDS, load_config
 from codegen.formats import FIXED, FLOAT32, FORMATS, NumberFormat, number_format_for
 from codegen.pipeline import with_target
 from host_sim.simulate import rendered_for
+
+from helpers import PAPER
 
 
 def test_registry_holds_each_format_once_by_its_config_name():

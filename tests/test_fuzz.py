@@ -1,13 +1,21 @@
 """Sanitizer fuzzing of the generated step (tests/fuzz/fuzz_step.c), CI-sized."""
 from __future__ import annotations
 
+import itertools
 import re
 import subprocess
 
 import pytest
 
-from conftest import PAPER, ROOT
+from codegen.config import KINDS, load_config
+from codegen.emit import write_output
+from codegen.firmware import render_controller_api
+from codegen.formats import fixed
+from codegen.pipeline import render, render_full, with_target
+from esostc.cli import main
+from host_sim.simulate import rendered_for
 
+from helpers import PAPER, ROOT
 
 N_CI = 50_000
 SUMMARY_RE = re.compile(r"^FUZZ-SUMMARY controller=(\S+) inputs=(\d+) seed=(\d+) .*failures=(\d+)$", re.M)
@@ -24,10 +32,6 @@ def _build(gen, prefix, tmp_path):
 
 @pytest.fixture(scope="module")
 def generated(tmp_path_factory):
-    from codegen.config import load_config
-    from codegen.config import KINDS
-    from codegen.emit import write_output
-    from codegen.pipeline import render
     gen = tmp_path_factory.mktemp("fuzz") / "gen"
     cfg = load_config(PAPER)
     write_output([f for k in KINDS for f in render(cfg, k)[1]], gen)
@@ -60,7 +64,8 @@ def _fake_controller(d, body: str):
     (d / "fake.h").write_text("#ifndef FAKE_H\n#define FAKE_H\n#define FAKE_U_MIN (0.0f)\n#define FAKE_U_MAX (6.0f)\n"
                               "typedef struct { float a; } fake_state_t;\n"
                               "void fake_init(fake_state_t *st, float y0, float u0);\n"
-                              "float fake_step(fake_state_t *st, float y, float r, float r_dot, float r_ddot);\n#endif\n")
+                              "float fake_step(fake_state_t *st, float y, float r, float r_dot, float r_ddot);\n"
+                              "#endif\n")
     (d / "fake.c").write_text('#include "fake.h"\nvoid fake_init(fake_state_t *st, float y0, float u0) '
                               '{ st->a = y0; (void)u0; }\n'
                               "float fake_step(fake_state_t *st, float y, float r, float r_dot, float r_ddot)\n"
@@ -91,7 +96,6 @@ FIXED_RE = re.compile(r"^FUZZ-SUMMARY controller=(\S+) format=fixed inputs=(\d+)
 
 @pytest.fixture(scope="module")
 def generated_fixed(tmp_path_factory):
-    from esostc.cli import main
     gen = tmp_path_factory.mktemp("fuzz_fixed") / "gen"
     assert main(["generate", "--config", str(PAPER), "--out", str(gen), "--controller", "all",
                  "--target", "cortex-m0plus"]) == 0
@@ -132,12 +136,7 @@ def test_fixed_step_limits_a_corrupted_state(generated_fixed, tmp_path):
     """Issue 12 item 3: x1_hat = INT32_MIN, d_hat = INT32_MAX (and every other extreme) with in-range
     inputs: under UBSan (signed-integer-overflow, no recovery) the step is defined and its command within
     [U_MIN_RAW, U_MAX_RAW], for every kind; the bit-exact model agrees."""
-    import itertools
 
-    from codegen.config import KINDS, load_config
-    from codegen.formats import fixed
-    from codegen.pipeline import with_target
-    from host_sim.simulate import rendered_for
     cfg = with_target(load_config(PAPER), "cortex-m0plus")
     for kind in KINDS:
         plan = rendered_for(cfg, kind).plan
@@ -176,7 +175,8 @@ def _fake_fixed_controller(d, body: str):
         "#ifndef FAKEFX_H\n#define FAKEFX_H\n#include <stdint.h>\n#define FAKEFX_U_MIN_RAW (0)\n"
         "#define FAKEFX_U_MAX_RAW (6291456)\ntypedef struct { int32_t a; } fakefx_state_t;\n"
         "void fakefx_init(fakefx_state_t *st, int32_t y0_raw, int32_t u0_raw);\n"
-        "int32_t fakefx_step(fakefx_state_t *st, int32_t y_raw, int32_t r_raw, int32_t r_dot_raw, int32_t r_ddot_raw);\n"
+        "int32_t fakefx_step(fakefx_state_t *st, int32_t y_raw, int32_t r_raw, int32_t r_dot_raw, "
+        "int32_t r_ddot_raw);\n"
         "#endif\n")
     (d / "fakefx.c").write_text(
         '#include "fakefx.h"\nvoid fakefx_init(fakefx_state_t *st, int32_t y0_raw, int32_t u0_raw) '
@@ -185,7 +185,8 @@ def _fake_fixed_controller(d, body: str):
         "{\n    (void)r_raw; (void)r_dot_raw; (void)r_ddot_raw;\n" + body + "\n}\n")
     (d / "fuzz_fixed_config.h").write_text(
         '#define CTRL_HEADER "fakefx.h"\n#define CTRL_PREFIX fakefx\n#define CTRL_UPREFIX FAKEFX\n'
-        "#define STATE_FIELDS X(a, -1000, 1000)\n#define INPUT_LO_RAW { 0, 0, 0, 0 }\n#define INPUT_HI_RAW { 1, 1, 1, 1 }\n")
+        "#define STATE_FIELDS X(a, -1000, 1000)\n#define INPUT_LO_RAW { 0, 0, 0, 0 }\n"
+        "#define INPUT_HI_RAW { 1, 1, 1, 1 }\n")
 
 
 def _build_fake_fixed(d, tmp_path):
@@ -218,10 +219,6 @@ N_CI_FIRMWARE = 200_000
 
 
 def test_fuzz_firmware_modules(tmp_path):
-    from codegen.config import load_config
-    from codegen.emit import write_output
-    from codegen.firmware import render_controller_api
-    from codegen.pipeline import render_full
     gen = tmp_path / "gen"
     r = render_full(load_config(PAPER), "eso-stc")
     write_output([*r.files, render_controller_api(r)], gen)

@@ -19,13 +19,14 @@ import difflib
 from pathlib import Path
 
 import pytest
-from conftest import PAPER, ROOT
 
 from codegen.config import KINDS, load_config
 from codegen.ctests import render_tests
 from codegen.emit import render_cmake
 from codegen.pipeline import with_target
 from host_sim.simulate import rendered_for
+
+from helpers import PAPER, ROOT
 
 GOLDEN = ROOT / "tests" / "golden"
 # golden folder -> the --target the config is generated with ("" keeps [target] of the config)

@@ -20,12 +20,13 @@ import warnings
 from pathlib import Path
 
 import pytest
-from conftest import PAPER, paper_text, run_cli, tree_digest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import esostc.api
 import esostc.commands.design
+
+from helpers import PAPER, paper_text, run_cli, tree_digest
 
 PAPER_DATA = tomllib.loads(paper_text())
 SETTINGS = settings(max_examples=80, deadline=5000, database=None,

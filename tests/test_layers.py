@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import PAPER, ROOT
+from helpers import PAPER, ROOT
 
 LAYERS = {"codegen": set(), "host_sim": {"codegen"}, "esostc": {"codegen", "host_sim"}}
 

@@ -6,7 +6,12 @@ import subprocess
 
 import pytest
 
-from conftest import PAPER, ROOT, run_cli
+from codegen.config import KINDS, load_config
+from codegen.emit import write_output
+from host_sim import misra
+from host_sim.simulate import rendered_for
+
+from helpers import PAPER, ROOT, run_cli
 
 pytestmark = pytest.mark.slow   # cppcheck
 
@@ -16,12 +21,6 @@ GEN_DIRS = ("generated", "generated-fixed")      # float32 and fixed point (host
 
 @pytest.fixture(scope="module")
 def report_and_sources(tmp_path_factory):
-    from host_sim import misra
-    from codegen.config import load_config
-    from codegen.config import KINDS
-    from codegen.emit import write_output
-    from host_sim.simulate import rendered_for
-
     cfg = load_config(PAPER)
     rep = misra.check(cfg)
     base = tmp_path_factory.mktemp("misra")                   # the same (deterministic) C, to read lines
@@ -82,14 +81,12 @@ def test_firmware_included_when_present(report_and_sources):
 
 
 def test_absent_firmware_is_skipped(tmp_path):
-    from host_sim import misra
     analyses, notes = misra.firmware_analyses(tmp_path / "firmware", tmp_path)
     assert analyses == [] and "not checked" in notes[0]
 
 
 def test_suppressions_file_is_the_deviation_table():
     """Each line of misra/suppressions.txt has its row in misra/deviations.md, and the other way round."""
-    from host_sim import misra
     sups = misra.load_suppressions()
     text = (ROOT / "misra" / "deviations.md").read_text()
     table = text.split("## Not deviations")[0]

@@ -12,7 +12,6 @@ import struct
 
 import numpy as np
 import pytest
-from conftest import PAPER, have
 
 from codegen.config import KINDS, load_config
 from codegen.discretize import discretize
@@ -22,6 +21,8 @@ from codegen.reference import Float64Reference
 from codegen.targets import TARGETS
 from host_sim import emulate
 from host_sim.simulate import rendered_for
+
+from helpers import PAPER, have
 
 NAN_BITS = {"nan": 0x7FC00000, "-nan": 0xFFC00000}
 SPECIALS = ("nan", "-nan", "inf", "-inf")

@@ -24,12 +24,13 @@ from pathlib import Path
 from typing import Callable, NamedTuple
 
 import pytest
-from conftest import PAPER, paper_text, run_cli, tree_digest
 
 from codegen import emit, output
 from codegen.errors import OutputError
 from esostc.cli import main
 from host_sim import firmware_build, reproduce
+
+from helpers import PAPER, paper_text, run_cli, tree_digest
 
 # ------------------------------------------------------------------------------ kill harness
 

@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import PAPER, run_cli
 from elftools.elf.constants import SH_FLAGS
 from elftools.elf.elffile import ELFFile
 
@@ -11,6 +10,8 @@ from codegen.boards import BOARDS as TARGETS
 from codegen.config import load_config
 from host_sim.firmware_sim import FirmwareSim, fault_flags, fault_names
 from host_sim.pil import PilError, build_image, compare, run_pil
+
+from helpers import PAPER, run_cli
 
 pytestmark = [pytest.mark.usefixtures("required_tools"), pytest.mark.slow]   # qemu
 

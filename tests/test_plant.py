@@ -12,20 +12,15 @@ import itertools
 import math
 import shutil
 import subprocess
-import sys
-from pathlib import Path
 
+import cffi
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 
-ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
-
-from codegen.config import PlantConfig  # noqa: E402
-from host_sim.plant import (  # noqa: E402
+from codegen.config import Config, ConfigError, PlantConfig, load_config, parse_config
+from host_sim.plant import (
     C_HEADER,
     C_SOURCE,
     CSRC_DIR,
@@ -38,6 +33,8 @@ from host_sim.plant import (  # noqa: E402
     params_to_c,
     static_equilibrium,
 )
+
+from helpers import ROOT
 
 NOMINAL = PlantConfig()
 
@@ -56,7 +53,6 @@ def closed_form_eq(cfg: PlantConfig, p: float) -> float:
 # --------------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def clib(tmp_path_factory):
-    import cffi
     tmp = tmp_path_factory.mktemp("pma_plant_cffi")
     ffi = cffi.FFI()
     ffi.cdef(c_cdef())
@@ -799,7 +795,6 @@ def test_sensor_span_reads_negative_positions_and_clamps(clib, lo, span, bits):
 
 
 def test_default_sensor_span_covers_the_default_ranges():
-    from codegen.config import Config
     cfg = Config()
     lo, hi = cfg.ranges.y
     assert cfg.plant.sensor_min == lo == -0.05
@@ -815,7 +810,6 @@ _CONTROLLER = {"beta1": 113.4, "beta2": 1.4e5, "beta3": 1.0e6, "c1": 173.9, "k1"
 
 
 def _parse(**sections):
-    from codegen.config import parse_config
     data = {"controller": dict(_CONTROLLER)}
     for name, table in sections.items():
         data.setdefault(name, {}).update(table)
@@ -837,7 +831,6 @@ def _parse(**sections):
     ({"plant": {"p_max": 5.0}}, "controller.u_max", "plant.p_max"),
 ])
 def test_config_refuses(sections, field, word):
-    from codegen.config import ConfigError
     with pytest.raises(ConfigError) as exc:
         _parse(**sections)
     msg = str(exc.value)
@@ -860,7 +853,6 @@ def test_config_accepts():
 
 
 def test_paper_example_loads_with_the_new_keys():
-    from codegen.config import Config, load_config
     cfg = load_config(ROOT / "examples" / "paper.toml")
     assert cfg.plant == Config().plant
     assert cfg.plant.delay == 0.0 and cfg.plant.valve_rate == 0.0

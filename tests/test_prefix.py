@@ -6,13 +6,14 @@ from __future__ import annotations
 import re
 
 import pytest
-from conftest import ROOT, paper_text, run_cli, write_config
 
 from codegen.boards import BOARDS
 from codegen.config import load_config
 from codegen.firmware import API_HEADER, firmware_config, render_controller_api
 from codegen.pipeline import render_full
 from host_sim.simulate import closed_loop_state_ranges
+
+from helpers import ROOT, paper_text, run_cli, write_config
 
 PREFIX = "pma_ctl"
 pytestmark = pytest.mark.usefixtures("required_tools")

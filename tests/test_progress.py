@@ -5,9 +5,10 @@ from __future__ import annotations
 import re
 
 import pytest
-from conftest import PAPER, paper_text, run_cli, write_config
 
 from esostc import cli, progress
+
+from helpers import PAPER, paper_text, run_cli, write_config
 
 STAGE = re.compile(r"^esostc: [a-z].*\.\.\.$")
 

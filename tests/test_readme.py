@@ -9,7 +9,9 @@ import sys
 
 import pytest
 
-from conftest import ROOT
+from esostc.cli import COMMANDS
+
+from helpers import ROOT
 
 
 def _block_after(heading: str, lang: str) -> str:
@@ -32,7 +34,6 @@ def test_python_api_example_runs(tmp_path, cache_env):
 
 
 def test_readme_names_every_command():
-    from esostc.cli import COMMANDS
     text = (ROOT / "README.md").read_text(encoding="utf-8")
     table = text[text.index("## Commands"):text.index("## Architecture")]
     for name in COMMANDS:

@@ -20,7 +20,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import PAPER, ROOT
 from PIL import Image
 from scipy import signal
 
@@ -29,6 +28,8 @@ from codegen.formats import FLOAT32
 from codegen.formats.float32 import printed_statements
 from esostc import api
 from host_sim import report
+
+from helpers import PAPER, ROOT
 
 ARTIFACTS = ROOT / "tests" / "artifacts"
 VOID = {"area", "base", "br", "col", "embed", "hr", "img", "input", "link", "meta", "source", "track", "wbr"}

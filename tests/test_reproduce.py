@@ -11,7 +11,6 @@ import shutil
 import time
 
 import pytest
-from conftest import PAPER, run_cli, tree_digest
 
 from codegen.config import load_config
 from codegen.operating_point import holding_pressure
@@ -19,6 +18,8 @@ from esostc.cli import main
 from host_sim import plots
 from host_sim import reproduce as rp
 from host_sim.experiments import CONTROLLERS, LABELS, LOADS, Metrics, Simulator, metrics
+
+from helpers import PAPER, run_cli, tree_digest
 
 KIND = {label: kind for kind, label in LABELS.items()}
 NUM = r"([0-9.e+-]+|n/a)"

@@ -17,11 +17,10 @@ import tomllib
 
 import numpy as np
 import pytest
-from conftest import PAPER, ROOT, paper_text, run_cli, write_config
 from distributed import Client
 
 from codegen.config import parse_config, robust_duration
-from codegen.errors import ConfigError, OutputError, UsageError
+from codegen.errors import ConfigError, UsageError
 from codegen.pipeline import render
 from host_sim.robust import (
     METRICS,
@@ -38,6 +37,8 @@ from host_sim.robust import (
 )
 from host_sim.robust_output import write_robust
 from host_sim.simulate import tracking_errors
+
+from helpers import PAPER, ROOT, paper_text, run_cli, write_config
 
 SMALL = {"samples": 8, "seed": 7, "duration": 1.0}
 

@@ -3,15 +3,17 @@ from __future__ import annotations
 
 import csv
 import re
+import tempfile
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from conftest import PAPER, paper_text, run_cli, tree_digest, write_config
-
 from codegen.config import load_config
 from host_sim import experiments
 from host_sim.simulate import LoopModule, tracking_errors, true_disturbance
+
+from helpers import PAPER, paper_text, run_cli, tree_digest, write_config
 
 
 @pytest.fixture(scope="module")
@@ -39,8 +41,6 @@ def test_c_loop_equals_python_loop(sim, cfg, kind):
 
 
 def write_config_tmp(cfg, noise: bool):
-    import tempfile
-    from pathlib import Path
     d = Path(tempfile.mkdtemp())
     text = paper_text().replace("sensor_noise = 0.0", "sensor_noise = 5e-6" if noise else "sensor_noise = 0.0")
     return write_config(d, text)

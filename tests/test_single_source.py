@@ -1,6 +1,6 @@
 """Values that must be written in more than one file agree with their one Python definition.
 
-* the strict warning flags: ``codegen.targets.STRICT_FLAGS`` (host_sim.build and tests/conftest.py
+* the strict warning flags: ``codegen.targets.STRICT_FLAGS`` (host_sim.build and tests/helpers.py
   import it); the CMake lists and the fuzz build scripts repeat them and must list the same;
 * the firmware's hand-written ``firmware/include/board_config.h`` (the defaults a build without
   ``esostc firmware`` uses) has the numeric values the generator writes for examples/paper.toml
@@ -13,12 +13,13 @@ import shlex
 import subprocess
 
 import pytest
-from conftest import PAPER, ROOT, STRICT
 
 from codegen import boards, firmware
 from codegen.config import load_config
 from codegen.targets import STRICT_FLAGS, TARGETS
 from host_sim import build
+
+from helpers import PAPER, ROOT, STRICT
 
 FW = ROOT / "firmware"
 

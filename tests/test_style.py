@@ -1,17 +1,18 @@
-"""The habits of the Python code, as configured in pyproject.toml: ruff on the packages and scripts, mypy on codegen."""
+"""The habits of the Python code, as configured in pyproject.toml: ruff on the packages, scripts and tests, mypy on
+codegen."""
 from __future__ import annotations
 
 import shutil
 import subprocess
 import sys
 
-from conftest import ROOT
+from helpers import ROOT
 
 
 def test_ruff_is_clean():
     exe = shutil.which("ruff")
     assert exe, "ruff is installed by scripts/setup.sh (test extra)"
-    r = subprocess.run([exe, "check", "--no-cache", "codegen", "host_sim", "esostc", "scripts"], cwd=ROOT,
+    r = subprocess.run([exe, "check", "--no-cache", "codegen", "host_sim", "esostc", "scripts", "tests"], cwd=ROOT,
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stdout + r.stderr
 

@@ -7,12 +7,13 @@ import dataclasses
 import numpy as np
 import pytest
 import sympy as sp
-from conftest import PAPER
 
 from codegen import model, transform
 from codegen.config import load_config
 from codegen.discretize import discretize
 from codegen.reference import Float64Reference
+
+from helpers import PAPER
 
 
 def _cfg(method="zoh", T=0.001, **gains):

@@ -20,7 +20,6 @@ import tomllib
 
 import numpy as np
 import pytest
-from conftest import PAPER, ROOT, paper_text, run_cli, write_config
 
 from codegen.config import parse_config
 from codegen.design import eq33_margin, eq33_max_L
@@ -41,6 +40,8 @@ from host_sim.tune import (
     search_space,
     tune_config,
 )
+
+from helpers import PAPER, ROOT, paper_text, run_cli, write_config
 
 TUNED_KEYS = ("beta1", "beta2", "beta3", "c1", "k1", "k2")
 

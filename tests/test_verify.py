@@ -6,13 +6,14 @@ import re
 
 import pytest
 
-from conftest import PAPER, paper_text, run_cli, write_config
-
 from codegen.config import load_config
-from codegen.pipeline import render
 from codegen.emit import write_output
-from host_sim.build import build_closed_loop as build_controller, header_macros
+from codegen.pipeline import render
+from host_sim.build import build_closed_loop as build_controller
+from host_sim.build import header_macros
 from host_sim.verify import CController, verify
+
+from helpers import PAPER, paper_text, run_cli, write_config
 
 
 @pytest.fixture(scope="module")
@@ -115,7 +116,8 @@ def test_c_semantics(paper_build):
 
 
 def test_changed_gain_still_verifies(tmp_path, capsys, cache_env):
-    cfg = write_config(tmp_path, paper_text().replace("k1 = 7.97", "k1 = 9.5").replace("vectors = 10000", "vectors = 2000")
+    cfg = write_config(tmp_path, paper_text().replace("k1 = 7.97", "k1 = 9.5")
+                       .replace("vectors = 10000", "vectors = 2000")
                        .replace("duration = 8.0", "duration = 2.0", 1))
     rc, out, err = run_cli(capsys, "verify", "--config", cfg)
     assert rc == 0, out + err

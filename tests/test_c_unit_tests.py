@@ -11,7 +11,7 @@ from codegen.emit import write_output
 from codegen.firmware import render_controller_api
 from codegen.pipeline import render_full
 
-from conftest import PAPER, ROOT
+from helpers import PAPER, ROOT
 
 # test_sensor, test_valve, test_trajectory, test_control_task, test_control_task_inject, and with
 # the generated controller test_control_task_generated

@@ -6,15 +6,21 @@ import subprocess
 
 import pytest
 
-from conftest import PAPER, STRICT, run_cli
+from codegen.config import load_config
+from codegen.ctests import fixed_golden_vectors
+from codegen.emit import is_pristine_generated
+from codegen.formats.float32 import literal
+from codegen.pipeline import with_target
+from esostc.cli import main
+from host_sim.simulate import rendered_for
 
+from helpers import PAPER, STRICT, run_cli
 
 PASSED_RE = re.compile(r"\[  PASSED  \] (\d+) test\(s\)\.")
 
 
 @pytest.fixture(scope="module")
 def generated(tmp_path_factory):
-    from esostc.cli import main
     out = tmp_path_factory.mktemp("gentests") / "paper"
     assert main(["generate", "--config", str(PAPER), "--out", str(out), "--controller", "all", "--tests"]) == 0
     return out
@@ -32,7 +38,6 @@ def _build_and_run(src_dir, prefix, tmp_path, controller_c=None):
 
 
 def test_files_written_with_provenance(generated):
-    from codegen.emit import is_pristine_generated
     names = sorted(p.name for p in generated.iterdir())
     assert names == sorted(["CMakeLists.txt"] + [f"{p}{s}" for p in ("esostc", "esostc_stc", "esostc_pid")
                                                   for s in (".c", ".h", "_test.c")])
@@ -69,7 +74,6 @@ def test_cmocka_passes(generated, tmp_path, prefix):
 
 def test_perturbed_constant_fails(generated, tmp_path):
     """A 1e-4 relative change of the sliding slope c1 in the C makes the golden-vector test fail."""
-    from codegen.formats.float32 import literal
     src = (generated / "esostc.c").read_text()
     c1 = literal(173.9)
     assert f"{c1}*ey" in src
@@ -88,7 +92,6 @@ FIXED_PREFIXES = ["esostc", "esostc_stc", "esostc_pid"]
 
 @pytest.fixture(scope="module")
 def generated_fixed(tmp_path_factory):
-    from esostc.cli import main
     out = tmp_path_factory.mktemp("gentests_fixed") / "m0plus"
     assert main(["generate", "--config", str(PAPER), "--out", str(out), "--controller", "all",
                  "--target", "cortex-m0plus", "--tests"]) == 0
@@ -106,7 +109,6 @@ def _build_and_run_fixed(src_dir, prefix, tmp_path, controller_c=None):
 
 
 def test_fixed_files_raw_vectors_with_both_expectations(generated_fixed):
-    from codegen.emit import is_pristine_generated
     names = sorted(p.name for p in generated_fixed.iterdir())
     assert names == sorted(["CMakeLists.txt"] + [f"{p}{s}" for p in FIXED_PREFIXES for s in (".c", ".h", "_test.c")])
     for p in FIXED_PREFIXES:
@@ -130,10 +132,6 @@ def test_fixed_files_raw_vectors_with_both_expectations(generated_fixed):
 
 def test_fixed_vectors_match_the_model_and_the_reference():
     """In Python: the exact column is fixed.emulate, the reference column lies within its tolerance of it."""
-    from codegen.config import load_config
-    from codegen.ctests import fixed_golden_vectors
-    from codegen.pipeline import with_target
-    from host_sim.simulate import rendered_for
     cfg = with_target(load_config(PAPER), "cortex-m0plus")
     r = rendered_for(cfg, "eso-stc")
     cols, rows, n, m = fixed_golden_vectors(cfg, r.plan)

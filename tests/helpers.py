@@ -1,0 +1,55 @@
+"""Shared helpers of the test suite: paths, compiler flags and small functions the test modules import
+(``from helpers import ...``; pytest puts tests/ on sys.path, as it does for conftest.py).
+
+Fixtures, hooks and command-line options live in conftest.py; tests never import from it.
+"""
+from __future__ import annotations
+
+import hashlib
+import shutil
+import subprocess
+from pathlib import Path
+
+from codegen.targets import STRICT_FLAGS
+from esostc import cli
+
+ROOT = Path(__file__).resolve().parent.parent
+PAPER = ROOT / "examples" / "paper.toml"
+
+STRICT = list(STRICT_FLAGS)   # the project's warning flags (one definition: codegen.targets)
+CORTEX_M4F = ["-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16", "-ffp-contract=off"]
+
+
+def run_cli(capsys, *args: str) -> tuple[int, str, str]:
+    """Run ``esostc`` in-process; returns (exit status, stdout, stderr)."""
+    rc = cli.main([str(a) for a in args])
+    out = capsys.readouterr()
+    return rc, out.out, out.err
+
+
+def tree_digest(path: Path) -> dict[str, str]:
+    """Every file under ``path`` with its sha256 (to prove nothing changed)."""
+    if not path.exists():
+        return {}
+    if path.is_file():
+        return {path.name: hashlib.sha256(path.read_bytes()).hexdigest()}
+    return {str(p.relative_to(path)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(path.rglob("*")) if p.is_file()}
+
+
+def paper_text() -> str:
+    return PAPER.read_text()
+
+
+def write_config(tmp_path: Path, text: str, name: str = "cfg.toml") -> Path:
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def compile_c(compiler: str, flags: list[str], src: Path, out: Path) -> subprocess.CompletedProcess:
+    return subprocess.run([compiler, *flags, "-c", str(src), "-o", str(out)], capture_output=True, text=True)
+
+
+def have(tool: str) -> bool:
+    return shutil.which(tool) is not None
