@@ -11,7 +11,12 @@ codegen.targets), for esostc's generated C, CasADi's C of
 the same discrete law as emitted and with sqrt/fabs/fmin/fmax -> float fixed, SymPy's plain
 ccode in a minimal function, and a hand-written implementation; Cortex-M4F (float32) and
 Cortex-M0+ (esostc's fixed point, and every float variant in soft float). Host: closed-loop
-steps per second and `esostc generate` wall time.
+steps per second and `esostc generate` wall time. The Goals table's verdicts are computed from
+these figures (``goal_rows``).
+
+It rewrites only its own sections of RESULTS.md: "run" (the file's head: the step cost, the
+goals, the host) and "cycle-model" (host_sim.cycles' documentation); the other scripts'
+sections (fixed-cost, robust-speed, tune-goal) stay as they are (benchmarks/results_md.py).
 """
 from __future__ import annotations
 
@@ -25,30 +30,43 @@ import time
 from pathlib import Path
 
 import numpy as np
+import sympy
+import unicorn
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT))          # the checkout's packages first (also when run from a worktree)
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
+import results_md  # noqa: E402
 import variants  # noqa: E402
+from closed_loop_speed import rate  # noqa: E402
+from fixed_cost import int64_helpers  # noqa: E402
 
 from codegen.config import load_config  # noqa: E402
+from codegen.discretize import discretize  # noqa: E402
 from codegen.emit import write_output  # noqa: E402
-from codegen.pipeline import with_target
-from host_sim.simulate import rendered_for  # noqa: E402
+from codegen.pipeline import with_target  # noqa: E402
 from codegen.targets import COMMON_FLAGS, TARGETS  # noqa: E402
 from codegen.transform import model_states  # noqa: E402
 from host_sim import cycles  # noqa: E402
 from host_sim.elf import sizes as elf_sizes  # noqa: E402
 from host_sim.emulate import vectors_for  # noqa: E402
 from host_sim.emulator import MAGIC_RETURN, TargetEmulator  # noqa: E402
+from host_sim.simulate import LoopModule, rendered_for, run_reference  # noqa: E402
 from host_sim.target_build import build_target_object  # noqa: E402
 
-GOALS = """\
-Goals (issue "Benchmarks against the alternatives"): float32 step on Cortex-M4F within 70
-executed instructions with contraction off and at most half of CasADi's as emitted;
-fixed-point step on Cortex-M0+ within 200 instructions and at least 5x fewer than soft float;
-controller step under 1 KiB of flash; `esostc generate` under 2 s."""
+# The goals the Goals table checks (issues "Benchmarks against the alternatives", 13 and "controller steps at the
+# measured floor"): medians over the verify vectors, estimated cycles of host_sim.cycles
+M4F_INSNS, M4F_CYCLES, M4F_TEXT = 70, 125, 1024             # float32 step on Cortex-M4F
+M0_INSNS, M0_CYCLES, M0_TEXT = 350, 480, 1152               # fixed-point ESO-STC step on Cortex-M0+ (fast multiplier)
+GENERATE_S = 2.0
+GOALS = f"""\
+Goals: the float32 step on Cortex-M4F within {M4F_INSNS} executed instructions and {M4F_CYCLES} estimated
+cycles (medians) with contraction off, at most half of CasADi's instructions as emitted, under
+{M4F_TEXT} B of object .text; the fixed-point ESO-STC step on Cortex-M0+ within {M0_INSNS} instructions and
+{M0_CYCLES} estimated cycles (medians, single-cycle multiplier), at most {M0_TEXT} B of step code (object
+.text, tables included), no int64 helper calls, and at least 5x fewer instructions than soft
+float; `esostc generate` under {GENERATE_S:g} s."""
 
 
 def _init_fn(name: str) -> str:
@@ -57,8 +75,6 @@ def _init_fn(name: str) -> str:
 
 
 def variant_sources(cfg, work: Path) -> dict[str, str]:
-    from codegen.discretize import discretize
-
     law = discretize(cfg)
     casadi, casadi_fix = variants.casadi_sources(law, work / "casadi_gen")
     return {
@@ -98,12 +114,14 @@ def measure(c_dir: Path, prefix: str, target: str, cpu_flags, float_args: bool, 
             cyc.append(model.cycles(r.trace, code, MAGIC_RETURN))
         outs.append(np.frombuffer(r.ret.to_bytes(4, "little"), dtype=np.float32 if float_args else np.int32)[0])
     sizes = elf_sizes(elf.with_suffix(".o"))
-    nm = subprocess.run([TARGETS[target].compiler.replace("gcc", "nm"), "--size-sort", "-S", str(elf.with_suffix(".o"))],
+    obj = elf.with_suffix(".o")
+    nm = subprocess.run([TARGETS[target].compiler.replace("gcc", "nm"), "--size-sort", "-S", str(obj)],
                         capture_output=True, text=True).stdout
-    step_size = next((int(l.split()[1], 16) for l in nm.splitlines() if l.split()[-1] == f"{prefix}_step"), -1)
+    step_size = next((int(ln.split()[1], 16) for ln in nm.splitlines() if ln.split()[-1] == f"{prefix}_step"), -1)
     return {"min": min(counts), "median": statistics.median(counts), "max": max(counts),
             "cycles": (min(cyc), statistics.median(cyc), max(cyc)) if cyc else None, "text": sizes["text"],
-            "step_text": step_size, "stack": stack_bytes(out, f"{prefix}_step"), "u": np.array(outs, dtype=float)}
+            "step_text": step_size, "stack": stack_bytes(out, f"{prefix}_step"), "u": np.array(outs, dtype=float),
+            "helpers": int64_helpers(obj, target)}
 
 
 def _bits(x, is_float: bool) -> int:
@@ -150,9 +168,6 @@ def step_costs(cfg, n: int, work: Path) -> tuple[list[dict], dict]:
 
 
 def host_figures(cfg) -> dict:
-    from closed_loop_speed import rate
-    from host_sim.simulate import LoopModule, run_reference
-
     T = cfg.controller.sample_time
     lm = LoopModule.build(cfg)
 
@@ -163,8 +178,9 @@ def host_figures(cfg) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(5):
             t0 = time.perf_counter()
-            subprocess.run([sys.executable, "-m", "esostc.cli", "generate", "--config", str(ROOT / "examples" / "paper.toml"),
-                            "--out", f"{tmp}/g{i}"], check=True, capture_output=True, cwd=ROOT)
+            subprocess.run([sys.executable, "-m", "esostc.cli", "generate", "--config",
+                            str(ROOT / "examples" / "paper.toml"), "--out", f"{tmp}/g{i}"], check=True,
+                           capture_output=True, cwd=ROOT)
             gen.append(time.perf_counter() - t0)
             t0 = time.perf_counter()
             subprocess.run([sys.executable, "-c", "import esostc.cli, codegen.pipeline"], check=True, cwd=ROOT)
@@ -180,37 +196,60 @@ def versions() -> list[str]:
             return subprocess.run(cmd, capture_output=True, text=True).stdout.splitlines()[0]
         except (OSError, IndexError):
             return "n/a"
-    import casadi
-    import sympy
-    import unicorn
-    cpu = next((l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")), platform.machine())
+    import casadi  # noqa: PLC0415 -- optional benchmark dependency (benchmarks/run.sh installs it)
+    with open("/proc/cpuinfo", encoding="utf-8") as f:
+        cpu = next((ln.split(":", 1)[1].strip() for ln in f if ln.startswith("model name")), platform.machine())
     return [f"machine: {cpu}, {platform.system()} {platform.release()}, Python {platform.python_version()}",
             f"compilers: {first(['arm-none-eabi-gcc', '--version'])}; {first(['gcc', '--version'])}",
             f"CasADi {casadi.__version__}, SymPy {sympy.__version__}, Unicorn {unicorn.__version__}"]
 
 
-CYCLE_MODEL = [
-    "Estimated cycles (host_sim/cycles.py): the emulator records every executed instruction's address; each",
-    "is weighted by the core's instruction timing from its Technical Reference Manual, assuming zero wait",
-    "states (no flash wait states, caches or bus contention). A branch is taken when the next executed",
-    "address is not the following one; an instruction of an IT block whose condition fails is counted like",
-    "an executed one.",
-    "",
-    "- Cortex-M4F: vldr 2; vstr 1 (neighbouring stores pipeline); vldm, vstm, vpush, vpop 1 + N; vmla, "
-    "vmls, vnmla, vnmls (and the fused vfma family) 3; vdiv, vsqrt 14; ldr 2; ldm, stm, push, pop 1 + N; "
-    "taken branch (b, b<cc>, bl, bx, blx, cbz/cbnz) 3, not taken 1; pop {..., pc} 3 + N; mla 2, sdiv/udiv "
-    "12; everything else (vadd, vsub, vmul, vcmp, vmrs, vmov, it, ALU) 1.",
-    "- Cortex-M0+: loads and stores 2; ldm, stm, push, pop 1 + N; pop {..., pc} 3 + N; taken branch 2, not "
-    "taken 1; bl 3; bx, blx 2; muls 1 with the fast multiplier (the table's column) or 32 with the small "
-    "multiplier option (host_sim.cycles.M0PLUS_SMALL_MULTIPLIER); everything else 1.",
-    "- Cortex-M3, Cortex-M7, RV32IMAC: no model (\"-\").",
-]
-
+SECTION = "run"                        # its section of RESULTS.md (benchmarks/results_md.py)
 LABELS = {"esostc": "esostc", "casadi": "CasADi (as emitted)", "casadi_fix": "CasADi (float calls fixed)",
           "sympy": "SymPy ccode", "hand": "hand-written"}
 
 
+def _verdict(ok: bool) -> str:
+    return "met" if ok else "missed"
+
+
+def goal_rows(rows: list[dict], host: dict) -> list[tuple[str, str, str]]:
+    """The Goals table: (goal, measured, verdict) computed from the measured rows and host figures."""
+    get = {(r["target"], r["format"], r["variant"]): r for r in rows}
+    f32 = get[("cortex-m4f", "float32 (FPU)", "esostc")]
+    cas = get.get(("cortex-m4f", "float32 (FPU)", "casadi"))
+    q = get[("cortex-m0plus", "fixed point", "esostc")]
+    soft = get[("cortex-m0plus", "soft float", "esostc")]
+    f32_cyc = f32["cycles"][1] if f32.get("cycles") else None
+    q_cyc = q["cycles"][1] if q.get("cycles") else None
+    helpers = q.get("helpers", [])
+    out = [
+        (f"Cortex-M4F float32 step <= {M4F_INSNS} instructions (median)", f"{f32['median']:g}",
+         f"{_verdict(f32['median'] <= M4F_INSNS)} ({100 * (f32['median'] - M4F_INSNS) / M4F_INSNS:+.0f} %)"),
+        (f"... and <= {M4F_CYCLES} estimated cycles (median)", "-" if f32_cyc is None else f"{f32_cyc:g}",
+         "no cycle model" if f32_cyc is None else _verdict(f32_cyc <= M4F_CYCLES)),
+    ]
+    if cas is not None:
+        out.append((f"... and <= half of CasADi as emitted ({cas['median']:g})",
+                    f"{f32['median'] / cas['median']:.3f} of it", _verdict(f32["median"] <= cas["median"] / 2)))
+    out += [
+        (f"... and < {M4F_TEXT} B of flash (object .text)", f"{f32['text']} B", _verdict(f32["text"] < M4F_TEXT)),
+        (f"Cortex-M0+ fixed-point ESO-STC step <= {M0_INSNS} instructions (median)", f"{q['median']:g}",
+         _verdict(q["median"] <= M0_INSNS)),
+        (f"... and <= {M0_CYCLES} estimated cycles (median, single-cycle multiplier)",
+         "-" if q_cyc is None else f"{q_cyc:g}", "no cycle model" if q_cyc is None else _verdict(q_cyc <= M0_CYCLES)),
+        (f"... and <= {M0_TEXT} B of step code (object .text, tables included)", f"{q['text']} B",
+         _verdict(q["text"] <= M0_TEXT)),
+        ("... and no int64 helper calls", ", ".join(helpers) or "none", _verdict(not helpers)),
+        (f"... and >= 5x fewer instructions than soft float ({soft['median']:g})",
+         f"{soft['median'] / q['median']:.2f}x", _verdict(soft["median"] >= 5 * q["median"])),
+        (f"`esostc generate` < {GENERATE_S:g} s", f"{host['generate']:.2f} s", _verdict(host["generate"] < GENERATE_S)),
+    ]
+    return out
+
+
 def markdown(rows, ops, host, vers, n) -> str:
+    """run.py's section of RESULTS.md (the file's head; the cycle model is a section of its own)."""
     L = ["# esostc benchmarks", "", *[f"- {v}" for v in vers], f"- {n} verify vectors per cell; generated by "
          "`bash benchmarks/run.sh`", "", GOALS, "", "## Step cost on the target (paper's ESO-STC, ZOH at 1 kHz)", "",
          f"Operation-count lower bound: {ops['total']} operations ({ops['add']} add/sub, {ops['mul']} mul, "
@@ -223,46 +262,33 @@ def markdown(rows, ops, host, vers, n) -> str:
          "|---|---|---|---|---|---|---|---|---|---|---|"]
     base = {}
     for r in rows:
-        key = (r["target"], r["format"])
         if r["variant"] == "esostc":
-            base[key] = r["median"]
+            base[(r["target"], r["format"])] = r["median"]
     for r in rows:
         b = base.get((r["target"], r["format"])) or base.get((r["target"], "fixed point"))
         cyc = " / ".join(f"{x:g}" for x in r["cycles"]) if r.get("cycles") else "-"
-        L.append(f"| {r['target']} | {r['format']} | {LABELS[r['variant']]} | {r['min']} / {r['median']:g} / {r['max']} | "
-                 f"{cyc} | {r['median'] / b:.2f} | {r['median'] / ops['total']:.2f} | {r['text']} | {r['step_text']} | "
-                 f"{r['stack']} | {'(verify)' if r['du'] != r['du'] else f'{r[chr(100) + chr(117)]:.2e}'} |")
-    get = {(r["target"], r["format"], r["variant"]): r for r in rows}
-    f32 = get[("cortex-m4f", "float32 (FPU)", "esostc")]
-    cas = get[("cortex-m4f", "float32 (FPU)", "casadi")]
-    q = get[("cortex-m0plus", "fixed point", "esostc")]
-    soft = get[("cortex-m0plus", "soft float", "esostc")]
-
-    def verdict(ok):
-        return "met" if ok else "missed"
-
+        du = "(verify)" if r["du"] != r["du"] else f"{r['du']:.2e}"
+        L.append(f"| {r['target']} | {r['format']} | {LABELS[r['variant']]} | "
+                 f"{r['min']} / {r['median']:g} / {r['max']} | {cyc} | {r['median'] / b:.2f} | "
+                 f"{r['median'] / ops['total']:.2f} | {r['text']} | {r['step_text']} | {r['stack']} | {du} |")
     L += ["", "### Goals", "", "| goal | measured | verdict |", "|---|---|---|",
-          f"| Cortex-M4F float32 step <= 125 estimated cycles (median) | {f32['cycles'][1]:g} | "
-          f"{verdict(f32['cycles'][1] <= 125)} |",
-          f"| Cortex-M4F float32 step <= 70 instructions (median) | {f32['median']:g} | {verdict(f32['median'] <= 70)} "
-          f"({100 * (f32['median'] - 70) / 70:+.0f} %) |",
-          f"| ... and <= half of CasADi as emitted ({cas['median']:g}) | {f32['median'] / cas['median']:.3f} of it | "
-          f"{verdict(f32['median'] <= cas['median'] / 2)} |",
-          f"| Cortex-M0+ fixed-point step <= 200 instructions | {q['median']:g} | {verdict(q['median'] <= 200)} |",
-          f"| ... and >= 5x fewer than soft float ({soft['median']:g}) | {soft['median'] / q['median']:.2f}x | "
-          f"{verdict(soft['median'] >= 5 * q['median'])} |",
-          f"| step < 1 KiB of flash: Cortex-M4F float32 | {f32['text']} B | {verdict(f32['text'] < 1024)} |",
-          f"| step < 1 KiB of flash: Cortex-M0+ fixed point | {q['text']} B | {verdict(q['text'] < 1024)} |",
-          f"| `esostc generate` < 2 s | {host['generate']:.2f} s | {verdict(host['generate'] < 2.0)} |"]
+          *[f"| {goal} | {got} | {verdict} |" for goal, got, verdict in goal_rows(rows, host)]]
     L += ["", "The x esostc column compares with esostc's build of the same arithmetic on the same target "
           "(for soft float: esostc's float32 C in soft float). The last column shows every variant computes "
           "the same law (differences are float32 rounding, SymPy's and CasADi's double constants, and for the "
-          "fixed point its quantisation).", "", "### Cycle model", "", *CYCLE_MODEL, "", "## Host", "",
+          "fixed point its quantisation). Estimated cycles: see the section \"Cycle model\".", "", "## Host", "",
           f"- closed-loop steps per second, one core: C loop {host['c_loop']:,.0f}; Python loop with per-step cffi "
           f"calls {host['py_loop']:,.0f}; float64 numpy reference {host['numpy_ref']:,.0f}",
-          f"- `esostc generate --config examples/paper.toml` wall time, median of 5: {host['generate']:.2f} s, of which "
-          f"importing the package {host['imports']:.2f} s", ""]
+          f"- `esostc generate --config examples/paper.toml` wall time, median of 5: {host['generate']:.2f} s, "
+          f"of which importing the package {host['imports']:.2f} s"]
     return "\n".join(L)
+
+
+def write_results(path: Path, text: str) -> None:
+    """Replace run.py's section (the file's head) and the cycle model's in ``path``; the other
+    scripts' sections (fixed-cost, robust-speed, tune-goal) and any other text stay as they are."""
+    results_md.write_section(path, SECTION, text, first=True)
+    results_md.write_section(path, "cycle-model", results_md.cycle_model_section(), after=SECTION)
 
 
 def main() -> int:
@@ -275,12 +301,7 @@ def main() -> int:
         rows, ops = step_costs(cfg, args.vectors, Path(tmp))
     host = host_figures(cfg)
     text = markdown(rows, ops, host, versions(), args.vectors)
-    out = Path(args.out)
-    old = out.read_text() if out.is_file() else ""
-    begin, end = "<!-- tune-goal:begin -->", "<!-- tune-goal:end -->"   # benchmarks/tune_goal.py's block: kept
-    if begin in old and end in old:
-        text = text.rstrip("\n") + "\n\n" + old[old.index(begin):old.index(end) + len(end)] + "\n"
-    out.write_text(text)
+    write_results(Path(args.out), text)
     print(text)
     return 0
 

@@ -13,7 +13,7 @@ and max settled Error_b, the command rate and their ratios, and the verdict on t
 at least 4x at a command rate at most 1.5x the paper gains', within 10 minutes on 2 cores.  It
 also says whether the tune reproduced the committed examples/tuned.toml byte for byte.
 `--results` writes the figures into benchmarks/RESULTS.md (its "## Gain tuning" block, between
-tune-goal markers, which benchmarks/run.py keeps when it rewrites the file).
+tune-goal markers; the other sections of the file stay as they are).
 """
 from __future__ import annotations
 
@@ -30,14 +30,18 @@ from pathlib import Path
 
 import numpy as np
 
-from codegen.config import load_config
-from host_sim.robust import METRICS, SETTLED_B, dask_client, run_robust
-
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))          # the checkout's packages first (also when run from a worktree)
+
+import results_md  # noqa: E402
+
+from codegen.config import load_config  # noqa: E402
+from host_sim.robust import METRICS, SETTLED_B, dask_client, run_robust  # noqa: E402
+
 RATE = METRICS.index("command_rate_rms")
 GOAL_P95, GOAL_RATE, GOAL_WALL = 0.25, 1.5, 600.0
 SECTION = "## Gain tuning"
-BEGIN, END = "<!-- tune-goal:begin -->", "<!-- tune-goal:end -->"   # its block in RESULTS.md
+MARKER = "tune-goal"                   # its section of RESULTS.md (benchmarks/results_md.py)
 
 
 def figures(result) -> dict:
@@ -81,7 +85,7 @@ def results_section(t: dict, paper: dict, tuned: dict, cores: int, same: bool | 
                 f"{a['rate']:.2f} | {b['rate']:.2f} | {b['rate'] / a['rate']:.2f} | {a['fails']} / {b['fails']} |")
     met = (tuned["valid"]["p95"] <= GOAL_P95 * paper["valid"]["p95"] and tuned["valid"]["rate"]
            <= GOAL_RATE * paper["valid"]["rate"] and t["wall"] <= GOAL_WALL)
-    lines = [BEGIN, SECTION, "",
+    lines = [SECTION, "",
              "`python3 benchmarks/tune_goal.py --results`: the default `esostc tune --config examples/paper.toml` "
              f"(CMA-ES, budget {tune.budget}, {tune.samples} plants, seed {tune.seed}: the [tune] defaults; a fresh "
              "build cache), then the robust study of the paper's and "
@@ -97,7 +101,7 @@ def results_section(t: dict, paper: dict, tuned: dict, cores: int, same: bool | 
              f"command rate at most {GOAL_RATE:g}x the paper gains', within {GOAL_WALL / 60:g} minutes on 2 cores): "
              f"{'met' if met else 'missed'}."
              + ("" if same is None else f" The run reproduced examples/tuned.toml byte for byte: "
-                                        f"{'yes' if same else 'no'}."), END]
+                                        f"{'yes' if same else 'no'}.")]
     return "\n".join(lines) + "\n"
 
 
@@ -136,14 +140,9 @@ def main() -> int:
     text = results_section(t, paper, tuned, cores, same, base.tune)
     print()
     print(text)
-    if args.results:
+    if args.results:                         # its section only; the other benchmarks' stay
         path = ROOT / "benchmarks" / "RESULTS.md"
-        old = path.read_text(encoding="utf-8")
-        if BEGIN in old and END in old:       # replace the block, keep what follows (other benchmarks' blocks)
-            new = old[:old.index(BEGIN)] + text + old[old.index(END) + len(END):].lstrip("\n")
-        else:
-            new = old.rstrip("\n") + "\n\n" + text
-        path.write_text(new, encoding="utf-8")
+        results_md.write_section(path, MARKER, text)
         print(f"wrote {path}")
     return 0
 

@@ -87,7 +87,7 @@ def sympy_ccode(law: DiscreteLaw) -> str:
 
 def casadi_sources(law: DiscreteLaw, workdir: Path) -> tuple[str, str]:
     """CasADi's C of the law (as emitted, and with sqrt/fabs -> sqrtf/fabsf), each with the wrapper."""
-    import casadi as ca
+    import casadi as ca  # noqa: PLC0415 -- optional benchmark dependency (benchmarks/run.sh installs it)
 
     steps, updates = _plain_exprs(law)
     syms = {n: ca.SX.sym(n) for n in ("x1_hat", "x2_hat", "d_hat", "v", "y", "r", "r_dot", "r_ddot")}
