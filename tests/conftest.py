@@ -6,9 +6,7 @@ from pathlib import Path
 
 import pytest
 
-# PAPER is not used here: re-exported only for tests/test_cycles.py (`from conftest import PAPER, have`)
-# until that file imports from helpers like the others
-from helpers import PAPER, have  # noqa: F401
+from helpers import have
 
 REQUIRED_TOOLS = ("gcc", "cmake", "ctest", "arm-none-eabi-gcc", "riscv64-unknown-elf-gcc", "qemu-system-arm",
                   "cppcheck")
