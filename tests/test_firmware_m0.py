@@ -67,7 +67,9 @@ def test_m0_image_builds_warning_free_and_prints_figures(m0_out):
     m = re.search(r"worst-case stack of TIM3_IRQHandler: (\d+) B = (\d+) B call chain \+ 36 B exception frame "
                   r"\(no FPU context", text)
     assert m and int(m.group(2)) > 0 and int(m.group(1)) == int(m.group(2)) + 36
-    for fn in ("control_task_step", "controller_step", "esostc_step"):
+    # the deepest chain runs through the controller adapter (the fixed-point step itself or, its frame
+    # being small, the adapter's float conversion)
+    for fn in ("control_task_step", "controller_step"):
         assert fn in text
     assert "warnings: 0" in text
     for name in ("esostc.h", "esostc.c", "board_config.h", "esostc_fw.elf", "esostc_fw.bin", "esostc_fw.hex",

@@ -6,7 +6,6 @@ import math
 import re
 import subprocess
 
-import numpy as np
 import pytest
 
 from codegen.config import load_config
@@ -92,13 +91,6 @@ def test_corners_never_saturate_inside(m0):
             assert {k: getattr(st, k) for k in names_st} == nxt
             count += 1
     assert count == 256
-
-
-def test_integer_sqrt_rounds_to_nearest():
-    rng = np.random.default_rng(1)
-    for n in list(rng.integers(0, 2 ** 32, 20000)) + [0, 1, 2, 3, 2 ** 32 - 1, 65535 ** 2, 65535 ** 2 + 65535]:
-        r = fixed.isqrt_round(int(n))
-        assert abs(r - math.sqrt(int(n))) <= 0.5 + 1e-12
 
 
 def test_fixed_verify_within_printed_bound(m0, cache_env):

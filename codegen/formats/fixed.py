@@ -15,8 +15,9 @@ ranges it builds a ``FixedPlan``:
 3. **Operations.** Sums of products are accumulated exactly in int64 at a per-sum fraction
    chosen so that the proved accumulator magnitude stays below 2^62; constants are rounded
    once to int32; the result is rounded to nearest (half up) and saturated, never wrapped.
-   ``sqrt(|s|)`` is a 16-iteration integer square root rounded to nearest; ``sgn`` is
-   branch-free.
+   ``sqrt(|s|)`` is a square root without a loop (``isqrt``: normalisation, a 48-entry
+   table, one Newton step with its second-order term) with ``SQRT_EXTRA_BITS`` more fraction
+   bits than its argument's shift allows; ``sgn`` is branch-free.
 4. **Error bound.** ``error_bound`` returns, per sample, a bound on |fixed - float64
    reference| from the constant rounding, each rounding step (half an LSB) and the square
    root; as for float32, where a value's error can reach a sign change (sgn, the
@@ -43,6 +44,7 @@ from ..discretize import DiscreteLaw
 from ..errors import UsageError
 from ..reference import Float64Reference
 from ..transform import merge_observer_input
+from . import isqrt
 from .base import NumberFormat, Templates
 
 NAME = "fixed"
@@ -50,7 +52,7 @@ C_TYPE = "int32_t"
 RAW_MAX = 2 ** 31 - 1          # int32 raw values are kept in [-RAW_MAX, RAW_MAX]
 HEADROOM_BITS = 1              # each variable's proved range uses at most half its format
 STATE_MARGIN = 1.0             # simulated state span widened by this much on each side
-SQRT_ITERATIONS = 16           # integer square root of a uint32: one result bit per iteration
+SQRT_EXTRA_BITS = 3            # the root's fraction bits beyond half its argument's (isqrt's f)
 POSITION_STATES = ("x1_hat", "y_prev")
 
 
@@ -119,7 +121,8 @@ def int64_literal(v: int) -> str:
 # Each product of a sum is formed from 32-bit unsigned partial products (no 64-bit type, so no
 # library multiply on ARMv6-M); the form is chosen per term from the precision the term needs.
 FORM_COST = {"shift": 0.3, "mul1": 1.0, "mul2": 2.2, "mul3": 3.5, "mul4": 4.6}
-STATE_PRECISION_BITS = 26      # state updates: arithmetic error within 2^-26 of the sum's span
+LITERAL_COST = 0.2             # a multiplier above 255 is a literal-pool load (Thumb-1 movs takes 8 bits)
+STATE_PRECISION_BITS = 18      # state updates: arithmetic error within 2^-26 of the sum's span
 COMMAND_BOUND_TARGET = 9e-6    # bar: the command path is made as cheap as this per-step bound allows
 COMMAND_PRECISION_BITS = (18, 20, 22, 24, 26, 28, 30)   # tried in turn for the command path
 
@@ -176,6 +179,7 @@ class Op:
     acc_frac: int = 0           # lin: accumulator fraction bits
     args: tuple = ()            # clamp: (x, lo_raw, hi_raw); gate: (dv, u_eq, u, sense); sign_mul: (sgn, x)
     sqrt_shift: int = 0         # sqrt_abs: left shift (>0) or rounded right shift (<0) of |x|
+    sqrt_extra: int = 0         # sqrt_abs: the root's extra fraction bits (isqrt's f)
     is_update: bool = False     # writes a state
     const_value: float = 0.0    # lin: the exact constant term (the reference's)
     limits: tuple = ()          # clamp, gate: the exact (lo, hi) of the law
@@ -285,8 +289,10 @@ def build_plan(law: DiscreteLaw, state_ranges: dict, command_target: float = COM
 
     A state's format holds its entry range and every value its update can give it (the real
     ranges do not depend on the formats: a first lowering finds them).  The command path's
-    products are chosen for the cheapest precision class whose per-step command error bound is
-    within ``command_target`` (the most precise one where none is).
+    products are chosen per sum (``choose_command_precision``): every sum starts in the cheapest
+    precision class, and the sum whose next class lowers the per-step command error bound most per
+    unit of product cost is raised, until the bound is within ``command_target`` (the most precise
+    classes where it never is).
     """
     input_ranges = {i.name: Interval(*i.range) for i in law.inputs}
     qlaw = limit_states(law, state_ranges, input_ranges)
@@ -299,22 +305,75 @@ def build_plan(law: DiscreteLaw, state_ranges: dict, command_target: float = COM
     # (an update's sum may not be finer than its state: its span within 2^30 LSBs of the state)
     state_frac = {s: min(frac_for(iv.hull(probe.ranges[s + "_next"]).mag), sums.get(s + "_next", 62))
                   for s, iv in state_ranges.items()}
+    path = _command_path(probe.step_ops, law.output.name)
+    lin = {op.target for op in probe.step_ops if op.kind == "lin" and op.terms}
+    command_sums = [st.target.name for st in qlaw.steps if st.target.name in path and st.target.name in lin]
+
+    def lowered(classes: dict[str, int]) -> FixedPlan:
+        bits = {t: COMMAND_PRECISION_BITS[i] for t, i in classes.items()}
+        return _lower(qlaw, input_ranges, state_ranges, state_frac, bits).plan(qlaw, law)
+
+    return choose_command_precision(lowered, command_sums, command_target)
+
+
+def _command_path(ops, output: str) -> set[str]:
+    """The sums lowered before the command (the anti-windup decision and the updates come after it)."""
+    names: set[str] = set()
+    for op in ops:
+        if op.target == output:
+            break
+        names.add(op.target)
+    return names
+
+
+def product_cost(plan: FixedPlan) -> float:
+    """The plan's products weighed by FORM_COST (the cost the per-sum precision choice minimises)."""
+    return sum(FORM_COST[t.form] for op in plan.ops for t in op.terms)
+
+
+def choose_command_precision(lowered, sums: list[str], command_target: float) -> FixedPlan:
+    """Per-sum precision classes for the command path.
+
+    ``lowered(classes)`` lowers the law with each sum of ``sums`` in its class (an index into
+    COMMAND_PRECISION_BITS).  First the cheapest class that, given to every sum, keeps the command's
+    error bound within ``command_target`` (bisection; the most precise where none does); then, one
+    sum at a time, the class of the sum whose lowering saves the most product cost while the bound
+    stays within the target is lowered, until no sum can be.  Deterministic: ties go to the sum
+    lowered first.
+    """
+    top = len(COMMAND_PRECISION_BITS) - 1
     plans: dict[int, FixedPlan] = {}
 
-    def fits(i: int) -> bool:
-        plans[i] = _lower(qlaw, input_ranges, state_ranges, state_frac, COMMAND_PRECISION_BITS[i]).plan(qlaw, law)
-        return worst_command_error(plans[i]) <= command_target
+    def uniform(i: int) -> FixedPlan:
+        if i not in plans:
+            plans[i] = lowered({t: i for t in sums})
+        return plans[i]
 
-    lo, hi = 0, len(COMMAND_PRECISION_BITS) - 1      # bisection: the cheapest class that fits
-    if not fits(hi):
-        return plans[hi]
+    lo, hi = 0, top
+    if worst_command_error(uniform(hi)) > command_target:
+        return uniform(hi)
     while lo < hi:
         mid = (lo + hi) // 2
-        if fits(mid):
+        if worst_command_error(uniform(mid)) <= command_target:
             hi = mid
         else:
             lo = mid + 1
-    return plans[hi] if hi in plans else plans[len(COMMAND_PRECISION_BITS) - 1]
+    classes = {t: hi for t in sums}
+    plan = uniform(hi)
+    cost = product_cost(plan)
+    while True:
+        best = None
+        for t in sums:
+            if classes[t] == 0:
+                continue
+            trial = {**classes, t: classes[t] - 1}
+            p = lowered(trial)
+            c = product_cost(p)
+            if c < cost and worst_command_error(p) <= command_target and (best is None or c < best[0]):
+                best = (c, trial, p)
+        if best is None:
+            return plan
+        cost, classes, plan = best
 
 
 COMMAND_MARGIN = 1e-3     # of the command range: how far past a limit a limited operand keeps the command
@@ -374,15 +433,20 @@ def limit_command_operand(qlaw: DiscreteLaw, ranges: dict) -> DiscreteLaw:
     return dataclasses.replace(qlaw, steps=tuple(steps))
 
 
-def _lower(qlaw: DiscreteLaw, input_ranges: dict, state_ranges: dict, state_frac: dict, command_bits: int,
-           check: bool = True) -> "Lowering":
+def _lower(qlaw: DiscreteLaw, input_ranges: dict, state_ranges: dict, state_frac: dict,
+           command_bits: int | dict[str, int], check: bool = True) -> "Lowering":
+    """Lower the law; ``command_bits``: the precision class (bits) of the command path's sums, one
+    for all or one per sum (a sum not named gets the most precise class)."""
     names = set(input_ranges) | set(state_ranges)
     lowering = Lowering(input_ranges, state_ranges, state_frac)
     lowering.strict = check
-    lowering.precision = command_bits
+    per_sum = command_bits if isinstance(command_bits, dict) else {}
+    default = command_bits if isinstance(command_bits, int) else COMMAND_PRECISION_BITS[-1]
+    past_command = False
     for st in qlaw.steps:
         if st.target.name == qlaw.output.name:     # past the command: the anti-windup decision
-            lowering.precision = STATE_PRECISION_BITS
+            past_command = True
+        lowering.precision = STATE_PRECISION_BITS if past_command else per_sum.get(st.target.name, default)
         lowering.lower(st.target.name, _strip_entry_limits(st.expr, names), st.equation, st.comment, False)
     lowering.precision = STATE_PRECISION_BITS
     for st in qlaw.updates:
@@ -554,8 +618,10 @@ class Lowering:
         fq = min(frac_for(iv.mag), (32 - raw_bits + fx) // 2)
         k = 2 * fq - fx
         amax = xmax << k if k >= 0 else (xmax + (1 << (-k - 1))) >> -k
-        self.add_value(target, iv, fq, (0, isqrt_round(amax)))
-        self.ops.append(Op(target, "sqrt_abs", eq, comment, args=(xn,), sqrt_shift=k))
+        extra = max(0, min(SQRT_EXTRA_BITS, isqrt.MAX_EXTRA_BITS, frac_for(iv.mag) - fq))
+        hi = math.ceil(math.sqrt(amax) * 2.0 ** extra + float(isqrt.output_error(math.sqrt(amax), extra)))
+        self.add_value(target, iv, fq + extra, (0, hi))
+        self.ops.append(Op(target, "sqrt_abs", eq, comment, args=(xn,), sqrt_shift=k, sqrt_extra=extra))
 
     def _lin(self, target: str, expr: sp.Expr, eq: str, comment: str, is_update: bool) -> None:
         raw_terms = []
@@ -659,7 +725,7 @@ def _product_forms(g: float, xlo: int, xhi: int):
     (form, pre, constants, offset, lowest and highest deficit g (x - offset) - product)."""
     out: list[tuple[str, int, tuple[int, ...], int, float, Any]] = []
     for a in range(0, (xhi - xlo).bit_length() + 2):
-        off = _aligned(xlo, a)
+        off = xlo   # one offset per operand: its offset value is formed once for every product
         X = xhi - off
         if X >= 2 ** 32:
             continue
@@ -669,7 +735,7 @@ def _product_forms(g: float, xlo: int, xhi: int):
             d = -(K - g * 2.0 ** a) * xr
             out.append(("shift" if K & (K - 1) == 0 else "mul1", a, (K,), off, min(0.0, d),
                         max(0.0, d) + g * (2 ** a - 1)))
-        for j in range(8, 17):              # xr * Gl < 2^32 with Gl < 2^j
+        for j in range(16, 7, -1):          # the finest j with xr * Gl < 2^32 (Gl < 2^j)
             if xr * ((1 << j) - 1) >= 2 ** 32:
                 continue
             G = round(g * 2.0 ** (a + j))
@@ -696,7 +762,7 @@ def _product_forms(g: float, xlo: int, xhi: int):
 def _choose_product(coef: float, x: str, gamma: float, xlo: int, xhi: int, tol: float) -> Term:
     """The cheapest product form within ``tol`` accumulator units (the most precise where none is)."""
     g = abs(gamma)
-    cands = [(FORM_COST[f], (hi - lo) / 2.0, f, a, k, off, lo, hi)
+    cands = [(FORM_COST[f] + LITERAL_COST * sum(1 for c in k[:2] if c > 255), (hi - lo) / 2.0, f, a, k, off, lo, hi)
              for f, a, k, off, lo, hi in _product_forms(g, xlo, xhi)]
     ok = [c for c in cands if c[1] <= tol]
     best = min(ok, key=lambda c: (c[0], c[1])) if ok else min(cands, key=lambda c: (c[1], c[0]))
@@ -747,11 +813,6 @@ M32 = 2 ** 32 - 1
 def rshift_round(x: int, n: int) -> int:
     """(x + 2^(n-1)) >> n with an arithmetic shift: round to nearest, halves up."""
     return (x + (1 << (n - 1))) >> n if n > 0 else x
-
-
-def isqrt_round(n: int) -> int:
-    r = math.isqrt(n)
-    return r + 1 if n - r * r > r else r
 
 
 def product(t: Term, x: int) -> int:
@@ -828,7 +889,7 @@ def _run_ops(plan: FixedPlan, ops, env: dict) -> int:
             a = abs(env[op.args[0]])
             k = op.sqrt_shift
             a = a << k if k >= 0 else (a + (1 << (-k - 1))) >> -k
-            v = isqrt_round(a)
+            v = isqrt.isqrt_newton(a, op.sqrt_extra)
         else:
             raise AssertionError(op.kind)
         lo, hi = plan.raw_ranges[op.target]
@@ -840,7 +901,8 @@ def _run_ops(plan: FixedPlan, ops, env: dict) -> int:
 
 # ----------------------------------------------------------------------------- feasibility
 def worst_command_error(plan: FixedPlan, n: int = 2000, seed: int = 0) -> float:
-    """Largest per-step error bound of the command over the proved region, away from sgn switches.
+    """Largest per-step error bound of the command before saturation over the proved region, away from
+    sgn switches (saturation only removes error).
 
     Sampled deterministically: every corner of the inputs' and states' ranges plus ``n``
     uniform points.
@@ -856,7 +918,15 @@ def worst_command_error(plan: FixedPlan, n: int = 2000, seed: int = 0) -> float:
     for op in plan.ops:
         if op.kind in ("sign", "gate"):
             flips |= np.asarray(env[op.target][1]) * np.ones(len(unit)) >= 1.0
-    err = np.asarray(env[plan.output][1]) * np.ones(len(unit))
+    # the unsaturated command's error (plus the limits' rounding): saturation makes a sample exact,
+    # and a region where the command mostly saturates must not hide the error where it does not
+    out = next(op for op in plan.ops if op.target == plan.output)
+    if out.kind == "clamp":
+        f = plan.frac[out.args[0]]
+        limit_err = max(abs(out.args[1] * 2.0 ** -f - out.limits[0]), abs(out.args[2] * 2.0 ** -f - out.limits[1]))
+        err = np.asarray(env[out.args[0]][1]) * np.ones(len(unit)) + limit_err
+    else:
+        err = np.asarray(env[plan.output][1]) * np.ones(len(unit))
     return float(err[~flips].max()) if (~flips).any() else float("inf")
 
 
@@ -922,7 +992,13 @@ def _op_bound(plan: FixedPlan, op: Op, env: dict):
         lo_t, hi_t = op.limits
         val = np.where(xv > lo_t, np.where(xv < hi_t, xv, hi_t), lo_t)
         rounding = 0.5 * 2.0 ** -ft if op.out_shift < 0 else 0.0
-        return val, xe + max(abs(lo * 2.0 ** -f - lo_t), abs(hi * 2.0 ** -f - hi_t)) + rounding
+        lo_e, hi_e = abs(lo * 2.0 ** -f - lo_t), abs(hi * 2.0 ** -f - hi_t)
+        err = xe + max(lo_e, hi_e) + rounding
+        # past a limit by more than x's error (and the limit's rounding) both sides give that limit
+        err = np.where(xv - xe > hi_t + hi_e, hi_e + rounding, np.where(xv + xe < lo_t - lo_e, lo_e + rounding, err))
+        # inside both sides' limits by more than x's error, neither side limits
+        err = np.where((xv - xe > lo_t + lo_e) & (xv + xe < hi_t - hi_e), xe + rounding, err)
+        return val, err
     if op.kind == "gate":
         dv, ueq, usat, sense = op.args
         (dvv, dve), (uv, ue), (usv, _) = env[dv], env[ueq], env[usat]
@@ -943,16 +1019,35 @@ def _op_bound(plan: FixedPlan, op: Op, env: dict):
     if op.kind == "sqrt_abs":
         xv, xe = env[op.args[0]]
         a = np.abs(xv)
-        fq = plan.frac[op.target]
+        fq = plan.frac[op.target] - op.sqrt_extra     # the argument's scale: a = |x| 2^(2 fq)
         ae = xe + (0.5 * 2.0 ** -(2 * fq) if op.sqrt_shift < 0 else 0.0)
         ra = np.sqrt(a)
+        # |sqrt(a') - sqrt(a)| = |a' - a| / (sqrt(a') + sqrt(a)), and a' >= a - ae
+        den = ra + np.sqrt(np.maximum(a - ae, 0.0))
         with np.errstate(divide="ignore", invalid="ignore"):
-            lin = np.where(ra > 0.0, ae / ra, np.inf)
-        return ra, np.minimum(lin, np.sqrt(ae)) + 0.5 * 2.0 ** -fq
+            lin = np.where(den > 0.0, ae / den, np.inf)
+        # the routine's own error on the argument it sees (|x| + its error, as a raw root)
+        own = isqrt.output_error(np.sqrt(a + ae) * 2.0 ** fq, op.sqrt_extra) * 2.0 ** -plan.frac[op.target]
+        return ra, np.minimum(lin, np.sqrt(ae)) + own
     raise AssertionError(op.kind)
 
 
 # ----------------------------------------------------------------------------- the format
+def _sqrt_context(plan: FixedPlan) -> dict | None:
+    """The square root routine's tables and constants (``isqrt``), for the template; one routine
+    per controller, so every root of the law has the same extra fraction bits."""
+    extras = {op.sqrt_extra for op in plan.ops + plan.init_ops if op.kind == "sqrt_abs"}
+    if not extras:
+        return None
+    if len(extras) > 1:
+        raise AssertionError("one square root routine per controller: the roots differ in their extra bits")
+    f = extras.pop()
+    return {"root": isqrt.ROOT, "inv": isqrt.INV, "entries": isqrt.ENTRIES, "first": isqrt.FIRST,
+            "segment_bits": isqrt.SEGMENT_BITS, "r_offset": 1 << 26, "r_cut": isqrt.R_CUT, "g": isqrt.G,
+            "d_shift": isqrt.D_SHIFT, "d_offset_shift": isqrt.G - 5, "c_shift": 15 + isqrt.G,
+            "extra": f, "base_shift": isqrt.G - f, "error": f"{isqrt.ERROR:.3f}"}
+
+
 class FixedFormat(NumberFormat):
     """Q-format int32 C: the law lowered to a ``FixedPlan``, values passed as raw integers."""
 
@@ -1022,7 +1117,7 @@ class FixedFormat(NumberFormat):
             "u_min_raw": int_literal(u_clamp.args[1]), "u_max_raw": int_literal(u_clamp.args[2]),
             "states": states, "inputs": inputs,
             "unused_inputs": [f"{n}_raw" for n in plan.inputs if n not in used],
-            "ops": [block(op) for op in plan.ops], "output": plan.output, "sqrt_iterations": SQRT_ITERATIONS,
+            "ops": [block(op) for op in plan.ops], "output": plan.output, "sqrt": _sqrt_context(plan),
             "uses_sqrt": "sqrt" in helpers, "uses_out": "out" in helpers, "uses_mul_sign": "mul_sign" in helpers,
             "uses_sgn": "sgn" in helpers,
             "init_ops": [block(op) for op in plan.init_ops], "init_inputs": init_inputs,

@@ -4,7 +4,7 @@
  *
  * generator:     esostc 0.1.0
  * config hash:   sha256:fa9a127b07c176ff341118ee72cb2be4e0a6677224e01d1a022355e92f5c1c64
- * content hash:  sha256:a6ba002569d689f4293036e92a4d850555766f63dd51f69b71186145f7daeb29
+ * content hash:  sha256:998bfec13497b3b5c2b6bbf8d97b07299b22828f3f36a1ffa521f2cdc12ef003
  * number format: fixed
  * method:        observer zoh at T = 0.001 s, spectral radius 0.992844 (limit 0.999000); STC integral forward Euler; Q-format int32, 32-bit partial products
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -59,25 +59,63 @@ static int32_t esostc_q_sgn(int32_t x)
     return (int32_t)pos - (int32_t)neg;
 }
 
-/* round(sqrt(n)): bit-by-bit, 16 iterations, exact floor then rounded to nearest
- * (error at most half an LSB of the result). */
+/* Tables of esostc_q_sqrt, one entry per segment [(i + 16) 2^26, (i + 17) 2^26) of [2^30, 2^32):
+ * the root of the segment's midpoint rounded to an integer y0 in [2^15, 2^16), and round(2^30 / y0). */
+static const uint16_t esostc_q_sqrt_root[48] = {
+    33276U, 34270U, 35235U, 36175U, 37091U, 37985U, 38858U, 39712U, 40548U, 41368U,
+    42171U, 42959U, 43733U, 44494U, 45242U, 45977U, 46702U, 47415U, 48117U, 48809U,
+    49492U, 50166U, 50830U, 51486U, 52134U, 52773U, 53405U, 54030U, 54647U, 55258U,
+    55862U, 56459U, 57051U, 57636U, 58215U, 58789U, 59357U, 59919U, 60477U, 61029U,
+    61576U, 62119U, 62657U, 63190U, 63719U, 64243U, 64763U, 65279U
+};
+static const uint16_t esostc_q_sqrt_inv[48] = {
+    32268U, 31332U, 30474U, 29682U, 28949U, 28268U, 27632U, 27038U, 26481U, 25956U,
+    25462U, 24995U, 24552U, 24132U, 23733U, 23354U, 22991U, 22646U, 22315U, 21999U,
+    21695U, 21404U, 21124U, 20855U, 20596U, 20346U, 20106U, 19873U, 19649U, 19431U,
+    19221U, 19018U, 18821U, 18630U, 18444U, 18264U, 18090U, 17920U, 17755U, 17594U,
+    17438U, 17285U, 17137U, 16992U, 16851U, 16714U, 16580U, 16449U
+};
+
+/* sqrt(n) * 2^3, rounded, without a loop (0 for n = 0): a = n 4^k normalised into [2^30, 2^32),
+ * a table root y0 of a's segment, one Newton step with its second-order term,
+ * sqrt(a) = y0 + d - d^2 / (2 y0) with d = (a - y0^2) / (2 y0), within 0.110 of sqrt(a) before
+ * the final rounded shift by 3 + k. */
 static int32_t esostc_q_sqrt(uint32_t n)
 {
-    uint32_t rem = n;
+    uint32_t a = n;
+    uint32_t k = 0U;
     uint32_t root = 0U;
-    uint32_t bit = 1073741824U;
-    uint32_t i = 0U;
-    for (i = 0U; i < 16U; ++i) {
-        if (rem >= (root + bit)) {
-            rem -= root + bit;
-            root = (root >> 1U) + bit;
-        } else {
-            root >>= 1U;
+    if (a > 0U) {
+        if (a < 65536U) {
+            a <<= 16U;
+            k += 8U;
         }
-        bit >>= 2U;
-    }
-    if (rem > root) {
-        root += 1U;
+        if (a < 16777216U) {
+            a <<= 8U;
+            k += 4U;
+        }
+        if (a < 268435456U) {
+            a <<= 4U;
+            k += 2U;
+        }
+        if (a < 1073741824U) {
+            a <<= 2U;
+            k += 1U;
+        }
+        {
+            /* a in [2^30, 2^32): its segment i in [0, 47] */
+            const uint32_t i = (a >> 26U) - 16U;
+            const uint32_t y0 = (uint32_t)esostc_q_sqrt_root[i];
+            const uint32_t inv = (uint32_t)esostc_q_sqrt_inv[i];
+            /* r = a - y0^2 in (-2^26, 2^26), offset and cut: t = (r + 2^26) >> 10 < 2^17, t * inv < 2^32 */
+            const uint32_t t = ((a - (y0 * y0)) + 67108864U) >> 10U;
+            /* d = r / (2 y0) with 6 fraction bits, |d| < 2^15.1 (modulo 2^32: a negative d wraps) */
+            const uint32_t d = ((t * inv) >> 15U) - (inv << 1U);
+            /* d^2 / (2 y0): d * d < 2^31 equals d^2 modulo 2^32 whatever d's sign */
+            const uint32_t c = (((d * d) >> 16U) * inv) >> 21U;
+            const uint32_t s = 3U + k;
+            root = (((((y0 << 6U) + d) - c) + (1U << (s - 1U))) >> s);
+        }
     }
     return (int32_t)root;
 }
@@ -127,31 +165,31 @@ int32_t esostc_step(esostc_state_t *st, int32_t y_raw, int32_t r_raw, int32_t r_
     /* eq. (19): position error; Q0.31, proved range [-0.25, 0.2], raw [-536870912, 429496730]; sum in, products y: shift, r: shift */
     const int32_t ey = esostc_q_out(1717986920U + (((uint32_t)y + 214748365U) * 2U) - ((uint32_t)r * 2U), 2U, -536870912);
     /* eq. (19): sliding variable; Q7.24, proved range [-44.1187, 35.4509], raw [-740188398, 594768030]; sum in Q6.25, products e2: shift, ey: mul3 */
-    const int32_t s = esostc_q_out(6U + (((uint32_t)e2 + 691131536U) >> 5U) + ((((((uint32_t)ey + 536870912U) >> 16U) * 44518U) * 4U) + (((((uint32_t)ey + 536870912U) & 65535U) * 44518U) >> 14U) + (((((uint32_t)ey + 536870912U) >> 16U) * 26214U) >> 14U)), 1U, -740188398);
+    const int32_t s = esostc_q_out(6U + (((uint32_t)e2 + 691131520U) >> 5U) + ((((((uint32_t)ey + 536870912U) >> 16U) * 44518U) * 4U) + (((((uint32_t)ey + 536870912U) & 65535U) * 44518U) >> 14U) + (((((uint32_t)ey + 536870912U) >> 16U) * 26214U) >> 14U)), 1U, -740188398);
     /* eq. (23): sgn(s), with sgn(0) = 0; Q31.0, proved range [-1, 1], raw [-1, 1] */
     const int32_t sg = esostc_q_sgn(s);
-    /* eq. (23): |s|^(1/2) sgn(s); Q18.13, proved range [0, 6.64219], raw [0, 54413] */
+    /* eq. (23): |s|^(1/2) sgn(s); Q15.16, proved range [0, 6.64219], raw [0, 435304] */
     const int32_t ssq_t1 = esostc_q_sqrt((esostc_q_abs(s) << 2U));
-    /* eq. (23): |s|^(1/2) sgn(s); Q18.13, proved range [-6.64219, 6.64219], raw [-54413, 54413] */
+    /* eq. (23): |s|^(1/2) sgn(s); Q15.16, proved range [-6.64219, 6.64219], raw [-435304, 435304] */
     const int32_t ssq = esostc_q_mul_sign(sg, ssq_t1);
     /* eq. (23): feed-forward minus integral and disturbance estimate (over g0, in bar); Q5.26, proved range [-6.29822, 12.3522], raw [-422666078, 828942604]; sum in Q4.27, products d_bar: shift, v_bar: shift, r_ddot: mul2 */
-    const int32_t w_bar = esostc_q_out(2476480716U - (((uint32_t)d_bar + 402653184U) * 4U) - (((uint32_t)v_bar + 542466296U) >> 4U) + (((((uint32_t)r_ddot + 671088896U) >> 9U) * 10U) + (((((uint32_t)r_ddot + 671088896U) >> 9U) * 51U) >> 8U)), 1U, -422666078);
+    const int32_t w_bar = esostc_q_out(2476480716U - (((uint32_t)d_bar + 402653184U) * 4U) - (((uint32_t)v_bar + 542466288U) >> 4U) + (((((uint32_t)r_ddot + 671088640U) >> 8U) * 5U) + (((((uint32_t)r_ddot + 671088640U) >> 8U) * 51U) >> 9U)), 1U, -422666078);
     /* eq. (23): unsaturated command (e limited to [-0.0100354, 0.0100403], where the command saturates either way); Q1.30, proved range [-0.0100354, 0.0100403], raw [-10775439, 10780642] */
     const int32_t u_eq_t2 = esostc_q_clamp(e, -10775439, 10780642);
-    /* eq. (23): unsaturated command (e limited to [-0.0100354, 0.0100403], where the command saturates either way); Q6.25, proved range [-21.988, 27.988], raw [-737793454, 939120064]; sum in Q5.26, products w_bar: shift, ssq: mul2, e2: mul3, u_eq_t2: mul3 */
-    const int32_t u_eq = esostc_q_out(2102218236U + ((uint32_t)w_bar + 422666078U) - ((((uint32_t)ssq + 54413U) * 650U) + ((((uint32_t)ssq + 54413U) * 77U) >> 8U)) - (((((uint32_t)e2 + 691131520U) >> 16U) * 7094U) + (((((uint32_t)e2 + 691131520U) & 65535U) * 7094U) >> 16U) + (((((uint32_t)e2 + 691131520U) >> 16U) * 37076U) >> 16U)) - ((((((uint32_t)u_eq_t2 + 10775439U) >> 16U) * 44621U) * 128U) + (((((uint32_t)u_eq_t2 + 10775439U) & 65535U) * 44621U) >> 9U) + (((((uint32_t)u_eq_t2 + 10775439U) >> 16U) * 33682U) >> 9U)), 1U, -737793454);
+    /* eq. (23): unsaturated command (e limited to [-0.0100354, 0.0100403], where the command saturates either way); Q6.25, proved range [-21.988, 27.988], raw [-737793519, 939120129]; sum in Q5.26, products w_bar: shift, ssq: mul2, e2: mul2, u_eq_t2: mul3 */
+    const int32_t u_eq = esostc_q_out(2102218319U + ((uint32_t)w_bar + 422666078U) - ((((uint32_t)ssq + 435304U) * 81U) + ((((uint32_t)ssq + 435304U) * 1178U) >> 12U)) - (((((uint32_t)e2 + 691131520U) >> 10U) * 110U) + (((((uint32_t)e2 + 691131520U) >> 10U) * 1746U) >> 11U)) - ((((((uint32_t)u_eq_t2 + 10775439U) >> 16U) * 44621U) * 128U) + (((((uint32_t)u_eq_t2 + 10775439U) & 65535U) * 44621U) >> 9U) + (((((uint32_t)u_eq_t2 + 10775439U) >> 16U) * 33682U) >> 9U)), 1U, -737793519);
     /* saturation: applied command, limited to [u_min, u_max]; Q6.25, proved range [0, 6], raw [0, 201326592] */
     const int32_t u = esostc_q_clamp(u_eq, 0, 201326592);
     /* anti-windup: sgn(s) while integrating, 0 while the integral would deepen saturation; Q31.0, proved range [-1, 1], raw [-1, 1] */
     const int32_t sgi = (((u_eq > u) && (sg < 0)) || ((u_eq < u) && (sg > 0))) ? 0 : sg;
     /* eq. (6)-(8), zoh: observer input: disturbance estimate plus applied command, in bar (u enters the observer exactly where d_hat does); Q5.26, proved range [-12, 12], raw [-805306368, 805306369]; sum in Q4.27, products d_bar: shift, u: shift */
     const int32_t q = esostc_q_out(1U + (((uint32_t)d_bar + 402653184U) * 4U) + ((uint32_t)u * 4U), 1U, -805306368);
-    /* eq. (6)-(8), zoh: observer update of x1_hat (merged input q); Q1.30, proved range [-0.386471, 0.536496], raw [-414969615, 576057928]; sum in, products q: mul3, e: mul3, x2_hat: mul3 */
-    st->x1_hat = x1_hat + esostc_q_out(21U + (((((uint32_t)q + 805306368U) >> 16U) * 801U) + (((((uint32_t)q + 805306368U) & 65535U) * 801U) >> 16U) + (((((uint32_t)q + 805306368U) >> 16U) * 59018U) >> 16U)) + ((((((uint32_t)e + 536870911U) >> 16U) * 44965U) * 4U) + (((((uint32_t)e + 536870911U) & 65535U) * 44965U) >> 14U) + (((((uint32_t)e + 536870911U) >> 16U) * 13981U) >> 14U)) + ((((((uint32_t)x2_hat + 1205161U) >> 16U) * 61971U) * 2U) + (((((uint32_t)x2_hat + 1205161U) & 65535U) * 61971U) >> 15U) + (((((uint32_t)x2_hat + 1205161U) >> 16U) * 18263U) >> 15U)), 4U, -92847068);
-    /* eq. (6)-(8), zoh: observer update of x2_hat (merged input q); Q8.23, proved range [-66.2118, 66.2373], raw [-555424904, 555638384]; sum in Q7.24, products e: mul3, q: mul3, x2_hat: mul3 */
-    st->x2_hat = x2_hat + esostc_q_out(352642U + ((((((uint32_t)e + 536870911U) >> 16U) * 33218U) * 4U) + (((((uint32_t)e + 536870911U) & 65535U) * 33218U) >> 14U) + (((((uint32_t)e + 536870911U) >> 16U) * 6963U) >> 14U)) + (((((uint32_t)q + 805306368U) >> 16U) * 1607U) + (((((uint32_t)q + 805306368U) & 65535U) * 1607U) >> 16U) + (((((uint32_t)q + 805306368U) >> 16U) * 54184U) >> 16U)) - (((((uint32_t)x2_hat + 1205161U) >> 16U) * 8756U) + (((((uint32_t)x2_hat + 1205161U) & 65535U) * 8756U) >> 16U) + (((((uint32_t)x2_hat + 1205161U) >> 16U) * 61390U) >> 16U)), 1U, -554219743);
-    /* eq. (6)-(8), zoh: observer update of d_bar (merged input q); Q6.25, proved range [-16.6016, 10.6014], raw [-557056132, 355725201]; sum in Q3.28, products e: mul3, x2_hat: mul2, q: mul3 */
-    st->d_bar = d_bar + esostc_q_out(1437209U + ((((((uint32_t)e + 536870911U) >> 16U) * 37673U) * 4U) + (((((uint32_t)e + 536870911U) & 65535U) * 37673U) >> 14U) + (((((uint32_t)e + 536870911U) >> 16U) * 37518U) >> 14U)) - (((((uint32_t)x2_hat + 1205168U) >> 5U) * 4U) + (((((uint32_t)x2_hat + 1205168U) >> 5U) * 219U) >> 8U)) - (((((uint32_t)q + 805306368U) >> 16U) * 42U) + (((((uint32_t)q + 805306368U) & 65535U) * 42U) >> 16U) + (((((uint32_t)q + 805306368U) >> 16U) * 12169U) >> 16U)), 3U, -154402948);
+    /* eq. (6)-(8), zoh: observer update of x1_hat (merged input q); Q1.30, proved range [-0.386471, 0.536496], raw [-414969868, 576058181]; sum in, products q: mul1, e: mul2, x2_hat: mul1 */
+    st->x1_hat = x1_hat + esostc_q_out(2778U + ((((uint32_t)q + 805306368U) >> 15U) * 401U) + (((((uint32_t)e + 536870911U) >> 7U) * 351U) + (((((uint32_t)e + 536870911U) >> 7U) * 149U) >> 9U)) + ((((uint32_t)x2_hat + 1205161U) >> 6U) * 121U), 4U, -92847321);
+    /* eq. (6)-(8), zoh: observer update of x2_hat (merged input q); Q8.23, proved range [-66.2118, 66.2373], raw [-555426819, 555640299]; sum in Q7.24, products e: mul2, q: mul1, x2_hat: mul1 */
+    st->x2_hat = x2_hat + esostc_q_out(355356U + (((((uint32_t)e + 536870911U) >> 9U) * 1038U) + (((((uint32_t)e + 536870911U) >> 9U) * 135U) >> 11U)) + ((((uint32_t)q + 805306368U) >> 13U) * 201U) - ((((uint32_t)x2_hat + 1205161U) >> 10U) * 137U), 1U, -554221658);
+    /* eq. (6)-(8), zoh: observer update of d_bar (merged input q); Q6.25, proved range [-16.6016, 10.6014], raw [-557056657, 355725727]; sum in Q3.28, products e: mul2, x2_hat: mul1, q: mul1 */
+    st->d_bar = d_bar + esostc_q_out(1444283U + (((((uint32_t)e + 536870911U) >> 7U) * 294U) + (((((uint32_t)e + 536870911U) >> 7U) * 166U) >> 9U)) - ((((uint32_t)x2_hat + 1205161U) >> 10U) * 155U) - ((((uint32_t)q + 805306368U) >> 18U) * 169U), 3U, -154403473);
     /* eq. (23), forward Euler: STC integral; Q0.31, proved range [-0.254534, 0.200542], raw [-546607252, 430660324]; sum in, products sgi: mul1 */
     st->v_bar = v_bar + esostc_q_out(8U + (((uint32_t)sgi + 1U) * 2120173816U), 9U, -4140964);
 

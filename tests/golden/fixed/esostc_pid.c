@@ -4,7 +4,7 @@
  *
  * generator:     esostc 0.1.0
  * config hash:   sha256:4e6a6ea6ba437a8d3737dd56360ebda44b06ef831511adafc173cb5b6cd66a3f
- * content hash:  sha256:e6b3ec4579a01f2805858314a47f714dea663a8649135032f86ba5a8a0ab62ef
+ * content hash:  sha256:40d2d6ec14e35c90fc0c0654367f88164348d5b17a787a7dfccc242be8f2a30d
  * number format: fixed
  * method:        filtered difference, forward Euler at T = 0.001 s; Q-format int32, 32-bit partial products
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -73,20 +73,20 @@ int32_t esostc_pid_step(esostc_pid_state_t *st, int32_t y_raw, int32_t r_raw, in
     const int32_t e_i = esostc_pid_q_out(2147483652U + ((uint32_t)r * 2U) - (((uint32_t)y + 214748365U) * 2U), 2U, -429496730);
     /* PID: position difference over one period; Q1.30, proved range [-0.5, 0.5], raw [-536870912, 536870913]; sum in Q0.31, products y: shift, y_prev: shift */
     const int32_t dy = esostc_pid_q_out(1610612737U + (((uint32_t)y + 214748365U) >> 1U) - ((uint32_t)y_prev + 644245094U), 1U, -536870912);
-    /* PID: velocity by filtered difference; Q8.23, proved range [-90.6971, 90.7], raw [-760822540, 760846404]; sum in Q7.24, products dy: mul3, v_f: mul2 */
-    const int32_t vn = esostc_pid_q_out(39U + ((((((uint32_t)dy + 536870912U) >> 16U) * 46404U) * 4U) + (((((uint32_t)dy + 536870912U) & 65535U) * 46404U) >> 14U) + (((((uint32_t)dy + 536870912U) >> 16U) * 60766U) >> 14U)) + (((((uint32_t)v_f + 640264U) >> 4U) * 26U) + (((((uint32_t)v_f + 640264U) >> 4U) * 51U) >> 8U)), 1U, -760822540);
-    /* PID: derivative of the error (reference rate minus filtered y'); Q8.23, proved range [-91.2, 91.1971], raw [-765040708, 765016845]; sum in Q7.24, products r_dot: shift, vn: shift */
-    const int32_t ed = esostc_pid_q_out(3043337889U + (((uint32_t)r_dot + 536870944U) >> 6U) - (((uint32_t)vn + 760822540U) * 2U), 1U, -765040708);
-    /* PID: unsaturated command; Q9.22, proved range [-228.4, 244.394], raw [-957978699, 1025063700]; sum in Q8.23, products i_pid: shift, ed: shift, e_i: mul1 */
-    const int32_t u_eq = esostc_pid_q_out(10U + (((uint32_t)i_pid + 402653188U) >> 3U) + (((uint32_t)ed + 765040708U) * 2U) + ((((uint32_t)e_i + 429496752U) >> 5U) * 25U), 1U, -957978699);
+    /* PID: velocity by filtered difference; Q8.23, proved range [-90.6971, 90.7], raw [-760822535, 760846399]; sum in Q7.24, products dy: mul3, v_f: mul2 */
+    const int32_t vn = esostc_pid_q_out(24U + ((((((uint32_t)dy + 536870912U) >> 16U) * 46404U) * 4U) + (((((uint32_t)dy + 536870912U) & 65535U) * 46404U) >> 14U) + (((((uint32_t)dy + 536870912U) >> 16U) * 60766U) >> 14U)) + (((((uint32_t)v_f + 640258U) >> 3U) * 13U) + (((((uint32_t)v_f + 640258U) >> 3U) * 1633U) >> 14U)), 1U, -760822535);
+    /* PID: derivative of the error (reference rate minus filtered y'); Q8.23, proved range [-91.2, 91.1971], raw [-765040704, 765016840]; sum in Q7.24, products r_dot: shift, vn: shift */
+    const int32_t ed = esostc_pid_q_out(3043337871U + (((uint32_t)r_dot + 536870912U) >> 6U) - (((uint32_t)vn + 760822535U) * 2U), 1U, -765040704);
+    /* PID: unsaturated command; Q9.22, proved range [-228.4, 244.394], raw [-957978699, 1025063699]; sum in Q8.23, products i_pid: shift, ed: shift, e_i: mul1 */
+    const int32_t u_eq = esostc_pid_q_out(43U + (((uint32_t)i_pid + 402653184U) >> 3U) + (((uint32_t)ed + 765040704U) * 2U) + ((((uint32_t)e_i + 429496730U) >> 5U) * 25U), 1U, -957978699);
     /* saturation: applied command, limited to [u_min, u_max]; Q9.22, proved range [0, 6], raw [0, 25165824] */
     const int32_t u = esostc_pid_q_clamp(u_eq, 0, 25165824);
     /* anti-windup: error while integrating, 0 while the integral would deepen saturation; Q0.31, proved range [-0.2, 0.25], raw [-429496730, 536870912] */
     const int32_t e_g = (((u_eq > u) && (e_i > 0)) || ((u_eq < u) && (e_i < 0))) ? 0 : e_i;
     /* PID: position for the next difference; Q0.31, proved range [-0.05, 0.2], raw [-107374183, 429496730]; sum in, products y: shift */
     st->y_prev = esostc_pid_q_out(4U + (((uint32_t)y + 214748365U) * 2U), 2U, -107374183);
-    /* PID: filtered velocity; Q8.23, proved range [-90.6971, 90.7], raw [-760822540, 760846405]; sum in Q7.24, products vn: shift */
-    st->v_f = esostc_pid_q_out(1U + (((uint32_t)vn + 760822540U) * 2U), 1U, -760822540);
+    /* PID: filtered velocity; Q8.23, proved range [-90.6971, 90.7], raw [-760822535, 760846400]; sum in Q7.24, products vn: shift */
+    st->v_f = esostc_pid_q_out(1U + (((uint32_t)vn + 760822535U) * 2U), 1U, -760822535);
     /* PID, forward Euler: integral term; Q5.26, proved range [-6.8, 13], raw [-456340275, 872415232]; sum in Q0.31, products e_g: shift */
     st->i_pid = i_pid + esostc_pid_q_out(8U + (((uint32_t)e_g + 429496730U) * 4U), 5U, -53687091);
 

@@ -4,7 +4,7 @@
  *
  * generator:     esostc 0.1.0
  * config hash:   sha256:e0add47287acfb960ff6fbb11907308a4ffa6320c240e104c785d471ddb805ed
- * content hash:  sha256:149de5b918cfca4b630d67c4d27824a44145666c9f77b057ccd45a3ae4f55771
+ * content hash:  sha256:7ea62796cb3df6e9737c45ab2b9a2716096dc5448c4017a40e73f57b04dada77
  * number format: fixed
  * method:        filtered difference, forward Euler at T = 0.001 s; Q-format int32, 32-bit partial products
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -59,25 +59,63 @@ static int32_t esostc_stc_q_sgn(int32_t x)
     return (int32_t)pos - (int32_t)neg;
 }
 
-/* round(sqrt(n)): bit-by-bit, 16 iterations, exact floor then rounded to nearest
- * (error at most half an LSB of the result). */
+/* Tables of esostc_stc_q_sqrt, one entry per segment [(i + 16) 2^26, (i + 17) 2^26) of [2^30, 2^32):
+ * the root of the segment's midpoint rounded to an integer y0 in [2^15, 2^16), and round(2^30 / y0). */
+static const uint16_t esostc_stc_q_sqrt_root[48] = {
+    33276U, 34270U, 35235U, 36175U, 37091U, 37985U, 38858U, 39712U, 40548U, 41368U,
+    42171U, 42959U, 43733U, 44494U, 45242U, 45977U, 46702U, 47415U, 48117U, 48809U,
+    49492U, 50166U, 50830U, 51486U, 52134U, 52773U, 53405U, 54030U, 54647U, 55258U,
+    55862U, 56459U, 57051U, 57636U, 58215U, 58789U, 59357U, 59919U, 60477U, 61029U,
+    61576U, 62119U, 62657U, 63190U, 63719U, 64243U, 64763U, 65279U
+};
+static const uint16_t esostc_stc_q_sqrt_inv[48] = {
+    32268U, 31332U, 30474U, 29682U, 28949U, 28268U, 27632U, 27038U, 26481U, 25956U,
+    25462U, 24995U, 24552U, 24132U, 23733U, 23354U, 22991U, 22646U, 22315U, 21999U,
+    21695U, 21404U, 21124U, 20855U, 20596U, 20346U, 20106U, 19873U, 19649U, 19431U,
+    19221U, 19018U, 18821U, 18630U, 18444U, 18264U, 18090U, 17920U, 17755U, 17594U,
+    17438U, 17285U, 17137U, 16992U, 16851U, 16714U, 16580U, 16449U
+};
+
+/* sqrt(n) * 2^3, rounded, without a loop (0 for n = 0): a = n 4^k normalised into [2^30, 2^32),
+ * a table root y0 of a's segment, one Newton step with its second-order term,
+ * sqrt(a) = y0 + d - d^2 / (2 y0) with d = (a - y0^2) / (2 y0), within 0.110 of sqrt(a) before
+ * the final rounded shift by 3 + k. */
 static int32_t esostc_stc_q_sqrt(uint32_t n)
 {
-    uint32_t rem = n;
+    uint32_t a = n;
+    uint32_t k = 0U;
     uint32_t root = 0U;
-    uint32_t bit = 1073741824U;
-    uint32_t i = 0U;
-    for (i = 0U; i < 16U; ++i) {
-        if (rem >= (root + bit)) {
-            rem -= root + bit;
-            root = (root >> 1U) + bit;
-        } else {
-            root >>= 1U;
+    if (a > 0U) {
+        if (a < 65536U) {
+            a <<= 16U;
+            k += 8U;
         }
-        bit >>= 2U;
-    }
-    if (rem > root) {
-        root += 1U;
+        if (a < 16777216U) {
+            a <<= 8U;
+            k += 4U;
+        }
+        if (a < 268435456U) {
+            a <<= 4U;
+            k += 2U;
+        }
+        if (a < 1073741824U) {
+            a <<= 2U;
+            k += 1U;
+        }
+        {
+            /* a in [2^30, 2^32): its segment i in [0, 47] */
+            const uint32_t i = (a >> 26U) - 16U;
+            const uint32_t y0 = (uint32_t)esostc_stc_q_sqrt_root[i];
+            const uint32_t inv = (uint32_t)esostc_stc_q_sqrt_inv[i];
+            /* r = a - y0^2 in (-2^26, 2^26), offset and cut: t = (r + 2^26) >> 10 < 2^17, t * inv < 2^32 */
+            const uint32_t t = ((a - (y0 * y0)) + 67108864U) >> 10U;
+            /* d = r / (2 y0) with 6 fraction bits, |d| < 2^15.1 (modulo 2^32: a negative d wraps) */
+            const uint32_t d = ((t * inv) >> 15U) - (inv << 1U);
+            /* d^2 / (2 y0): d * d < 2^31 equals d^2 modulo 2^32 whatever d's sign */
+            const uint32_t c = (((d * d) >> 16U) * inv) >> 21U;
+            const uint32_t s = 3U + k;
+            root = (((((y0 << 6U) + d) - c) + (1U << (s - 1U))) >> s);
+        }
     }
     return (int32_t)root;
 }
@@ -118,34 +156,34 @@ int32_t esostc_stc_step(esostc_stc_state_t *st, int32_t y_raw, int32_t r_raw, in
 
     /* baseline: position difference over one period; Q1.30, proved range [-0.5, 0.5], raw [-536870912, 536870913]; sum in Q0.31, products y: shift, y_prev: shift */
     const int32_t dy = esostc_stc_q_out(1610612737U + (((uint32_t)y + 214748365U) >> 1U) - ((uint32_t)y_prev + 644245094U), 1U, -536870912);
-    /* baseline: velocity by filtered difference; Q9.22, proved range [-196.78, 196.781], raw [-825356881, 825359707]; sum in Q8.23, products dy: mul3, x2_f: mul4 */
-    const int32_t x2n = esostc_stc_q_out(8U + ((((((uint32_t)dy + 536870912U) >> 16U) * 50364U) * 4U) + (((((uint32_t)dy + 536870912U) & 65535U) * 50364U) >> 14U) + (((((uint32_t)dy + 536870912U) >> 16U) * 4952U) >> 14U)) + ((((((uint32_t)x2_f + 316331U) >> 16U) * 39749U) * 2U) + (((((uint32_t)x2_f + 316331U) & 65535U) * 39749U) >> 15U) + (((((uint32_t)x2_f + 316331U) >> 16U) * 38883U) >> 15U) + (((((uint32_t)x2_f + 316331U) & 65535U) * 38883U) >> 31U)), 1U, -825356881);
-    /* eq. (19): velocity error; Q9.22, proved range [-197.28, 197.281], raw [-827454033, 827456860]; sum in Q8.23, products x2n: shift, r_dot: shift */
-    const int32_t e2 = esostc_stc_q_out(8388609U + (((uint32_t)x2n + 825356881U) * 2U) - (((uint32_t)r_dot + 536870976U) >> 7U), 1U, -827454033);
+    /* baseline: velocity by filtered difference; Q9.22, proved range [-196.78, 196.781], raw [-825356882, 825359708]; sum in Q8.23, products dy: mul3, x2_f: mul2 */
+    const int32_t x2n = esostc_stc_q_out(13U + ((((((uint32_t)dy + 536870912U) >> 16U) * 50364U) * 4U) + (((((uint32_t)dy + 536870912U) & 65535U) * 50364U) >> 14U) + (((((uint32_t)dy + 536870912U) >> 16U) * 4952U) >> 14U)) + (((((uint32_t)x2_f + 316331U) >> 2U) * 4U) + (((((uint32_t)x2_f + 316331U) >> 2U) * 13963U) >> 14U)), 1U, -825356882);
+    /* eq. (19): velocity error; Q9.22, proved range [-197.28, 197.281], raw [-827454035, 827456861]; sum in Q8.23, products x2n: shift, r_dot: shift */
+    const int32_t e2 = esostc_stc_q_out(8388611U + (((uint32_t)x2n + 825356882U) * 2U) - (((uint32_t)r_dot + 536870912U) >> 7U), 1U, -827454035);
     /* eq. (19): position error; Q0.31, proved range [-0.25, 0.2], raw [-536870912, 429496730]; sum in, products y: shift, r: shift */
     const int32_t ey = esostc_stc_q_out(1717986920U + (((uint32_t)y + 214748365U) * 2U) - ((uint32_t)r * 2U), 2U, -536870912);
-    /* eq. (19): sliding variable; Q9.22, proved range [-240.755, 232.061], raw [-1009801400, 973334755]; sum in Q8.23, products e2: shift, ey: mul3 */
-    const int32_t s = esostc_stc_q_out(3U + (((uint32_t)e2 + 827454033U) * 2U) + (((((uint32_t)ey + 536870912U) >> 16U) * 44518U) + (((((uint32_t)ey + 536870912U) & 65535U) * 44518U) >> 16U) + (((((uint32_t)ey + 536870912U) >> 16U) * 26214U) >> 16U)), 1U, -1009801400);
+    /* eq. (19): sliding variable; Q9.22, proved range [-240.755, 232.061], raw [-1009801402, 973334756]; sum in Q8.23, products e2: shift, ey: mul3 */
+    const int32_t s = esostc_stc_q_out(3U + (((uint32_t)e2 + 827454035U) * 2U) + (((((uint32_t)ey + 536870912U) >> 16U) * 44518U) + (((((uint32_t)ey + 536870912U) & 65535U) * 44518U) >> 16U) + (((((uint32_t)ey + 536870912U) >> 16U) * 26214U) >> 16U)), 1U, -1009801402);
     /* eq. (23): sgn(s), with sgn(0) = 0; Q31.0, proved range [-1, 1], raw [-1, 1] */
     const int32_t sg = esostc_stc_q_sgn(s);
-    /* eq. (23): |s|^(1/2) sgn(s); Q19.12, proved range [0, 15.5163], raw [0, 63555] */
+    /* eq. (23): |s|^(1/2) sgn(s); Q16.15, proved range [0, 15.5163], raw [0, 508440] */
     const int32_t ssq_t1 = esostc_stc_q_sqrt((esostc_stc_q_abs(s) << 2U));
-    /* eq. (23): |s|^(1/2) sgn(s); Q19.12, proved range [-15.5163, 15.5163], raw [-63555, 63555] */
+    /* eq. (23): |s|^(1/2) sgn(s); Q16.15, proved range [-15.5163, 15.5163], raw [-508440, 508440] */
     const int32_t ssq = esostc_stc_q_mul_sign(sg, ssq_t1);
-    /* eq. (23): feed-forward minus integral; Q12.19, proved range [-612.4, 1214.8], raw [-321073971, 636905062]; sum in Q10.21, products r_ddot: shift, v: shift */
-    const int32_t w = esostc_stc_q_out(3789973094U + (((uint32_t)r_ddot + 671088656U) >> 5U) - (((uint32_t)v + 631662182U) * 4U), 2U, -321073971);
+    /* eq. (23): feed-forward minus integral; Q12.19, proved range [-612.4, 1214.8], raw [-321073971, 636905063]; sum in Q10.21, products r_ddot: shift, v: shift */
+    const int32_t w = esostc_stc_q_out(3789973094U + (((uint32_t)r_ddot + 671088640U) >> 5U) - (((uint32_t)v + 631662182U) * 4U), 2U, -321073971);
     /* eq. (23) without d_hat: unsaturated command (e2 limited to [-7.70021, 7.70021], where the command saturates either way); Q9.22, proved range [-7.70021, 7.70021], raw [-32297039, 32297039] */
     const int32_t u_eq_t2 = esostc_stc_q_clamp(e2, -32297039, 32297039);
-    /* eq. (23) without d_hat: unsaturated command (e2 limited to [-7.70021, 7.70021], where the command saturates either way); Q6.25, proved range [-20.6686, 26.6686], raw [-693524864, 894851456]; sum in Q5.26, products w: mul4, ssq: mul4, u_eq_t2: mul4 */
-    const int32_t u_eq = esostc_stc_q_out(1955424782U + ((((((uint32_t)w + 321073971U) >> 16U) * 41775U) * 2U) + (((((uint32_t)w + 321073971U) & 65535U) * 41775U) >> 15U) + (((((uint32_t)w + 321073971U) >> 16U) * 61358U) >> 15U) + (((((uint32_t)w + 321073971U) & 65535U) * 61358U) >> 31U)) - ((((((uint32_t)ssq + 63555U) >> 16U) * 41619U) * 2048U) + (((((uint32_t)ssq + 63555U) & 65535U) * 41619U) >> 5U) + (((((uint32_t)ssq + 63555U) >> 16U) * 18120U) >> 5U) + (((((uint32_t)ssq + 63555U) & 65535U) * 18120U) >> 21U)) - ((((((uint32_t)u_eq_t2 + 32297039U) >> 16U) * 56756U) * 32U) + (((((uint32_t)u_eq_t2 + 32297039U) & 65535U) * 56756U) >> 11U) + (((((uint32_t)u_eq_t2 + 32297039U) >> 16U) * 34465U) >> 11U) + (((((uint32_t)u_eq_t2 + 32297039U) & 65535U) * 34465U) >> 27U)), 1U, -693524864);
+    /* eq. (23) without d_hat: unsaturated command (e2 limited to [-7.70021, 7.70021], where the command saturates either way); Q6.25, proved range [-20.6686, 26.6686], raw [-693524896, 894851489]; sum in Q5.26, products w: mul3, ssq: mul2, u_eq_t2: mul3 */
+    const int32_t u_eq = esostc_stc_q_out(1955424781U + ((((((uint32_t)w + 321073971U) >> 16U) * 41775U) * 2U) + (((((uint32_t)w + 321073971U) & 65535U) * 41775U) >> 15U) + (((((uint32_t)w + 321073971U) >> 16U) * 61358U) >> 15U)) - ((((uint32_t)ssq + 508440U) * 162U) + ((((uint32_t)ssq + 508440U) * 2356U) >> 12U)) - ((((((uint32_t)u_eq_t2 + 32297039U) >> 16U) * 56756U) * 32U) + (((((uint32_t)u_eq_t2 + 32297039U) & 65535U) * 56756U) >> 11U) + (((((uint32_t)u_eq_t2 + 32297039U) >> 16U) * 34465U) >> 11U)), 1U, -693524896);
     /* saturation: applied command, limited to [u_min, u_max]; Q6.25, proved range [0, 6], raw [0, 201326592] */
     const int32_t u = esostc_stc_q_clamp(u_eq, 0, 201326592);
     /* anti-windup: sgn(s) while integrating, 0 while the integral would deepen saturation; Q31.0, proved range [-1, 1], raw [-1, 1] */
     const int32_t sgi = (((u_eq > u) && (sg < 0)) || ((u_eq < u) && (sg > 0))) ? 0 : sg;
     /* baseline: position for the next difference; Q0.31, proved range [-0.05, 0.2], raw [-107374183, 429496730]; sum in, products y: shift */
     st->y_prev = esostc_stc_q_out(4U + (((uint32_t)y + 214748365U) * 2U), 2U, -107374183);
-    /* baseline: filtered velocity; Q9.22, proved range [-196.78, 196.781], raw [-825356881, 825359708]; sum in Q8.23, products x2n: shift */
-    st->x2_f = esostc_stc_q_out(1U + (((uint32_t)x2n + 825356881U) * 2U), 1U, -825356881);
+    /* baseline: filtered velocity; Q9.22, proved range [-196.78, 196.781], raw [-825356882, 825359709]; sum in Q8.23, products x2n: shift */
+    st->x2_f = esostc_stc_q_out(1U + (((uint32_t)x2n + 825356882U) * 2U), 1U, -825356882);
     /* eq. (23), forward Euler: STC integral; Q12.19, proved range [-1204.99, 602.594], raw [-631763684, 315932593]; sum in, products sgi: mul1 */
     st->v = v + esostc_stc_q_out(5623U + (((uint32_t)sgi + 1U) * 1663011337U), 14U, -101502);
 

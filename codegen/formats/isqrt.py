@@ -1,0 +1,103 @@
+"""Square root of a uint32 without a loop: normalise, a 48-entry table, one Newton step with its
+second-order term.  This module is the one description of the routine: its tables (printed into
+the C by the fixed-point template), its bit-exact model and its error bound.
+
+For ``n > 0`` the routine returns about ``sqrt(n) * 2^f`` (``f`` extra fraction bits, 0..5):
+
+1. **Normalise** ``a = n * 4^k`` into [2^30, 2^32) by four conditional shifts (16, 8, 4, 2 bits;
+   ARMv6-M has no count-leading-zeros), so ``sqrt(a)`` lies in [2^15, 2^16).
+2. **Table**: the top six bits of ``a`` (16..63) pick the segment ``i``; ``ROOT[i]`` is the root
+   of the segment's midpoint rounded to an integer ``y0`` and ``INV[i] = round(2^30 / y0)``.
+3. **Newton step with the second-order term**: with ``r = a - y0^2`` (|r| < 2^26),
+   ``sqrt(a) = y0 + d - d^2 / (2 y0) + O(d^3 / y0^2)`` where ``d = r / (2 y0)``; every product is
+   a 32-bit unsigned product (``r`` offset by 2^26 and cut to 17 bits, ``d`` carried with ``G``
+   fraction bits; ``d^2`` is exact modulo 2^32 whatever the sign of ``d``).
+4. **Denormalise** by one rounded right shift of ``G - f + k`` bits.
+
+``ERROR`` bounds ``|root - sqrt(a)|`` in units of 1 (the normalised root) before the final shift:
+the Taylor remainder at the ends of each segment plus the four truncations (the cut of ``r``, the
+rounding of ``INV``, the two floor shifts).  An exhaustive check over all 3 * 2^30 normalised
+arguments (``benchmarks/isqrt_exhaustive.py``) measured at most 0.0926; ``ERROR`` is the proved
+0.14 class.  The result is then within ``0.5 + ERROR * 2^f * min(1, sqrt(n) / 2^15)`` of
+``sqrt(n) * 2^f`` (``output_error``): normalisation by ``4^k`` shrinks the approximation error by
+``2^k``, and ``2^-k <= sqrt(n) / 2^15``.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+INDEX_BITS = 6                 # the segment index: the top six bits of the normalised argument
+FIRST = 1 << (INDEX_BITS - 2)  # 16: the index of [2^30, 2^30 + 2^26)
+ENTRIES = (1 << INDEX_BITS) - FIRST   # 48
+SEGMENT_BITS = 32 - INDEX_BITS        # 26: each segment spans 2^26 arguments
+G = 6                          # fraction bits of the root inside the routine
+R_CUT = 10                     # low bits of r + 2^26 dropped before the product with INV (t < 2^17)
+MAX_EXTRA_BITS = G - 1         # f: the final shift G - f + k is at least one bit
+D_SHIFT = 31 - G - R_CUT       # d = r INV / 2^(31 - G) with r = t 2^R_CUT - 2^26
+M32 = 2 ** 32 - 1
+
+ROOT = tuple(round(math.sqrt((i + FIRST + 0.5) * 2.0 ** SEGMENT_BITS)) for i in range(ENTRIES))
+INV = tuple(round(2.0 ** 30 / y) for y in ROOT)
+
+
+def _error_bound() -> float:
+    """A bound on |G-bit root - sqrt(a)| over [2^30, 2^32) (see the module docstring)."""
+    worst = 0.0
+    for i, (y0, inv) in enumerate(zip(ROOT, INV)):
+        lo, hi = (i + FIRST) << SEGMENT_BITS, ((i + FIRST + 1) << SEGMENT_BITS) - 1
+        # the truncated series is exact at r = 0 and its remainder grows with |r|: the segment's ends
+        remainder = 0.0
+        for a in (lo, hi):
+            d = (a - y0 * y0) / (2.0 * y0)
+            remainder = max(remainder, abs(math.sqrt(a) - (y0 + d - d * d / (2.0 * y0))))
+        d_max = max(abs(lo - y0 * y0), abs(hi - y0 * y0)) / (2.0 * y0)
+        cut = 2.0 ** R_CUT / (2.0 * y0)                      # r's dropped low bits
+        inv_rel = abs(inv * y0 / 2.0 ** 30 - 1.0)             # INV's rounding, relative
+        d_err = cut + d_max * inv_rel + 2.0 ** -G             # ... and the floor of d's shift
+        c_err = 2.0 ** -G + inv / 2.0 ** (15 + 2 * G) + (2.0 * d_max * d_err + d_err ** 2) / (2.0 * y0) \
+            + d_max ** 2 * inv_rel / (2.0 * y0)
+        worst = max(worst, remainder + d_err + c_err)
+    return worst
+
+
+ERROR = _error_bound()
+
+
+def check_tables() -> None:
+    """The ranges the C relies on (asserted at import; the C comments state them)."""
+    for i, y0 in enumerate(ROOT):
+        lo, hi = (i + FIRST) << SEGMENT_BITS, ((i + FIRST + 1) << SEGMENT_BITS) - 1
+        r_lo, r_hi = lo - y0 * y0, hi - y0 * y0
+        assert -(1 << 26) <= r_lo and r_hi < (1 << 26), i          # t = (r + 2^26) >> R_CUT < 2^17
+        assert (1 << 15) <= y0 < (1 << 16) and INV[i] < (1 << 15), i
+        assert ((((1 << 27) - 1) >> R_CUT) * INV[i]) < (1 << 32), i    # t * INV[i] < 2^32
+        d = max(-r_lo, r_hi) * INV[i] / 2.0 ** (31 - G) + 1.0
+        assert d * d < 2.0 ** 32, i                                  # d^2 exact in 32 bits
+
+
+check_tables()
+
+
+def isqrt_newton(n: int, f: int) -> int:
+    """The C routine in Python integers: about sqrt(n) * 2^f for a uint32 n (0 for 0)."""
+    if n == 0:
+        return 0
+    a, k = n, 0
+    for shift in (16, 8, 4, 2):
+        if a < 1 << (32 - shift):
+            a, k = a << shift, k + shift // 2
+    i = (a >> SEGMENT_BITS) - FIRST
+    y0, inv = ROOT[i], INV[i]
+    t = ((a - y0 * y0 + (1 << 26)) & M32) >> R_CUT
+    d = (((t * inv) >> D_SHIFT) - (inv << (G - 5))) & M32
+    c = (((d * d) & M32) >> 16) * inv >> (15 + G)
+    root = ((y0 << G) + d - c) & M32
+    s = G - f + k
+    return (root + (1 << (s - 1))) >> s
+
+
+def output_error(n_max_sqrt, f: int):
+    """Bound on |isqrt_newton(n, f) - sqrt(n) 2^f| for sqrt(n) <= ``n_max_sqrt`` (scalar or array)."""
+    return 0.5 + ERROR * 2.0 ** f * np.minimum(1.0, np.asarray(n_max_sqrt, dtype=float) / 2.0 ** 15)
