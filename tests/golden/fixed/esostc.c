@@ -4,7 +4,7 @@
  *
  * generator:     esostc 0.1.0
  * config hash:   sha256:fa9a127b07c176ff341118ee72cb2be4e0a6677224e01d1a022355e92f5c1c64
- * content hash:  sha256:998bfec13497b3b5c2b6bbf8d97b07299b22828f3f36a1ffa521f2cdc12ef003
+ * content hash:  sha256:54f370bdb25c318e8a46a3b90d405bc4f08d9b2fb40cd63ecb993ea88d8c79da
  * number format: fixed
  * method:        observer zoh at T = 0.001 s, spectral radius 0.992844 (limit 0.999000); STC integral forward Euler; Q-format int32, 32-bit partial products
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -59,33 +59,32 @@ static int32_t esostc_q_sgn(int32_t x)
     return (int32_t)pos - (int32_t)neg;
 }
 
-/* Tables of esostc_q_sqrt, one entry per segment [(i + 16) 2^26, (i + 17) 2^26) of [2^30, 2^32):
- * the root of the segment's midpoint rounded to an integer y0 in [2^15, 2^16), and round(2^30 / y0). */
-static const uint16_t esostc_q_sqrt_root[48] = {
-    33276U, 34270U, 35235U, 36175U, 37091U, 37985U, 38858U, 39712U, 40548U, 41368U,
-    42171U, 42959U, 43733U, 44494U, 45242U, 45977U, 46702U, 47415U, 48117U, 48809U,
-    49492U, 50166U, 50830U, 51486U, 52134U, 52773U, 53405U, 54030U, 54647U, 55258U,
-    55862U, 56459U, 57051U, 57636U, 58215U, 58789U, 59357U, 59919U, 60477U, 61029U,
-    61576U, 62119U, 62657U, 63190U, 63719U, 64243U, 64763U, 65279U
-};
-static const uint16_t esostc_q_sqrt_inv[48] = {
-    32268U, 31332U, 30474U, 29682U, 28949U, 28268U, 27632U, 27038U, 26481U, 25956U,
-    25462U, 24995U, 24552U, 24132U, 23733U, 23354U, 22991U, 22646U, 22315U, 21999U,
-    21695U, 21404U, 21124U, 20855U, 20596U, 20346U, 20106U, 19873U, 19649U, 19431U,
-    19221U, 19018U, 18821U, 18630U, 18444U, 18264U, 18090U, 17920U, 17755U, 17594U,
-    17438U, 17285U, 17137U, 16992U, 16851U, 16714U, 16580U, 16449U
-};
-
 /* sqrt(n) * 2^3, rounded, without a loop (0 for n = 0): a = n 4^k normalised into [2^30, 2^32),
  * a table root y0 of a's segment, one Newton step with its second-order term,
  * sqrt(a) = y0 + d - d^2 / (2 y0) with d = (a - y0^2) / (2 y0), within 0.110 of sqrt(a) before
  * the final rounded shift by 3 + k. */
 static int32_t esostc_q_sqrt(uint32_t n)
 {
-    uint32_t a = n;
-    uint32_t k = 0U;
+    /* per segment [(i + 16) 2^26, (i + 17) 2^26) of [2^30, 2^32): the root of its midpoint
+     * rounded to an integer y0 in [2^15, 2^16), and round(2^30 / y0) */
+    static const uint16_t root_table[48] = {
+        33276U, 34270U, 35235U, 36175U, 37091U, 37985U, 38858U, 39712U, 40548U, 41368U,
+        42171U, 42959U, 43733U, 44494U, 45242U, 45977U, 46702U, 47415U, 48117U, 48809U,
+        49492U, 50166U, 50830U, 51486U, 52134U, 52773U, 53405U, 54030U, 54647U, 55258U,
+        55862U, 56459U, 57051U, 57636U, 58215U, 58789U, 59357U, 59919U, 60477U, 61029U,
+        61576U, 62119U, 62657U, 63190U, 63719U, 64243U, 64763U, 65279U
+    };
+    static const uint16_t inv_table[48] = {
+        32268U, 31332U, 30474U, 29682U, 28949U, 28268U, 27632U, 27038U, 26481U, 25956U,
+        25462U, 24995U, 24552U, 24132U, 23733U, 23354U, 22991U, 22646U, 22315U, 21999U,
+        21695U, 21404U, 21124U, 20855U, 20596U, 20346U, 20106U, 19873U, 19649U, 19431U,
+        19221U, 19018U, 18821U, 18630U, 18444U, 18264U, 18090U, 17920U, 17755U, 17594U,
+        17438U, 17285U, 17137U, 16992U, 16851U, 16714U, 16580U, 16449U
+    };
     uint32_t root = 0U;
-    if (a > 0U) {
+    if (n > 0U) {
+        uint32_t a = n;
+        uint32_t k = 0U;
         if (a < 65536U) {
             a <<= 16U;
             k += 8U;
@@ -105,8 +104,8 @@ static int32_t esostc_q_sqrt(uint32_t n)
         {
             /* a in [2^30, 2^32): its segment i in [0, 47] */
             const uint32_t i = (a >> 26U) - 16U;
-            const uint32_t y0 = (uint32_t)esostc_q_sqrt_root[i];
-            const uint32_t inv = (uint32_t)esostc_q_sqrt_inv[i];
+            const uint32_t y0 = (uint32_t)root_table[i];
+            const uint32_t inv = (uint32_t)inv_table[i];
             /* r = a - y0^2 in (-2^26, 2^26), offset and cut: t = (r + 2^26) >> 10 < 2^17, t * inv < 2^32 */
             const uint32_t t = ((a - (y0 * y0)) + 67108864U) >> 10U;
             /* d = r / (2 y0) with 6 fraction bits, |d| < 2^15.1 (modulo 2^32: a negative d wraps) */
