@@ -6,6 +6,7 @@ from sympy.printing.c import C99CodePrinter
 
 from . import model
 from .formats import float32
+from .formats.fixed import RAW_MAX as RAW_LIMIT
 from .formats.fixed import int_literal as _int_literal
 from .formats.fixed import q_name
 
@@ -134,7 +135,7 @@ class FixedPrinter:
         "mul_sign", "sgn" and "sqrt" (which brings q_abs)."""
         used = set()
         for op in self.plan.ops + self.plan.init_ops:
-            if op.kind == "lin" and not self._is_constant(op):
+            if op.kind == "lin" and not self._is_constant(op) and self._exact_signed(op) is None:
                 used.add("out")
             elif op.kind == "clamp" and op.out_shift < 0:
                 used.add("out")
@@ -176,11 +177,42 @@ class FixedPrinter:
             parts.append(f"({self._times(xl, t.k[1])} >> {32 - t.pre}U)")
         return f"({' + '.join(parts)})"
 
+    def _exact_signed(self, op) -> str | None:
+        """An exact sum of power-of-two multiples (no shift back, no rounding: e = y - x1_hat) as
+        plain int32_t arithmetic, where the proved raw ranges keep every partial sum inside int32;
+        None otherwise.  The value is the offset form's, bit for bit."""
+        if op.sum_shift != 0 or op.base or not op.terms or any(t.form != "shift" or t.pre for t in op.terms):
+            return None
+        const = op.const_value * 2.0 ** op.acc_frac
+        if const != round(const):
+            return None
+        lo = hi = 0
+        parts = []
+        for t in op.terms:
+            xlo, xhi = self.plan.raw_ranges[t.factors[0]]
+            a, b = sorted((t.sign * t.k[0] * xlo, t.sign * t.k[0] * xhi))
+            lo, hi = lo + a, hi + b
+            if not (-RAW_LIMIT <= a and b <= RAW_LIMIT and -RAW_LIMIT <= lo and hi <= RAW_LIMIT):
+                return None
+            x = self._times(t.factors[0], t.k[0]) if t.k[0] == 1 else f"({t.factors[0]} * {t.k[0]})"
+            parts.append(("+" if t.sign > 0 else "-", x))
+        c = int(round(const))
+        if not -RAW_LIMIT <= lo + c <= hi + c <= RAW_LIMIT:
+            return None
+        text = ("-" if parts[0][0] == "-" else "") + parts[0][1]
+        text += "".join(f" {sg} {x}" for sg, x in parts[1:])
+        if c:
+            text += f" {'+' if c > 0 else '-'} {_int_literal(abs(c))}"
+        return text
+
     def rhs(self, op) -> str:
         p = self.p
         if op.kind == "lin":
             if self._is_constant(op):   # a constant (an initial value)
                 return _int_literal(op.const_raw)
+            exact = self._exact_signed(op)
+            if exact is not None:
+                return exact
             acc = _u32(op.const_raw)
             for t in op.terms:
                 acc += f" {'+' if t.sign > 0 else '-'} {self._term(t)}"

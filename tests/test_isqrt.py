@@ -23,9 +23,10 @@ def _arguments(n_random: int, seed: int) -> list[int]:
     edge = {0, 1, 2, 3, 2 ** 32 - 1}
     for b in range(32):
         edge |= {max(0, (1 << b) - 1), 1 << b, (1 << b) + 1}
-    for i in range(isqrt.FIRST, isqrt.FIRST + isqrt.ENTRIES + 1):
+    for i in range(isqrt.ENTRIES):
+        lo, hi = isqrt.segment(i)
         for k in range(0, 32, 2):
-            for a in ((i << isqrt.SEGMENT_BITS) - 1, i << isqrt.SEGMENT_BITS):
+            for a in (lo - 1, lo, hi, hi + 1):
                 if 0 < a >> k < 2 ** 32:
                     edge.add(a >> k)
     rng = np.random.default_rng(seed)
@@ -34,7 +35,7 @@ def _arguments(n_random: int, seed: int) -> list[int]:
 
 
 def test_model_is_within_the_stated_bound():
-    assert 0.0926 <= isqrt.ERROR <= 0.14       # measured exhaustively 0.0926; the proof's class 0.14
+    assert 0.12 <= isqrt.ERROR <= 0.14       # measured exhaustively 0.126 (benchmarks/isqrt_exhaustive.py)
     for f in (0, 1, 3, isqrt.MAX_EXTRA_BITS):
         for n in _arguments(20000, f):
             got = isqrt.isqrt_newton(n, f)
@@ -46,11 +47,11 @@ def test_model_is_within_the_stated_bound():
 def test_normalised_arguments_meet_the_bound_densely():
     # every 4099th normalised argument (an odd stride: all residues of the dropped bits occur)
     a = np.arange(2 ** 30, 2 ** 32, 4099, dtype=np.int64)
-    i = (a >> isqrt.SEGMENT_BITS) - isqrt.FIRST
+    i = np.where(a < isqrt.SPLIT, (a >> isqrt.LOW_BITS) - isqrt.FIRST, a >> isqrt.HIGH_BITS)
     y0, inv = np.array(isqrt.ROOT, dtype=np.int64)[i], np.array(isqrt.INV, dtype=np.int64)[i]
-    t = ((a - y0 * y0 + (1 << 26)) & isqrt.M32) >> isqrt.R_CUT
-    d = ((t * inv) >> isqrt.D_SHIFT) - (inv << (isqrt.G - 5)) & isqrt.M32
-    c = ((((d * d) & isqrt.M32) >> 16) * inv) >> (15 + isqrt.G)
+    t = ((a - y0 * y0 + isqrt.R_OFFSET) & isqrt.M32) >> isqrt.R_CUT
+    d = ((t * inv) >> isqrt.D_SHIFT) - (inv << isqrt.D_OFFSET_SHIFT) & isqrt.M32
+    c = ((((d * d) & isqrt.M32) >> 16) * inv) >> isqrt.C_SHIFT
     root = ((y0 << isqrt.G) + d - c) & isqrt.M32
     err = np.abs(root / 2.0 ** isqrt.G - np.sqrt(a.astype(float)))
     assert err.max() <= isqrt.ERROR

@@ -15,7 +15,7 @@ ranges it builds a ``FixedPlan``:
 3. **Operations.** Sums of products are accumulated exactly in int64 at a per-sum fraction
    chosen so that the proved accumulator magnitude stays below 2^62; constants are rounded
    once to int32; the result is rounded to nearest (half up) and saturated, never wrapped.
-   ``sqrt(|s|)`` is a square root without a loop (``isqrt``: normalisation, a 48-entry
+   ``sqrt(|s|)`` is a square root without a loop (``isqrt``: normalisation, a 32-entry
    table, one Newton step with its second-order term) with ``SQRT_EXTRA_BITS`` more fraction
    bits than its argument's shift allows; ``sgn`` is branch-free.
 4. **Error bound.** ``error_bound`` returns, per sample, a bound on |fixed - float64
@@ -54,6 +54,7 @@ HEADROOM_BITS = 1              # each variable's proved range uses at most half 
 STATE_MARGIN = 1.0             # simulated state span widened by this much on each side
 SQRT_EXTRA_BITS = 3            # the root's fraction bits beyond half its argument's (isqrt's f)
 POSITION_STATES = ("x1_hat", "y_prev")
+POSITION_INPUTS = ("y", "r")
 
 
 # ----------------------------------------------------------------------------- intervals
@@ -501,8 +502,13 @@ class Lowering:
         self.precision = STATE_PRECISION_BITS
         self.strict = True
         self._temps = 0
+        # the position and its reference in the format of the position state, where the law has one:
+        # the output error (y - x1_hat) and the position error (y - r) are then exact sums
+        position = [state_frac[p] for p in POSITION_STATES if p in state_frac]
         for name, iv in input_ranges.items():        # limited on entry, limits rounded to nearest
             f = frac_for(iv.mag)
+            if name in POSITION_INPUTS and position:
+                f = min(f, position[0])
             self.entry[name] = (_to_raw(iv.lo, f), _to_raw(iv.hi, f))
             self.add_value(name, iv, f, self.entry[name])
         for name, iv in state_ranges.items():        # limited on entry, limits rounded inwards
@@ -663,6 +669,8 @@ class Lowering:
         width = iv_sum.hi - iv_sum.lo
         fa = int(math.floor(math.log2(2.0 ** 32 / width))) if width > 0.0 else ft
         fa = min(fa, ft + 30)
+        if raw_terms and fa > ft and self._exact_at(raw_terms, const, ft):
+            fa = ft     # every product is exact in the target's format: no shift, no rounding
         while True:
             got = self._sum(target, raw_terms, const, fa, ft, width, is_update)
             if got is not None or not self.strict:
@@ -677,6 +685,22 @@ class Lowering:
                            const_raw=(round(c_acc) + half - (m << n)) % 2 ** 32, acc_frac=fa,
                            is_update=is_update, const_value=const, base=base, sum_shift=n, sum_off=m,
                            arith_err=err, precision=self.precision))
+
+    def _exact_at(self, raw_terms, const: float, f: int) -> bool:
+        """Whether the sum is exact with ``f`` fraction bits: its constant, and every term a power
+        of two times a value of at most ``f`` (less the power) fraction bits, or a coefficient
+        times a value in {-1, 0, 1} whose rounding to ``f`` bits the precision class allows
+        (half an LSB per step)."""
+        if const * 2.0 ** f != round(const * 2.0 ** f):
+            return False
+        for coef, (x,) in raw_terms:
+            m, e = math.frexp(abs(coef))
+            if m == 0.5 and self.frac[x] - (e - 1) <= f:
+                continue
+            if self.is_sign(x) and self.precision <= f:
+                continue
+            return False
+        return True
 
     def _sum(self, target, raw_terms, const, fa, ft, width, is_update, check=True):
         """The products and offsets of a sum in accumulator ``fa``; None where the offset sum
@@ -1043,8 +1067,9 @@ def _sqrt_context(plan: FixedPlan) -> dict | None:
         raise AssertionError("one square root routine per controller: the roots differ in their extra bits")
     f = extras.pop()
     return {"root": isqrt.ROOT, "inv": isqrt.INV, "entries": isqrt.ENTRIES, "first": isqrt.FIRST,
-            "segment_bits": isqrt.SEGMENT_BITS, "r_offset": 1 << 26, "r_cut": isqrt.R_CUT, "g": isqrt.G,
-            "d_shift": isqrt.D_SHIFT, "d_offset_shift": isqrt.G - 5, "c_shift": 15 + isqrt.G,
+            "split": isqrt.SPLIT, "low_bits": isqrt.LOW_BITS, "high_bits": isqrt.HIGH_BITS,
+            "r_offset": isqrt.R_OFFSET, "r_cut": isqrt.R_CUT, "g": isqrt.G, "d_shift": isqrt.D_SHIFT,
+            "d_offset_shift": isqrt.D_OFFSET_SHIFT, "c_shift": isqrt.C_SHIFT,
             "extra": f, "base_shift": isqrt.G - f, "error": f"{isqrt.ERROR:.3f}"}
 
 

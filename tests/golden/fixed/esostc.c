@@ -4,7 +4,7 @@
  *
  * generator:     esostc 0.1.0
  * config hash:   sha256:fa9a127b07c176ff341118ee72cb2be4e0a6677224e01d1a022355e92f5c1c64
- * content hash:  sha256:54f370bdb25c318e8a46a3b90d405bc4f08d9b2fb40cd63ecb993ea88d8c79da
+ * content hash:  sha256:30111db1da4c70b68bc180dc5aa96bdcb60603094c08140f949c7e2a94ad8a64
  * number format: fixed
  * method:        observer zoh at T = 0.001 s, spectral radius 0.992844 (limit 0.999000); STC integral forward Euler; Q-format int32, 32-bit partial products
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -61,25 +61,23 @@ static int32_t esostc_q_sgn(int32_t x)
 
 /* sqrt(n) * 2^3, rounded, without a loop (0 for n = 0): a = n 4^k normalised into [2^30, 2^32),
  * a table root y0 of a's segment, one Newton step with its second-order term,
- * sqrt(a) = y0 + d - d^2 / (2 y0) with d = (a - y0^2) / (2 y0), within 0.110 of sqrt(a) before
+ * sqrt(a) = y0 + d - d^2 / (2 y0) with d = (a - y0^2) / (2 y0), within 0.139 of sqrt(a) before
  * the final rounded shift by 3 + k. */
 static int32_t esostc_q_sqrt(uint32_t n)
 {
-    /* per segment [(i + 16) 2^26, (i + 17) 2^26) of [2^30, 2^32): the root of its midpoint
-     * rounded to an integer y0 in [2^15, 2^16), and round(2^30 / y0) */
-    static const uint16_t root_table[48] = {
+    /* per segment of [2^30, 2^32) (i < 16: [(i + 16) 2^26, (i + 17) 2^26), else [i 2^27, (i + 1) 2^27)):
+     * the root of its midpoint rounded to an integer y0 in [2^15, 2^16), and round(2^30 / y0) */
+    static const uint16_t root_table[32] = {
         33276U, 34270U, 35235U, 36175U, 37091U, 37985U, 38858U, 39712U, 40548U, 41368U,
-        42171U, 42959U, 43733U, 44494U, 45242U, 45977U, 46702U, 47415U, 48117U, 48809U,
-        49492U, 50166U, 50830U, 51486U, 52134U, 52773U, 53405U, 54030U, 54647U, 55258U,
-        55862U, 56459U, 57051U, 57636U, 58215U, 58789U, 59357U, 59919U, 60477U, 61029U,
-        61576U, 62119U, 62657U, 63190U, 63719U, 64243U, 64763U, 65279U
+        42171U, 42959U, 43733U, 44494U, 45242U, 45977U, 47059U, 48465U, 49830U, 51159U,
+        52454U, 53719U, 54954U, 56162U, 57344U, 58503U, 59639U, 60753U, 61848U, 62924U,
+        63982U, 65022U
     };
-    static const uint16_t inv_table[48] = {
+    static const uint16_t inv_table[32] = {
         32268U, 31332U, 30474U, 29682U, 28949U, 28268U, 27632U, 27038U, 26481U, 25956U,
-        25462U, 24995U, 24552U, 24132U, 23733U, 23354U, 22991U, 22646U, 22315U, 21999U,
-        21695U, 21404U, 21124U, 20855U, 20596U, 20346U, 20106U, 19873U, 19649U, 19431U,
-        19221U, 19018U, 18821U, 18630U, 18444U, 18264U, 18090U, 17920U, 17755U, 17594U,
-        17438U, 17285U, 17137U, 16992U, 16851U, 16714U, 16580U, 16449U
+        25462U, 24995U, 24552U, 24132U, 23733U, 23354U, 22817U, 22155U, 21548U, 20988U,
+        20470U, 19988U, 19539U, 19119U, 18725U, 18354U, 18004U, 17674U, 17361U, 17064U,
+        16782U, 16514U
     };
     uint32_t root = 0U;
     if (n > 0U) {
@@ -102,18 +100,19 @@ static int32_t esostc_q_sqrt(uint32_t n)
             k += 1U;
         }
         {
-            /* a in [2^30, 2^32): its segment i in [0, 47] */
-            const uint32_t i = (a >> 26U) - 16U;
+            /* a in [2^30, 2^32): its segment i in [0, 31] */
+            const uint32_t i = (a < 2147483648U) ? ((a >> 26U) - 16U) : (a >> 27U);
             const uint32_t y0 = (uint32_t)root_table[i];
             const uint32_t inv = (uint32_t)inv_table[i];
-            /* r = a - y0^2 in (-2^26, 2^26), offset and cut: t = (r + 2^26) >> 10 < 2^17, t * inv < 2^32 */
-            const uint32_t t = ((a - (y0 * y0)) + 67108864U) >> 10U;
+            /* r = a - y0^2 in (-2^27, 2^27), offset and cut: t = (r + 2^27) >> 11, t * inv < 2^32 */
+            const uint32_t t = ((a - (y0 * y0)) + 134217728U) >> 11U;
             /* d = r / (2 y0) with 6 fraction bits, |d| < 2^15.1 (modulo 2^32: a negative d wraps) */
-            const uint32_t d = ((t * inv) >> 15U) - (inv << 1U);
+            const uint32_t d = ((t * inv) >> 14U) - (inv << 2U);
             /* d^2 / (2 y0): d * d < 2^31 equals d^2 modulo 2^32 whatever d's sign */
             const uint32_t c = (((d * d) >> 16U) * inv) >> 21U;
-            const uint32_t s = 3U + k;
-            root = (((((y0 << 6U) + d) - c) + (1U << (s - 1U))) >> s);
+            /* rounded right shift by 3 + k: (x >> (s - 1) + 1) >> 1 is (x + 2^(s - 1)) >> s */
+            const uint32_t s1 = 2U + k;
+            root = ((((((y0 << 6U) + d) - c) >> s1) + 1U) >> 1U);
         }
     }
     return (int32_t)root;
@@ -121,17 +120,17 @@ static int32_t esostc_q_sqrt(uint32_t n)
 
 void esostc_init(esostc_state_t *st, int32_t y0_raw, int32_t u0_raw)
 {
-    /* input y0, measured position, limited to the declared range of y [-0.05, 0.2] m */
-    const int32_t y0 = esostc_q_clamp(y0_raw, -214748365, 858993459);
+    /* input y0, measured position: Q1.30, limited to the declared range of y [-0.05, 0.2] m */
+    const int32_t y0 = esostc_q_clamp(y0_raw, -53687091, 214748365);
     /* input u0, pressure the valve holds: Q6.25, limited to the command range [u_min, u_max] [0, 6] bar */
     const int32_t u0 = esostc_q_clamp(u0_raw, 0, 201326592);
 
     /* eq. (6) at rest: x1_hat = y0 (e = 0): initial x1_hat, limited to its proved range; Q1.30, proved range [-0.05, 0.2], raw [-53687091, 214748365] */
-    st->x1_hat = esostc_q_out((uint32_t)esostc_q_clamp(y0, -1288490188, 1932735283) + 214748366U, 2U, -53687091);
+    st->x1_hat = esostc_q_clamp(y0, -322122547, 483183820);
     /* eq. (6) at rest: x2_hat = 0 (x1' = 0): initial x2_hat; Q8.23, proved range [0, 0], raw [0, 0] */
     st->x2_hat = 0;
-    /* eq. (7) at rest: d_hat = -g0 u0, the disturbance the held pressure balances; stored as d_bar = d_hat / g0: initial d_bar, limited to its proved range; Q4.27, proved range [-6, 0], raw [-805306368, 0]; sum in Q2.29, products u0: shift */
-    const int32_t d_bar_init_t3 = esostc_q_out(3221225474U - ((uint32_t)u0 * 16U), 2U, -805306368);
+    /* eq. (7) at rest: d_hat = -g0 u0, the disturbance the held pressure balances; stored as d_bar = d_hat / g0: initial d_bar, limited to its proved range; Q4.27, proved range [-6, 0], raw [-805306369, 1]; sum in Q4.27, products u0: shift */
+    const int32_t d_bar_init_t3 = -(u0 * 4);
     /* eq. (7) at rest: d_hat = -g0 u0, the disturbance the held pressure balances; stored as d_bar = d_hat / g0: initial d_bar, limited to its proved range; Q6.25, proved range [-6, 0], raw [-201326592, 0] */
     st->d_bar = esostc_q_out((uint32_t)esostc_q_clamp(d_bar_init_t3, -1610612736, 805306368) + 805306370U, 2U, -201326592);
     /* eq. (23): v = 0, so that u = -d_hat / g0 = u0 at s = 0; stored as v_bar = v / g0: initial v_bar; Q0.31, proved range [0, 0], raw [0, 0] */
@@ -140,10 +139,10 @@ void esostc_init(esostc_state_t *st, int32_t y0_raw, int32_t u0_raw)
 
 int32_t esostc_step(esostc_state_t *st, int32_t y_raw, int32_t r_raw, int32_t r_dot_raw, int32_t r_ddot_raw)
 {
-    /* input y, limited to its declared range [-0.05, 0.2] m */
-    const int32_t y = esostc_q_clamp(y_raw, -214748365, 858993459);
-    /* input r, limited to its declared range [0, 0.2] m */
-    const int32_t r = esostc_q_clamp(r_raw, 0, 858993459);
+    /* input y: Q1.30, limited to its declared range [-0.05, 0.2] m */
+    const int32_t y = esostc_q_clamp(y_raw, -53687091, 214748365);
+    /* input r: Q1.30, limited to its declared range [0, 0.2] m */
+    const int32_t r = esostc_q_clamp(r_raw, 0, 214748365);
     /* input r_dot: Q1.30, limited to its declared range [-0.5, 0.5] m/s */
     const int32_t r_dot = esostc_q_clamp(r_dot_raw, -536870912, 536870912);
     /* input r_ddot: Q5.26, limited to its declared range [-10, 10] m/s^2 */
@@ -157,40 +156,40 @@ int32_t esostc_step(esostc_state_t *st, int32_t y_raw, int32_t r_raw, int32_t r_
     /* state v_bar: Q0.31, limited to its proved range [-0.252606, 0.198614] bar */
     const int32_t v_bar = esostc_q_clamp(st->v_bar, -542466288, 426519360);
 
-    /* eq. (6)-(8): output error of the observer; Q1.30, proved range [-0.5, 0.5], raw [-536870911, 536870912]; sum in, products y: shift, x1_hat: shift */
-    const int32_t e = esostc_q_out(3221225469U + ((uint32_t)y + 214748365U) - (((uint32_t)x1_hat + 322122547U) * 4U), 2U, -536870911);
-    /* eq. (19), (23): estimated velocity error; Q1.30, proved range [-0.643666, 0.670937], raw [-691131520, 720413057]; sum in Q0.31, products x2_hat: shift, r_dot: shift */
-    const int32_t e2 = esostc_q_out(2147483649U + (((uint32_t)x2_hat + 1205161U) * 256U) - (((uint32_t)r_dot + 536870912U) * 2U), 1U, -691131520);
-    /* eq. (19): position error; Q0.31, proved range [-0.25, 0.2], raw [-536870912, 429496730]; sum in, products y: shift, r: shift */
-    const int32_t ey = esostc_q_out(1717986920U + (((uint32_t)y + 214748365U) * 2U) - ((uint32_t)r * 2U), 2U, -536870912);
-    /* eq. (19): sliding variable; Q7.24, proved range [-44.1187, 35.4509], raw [-740188398, 594768030]; sum in Q6.25, products e2: shift, ey: mul3 */
-    const int32_t s = esostc_q_out(6U + (((uint32_t)e2 + 691131520U) >> 5U) + ((((((uint32_t)ey + 536870912U) >> 16U) * 44518U) * 4U) + (((((uint32_t)ey + 536870912U) & 65535U) * 44518U) >> 14U) + (((((uint32_t)ey + 536870912U) >> 16U) * 26214U) >> 14U)), 1U, -740188398);
+    /* eq. (6)-(8): output error of the observer; Q1.30, proved range [-0.5, 0.5], raw [-536870912, 536870913]; sum in Q1.30, products y: shift, x1_hat: shift */
+    const int32_t e = y - x1_hat;
+    /* eq. (19), (23): estimated velocity error; Q1.30, proved range [-0.643666, 0.670937], raw [-691131521, 720413057]; sum in Q1.30, products x2_hat: shift, r_dot: shift */
+    const int32_t e2 = (x2_hat * 128) - r_dot;
+    /* eq. (19): position error; Q0.31, proved range [-0.25, 0.2], raw [-536870913, 429496731]; sum in Q0.31, products y: shift, r: shift */
+    const int32_t ey = (y * 2) - (r * 2);
+    /* eq. (19): sliding variable; Q7.24, proved range [-44.1187, 35.4509], raw [-740188399, 594768031]; sum in Q6.25, products e2: shift, ey: mul3 */
+    const int32_t s = esostc_q_out(6U + (((uint32_t)e2 + 691131521U) >> 5U) + ((((((uint32_t)ey + 536870913U) >> 16U) * 44518U) * 4U) + (((((uint32_t)ey + 536870913U) & 65535U) * 44518U) >> 14U) + (((((uint32_t)ey + 536870913U) >> 16U) * 26214U) >> 14U)), 1U, -740188399);
     /* eq. (23): sgn(s), with sgn(0) = 0; Q31.0, proved range [-1, 1], raw [-1, 1] */
     const int32_t sg = esostc_q_sgn(s);
-    /* eq. (23): |s|^(1/2) sgn(s); Q15.16, proved range [0, 6.64219], raw [0, 435304] */
+    /* eq. (23): |s|^(1/2) sgn(s); Q15.16, proved range [0, 6.64219], raw [0, 435305] */
     const int32_t ssq_t1 = esostc_q_sqrt((esostc_q_abs(s) << 2U));
-    /* eq. (23): |s|^(1/2) sgn(s); Q15.16, proved range [-6.64219, 6.64219], raw [-435304, 435304] */
+    /* eq. (23): |s|^(1/2) sgn(s); Q15.16, proved range [-6.64219, 6.64219], raw [-435305, 435305] */
     const int32_t ssq = esostc_q_mul_sign(sg, ssq_t1);
     /* eq. (23): feed-forward minus integral and disturbance estimate (over g0, in bar); Q5.26, proved range [-6.29822, 12.3522], raw [-422666078, 828942604]; sum in Q4.27, products d_bar: shift, v_bar: shift, r_ddot: mul2 */
     const int32_t w_bar = esostc_q_out(2476480716U - (((uint32_t)d_bar + 402653184U) * 4U) - (((uint32_t)v_bar + 542466288U) >> 4U) + (((((uint32_t)r_ddot + 671088640U) >> 8U) * 5U) + (((((uint32_t)r_ddot + 671088640U) >> 8U) * 51U) >> 9U)), 1U, -422666078);
     /* eq. (23): unsaturated command (e limited to [-0.0100354, 0.0100403], where the command saturates either way); Q1.30, proved range [-0.0100354, 0.0100403], raw [-10775439, 10780642] */
     const int32_t u_eq_t2 = esostc_q_clamp(e, -10775439, 10780642);
-    /* eq. (23): unsaturated command (e limited to [-0.0100354, 0.0100403], where the command saturates either way); Q6.25, proved range [-21.988, 27.988], raw [-737793519, 939120129]; sum in Q5.26, products w_bar: shift, ssq: mul2, e2: mul2, u_eq_t2: mul3 */
-    const int32_t u_eq = esostc_q_out(2102218319U + ((uint32_t)w_bar + 422666078U) - ((((uint32_t)ssq + 435304U) * 81U) + ((((uint32_t)ssq + 435304U) * 1178U) >> 12U)) - (((((uint32_t)e2 + 691131520U) >> 10U) * 110U) + (((((uint32_t)e2 + 691131520U) >> 10U) * 1746U) >> 11U)) - ((((((uint32_t)u_eq_t2 + 10775439U) >> 16U) * 44621U) * 128U) + (((((uint32_t)u_eq_t2 + 10775439U) & 65535U) * 44621U) >> 9U) + (((((uint32_t)u_eq_t2 + 10775439U) >> 16U) * 33682U) >> 9U)), 1U, -737793519);
+    /* eq. (23): unsaturated command (e limited to [-0.0100354, 0.0100403], where the command saturates either way); Q6.25, proved range [-21.988, 27.988], raw [-737793560, 939120170]; sum in Q5.26, products w_bar: shift, ssq: mul2, e2: mul2, u_eq_t2: mul3 */
+    const int32_t u_eq = esostc_q_out(2102218482U + ((uint32_t)w_bar + 422666078U) - ((((uint32_t)ssq + 435305U) * 81U) + ((((uint32_t)ssq + 435305U) * 1178U) >> 12U)) - (((((uint32_t)e2 + 691131521U) >> 10U) * 110U) + (((((uint32_t)e2 + 691131521U) >> 10U) * 1746U) >> 11U)) - ((((((uint32_t)u_eq_t2 + 10775439U) >> 16U) * 44621U) * 128U) + (((((uint32_t)u_eq_t2 + 10775439U) & 65535U) * 44621U) >> 9U) + (((((uint32_t)u_eq_t2 + 10775439U) >> 16U) * 33682U) >> 9U)), 1U, -737793560);
     /* saturation: applied command, limited to [u_min, u_max]; Q6.25, proved range [0, 6], raw [0, 201326592] */
     const int32_t u = esostc_q_clamp(u_eq, 0, 201326592);
     /* anti-windup: sgn(s) while integrating, 0 while the integral would deepen saturation; Q31.0, proved range [-1, 1], raw [-1, 1] */
     const int32_t sgi = (((u_eq > u) && (sg < 0)) || ((u_eq < u) && (sg > 0))) ? 0 : sg;
-    /* eq. (6)-(8), zoh: observer input: disturbance estimate plus applied command, in bar (u enters the observer exactly where d_hat does); Q5.26, proved range [-12, 12], raw [-805306368, 805306369]; sum in Q4.27, products d_bar: shift, u: shift */
-    const int32_t q = esostc_q_out(1U + (((uint32_t)d_bar + 402653184U) * 4U) + ((uint32_t)u * 4U), 1U, -805306368);
+    /* eq. (6)-(8), zoh: observer input: disturbance estimate plus applied command, in bar (u enters the observer exactly where d_hat does); Q5.26, proved range [-12, 12], raw [-805306369, 805306369]; sum in Q5.26, products d_bar: shift, u: shift */
+    const int32_t q = (d_bar * 2) + (u * 2);
     /* eq. (6)-(8), zoh: observer update of x1_hat (merged input q); Q1.30, proved range [-0.386471, 0.536496], raw [-414969868, 576058181]; sum in, products q: mul1, e: mul2, x2_hat: mul1 */
-    st->x1_hat = x1_hat + esostc_q_out(2778U + ((((uint32_t)q + 805306368U) >> 15U) * 401U) + (((((uint32_t)e + 536870911U) >> 7U) * 351U) + (((((uint32_t)e + 536870911U) >> 7U) * 149U) >> 9U)) + ((((uint32_t)x2_hat + 1205161U) >> 6U) * 121U), 4U, -92847321);
-    /* eq. (6)-(8), zoh: observer update of x2_hat (merged input q); Q8.23, proved range [-66.2118, 66.2373], raw [-555426819, 555640299]; sum in Q7.24, products e: mul2, q: mul1, x2_hat: mul1 */
-    st->x2_hat = x2_hat + esostc_q_out(355356U + (((((uint32_t)e + 536870911U) >> 9U) * 1038U) + (((((uint32_t)e + 536870911U) >> 9U) * 135U) >> 11U)) + ((((uint32_t)q + 805306368U) >> 13U) * 201U) - ((((uint32_t)x2_hat + 1205161U) >> 10U) * 137U), 1U, -554221658);
+    st->x1_hat = x1_hat + esostc_q_out(2426U + ((((uint32_t)q + 805306369U) >> 15U) * 401U) + (((((uint32_t)e + 536870912U) >> 7U) * 351U) + (((((uint32_t)e + 536870912U) >> 7U) * 149U) >> 9U)) + ((((uint32_t)x2_hat + 1205161U) >> 6U) * 121U), 4U, -92847321);
+    /* eq. (6)-(8), zoh: observer update of x2_hat (merged input q); Q8.23, proved range [-66.2118, 66.2373], raw [-555426821, 555640300]; sum in Q7.24, products e: mul2, q: mul1, x2_hat: mul1 */
+    st->x2_hat = x2_hat + esostc_q_out(354321U + (((((uint32_t)e + 536870912U) >> 9U) * 1038U) + (((((uint32_t)e + 536870912U) >> 9U) * 135U) >> 11U)) + ((((uint32_t)q + 805306369U) >> 13U) * 201U) - ((((uint32_t)x2_hat + 1205161U) >> 10U) * 137U), 1U, -554221660);
     /* eq. (6)-(8), zoh: observer update of d_bar (merged input q); Q6.25, proved range [-16.6016, 10.6014], raw [-557056657, 355725727]; sum in Q3.28, products e: mul2, x2_hat: mul1, q: mul1 */
-    st->d_bar = d_bar + esostc_q_out(1444283U + (((((uint32_t)e + 536870911U) >> 7U) * 294U) + (((((uint32_t)e + 536870911U) >> 7U) * 166U) >> 9U)) - ((((uint32_t)x2_hat + 1205161U) >> 10U) * 155U) - ((((uint32_t)q + 805306368U) >> 18U) * 169U), 3U, -154403473);
-    /* eq. (23), forward Euler: STC integral; Q0.31, proved range [-0.254534, 0.200542], raw [-546607252, 430660324]; sum in, products sgi: mul1 */
-    st->v_bar = v_bar + esostc_q_out(8U + (((uint32_t)sgi + 1U) * 2120173816U), 9U, -4140964);
+    st->d_bar = d_bar + esostc_q_out(1443988U + (((((uint32_t)e + 536870912U) >> 7U) * 294U) + (((((uint32_t)e + 536870912U) >> 7U) * 166U) >> 9U)) - ((((uint32_t)x2_hat + 1205161U) >> 10U) * 155U) - ((((uint32_t)q + 805306369U) >> 18U) * 169U), 3U, -154403473);
+    /* eq. (23), forward Euler: STC integral; Q0.31, proved range [-0.254534, 0.200542], raw [-546607254, 430660326]; sum in Q0.31, products sgi: mul1 */
+    st->v_bar = v_bar + esostc_q_out(2U + (((uint32_t)sgi + 1U) * 4140964U), 0U, -4140966);
 
     return u;
 }

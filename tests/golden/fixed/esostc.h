@@ -4,7 +4,7 @@
  *
  * generator:     esostc 0.1.0
  * config hash:   sha256:fa9a127b07c176ff341118ee72cb2be4e0a6677224e01d1a022355e92f5c1c64
- * content hash:  sha256:63f8530a642292d4f315628da6d78d0ec0527c8cede7df8fe5904db6d9570d81
+ * content hash:  sha256:ac00b06d566749cea786c9a6c931f116522c96903fb7259f78abc0a77392f30f
  * number format: fixed
  * method:        observer zoh at T = 0.001 s, spectral radius 0.992844 (limit 0.999000); STC integral forward Euler; Q-format int32, 32-bit partial products
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -33,10 +33,10 @@ extern "C" {
 
 /** Sample period the controller was discretised for, ns. */
 #define ESOSTC_SAMPLE_TIME_NS (1000000)
-/** measured position x1, raw = round(value * 2^32); proved range [-0.05, 0.2] m. */
-#define ESOSTC_Y_FRAC_BITS (32)
-/** reference position x1d, raw = round(value * 2^32); proved range [0, 0.2] m. */
-#define ESOSTC_R_FRAC_BITS (32)
+/** measured position x1: Q1.30, raw = round(value * 2^30); proved range [-0.05, 0.2] m. */
+#define ESOSTC_Y_FRAC_BITS (30)
+/** reference position x1d: Q1.30, raw = round(value * 2^30); proved range [0, 0.2] m. */
+#define ESOSTC_R_FRAC_BITS (30)
 /** reference velocity x1d': Q1.30, raw = round(value * 2^30); proved range [-0.5, 0.5] m/s. */
 #define ESOSTC_R_DOT_FRAC_BITS (30)
 /** reference acceleration x1d'': Q5.26, raw = round(value * 2^26); proved range [-10, 10] m/s^2. */

@@ -4,7 +4,7 @@
  *
  * generator:     esostc 0.1.0
  * config hash:   sha256:4e6a6ea6ba437a8d3737dd56360ebda44b06ef831511adafc173cb5b6cd66a3f
- * content hash:  sha256:40d2d6ec14e35c90fc0c0654367f88164348d5b17a787a7dfccc242be8f2a30d
+ * content hash:  sha256:be253a502e2c63691c844835980fe4561e184f23e0b02fff2ff3ec53abc79116
  * number format: fixed
  * method:        filtered difference, forward Euler at T = 0.001 s; Q-format int32, 32-bit partial products
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -40,13 +40,13 @@ static int32_t esostc_pid_q_clamp(int32_t x, int32_t lo, int32_t hi)
 
 void esostc_pid_init(esostc_pid_state_t *st, int32_t y0_raw, int32_t u0_raw)
 {
-    /* input y0, measured position, limited to the declared range of y [-0.05, 0.2] m */
-    const int32_t y0 = esostc_pid_q_clamp(y0_raw, -214748365, 858993459);
+    /* input y0, measured position: Q0.31, limited to the declared range of y [-0.05, 0.2] m */
+    const int32_t y0 = esostc_pid_q_clamp(y0_raw, -107374182, 429496730);
     /* input u0, pressure the valve holds: Q9.22, limited to the command range [u_min, u_max] [0, 6] bar */
     const int32_t u0 = esostc_pid_q_clamp(u0_raw, 0, 25165824);
 
     /* PID at rest: y_prev = y0 (no difference): initial y_prev, limited to its proved range; Q0.31, proved range [-0.05, 0.2], raw [-107374182, 429496730] */
-    st->y_prev = esostc_pid_q_out((uint32_t)esostc_pid_q_clamp(y0, -1288490188, 1932735283) + 214748365U, 1U, -107374182);
+    st->y_prev = esostc_pid_q_clamp(y0, -644245094, 966367641);
     /* PID at rest: v_f = 0: initial v_f; Q8.23, proved range [0, 0], raw [0, 0] */
     st->v_f = 0;
     /* PID at rest: u = i_pid, so i_pid = u0 gives u = u0: initial i_pid, limited to its proved range; Q5.26, proved range [0, 6], raw [0, 402653184] */
@@ -55,10 +55,10 @@ void esostc_pid_init(esostc_pid_state_t *st, int32_t y0_raw, int32_t u0_raw)
 
 int32_t esostc_pid_step(esostc_pid_state_t *st, int32_t y_raw, int32_t r_raw, int32_t r_dot_raw, int32_t r_ddot_raw)
 {
-    /* input y, limited to its declared range [-0.05, 0.2] m */
-    const int32_t y = esostc_pid_q_clamp(y_raw, -214748365, 858993459);
-    /* input r, limited to its declared range [0, 0.2] m */
-    const int32_t r = esostc_pid_q_clamp(r_raw, 0, 858993459);
+    /* input y: Q0.31, limited to its declared range [-0.05, 0.2] m */
+    const int32_t y = esostc_pid_q_clamp(y_raw, -107374182, 429496730);
+    /* input r: Q0.31, limited to its declared range [0, 0.2] m */
+    const int32_t r = esostc_pid_q_clamp(r_raw, 0, 429496730);
     /* input r_dot: Q1.30, limited to its declared range [-0.5, 0.5] m/s */
     const int32_t r_dot = esostc_pid_q_clamp(r_dot_raw, -536870912, 536870912);
     (void)r_ddot_raw; /* part of the common step signature, not used by this law */
@@ -69,26 +69,26 @@ int32_t esostc_pid_step(esostc_pid_state_t *st, int32_t y_raw, int32_t r_raw, in
     /* state i_pid: Q5.26, limited to its proved range [-6, 12] bar */
     const int32_t i_pid = esostc_pid_q_clamp(st->i_pid, -402653184, 805306368);
 
-    /* PID: position error; Q0.31, proved range [-0.2, 0.25], raw [-429496730, 536870912]; sum in, products r: shift, y: shift */
-    const int32_t e_i = esostc_pid_q_out(2147483652U + ((uint32_t)r * 2U) - (((uint32_t)y + 214748365U) * 2U), 2U, -429496730);
+    /* PID: position error; Q0.31, proved range [-0.2, 0.25], raw [-429496731, 536870913]; sum in Q0.31, products r: shift, y: shift */
+    const int32_t e_i = r - y;
     /* PID: position difference over one period; Q1.30, proved range [-0.5, 0.5], raw [-536870912, 536870913]; sum in Q0.31, products y: shift, y_prev: shift */
-    const int32_t dy = esostc_pid_q_out(1610612737U + (((uint32_t)y + 214748365U) >> 1U) - ((uint32_t)y_prev + 644245094U), 1U, -536870912);
+    const int32_t dy = esostc_pid_q_out(1610612737U + ((uint32_t)y + 107374182U) - ((uint32_t)y_prev + 644245094U), 1U, -536870912);
     /* PID: velocity by filtered difference; Q8.23, proved range [-90.6971, 90.7], raw [-760822535, 760846399]; sum in Q7.24, products dy: mul3, v_f: mul2 */
     const int32_t vn = esostc_pid_q_out(24U + ((((((uint32_t)dy + 536870912U) >> 16U) * 46404U) * 4U) + (((((uint32_t)dy + 536870912U) & 65535U) * 46404U) >> 14U) + (((((uint32_t)dy + 536870912U) >> 16U) * 60766U) >> 14U)) + (((((uint32_t)v_f + 640258U) >> 3U) * 13U) + (((((uint32_t)v_f + 640258U) >> 3U) * 1633U) >> 14U)), 1U, -760822535);
     /* PID: derivative of the error (reference rate minus filtered y'); Q8.23, proved range [-91.2, 91.1971], raw [-765040704, 765016840]; sum in Q7.24, products r_dot: shift, vn: shift */
     const int32_t ed = esostc_pid_q_out(3043337871U + (((uint32_t)r_dot + 536870912U) >> 6U) - (((uint32_t)vn + 760822535U) * 2U), 1U, -765040704);
-    /* PID: unsaturated command; Q9.22, proved range [-228.4, 244.394], raw [-957978699, 1025063699]; sum in Q8.23, products i_pid: shift, ed: shift, e_i: mul1 */
-    const int32_t u_eq = esostc_pid_q_out(43U + (((uint32_t)i_pid + 402653184U) >> 3U) + (((uint32_t)ed + 765040704U) * 2U) + ((((uint32_t)e_i + 429496730U) >> 5U) * 25U), 1U, -957978699);
+    /* PID: unsaturated command; Q9.22, proved range [-228.4, 244.394], raw [-957978700, 1025063700]; sum in Q8.23, products i_pid: shift, ed: shift, e_i: mul1 */
+    const int32_t u_eq = esostc_pid_q_out(45U + (((uint32_t)i_pid + 402653184U) >> 3U) + (((uint32_t)ed + 765040704U) * 2U) + ((((uint32_t)e_i + 429496731U) >> 5U) * 25U), 1U, -957978700);
     /* saturation: applied command, limited to [u_min, u_max]; Q9.22, proved range [0, 6], raw [0, 25165824] */
     const int32_t u = esostc_pid_q_clamp(u_eq, 0, 25165824);
-    /* anti-windup: error while integrating, 0 while the integral would deepen saturation; Q0.31, proved range [-0.2, 0.25], raw [-429496730, 536870912] */
+    /* anti-windup: error while integrating, 0 while the integral would deepen saturation; Q0.31, proved range [-0.2, 0.25], raw [-429496731, 536870913] */
     const int32_t e_g = (((u_eq > u) && (e_i > 0)) || ((u_eq < u) && (e_i < 0))) ? 0 : e_i;
-    /* PID: position for the next difference; Q0.31, proved range [-0.05, 0.2], raw [-107374183, 429496730]; sum in, products y: shift */
-    st->y_prev = esostc_pid_q_out(4U + (((uint32_t)y + 214748365U) * 2U), 2U, -107374183);
-    /* PID: filtered velocity; Q8.23, proved range [-90.6971, 90.7], raw [-760822535, 760846400]; sum in Q7.24, products vn: shift */
-    st->v_f = esostc_pid_q_out(1U + (((uint32_t)vn + 760822535U) * 2U), 1U, -760822535);
+    /* PID: position for the next difference; Q0.31, proved range [-0.05, 0.2], raw [-107374183, 429496731]; sum in Q0.31, products y: shift */
+    st->y_prev = y;
+    /* PID: filtered velocity; Q8.23, proved range [-90.6971, 90.7], raw [-760822536, 760846400]; sum in Q8.23, products vn: shift */
+    st->v_f = vn;
     /* PID, forward Euler: integral term; Q5.26, proved range [-6.8, 13], raw [-456340275, 872415232]; sum in Q0.31, products e_g: shift */
-    st->i_pid = i_pid + esostc_pid_q_out(8U + (((uint32_t)e_g + 429496730U) * 4U), 5U, -53687091);
+    st->i_pid = i_pid + esostc_pid_q_out(4U + (((uint32_t)e_g + 429496731U) * 4U), 5U, -53687091);
 
     return u;
 }

@@ -4,7 +4,7 @@
  *
  * generator:     esostc 0.1.0
  * config hash:   sha256:4e6a6ea6ba437a8d3737dd56360ebda44b06ef831511adafc173cb5b6cd66a3f
- * content hash:  sha256:dcbeb6ebf6989771b61c6de2affef29da618a24ef9fb40b40db181a155e3350d
+ * content hash:  sha256:6df397173d6b963d7ec79dbda04db86e72f4a9a30f3ce75ec5c73f1e084877af
  * number format: fixed
  * method:        filtered difference, forward Euler at T = 0.001 s; Q-format int32, 32-bit partial products
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -31,10 +31,10 @@ extern "C" {
 
 /** Sample period the controller was discretised for, ns. */
 #define ESOSTC_PID_SAMPLE_TIME_NS (1000000)
-/** measured position x1, raw = round(value * 2^32); proved range [-0.05, 0.2] m. */
-#define ESOSTC_PID_Y_FRAC_BITS (32)
-/** reference position x1d, raw = round(value * 2^32); proved range [0, 0.2] m. */
-#define ESOSTC_PID_R_FRAC_BITS (32)
+/** measured position x1: Q0.31, raw = round(value * 2^31); proved range [-0.05, 0.2] m. */
+#define ESOSTC_PID_Y_FRAC_BITS (31)
+/** reference position x1d: Q0.31, raw = round(value * 2^31); proved range [0, 0.2] m. */
+#define ESOSTC_PID_R_FRAC_BITS (31)
 /** reference velocity x1d': Q1.30, raw = round(value * 2^30); proved range [-0.5, 0.5] m/s. */
 #define ESOSTC_PID_R_DOT_FRAC_BITS (30)
 /** reference acceleration x1d'': Q5.26, raw = round(value * 2^26); proved range [-10, 10] m/s^2. */

@@ -4,7 +4,7 @@
  *
  * generator:     esostc 0.1.0
  * config hash:   sha256:e0add47287acfb960ff6fbb11907308a4ffa6320c240e104c785d471ddb805ed
- * content hash:  sha256:3bec8fb3457017fa47b7d833c1983300a05232e4801afdd2e32dd9264d1b552d
+ * content hash:  sha256:7e9168b76574d65e233665c3e94527bd58912db6456bb2b5c170efaf09515c3c
  * number format: fixed
  * method:        filtered difference, forward Euler at T = 0.001 s; Q-format int32, 32-bit partial products
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -61,25 +61,23 @@ static int32_t esostc_stc_q_sgn(int32_t x)
 
 /* sqrt(n) * 2^3, rounded, without a loop (0 for n = 0): a = n 4^k normalised into [2^30, 2^32),
  * a table root y0 of a's segment, one Newton step with its second-order term,
- * sqrt(a) = y0 + d - d^2 / (2 y0) with d = (a - y0^2) / (2 y0), within 0.110 of sqrt(a) before
+ * sqrt(a) = y0 + d - d^2 / (2 y0) with d = (a - y0^2) / (2 y0), within 0.139 of sqrt(a) before
  * the final rounded shift by 3 + k. */
 static int32_t esostc_stc_q_sqrt(uint32_t n)
 {
-    /* per segment [(i + 16) 2^26, (i + 17) 2^26) of [2^30, 2^32): the root of its midpoint
-     * rounded to an integer y0 in [2^15, 2^16), and round(2^30 / y0) */
-    static const uint16_t root_table[48] = {
+    /* per segment of [2^30, 2^32) (i < 16: [(i + 16) 2^26, (i + 17) 2^26), else [i 2^27, (i + 1) 2^27)):
+     * the root of its midpoint rounded to an integer y0 in [2^15, 2^16), and round(2^30 / y0) */
+    static const uint16_t root_table[32] = {
         33276U, 34270U, 35235U, 36175U, 37091U, 37985U, 38858U, 39712U, 40548U, 41368U,
-        42171U, 42959U, 43733U, 44494U, 45242U, 45977U, 46702U, 47415U, 48117U, 48809U,
-        49492U, 50166U, 50830U, 51486U, 52134U, 52773U, 53405U, 54030U, 54647U, 55258U,
-        55862U, 56459U, 57051U, 57636U, 58215U, 58789U, 59357U, 59919U, 60477U, 61029U,
-        61576U, 62119U, 62657U, 63190U, 63719U, 64243U, 64763U, 65279U
+        42171U, 42959U, 43733U, 44494U, 45242U, 45977U, 47059U, 48465U, 49830U, 51159U,
+        52454U, 53719U, 54954U, 56162U, 57344U, 58503U, 59639U, 60753U, 61848U, 62924U,
+        63982U, 65022U
     };
-    static const uint16_t inv_table[48] = {
+    static const uint16_t inv_table[32] = {
         32268U, 31332U, 30474U, 29682U, 28949U, 28268U, 27632U, 27038U, 26481U, 25956U,
-        25462U, 24995U, 24552U, 24132U, 23733U, 23354U, 22991U, 22646U, 22315U, 21999U,
-        21695U, 21404U, 21124U, 20855U, 20596U, 20346U, 20106U, 19873U, 19649U, 19431U,
-        19221U, 19018U, 18821U, 18630U, 18444U, 18264U, 18090U, 17920U, 17755U, 17594U,
-        17438U, 17285U, 17137U, 16992U, 16851U, 16714U, 16580U, 16449U
+        25462U, 24995U, 24552U, 24132U, 23733U, 23354U, 22817U, 22155U, 21548U, 20988U,
+        20470U, 19988U, 19539U, 19119U, 18725U, 18354U, 18004U, 17674U, 17361U, 17064U,
+        16782U, 16514U
     };
     uint32_t root = 0U;
     if (n > 0U) {
@@ -102,18 +100,19 @@ static int32_t esostc_stc_q_sqrt(uint32_t n)
             k += 1U;
         }
         {
-            /* a in [2^30, 2^32): its segment i in [0, 47] */
-            const uint32_t i = (a >> 26U) - 16U;
+            /* a in [2^30, 2^32): its segment i in [0, 31] */
+            const uint32_t i = (a < 2147483648U) ? ((a >> 26U) - 16U) : (a >> 27U);
             const uint32_t y0 = (uint32_t)root_table[i];
             const uint32_t inv = (uint32_t)inv_table[i];
-            /* r = a - y0^2 in (-2^26, 2^26), offset and cut: t = (r + 2^26) >> 10 < 2^17, t * inv < 2^32 */
-            const uint32_t t = ((a - (y0 * y0)) + 67108864U) >> 10U;
+            /* r = a - y0^2 in (-2^27, 2^27), offset and cut: t = (r + 2^27) >> 11, t * inv < 2^32 */
+            const uint32_t t = ((a - (y0 * y0)) + 134217728U) >> 11U;
             /* d = r / (2 y0) with 6 fraction bits, |d| < 2^15.1 (modulo 2^32: a negative d wraps) */
-            const uint32_t d = ((t * inv) >> 15U) - (inv << 1U);
+            const uint32_t d = ((t * inv) >> 14U) - (inv << 2U);
             /* d^2 / (2 y0): d * d < 2^31 equals d^2 modulo 2^32 whatever d's sign */
             const uint32_t c = (((d * d) >> 16U) * inv) >> 21U;
-            const uint32_t s = 3U + k;
-            root = (((((y0 << 6U) + d) - c) + (1U << (s - 1U))) >> s);
+            /* rounded right shift by 3 + k: (x >> (s - 1) + 1) >> 1 is (x + 2^(s - 1)) >> s */
+            const uint32_t s1 = 2U + k;
+            root = ((((((y0 << 6U) + d) - c) >> s1) + 1U) >> 1U);
         }
     }
     return (int32_t)root;
@@ -121,13 +120,13 @@ static int32_t esostc_stc_q_sqrt(uint32_t n)
 
 void esostc_stc_init(esostc_stc_state_t *st, int32_t y0_raw, int32_t u0_raw)
 {
-    /* input y0, measured position, limited to the declared range of y [-0.05, 0.2] m */
-    const int32_t y0 = esostc_stc_q_clamp(y0_raw, -214748365, 858993459);
+    /* input y0, measured position: Q0.31, limited to the declared range of y [-0.05, 0.2] m */
+    const int32_t y0 = esostc_stc_q_clamp(y0_raw, -107374182, 429496730);
     /* input u0, pressure the valve holds: Q6.25, limited to the command range [u_min, u_max] [0, 6] bar */
     const int32_t u0 = esostc_stc_q_clamp(u0_raw, 0, 201326592);
 
     /* baseline at rest: y_prev = y0 (no difference): initial y_prev, limited to its proved range; Q0.31, proved range [-0.05, 0.2], raw [-107374182, 429496730] */
-    st->y_prev = esostc_stc_q_out((uint32_t)esostc_stc_q_clamp(y0, -1288490188, 1932735283) + 214748365U, 1U, -107374182);
+    st->y_prev = esostc_stc_q_clamp(y0, -644245094, 966367641);
     /* baseline at rest: x2_f = 0: initial x2_f; Q9.22, proved range [0, 0], raw [0, 0] */
     st->x2_f = 0;
     /* eq. (23) at s = 0: u = -v / g0, so v = -g0 u0 gives u = u0: initial v, limited to its proved range; Q11.20, proved range [-602.4, 0], raw [-631662183, 1]; sum in Q9.22, products u0: mul4 */
@@ -138,10 +137,10 @@ void esostc_stc_init(esostc_stc_state_t *st, int32_t y0_raw, int32_t u0_raw)
 
 int32_t esostc_stc_step(esostc_stc_state_t *st, int32_t y_raw, int32_t r_raw, int32_t r_dot_raw, int32_t r_ddot_raw)
 {
-    /* input y, limited to its declared range [-0.05, 0.2] m */
-    const int32_t y = esostc_stc_q_clamp(y_raw, -214748365, 858993459);
-    /* input r, limited to its declared range [0, 0.2] m */
-    const int32_t r = esostc_stc_q_clamp(r_raw, 0, 858993459);
+    /* input y: Q0.31, limited to its declared range [-0.05, 0.2] m */
+    const int32_t y = esostc_stc_q_clamp(y_raw, -107374182, 429496730);
+    /* input r: Q0.31, limited to its declared range [0, 0.2] m */
+    const int32_t r = esostc_stc_q_clamp(r_raw, 0, 429496730);
     /* input r_dot: Q1.30, limited to its declared range [-0.5, 0.5] m/s */
     const int32_t r_dot = esostc_stc_q_clamp(r_dot_raw, -536870912, 536870912);
     /* input r_ddot: Q5.26, limited to its declared range [-10, 10] m/s^2 */
@@ -154,15 +153,15 @@ int32_t esostc_stc_step(esostc_stc_state_t *st, int32_t y_raw, int32_t r_raw, in
     const int32_t v = esostc_stc_q_clamp(st->v, -631662182, 315831091);
 
     /* baseline: position difference over one period; Q1.30, proved range [-0.5, 0.5], raw [-536870912, 536870913]; sum in Q0.31, products y: shift, y_prev: shift */
-    const int32_t dy = esostc_stc_q_out(1610612737U + (((uint32_t)y + 214748365U) >> 1U) - ((uint32_t)y_prev + 644245094U), 1U, -536870912);
+    const int32_t dy = esostc_stc_q_out(1610612737U + ((uint32_t)y + 107374182U) - ((uint32_t)y_prev + 644245094U), 1U, -536870912);
     /* baseline: velocity by filtered difference; Q9.22, proved range [-196.78, 196.781], raw [-825356882, 825359708]; sum in Q8.23, products dy: mul3, x2_f: mul2 */
     const int32_t x2n = esostc_stc_q_out(13U + ((((((uint32_t)dy + 536870912U) >> 16U) * 50364U) * 4U) + (((((uint32_t)dy + 536870912U) & 65535U) * 50364U) >> 14U) + (((((uint32_t)dy + 536870912U) >> 16U) * 4952U) >> 14U)) + (((((uint32_t)x2_f + 316331U) >> 2U) * 4U) + (((((uint32_t)x2_f + 316331U) >> 2U) * 13963U) >> 14U)), 1U, -825356882);
     /* eq. (19): velocity error; Q9.22, proved range [-197.28, 197.281], raw [-827454035, 827456861]; sum in Q8.23, products x2n: shift, r_dot: shift */
     const int32_t e2 = esostc_stc_q_out(8388611U + (((uint32_t)x2n + 825356882U) * 2U) - (((uint32_t)r_dot + 536870912U) >> 7U), 1U, -827454035);
-    /* eq. (19): position error; Q0.31, proved range [-0.25, 0.2], raw [-536870912, 429496730]; sum in, products y: shift, r: shift */
-    const int32_t ey = esostc_stc_q_out(1717986920U + (((uint32_t)y + 214748365U) * 2U) - ((uint32_t)r * 2U), 2U, -536870912);
-    /* eq. (19): sliding variable; Q9.22, proved range [-240.755, 232.061], raw [-1009801402, 973334756]; sum in Q8.23, products e2: shift, ey: mul3 */
-    const int32_t s = esostc_stc_q_out(3U + (((uint32_t)e2 + 827454035U) * 2U) + (((((uint32_t)ey + 536870912U) >> 16U) * 44518U) + (((((uint32_t)ey + 536870912U) & 65535U) * 44518U) >> 16U) + (((((uint32_t)ey + 536870912U) >> 16U) * 26214U) >> 16U)), 1U, -1009801402);
+    /* eq. (19): position error; Q0.31, proved range [-0.25, 0.2], raw [-536870913, 429496731]; sum in Q0.31, products y: shift, r: shift */
+    const int32_t ey = y - r;
+    /* eq. (19): sliding variable; Q9.22, proved range [-240.755, 232.061], raw [-1009801403, 973334756]; sum in Q8.23, products e2: shift, ey: mul3 */
+    const int32_t s = esostc_stc_q_out(5U + (((uint32_t)e2 + 827454035U) * 2U) + (((((uint32_t)ey + 536870913U) >> 16U) * 44518U) + (((((uint32_t)ey + 536870913U) & 65535U) * 44518U) >> 16U) + (((((uint32_t)ey + 536870913U) >> 16U) * 26214U) >> 16U)), 1U, -1009801403);
     /* eq. (23): sgn(s), with sgn(0) = 0; Q31.0, proved range [-1, 1], raw [-1, 1] */
     const int32_t sg = esostc_stc_q_sgn(s);
     /* eq. (23): |s|^(1/2) sgn(s); Q16.15, proved range [0, 15.5163], raw [0, 508440] */
@@ -179,12 +178,12 @@ int32_t esostc_stc_step(esostc_stc_state_t *st, int32_t y_raw, int32_t r_raw, in
     const int32_t u = esostc_stc_q_clamp(u_eq, 0, 201326592);
     /* anti-windup: sgn(s) while integrating, 0 while the integral would deepen saturation; Q31.0, proved range [-1, 1], raw [-1, 1] */
     const int32_t sgi = (((u_eq > u) && (sg < 0)) || ((u_eq < u) && (sg > 0))) ? 0 : sg;
-    /* baseline: position for the next difference; Q0.31, proved range [-0.05, 0.2], raw [-107374183, 429496730]; sum in, products y: shift */
-    st->y_prev = esostc_stc_q_out(4U + (((uint32_t)y + 214748365U) * 2U), 2U, -107374183);
-    /* baseline: filtered velocity; Q9.22, proved range [-196.78, 196.781], raw [-825356882, 825359709]; sum in Q8.23, products x2n: shift */
-    st->x2_f = esostc_stc_q_out(1U + (((uint32_t)x2n + 825356882U) * 2U), 1U, -825356882);
-    /* eq. (23), forward Euler: STC integral; Q12.19, proved range [-1204.99, 602.594], raw [-631763684, 315932593]; sum in, products sgi: mul1 */
-    st->v = v + esostc_stc_q_out(5623U + (((uint32_t)sgi + 1U) * 1663011337U), 14U, -101502);
+    /* baseline: position for the next difference; Q0.31, proved range [-0.05, 0.2], raw [-107374183, 429496731]; sum in Q0.31, products y: shift */
+    st->y_prev = y;
+    /* baseline: filtered velocity; Q9.22, proved range [-196.78, 196.781], raw [-825356883, 825359709]; sum in Q9.22, products x2n: shift */
+    st->x2_f = x2n;
+    /* eq. (23), forward Euler: STC integral; Q12.19, proved range [-1204.99, 602.594], raw [-631763685, 315932594]; sum in Q12.19, products sgi: mul1 */
+    st->v = v + esostc_stc_q_out(1U + (((uint32_t)sgi + 1U) * 101502U), 0U, -101503);
 
     return u;
 }

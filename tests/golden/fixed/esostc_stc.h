@@ -4,7 +4,7 @@
  *
  * generator:     esostc 0.1.0
  * config hash:   sha256:e0add47287acfb960ff6fbb11907308a4ffa6320c240e104c785d471ddb805ed
- * content hash:  sha256:2a2222c3f4297398ce9651ee5b27d08356e3a3e05dd98e3a3c526809bd6a4b72
+ * content hash:  sha256:9ce887c9df6b7348f80a2cd6622e94ba3ff4d500cd83d848abfac19fc314a013
  * number format: fixed
  * method:        filtered difference, forward Euler at T = 0.001 s; Q-format int32, 32-bit partial products
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -32,10 +32,10 @@ extern "C" {
 
 /** Sample period the controller was discretised for, ns. */
 #define ESOSTC_STC_SAMPLE_TIME_NS (1000000)
-/** measured position x1, raw = round(value * 2^32); proved range [-0.05, 0.2] m. */
-#define ESOSTC_STC_Y_FRAC_BITS (32)
-/** reference position x1d, raw = round(value * 2^32); proved range [0, 0.2] m. */
-#define ESOSTC_STC_R_FRAC_BITS (32)
+/** measured position x1: Q0.31, raw = round(value * 2^31); proved range [-0.05, 0.2] m. */
+#define ESOSTC_STC_Y_FRAC_BITS (31)
+/** reference position x1d: Q0.31, raw = round(value * 2^31); proved range [0, 0.2] m. */
+#define ESOSTC_STC_R_FRAC_BITS (31)
 /** reference velocity x1d': Q1.30, raw = round(value * 2^30); proved range [-0.5, 0.5] m/s. */
 #define ESOSTC_STC_R_DOT_FRAC_BITS (30)
 /** reference acceleration x1d'': Q5.26, raw = round(value * 2^26); proved range [-10, 10] m/s^2. */
