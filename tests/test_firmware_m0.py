@@ -235,8 +235,8 @@ def test_adapter_round_trip(adapter):
     ffi, lib, plan, header = adapter
     fu = int(re.search(r"#define ESOSTC_U_FRAC_BITS \((\d+)\)", header).group(1))
     fy = int(re.search(r"#define ESOSTC_Y_FRAC_BITS \((\d+)\)", header).group(1))
-    assert fy == 32                              # the paper's y format has 32 fraction bits
-    for n in (fu, fy, 26, 30):
+    assert fy == 30                              # the paper's y takes the position state's format, Q1.30
+    for n in (fu, fy, 26, 30, 32):
         for raw in (0, 1, -1, 2, 12345, -12345, 2 ** 23, -(2 ** 23), 6291456, 2 ** 24 - 1):
             x = lib.controller_q_to_float(raw, 1.0 / _pow2(n))
             assert x == raw * 2.0 ** -n                          # exact below 2^24

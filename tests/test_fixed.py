@@ -15,7 +15,7 @@ from codegen.formats.fixed import Interval
 from codegen.pipeline import with_target
 from host_sim.build import build_closed_loop
 from host_sim.simulate import rendered_for
-from host_sim.verify import verify
+from host_sim.verify import verify, verify_config
 
 from helpers import PAPER, STRICT, compile_c, paper_text, run_cli, write_config
 
@@ -102,7 +102,7 @@ def test_fixed_verify_within_printed_bound(m0, cache_env):
     bound = float(re.search(r"per-step error bound of u against float64: ([0-9.e+-]+) bar", text).group(1))
     assert 0.0 < bound < cfg.ranges.max_command_error
     ea_q, ea_f = (float(x) for x in re.search(r"Error_a  fixed ([0-9.e+-]+) m   float32 ([0-9.e+-]+) m", text).groups())
-    assert abs(ea_q - ea_f) <= 0.05 * ea_f
+    assert abs(ea_q - ea_f) <= 0.01 * ea_f      # the accuracy class: within 1 % of float32 (verify gates at 5 %)
 
 
 def test_perturbed_multiplier_is_caught(m0, tmp_path, cache_env):
@@ -166,3 +166,16 @@ def test_fixed_generation_is_deterministic(tmp_path, capsys, cache_env):
         assert run_cli(capsys, "generate", "--config", PAPER, "--target", "cortex-m3", "--out", tmp_path / name)[0] == 0
     for f in ("esostc.c", "esostc.h"):
         assert (tmp_path / "a" / f).read_bytes() == (tmp_path / "b" / f).read_bytes()
+
+
+@pytest.mark.parametrize("kind", ["eso-stc", "pid"])
+def test_bound_covers_input_limits_off_the_lsb_grid(tmp_path, kind):
+    # y in [-0.1, 0.3] is no multiple of its LSB: the C limits at the nearest raw value, the
+    # reference at the real limit, and the open-loop vectors go 10 % beyond: the bound must hold
+    text = paper_text().replace("y = [-0.05, 0.2]", "y = [-0.1, 0.3]")
+    text = re.sub(r"^sensor_min = -0\.05 ", "sensor_min = -0.1 ", text, flags=re.M)
+    text = re.sub(r"^sensor_range = 0\.25 ", "sensor_range = 0.4 ", text, flags=re.M)
+    cfg = with_target(load_config(write_config(tmp_path, text)), "cortex-m0plus")
+    assert cfg.ranges.y == (-0.1, 0.3)
+    res, _ = verify_config(cfg, kind)
+    assert res.passed, "\n".join(res.lines)

@@ -35,7 +35,7 @@ def _arguments(n_random: int, seed: int) -> list[int]:
 
 
 def test_model_is_within_the_stated_bound():
-    assert 0.12 <= isqrt.ERROR <= 0.14       # measured exhaustively 0.126 (benchmarks/isqrt_exhaustive.py)
+    assert 0.1135 <= isqrt.ERROR <= 0.14       # measured exhaustively 0.1135 (benchmarks/isqrt_exhaustive.py)
     for f in (0, 1, 3, isqrt.MAX_EXTRA_BITS):
         for n in _arguments(20000, f):
             got = isqrt.isqrt_newton(n, f)

@@ -976,10 +976,11 @@ def error_bound(plan: FixedPlan, state: dict, inputs: dict) -> dict:
     for name, v in {**state, **inputs}.items():
         a = np.asarray(v, dtype=float)
         env[name] = (a, np.zeros_like(a))
-    for name in plan.inputs:  # the limits on entry are applied on both sides exactly
-        iv = plan.ranges[name]
+    for name in plan.inputs:  # limited on entry: the C at its raw limits (rounded to nearest), the reference exactly
+        iv, (lo, hi), q = plan.ranges[name], plan.entry[name], plan.lsb(name)
         a, e = env[name]
-        env[name] = (np.clip(a, iv.lo, iv.hi), e)
+        ref = np.clip(a, iv.lo, iv.hi)
+        env[name] = (ref, e + np.abs(np.clip(a, lo * q, hi * q) - ref))
     for name in plan.states:
         iv, (lo, hi), q = plan.ranges[name], plan.entry[name], plan.lsb(name)
         a, e = env[name]

@@ -18,7 +18,7 @@ For ``n > 0`` the routine returns about ``sqrt(n) * 2^f`` (``f`` extra fraction 
 ``ERROR`` bounds ``|root - sqrt(a)|`` in units of 1 (the normalised root) before the final shift:
 the Taylor remainder at the ends of each segment plus the four truncations (the cut of ``r``, the
 rounding of ``INV``, the two floor shifts).  An exhaustive check over all 3 * 2^30 normalised
-arguments measured at most 0.126 (``python3 benchmarks/isqrt_exhaustive.py``, a few minutes);
+arguments measured at most 0.1135 (``python3 benchmarks/isqrt_exhaustive.py``, a few minutes);
 ``ERROR`` is the proved bound.  The result is then within ``0.5 + ERROR * 2^f * min(1, sqrt(n) / 2^15)`` of
 ``sqrt(n) * 2^f`` (``output_error``): normalisation by ``4^k`` shrinks the approximation error by
 ``2^k``, and ``2^-k <= sqrt(n) / 2^15``.
