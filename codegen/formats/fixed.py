@@ -1,4 +1,4 @@
-"""Q-format fixed point on int32 with int64 intermediates.
+"""Q-format fixed point on int32, with no 64-bit type.
 
 Pipeline stage "number format" for integer-only targets.  From a DiscreteLaw and declared
 ranges it builds a ``FixedPlan``:
@@ -8,20 +8,26 @@ ranges it builds a ``FixedPlan``:
    can give them (y0 over the declared ``y`` range, u0 over [u_min, u_max]: ``init_range``),
    widened by ``STATE_MARGIN`` of their span on each side; position-like states are hulled with
    the declared ``y`` range.  Intermediates: interval arithmetic through the lowered step.
-   On entry the inputs, and after every update the states, are limited to these ranges, so
-   every value the step ever sees lies in the proved region.
+   On entry the inputs and the states are limited to these ranges, so every value the step
+   ever sees lies in the proved region, whatever the state struct holds.
 2. **Formats.** Each variable gets the most fraction bits whose int32 raw value keeps
-   ``HEADROOM_BITS`` spare over its proved range (raw range symmetric, +/-(2^31 - 1)).
-3. **Operations.** Sums of products are accumulated exactly in int64 at a per-sum fraction
-   chosen so that the proved accumulator magnitude stays below 2^62; constants are rounded
-   once to int32; the result is rounded to nearest (half up) and saturated, never wrapped.
+   ``HEADROOM_BITS`` spare over its proved range (raw range symmetric, +/-(2^31 - 1)); the
+   position inputs take the position state's format (``POSITION_INPUTS``).
+3. **Operations.** A sum of products is accumulated in uint32 on offset operands (each
+   operand minus the low end of its raw range) from 32-bit partial products (``Term``: the
+   form per term from the precision it needs, ``FORM_COST`` and ``LITERAL_COST`` its price),
+   at a per-sum fraction whose proved span stays within 31 bits; one unsigned shift and one
+   offset round it to nearest (half up).  A sum exact in its own format needs neither (the
+   printer writes it as plain int32 arithmetic).  The command path's sums get per-sum precision
+   classes (``choose_command_precision``), the state updates ``STATE_PRECISION_BITS``.
    ``sqrt(|s|)`` is a square root without a loop (``isqrt``: normalisation, a 32-entry
    table, one Newton step with its second-order term) with ``SQRT_EXTRA_BITS`` more fraction
    bits than its argument's shift allows; ``sgn`` is branch-free.
 4. **Error bound.** ``error_bound`` returns, per sample, a bound on |fixed - float64
-   reference| from the constant rounding, each rounding step (half an LSB) and the square
-   root; as for float32, where a value's error can reach a sign change (sgn, the
-   anti-windup decision) the bound includes the jump.
+   reference| from the entry limits' rounding, the constant rounding, each product's and each
+   rounding step's error (half an LSB) and the square root's (``isqrt.output_error``); a limit
+   counts only where a value can reach it; as for float32, where a value's error can reach a
+   sign change (sgn, the anti-windup decision) the bound includes the jump.
 
 The plan is plain data: the C printer and the bit-exact Python model (``emulate``, and
 ``emulate_init`` for ``init_ops``, the init lowered like the step) read it, and so does the
