@@ -179,3 +179,24 @@ def test_bound_covers_input_limits_off_the_lsb_grid(tmp_path, kind):
     assert cfg.ranges.y == (-0.1, 0.3)
     res, _ = verify_config(cfg, kind)
     assert res.passed, "\n".join(res.lines)
+
+
+@pytest.mark.parametrize("variant", ["T=0.0005", "T=0.002", "tuned"])
+def test_other_sample_times_and_gains_verify_within_the_accuracy_class(tmp_path, variant):
+    # the fixed-point lowering holds beyond the paper's config: 0.5 and 2 ms, the tuned gains
+    if variant == "tuned":
+        path = PAPER.parent / "tuned.toml"
+    else:
+        t = variant.split("=")[1]
+        text = re.sub(r"^sample_time = 0\.001 ", f"sample_time = {t} ", paper_text(), flags=re.M)
+        path = write_config(tmp_path, text)
+    cfg = with_target(load_config(path), "cortex-m0plus")
+    if variant != "tuned":
+        assert cfg.controller.sample_time == float(variant.split("=")[1])
+    res, _ = verify_config(cfg, "eso-stc")
+    text = "\n".join(res.lines)
+    assert res.passed, text
+    ea_q, ea_f = (float(x) for x in re.search(r"Error_a  fixed ([0-9.e+-]+) m   float32 ([0-9.e+-]+) m", text).groups())
+    assert abs(ea_q - ea_f) <= 0.01 * ea_f
+    bound = float(re.search(r"per-step error bound of u against float64: ([0-9.e+-]+) bar", text).group(1))
+    assert bound <= 1e-5
