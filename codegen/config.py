@@ -477,6 +477,17 @@ def _validate(cfg: Config) -> None:
                                                  f"got {ref.frequency:g}")
     if ref.amplitude < 0.0:
         raise ConfigError("reference.amplitude", f"must not be negative, got {ref.amplitude}")
+    # the reference and its derivatives must lie in their declared ranges: the fixed-point step
+    # limits each input to its range on entry, so a reference outside would be tracked clipped
+    w = 2.0 * math.pi * ref.frequency
+    reach = {"r": (ref.offset - ref.amplitude, ref.offset + ref.amplitude),
+             "r_dot": (-ref.amplitude * w, ref.amplitude * w),
+             "r_ddot": (-ref.amplitude * w * w, ref.amplitude * w * w)}
+    for key, (lo, hi) in reach.items():
+        r_lo, r_hi = getattr(cfg.ranges, key)
+        if lo < r_lo - 1e-12 or hi > r_hi + 1e-12:
+            raise ConfigError(f"ranges.{key}", f"[{r_lo:g}, {r_hi:g}] does not cover the configured reference's "
+                                               f"[{lo:.6g}, {hi:.6g}] ([reference]); widen ranges.{key}")
 
     p = cfg.plant
     for key in ("mass", "f1", "k0", "sensor_range", "gravity"):

@@ -303,9 +303,23 @@ def discretize(cfg: Config, kind: str = "eso-stc") -> DiscreteLaw:
     builders = {"eso-stc": discretize_eso_stc, "stc": discretize_stc, "pid": discretize_pid}
     if kind not in builders:
         raise ValueError(f"unknown controller kind {kind!r}")
-    law = builders[kind](cfg)
+    law = prune_unused_steps(builders[kind](cfg))
     check_first_command(law)
     return law
+
+
+def prune_unused_steps(law: DiscreteLaw) -> DiscreteLaw:
+    """The law without the locals nothing reads: a gain of 0 (a PID's ki or kd) removes the term
+    that read them, and the C must not carry an unused variable (-Wunused-variable, -Werror)."""
+    read = set().union(*(st.expr.free_symbols for st in law.updates)) | {law.output}
+    kept = []
+    for st in reversed(law.steps):
+        if st.target in read:
+            kept.append(st)
+            read |= st.expr.free_symbols
+    if len(kept) == len(law.steps):
+        return law
+    return dataclasses.replace(law, steps=tuple(reversed(kept)))
 
 
 def discretize_stc(cfg: Config) -> DiscreteLaw:

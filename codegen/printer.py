@@ -215,7 +215,8 @@ class FixedPrinter:
                 return exact
             acc = _u32(op.const_raw)
             for t in op.terms:
-                acc += f" {'+' if t.sign > 0 else '-'} {self._term(t)}"
+                if t.form != "zero":      # below the sum's tolerance: folded in its constant
+                    acc += f" {'+' if t.sign > 0 else '-'} {self._term(t)}"
             out = f"{p}_q_out({acc}, {op.sum_shift}U, {_int_literal(op.sum_off)})"
             return f"{op.base} + {out}" if op.base else out
         if op.kind == "clamp":

@@ -200,3 +200,32 @@ def test_other_sample_times_and_gains_verify_within_the_accuracy_class(tmp_path,
     assert abs(ea_q - ea_f) <= 0.01 * ea_f
     bound = float(re.search(r"per-step error bound of u against float64: ([0-9.e+-]+) bar", text).group(1))
     assert bound <= 1e-5
+
+
+@pytest.mark.parametrize("gain", ["ki", "kd"])
+def test_pid_with_a_zero_gain_verifies(tmp_path, gain):
+    # a zero gain removes the term that read a local (the anti-windup gate, the derivative): the
+    # local goes too, so the C (float32 for the range simulation, and fixed point) has no unused variable
+    text = re.sub(rf"^{gain} = [0-9.]+ ", f"{gain} = 0.0 ", paper_text(), flags=re.M)
+    cfg = with_target(load_config(write_config(tmp_path, text)), "cortex-m0plus")
+    assert getattr(cfg.pid, gain) == 0.0
+    res, _ = verify_config(cfg, "pid")
+    assert res.passed, "\n".join(res.lines)
+
+
+def test_a_float_noise_coefficient_needs_no_product(tmp_path):
+    # tustin at 1.2 ms with wide ranges leaves d_bar_next a 1e-18 x2_hat term: below any 32-bit
+    # product's resolution, it is folded into the sum's constant (form "zero") instead of failing
+    text = re.sub(r"^sample_time = 0\.001 ", "sample_time = 0.0012 ", paper_text(), flags=re.M)
+    text = re.sub(r'^discretization = "zoh"', 'discretization = "tustin"', text, flags=re.M)
+    for old, new in (("y = [-0.05, 0.2]", "y = [-0.2, 0.6]"), ("r = [0.0, 0.2]", "r = [-0.1, 0.5]"),
+                     ("r_dot = [-0.5, 0.5]", "r_dot = [-1.5, 0.8]"),
+                     ("r_ddot = [-10.0, 10.0]", "r_ddot = [-25.0, 7.0]")):
+        text = text.replace(old, new)
+    text = re.sub(r"^sensor_min = -0\.05 ", "sensor_min = -0.2 ", text, flags=re.M)
+    text = re.sub(r"^sensor_range = 0\.25 ", "sensor_range = 0.8 ", text, flags=re.M)
+    cfg = with_target(load_config(write_config(tmp_path, text)), "cortex-m0plus")
+    r = rendered_for(cfg, "eso-stc")
+    assert any(t.form == "zero" for op in r.plan.ops for t in op.terms)
+    res, _ = verify_config(cfg, "eso-stc")
+    assert res.passed, "\n".join(res.lines)

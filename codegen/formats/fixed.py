@@ -127,7 +127,7 @@ def int64_literal(v: int) -> str:
 # ----------------------------------------------------------------------------- plan
 # Each product of a sum is formed from 32-bit unsigned partial products (no 64-bit type, so no
 # library multiply on ARMv6-M); the form is chosen per term from the precision the term needs.
-FORM_COST = {"shift": 0.3, "mul1": 1.0, "mul2": 2.2, "mul3": 3.5, "mul4": 4.6}
+FORM_COST = {"zero": 0.0, "shift": 0.3, "mul1": 1.0, "mul2": 2.2, "mul3": 3.5, "mul4": 4.6}
 LITERAL_COST = 0.2             # a multiplier above 255 is a literal-pool load (Thumb-1 movs takes 8 bits)
 STATE_PRECISION_BITS = 18      # state updates: arithmetic error within 2^-26 of the sum's span
 COMMAND_BOUND_TARGET = 9e-6    # bar: the command path is made as cheap as this per-step bound allows
@@ -140,6 +140,9 @@ class Term:
     (an unsigned value: the factor's raw range starts at ``offset``) and added (``sign`` +1) or
     subtracted in the sum's accumulator format, modulo 2^32:
 
+    * ``zero``: no product: the term stays below the sum's tolerance over the operand's whole
+      range (a coefficient of float noise, 1e-18, leaves no other form); its mean is folded in the
+      constant and its spread is its error
     * ``shift``/``mul1``: ``(xo >> pre) * k[0]``
     * ``mul2``: ``xr * k[0] + ((xr * k[1]) >> k[2])`` with ``xr = xo >> pre`` (``xr * k[1] < 2^32``)
     * ``mul3``: ``((xo >> 16) * k[0]) << pre + ((k[0] * (xo & 0xFFFF)) >> (16 - pre))
@@ -168,6 +171,8 @@ class Term:
 
     def scale(self) -> float:
         """The constant the product applies to xo, in accumulator units per raw unit."""
+        if self.form == "zero":
+            return 0.0
         if self.form in ("shift", "mul1"):
             return self.k[0] * 2.0 ** -self.pre
         if self.form == "mul2":
@@ -753,7 +758,7 @@ def _aligned(xlo: int, a: int) -> int:
 def _product_forms(g: float, xlo: int, xhi: int):
     """Ways to form ``g * (x - offset)`` for a raw x in [xlo, xhi] from 32-bit partial products:
     (form, pre, constants, offset, lowest and highest deficit g (x - offset) - product)."""
-    out: list[tuple[str, int, tuple[int, ...], int, float, Any]] = []
+    out: list[tuple[str, int, tuple[int, ...], int, float, Any]] = [("zero", 0, (0,), xlo, 0.0, g * (xhi - xlo))]
     for a in range(0, (xhi - xlo).bit_length() + 2):
         off = xlo   # one offset per operand: its offset value is formed once for every product
         X = xhi - off
@@ -847,6 +852,8 @@ def rshift_round(x: int, n: int) -> int:
 
 def product(t: Term, x: int) -> int:
     """The term's product on the raw factor ``x``, as the C forms it (uint32 arithmetic)."""
+    if t.form == "zero":
+        return 0
     xo = (x - t.offset) & M32
     if t.form in ("shift", "mul1"):
         return ((xo >> t.pre) * t.k[0]) & M32
