@@ -480,14 +480,15 @@ def _validate(cfg: Config) -> None:
     # the reference and its derivatives must lie in their declared ranges: the fixed-point step
     # limits each input to its range on entry, so a reference outside would be tracked clipped
     w = 2.0 * math.pi * ref.frequency
-    reach = {"r": (ref.offset - ref.amplitude, ref.offset + ref.amplitude),
-             "r_dot": (-ref.amplitude * w, ref.amplitude * w),
-             "r_ddot": (-ref.amplitude * w * w, ref.amplitude * w * w)}
-    for key, (lo, hi) in reach.items():
+    reach = {"r": ("reference.amplitude", "m", ref.offset - ref.amplitude, ref.offset + ref.amplitude),
+             "r_dot": ("reference.frequency", "m/s", -ref.amplitude * w, ref.amplitude * w),
+             "r_ddot": ("reference.frequency", "m/s^2", -ref.amplitude * w * w, ref.amplitude * w * w)}
+    for key, (name, unit, lo, hi) in reach.items():
         r_lo, r_hi = getattr(cfg.ranges, key)
         if lo < r_lo - 1e-12 or hi > r_hi + 1e-12:
-            raise ConfigError(f"ranges.{key}", f"[{r_lo:g}, {r_hi:g}] does not cover the configured reference's "
-                                               f"[{lo:.6g}, {hi:.6g}] ([reference]); widen ranges.{key}")
+            what = "the reference spans" if key == "r" else f"the reference's {key} spans"
+            raise ConfigError(name, f"{what} [{lo:.6g}, {hi:.6g}] {unit}, outside ranges.{key} "
+                                    f"[{r_lo:g}, {r_hi:g}]: change [reference] or widen ranges.{key}")
 
     p = cfg.plant
     for key in ("mass", "f1", "k0", "sensor_range", "gravity"):

@@ -59,8 +59,9 @@ BAD_CONFIGS = [
     ("zero-frequency", _sub(r"^frequency = 0.25", "frequency = 0.0"), "reference.frequency", "positive"),
     ("section-not-table", "controller = 3\n", "controller", "table"),
     ("bad-target", _sub(r'^name = ""', 'name = "cortex-a53"'), "target.name", "not one of"),
-    ("reference-outside-r", _sub(r"^r = \[0.0, 0.2\]", "r = [0.05, 0.1]"), "ranges.r", "reference"),
-    ("reference-outside-r-ddot", _sub(r"^frequency = 0.25", "frequency = 5.0"), "ranges.r_ddot", "reference"),
+    ("reference-outside-r", _sub(r"^r = \[0.0, 0.2\]", "r = [0.05, 0.1]"), "reference.amplitude", "ranges.r"),
+    ("reference-outside-r-ddot", _sub(r"^frequency = 0.25", "frequency = 5.0"), "reference.frequency",
+     "ranges.r_ddot"),
     ("infeasible-q-ranges", _sub(r'^name = ""', 'name = "cortex-m0plus"').replace(
         "r_ddot = [-10.0, 10.0]", "r_ddot = [-1.0e9, 1.0e9]"), "ranges.max_command_error", "fixed point"),
 ]
