@@ -539,11 +539,7 @@ def staged_dir(out: str | os.PathLike, owner: Owner | None, *, force: bool = Fal
     except OSError as exc:
         raise _refuse(option, f"cannot write {shown}: {exc.strerror or exc}") from None
     finally:
-        if os.path.lexists(c):
-            try:
-                _remove(c)
-            except OSError as exc:
-                _warn(f"could not delete {c} ({exc.strerror or exc}); the next run removes it")
+        _discard_container(c)
 
 
 def write_dir(out: str | os.PathLike, files: Iterable[tuple[str, str | bytes]], owner: Owner | None, *,
@@ -582,11 +578,16 @@ def install_dir(stage: str | os.PathLike, out: str | os.PathLike, owner: Owner |
     except OSError as exc:
         raise _refuse(option, f"cannot write {shown}: {exc.strerror or exc}") from None
     finally:
-        if os.path.lexists(c):
-            try:
-                _remove(c)
-            except OSError as exc:
-                _warn(f"could not delete {c} ({exc.strerror or exc}); the next run removes it")
+        _discard_container(c)
+
+
+def _discard_container(c: Path) -> None:
+    """Remove a stage container once the swap is done or has failed (what it cannot, the next run does)."""
+    if os.path.lexists(c):
+        try:
+            _remove(c)
+        except OSError as exc:
+            _warn(f"could not delete {c} ({exc.strerror or exc}); the next run removes it")
 
 
 def _swap(c: Path, new: Path, out: Path, owner: Owner | None, force: bool, option: str,
@@ -669,11 +670,7 @@ def staged_file(path: str | os.PathLike, *, force: bool = False, option: str = "
     except OSError as exc:
         raise _refuse(option, f"cannot write {shown}: {exc.strerror or exc}") from None
     finally:
-        if os.path.lexists(c):
-            try:
-                _remove(c)
-            except OSError as exc:
-                _warn(f"could not delete {c} ({exc.strerror or exc}); the next run removes it")
+        _discard_container(c)
 
 
 def _link_new(tmp: Path, path: Path, option: str, force_flag: str | None, shown: Path) -> None:

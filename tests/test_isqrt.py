@@ -47,15 +47,10 @@ def test_model_is_within_the_stated_bound():
 def test_normalised_arguments_meet_the_bound_densely():
     # every 4099th normalised argument (an odd stride: all residues of the dropped bits occur)
     a = np.arange(2 ** 30, 2 ** 32, 4099, dtype=np.int64)
-    i = np.where(a < isqrt.SPLIT, (a >> isqrt.LOW_BITS) - isqrt.FIRST, a >> isqrt.HIGH_BITS)
-    y0, inv = np.array(isqrt.ROOT, dtype=np.int64)[i], np.array(isqrt.INV, dtype=np.int64)[i]
-    t = ((a - y0 * y0 + isqrt.R_OFFSET) & isqrt.M32) >> isqrt.R_CUT
-    d = ((t * inv) >> isqrt.D_SHIFT) - (inv << isqrt.D_OFFSET_SHIFT) & isqrt.M32
-    c = ((((d * d) & isqrt.M32) >> 16) * inv) >> isqrt.C_SHIFT
-    root = ((y0 << isqrt.G) + d - c) & isqrt.M32
+    root = isqrt.normalised_root(a)
     err = np.abs(root / 2.0 ** isqrt.G - np.sqrt(a.astype(float)))
     assert err.max() <= isqrt.ERROR
-    for j in range(0, len(a), len(a) // 50):      # the vectorised copy is the model
+    for j in range(0, len(a), len(a) // 50):      # the vectorised path agrees with the model
         assert isqrt.isqrt_newton(int(a[j]), isqrt.G - 1) == (int(root[j]) + 1) >> 1
 
 

@@ -959,9 +959,7 @@ def worst_command_error(plan: FixedPlan, n: int = 2000, seed: int = 0) -> float:
     # and a region where the command mostly saturates must not hide the error where it does not
     out = next(op for op in plan.ops if op.target == plan.output)
     if out.kind == "clamp":
-        f = plan.frac[out.args[0]]
-        limit_err = max(abs(out.args[1] * 2.0 ** -f - out.limits[0]), abs(out.args[2] * 2.0 ** -f - out.limits[1]))
-        err = np.asarray(env[out.args[0]][1]) * np.ones(len(unit)) + limit_err
+        err = np.asarray(env[out.args[0]][1]) * np.ones(len(unit)) + max(_limit_errors(plan, out))
     else:
         err = np.asarray(env[plan.output][1]) * np.ones(len(unit))
     return float(err[~flips].max()) if (~flips).any() else float("inf")
@@ -989,12 +987,9 @@ def error_bound(plan: FixedPlan, state: dict, inputs: dict) -> dict:
     for name, v in {**state, **inputs}.items():
         a = np.asarray(v, dtype=float)
         env[name] = (a, np.zeros_like(a))
-    for name in plan.inputs:  # limited on entry: the C at its raw limits (rounded to nearest), the reference exactly
-        iv, (lo, hi), q = plan.ranges[name], plan.entry[name], plan.lsb(name)
-        a, e = env[name]
-        ref = np.clip(a, iv.lo, iv.hi)
-        env[name] = (ref, e + np.abs(np.clip(a, lo * q, hi * q) - ref))
-    for name in plan.states:
+    # limited on entry: the C at its raw limits (an input's rounded to nearest, a state's inwards),
+    # the reference at the real ones
+    for name in plan.inputs + plan.states:
         iv, (lo, hi), q = plan.ranges[name], plan.entry[name], plan.lsb(name)
         a, e = env[name]
         ref = np.clip(a, iv.lo, iv.hi)
@@ -1002,6 +997,12 @@ def error_bound(plan: FixedPlan, state: dict, inputs: dict) -> dict:
     for op in plan.ops:
         env[op.target] = _op_bound(plan, op, env)
     return env
+
+
+def _limit_errors(plan: FixedPlan, clamp: Op) -> tuple[float, float]:
+    """How far a clamp's raw limits (rounded inwards into its operand's format) lie from the law's."""
+    q = 2.0 ** -plan.frac[clamp.args[0]]
+    return abs(clamp.args[1] * q - clamp.limits[0]), abs(clamp.args[2] * q - clamp.limits[1])
 
 
 def _near(x, e):
@@ -1024,28 +1025,23 @@ def _op_bound(plan: FixedPlan, op: Op, env: dict):
             err = err + 0.5 * 2.0 ** -ft
         return val, err
     if op.kind == "clamp":
-        x, lo, hi = op.args
-        xv, xe = env[x]
-        f = plan.frac[x]
+        xv, xe = env[op.args[0]]
         lo_t, hi_t = op.limits
         val = np.where(xv > lo_t, np.where(xv < hi_t, xv, hi_t), lo_t)
         rounding = 0.5 * 2.0 ** -ft if op.out_shift < 0 else 0.0
-        lo_e, hi_e = abs(lo * 2.0 ** -f - lo_t), abs(hi * 2.0 ** -f - hi_t)
-        err = xe + max(lo_e, hi_e) + rounding
+        lo_e, hi_e = _limit_errors(plan, op)
+        near = xe + max(lo_e, hi_e) + rounding
         # past a limit by more than x's error (and the limit's rounding) both sides give that limit
-        err = np.where(xv - xe > hi_t + hi_e, hi_e + rounding, np.where(xv + xe < lo_t - lo_e, lo_e + rounding, err))
+        past = np.where(xv - xe > hi_t + hi_e, hi_e + rounding, np.where(xv + xe < lo_t - lo_e, lo_e + rounding, near))
         # inside both sides' limits by more than x's error, neither side limits
-        err = np.where((xv - xe > lo_t + lo_e) & (xv + xe < hi_t - hi_e), xe + rounding, err)
-        return val, err
+        return val, np.where((xv - xe > lo_t + lo_e) & (xv + xe < hi_t - hi_e), xe + rounding, past)
     if op.kind == "gate":
         dv, ueq, usat, sense = op.args
         (dvv, dve), (uv, ue), (usv, _) = env[dv], env[ueq], env[usat]
         val = model.IntegralGate.numpy_impl(dvv, uv, usv, sense)
         lo_t, hi_t = op.limits
         # the C clamps at the limits rounded inwards: within that of a limit the excess is unsure
-        clamp = next(o for o in plan.ops if o.target == usat)
-        scale = 2.0 ** -plan.frac[ueq]
-        lim_err = max(abs(clamp.args[1] * scale - lo_t), abs(clamp.args[2] * scale - hi_t))
+        lim_err = max(_limit_errors(plan, next(o for o in plan.ops if o.target == usat)))
         unsure = _near(uv - lo_t, ue + lim_err) | _near(uv - hi_t, ue + lim_err) | _near(dvv, dve)
         return val, np.where(unsure, np.abs(dvv) + dve, dve)
     if op.kind == "sign":

@@ -100,6 +100,24 @@ def check_tables() -> None:
 check_tables()
 
 
+def _newton(a, y0, inv):
+    """Step 3 of the routine on a normalised argument and its table entry: the root with G
+    fraction bits.  The same operators serve Python integers (the model) and int64 arrays."""
+    t = ((a - y0 * y0 + R_OFFSET) & M32) >> R_CUT
+    d = (((t * inv) >> D_SHIFT) - (inv << D_OFFSET_SHIFT)) & M32
+    c = ((((d * d) & M32) >> 16) * inv) >> C_SHIFT
+    return ((y0 << G) + d - c) & M32
+
+
+_ROOTS, _INVS = np.array(ROOT, dtype=np.int64), np.array(INV, dtype=np.int64)
+
+
+def normalised_root(a: np.ndarray) -> np.ndarray:
+    """The G-bit root of normalised arguments (an int64 array in [2^30, 2^32)), as the C forms it."""
+    i = np.where(a < SPLIT, (a >> LOW_BITS) - FIRST, a >> HIGH_BITS)
+    return _newton(a, _ROOTS[i], _INVS[i])
+
+
 def isqrt_newton(n: int, f: int) -> int:
     """The C routine in Python integers: about sqrt(n) * 2^f for a uint32 n (0 for 0)."""
     if n == 0:
@@ -109,11 +127,7 @@ def isqrt_newton(n: int, f: int) -> int:
         if a < 1 << (32 - shift):
             a, k = a << shift, k + shift // 2
     i = index(a)
-    y0, inv = ROOT[i], INV[i]
-    t = ((a - y0 * y0 + R_OFFSET) & M32) >> R_CUT
-    d = (((t * inv) >> D_SHIFT) - (inv << D_OFFSET_SHIFT)) & M32
-    c = (((d * d) & M32) >> 16) * inv >> C_SHIFT
-    root = ((y0 << G) + d - c) & M32
+    root = _newton(a, ROOT[i], INV[i])
     s = G - f + k
     return (root + (1 << (s - 1))) >> s
 
@@ -126,16 +140,9 @@ def output_error(n_max_sqrt, f: int):
 def exhaustive_error(chunk: int = 1 << 24) -> float:
     """The largest |root - sqrt(a)| over every normalised argument, before the final shift (the
     bound ERROR claims; numpy over 3 * 2^30 arguments: a few minutes)."""
-    roots, invs = np.array(ROOT, dtype=np.int64), np.array(INV, dtype=np.int64)
     worst = 0.0
     for start in range(1 << 30, 1 << 32, chunk):
         a = np.arange(start, start + chunk, dtype=np.int64)
-        i = np.where(a < SPLIT, (a >> LOW_BITS) - FIRST, a >> HIGH_BITS)
-        y0, inv = roots[i], invs[i]
-        t = ((a - y0 * y0 + R_OFFSET) & M32) >> R_CUT
-        d = (((t * inv) >> D_SHIFT) - (inv << D_OFFSET_SHIFT)) & M32
-        c = ((((d * d) & M32) >> 16) * inv) >> C_SHIFT
-        root = ((y0 << G) + d - c) & M32
-        worst = max(worst, float(np.abs(root / 2.0 ** G - np.sqrt(a.astype(np.float64))).max()))
+        err = np.abs(normalised_root(a) / 2.0 ** G - np.sqrt(a.astype(np.float64)))
+        worst = max(worst, float(err.max()))
     return worst
-
