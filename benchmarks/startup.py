@@ -2,9 +2,10 @@
 
     python3 benchmarks/startup.py [--runs 5]
 
-Prints one line per command (median, min, max wall time in s). The goals (issue: layers):
-`esostc --version` and `--help` within 0.3 s of `python3 -c pass`; `esostc generate --config
-examples/paper.toml` at most 1.0 s.
+Prints one line per command (median, min, max wall time in s). The goals: `esostc --version` and
+`--help` within 0.1 s of `python3 -c pass` (they import no numpy: tests/test_layers.py); `esostc
+generate --config examples/paper.toml` at most 1.0 s. Measured as installed, with bytecode caches
+(PYTHONDONTWRITEBYTECODE is ignored; the first run writes them).
 """
 from __future__ import annotations
 
@@ -34,6 +35,7 @@ def main() -> None:
     esostc = shutil.which("esostc") or sys.exit("esostc is not installed (bash scripts/setup.sh)")
     tmp = Path(tempfile.mkdtemp(prefix="esostc-startup-"))
     env = dict(os.environ)
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
     cases = [
         ("python3 -c pass", [sys.executable, "-c", "pass"]),
         ("esostc --version", [esostc, "--version"]),
@@ -50,8 +52,8 @@ def main() -> None:
         print(f"{name:48s} median {results[name]:.3f} s   (min {min(times):.3f}, max {max(times):.3f}, "
               f"{args.runs} runs)")
     base = results["python3 -c pass"]
-    print(f"--version over bare python: {results['esostc --version'] - base:+.3f} s (goal <= 0.3); "
-          f"--help: {results['esostc --help'] - base:+.3f} s (goal <= 0.3); "
+    print(f"--version over bare python: {results['esostc --version'] - base:+.3f} s (goal <= 0.1); "
+          f"--help: {results['esostc --help'] - base:+.3f} s (goal <= 0.1); "
           f"generate: {results['esostc generate --config examples/paper.toml']:.3f} s (goal <= 1.0)")
     shutil.rmtree(tmp, ignore_errors=True)
 

@@ -14,7 +14,8 @@ The designed config is validated as ``generate`` would (including the discrete o
 stability at the sample time), then simulated in closed loop on the configured ``[plant]``
 with the generated C (``host_sim.design_check``), and written as TOML.
 
-Settling criterion (``settles``): over the LAST reference period of the run,
+Settling criterion (``settles``; its thresholds in ``codegen.design_constants``, which the command
+line imports without numpy): over the LAST reference period of the run,
   * ``Error_b = max |x1d - x1| <= SETTLE_ERROR_B`` (1e-3 m), and
   * the command is at ``u_min`` or ``u_max`` in fewer than ``SETTLE_SAT_FRACTION`` (20 %) of
     the samples (it does not chatter between the limits).
@@ -31,15 +32,6 @@ import numpy as np
 import tomlkit
 
 from .config import SECTIONS, Config, ConfigError
-
-SETTLE_ERROR_B = 1e-3       # m, max tracking error over the last reference period
-SETTLE_SAT_FRACTION = 0.2   # max fraction of samples with the command at a limit
-MAX_DURATION = 3600.0       # s
-
-OBSERVER_ARGS = ("beta1", "beta2", "beta3")
-STC_AUX_ARGS = ("L", "chi", "alpha", "beta", "gamma")
-STC_GAIN_ARGS = ("k1", "k2")
-
 
 # ---------------------------------------------------------------------------------------------
 # The design equations

@@ -58,12 +58,26 @@ def test_python_m_and_the_script_behave_the_same():
     assert runs[0].stderr == runs[1].stderr
 
 
-def test_help_and_version_do_not_import_the_heavy_packages():
+# what `esostc --version` and `--help` must not load (numpy alone costs 0.1 s of start-up)
+HEAVY = frozenset({"numpy", "scipy", "sympy", "cffi", "matplotlib", "dask", "distributed", "jinja2", "unicorn",
+                   "tomlkit", "elftools", "cma"})
+
+
+@pytest.mark.parametrize("flag", ["--version", "--help"])
+def test_help_and_version_do_not_import_the_heavy_packages(flag):
+    """`python3 -X importtime -m esostc FLAG` lists every module the command imports: none heavy."""
+    r = subprocess.run([sys.executable, "-X", "importtime", "-m", "esostc", flag], capture_output=True, text=True,
+                       cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith("esostc " if flag == "--version" else "usage: esostc"), r.stdout
+    imported = {line.rsplit("|", 1)[1].strip() for line in r.stderr.splitlines() if line.startswith("import time:")}
+    assert "esostc.cli" in imported                                   # the listing is complete
+    assert sorted(m for m in imported if m.split(".")[0] in HEAVY) == []
+    # the same in process, through esostc.cli.main
     code = ("import sys, contextlib, io\nfrom esostc.cli import main\n"
             "with contextlib.redirect_stdout(io.StringIO()):\n"
-            "    try:\n        main(['--help'])\n    except SystemExit:\n        pass\n"
-            "print(sorted(m for m in ('sympy', 'scipy', 'cffi', 'matplotlib', 'unicorn', 'jinja2', 'dask')"
-            " if m in sys.modules))")
+            f"    try:\n        main([{flag!r}])\n    except SystemExit:\n        pass\n"
+            f"print(sorted(m for m in sys.modules if m.split('.')[0] in {sorted(HEAVY)!r}))")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == "[]"

@@ -7,17 +7,14 @@ from pathlib import Path
 
 from codegen import output
 from codegen.config import SECTIONS, Config, ConfigError, check_real, default_duration, load_config, parse_config
-from codegen.design import (
+from codegen.design import config_to_toml, observer_gains_from_bandwidth, observer_poles, stc_gains
+from codegen.design_constants import (
     MAX_DURATION,
     OBSERVER_ARGS,
     SETTLE_ERROR_B,
     SETTLE_SAT_FRACTION,
     STC_AUX_ARGS,
     STC_GAIN_ARGS,
-    config_to_toml,
-    observer_gains_from_bandwidth,
-    observer_poles,
-    stc_gains,
 )
 from codegen.discretize import discretize
 from esostc.args import count, existing_path

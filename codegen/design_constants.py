@@ -1,0 +1,16 @@
+"""The names and thresholds of ``esostc design``, apart from the design equations.
+
+Plain constants, no numpy: the command line's argument specifications (``esostc.cli``) show
+them in ``esostc design --help``, which must not import numpy (``codegen.design`` does).
+"""
+from __future__ import annotations
+
+# Settling criterion of the designed loop (codegen.design, host_sim.design_check), over the LAST
+# reference period of the closed-loop run:
+SETTLE_ERROR_B = 1e-3       # m, max tracking error over the last reference period
+SETTLE_SAT_FRACTION = 0.2   # max fraction of samples with the command at a limit
+MAX_DURATION = 3600.0       # s, longest closed-loop run of `esostc design`
+
+OBSERVER_ARGS = ("beta1", "beta2", "beta3")             # the observer gains (--beta1 --beta2 --beta3)
+STC_AUX_ARGS = ("L", "chi", "alpha", "beta", "gamma")   # eq. (30)-(31) auxiliary parameters
+STC_GAIN_ARGS = ("k1", "k2")                             # the super-twisting gains
