@@ -22,14 +22,12 @@ rest on the reference, is not u0.
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 import sympy as sp
 
-from . import GENERATOR, model
+from . import GENERATOR, model, precise
 from .config import Config, ConfigError
 
 
@@ -123,24 +121,40 @@ def _gain_values(cfg: Config) -> dict:
 
 
 def discretize_zoh(A: np.ndarray, B: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray]:
-    n, m = B.shape
-    M = np.zeros((n + m, n + m))
-    M[:n, :n] = A
-    M[:n, n:] = B
-    E = scipy.linalg.expm(M * T)
-    return E[:n, :n], E[:n, n:]
+    """Exact zero-order hold, [Ad Bd; 0 I] = expm([A B; 0 0] T), at 256 bits, rounded once."""
+    Ad, Bd = _zoh(precise.matrix(A), precise.matrix(B), T)
+    return precise.to_float64(Ad), precise.to_float64(Bd)
 
 
 def discretize_euler(A: np.ndarray, B: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray]:
-    return np.eye(A.shape[0]) + A * T, B * T
+    """Forward Euler, Ad = I + A T, Bd = B T, each entry rounded once."""
+    Ad, Bd = _euler(precise.matrix(A), precise.matrix(B), T)
+    return precise.to_float64(Ad), precise.to_float64(Bd)
 
 
 def discretize_tustin(A: np.ndarray, B: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray]:
     """State matrices of the bilinear transform (scipy's Ad, Bd); the output equation is separate,
     see ``tustin_realisation``: on their own these drop Cd, Dd (= Tustin times 2/(z+1))."""
-    n = A.shape[0]
-    left = np.eye(n) - A * (T / 2.0)
-    return np.linalg.solve(left, np.eye(n) + A * (T / 2.0)), np.linalg.solve(left, B * T)
+    Ad, Bd = _tustin(precise.matrix(A), precise.matrix(B), T)
+    return precise.to_float64(Ad), precise.to_float64(Bd)
+
+
+# The methods on 256-bit matrices (codegen.precise): the realisations compose them and round once.
+def _zoh(A, B, T: float):
+    n, m = A.rows, B.cols
+    E = precise.expm(precise.block(A, B, precise.zeros(m, n), precise.zeros(m, m)) * precise.scalar(T))
+    return precise.part(E, range(n), range(n)), precise.part(E, range(n), range(n, n + m))
+
+
+def _euler(A, B, T: float):
+    t = precise.scalar(T)
+    return precise.eye(A.rows) + A * t, B * t
+
+
+def _tustin(A, B, T: float):
+    half = precise.scalar(T) / 2
+    left = precise.eye(A.rows) - A * half
+    return precise.solve(left, precise.eye(A.rows) + A * half), precise.solve(left, B * precise.scalar(T))
 
 
 DISCRETIZERS = {"zoh": discretize_zoh, "euler": discretize_euler, "tustin": discretize_tustin}
@@ -162,16 +176,22 @@ def tustin_realisation(A: np.ndarray, B: np.ndarray, T: float
     so xi differs from the estimate only by Dy times the innovation y - xi1, and xi1 tracks the
     position.  Ad = P Ab Cd is similar to Ab (same poles), and the first column of
     Ad + Bd_y e1^T is again [1, 0, 0] (innovation form, see ``observer_updates``).
+    All of it at 256 bits (``codegen.precise``), each entry rounded once at the end.
     """
-    n = A.shape[0]
-    Ab, Bb = discretize_tustin(A, B, T)
-    Dy = Bb[:, 1] / 2.0                      # scipy: Dd = C Bd / 2 (alpha = 1/2), C = I
-    e1 = np.eye(n)[:, 0]
-    Cd = np.eye(n) - np.outer(Dy, e1)
-    P = np.eye(n) + np.outer(Dy, e1) / (1.0 - Dy[0])
-    Ad = P @ Ab @ Cd
-    Bd = np.column_stack([P @ Bb[:, 0], P @ (Ab + np.eye(n)) @ Dy])
-    Dd = np.column_stack([np.zeros(n), Dy])
+    Ad, Bd, Cd, Dd = _tustin_realisation(precise.matrix(A), precise.matrix(B), T)
+    return precise.to_float64(Ad), precise.to_float64(Bd), precise.to_float64(Cd), precise.to_float64(Dd)
+
+
+def _tustin_realisation(A, B, T: float):
+    n = A.rows
+    Ab, Bb = _tustin(A, B, T)
+    Dy = precise.column(Bb, 1) / 2           # scipy: Dd = C Bd / 2 (alpha = 1/2), C = I
+    e1t = precise.part(precise.eye(n), range(1), range(n))       # the row e1^T
+    Cd = precise.eye(n) - Dy * e1t
+    P = precise.eye(n) + Dy * e1t / (1 - Dy[0, 0])
+    Ad = P * Ab * Cd
+    Bd = precise.hstack(P * precise.column(Bb, 0), P * (Ab + precise.eye(n)) * Dy)
+    Dd = precise.hstack(precise.zeros(n, 1), Dy)
     return Ad, Bd, Cd, Dd
 
 
@@ -209,11 +229,17 @@ def tustin_output_steps(Dd: np.ndarray, steps: list[model.Step]) -> list[model.S
 
 def observer_realisation(method: str, A: np.ndarray, B: np.ndarray, T: float
                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(Ad, Bd, Cd, Dd) of the emitted observer (see ``DiscreteLaw``)."""
+    """(Ad, Bd, Cd, Dd) of the emitted observer (see ``DiscreteLaw``), each entry computed at 256
+    bits and rounded once (``codegen.precise``: the same bits with any numpy/scipy build)."""
     if method == "tustin":
         return tustin_realisation(A, B, T)
     Ad, Bd = DISCRETIZERS[method](A, B, T)
     return Ad, Bd, np.eye(A.shape[0]), np.zeros_like(Bd)
+
+
+def spectral_radius(Ad: np.ndarray) -> float:
+    """max |eigenvalue| of the emitted (float64) Ad, at 256 bits, rounded once."""
+    return precise.spectral_radius(precise.matrix(Ad))
 
 
 def check_observer(cfg: Config, Ad: np.ndarray) -> float:
@@ -223,7 +249,7 @@ def check_observer(cfg: Config, Ad: np.ndarray) -> float:
     if not c.beta1 * c.beta2 > c.beta3:
         raise ConfigError("controller.beta3",
                           f"observer not Hurwitz: needs beta1*beta2 > beta3 ({c.beta1 * c.beta2:g} <= {c.beta3:g})")
-    rho = float(max(abs(np.linalg.eigvals(Ad))))
+    rho = spectral_radius(Ad)
     limit = 1.0 - c.stability_margin
     if not rho <= limit:
         raise ConfigError(
@@ -327,7 +353,7 @@ def discretize_stc(cfg: Config) -> DiscreteLaw:
     vals = {model.c1: b.c1, model.k1: b.k1, model.k2: b.k2, model.g0: b.g0, model.tau_v: b.velocity_tau,
             model.T: c.sample_time, model.u_min: c.u_min, model.u_max: c.u_max}
     local, updates = model.stc_steps()
-    a = math.exp(-c.sample_time / b.velocity_tau)
+    a = precise.exp_float64(-c.sample_time / b.velocity_tau)
     return DiscreteLaw(
         kind="stc", title="STC baseline (no observer)",
         summary=("Baseline of the paper's comparison: the super-twisting law of eq. (19), (23)",
@@ -350,7 +376,7 @@ def discretize_pid(cfg: Config) -> DiscreteLaw:
     vals = {model.kp: p.kp, model.ki: p.ki, model.kd: p.kd, model.tau_d: p.derivative_tau,
             model.T: c.sample_time, model.u_min: c.u_min, model.u_max: c.u_max}
     local, updates = model.pid_steps()
-    a = math.exp(-c.sample_time / p.derivative_tau)
+    a = precise.exp_float64(-c.sample_time / p.derivative_tau)
     return DiscreteLaw(
         kind="pid", title="PID baseline",
         summary=("Baseline of the paper's comparison: PID with the derivative on the filtered",

@@ -19,7 +19,9 @@ class Float32Printer(C99CodePrinter):
     """
 
     def __init__(self):
-        super().__init__({"strict": True})
+        # "strict" (sympy >= 1.13): refuse what C cannot print instead of printing a comment;
+        # sympy 1.12 has no such setting (and this printer refuses those cases itself)
+        super().__init__({"strict": True} if "strict" in C99CodePrinter._default_settings else {})
 
     def _print_Float(self, expr):
         return float32.literal(float(expr))
@@ -70,6 +72,11 @@ class Float32Printer(C99CodePrinter):
 
     def _print_Rational(self, expr):
         return float32.literal(float(expr))
+
+    # sympy's singletons, which some sympy releases print through methods of their own (1.12: a
+    # plain "0"): every number is a float32 literal here
+    _print_Zero = _print_One = _print_NegativeOne = _print_Integer
+    _print_Half = _print_Rational
 
     def _print_Pow(self, expr):
         if expr.exp == sp.Rational(1, 2):

@@ -116,7 +116,7 @@ def _uses(exprs, sym) -> list[int]:
     return [i for i, e in enumerate(exprs) if sym in e.free_symbols]
 
 
-def _linear_use(expr: sp.Expr, sym: sp.Symbol):
+def _linear_use(expr: sp.Expr, sym: sp.Symbol) -> tuple[float, sp.Expr] | None:
     """The coefficient of ``sym`` in ``expr`` when it occurs as exactly one term c*sym of a sum."""
     terms = [t for t in sp.Add.make_args(expr) if sym in t.free_symbols]
     if len(terms) != 1:
@@ -139,7 +139,7 @@ def _rescale_locals(steps: list, updates: list, depends: set, g: float, output, 
             continue
         consumers = [("s", j) for j in range(i + 1, len(steps)) if st.target in steps[j].expr.free_symbols]
         consumers += [("u", j) for j in _uses([u.expr for u in updates], st.target)]
-        uses = []
+        uses: list[tuple[str, int, float, sp.Expr]] = []
         for where, j in consumers:
             e = (steps if where == "s" else updates)[j].expr
             use = _linear_use(e, st.target)

@@ -1,103 +1,117 @@
 """Golden generated C: the output of examples/paper.toml is kept in the repository (tests/golden).
 
 Every change to the generated C shows up as a diff of these files in review, and an unintended
-change fails here with the diff. The goldens are regenerated in memory and compared byte for byte:
+change fails here with the diff. The goldens are regenerated in memory and compared byte for byte
+(what each folder holds: tests/golden_cases.py). tests/test_environments.py compares the same
+files generated with the oldest library versions pyproject allows.
 
-* ``tests/golden/float32/``: the portable float32 build (no target): ``<prefix>.h/.c`` of the
-  ESO-STC, the STC and the PID, the cmocka test ``esostc_test.c`` of the ESO-STC and the folder's
-  ``CMakeLists.txt`` (a library per prefix, the test target of the ESO-STC);
-* ``tests/golden/fixed/``: the same with ``--target cortex-m0plus`` (Q-format fixed point; its
-  state ranges come from the closed-loop simulation, ``host_sim.simulate.rendered_for``).
-
-After an intended change, refresh them and review the diff before committing::
+The MANIFEST records the generator version that made the goldens and each file's sha256, and
+the version is the one of ``esostc --version`` and of the newest CHANGELOG entry: the generated C
+cannot change without a new version. After an intended change to the generated C, bump
+``codegen.__version__``, add its CHANGELOG entry, refresh the goldens and review the diff::
 
     scripts/update_goldens.sh        # = python3 -m pytest tests/test_golden.py --update-goldens
 """
 from __future__ import annotations
 
-import difflib
+import re
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
-from codegen.config import KINDS, load_config
-from codegen.ctests import render_tests
-from codegen.emit import render_cmake
-from codegen.pipeline import with_target
-from host_sim.simulate import rendered_for
+from codegen import GENERATOR, __version__
 
-from helpers import PAPER, ROOT
+from golden_cases import (
+    MANIFEST,
+    compare,
+    generate_all,
+    manifest_text,
+    parse_manifest,
+)
+from helpers import ROOT
 
 GOLDEN = ROOT / "tests" / "golden"
-# golden folder -> the --target the config is generated with ("" keeps [target] of the config)
-CASES = {"float32": None, "fixed": "cortex-m0plus"}
-TESTS_OF = ("eso-stc",)          # kinds whose cmocka test file (--tests) is kept too
-MAX_DIFF_LINES = 80
+CHANGELOG = ROOT / "CHANGELOG.md"
 
 
-def generate_case(case: str) -> dict[str, str]:
-    """File name -> text of everything the golden folder ``case`` holds, generated in memory."""
-    cfg = with_target(load_config(PAPER), CASES[case])
-    files: dict[str, str] = {}
-    laws, tested = [], set()
-    for kind in KINDS:
-        r = rendered_for(cfg, kind)
-        laws.append(r.law)
-        for f in r.files:
-            files[f.name] = f.text
-        if kind in TESTS_OF:
-            t = render_tests(cfg, r)
-            files[t.name] = t.text
-            tested.add(r.law.prefix)
-    cmake = render_cmake(laws, r.number_format, tested)   # the folder's CMakeLists.txt, as generate writes it
-    files[cmake.name] = cmake.text
-    return files
-
-
-def _diff(name: str, old: str, new: str) -> str:
-    lines = list(difflib.unified_diff(old.splitlines(keepends=True), new.splitlines(keepends=True),
-                                      f"golden/{name}", f"generated/{name}", n=2))
-    more = len(lines) - MAX_DIFF_LINES
-    shown = "".join(lines[:MAX_DIFF_LINES])
-    return shown + (f"\n... {more} more diff lines\n" if more > 0 else "")
-
-
-def _update(folder: Path, files: dict[str, str]) -> list[str]:
-    folder.mkdir(parents=True, exist_ok=True)
+def _update(files: dict[str, str]) -> list[str]:
+    """Rewrite tests/golden from ``files``; refuse a changed digest under an unchanged version."""
+    old_generator, old = parse_manifest((GOLDEN / MANIFEST).read_text()) if (GOLDEN / MANIFEST).is_file() else ("", {})
+    new_generator, new = parse_manifest(manifest_text(files))
+    if old_generator == new_generator and old != new:
+        changed = sorted(k for k in old.keys() | new.keys() if old.get(k) != new.get(k))
+        pytest.fail(f"the generated C changed ({', '.join(changed)}) but the generator version did not "
+                    f"({GENERATOR}): bump codegen.__version__, add its entry to CHANGELOG.md, then update "
+                    "the goldens again", pytrace=False)
     changed = []
-    for stale in sorted(p for p in folder.iterdir() if p.is_file() and p.name not in files):
+    for stale in sorted(p for p in GOLDEN.rglob("*") if p.is_file() and p.name != MANIFEST
+                        and str(p.relative_to(GOLDEN)) not in files):
         stale.unlink()
-        changed.append(f"removed {stale.name}")
-    for name, text in sorted(files.items()):
-        path = folder / name
+        changed.append(f"removed {stale.relative_to(GOLDEN)}")
+    for name, text in sorted({**files, MANIFEST: manifest_text(files)}.items()):
+        path = GOLDEN / name
+        path.parent.mkdir(parents=True, exist_ok=True)
         if not path.is_file() or path.read_bytes() != text.encode("utf-8"):
             path.write_bytes(text.encode("utf-8"))
             changed.append(f"wrote {name}")
     return changed
 
 
-@pytest.mark.parametrize("case", sorted(CASES))
-def test_generated_c_matches_the_goldens(case, update_goldens, cache_env, capsys):
-    files = generate_case(case)
-    folder = GOLDEN / case
+def test_generated_c_matches_the_goldens(update_goldens, cache_env, capsys):
+    files = generate_all()
     if update_goldens:
-        changed = _update(folder, files)
+        changed = _update(files)
         with capsys.disabled():
-            print(f"\n--update-goldens: {folder.relative_to(ROOT)}: "
-                  + ("; ".join(changed) if changed else "unchanged"))
+            print("\n--update-goldens: tests/golden: " + ("; ".join(changed) if changed else "unchanged"))
         return
-    problems = []
-    have = {p.name for p in folder.iterdir() if p.is_file()} if folder.is_dir() else set()
-    for name in sorted(have - files.keys()):
-        problems.append(f"{name}: in {folder.relative_to(ROOT)} but no longer generated")
-    for name, text in sorted(files.items()):
-        path = folder / name
-        if not path.is_file():
-            problems.append(f"{name}: generated but missing from {folder.relative_to(ROOT)}")
-            continue
-        old = path.read_bytes().decode("utf-8")
-        if old != text:
-            problems.append(f"{name} differs from its golden:\n{_diff(name, old, text)}")
-    assert not problems, (f"generated C ({case}) differs from tests/golden/{case}; if the change is "
-                          f"intended, run scripts/update_goldens.sh and review the diff\n\n"
-                          + "\n".join(problems))
+    problems = compare(GOLDEN, files)
+    assert not problems, ("generated C differs from tests/golden; if the change is intended, bump the "
+                          "generator version (codegen.__version__ and CHANGELOG.md), run "
+                          "scripts/update_goldens.sh and review the diff\n\n" + "\n".join(problems))
+
+
+def _changelog_version() -> str:
+    m = re.search(r"^## (\d+\.\d+\.\d+)\b", CHANGELOG.read_text(), flags=re.MULTILINE)
+    assert m, "CHANGELOG.md has no '## X.Y.Z' entry"
+    return m.group(1)
+
+
+def test_manifest_holds_the_digests_of_the_goldens_and_the_current_version():
+    """A golden file edited by hand, or goldens refreshed without a new version, fail here."""
+    generator, digests = parse_manifest((GOLDEN / MANIFEST).read_text())
+    on_disk = {str(p.relative_to(GOLDEN)): p.read_text(encoding="utf-8")
+               for p in sorted(GOLDEN.rglob("*")) if p.is_file() and p.name != MANIFEST}
+    assert parse_manifest(manifest_text(on_disk, generator))[1] == digests, \
+        "tests/golden differs from its MANIFEST: refresh it with scripts/update_goldens.sh"
+    assert generator == GENERATOR, (f"the goldens were made by {generator}, this is {GENERATOR}: "
+                                    "run scripts/update_goldens.sh")
+
+
+def test_version_stamp_command_and_changelog_agree():
+    """The version in every generated file, ``esostc --version`` and the CHANGELOG's newest entry."""
+    assert _changelog_version() == __version__, (f"CHANGELOG.md's newest entry is {_changelog_version()}, "
+                                                 f"codegen.__version__ is {__version__}")
+    out = subprocess.run([sys.executable, "-m", "esostc", "--version"], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["esostc", __version__]
+    stamps = set()
+    for p in sorted(GOLDEN.rglob("*")):
+        if p.is_file() and p.name != MANIFEST:
+            stamps |= set(re.findall(r"generator:\s+(esostc \S+)", p.read_text()))
+    assert stamps == {GENERATOR}
+
+
+def test_update_refuses_changed_goldens_under_the_same_version(tmp_path, monkeypatch):
+    """The guard of scripts/update_goldens.sh: other C under the recorded version is refused and
+    nothing is written; the same C is accepted."""
+    golden = tmp_path / "golden"
+    files = {"float32/a.c": "int a;\n"}
+    monkeypatch.setattr(sys.modules[__name__], "GOLDEN", golden)
+    golden.mkdir()
+    (golden / MANIFEST).write_text(manifest_text(files))
+    assert _update(files) == ["wrote float32/a.c"]
+    with pytest.raises(pytest.fail.Exception, match="bump codegen.__version__"):
+        _update({"float32/a.c": "int b;\n"})
+    assert (golden / "float32" / "a.c").read_text() == "int a;\n"
+    assert Path(golden / MANIFEST).read_text() == manifest_text(files)

@@ -275,8 +275,21 @@ def state_ranges_from(law: DiscreteLaw, simulated: dict, y_range: tuple[float, f
         lo, hi = lo - STATE_MARGIN * span, hi + STATE_MARGIN * span
         if s.name in POSITION_STATES:
             lo, hi = min(lo, y_range[0]), max(hi, y_range[1])
-        out[s.name] = Interval(lo, hi)
+        out[s.name] = Interval(*_outward_to_grid(lo, hi))
     return out
+
+
+RANGE_GRID_BITS = 6    # widened state ranges are rounded outward to 2^-6 of their span's power of two
+
+
+def _outward_to_grid(lo: float, hi: float) -> tuple[float, float]:
+    """lo down and hi up to a multiple of a power of two 2^RANGE_GRID_BITS times finer than the
+    span: the simulated extremes carry the last bits of the host's libm and compiler, and the
+    plan (formats, raw limits, comments) must not; only an extreme within rounding of a grid
+    point could still move it (all of it exact: scaling by a power of two, floor, ceil)."""
+    _, e = math.frexp(hi - lo)
+    q = math.ldexp(1.0, e - RANGE_GRID_BITS)
+    return math.floor(lo / q) * q, math.ceil(hi / q) * q
 
 
 def init_range(s, y_range: tuple[float, float], u_range: tuple[float, float]) -> tuple[float, float]:
@@ -661,6 +674,9 @@ class Lowering:
             if len(names) != 1:
                 raise NotImplementedError(f"fixed point: term {term} of {target} is not supported")
             raw_terms.append((float(coef), names))
+        # by operand name, not sympy's order of the Add (which weighs the coefficients' values and
+        # changes between sympy releases): the same C whatever the last bits or the sympy version
+        raw_terms.sort(key=lambda t: t[1])
         base = None
         if is_update:      # delta form: the state plus a rounded sum of small terms
             s = stored_state(target)

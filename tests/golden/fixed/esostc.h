@@ -2,9 +2,9 @@
  * esostc.h -- ESO-STC controller: interface
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.1.0
+ * generator:     esostc 0.2.0
  * config hash:   sha256:fa9a127b07c176ff341118ee72cb2be4e0a6677224e01d1a022355e92f5c1c64
- * content hash:  sha256:ac00b06d566749cea786c9a6c931f116522c96903fb7259f78abc0a77392f30f
+ * content hash:  sha256:aaf5213d78811e84be1b7c29c6c554988aa9b3b9049785abaf091ba6f306174d
  * number format: fixed
  * method:        observer zoh at T = 0.001 s, spectral radius 0.992844 (limit 0.999000); STC integral forward Euler; Q-format int32, 32-bit partial products
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic

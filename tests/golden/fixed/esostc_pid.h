@@ -2,9 +2,9 @@
  * esostc_pid.h -- PID baseline: interface
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.1.0
+ * generator:     esostc 0.2.0
  * config hash:   sha256:4e6a6ea6ba437a8d3737dd56360ebda44b06ef831511adafc173cb5b6cd66a3f
- * content hash:  sha256:6df397173d6b963d7ec79dbda04db86e72f4a9a30f3ce75ec5c73f1e084877af
+ * content hash:  sha256:c4f3611997ca501c0bc760ebe80fd208feb20f8f2872adc9d3ec2e5d93b0665d
  * number format: fixed
  * method:        filtered difference, forward Euler at T = 0.001 s; Q-format int32, 32-bit partial products
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic

@@ -2,9 +2,9 @@
  * esostc_stc.h -- STC baseline (no observer): interface
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.1.0
+ * generator:     esostc 0.2.0
  * config hash:   sha256:e0add47287acfb960ff6fbb11907308a4ffa6320c240e104c785d471ddb805ed
- * content hash:  sha256:9ce887c9df6b7348f80a2cd6622e94ba3ff4d500cd83d848abfac19fc314a013
+ * content hash:  sha256:45219608830534333687838b7c92acfb1d960ca4316ddc9de131b21f626cc21b
  * number format: fixed
  * method:        filtered difference, forward Euler at T = 0.001 s; Q-format int32, 32-bit partial products
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic

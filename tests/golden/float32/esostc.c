@@ -2,9 +2,9 @@
  * esostc.c -- ESO-STC controller: step
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.1.0
+ * generator:     esostc 0.2.0
  * config hash:   sha256:1d443e8f0a29c058e2290dae155f6562268970183e85db6d41c41be5aa2bb848
- * content hash:  sha256:12c76257ac81debbd6b7762aaf1d50bb9e154b36f7d8c397aeb2b664026cd4a1
+ * content hash:  sha256:834fd875ab90ab5567cfaed43f6e07e1c23ccd2e3786ebd1011df205b548e891
  * number format: float32
  * method:        observer zoh at T = 0.001 s, spectral radius 0.992844 (limit 0.999000); STC integral forward Euler
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -21,16 +21,16 @@
  *   c1/g0     = 1.7320717131474104       -> 1.7320718f  (sliding slope over g0)
  *   beta2/g0  = 1394.4223107569721       -> 1394.4224f  (observer gain over g0)
  *   k1/g0     = 0.079382470119521903     -> 0.07938247f  (STC proportional gain over g0)
- *   T*k2/g0   = 0.0019282868525896297    -> 0.0019282869f  (Euler step of the STC integral, over g0)
+ *   T*k2/g0   = 0.0019282868525896302    -> 0.0019282869f  (Euler step of the STC integral, over g0)
  *   Ad[0][1]  = 0.00092344401297007243   -> 0.000923444f  (discrete observer matrix)
  *   Ad[1][1]  = 0.93318987474833592      -> 0.93318987f  (discrete observer matrix)
- *   Ad[2][1]/g0 = -0.0047416903565134314   -> -0.0047416906f  (discrete observer matrix, over g0)
+ *   Ad[2][1]/g0 = -0.0047416903565134332   -> -0.0047416906f  (discrete observer matrix, over g0)
  *   Bd[0][0]  = 4.7796997464112732e-05   -> 4.7797e-05f  (observer gain of q = d_bar + u)
- *   Bd[0][1]  = 0.17152867632247032      -> 0.17152868f  (observer gain of e = y - x1_hat)
+ *   Bd[0][1]  = 0.17152867632247029      -> 0.17152868f  (observer gain of e = y - x1_hat)
  *   Bd[1][0]  = 0.09813395841462566      -> 0.09813396f  (observer gain of q = d_bar + u)
- *   Bd[1][1]  = 129.75822752760411       -> 129.75822f  (observer gain of e = y - x1_hat)
- *   Bd[2][0]/g0 = -0.00016092560051087689  -> -0.0001609256f  (observer gain of q = d_bar + u, over g0)
- *   Bd[2][1]/g0 = 9.1976495315743705       -> 9.19765f  (observer gain of e = y - x1_hat, over g0)
+ *   Bd[1][1]  = 129.75822752760408       -> 129.75822f  (observer gain of e = y - x1_hat)
+ *   Bd[2][0]/g0 = -0.0001609256005108761   -> -0.0001609256f  (observer gain of q = d_bar + u, over g0)
+ *   Bd[2][1]/g0 = 9.1976495315743723       -> 9.19765f  (observer gain of e = y - x1_hat, over g0)
  */
 
 void esostc_init(esostc_state_t *st, float y0, float u0)

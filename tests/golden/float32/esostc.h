@@ -2,9 +2,9 @@
  * esostc.h -- ESO-STC controller: interface
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.1.0
+ * generator:     esostc 0.2.0
  * config hash:   sha256:1d443e8f0a29c058e2290dae155f6562268970183e85db6d41c41be5aa2bb848
- * content hash:  sha256:8b4c68478bb7367fda4ec9d3d9691522c1380d94b81d7c7679f4629830495c2b
+ * content hash:  sha256:72722681a42fbbfdb619ce42b62ef1a56b8b33750bd3d06a22aee4f5216c451a
  * number format: float32
  * method:        observer zoh at T = 0.001 s, spectral radius 0.992844 (limit 0.999000); STC integral forward Euler
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic

@@ -2,9 +2,9 @@
  * esostc_pid.c -- PID baseline: step
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.1.0
+ * generator:     esostc 0.2.0
  * config hash:   sha256:f7eb793859554987560693288e5138b158d9691d0b56da862880c413d9714b38
- * content hash:  sha256:a0a01f1a709bf6b20b3edd9a77e66f9dc8abcb6be93ba0ada36b480c7e58babf
+ * content hash:  sha256:71d40517d825b9c7c0daeaf94ce46edff3a1055db8cf5285fa37df9a7b5d5e8b
  * number format: float32
  * method:        filtered difference, forward Euler at T = 0.001 s
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic

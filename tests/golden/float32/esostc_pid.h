@@ -2,9 +2,9 @@
  * esostc_pid.h -- PID baseline: interface
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.1.0
+ * generator:     esostc 0.2.0
  * config hash:   sha256:f7eb793859554987560693288e5138b158d9691d0b56da862880c413d9714b38
- * content hash:  sha256:f934bd6e7cf5716140ea4b305fab1f2d149047945577eea4bf6a83415e2be1fa
+ * content hash:  sha256:5eec7b23497ea9e6759d7bcf901c14bd4cb3f8a0d9d8f59acb6393f0528dcf9a
  * number format: float32
  * method:        filtered difference, forward Euler at T = 0.001 s
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic

@@ -2,9 +2,9 @@
  * esostc_stc.c -- STC baseline (no observer): step
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.1.0
+ * generator:     esostc 0.2.0
  * config hash:   sha256:92bd04845bd41a5b9c3bbcb6cbc7a50332225021f00bd4a99af9cced2de8a83e
- * content hash:  sha256:94798c1f311d4942a9c2644b84acbf06cfc504751c6e77aa5431be8e8bb0b128
+ * content hash:  sha256:93175afe1ad03261bd7567f6fb840a910d9e5cb4727f997de4af79788657a118
  * number format: float32
  * method:        filtered difference, forward Euler at T = 0.001 s
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic

@@ -2,9 +2,9 @@
  * esostc_stc.h -- STC baseline (no observer): interface
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.1.0
+ * generator:     esostc 0.2.0
  * config hash:   sha256:92bd04845bd41a5b9c3bbcb6cbc7a50332225021f00bd4a99af9cced2de8a83e
- * content hash:  sha256:dcbfe9f65ed004d39e7204e70ae56acbe1134f45ecb06a63551f50d25d814a3f
+ * content hash:  sha256:0f1c2bbd157a28dff5183c812ebe43f6e00212729ec0b9bfb16f4ee867ff7754
  * number format: float32
  * method:        filtered difference, forward Euler at T = 0.001 s
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
