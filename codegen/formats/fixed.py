@@ -279,14 +279,16 @@ def state_ranges_from(law: DiscreteLaw, simulated: dict, y_range: tuple[float, f
     return out
 
 
-RANGE_GRID_BITS = 6    # widened state ranges are rounded outward to 2^-6 of their span's power of two
+RANGE_GRID_BITS = 24   # widened state ranges are rounded outward to 2^-24 of their span's power of two
 
 
 def _outward_to_grid(lo: float, hi: float) -> tuple[float, float]:
     """lo down and hi up to a multiple of a power of two 2^RANGE_GRID_BITS times finer than the
-    span: the simulated extremes carry the last bits of the host's libm and compiler, and the
-    plan (formats, raw limits, comments) must not; only an extreme within rounding of a grid
-    point could still move it (all of it exact: scaling by a power of two, floor, ceil)."""
+    span: the simulated extremes carry the last bits of the host's libm and compiler (relative
+    differences near 2^-52), and the plan (formats, raw limits, comments) must not; only an
+    extreme within that noise of a grid point could still move it. All of it is exact (scaling by
+    a power of two, floor, ceil). A coarser grid widens the ranges more and costs instructions
+    on the M0+ (2^-6: 19 more in the ESO-STC step; 2^-24: 4)."""
     _, e = math.frexp(hi - lo)
     q = math.ldexp(1.0, e - RANGE_GRID_BITS)
     return math.floor(lo / q) * q, math.ceil(hi / q) * q

@@ -4,7 +4,7 @@
  *
  * generator:     esostc 0.2.0
  * config hash:   sha256:fa9a127b07c176ff341118ee72cb2be4e0a6677224e01d1a022355e92f5c1c64
- * content hash:  sha256:e2584cfbdde5eb6174ae5eadef78e35b8d94d054cf5ae38a8589604a5ab93337
+ * content hash:  sha256:eb907d739093038348e9f597b43b9d741985888c2ddddcbd6fc6edb5a3dacd81
  * number format: fixed
  * method:        observer zoh at T = 0.001 s, spectral radius 0.992844 (limit 0.999000); STC integral forward Euler; Q-format int32, 32-bit partial products
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -126,7 +126,7 @@ void esostc_init(esostc_state_t *st, int32_t y0_raw, int32_t u0_raw)
     const int32_t u0 = esostc_q_clamp(u0_raw, 0, 201326592);
 
     /* eq. (6) at rest: x1_hat = y0 (e = 0): initial x1_hat, limited to its proved range; Q1.30, proved range [-0.05, 0.2], raw [-53687091, 214748365] */
-    st->x1_hat = esostc_q_clamp(y0, -335544320, 486539264);
+    st->x1_hat = esostc_q_clamp(y0, -322122560, 483183872);
     /* eq. (6) at rest: x2_hat = 0 (x1' = 0): initial x2_hat; Q8.23, proved range [0, 0], raw [0, 0] */
     st->x2_hat = 0;
     /* eq. (7) at rest: d_hat = -g0 u0, the disturbance the held pressure balances; stored as d_bar = d_hat / g0: initial d_bar, limited to its proved range; Q4.27, proved range [-6, 0], raw [-805306369, 1]; sum in Q4.27, products u0: shift */
@@ -147,48 +147,48 @@ int32_t esostc_step(esostc_state_t *st, int32_t y_raw, int32_t r_raw, int32_t r_
     const int32_t r_dot = esostc_q_clamp(r_dot_raw, -536870912, 536870912);
     /* input r_ddot: Q5.26, limited to its declared range [-10, 10] m/s^2 */
     const int32_t r_ddot = esostc_q_clamp(r_ddot_raw, -671088640, 671088640);
-    /* state x1_hat: Q1.30, limited to its proved range [-0.3125, 0.453125] m */
-    const int32_t x1_hat = esostc_q_clamp(st->x1_hat, -335544320, 486539264);
-    /* state x2_hat: Q8.23, limited to its proved range [-0.148438, 0.171875] m/s */
-    const int32_t x2_hat = esostc_q_clamp(st->x2_hat, -1245184, 1441792);
+    /* state x1_hat: Q1.30, limited to its proved range [-0.3, 0.45] m */
+    const int32_t x1_hat = esostc_q_clamp(st->x1_hat, -322122560, 483183872);
+    /* state x2_hat: Q8.23, limited to its proved range [-0.143666, 0.170937] m/s */
+    const int32_t x2_hat = esostc_q_clamp(st->x2_hat, -1205161, 1433923);
     /* state d_bar: Q6.25, limited to its proved range [-12, 6] bar */
     const int32_t d_bar = esostc_q_clamp(st->d_bar, -402653184, 201326592);
-    /* state v_bar: Q0.31, limited to its proved range [-0.257812, 0.203125] bar */
-    const int32_t v_bar = esostc_q_clamp(st->v_bar, -553648128, 436207616);
+    /* state v_bar: Q0.31, limited to its proved range [-0.252606, 0.198614] bar */
+    const int32_t v_bar = esostc_q_clamp(st->v_bar, -542466304, 426519360);
 
-    /* eq. (6)-(8): output error of the observer; Q1.30, proved range [-0.503125, 0.5125], raw [-540226356, 550292686]; sum in Q1.30, products x1_hat: shift, y: shift */
+    /* eq. (6)-(8): output error of the observer; Q1.30, proved range [-0.5, 0.5], raw [-536870964, 536870926]; sum in Q1.30, products x1_hat: shift, y: shift */
     const int32_t e = -x1_hat + y;
-    /* eq. (19), (23): estimated velocity error; Q1.30, proved range [-0.648438, 0.671875], raw [-696254465, 721420289]; sum in Q1.30, products r_dot: shift, x2_hat: shift */
+    /* eq. (19), (23): estimated velocity error; Q1.30, proved range [-0.643666, 0.670937], raw [-691131521, 720413057]; sum in Q1.30, products r_dot: shift, x2_hat: shift */
     const int32_t e2 = -r_dot + (x2_hat * 128);
     /* eq. (19): position error; Q0.31, proved range [-0.25, 0.2], raw [-536870913, 429496731]; sum in Q0.31, products r: shift, y: shift */
     const int32_t ey = -(r * 2) + (y * 2);
-    /* eq. (19): sliding variable; Q7.24, proved range [-44.1234, 35.4519], raw [-740268445, 594783769]; sum in Q6.25, products e2: shift, ey: mul3 */
-    const int32_t s = esostc_q_out(6U + (((uint32_t)e2 + 696254465U) >> 5U) + ((((((uint32_t)ey + 536870913U) >> 16U) * 44518U) * 4U) + (((((uint32_t)ey + 536870913U) & 65535U) * 44518U) >> 14U) + (((((uint32_t)ey + 536870913U) >> 16U) * 26214U) >> 14U)), 1U, -740268445);
+    /* eq. (19): sliding variable; Q7.24, proved range [-44.1187, 35.4509], raw [-740188399, 594768031]; sum in Q6.25, products e2: shift, ey: mul3 */
+    const int32_t s = esostc_q_out(6U + (((uint32_t)e2 + 691131521U) >> 5U) + ((((((uint32_t)ey + 536870913U) >> 16U) * 44518U) * 4U) + (((((uint32_t)ey + 536870913U) & 65535U) * 44518U) >> 14U) + (((((uint32_t)ey + 536870913U) >> 16U) * 26214U) >> 14U)), 1U, -740188399);
     /* eq. (23): sgn(s), with sgn(0) = 0; Q31.0, proved range [-1, 1], raw [-1, 1] */
     const int32_t sg = esostc_q_sgn(s);
-    /* eq. (23): |s|^(1/2) sgn(s); Q15.16, proved range [0, 6.64255], raw [0, 435328] */
+    /* eq. (23): |s|^(1/2) sgn(s); Q15.16, proved range [0, 6.64219], raw [0, 435305] */
     const int32_t ssq_t1 = esostc_q_sqrt((esostc_q_abs(s) << 2U));
-    /* eq. (23): |s|^(1/2) sgn(s); Q15.16, proved range [-6.64255, 6.64255], raw [-435328, 435328] */
+    /* eq. (23): |s|^(1/2) sgn(s); Q15.16, proved range [-6.64219, 6.64219], raw [-435305, 435305] */
     const int32_t ssq = esostc_q_mul_sign(sg, ssq_t1);
-    /* eq. (23): feed-forward minus integral and disturbance estimate (over g0, in bar); Q5.26, proved range [-6.30273, 12.3574], raw [-422968836, 829292036]; sum in Q4.27, products d_bar: shift, r_ddot: mul2, v_bar: shift */
-    const int32_t w_bar = esostc_q_out(2477785097U - (((uint32_t)d_bar + 402653184U) * 4U) + (((((uint32_t)r_ddot + 671088640U) >> 8U) * 5U) + (((((uint32_t)r_ddot + 671088640U) >> 8U) * 51U) >> 9U)) - (((uint32_t)v_bar + 553648128U) >> 4U), 1U, -422968836);
-    /* eq. (23): unsaturated command (e limited to [-0.0100398, 0.0100499], where the command saturates either way); Q1.30, proved range [-0.0100398, 0.0100499], raw [-10780186, 10791037] */
-    const int32_t u_eq_t2 = esostc_q_clamp(e, -10780186, 10791037);
-    /* eq. (23): unsaturated command (e limited to [-0.0100398, 0.0100499], where the command saturates either way); Q6.25, proved range [-22.0076, 28.0076], raw [-738453366, 939779970]; sum in Q5.26, products e2: mul2, ssq: mul2, u_eq_t2: mul3, w_bar: shift */
-    const int32_t u_eq = esostc_q_out(2104205504U - (((((uint32_t)e2 + 696254465U) >> 10U) * 110U) + (((((uint32_t)e2 + 696254465U) >> 10U) * 1746U) >> 11U)) - ((((uint32_t)ssq + 435328U) * 81U) + ((((uint32_t)ssq + 435328U) * 1178U) >> 12U)) - ((((((uint32_t)u_eq_t2 + 10780186U) >> 16U) * 44621U) * 128U) + (((((uint32_t)u_eq_t2 + 10780186U) & 65535U) * 44621U) >> 9U) + (((((uint32_t)u_eq_t2 + 10780186U) >> 16U) * 33682U) >> 9U)) + ((uint32_t)w_bar + 422968836U), 1U, -738453366);
+    /* eq. (23): feed-forward minus integral and disturbance estimate (over g0, in bar); Q5.26, proved range [-6.29822, 12.3522], raw [-422666078, 828942604]; sum in Q4.27, products d_bar: shift, r_ddot: mul2, v_bar: shift */
+    const int32_t w_bar = esostc_q_out(2476480717U - (((uint32_t)d_bar + 402653184U) * 4U) + (((((uint32_t)r_ddot + 671088640U) >> 8U) * 5U) + (((((uint32_t)r_ddot + 671088640U) >> 8U) * 51U) >> 9U)) - (((uint32_t)v_bar + 542466304U) >> 4U), 1U, -422666078);
+    /* eq. (23): unsaturated command (e limited to [-0.0100354, 0.0100403], where the command saturates either way); Q1.30, proved range [-0.0100354, 0.0100403], raw [-10775439, 10780642] */
+    const int32_t u_eq_t2 = esostc_q_clamp(e, -10775439, 10780642);
+    /* eq. (23): unsaturated command (e limited to [-0.0100354, 0.0100403], where the command saturates either way); Q6.25, proved range [-21.988, 27.988], raw [-737793560, 939120170]; sum in Q5.26, products e2: mul2, ssq: mul2, u_eq_t2: mul3, w_bar: shift */
+    const int32_t u_eq = esostc_q_out(2102218482U - (((((uint32_t)e2 + 691131521U) >> 10U) * 110U) + (((((uint32_t)e2 + 691131521U) >> 10U) * 1746U) >> 11U)) - ((((uint32_t)ssq + 435305U) * 81U) + ((((uint32_t)ssq + 435305U) * 1178U) >> 12U)) - ((((((uint32_t)u_eq_t2 + 10775439U) >> 16U) * 44621U) * 128U) + (((((uint32_t)u_eq_t2 + 10775439U) & 65535U) * 44621U) >> 9U) + (((((uint32_t)u_eq_t2 + 10775439U) >> 16U) * 33682U) >> 9U)) + ((uint32_t)w_bar + 422666078U), 1U, -737793560);
     /* saturation: applied command, limited to [u_min, u_max]; Q6.25, proved range [0, 6], raw [0, 201326592] */
     const int32_t u = esostc_q_clamp(u_eq, 0, 201326592);
     /* anti-windup: sgn(s) while integrating, 0 while the integral would deepen saturation; Q31.0, proved range [-1, 1], raw [-1, 1] */
     const int32_t sgi = (((u_eq > u) && (sg < 0)) || ((u_eq < u) && (sg > 0))) ? 0 : sg;
     /* eq. (6)-(8), zoh: observer input: disturbance estimate plus applied command, in bar (u enters the observer exactly where d_hat does); Q5.26, proved range [-12, 12], raw [-805306369, 805306369]; sum in Q5.26, products d_bar: shift, u: shift */
     const int32_t q = (d_bar * 2) + (u * 2);
-    /* eq. (6)-(8), zoh: observer update of x1_hat (merged input q); Q1.30, proved range [-0.399511, 0.541766], raw [-428971899, 581716747]; sum in, products e: mul2, q: mul1, x2_hat: mul1 */
-    st->x1_hat = x1_hat + esostc_q_out(3799U + (((((uint32_t)e + 540226356U) >> 9U) * 1405U) + (((((uint32_t)e + 540226356U) >> 9U) * 167U) >> 10U)) + ((((uint32_t)q + 805306369U) >> 15U) * 401U) + ((((uint32_t)x2_hat + 1245184U) >> 6U) * 121U), 4U, -93427579);
-    /* eq. (6)-(8), zoh: observer update of x2_hat (merged input q); Q8.23, proved range [-66.6221, 67.8605], raw [-558868839, 569256915]; sum in Q7.24, products e: mul2, q: mul1, x2_hat: mul1 */
-    st->x2_hat = x2_hat + esostc_q_out(360311U + (((((uint32_t)e + 540226356U) >> 8U) * 519U) + (((((uint32_t)e + 540226356U) >> 8U) * 17U) >> 9U)) + ((((uint32_t)q + 805306369U) >> 13U) * 201U) - ((((uint32_t)x2_hat + 1245184U) >> 10U) * 137U), 1U, -557623655);
-    /* eq. (6)-(8), zoh: observer update of d_bar (merged input q); Q6.25, proved range [-16.6303, 10.7164], raw [-558021255, 359584265]; sum in Q3.28, products e: mul2, q: mul1, x2_hat: mul1 */
-    st->d_bar = d_bar + esostc_q_out(1451557U + (((((uint32_t)e + 540226356U) >> 7U) * 294U) + (((((uint32_t)e + 540226356U) >> 7U) * 83U) >> 8U)) - ((((uint32_t)q + 805306369U) >> 18U) * 169U) - ((((uint32_t)x2_hat + 1245184U) >> 10U) * 155U), 3U, -155368071);
-    /* eq. (23), forward Euler: STC integral; Q0.31, proved range [-0.259741, 0.205053], raw [-557789094, 440348582]; sum in Q0.31, products sgi: mul1 */
+    /* eq. (6)-(8), zoh: observer update of x1_hat (merged input q); Q1.30, proved range [-0.386471, 0.536496], raw [-414969881, 576058227]; sum in, products e: mul2, q: mul1, x2_hat: mul1 */
+    st->x1_hat = x1_hat + esostc_q_out(2426U + (((((uint32_t)e + 536870964U) >> 7U) * 351U) + (((((uint32_t)e + 536870964U) >> 7U) * 149U) >> 9U)) + ((((uint32_t)q + 805306369U) >> 15U) * 401U) + ((((uint32_t)x2_hat + 1205161U) >> 6U) * 121U), 4U, -92847321);
+    /* eq. (6)-(8), zoh: observer update of x2_hat (merged input q); Q8.23, proved range [-66.2118, 66.2373], raw [-555426821, 555640261]; sum in Q7.24, products e: mul2, q: mul1, x2_hat: mul1 */
+    st->x2_hat = x2_hat + esostc_q_out(354321U + (((((uint32_t)e + 536870964U) >> 9U) * 1038U) + (((((uint32_t)e + 536870964U) >> 9U) * 135U) >> 11U)) + ((((uint32_t)q + 805306369U) >> 13U) * 201U) - ((((uint32_t)x2_hat + 1205161U) >> 10U) * 137U), 1U, -554221660);
+    /* eq. (6)-(8), zoh: observer update of d_bar (merged input q); Q6.25, proved range [-16.6016, 10.6014], raw [-557056657, 355725716]; sum in Q3.28, products e: mul2, q: mul1, x2_hat: mul1 */
+    st->d_bar = d_bar + esostc_q_out(1443988U + (((((uint32_t)e + 536870964U) >> 7U) * 294U) + (((((uint32_t)e + 536870964U) >> 7U) * 166U) >> 9U)) - ((((uint32_t)q + 805306369U) >> 18U) * 169U) - ((((uint32_t)x2_hat + 1205161U) >> 10U) * 155U), 3U, -154403473);
+    /* eq. (23), forward Euler: STC integral; Q0.31, proved range [-0.254534, 0.200542], raw [-546607270, 430660326]; sum in Q0.31, products sgi: mul1 */
     st->v_bar = v_bar + esostc_q_out(2U + (((uint32_t)sgi + 1U) * 4140964U), 0U, -4140966);
 
     return u;

@@ -4,7 +4,7 @@
  *
  * generator:     esostc 0.2.0
  * config hash:   sha256:e0add47287acfb960ff6fbb11907308a4ffa6320c240e104c785d471ddb805ed
- * content hash:  sha256:2a39f6a1236ab46f030d0c504ae0b0000c077ec4a8aee8ed76d647260a03a5d4
+ * content hash:  sha256:80a184ae614bea0a5f6323853801d73e386d4d89653cf74b61f39379188dd3cb
  * number format: fixed
  * method:        filtered difference, forward Euler at T = 0.001 s; Q-format int32, 32-bit partial products
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -126,13 +126,13 @@ void esostc_stc_init(esostc_stc_state_t *st, int32_t y0_raw, int32_t u0_raw)
     const int32_t u0 = esostc_stc_q_clamp(u0_raw, 0, 201326592);
 
     /* baseline at rest: y_prev = y0 (no difference): initial y_prev, limited to its proved range; Q0.31, proved range [-0.05, 0.2], raw [-107374182, 429496730] */
-    st->y_prev = esostc_stc_q_clamp(y0, -671088640, 973078528);
+    st->y_prev = esostc_stc_q_clamp(y0, -644245120, 966367744);
     /* baseline at rest: x2_f = 0: initial x2_f; Q9.22, proved range [0, 0], raw [0, 0] */
     st->x2_f = 0;
     /* eq. (23) at s = 0: u = -v / g0, so v = -g0 u0 gives u = u0: initial v, limited to its proved range; Q11.20, proved range [-602.4, 0], raw [-631662183, 1]; sum in Q9.22, products u0: mul4 */
     const int32_t v_init_t3 = esostc_stc_q_out(2526648734U - (((((uint32_t)u0 >> 16U) * 51404U) * 16U) + ((((uint32_t)u0 & 65535U) * 51404U) >> 12U) + ((((uint32_t)u0 >> 16U) * 52429U) >> 12U) + ((((uint32_t)u0 & 65535U) * 52429U) >> 28U)), 2U, -631662183);
     /* eq. (23) at s = 0: u = -v / g0, so v = -g0 u0 gives u = u0: initial v, limited to its proved range; Q12.19, proved range [-602.4, 0], raw [-315831091, 1] */
-    st->v = esostc_stc_q_out((uint32_t)esostc_stc_q_clamp(v_init_t3, -1275068416, 637534208) + 631662183U, 1U, -315831091);
+    st->v = esostc_stc_q_out((uint32_t)esostc_stc_q_clamp(v_init_t3, -1263324416, 631662208) + 631662183U, 1U, -315831091);
 }
 
 int32_t esostc_stc_step(esostc_stc_state_t *st, int32_t y_raw, int32_t r_raw, int32_t r_dot_raw, int32_t r_ddot_raw)
@@ -145,44 +145,44 @@ int32_t esostc_stc_step(esostc_stc_state_t *st, int32_t y_raw, int32_t r_raw, in
     const int32_t r_dot = esostc_stc_q_clamp(r_dot_raw, -536870912, 536870912);
     /* input r_ddot: Q5.26, limited to its declared range [-10, 10] m/s^2 */
     const int32_t r_ddot = esostc_stc_q_clamp(r_ddot_raw, -671088640, 671088640);
-    /* state y_prev: Q0.31, limited to its proved range [-0.3125, 0.453125] m */
-    const int32_t y_prev = esostc_stc_q_clamp(st->y_prev, -671088640, 973078528);
-    /* state x2_f: Q9.22, limited to its proved range [-0.078125, 0.078125] m/s */
-    const int32_t x2_f = esostc_stc_q_clamp(st->x2_f, -327680, 327680);
-    /* state v: Q12.19, limited to its proved range [-1216, 608] m/s^2 */
-    const int32_t v = esostc_stc_q_clamp(st->v, -637534208, 318767104);
+    /* state y_prev: Q0.31, limited to its proved range [-0.3, 0.45] m */
+    const int32_t y_prev = esostc_stc_q_clamp(st->y_prev, -644245120, 966367744);
+    /* state x2_f: Q9.22, limited to its proved range [-0.0754192, 0.0765293] m/s */
+    const int32_t x2_f = esostc_stc_q_clamp(st->x2_f, -316331, 320987);
+    /* state v: Q12.19, limited to its proved range [-1204.8, 602.4] m/s^2 */
+    const int32_t v = esostc_stc_q_clamp(st->v, -631662208, 315831104);
 
-    /* baseline: position difference over one period; Q1.30, proved range [-0.503125, 0.5125], raw [-540226355, 550292686]; sum in Q0.31, products y: shift, y_prev: shift */
-    const int32_t dy = esostc_stc_q_out(1644167169U + ((uint32_t)y + 107374182U) - ((uint32_t)y_prev + 671088640U), 1U, -540226355);
-    /* baseline: velocity by filtered difference; Q9.22, proved range [-198.012, 201.7], raw [-830521047, 845992893]; sum in Q8.23, products dy: mul3, x2_f: mul2 */
-    const int32_t x2n = esostc_stc_q_out(11U + ((((((uint32_t)dy + 540226355U) >> 16U) * 50364U) * 4U) + (((((uint32_t)dy + 540226355U) & 65535U) * 50364U) >> 14U) + (((((uint32_t)dy + 540226355U) >> 16U) * 4952U) >> 14U)) + (((((uint32_t)x2_f + 327680U) >> 2U) * 4U) + (((((uint32_t)x2_f + 327680U) >> 2U) * 13963U) >> 14U)), 1U, -830521047);
-    /* eq. (19): velocity error; Q9.22, proved range [-198.512, 202.2], raw [-832618200, 848090046]; sum in Q8.23, products r_dot: shift, x2n: shift */
-    const int32_t e2 = esostc_stc_q_out(8388611U - (((uint32_t)r_dot + 536870912U) >> 7U) + (((uint32_t)x2n + 830521047U) * 2U), 1U, -832618200);
+    /* baseline: position difference over one period; Q1.30, proved range [-0.5, 0.5], raw [-536870963, 536870926]; sum in Q0.31, products y: shift, y_prev: shift */
+    const int32_t dy = esostc_stc_q_out(1610612865U + ((uint32_t)y + 107374182U) - ((uint32_t)y_prev + 644245120U), 1U, -536870963);
+    /* baseline: velocity by filtered difference; Q9.22, proved range [-196.78, 196.781], raw [-825356960, 825359728]; sum in Q8.23, products dy: mul3, x2_f: mul2 */
+    const int32_t x2n = esostc_stc_q_out(13U + ((((((uint32_t)dy + 536870963U) >> 16U) * 50364U) * 4U) + (((((uint32_t)dy + 536870963U) & 65535U) * 50364U) >> 14U) + (((((uint32_t)dy + 536870963U) >> 16U) * 4952U) >> 14U)) + (((((uint32_t)x2_f + 316331U) >> 2U) * 4U) + (((((uint32_t)x2_f + 316331U) >> 2U) * 13963U) >> 14U)), 1U, -825356960);
+    /* eq. (19): velocity error; Q9.22, proved range [-197.28, 197.281], raw [-827454113, 827456881]; sum in Q8.23, products r_dot: shift, x2n: shift */
+    const int32_t e2 = esostc_stc_q_out(8388611U - (((uint32_t)r_dot + 536870912U) >> 7U) + (((uint32_t)x2n + 825356960U) * 2U), 1U, -827454113);
     /* eq. (19): position error; Q0.31, proved range [-0.25, 0.2], raw [-536870913, 429496731]; sum in Q0.31, products r: shift, y: shift */
     const int32_t ey = -r + y;
-    /* eq. (19): sliding variable; Q9.22, proved range [-241.987, 236.98], raw [-1014965568, 993967941]; sum in Q8.23, products e2: shift, ey: mul3 */
-    const int32_t s = esostc_stc_q_out(5U + (((uint32_t)e2 + 832618200U) * 2U) + (((((uint32_t)ey + 536870913U) >> 16U) * 44518U) + (((((uint32_t)ey + 536870913U) & 65535U) * 44518U) >> 16U) + (((((uint32_t)ey + 536870913U) >> 16U) * 26214U) >> 16U)), 1U, -1014965568);
+    /* eq. (19): sliding variable; Q9.22, proved range [-240.755, 232.061], raw [-1009801481, 973334776]; sum in Q8.23, products e2: shift, ey: mul3 */
+    const int32_t s = esostc_stc_q_out(5U + (((uint32_t)e2 + 827454113U) * 2U) + (((((uint32_t)ey + 536870913U) >> 16U) * 44518U) + (((((uint32_t)ey + 536870913U) & 65535U) * 44518U) >> 16U) + (((((uint32_t)ey + 536870913U) >> 16U) * 26214U) >> 16U)), 1U, -1009801481);
     /* eq. (23): sgn(s), with sgn(0) = 0; Q31.0, proved range [-1, 1], raw [-1, 1] */
     const int32_t sg = esostc_stc_q_sgn(s);
-    /* eq. (23): |s|^(1/2) sgn(s); Q16.15, proved range [0, 15.5559], raw [0, 509739] */
+    /* eq. (23): |s|^(1/2) sgn(s); Q16.15, proved range [0, 15.5163], raw [0, 508440] */
     const int32_t ssq_t1 = esostc_stc_q_sqrt((esostc_stc_q_abs(s) << 2U));
-    /* eq. (23): |s|^(1/2) sgn(s); Q16.15, proved range [-15.5559, 15.5559], raw [-509739, 509739] */
+    /* eq. (23): |s|^(1/2) sgn(s); Q16.15, proved range [-15.5163, 15.5163], raw [-508440, 508440] */
     const int32_t ssq = esostc_stc_q_mul_sign(sg, ssq_t1);
-    /* eq. (23): feed-forward minus integral; Q12.19, proved range [-618, 1226], raw [-324009984, 642777089]; sum in Q10.21, products r_ddot: shift, v: shift */
-    const int32_t w = esostc_stc_q_out(3825205250U + (((uint32_t)r_ddot + 671088640U) >> 5U) - (((uint32_t)v + 637534208U) * 4U), 2U, -324009984);
-    /* eq. (23) without d_hat: unsaturated command (e2 limited to [-7.73423, 7.76644], where the command saturates either way); Q9.22, proved range [-7.73423, 7.76644], raw [-32439723, 32574790] */
-    const int32_t u_eq_t2 = esostc_stc_q_clamp(e2, -32439723, 32574790);
-    /* eq. (23) without d_hat: unsaturated command (e2 limited to [-7.73423, 7.76644], where the command saturates either way); Q6.25, proved range [-20.8423, 26.8423], raw [-699350730, 900677319]; sum in Q5.26, products ssq: mul2, u_eq_t2: mul3, w: mul3 */
-    const int32_t u_eq = esostc_stc_q_out(1967498729U - ((((uint32_t)ssq + 509739U) * 162U) + ((((uint32_t)ssq + 509739U) * 2356U) >> 12U)) - ((((((uint32_t)u_eq_t2 + 32439723U) >> 16U) * 56756U) * 32U) + (((((uint32_t)u_eq_t2 + 32439723U) & 65535U) * 56756U) >> 11U) + (((((uint32_t)u_eq_t2 + 32439723U) >> 16U) * 34465U) >> 11U)) + ((((((uint32_t)w + 324009984U) >> 16U) * 41775U) * 2U) + (((((uint32_t)w + 324009984U) & 65535U) * 41775U) >> 15U) + (((((uint32_t)w + 324009984U) >> 16U) * 61358U) >> 15U)), 1U, -699350730);
+    /* eq. (23): feed-forward minus integral; Q12.19, proved range [-612.4, 1214.8], raw [-321073984, 636905089]; sum in Q10.21, products r_ddot: shift, v: shift */
+    const int32_t w = esostc_stc_q_out(3789973250U + (((uint32_t)r_ddot + 671088640U) >> 5U) - (((uint32_t)v + 631662208U) * 4U), 2U, -321073984);
+    /* eq. (23) without d_hat: unsaturated command (e2 limited to [-7.70021, 7.70021], where the command saturates either way); Q9.22, proved range [-7.70021, 7.70021], raw [-32297040, 32297041] */
+    const int32_t u_eq_t2 = esostc_stc_q_clamp(e2, -32297040, 32297041);
+    /* eq. (23) without d_hat: unsaturated command (e2 limited to [-7.70021, 7.70021], where the command saturates either way); Q6.25, proved range [-20.6686, 26.6686], raw [-693524932, 894851520]; sum in Q5.26, products ssq: mul2, u_eq_t2: mul3, w: mul3 */
+    const int32_t u_eq = esostc_stc_q_out(1955424864U - ((((uint32_t)ssq + 508440U) * 162U) + ((((uint32_t)ssq + 508440U) * 2356U) >> 12U)) - ((((((uint32_t)u_eq_t2 + 32297040U) >> 16U) * 56756U) * 32U) + (((((uint32_t)u_eq_t2 + 32297040U) & 65535U) * 56756U) >> 11U) + (((((uint32_t)u_eq_t2 + 32297040U) >> 16U) * 34465U) >> 11U)) + ((((((uint32_t)w + 321073984U) >> 16U) * 41775U) * 2U) + (((((uint32_t)w + 321073984U) & 65535U) * 41775U) >> 15U) + (((((uint32_t)w + 321073984U) >> 16U) * 61358U) >> 15U)), 1U, -693524932);
     /* saturation: applied command, limited to [u_min, u_max]; Q6.25, proved range [0, 6], raw [0, 201326592] */
     const int32_t u = esostc_stc_q_clamp(u_eq, 0, 201326592);
     /* anti-windup: sgn(s) while integrating, 0 while the integral would deepen saturation; Q31.0, proved range [-1, 1], raw [-1, 1] */
     const int32_t sgi = (((u_eq > u) && (sg < 0)) || ((u_eq < u) && (sg > 0))) ? 0 : sg;
     /* baseline: position for the next difference; Q0.31, proved range [-0.05, 0.2], raw [-107374183, 429496731]; sum in Q0.31, products y: shift */
     st->y_prev = y;
-    /* baseline: filtered velocity; Q9.22, proved range [-198.012, 201.7], raw [-830521048, 845992894]; sum in Q9.22, products x2n: shift */
+    /* baseline: filtered velocity; Q9.22, proved range [-196.78, 196.781], raw [-825356961, 825359729]; sum in Q9.22, products x2n: shift */
     st->x2_f = x2n;
-    /* eq. (23), forward Euler: STC integral; Q12.19, proved range [-1216.19, 608.194], raw [-637635711, 318868607]; sum in Q12.19, products sgi: mul1 */
+    /* eq. (23), forward Euler: STC integral; Q12.19, proved range [-1204.99, 602.594], raw [-631763711, 315932607]; sum in Q12.19, products sgi: mul1 */
     st->v = v + esostc_stc_q_out(1U + (((uint32_t)sgi + 1U) * 101502U), 0U, -101503);
 
     return u;
