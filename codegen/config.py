@@ -20,6 +20,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
+from .constants import KINDS as KINDS  # the controller laws (codegen.constants: --help needs them, not this module)
 from .errors import ConfigError, shown
 from .targets import TARGETS, resolve_number_format
 
@@ -31,7 +32,6 @@ C_KEYWORDS = frozenset(
 PREFIX_MAX_LEN = 24  # keeps every emitted identifier within C99's 31 significant characters
 DISCRETIZATIONS = ("zoh", "euler", "tustin")
 NUMBER_FORMATS = ("auto", "float32", "fixed")
-KINDS = ("eso-stc", "stc", "pid")   # the controller laws: ESO-STC and the two baselines
 MIN_DURATION = 8.0                  # s, shortest default closed-loop run
 
 # Bounds of every number of a config (and of the numeric arguments, see esostc/args.py).

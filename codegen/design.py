@@ -14,7 +14,7 @@ The designed config is validated as ``generate`` would (including the discrete o
 stability at the sample time), then simulated in closed loop on the configured ``[plant]``
 with the generated C (``host_sim.design_check``), and written as TOML.
 
-Settling criterion (``settles``; its thresholds in ``codegen.design_constants``, which the command
+Settling criterion (``settles``; its thresholds in ``codegen.constants``, which the command
 line imports without numpy): over the LAST reference period of the run,
   * ``Error_b = max |x1d - x1| <= SETTLE_ERROR_B`` (1e-3 m), and
   * the command is at ``u_min`` or ``u_max`` in fewer than ``SETTLE_SAT_FRACTION`` (20 %) of

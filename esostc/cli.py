@@ -17,8 +17,7 @@ from pathlib import Path
 
 from codegen import __version__
 from codegen.boards import BOARDS, FAULTS
-from codegen.config import KINDS
-from codegen.design_constants import OBSERVER_ARGS, SETTLE_ERROR_B, SETTLE_SAT_FRACTION
+from codegen.constants import KINDS, OBSERVER_ARGS, SETTLE_ERROR_B, SETTLE_SAT_FRACTION
 from codegen.errors import (
     BuildError,
     ConfigError,

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from codegen.config import Config
-from codegen.design_constants import SETTLE_ERROR_B, SETTLE_SAT_FRACTION
+from codegen.constants import SETTLE_ERROR_B, SETTLE_SAT_FRACTION
 
 from .simulate import LoopModule, tracking_errors
 

@@ -67,8 +67,8 @@ from codegen.config import (
     check_robust_duration,
     parse_config,
 )
+from codegen.constants import OBSERVER_ARGS
 from codegen.design import config_to_toml, eq33_max_L, observer_gains_from_bandwidth
-from codegen.design_constants import OBSERVER_ARGS
 from codegen.discretize import discretize, observer_numeric, observer_realisation
 from codegen.errors import EsostcError, UsageError, one_line
 

@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 
 from codegen.config import Config, ConfigError, load_config
+from codegen.constants import SETTLE_ERROR_B
 from codegen.design import config_to_toml, observer_gains_from_bandwidth, stc_gains
-from codegen.design_constants import SETTLE_ERROR_B
 
 from helpers import PAPER, run_cli, tree_digest, write_config
 

@@ -7,8 +7,7 @@ from pathlib import Path
 
 from codegen import output
 from codegen.config import SECTIONS, Config, ConfigError, check_real, default_duration, load_config, parse_config
-from codegen.design import config_to_toml, observer_gains_from_bandwidth, observer_poles, stc_gains
-from codegen.design_constants import (
+from codegen.constants import (
     MAX_DURATION,
     OBSERVER_ARGS,
     SETTLE_ERROR_B,
@@ -16,6 +15,7 @@ from codegen.design_constants import (
     STC_AUX_ARGS,
     STC_GAIN_ARGS,
 )
+from codegen.design import config_to_toml, observer_gains_from_bandwidth, observer_poles, stc_gains
 from codegen.discretize import discretize
 from esostc.args import count, existing_path
 from esostc.progress import stages

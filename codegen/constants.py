@@ -1,9 +1,12 @@
-"""The names and thresholds of ``esostc design``, apart from the design equations.
+"""Plain constants the command line shows: the controller kinds, and the names and thresholds of ``esostc design``.
 
-Plain constants, no numpy: the command line's argument specifications (``esostc.cli``) show
-them in ``esostc design --help``, which must not import numpy (``codegen.design`` does).
+This module imports nothing: the argument specifications (``esostc.cli``) take these for
+``--help`` without loading numpy (``codegen.design`` does) or the config parser
+(``codegen.config``, which re-exports ``KINDS``).
 """
 from __future__ import annotations
+
+KINDS = ("eso-stc", "stc", "pid")   # the controller laws: ESO-STC and the two baselines
 
 # Settling criterion of the designed loop (codegen.design, host_sim.design_check), over the LAST
 # reference period of the closed-loop run:
