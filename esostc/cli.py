@@ -13,7 +13,6 @@ import argparse
 import importlib
 import os
 import sys
-from pathlib import Path
 
 from codegen import __version__
 from codegen.boards import BOARDS, FAULTS
@@ -48,7 +47,6 @@ EXIT_CODES: tuple[tuple[type[EsostcError], int], ...] = (
 
 PIL_DURATION = 8.0     # s, two periods of the paper's reference
 PIL_TIMEOUT = 10.0     # s, longest wait for one reply of qemu
-DEFAULT_CONFIG = Path(__file__).resolve().parent.parent / "examples" / "paper.toml"
 
 
 def exit_code(exc: EsostcError) -> int:
@@ -191,8 +189,8 @@ def _add_misra(sub) -> None:
                        "only by misra/suppressions.txt (reasons: misra/deviations.md). Exit status: 0 "
                        "no unjustified finding, 1 unjustified findings, 2 bad input or no cppcheck.")
     m.add_argument("--config", required=True, metavar="F", help="TOML config")
-    m.add_argument("--firmware", default=str(DEFAULT_CONFIG.parent.parent / "firmware"), metavar="DIR",
-                   help="firmware folder (default: the repository's firmware/)")
+    m.add_argument("--firmware", metavar="DIR",
+                   help="firmware folder (default: the firmware/ esostc ships, the source tree's own)")
     m.add_argument("--no-firmware", action="store_true", help="check only the generated C")
 
 
@@ -223,8 +221,8 @@ def _add_reproduce(sub) -> None:
                     help="output folder (replaced if it holds a previous report)")
     rp.add_argument("--force", action="store_true",
                     help="replace DIR even if it holds files that are not esostc's own unedited report")
-    rp.add_argument("--config", default=str(DEFAULT_CONFIG), metavar="F",
-                    help="TOML config (default: examples/paper.toml)")
+    rp.add_argument("--config", metavar="F",
+                    help="TOML config (default: the shipped examples/paper.toml)")
     rp.add_argument("--duration", type=float, metavar="S",
                     help="run length, s (default: two periods of the reference, at least 8 s)")
     rp.add_argument("--tuned", metavar="F",

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-from codegen import GENERATOR, output
+from codegen import GENERATOR, output, resources
 from codegen.boards import BOARDS, IMAGE_NAMES, Board
 from codegen.config import Config, ConfigError
 from codegen.emit import GeneratedFile
@@ -44,8 +44,6 @@ from codegen.targets import TARGETS as PROFILES
 from .elf import section_sizes
 from .elf import sizes as elf_sizes
 from .simulate import closed_loop_state_ranges
-
-FIRMWARE_DIR = Path(__file__).resolve().parent.parent / "firmware"
 
 
 def cpu_flags(target: Board) -> str:
@@ -70,8 +68,9 @@ def _run(cmd: list[str], what: str, cwd: Path | None = None) -> str:
 def cmake_build(src_dir: Path, board_dir: Path, build_dir: Path, target: Board, port: str,
                 fault_injection: bool = False) -> tuple[Path, str]:
     """Configure and build one image; returns (ELF path, the build log)."""
-    cmd = ["cmake", "-S", str(FIRMWARE_DIR), "-B", str(build_dir),
-           f"-DCMAKE_TOOLCHAIN_FILE={FIRMWARE_DIR / target.toolchain}", f"-DFIRMWARE_PORT={port}",
+    firmware = resources.firmware_dir()
+    cmd = ["cmake", "-S", str(firmware), "-B", str(build_dir),
+           f"-DCMAKE_TOOLCHAIN_FILE={firmware / target.toolchain}", f"-DFIRMWARE_PORT={port}",
            f"-DFW_CPU_FLAGS={cpu_flags(target)}",
            f"-DESOSTC_GENERATED_DIR={src_dir}", f"-DBOARD_CONFIG_DIR={board_dir}",
            f"-DFW_FAULT_INJECTION={'ON' if fault_injection else 'OFF'}"]

@@ -24,13 +24,14 @@ from pathlib import Path
 
 import numpy as np
 
+from codegen import resources
 from codegen.boards import BOARDS, FAULTS
 from codegen.config import Config
 from codegen.firmware import board_values
 from codegen.firmware import firmware_config as fw_config
 
 from .build import CSRC_DIR, build_module
-from .firmware_build import FIRMWARE_DIR, firmware_sources
+from .firmware_build import firmware_sources
 from .plant import c_cdef, c_x0, params_to_c
 from .simulate import _start, reference_signal
 
@@ -105,10 +106,11 @@ class FirmwareSim:
             gen.mkdir()
             for f in files:
                 (gen / f.name).write_text(f.text, encoding="utf-8", newline="\n")
-            sources = [gen / f"{fw_config(cfg, tgt).controller.prefix}.c"] + [FIRMWARE_DIR / s for s in FW_SOURCES] + \
+            fw = resources.firmware_dir()
+            sources = [gen / f"{fw_config(cfg, tgt).controller.prefix}.c"] + [fw / s for s in FW_SOURCES] + \
                       [CSRC_DIR / "pma_plant.c", CSRC_DIR / "fw_loop.c"]
             module = build_module("fwsim", c_cdef() + loop_cdef(), sources,
-                                  [gen, FIRMWARE_DIR / "include", FIRMWARE_DIR / "ports" / "host", CSRC_DIR],
+                                  [gen, fw / "include", fw / "ports" / "host", CSRC_DIR],
                                   '#include "fw_loop.h"\n', extra_cflags=["-DFW_FAULT_INJECTION=1"])
         return cls(module, cfg, board_values(cfg, tgt))
 

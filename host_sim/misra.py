@@ -32,8 +32,9 @@ from collections import Counter
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
+from codegen import resources
 from codegen.boards import BOARDS
 from codegen.config import KINDS
 from codegen.emit import write_output
@@ -44,8 +45,10 @@ from codegen.targets import resolve_number_format
 
 from .simulate import rendered_for
 
-ROOT = Path(__file__).resolve().parent.parent
-SUPPRESSIONS = ROOT / "misra" / "suppressions.txt"
+SUPPRESSIONS_NAME = "suppressions.txt"   # in misra/ (codegen.resources.misra_dir())
+DEVIATIONS_NAME = "deviations.md"
+# check()'s default firmware: the one esostc ships (codegen.resources.firmware_dir()); None: no firmware
+SHIPPED: Any = object()
 PLATFORMS = ("native", "unix32")
 # The fixed-point generation is checked through this target profile (its default number format is fixed).
 FIXED_TARGET = "cortex-m0plus"
@@ -117,7 +120,18 @@ class Report:
         return not self.unjustified
 
 
-def load_suppressions(path: Path = SUPPRESSIONS) -> list[Suppression]:
+def suppressions_file() -> Path:
+    """The one list of justified deviations, ``misra/suppressions.txt``."""
+    return resources.misra_dir() / SUPPRESSIONS_NAME
+
+
+def deviations_file() -> Path:
+    """Their reasons, ``misra/deviations.md``."""
+    return resources.misra_dir() / DEVIATIONS_NAME
+
+
+def load_suppressions(path: Path | None = None) -> list[Suppression]:
+    path = suppressions_file() if path is None else path
     out = []
     for raw in Path(path).read_text(encoding="utf-8").splitlines():
         line = raw.split("#", 1)[0].strip()
@@ -212,10 +226,13 @@ def _no_stage(message: str) -> None:
     """The default ``stage`` callback: says nothing (the command layer prints, esostc.progress)."""
 
 
-def check(cfg, firmware: Path | None = ROOT / "firmware", suppressions: Path = SUPPRESSIONS,
+def check(cfg, firmware: Path | None = SHIPPED, suppressions: Path | None = None,
           stage: Callable[[str], None] = _no_stage) -> Report:
     """Generate every controller kind in each number format into temporary folders and run the
-    checks; ``stage(message)`` is called before each stage."""
+    checks (over ``firmware``: by default the shipped firmware, None for none; ``suppressions``: by
+    default ``misra/suppressions.txt``); ``stage(message)`` is called before each stage."""
+    if firmware is SHIPPED:
+        firmware = resources.firmware_dir()
     sups = load_suppressions(suppressions)
     cppcheck()
     rep = Report()

@@ -38,13 +38,13 @@ from pathlib import Path
 
 import numpy as np
 
-from codegen import output
+from codegen import output, resources
 from codegen.boards import IMAGE_NAMES, Board
 from codegen.config import Config
 from codegen.errors import BuildError, PilError
 
 from .build import cache_dir
-from .firmware_build import FIRMWARE_DIR, cmake_build, firmware_sources
+from .firmware_build import cmake_build, firmware_sources
 from .firmware_sim import FirmwareSim, FwRun
 from .simulate import reference_signal
 
@@ -99,9 +99,10 @@ def _digest(files, extra: str) -> str:
     h = hashlib.sha256(extra.encode())
     for f in files:
         h.update(f.name.encode() + b"\0" + f.text.encode() + b"\0")
-    for p in sorted(FIRMWARE_DIR.rglob("*")):
+    fw = resources.firmware_dir()
+    for p in sorted(fw.rglob("*")):
         if p.is_file() and p.suffix in (".c", ".h", ".S", ".ld", ".txt", ".cmake"):
-            h.update(str(p.relative_to(FIRMWARE_DIR)).encode() + b"\0" + p.read_bytes() + b"\0")
+            h.update(str(p.relative_to(fw)).encode() + b"\0" + p.read_bytes() + b"\0")
     return h.hexdigest()[:20]
 
 

@@ -70,7 +70,6 @@ report_owner = output.manifest_owner(MANIFEST_KIND)
 INDEX = "index.html"
 SIZE_TARGETS = {"float32": ("cortex-m4f",), "fixed": ("cortex-m4f", "cortex-m0plus")}
 BODE_POINTS = 400
-DEVIATIONS = misra.ROOT / "misra" / "deviations.md"
 
 # Equation groups of the ESO-STC, by the numbers the paper gives them (Step.equation names them).
 KNOWN_GROUPS = {"6-8": (6, 7, 8), "19": (19,), "23": (23,)}
@@ -977,7 +976,9 @@ def verify_info(cfg: Config) -> VerifyInfo:
                                    for c in res.checks], list(res.lines))
 
 
-def _deviation_table(path: Path = DEVIATIONS) -> list[tuple[str, str, str, str]]:
+def _deviation_table(path: Path | None = None) -> list[tuple[str, str, str, str]]:
+    """The rows of misra/deviations.md (``path``: by default the shipped one)."""
+    path = misra.deviations_file() if path is None else path
     rows = []
     try:
         text = path.read_text(encoding="utf-8")

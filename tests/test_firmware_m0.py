@@ -12,7 +12,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from codegen import boards
+from codegen import boards, resources
 from codegen.config import load_config
 from codegen.firmware import render_controller_api
 from codegen.formats.fixed import RAW_MAX
@@ -171,7 +171,7 @@ def adapter(tmp_path_factory):
     gen = tmp_path_factory.mktemp("adapter_gen")
     for f in [*r.files, render_controller_api(r)]:
         (gen / f.name).write_text(f.text, encoding="utf-8", newline="\n")
-    fw = firmware_build.FIRMWARE_DIR
+    fw = resources.firmware_dir()
     module = build_module("fwadapter", ADAPTER_CDEF, [gen / "esostc.c", fw / "src" / "controller.c",
                                                       fw / "src" / "fw_float.c"],
                           [gen, fw / "include"], '#include "controller.h"\n')

@@ -1,6 +1,7 @@
 """``esostc misra``: cppcheck's MISRA C:2012 addon over the generated C and the firmware."""
 from __future__ import annotations
 
+from codegen import resources
 from esostc import api
 from esostc.args import existing_dir
 from esostc.progress import stages
@@ -8,7 +9,8 @@ from host_sim.misra import check, summary
 
 
 def run(args) -> int:
-    fw = None if args.no_firmware else existing_dir("--firmware", args.firmware)
+    fw = None if args.no_firmware else resources.firmware_dir() if args.firmware is None else \
+        existing_dir("--firmware", args.firmware)
     cfg = api.load_config(args.config)
     rep = check(cfg, fw, stage=stages(args))
     for line in summary(rep):

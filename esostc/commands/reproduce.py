@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import importlib
 
+from codegen import resources
 from codegen.errors import ConfigError
 from esostc import api
 from esostc import args as check
@@ -23,7 +24,7 @@ def run(args) -> int:
     out = check.output_dir("--out", args.out)
     check.plots_module("reproduce")   # the figures need matplotlib: say so before any work
     reproduce = importlib.import_module("host_sim.reproduce")
-    cfg = api.load_config(args.config)
+    cfg = api.load_config(resources.example_config("paper") if args.config is None else args.config)
     tuned_path = check.existing_path("--tuned", args.tuned) if args.tuned is not None else reproduce.default_tuned(cfg)
     tuned = _load_tuned(tuned_path) if tuned_path is not None else None
     check.duration("--duration", args.duration, cfg)

@@ -1,0 +1,1 @@
+"""Package marker: the wheel ships this folder as codegen.data.firmware (found by codegen.resources)."""
