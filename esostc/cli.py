@@ -28,6 +28,7 @@ from codegen.errors import (
     PilError,
     UsageError,
 )
+from codegen.resources import EXAMPLES
 from codegen.targets import TARGETS
 
 EXIT_OK, EXIT_FAIL, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -70,7 +71,8 @@ def _add_generate(sub) -> None:
                        "stable at the sample time, and write <prefix>.h, <prefix>.c and CMakeLists.txt into DIR "
                        "(atomically; an existing DIR is replaced only if it holds esostc's own, "
                        "unedited output).")
-    g.add_argument("--config", required=True, metavar="F", help="TOML config (see examples/paper.toml)")
+    g.add_argument("--config", required=True, metavar="F",
+                   help="TOML config (`esostc init-config --out F` writes the example examples/paper.toml)")
     g.add_argument("--out", required=True, metavar="DIR", help="output folder")
     g.add_argument("--controller", choices=KINDS + ("all",), default="eso-stc",
                    help="which law: the ESO-STC (default), a baseline (stc: no observer; pid), or all three")
@@ -308,8 +310,23 @@ def _add_tune(sub) -> None:
     tn.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
 
 
+def _add_init_config(sub) -> None:
+    ic = sub.add_parser(
+        "init-config", help="write an example config (the paper's, or its tuned gains) to start from",
+        description="Write one of the example configs esostc ships, byte for byte, to FILE: paper "
+        "(examples/paper.toml: the paper's ESO-STC at 1 kHz on the nominal muscle; every key spelled out "
+        "with its default, so the file documents the format) or tuned (examples/tuned.toml: the same with "
+        "the gains of `esostc tune`). Needs no source tree. Exit status: 0 written, 2 bad input (FILE "
+        "exists without --force, or cannot be written: nothing written).")
+    ic.add_argument("--out", required=True, metavar="FILE", help="config file to write, e.g. esostc.toml")
+    ic.add_argument("--example", choices=EXAMPLES, default="paper", help="which example (default paper)")
+    ic.add_argument("--force", action="store_true", help="overwrite an existing FILE")
+
+
 # command name -> the function adding its arguments; the command's work is esostc.commands.<name>.run
+# (a name with a dash: the module's name has an underscore, init-config -> esostc.commands.init_config)
 COMMANDS = {
+    "init-config": _add_init_config,
     "generate": _add_generate,
     "verify": _add_verify,
     "design": _add_design,
@@ -347,7 +364,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
-        command = importlib.import_module(f"esostc.commands.{args.command}")
+        command = importlib.import_module(f"esostc.commands.{args.command.replace('-', '_')}")
         return int(command.run(args))
     except EsostcError as exc:
         print(f"esostc: error: {exc}", file=sys.stderr)
