@@ -8,6 +8,7 @@ from __future__ import annotations
 import hashlib
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 from codegen.targets import STRICT_FLAGS
@@ -53,3 +54,25 @@ def compile_c(compiler: str, flags: list[str], src: Path, out: Path) -> subproce
 
 def have(tool: str) -> bool:
     return shutil.which(tool) is not None
+
+
+def source_files(*folders: str) -> list[str]:
+    """The source tree's files (tracked and new, not ignored by git) under ``folders`` (all: none given),
+    relative to ROOT: what a build of the package may ship (no build output, caches or egg-info)."""
+    proc = subprocess.run(["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard", "--", *folders],
+                          cwd=ROOT, capture_output=True, check=True)
+    return sorted(n for n in proc.stdout.decode().split("\0") if n and (ROOT / n).is_file())
+
+
+def build_wheel(dest: Path) -> Path:
+    """The wheel of the source tree as it is (``pip wheel --no-deps --no-build-isolation``), built from a
+    copy of ``source_files()`` in ``dest/src``: stale files of an earlier build (build/, *.egg-info) cannot
+    leak into it and a concurrent build in the tree does not interfere. Returns the wheel's path."""
+    src = dest / "src"
+    for name in source_files():
+        (src / name).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(ROOT / name, src / name)
+    proc = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q",
+                           "--disable-pip-version-check", "-w", str(dest), str(src)], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    return next(dest.glob("esostc-*.whl"))

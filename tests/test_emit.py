@@ -5,14 +5,12 @@ import os
 import re
 import subprocess
 import sys
-import zipfile
 
 import pytest
 
 from codegen import __version__
 from codegen.config import load_config
 from codegen.formats.float32 import literal
-from codegen.pipeline import render
 from esostc.cli import main
 
 from helpers import CORTEX_M4F, PAPER, ROOT, STRICT, compile_c, paper_text, run_cli, write_config
@@ -119,30 +117,3 @@ def test_prefix_renames_everything(tmp_path, capsys):
     assert "add_library(pma_left STATIC" in cmake and "esostc_" not in cmake
     proc = compile_c("gcc", STRICT, out / "pma_left.c", tmp_path / "p.o")
     assert proc.returncode == 0, proc.stderr
-
-
-@pytest.mark.slow
-def test_templates_ship_in_a_non_editable_install(tmp_path):
-    """The wheel (what `pip install .` installs) carries the templates and renders from them."""
-    proc = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q",
-                           "-w", str(tmp_path), str(ROOT)], capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
-    wheel = next(tmp_path.glob("esostc-*.whl"))
-    names = zipfile.ZipFile(wheel).namelist()
-    for t in ("controller.c.j2", "controller.h.j2", "provenance.j2"):
-        assert f"codegen/templates/{t}" in names, names
-    # installed from the wheel alone (the source tree out of the path), it generates the same bytes
-    site = tmp_path / "site"
-    proc = subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(site),
-                           str(wheel)], capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
-    env = dict(os.environ, PYTHONPATH=str(site))
-    proc = subprocess.run([sys.executable, "-c", "import codegen, sys; print(codegen.__file__); "
-                           "from esostc.cli import main; sys.exit(main(sys.argv[1:]))", "generate",
-                           "--config", str(PAPER), "--out", str(tmp_path / "o")],
-                          capture_output=True, text=True, env=env, cwd=tmp_path)
-    assert proc.returncode == 0, proc.stderr
-    assert proc.stdout.startswith(str(site)), proc.stdout
-    _, files = render(load_config(PAPER))
-    for f in files:
-        assert (tmp_path / "o" / f.name).read_text() == f.text
