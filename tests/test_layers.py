@@ -73,6 +73,7 @@ def test_help_and_version_do_not_import_the_heavy_packages(flag):
     imported = {line.rsplit("|", 1)[1].strip() for line in r.stderr.splitlines() if line.startswith("import time:")}
     assert "esostc.cli" in imported                                   # the listing is complete
     assert sorted(m for m in imported if m.split(".")[0] in HEAVY) == []
+    assert sorted(imported & {"codegen.config", "codegen.design", "tomllib"}) == []   # nor the config parser
     # the same in process, through esostc.cli.main
     code = ("import sys, contextlib, io\nfrom esostc.cli import main\n"
             "with contextlib.redirect_stdout(io.StringIO()):\n"
