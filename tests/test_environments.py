@@ -18,14 +18,13 @@ import importlib.metadata
 import re
 import shutil
 import subprocess
-import sys
 import tomllib
 import venv
 from pathlib import Path
 
 import pytest
 
-from helpers import ROOT
+from helpers import ROOT, build_wheel
 
 TOOLS = ROOT / "constraints" / "tools.txt"
 LOWEST = ROOT / "constraints" / "lowest.txt"
@@ -79,13 +78,6 @@ def test_lowest_constraints_are_the_lower_bounds_of_pyproject():
     assert not off, f"lower bounds in pyproject vs constraints/lowest.txt: {off}"
 
 
-def _wheel(dest: Path) -> Path:
-    proc = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q",
-                           "-w", str(dest), str(ROOT)], capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
-    return next(dest.glob("esostc-*.whl"))
-
-
 def _lowest_env() -> Path:
     """A clean virtual environment (no system site-packages) with constraints/lowest.txt installed."""
     key = hashlib.sha256(LOWEST.read_bytes() + PYPROJECT.read_bytes()).hexdigest()[:16]
@@ -105,7 +97,7 @@ def _lowest_env() -> Path:
 @pytest.fixture(scope="module")
 def lowest_env(tmp_path_factory) -> Path:
     env = _lowest_env()
-    wheel = _wheel(tmp_path_factory.mktemp("wheel"))
+    wheel = build_wheel(tmp_path_factory.mktemp("wheel"))
     proc = subprocess.run([str(env / "bin" / "python"), "-m", "pip", "install", "-q", "--disable-pip-version-check",
                            "--no-deps", "--force-reinstall", str(wheel)], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stdout + proc.stderr
