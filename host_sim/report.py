@@ -374,7 +374,18 @@ class _MathML(MathMLPresentationPrinter):
     def _named(self, name, args):
         row = self._el("mrow")
         row.appendChild(self._el("mi", name))
-        row.appendChild(self._paren_comma_separated(*args))
+        row.appendChild(self._arguments(args))
+        return row
+
+    def _arguments(self, args):
+        """(a, b, c) as <mo> fences and commas (sympy's own helper for it is not in sympy 1.12)."""
+        row = self._el("mrow")
+        row.appendChild(self._el("mo", "("))
+        for i, a in enumerate(args):
+            if i:
+                row.appendChild(self._el("mo", ","))
+            row.appendChild(self._print(a))
+        row.appendChild(self._el("mo", ")"))
         return row
 
     def _print_sign(self, e):

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from helpers import have
+from helpers import build_wheel, have, make_lowest_env
 
 REQUIRED_TOOLS = ("gcc", "cmake", "ctest", "arm-none-eabi-gcc", "riscv64-unknown-elf-gcc", "qemu-system-arm",
                   "cppcheck")
@@ -45,3 +45,16 @@ def required_tools():
     if not Path("/usr/include/cmocka.h").exists():
         missing.append("libcmocka-dev (/usr/include/cmocka.h)")
     assert not missing, f"missing {', '.join(missing)}: run scripts/setup.sh"
+
+
+@pytest.fixture(scope="session")
+def wheel_file(tmp_path_factory) -> Path:
+    """The wheel of the source tree, built once a session (helpers.build_wheel)."""
+    return build_wheel(tmp_path_factory.mktemp("wheel"))
+
+
+@pytest.fixture(scope="session")
+def lowest_env(tmp_path_factory, wheel_file) -> Path:
+    """A clean virtual environment with the oldest dependency versions pyproject allows and the
+    wheel installed (helpers.make_lowest_env; about a minute with pip's cache)."""
+    return make_lowest_env(tmp_path_factory.mktemp("lowest-env"), wheel_file)
