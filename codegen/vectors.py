@@ -17,6 +17,7 @@ from .discretize import DiscreteLaw
 from .formats import fixed, float32
 from .formats.fixed import INT32_MAX, INT32_MIN, _to_raw
 from .reference import Float64Reference
+from .sampling import SampleStream
 from .transform import model_name, model_states, stored_states
 
 BOUND_FACTOR = 2.0            # float32: covers the second-order terms the first-order bound drops
@@ -62,7 +63,7 @@ def state_sampling_ranges(law: DiscreteLaw, cfg: Config) -> dict[str, tuple[floa
 
 def open_loop_vectors(law: DiscreteLaw, cfg: Config, n: int, seed: int) -> tuple[dict, dict, int]:
     """Random float32 states and inputs, then edge cases; returns (state, inputs, edge count)."""
-    rng = np.random.default_rng(seed)
+    rng = SampleStream(seed)
     rg = {i.name: i.range for i in law.inputs}
     c = cfg.controller
     span_u = c.u_max - c.u_min
@@ -155,7 +156,7 @@ def _edge_cases(c, rg, rng) -> dict:
 
 def fixed_vectors(plan, cfg: Config, n: int, seed: int):
     """Raw int32 states inside their proved ranges, inputs across (and 10 % beyond) the declared ones."""
-    rng = np.random.default_rng(seed)
+    rng = SampleStream(seed)
     state = {k: rng.uniform(plan.ranges[k].lo, plan.ranges[k].hi, n) for k in plan.states}
     inputs = {}
     for k in plan.inputs:

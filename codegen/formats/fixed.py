@@ -49,6 +49,7 @@ from ..config import ConfigError
 from ..discretize import DiscreteLaw
 from ..errors import UsageError
 from ..reference import Float64Reference
+from ..sampling import SampleStream
 from ..transform import merge_observer_input
 from . import isqrt
 from .base import NumberFormat, Templates
@@ -964,7 +965,7 @@ def worst_command_error(plan: FixedPlan, n: int = 2000, seed: int = 0) -> float:
     """
     names = list(plan.inputs) + list(plan.states)
     corners = np.array(list(itertools.product((0.0, 1.0), repeat=len(names))))
-    rng = np.random.default_rng(seed)
+    rng = SampleStream(seed)
     unit = np.vstack([corners, rng.uniform(0.0, 1.0, (n, len(names)))])
     vals = {nm: plan.ranges[nm].lo + unit[:, i] * (plan.ranges[nm].hi - plan.ranges[nm].lo)
             for i, nm in enumerate(names)}
