@@ -49,7 +49,8 @@ def test_normal_has_mean_and_spread_and_is_bounded():
 
 def test_scalars_choice_and_the_same_seed_gives_the_same_samples():
     a, b = SampleStream(5), SampleStream(5)
-    assert [a.uniform(1.0, 2.0), a.normal(), a.choice((3, 4, 5))] == [b.uniform(1.0, 2.0), b.normal(), b.choice((3, 4, 5))]
+    first = [a.uniform(1.0, 2.0), a.normal(), a.choice((3, 4, 5))]
+    assert first == [b.uniform(1.0, 2.0), b.normal(), b.choice((3, 4, 5))]
     assert isinstance(SampleStream(5).uniform(1.0, 2.0), float)
     picks = {SampleStream(s).choice(("x", "y")) for s in range(40)}
     assert picks == {"x", "y"}
