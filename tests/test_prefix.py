@@ -4,11 +4,12 @@ the generated ``controller_api.h`` only, so no hand-written file names the prefi
 from __future__ import annotations
 
 import re
+import subprocess
 
 import pytest
 
 from codegen.boards import BOARDS
-from codegen.config import load_config
+from codegen.config import PREFIX_MAX_LEN, ConfigError, load_config, validate_prefix
 from codegen.firmware import API_HEADER, firmware_config, render_controller_api
 from codegen.pipeline import render_full
 from host_sim.simulate import closed_loop_state_ranges
@@ -88,3 +89,31 @@ def test_misra(pma_config, capsys):
     rc, text, err = run_cli(capsys, "misra", "--config", pma_config)
     assert rc == 0, text + err
     assert "0 unjustified" in text and "UNJUSTIFIED" not in text
+
+
+# C11 and POSIX headers a build beside the generated files may include
+LIBRARY_HEADERS = """assert complex ctype errno fenv float inttypes limits locale math setjmp signal stdalign stdarg
+    stdatomic stdbool stddef stdint stdio stdlib stdnoreturn string tgmath threads time uchar wchar wctype pthread
+    semaphore sched mqueue aio fcntl sys/stat sys/select sys/mman dirent regex unistd spawn""".split()
+
+
+def test_no_accepted_prefix_gives_a_name_the_c_library_declares(tmp_path):
+    """Independent of the rules of codegen.config: every name of a generated form (``<p>_init``, ``<p>_step``,
+    ``<p>_state_t``, ``<P>_H``, ``<P>_U_MIN``, ...) that the host's C library headers declare or define names a
+    prefix the config refuses (issue 20 item 6: sem_init, mtx_init, pthread_mutex_init, atomic_init, ...)."""
+    src = tmp_path / "all.c"
+    src.write_text("#define _POSIX_C_SOURCE 200809L\n" + "".join(f"#include <{h}.h>\n" for h in LIBRARY_HEADERS))
+    decls = subprocess.run(["gcc", "-std=c11", "-E", str(src)], capture_output=True, text=True, check=True).stdout
+    macros = subprocess.run(["gcc", "-std=c11", "-E", "-dM", str(src)], capture_output=True, text=True,
+                            check=True).stdout
+    found = {m.group(1): m.group(0) for m in
+             re.finditer(r"\b([A-Za-z]\w*?)_(?:init|step|state_t|state_is_finite)\b", decls + macros)}
+    found.update({m.group(1).lower(): m.group(0) for m in
+                  re.finditer(r"(?m)^#define ([A-Za-z]\w*?)_(?:H|U_MIN|U_MAX|SAMPLE_TIME_S)\b", macros)})
+    assert {"sem", "mtx", "cnd", "pthread_mutex", "atomic"} <= set(found), sorted(found)
+    for prefix, name in sorted(found.items()):
+        if len(prefix) <= PREFIX_MAX_LEN and not prefix.endswith("_"):
+            with pytest.raises(ConfigError, match="reserves|keyword|header"):
+                validate_prefix("controller.prefix", prefix)
+    for prefix in ("esostc", "esostc_stc", "esostc_pid", PREFIX, "ctl", "muscle", "Esostc2"):
+        validate_prefix("controller.prefix", prefix)   # ordinary prefixes stay valid
