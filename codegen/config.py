@@ -52,6 +52,11 @@ DURATION_MAX = 3600.0    # s, longest closed-loop run
 RUN_STEPS_MAX = 10_000_000   # control periods of the longest closed-loop run
 OBSERVER_WT_MAX = 10.0       # observer bandwidth times sample_time (see _validate)
 VECTORS_MAX = 10_000_000     # open-loop verification vectors
+# Physical plausibility of [plant] (values no pneumatic muscle rig has are refused, with the reason):
+LOAD_MAX = 1000.0            # kg, extra load (also simulate --load): ~6x what 6 bar can lift with the paper's f1
+VALVE_TAU_MAX = 1.0          # s, valve lag: a proportional valve's is milliseconds (the transport delay: DELAY_MAX)
+SENSOR_NOISE_MAX = 0.01      # sensor noise (standard deviation) at most this fraction of plant.sensor_range
+SENSOR_BIAS_MAX = 0.1        # |sensor offset| at most this fraction of plant.sensor_range
 # File names the generated <prefix>.h and <prefix>.c must not take: they would shadow a header on the
 # include path (compared ignoring case, as on case-insensitive file systems) or replace a source
 # compiled beside them: every header of C99 and C11, the test framework, the sources of firmware/ and
@@ -504,6 +509,11 @@ def _validate(cfg: Config) -> None:
     for key in ("load", "k1", "b0i", "b1i", "b0d", "b1d", "valve_tau", "valve_rate", "delay", "sensor_noise"):
         if getattr(p, key) < 0.0:
             raise ConfigError(f"plant.{key}", f"must not be negative, got {getattr(p, key)}")
+    if p.load > LOAD_MAX:
+        raise ConfigError("plant.load", f"{p.load:g} kg is more than the {LOAD_MAX:g} kg a muscle rig can carry")
+    if p.valve_tau > VALVE_TAU_MAX:
+        raise ConfigError("plant.valve_tau", f"{p.valve_tau:g} s is longer than {VALVE_TAU_MAX:g} s: a valve's lag is "
+                                             "milliseconds (a lag of seconds is no valve of a muscle loop)")
     if p.delay > PlantConfig.DELAY_MAX:
         raise ConfigError("plant.delay",
                           f"{p.delay} s exceeds the maximum transport delay of {PlantConfig.DELAY_MAX} s")
@@ -528,6 +538,20 @@ def _validate(cfg: Config) -> None:
         raise ConfigError("plant.sensor_range", f"the sensor span {span} does not cover ranges.y "
                                                 f"[{y_lo:g}, {y_hi:g}] m: needs plant.sensor_range >= "
                                                 f"{y_hi - p.sensor_min:g}")
+    lo, hi = p.sensor_min, p.sensor_min + p.sensor_range
+    if p.x0 is not None and not lo - 1e-12 <= p.x0 <= hi + 1e-12:
+        raise ConfigError("plant.x0", f"{p.x0:g} m is outside the sensor span {span} (plant.sensor_min, "
+                                      "plant.sensor_range): the muscle would start where the sensor cannot read it")
+    if p.sensor_noise > SENSOR_NOISE_MAX * p.sensor_range:
+        raise ConfigError("plant.sensor_noise", f"{p.sensor_noise:g} m is not well below the sensor span "
+                                                f"{p.sensor_range:g} m: at most "
+                                                f"{SENSOR_NOISE_MAX * p.sensor_range:g} m "
+                                                f"({100 * SENSOR_NOISE_MAX:g} % of plant.sensor_range)")
+    if abs(p.sensor_bias) > SENSOR_BIAS_MAX * p.sensor_range:
+        raise ConfigError("plant.sensor_bias", f"{p.sensor_bias:g} m is not well below the sensor span "
+                                               f"{p.sensor_range:g} m: |bias| at most "
+                                               f"{SENSOR_BIAS_MAX * p.sensor_range:g} m "
+                                               f"({100 * SENSOR_BIAS_MAX:g} % of plant.sensor_range)")
     if not 1 <= p.sensor_bits <= 32:
         raise ConfigError("plant.sensor_bits", f"must be in 1..32, got {p.sensor_bits}")
     if not 1 <= p.substeps <= 10000:
