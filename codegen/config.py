@@ -11,6 +11,7 @@ import difflib
 import hashlib
 import json
 import math
+import numbers
 import re
 import tomllib
 import types
@@ -297,6 +298,29 @@ class Config:
     tune: TuneConfig = field(default_factory=TuneConfig)   # esostc tune (not in codegen_hash)
     firmware: FirmwareConfig = field(default_factory=FirmwareConfig)   # the board (not in codegen_hash)
     source: str = ""  # path the config was read from (not part of the hash)
+
+    def with_changes(self, **sections: Any) -> Config:
+        """A copy with the given keys changed, validated by the rules of a config file::
+
+            cfg.with_changes(controller={"k1": 9.5}, plant={"load": 1.5, "x0": None})
+
+        Each keyword is a section and maps keys to new values (None: the key's default);
+        ``uncertainty`` maps [plant] keys to ``(low, high)`` (None: not sampled).  A bad value
+        raises ``ConfigError`` naming ``section.key``, as loading the file would."""
+        table = config_table(self)
+        for section, changes in sections.items():
+            if section not in SECTIONS and section not in TABLE_SECTIONS:
+                raise ConfigError(section, f"unknown section{did_you_mean(section, [*SECTIONS, *TABLE_SECTIONS])} "
+                                           f"(known: {', '.join([*SECTIONS, *TABLE_SECTIONS])})")
+            if not isinstance(changes, dict):
+                raise ConfigError(section, f"expected a dict of keys to change, got {type(changes).__name__}")
+            target = table.setdefault(section, {})
+            for key, value in changes.items():
+                if value is None:
+                    target.pop(key, None)
+                else:
+                    target[key] = _table_value(value)
+        return parse_config(table, source=self.source if isinstance(self.source, str) else "")
 
     def codegen_hash(self, kind: str = "eso-stc") -> str:
         """SHA-256 of everything the emitted C of ``kind`` depends on (canonical JSON)."""
@@ -864,6 +888,44 @@ def _validate_tune(cfg: Config) -> None:
         raise ConfigError("tune.samples", f"must be in 1..{TUNE_SAMPLES_MAX}, got {t.samples}")
     if t.seed < 0:
         raise ConfigError("tune.seed", f"must not be negative, got {t.seed}")
+
+
+def _table_value(v: Any) -> Any:
+    """A value of a dataclass field as a config file would hold it (tuples as lists, numpy scalars as numbers)."""
+    if isinstance(v, (tuple, list)):
+        return [_table_value(x) for x in v]
+    if isinstance(v, numbers.Integral) and not isinstance(v, (bool, int)) and type(v).__module__ == "numpy":
+        return int(v)
+    if isinstance(v, numbers.Real) and not isinstance(v, (bool, int, float)) and type(v).__module__ == "numpy":
+        return float(v)
+    return v
+
+
+def config_table(cfg: Config) -> dict[str, Any]:
+    """``cfg`` as the parsed TOML document it would be read from (keys at None left out)."""
+    if not isinstance(cfg, Config):
+        raise ConfigError("cfg", f"expected an esostc Config (esostc.load_config), got {type(cfg).__name__}")
+    table: dict[str, Any] = {}
+    for name, cls in SECTIONS.items():
+        section = getattr(cfg, name)
+        if not isinstance(section, cls):
+            raise ConfigError(name, f"expected a {cls.__name__}, got {type(section).__name__}")
+        table[name] = {f.name: _table_value(getattr(section, f.name)) for f in fields(cls)
+                       if getattr(section, f.name) is not None}
+    unc = cfg.uncertainty
+    ranges = unc.ranges if isinstance(unc, UncertaintyConfig) else None
+    if not isinstance(ranges, tuple) or not all(isinstance(r, tuple) and len(r) == 3 and isinstance(r[0], str)
+                                                for r in ranges):
+        raise ConfigError("uncertainty", "expected an UncertaintyConfig of (plant key, low, high) ranges")
+    table["uncertainty"] = {key: _table_value([lo, hi]) for key, lo, hi in ranges}
+    return table
+
+
+def check_config(cfg: Config) -> Config:
+    """``cfg`` validated by the rules of a config file (a Config built or changed in code gets no less):
+    the equal Config, or a ``ConfigError`` naming the field."""
+    table = config_table(cfg)
+    return parse_config(table, source=cfg.source if isinstance(cfg.source, str) else "")
 
 
 def parse_config(data: dict, source: str = "") -> Config:

@@ -7,40 +7,105 @@ Every function returns plain data (dataclasses, numpy arrays), never printed tex
     result, law = esostc.verify(cfg)
     sim = esostc.simulate(cfg, "eso-stc", load=1.5)
     print(result.passed, sim.metrics.error_b_settled)
+
+Every entry validates what it is given by the command line's rules: a ``Config`` built or changed
+in code (``cfg.with_changes(controller={"k1": 9.5})``, or ``dataclasses.replace``) is validated
+again as if it had been read from a file, and every argument is checked as its option would be.
+Bad input raises ``esostc.ConfigError`` (or ``UsageError``, ``OutputError``); every error is an
+``esostc.EsostcError``.  ``run_robust`` and ``tune_config`` start their worker processes so that
+they do not import the calling script again: a plain script needs no ``if __name__ == "__main__":``.
 """
 from __future__ import annotations
 
-import dataclasses
+import importlib
+import inspect
+import math
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
 from codegen import config as _config
 from codegen import pipeline
-from codegen.config import Config, default_duration
+from codegen.config import KINDS, LOAD_MAX, VECTORS_MAX, Config, check_config, default_duration
 from codegen.discretize import DiscreteLaw
 from codegen.emit import GeneratedFile, check_output_dir
+from codegen.errors import ConfigError, MissingPackageError, shown
 from codegen.pipeline import Rendered, StateRanges
+from codegen.targets import TARGETS
+from esostc import args as _args
 from host_sim import experiments
 from host_sim.simulate import Run, closed_loop_state_ranges, rendered_for
 from host_sim.verify import VerifyResult, verify_config
 
-__all__ = ["Config", "Rendered", "Run", "Simulation", "StateRanges", "VerifyResult", "generate",
-           "load_config", "number_format", "render", "run_robust", "simulate", "verify"]
+__all__ = ["Config", "Rendered", "Run", "Simulation", "StateRanges", "VerifyResult", "check_config", "generate",
+           "load_config", "number_format", "render", "run_robust", "simulate", "tune_config", "verify"]
 
-number_format = pipeline.number_format
+
+def _path(name: str, value: object) -> Path:
+    if isinstance(value, bytes) or not isinstance(value, (str, os.PathLike)):
+        raise ConfigError(name, f"expected a path (str or os.PathLike), got {type(value).__name__} {shown(value)}")
+    return Path(value)
+
+
+def _flag(name: str, value: object) -> bool:
+    if not isinstance(value, bool):
+        raise ConfigError(name, f"expected True or False, got {type(value).__name__} {shown(value)}")
+    return value
+
+
+def _number(name: str, value: object) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(name, f"expected a number, got {type(value).__name__} {shown(value)}")
+    try:
+        return float(value)
+    except OverflowError:
+        raise ConfigError(name, f"{shown(value)} is out of range") from None
+
+
+def _kind(name: str, value: object) -> str:
+    if not isinstance(value, str) or value not in KINDS:
+        raise ConfigError(name, f"{shown(value)} is not one of {', '.join(KINDS)}")
+    return value
+
+
+def _kinds(value: object) -> tuple[str, ...]:
+    """``kinds``: one kind, ``"all"``, or a sequence of kinds (each once)."""
+    if value == "all":
+        return KINDS
+    if isinstance(value, str):
+        return (_kind("kinds", value),)
+    if not isinstance(value, (tuple, list)) or not value:
+        raise ConfigError("kinds", f"expected a controller kind ({', '.join(KINDS)}, 'all') or a sequence of them, "
+                                   f"got {shown(value)}")
+    kinds = tuple(_kind("kinds", k) for k in value)
+    if len(set(kinds)) != len(kinds):
+        raise ConfigError("kinds", f"a controller is given twice: {', '.join(kinds)}")
+    return kinds
 
 
 def load_config(path: str | Path, *, target: str | None = None, vectors: int | None = None) -> Config:
     """Read and validate a TOML config (``ConfigError`` names the field); ``target`` overrides
-    ``[target] name``, ``vectors`` ``[verify] vectors``."""
+    ``[target] name`` (as ``--target``), ``vectors`` ``[verify] vectors`` (as ``--vectors``)."""
+    path = _path("path", path)
+    if target is not None and (not isinstance(target, str) or target not in TARGETS):
+        raise ConfigError("target", f"{shown(target)} is not one of {', '.join(sorted(TARGETS))}")
+    if vectors is not None and (isinstance(vectors, bool) or not isinstance(vectors, int)):
+        raise ConfigError("vectors", f"expected an integer, got {type(vectors).__name__} {shown(vectors)}")
+    _args.count("vectors", vectors, 100, VECTORS_MAX)
     cfg = pipeline.with_target(_config.load_config(path), target)
     if vectors is not None:
-        cfg = dataclasses.replace(cfg, verify=dataclasses.replace(cfg.verify, vectors=vectors))
+        cfg = cfg.with_changes(verify={"vectors": vectors})
     return cfg
+
+
+def number_format(cfg: Config) -> str:
+    """The number format the C of ``cfg`` is emitted in (``float32`` or ``fixed``)."""
+    return pipeline.number_format(check_config(cfg))
 
 
 def state_ranges(cfg: Config, kinds: tuple[str, ...]) -> dict[str, StateRanges]:
     """The closed-loop state ranges a fixed-point config needs, per kind (empty for float32)."""
+    cfg, kinds = check_config(cfg), _kinds(kinds)
     if not pipeline.needs_state_ranges(cfg):
         return {}
     return {kind: closed_loop_state_ranges(cfg, kind) for kind in kinds}
@@ -48,13 +113,17 @@ def state_ranges(cfg: Config, kinds: tuple[str, ...]) -> dict[str, StateRanges]:
 
 def render(cfg: Config, kind: str = "eso-stc") -> Rendered:
     """One controller through every generator stage (files in memory, nothing written)."""
-    return rendered_for(cfg, kind)
+    return rendered_for(check_config(cfg), _kind("kind", kind))
 
 
-def generate(cfg: Config, out: str | Path, kinds: tuple[str, ...] = ("eso-stc",),
+def generate(cfg: Config, out: str | Path, kinds: str | tuple[str, ...] = ("eso-stc",),
              with_tests: bool = False, force: bool = False) -> list[GeneratedFile]:
-    """Write the C of each kind into ``out`` (atomically; nothing is written if a check fails;
-    an ``out`` holding anything but esostc's unedited output is replaced only with ``force``)."""
+    """Write the C of each kind (``"eso-stc"``, ``("stc", "pid")``, ``"all"``) into ``out``
+    (atomically; nothing is written if a check fails; an ``out`` holding anything but esostc's
+    unedited output is replaced only with ``force``)."""
+    cfg, kinds = check_config(cfg), _kinds(kinds)
+    out = _args.output_dir("out", str(_path("out", out)))
+    with_tests, force = _flag("with_tests", with_tests), _flag("force", force)
     check_output_dir(Path(out), force=force, force_flag="--force")     # before the closed-loop ranges
     return pipeline.generate(cfg, Path(out), kinds, with_tests, state_ranges(cfg, kinds), force=force)
 
@@ -63,8 +132,12 @@ def verify(cfg: Config, kind: str = "eso-stc", keep: str | Path | None = None,
            stage=None) -> tuple[VerifyResult, DiscreteLaw]:
     """Build the generated C on the host and check it against the float64 reference
     (``stage(message)``, if given, is called before each stage)."""
+    cfg, kind = check_config(cfg), _kind("kind", kind)
+    keep_dir = _args.output_dir("keep", str(_path("keep", keep))) if keep is not None else None
+    if stage is not None and not callable(stage):
+        raise ConfigError("stage", f"expected a function of one message, got {type(stage).__name__}")
     extra = {} if stage is None else {"stage": stage}
-    return verify_config(cfg, kind, Path(keep) if keep is not None else None, **extra)
+    return verify_config(cfg, kind, Path(keep_dir) if keep_dir is not None else None, **extra)
 
 
 @dataclass(frozen=True)
@@ -78,18 +151,57 @@ class Simulation:
 
 def simulate(cfg: Config, kind: str = "eso-stc", load: float | None = None,
              duration: float | None = None) -> Simulation:
-    """Run the generated C of ``kind`` in the C closed loop on the configured plant."""
+    """Run the generated C of ``kind`` in the C closed loop on the configured plant (``load``, kg,
+    replaces ``[plant] load`` as ``--load``; ``duration``, s, as ``--duration``)."""
+    cfg, kind = check_config(cfg), _kind("kind", kind)
+    if load is not None:
+        load = _number("load", load)
+        _args.real("load", load, 0.0, LOAD_MAX)
     if duration is not None:
+        duration = _number("duration", duration)
         _config.check_duration("duration", duration, cfg)   # at least one period, bounded
     run_cfg, run = experiments.Simulator(cfg).run(kind, load, duration if duration is not None
                                                    else default_duration(cfg))
     return Simulation(run_cfg, run, experiments.metrics(run_cfg, kind, run_cfg.plant.load, run))
 
 
-def run_robust(cfg: Config, kinds: tuple[str, ...] = ("eso-stc",), **options):
+def _options(name: str, function, options: dict) -> None:
+    """Keyword options of ``function`` only (an unknown one is refused in one line, not a TypeError)."""
+    known = [p for p in inspect.signature(function).parameters if p not in ("cfg", "kinds")]
+    for key in options:
+        if key not in known:
+            raise ConfigError(key, f"not an option of {name}{_config.did_you_mean(key, known)} "
+                                   f"(options: {', '.join(known)})")
+
+
+def run_robust(cfg: Config, kinds: str | tuple[str, ...] = ("eso-stc",), **options):
     """The Monte Carlo study of ``esostc robust`` over ``[uncertainty]`` (``host_sim.robust.run_robust``:
-    ``samples``, ``seed``, ``workers``, ``scheduler``, ``progress``); returns a ``RobustResult``."""
+    ``samples``, ``seed``, ``workers``, ``scheduler``, ``progress``, ...); returns a ``RobustResult``."""
     # dask and distributed take about half a second to import: only the study loads them
     from host_sim import robust  # noqa: PLC0415
 
+    cfg, kinds = check_config(cfg), _kinds(kinds)
+    _options("run_robust", robust.run_robust, options)
+    if "progress" in options:
+        _flag("progress", options["progress"])
     return robust.run_robust(cfg, kinds, **options)
+
+
+def tune_config(cfg: Config, **options):
+    """The gain tuning of ``esostc tune`` (``host_sim.tune.tune_config``: ``budget``, ``samples``,
+    ``seed``, ``free``, ``max_command_rate``, ``workers``, ``scheduler``, ``progress``, ...); returns a
+    ``TuneResult`` whose ``config`` is the tuned config."""
+    try:   # the optimiser (cma), and dask: only tuning loads them
+        tune = importlib.import_module("host_sim.tune")
+    except ImportError as exc:
+        raise MissingPackageError(f"tune_config needs the cma package (CMA-ES), which is not installed ({exc}): "
+                                  "pip install cma") from None
+    cfg = check_config(cfg)
+    _options("tune_config", tune.tune_config, options)
+    if "progress" in options:
+        _flag("progress", options["progress"])
+    if options.get("max_command_rate") is not None:
+        rate = _number("max_command_rate", options["max_command_rate"])
+        if not (math.isfinite(rate) and rate > 0.0):
+            raise ConfigError("max_command_rate", f"must be positive and finite, got {rate:g}")
+    return tune.tune_config(cfg, **options)

@@ -51,6 +51,7 @@ from codegen.config import (
 )
 from codegen.errors import UsageError
 
+from .mainguard import main_not_reimported
 from .simulate import LoopModule, Run
 
 METRICS = ("error_a", "error_b", "error_a_settled", "error_b_settled", "command_rate_rms")
@@ -286,7 +287,8 @@ def dask_client(workers: int | None = None, scheduler: str | None = None) -> Ite
         return
     n = default_workers() if workers is None else workers
     # no dashboard, so no statistical profiler either (it samples every worker thread every 10 ms)
-    with dask.config.set({"distributed.worker.profile.enabled": False}), _children_ignore_sigint():
+    with dask.config.set({"distributed.worker.profile.enabled": False}), _children_ignore_sigint(), \
+            main_not_reimported():   # a plain script (no __main__ guard) is not run again by its workers
         # the scheduler's HTTP endpoint (health checks) on a free loopback port, never a fixed 8787
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
                                dashboard_address="127.0.0.1:0", silence_logs=logging.CRITICAL)
