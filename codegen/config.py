@@ -12,7 +12,9 @@ import hashlib
 import json
 import math
 import numbers
+import os
 import re
+import stat
 import tomllib
 import types
 import typing
@@ -953,17 +955,48 @@ def parse_config(data: dict, source: str = "") -> Config:
     return cfg
 
 
+CONFIG_MAX_BYTES = 1 << 20   # a config file is at most 1 MiB (the shipped ones are about 5 kB)
+
+
+def _read_config_file(p: Path) -> bytes:
+    """The bytes of config file ``p``: a regular file (not a FIFO, a device such as /dev/zero, a
+    directory) of at most ``CONFIG_MAX_BYTES``, checked before it is opened and again on the open file."""
+    def refuse(reason: str) -> ConfigError:
+        return ConfigError("--config", f"{p}: {reason}")
+
+    def kind(mode: int) -> str:
+        return ("is a directory" if stat.S_ISDIR(mode) else "is a FIFO (named pipe)" if stat.S_ISFIFO(mode)
+                else "is a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode) else "is a socket"
+                if stat.S_ISSOCK(mode) else "is not a regular file") + "; give a TOML file"
+
+    def too_big(size: int) -> ConfigError:
+        return refuse(f"{size} bytes is larger than the {CONFIG_MAX_BYTES // (1 << 20)} MiB a config may have")
+
+    try:
+        st = os.stat(p)
+        if not stat.S_ISREG(st.st_mode):
+            raise refuse(kind(st.st_mode))
+        if st.st_size > CONFIG_MAX_BYTES:
+            raise too_big(st.st_size)
+        fd = os.open(p, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0))
+        with os.fdopen(fd, "rb") as fh:
+            st = os.fstat(fh.fileno())          # the file opened, not one swapped in after the check
+            if not stat.S_ISREG(st.st_mode):
+                raise refuse(kind(st.st_mode))
+            raw = fh.read(CONFIG_MAX_BYTES + 1)
+    except FileNotFoundError:
+        raise refuse("no such file") from None
+    except OSError as exc:
+        raise refuse(str(exc.strerror or exc)) from None
+    if len(raw) > CONFIG_MAX_BYTES:
+        raise too_big(len(raw))
+    return raw
+
+
 def load_config(path: str | Path) -> Config:
     """Read, parse and validate a TOML config file."""
     p = Path(path)
-    try:
-        raw = p.read_bytes()
-    except FileNotFoundError:
-        raise ConfigError("--config", f"{p}: no such file") from None
-    except IsADirectoryError:
-        raise ConfigError("--config", f"{p}: is a directory") from None
-    except OSError as exc:
-        raise ConfigError("--config", f"{p}: {exc.strerror}") from None
+    raw = _read_config_file(p)
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError:

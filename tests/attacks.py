@@ -15,7 +15,7 @@ from typing import Callable, NamedTuple
 
 APPEND = r"\Z"
 BIG = "9" * 400                     # a 400-digit integer
-HUGE_VALUE = "x" * 4_000_000        # a 4 MB value (messages must not echo it)
+HUGE_VALUE = "x" * 1_000_000        # a 1 MB value (messages must not echo it; a config is at most 1 MiB)
 
 
 class Attack(NamedTuple):
@@ -130,7 +130,7 @@ ATTACKS: tuple[Attack, ...] = (
     Attack("verify-duration-too-many-steps", _verify(), ((r"^sample_time = 0.001", "sample_time = 1e-5"),
                                                          (r"^duration = 8.0  ", "duration = 3600.0  ")),
            2, "control periods"),
-    Attack("value-4MB-not-echoed", _gen(), ((CTL_PREFIX, f'prefix = "{HUGE_VALUE}"'),), 2, "controller.prefix: 'xxx"),
+    Attack("value-1MB-not-echoed", _gen(), ((CTL_PREFIX, f'prefix = "{HUGE_VALUE}"'),), 2, "controller.prefix: 'xxx"),
     Attack("key-with-newline", _gen(), ((r"^c1 = 173.9", 'c1 = 173.9\n"a\\nb" = 1'),), 2, r"controller.a\nb"),
     # --- did you mean
     Attack("misspelt-required-key", _gen(), ((r"^beta1 = ", "beta_1 = "),), 2,
@@ -177,4 +177,16 @@ ATTACKS: tuple[Attack, ...] = (
            setup="no-matplotlib"),
     # --- a run too short for the settled metrics says so (exit 0)
     Attack("simulate-shorter-than-a-period", _sim("--duration", "2"), (), 0, "they need --duration 4.001 s or more"),
+    # --- issue 20 (nothing lost, nothing hangs), items 1 and 8: --config reads a regular file of at most
+    # 1 MiB (never /dev/zero, a FIFO or a folder); an output place that takes nothing is refused before the
+    # study, the tuning or the report runs; --force never overwrites a file esostc did not write
+    Attack("config-dev-zero", ("generate", "--config", "/dev/zero", "--out", "{tmp}/out"), (), 2,
+           "--config: /dev/zero: is a device"),
+    Attack("config-dev-zero-robust", ("robust", "--config", "/dev/zero", "--samples", "2"), (), 2,
+           "--config: /dev/zero: is a device"),
+    Attack("config-is-a-folder", ("generate", "--config", "{tmp}/cwd", "--out", "{tmp}/out"), (), 2,
+           "cwd: is a directory"),
+    Attack("config-is-a-fifo", ("generate", "--config", "{tmp}/cwd/ctl.fifo", "--out", "{tmp}/out"), (), 2,
+           "ctl.fifo: is a FIFO", setup="fifo"),
+    Attack("config-over-1MiB", _gen(), lambda text: text + "#" * (1 << 20) + "\n", 2, "larger than the 1 MiB"),
 )

@@ -1,6 +1,7 @@
 """Every attack of tests/attacks.py: the expected exit, one line on stderr, no traceback, nothing written."""
 from __future__ import annotations
 
+import os
 import re
 import sys
 import tomllib
@@ -36,7 +37,11 @@ def _hide_matplotlib(monkeypatch) -> None:
         monkeypatch.delitem(sys.modules, name)
 
 
-SETUPS = {"": lambda monkeypatch: None, "no-matplotlib": _hide_matplotlib}
+def _fifo(monkeypatch) -> None:
+    os.mkfifo("ctl.fifo")                          # in the current folder, {tmp}/cwd
+
+
+SETUPS = {"": lambda monkeypatch: None, "no-matplotlib": _hide_matplotlib, "fifo": _fifo}
 
 
 @pytest.mark.parametrize("attack", ATTACKS, ids=[a.name for a in ATTACKS])
