@@ -22,6 +22,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
+from . import output
 from .constants import KINDS as KINDS  # the controller laws (codegen.constants: --help needs them, not this module)
 from .errors import ConfigError, shown
 from .targets import TARGETS, resolve_number_format
@@ -984,6 +985,7 @@ def _read_config_file(p: Path) -> bytes:
             if not stat.S_ISREG(st.st_mode):
                 raise refuse(kind(st.st_mode))
             raw = fh.read(CONFIG_MAX_BYTES + 1)
+            output.reading(fh.fileno())         # an output folder holding it keeps it (even with --force)
     except FileNotFoundError:
         raise refuse("no such file") from None
     except OSError as exc:

@@ -145,13 +145,35 @@ def _why_not_generated(path: Path) -> str:
     return "is not an esostc-generated file"
 
 
-def generated_owner(folder: Path) -> str | None:
-    """The ownership check of a generated C folder (``codegen.output.Owner``): None when every
-    entry is a pristine esostc-generated file, else the reason naming the first that is not."""
+def _generated_check(folder: Path) -> str | None:
     for entry in sorted(folder.iterdir()):
         if not is_pristine_generated(entry):
             return f"{entry} {_why_not_generated(entry)}"
     return None
+
+
+def _generated_claims(folder: Path) -> set[str]:
+    """The files of ``folder`` esostc generated, edited or not: a regular file whose provenance
+    comment names it (what ``--force`` may replace; every other entry is the user's)."""
+    claimed = set()
+    for entry in sorted(folder.iterdir()):
+        try:
+            if entry.is_symlink() or not entry.is_file():
+                continue
+            with open(entry, "rb") as fh:
+                head = fh.read(4096).decode("utf-8", errors="replace")
+        except OSError:
+            continue
+        m = _PROV_RE.match(head)
+        if m is not None and (m.group("name") or m.group("hname")) == entry.name:
+            claimed.add(entry.name)
+    return claimed
+
+
+# The ownership check of a generated C folder (``codegen.output.Owner``): None when every entry is
+# a pristine esostc-generated file, else the reason naming the first that is not; it claims the
+# generated files, edited or not.
+generated_owner = output.Owner(_generated_check, _generated_claims)
 
 
 def check_output_dir(out: Path, force: bool = False, force_flag: str | None = None) -> None:

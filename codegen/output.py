@@ -17,7 +17,8 @@ Folder swap (``staged_dir``, ``write_dir``)
     1. Before any work: ``check_dir`` refuses a symlinked target, a target that is not a folder,
        a folder that is not ours (the ``owner`` check: provenance hash of every generated C file,
        or ``.esostc-manifest.json`` with the sha256 of every file) unless ``force``, and a parent
-       that is not writable.
+       that is not writable. The refusal says what ``force`` would do (which of esostc's files
+       it replaces, which entries it keeps).
     2. Leftovers of interrupted runs for this target are recovered and removed (``recover``).
     3. The new folder is written in the container, a manifest added, every file fsync'ed.
     4. Just before the swap the ownership check is repeated on the target, and the old folder
@@ -28,6 +29,15 @@ Folder swap (``staged_dir``, ``write_dir``)
        meanwhile (a file added, an edit), the exchange is undone and the run refuses.
     7. The container with the old folder is deleted. If that fails (say, an immutable file),
        the new output stays and a warning names the leftover, which the next run removes.
+
+    What esostc did not write is never lost: just before the swap (step 5) every entry of the
+    old folder that its ``Owner`` does not claim -- the user's files and subfolders, the config --
+    and every file this process reads (``reading``: the config) or logs to (stdout / stderr) is
+    hard-linked into the new folder (the same files, not copies; folders made anew with their
+    content linked), so the swap still changes the target in one step. ``force`` therefore
+    replaces esostc's own files, edited or not, and keeps all else; a new file that would take
+    the name of such an entry is refused. What changed in a kept entry between linking and the
+    swap is linked over afterwards (``_catch_up``).
 
     Fallback where ``renameat2`` is missing or the filesystem refuses the exchange (ENOSYS,
     EINVAL, ENOTSUP): the old folder is renamed into the container (``.esostc-old``) and the new
@@ -82,9 +92,50 @@ _NAME_MAX_PART = 200                  # longer target names are cut in the conta
 _HOST = socket.gethostname()
 _ACTIVE: set[str] = set()             # containers this process is using right now
 
-# An ownership check: ``None`` when ``folder`` holds only our own unedited output, else the
-# reason (naming the first entry that is not ours).
-Owner = Callable[[Path], "str | None"]
+
+
+class Owner:
+    """Which entries of an output folder esostc wrote.
+
+    Called on a folder: ``None`` when it holds only esostc's own unedited output, else the reason
+    (naming the first entry that is not). ``claims(folder)``: the names of the entries (top level)
+    that esostc wrote, edited or not -- what ``force`` may replace; every other entry is the
+    user's and is kept. A plain callable works as an ``Owner`` that claims nothing.
+    """
+
+    def __init__(self, check: Callable[[Path], "str | None"], claims: Callable[[Path], "set[str]"]):
+        self.check, self.claims = check, claims
+
+    def __call__(self, folder: Path) -> str | None:
+        return self.check(folder)
+
+
+_INPUTS: set[tuple[int, int]] = set()   # (st_dev, st_ino) of the files this process reads (configs)
+
+
+def reading(path: str | os.PathLike | int) -> None:
+    """Note a file this process reads (a config; a path or an open descriptor): an output folder
+    that holds it keeps it, even where it is esostc's own output and even with ``force``."""
+    try:
+        st = os.fstat(path) if isinstance(path, int) else os.stat(path)
+    except OSError:
+        return
+    if stat.S_ISREG(st.st_mode):
+        _INPUTS.add((st.st_dev, st.st_ino))
+
+
+def _protected() -> set[tuple[int, int]]:
+    """The files an output folder never loses: the inputs read, and where stdout / stderr are
+    redirected to files (a log being written)."""
+    out = set(_INPUTS)
+    for fd in (1, 2):
+        try:
+            st = os.fstat(fd)
+        except OSError:
+            continue
+        if stat.S_ISREG(st.st_mode):
+            out.add((st.st_dev, st.st_ino))
+    return out
 
 
 # ------------------------------------------------------------------------------- renameat2
@@ -312,8 +363,40 @@ def check_parent_writable(out: str | os.PathLike, option: str = "--out") -> None
     _check_parent_writable(_norm(Path(out)), option)
 
 
-def _force_hint(force_flag: str | None) -> str:
-    return f" (give {force_flag} to replace it anyway)" if force_flag else ""
+def _names(names: Iterable[str], most: int = 4) -> str:
+    names = sorted(names)
+    return ", ".join(names[:most]) + (f" and {len(names) - most} more" if len(names) > most else "")
+
+
+def _claims(owner: Owner | Callable | None, folder: Path) -> set[str]:
+    """The entries of ``folder`` esostc wrote (``Owner.claims``); a plain callable claims nothing,
+    ``None`` (the caller has decided) every entry."""
+    try:
+        names = set(os.listdir(folder))
+    except OSError:
+        return set()
+    if owner is None:
+        return names
+    claims = getattr(owner, "claims", None)
+    return set(claims(folder)) & names if claims is not None else set()
+
+
+def _force_hint(force_flag: str | None, owner: Owner | None = None, folder: Path | None = None) -> str:
+    """What ``force_flag`` would do to ``folder``: replace esostc's own files, keep every other."""
+    if not force_flag:
+        return ""
+    if folder is None:
+        return f" (give {force_flag} to replace it anyway)"
+    try:
+        names = set(os.listdir(folder))
+    except OSError:
+        names = set()
+    ours = _claims(owner, folder)
+    mine = names - ours
+    what = f"replace esostc's files in it ({_names(ours)})" if ours else "write esostc's files into it"
+    kept = f" and keep the {len(mine)} entr{'y' if len(mine) == 1 else 'ies'} esostc did not write " \
+           f"({_names(mine)})" if mine else ""
+    return f" (give {force_flag} to {what}{kept})"
 
 
 def _check_dir_target(out: Path, owner: Owner | None, force: bool, option: str, force_flag: str | None,
@@ -333,7 +416,7 @@ def _check_dir_target(out: Path, owner: Owner | None, force: bool, option: str, 
     if owner is not None and not force:
         reason = owner(out)
         if reason:
-            raise _refuse(option, f"{reason}; refusing to replace {shown}{_force_hint(force_flag)}")
+            raise _refuse(option, f"{reason}; refusing to replace {shown}{_force_hint(force_flag, owner, out)}")
     return True
 
 
@@ -471,9 +554,21 @@ def check_manifest(folder: Path, kind: str) -> str | None:
     return None
 
 
+def manifest_claims(folder: Path) -> set[str]:
+    """The files the manifest of ``folder`` lists (edited or not), and the manifest itself."""
+    try:
+        doc = json.loads((folder / MANIFEST).read_text(encoding="utf-8"))
+        listed = doc["files"]
+        if doc.get("esostc_manifest") != MANIFEST_FORMAT or not isinstance(listed, dict):
+            return set()
+    except (OSError, ValueError, KeyError, TypeError, AttributeError, UnicodeDecodeError):
+        return set()
+    return {MANIFEST} | {n for n in listed if isinstance(n, str)}
+
+
 def manifest_owner(kind: str) -> Owner:
     """The ownership check of a folder written with ``manifest=kind``."""
-    return lambda folder: check_manifest(folder, kind)
+    return Owner(lambda folder: check_manifest(folder, kind), manifest_claims)
 
 
 # --------------------------------------------------------------------------------- folders
@@ -612,6 +707,7 @@ def _swap(c: Path, new: Path, out: Path, owner: Owner | None, force: bool, optio
         why = _deletable(out)
         if why:
             raise _refuse(option, f"{why}; refusing to replace {shown}")
+        keep = _keep(out, new, owner, force, option, force_flag, shown)
         if _renameat2(new, out, RENAME_EXCHANGE):
             old, undo = new, lambda: _renameat2(new, out, RENAME_EXCHANGE)
         else:                                # fallback: two renames, both inside our container
@@ -629,9 +725,97 @@ def _swap(c: Path, new: Path, out: Path, owner: Owner | None, force: bool, optio
                 undo()
                 _fsync_dir(out.parent)
                 raise _refuse(option, f"{reason} (changed while esostc was writing); refusing to replace "
-                                      f"{shown}{_force_hint(force_flag)}")
+                                      f"{shown}{_force_hint(force_flag, owner, out)}")
+        _catch_up(old, out, keep)
         return
     raise _refuse(option, f"{shown} keeps changing while esostc writes it")
+
+
+def _keep(out: Path, new: Path, owner: Owner | None, force: bool, option: str, force_flag: str | None,
+          shown: Path) -> set[str]:
+    """Put into ``new`` (hard links: the same files, not copies) every entry of the old folder
+    ``out`` that the swap must not lose: what esostc did not write (``force`` replaces only
+    esostc's own files) and the files this process reads or logs to. Refuses, before anything
+    changes, a new file that would take the name of one of them. Returns the names kept."""
+    names = set(os.listdir(out))
+    ours = names if not force else _claims(owner, out)   # without force, the owner check passed
+    inputs = _protected()
+    keep = set()
+    for name in sorted(names):
+        try:
+            st = os.lstat(out / name)
+        except FileNotFoundError:
+            continue
+        protected = (st.st_dev, st.st_ino) in inputs
+        if name in ours and not protected:
+            continue
+        if os.path.lexists(new / name):
+            if protected:
+                raise _refuse(option, f"{shown / name} is a file esostc is reading or writing its log to (the "
+                                      f"config?), and the new output has a file of that name; refusing to "
+                                      f"replace {shown}: give another {option}")
+            raise _refuse(option, f"{shown / name} was not written by esostc, and the new output has a file of "
+                                  f"that name; {force_flag or 'force'} replaces only esostc's own files: move it "
+                                  f"away or give another {option}")
+        try:
+            _link_tree(out / name, new / name)
+        except OSError as exc:
+            raise _refuse(option, f"cannot keep {shown / name} (not written by esostc) in the new {shown}: "
+                                  f"{exc.strerror or exc}; move it away or give another {option}") from None
+        keep.add(name)
+    return keep
+
+
+def _link_tree(src: Path, dst: Path) -> None:
+    """``dst`` as the same entry as ``src``: files hard-linked (their inode, so an open log or
+    config stays the file at the path), links copied, folders made anew with their content linked."""
+    st = os.lstat(src)
+    if stat.S_ISLNK(st.st_mode):
+        os.symlink(os.readlink(src), dst)
+    elif stat.S_ISREG(st.st_mode):
+        os.link(src, dst, follow_symlinks=False)
+    elif stat.S_ISDIR(st.st_mode):
+        os.mkdir(dst, 0o700)
+        for name in sorted(os.listdir(src)):
+            _link_tree(src / name, dst / name)
+        shutil.copystat(src, dst, follow_symlinks=False)
+        if (st.st_uid, st.st_gid) != (os.getuid(), os.getgid()):
+            try:
+                os.chown(dst, st.st_uid, st.st_gid)
+            except OSError:
+                pass
+    else:
+        raise OSError(errno.EPERM, "not a file, folder or symbolic link", str(src))
+
+
+def _catch_up(old: Path, out: Path, keep: set[str]) -> None:
+    """After the swap: what changed in the kept entries of the old folder (now ``old``) between
+    linking and swapping -- a file added, replaced by an editor's save -- is linked into ``out``.
+    If that fails, the old folder is moved beside ``out`` (a plain folder: no run deletes it)."""
+    try:
+        for name in sorted(keep):
+            _sync(old / name, out / name)
+    except OSError as exc:
+        rescue = out.parent / f"{out.name[:_NAME_MAX_PART]}.esostc-kept-{secrets.token_hex(4)}"
+        os.rename(old, rescue)
+        _warn(f"could not carry all of the old {out.name} over ({exc.strerror or exc}); it is kept as {rescue}")
+
+
+def _sync(src: Path, dst: Path) -> None:
+    sst = os.lstat(src)
+    try:
+        dst_st = os.lstat(dst)
+    except FileNotFoundError:
+        _link_tree(src, dst)
+        return
+    if stat.S_ISDIR(sst.st_mode) and stat.S_ISDIR(dst_st.st_mode):
+        for name in sorted(os.listdir(src)):
+            _sync(src / name, dst / name)
+    elif (sst.st_dev, sst.st_ino) != (dst_st.st_dev, dst_st.st_ino) and stat.S_ISREG(sst.st_mode) \
+            and stat.S_ISREG(dst_st.st_mode):
+        tmp = dst.parent / f".{dst.name[:_NAME_MAX_PART]}.esostc-keep-{secrets.token_hex(4)}"
+        os.link(src, tmp, follow_symlinks=False)
+        os.replace(tmp, dst)
 
 
 # ------------------------------------------------------------------------------ one file

@@ -211,7 +211,7 @@ def format_stack(st: dict) -> list[str]:
 MANIFEST = "firmware.json"
 
 
-def firmware_owner(folder: Path) -> str | None:
+def _firmware_check(folder: Path) -> str | None:
     """The ownership check of a firmware DIR (``codegen.output.Owner``): the folder's
     ``.esostc-manifest.json`` lists every file with its sha256; a DIR of an esostc before the one
     output writer has instead ``firmware.json`` with a ``files`` map of the same kind."""
@@ -228,6 +228,20 @@ def firmware_owner(folder: Path) -> str | None:
         if want is None or entry.is_symlink() or not entry.is_file() or output.sha256_file(entry) != want:
             return f"{entry} is not esostc firmware output (or was edited)"
     return None
+
+
+def _firmware_claims(folder: Path) -> set[str]:
+    """What esostc wrote into a firmware DIR, edited or not (its manifest's files, or the legacy
+    ``firmware.json`` map)."""
+    if (folder / output.MANIFEST).exists() or not (folder / MANIFEST).exists():
+        return output.manifest_claims(folder)
+    try:
+        return {MANIFEST} | set(dict(json.loads((folder / MANIFEST).read_text())["files"]))
+    except (OSError, ValueError, KeyError, TypeError):
+        return set()
+
+
+firmware_owner = output.Owner(_firmware_check, _firmware_claims)
 
 
 def check_firmware_out(out: Path, force: bool = False) -> None:

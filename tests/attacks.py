@@ -189,4 +189,7 @@ ATTACKS: tuple[Attack, ...] = (
     Attack("config-is-a-fifo", ("generate", "--config", "{tmp}/cwd/ctl.fifo", "--out", "{tmp}/out"), (), 2,
            "ctl.fifo: is a FIFO", setup="fifo"),
     Attack("config-over-1MiB", _gen(), lambda text: text + "#" * (1 << 20) + "\n", 2, "larger than the 1 MiB"),
+    Attack("force-over-a-foreign-file-of-an-output-name", ("generate", "--config", "{config}", "--out", "proj",
+                                                           "--force"), (), 2,
+           "proj/esostc.c was not written by esostc", setup="foreign-esostc-c"),
 )

@@ -41,7 +41,15 @@ def _fifo(monkeypatch) -> None:
     os.mkfifo("ctl.fifo")                          # in the current folder, {tmp}/cwd
 
 
-SETUPS = {"": lambda monkeypatch: None, "no-matplotlib": _hide_matplotlib, "fifo": _fifo}
+def _foreign_esostc_c(monkeypatch) -> None:
+    """{tmp}/cwd/proj: the user's own esostc.c (no provenance) beside their notes."""
+    os.mkdir("proj")
+    Path("proj/esostc.c").write_text("int mine(void) { return 1; }\n")
+    Path("proj/notes.txt").write_text("my notes\n")
+
+
+SETUPS = {"": lambda monkeypatch: None, "no-matplotlib": _hide_matplotlib, "fifo": _fifo,
+          "foreign-esostc-c": _foreign_esostc_c}
 
 
 @pytest.mark.parametrize("attack", ATTACKS, ids=[a.name for a in ATTACKS])

@@ -416,6 +416,20 @@ def holds_new(extra: set[str] = frozenset()):
     return expect
 
 
+def holds_new_keeping(*kept: str):
+    """build holds what `generate --config new.toml` writes into a fresh folder, and the user's
+    files ``kept`` (names in build) as they were; nothing beside it."""
+    def expect(t, before, err):
+        ref = t.parent / f"{t.name}-ref"
+        _quiet("generate", "--config", t / "new.toml", "--out", ref)
+        now = tree_digest(t / "build")
+        assert {k: v for k, v in now.items() if k.split("/")[0] not in kept} == tree_digest(ref)
+        assert {k: v for k, v in now.items() if k.split("/")[0] in kept} == \
+            {k[len("build/"):]: v for k, v in before.items() if k.split("/")[1:2] and k.split("/")[1] in kept}
+        assert _beside(t, {"build", "new.toml", "cfg.toml"}) == []
+    return expect
+
+
 def old_plus(name: str, *words):
     """The old folder kept as it was, with the file the user added meanwhile; nothing beside it."""
     def expect(t, before, err):
@@ -451,7 +465,7 @@ ATTACKS = [
            unchanged("esostc.c was edited", "--force")),
     Attack("line-endings-converted", crlf, GEN + ["{T}/build"], 2, unchanged("esostc.h")),
     Attack("user-folder", user_folder, GEN + ["{T}/build"], 2, unchanged("notes.txt", "--force")),
-    Attack("user-folder-with-force", user_folder, GEN + ["{T}/build", "--force"], 0, holds_new()),
+    Attack("user-folder-with-force", user_folder, GEN + ["{T}/build", "--force"], 0, holds_new_keeping("notes.txt")),
     Attack("old-file-cannot-be-deleted", immutable_file, GEN + ["{T}/build"], 2,
            unchanged("esostc.h", "cannot be deleted")),
     Attack("user-folders-named-like-ours", names_like_ours, GEN + ["{T}/build"], 0,
@@ -620,3 +634,163 @@ def test_a_failed_run_leaves_nothing(tmp_path):
             (stage / "a").write_text("x")
             raise RuntimeError("the build failed")
     assert list(tmp_path.iterdir()) == []
+
+
+# ------------------------------------------ --force keeps what esostc did not write (issue 20 item 1)
+
+def _project(root: Path) -> Path:
+    """The issue's project: the config and the user's sources in the folder given as --out."""
+    proj = root / "proj"
+    (proj / "src" / "sub").mkdir(parents=True)
+    shutil.copy(PAPER, proj / "ctl.toml")
+    (proj / "src" / "main.c").write_text("int main(void){return 0;}\n")
+    (proj / "src" / "sub" / "deep.h").write_text("#define DEEP 1\n")
+    os.symlink("src/main.c", proj / "main-link.c")
+    return proj
+
+
+def _user_state(proj: Path) -> dict:
+    """The user's entries of proj: content, and inode (the same file, not a copy)."""
+    state = {}
+    for p in sorted(proj.rglob("*")):
+        rel = str(p.relative_to(proj))
+        if rel in ("ctl.toml", "main-link.c") or rel.startswith("src"):
+            st = os.lstat(p)
+            state[rel] = (os.readlink(p) if p.is_symlink() else p.read_bytes() if p.is_file() else "dir",
+                          st.st_ino if p.is_file() and not p.is_symlink() else None)
+    return state
+
+
+def test_force_keeps_the_config_and_the_users_files(tmp_path, capsys):
+    """The issue's case: without --force one line saying what --force would do; with it the C is
+    written beside the config and src/, which stay the same files."""
+    proj = _project(tmp_path)
+    before = _user_state(proj)
+    rc, out, err = run_cli(capsys, "generate", "--config", proj / "ctl.toml", "--out", proj)
+    assert rc == 2 and err.count("\n") == 1, err
+    assert "give --force to write esostc's files into it and keep the 3 entries esostc did not write " \
+           "(ctl.toml, main-link.c, src)" in err, err
+    assert _user_state(proj) == before
+    rc, out, err = run_cli(capsys, "generate", "--config", proj / "ctl.toml", "--out", proj, "--force")
+    assert rc == 0, err
+    assert _user_state(proj) == before
+    ref = tmp_path / "ref"
+    assert run_cli(capsys, "generate", "--config", proj / "ctl.toml", "--out", ref)[0] == 0
+    assert {k: v for k, v in tree_digest(proj).items() if k in tree_digest(ref)} == tree_digest(ref)
+    assert sorted(os.listdir(proj)) == sorted(["ctl.toml", "main-link.c", "src", *os.listdir(ref)])
+    assert _beside(tmp_path, {"proj", "ref"}) == []
+    # again: now esostc's files are its own, unedited, yet the folder holds the user's: the hint says so
+    rc, out, err = run_cli(capsys, "generate", "--config", proj / "ctl.toml", "--out", proj)
+    assert rc == 2 and "give --force to replace esostc's files in it (CMakeLists.txt, esostc.c, esostc.h)" in err
+
+
+def test_force_replaces_esostc_files_even_edited_and_drops_stale_ones(tmp_path, capsys):
+    out = tmp_path / "gen"
+    assert run_cli(capsys, "generate", "--config", PAPER, "--out", out, "--controller", "all")[0] == 0
+    stale = {"esostc_stc.c", "esostc_pid.h"}
+    assert stale <= set(os.listdir(out))
+    with open(out / "esostc.c", "a") as fh:
+        fh.write("/* my fix */\n")
+    (out / "notes.txt").write_text("mine\n")
+    rc, _, err = run_cli(capsys, "generate", "--config", PAPER, "--out", out)
+    assert rc == 2 and "esostc.c was edited" in err and "keep the 1 entry esostc did not write (notes.txt)" in err
+    rc, _, err = run_cli(capsys, "generate", "--config", PAPER, "--out", out, "--force")
+    assert rc == 0, err
+    assert b"my fix" not in (out / "esostc.c").read_bytes() and emit.is_pristine_generated(out / "esostc.c")
+    assert sorted(os.listdir(out)) == ["CMakeLists.txt", "esostc.c", "esostc.h", "notes.txt"]
+    assert (out / "notes.txt").read_text() == "mine\n"
+
+
+def test_force_never_overwrites_a_foreign_file_of_an_output_name(tmp_path, capsys):
+    out = tmp_path / "gen"
+    out.mkdir()
+    (out / "esostc.h").write_text("/* my own header */\n")
+    rc, _, err = run_cli(capsys, "generate", "--config", PAPER, "--out", out, "--force")
+    assert rc == 2 and err.count("\n") == 1 and "esostc.h was not written by esostc" in err, err
+    assert os.listdir(out) == ["esostc.h"] and (out / "esostc.h").read_text() == "/* my own header */\n"
+    assert _beside(tmp_path, {"gen"}) == []
+
+
+def test_a_file_being_read_is_kept_even_if_esostc_wrote_it(tmp_path):
+    """A config that is esostc's own output (listed in the folder's manifest) and is being read:
+    kept by the swap, even with force; a new file of its name is refused."""
+    out = tmp_path / "rep"
+    owner = output.manifest_owner("report")
+    output.write_dir(out, [("tuned.toml", "a = 1\n"), ("report.md", "old\n")], owner, manifest="report")
+    ino = (out / "tuned.toml").stat().st_ino
+    key = (os.stat(out / "tuned.toml").st_dev, ino)
+    output.reading(out / "tuned.toml")
+    try:
+        output.write_dir(out, [("report.md", "new\n")], owner, manifest="report")
+        assert (out / "tuned.toml").stat().st_ino == ino and (out / "report.md").read_text() == "new\n"
+        with pytest.raises(OutputError, match="tuned.toml is a file esostc is reading"):
+            output.write_dir(out, [("tuned.toml", "b = 2\n")], owner, force=True, manifest="report")
+        assert (out / "tuned.toml").read_text() == "a = 1\n"
+    finally:
+        output._INPUTS.discard(key)
+    assert _beside(tmp_path, {"rep"}) == []
+
+
+@pytest.mark.parametrize("mode", ["exchange", "fallback"])
+def test_kill_at_every_step_of_a_forced_write_keeps_the_users_files(tmp_path, monkeypatch, mode):
+    """``--force`` over a manifest folder holding the user's file and subfolder, killed before each
+    step: the folder holds the old or the new output, always with the user's entries, unchanged."""
+    if mode == "fallback":
+        monkeypatch.setattr(output, "_have_renameat2", False)
+    root = tmp_path.resolve()
+    out = root / "fw"
+    owner = output.manifest_owner("firmware")
+    old_files = [("esostc_fw.bin", b"\x00\x01" * 300), ("stack_usage.txt", "old\n"), ("stale.txt", "s\n")]
+    new_files = [("esostc_fw.bin", b"\x02" * 200), ("stack_usage.txt", "new\n"), ("firmware.json", "{}\n")]
+
+    def write(files) -> int:
+        output.write_dir(out, files, owner, force=True, manifest="firmware", purpose="firmware")
+        return 0
+
+    def add_user_files() -> None:
+        (out / "notes.txt").write_text("mine\n")
+        (out / "src" / "a").mkdir(parents=True)
+        (out / "src" / "a" / "x.c").write_text("int x;\n")
+
+    output.write_dir(out, new_files, owner, manifest="firmware")
+    add_user_files()
+    new = tree_digest(out)
+    shutil.rmtree(out)
+    output.write_dir(out, old_files, owner, manifest="firmware")
+    old_manifest = (out / output.MANIFEST).read_bytes()
+
+    def restore_old() -> None:
+        """The old esostc files (one edited) beside the same user entries."""
+        for name in os.listdir(out):
+            if name not in ("notes.txt", "src"):
+                (out / name).unlink()
+        for name, data in old_files:
+            (out / name).write_bytes(data if isinstance(data, bytes) else data.encode())
+        (out / output.MANIFEST).write_bytes(old_manifest)
+        with open(out / "stack_usage.txt", "a") as fh:   # an edited esostc file: --force replaces it
+            fh.write("edited\n")
+
+    restore_old()
+    add_user_files()
+    old = tree_digest(out)
+    inode = (out / "notes.txt").stat().st_ino
+    for k in range(1, 100):
+        killed, rc = _run_killed_at(k, root, lambda: write(new_files))
+        if not out.exists():
+            assert mode == "fallback" and killed, k
+            [c] = _containers(root)
+            assert tree_digest(c / ".esostc-old") == old, k
+        else:
+            assert tree_digest(out) in (old, new), k
+        if not killed:
+            assert rc == 0 and tree_digest(out) == new and _beside(root, {"fw"}) == [], k
+            break
+        write(new_files)
+        assert tree_digest(out) == new and _beside(root, {"fw"}) == [], k
+        assert (out / "notes.txt").stat().st_ino == inode, k
+        restore_old()
+        assert tree_digest(out) == old, k
+    else:
+        pytest.fail("the forced write never completed")
+    assert (out / "notes.txt").stat().st_ino == inode
+    assert k >= 12, k
