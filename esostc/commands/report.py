@@ -4,10 +4,10 @@ from __future__ import annotations
 import importlib
 import sys
 import time
-from pathlib import Path
 
 from codegen.errors import MissingPackageError
 from esostc import api
+from esostc import args as check
 
 
 def _report_module():
@@ -21,8 +21,8 @@ def _report_module():
 
 
 def run(args) -> int:
+    out = check.output_dir("--out", args.out)     # a folder in a place that takes one, before any work
     report = _report_module()
-    out = Path(args.out)
     cfg = api.load_config(args.config, target=args.target)
     report.check_report_dir(out, force=args.force)
 

@@ -7,7 +7,7 @@ from codegen import output
 from codegen.config import TUNE_BUDGET_MAX, TUNE_SAMPLES_MAX
 from codegen.errors import MissingPackageError
 from esostc import api
-from esostc.args import count, existing_path
+from esostc.args import count, existing_path, new_file
 from host_sim.robust import WORKERS_MAX
 
 EXIT_OK, EXIT_INFEASIBLE, EXIT_INTERRUPTED = 0, 1, 130
@@ -31,7 +31,7 @@ def run(args) -> int:
     count("--workers", args.workers, 1, WORKERS_MAX)
     free = tune.parse_free(args.free)
     config = existing_path("--config", args.config)
-    out = existing_path("--out", args.out)
+    out = new_file("--out", args.out)      # a file in a folder that takes one, before any work
     output.check_file(out, force=args.force, option="--out", protect=(config,))
     cfg = api.load_config(config)
     base_text = config.read_text(encoding="utf-8")
