@@ -323,6 +323,18 @@ def _add_init_config(sub) -> None:
     ic.add_argument("--force", action="store_true", help="overwrite an existing FILE")
 
 
+def _add_cache(sub) -> None:
+    c = sub.add_parser(
+        "cache", help="the build cache of compiled modules and PIL images: where and how big; --clear empties it",
+        description="Show the build cache: its folder ($ESOSTC_CACHE, else $XDG_CACHE_HOME/esostc, else "
+        "~/.cache/esostc), its entries and size, and its bound ($ESOSTC_CACHE_MAX_MB MiB, default 256: after a "
+        "build the least recently used entries are deleted). A cached module is verified by its checksum before "
+        "it is loaded (a bad one is built again). Exit status: 0, 2 bad input.")
+    c.add_argument("--clear", action="store_true",
+                   help="delete every cached module and image, and build folders of killed builds "
+                   "(rebuilt when needed)")
+
+
 # command name -> the function adding its arguments; the command's work is esostc.commands.<name>.run
 # (a name with a dash: the module's name has an underscore, init-config -> esostc.commands.init_config)
 COMMANDS = {
@@ -338,6 +350,7 @@ COMMANDS = {
     "report": _add_report,
     "robust": _add_robust,
     "tune": _add_tune,
+    "cache": _add_cache,
 }
 
 

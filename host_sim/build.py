@@ -22,6 +22,8 @@ import cffi
 from codegen.errors import BuildError
 from codegen.targets import STRICT_FLAGS
 
+from . import cache
+from .cache import cache_dir as cache_dir  # the modules' folder (host_sim.cache: verified, bounded)
 from .plant import c_cdef
 
 # The strict flags of the project's C standard (codegen.targets.STRICT_FLAGS), plus no FMA
@@ -29,14 +31,6 @@ from .plant import c_cdef
 HOST_CFLAGS = ["-O2", "-ffp-contract=off", "-fno-math-errno"]
 
 
-
-
-def cache_dir() -> Path:
-    root = os.environ.get("ESOSTC_CACHE") or os.path.join(
-        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "esostc")
-    path = Path(root) / "cffi"
-    path.mkdir(parents=True, exist_ok=True)
-    return path
 
 
 def cdef_from_header(text: str) -> str:
@@ -48,7 +42,9 @@ def cdef_from_header(text: str) -> str:
 
 def build_module(name: str, cdef: str, sources: list[Path], include_dirs: list[Path],
                  prelude: str, extra_cflags: list[str] | None = None) -> ModuleType:
-    """Compile ``sources`` (unmodified) into a cffi module and import it; cached by content."""
+    """Compile ``sources`` (unmodified) into a cffi module and import it; cached by content
+    (``host_sim.cache``: a cached module is verified by its checksum before it is loaded, a bad one
+    built again; the cache is bounded, least recently used out)."""
     flags = [*STRICT_FLAGS, *HOST_CFLAGS, *(extra_cflags or [])]
     digest = hashlib.sha256()
     for part in [cdef, prelude, " ".join(flags), sys.version, cffi.__version__]:
@@ -64,28 +60,47 @@ def build_module(name: str, cdef: str, sources: list[Path], include_dirs: list[P
     out = cache_dir()
     suffix = importlib.machinery.EXTENSION_SUFFIXES[0]
     so_path = out / f"{modname}{suffix}"
-    if not so_path.exists():
-        incs = [f"-I{Path(i).resolve()}" for i in include_dirs]
-        with tempfile.TemporaryDirectory(prefix="esostc-cffi-", dir=out) as tmp:
-            # The project's sources are compiled on their own with the strict flags (the
-            # cffi wrapper itself is not pedantic-clean), then linked into the module.
-            objects = []
-            for i, src in enumerate(sources):
-                obj = Path(tmp) / f"src{i}_{Path(src).stem}.o"
-                cmd = [os.environ.get("CC", "gcc"), *flags, "-fPIC", *incs, "-c", str(src), "-o", str(obj)]
-                proc = subprocess.run(cmd, capture_output=True, text=True)
-                if proc.returncode != 0:
-                    raise BuildError(f"host build of {src} failed:\n{proc.stderr.strip()}")
-                objects.append(str(obj))
-            ffi = cffi.FFI()
-            ffi.cdef(cdef)
-            ffi.set_source(modname, prelude, include_dirs=[str(Path(i).resolve()) for i in include_dirs],
-                           extra_objects=objects, extra_compile_args=["-O2"], libraries=["m"])
-            try:
-                built = Path(ffi.compile(tmpdir=tmp, verbose=False))
-            except Exception as exc:  # setuptools raises several types
-                raise BuildError(f"host build of {name} failed: {exc}") from None
-            os.replace(built, so_path)
+    if not cache.verified(so_path):
+        _build(modname, name, cdef, sources, include_dirs, prelude, flags, out, so_path)
+    try:
+        return _load(modname, so_path)
+    except ImportError:                 # checksummed yet not loadable (say, a library it needs went away)
+        cache.discard(so_path)
+        _build(modname, name, cdef, sources, include_dirs, prelude, flags, out, so_path)
+        return _load(modname, so_path)
+
+
+def _build(modname: str, name: str, cdef: str, sources: list[Path], include_dirs: list[Path], prelude: str,
+           flags: list[str], out: Path, so_path: Path) -> None:
+    """Build the module into ``so_path`` (in a folder of this process, removed when done; one left by a
+    killed build is removed by the next), record its checksum, then bound the cache."""
+    cache.prune_builds(out)
+    incs = [f"-I{Path(i).resolve()}" for i in include_dirs]
+    with tempfile.TemporaryDirectory(prefix=cache.build_prefix("cffi"), dir=out) as tmp:
+        # The project's sources are compiled on their own with the strict flags (the
+        # cffi wrapper itself is not pedantic-clean), then linked into the module.
+        objects = []
+        for i, src in enumerate(sources):
+            obj = Path(tmp) / f"src{i}_{Path(src).stem}.o"
+            cmd = [os.environ.get("CC", "gcc"), *flags, "-fPIC", *incs, "-c", str(src), "-o", str(obj)]
+            proc = subprocess.run(cmd, capture_output=True, text=True)
+            if proc.returncode != 0:
+                raise BuildError(f"host build of {src} failed:\n{proc.stderr.strip()}")
+            objects.append(str(obj))
+        ffi = cffi.FFI()
+        ffi.cdef(cdef)
+        ffi.set_source(modname, prelude, include_dirs=[str(Path(i).resolve()) for i in include_dirs],
+                       extra_objects=objects, extra_compile_args=["-O2"], libraries=["m"])
+        try:
+            built = Path(ffi.compile(tmpdir=tmp, verbose=False))
+        except Exception as exc:  # setuptools raises several types
+            raise BuildError(f"host build of {name} failed: {exc}") from None
+        os.replace(built, so_path)      # atomic: a process loading the old file keeps it
+        cache.record(so_path)
+    cache.evict(keep=so_path)
+
+
+def _load(modname: str, so_path: Path) -> ModuleType:
     spec = importlib.util.spec_from_file_location(modname, so_path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)

@@ -43,6 +43,7 @@ from codegen.boards import IMAGE_NAMES, Board
 from codegen.config import Config
 from codegen.errors import BuildError, PilError
 
+from . import cache
 from .build import cache_dir
 from .firmware_build import cmake_build, firmware_sources
 from .firmware_sim import FirmwareSim, FwRun
@@ -115,9 +116,11 @@ def build_image(cfg: Config, target: Board, port: str | None = None, fault_injec
     root = cache_dir().parent / "pil" / key
     elf = root / f"{IMAGE_NAMES[port]}.elf"
     if elf.is_file():
+        cache.touch(root)               # used: the least recently used entries leave a full cache first
         return elf
     root.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix="esostc-pil-", dir=root.parent) as tmp:
+    cache.prune_builds(root.parent)     # build folders of killed builds
+    with tempfile.TemporaryDirectory(prefix=cache.build_prefix("pil"), dir=root.parent) as tmp:
         src = Path(tmp) / "src"
         src.mkdir()
         for f in files:
@@ -131,6 +134,7 @@ def build_image(cfg: Config, target: Board, port: str | None = None, fault_injec
         except OSError:
             if not elf.is_file():
                 raise
+    cache.evict(keep=root)
     return elf
 
 

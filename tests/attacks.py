@@ -202,4 +202,5 @@ ATTACKS: tuple[Attack, ...] = (
     Attack("force-over-a-foreign-file-of-an-output-name", ("generate", "--config", "{config}", "--out", "proj",
                                                            "--force"), (), 2,
            "proj/esostc.c was not written by esostc", setup="foreign-esostc-c"),
+    Attack("cache-unknown-option", ("cache", "--purge"), (), 2, "unrecognized arguments: --purge"),
 )

@@ -1,0 +1,21 @@
+"""``esostc cache``: where the build cache is and how big (``--clear``: empty it)."""
+from __future__ import annotations
+
+from host_sim import cache
+
+
+def _mib(size: int) -> str:
+    return f"{size / (1 << 20):.1f} MiB"
+
+
+def run(args) -> int:
+    root = cache.cache_root()
+    limit = cache.max_bytes()           # a bad ESOSTC_CACHE_MAX_MB is refused here too (exit 2)
+    if args.clear:
+        n, size = cache.clear()
+        print(f"cleared {root}: {n} entr{'y' if n == 1 else 'ies'}, {_mib(size)}")
+        return 0
+    n, size, _total = cache.usage()
+    print(f"{root}: {n} entr{'y' if n == 1 else 'ies'}, {_mib(size)} of at most {_mib(limit)} "
+          f"({cache.MAX_ENV}; the least recently used go first)")
+    return 0

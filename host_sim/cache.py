@@ -1,0 +1,265 @@
+"""The build cache: compiled cffi modules (``cffi/``) and PIL images (``pil/``), bounded in size.
+
+Where: ``$ESOSTC_CACHE``, else ``$XDG_CACHE_HOME/esostc``, else ``~/.cache/esostc``.
+
+Verified before use: every module is installed (``os.replace``, never written in place) after a
+successful build, and its sha256 recorded beside it (``<module>.sha256``); a module whose bytes
+do not match (a build killed while copying, a full disk, a truncated file) is deleted and built
+again instead of failing to import.
+
+Bounded: after each build the least recently used entries (a module with its checksum, or one
+PIL image folder) are deleted until the cache is at most ``ESOSTC_CACHE_MAX_MB`` MiB (default
+``DEFAULT_MAX_MB``); every use of an entry marks it used (its mtime). The entry just built is
+never evicted.
+
+Clean after a kill: a build works in ``esostc-cffi-<pid>-<host>-*`` (or ``esostc-pil-...``),
+removed when the build ends; a folder of a process that no longer runs (or older than a day)
+is removed by the next build. ``esostc cache`` shows the cache, ``esostc cache --clear`` empties it.
+Pure standard library (no cffi: ``esostc cache`` imports this only).
+"""
+from __future__ import annotations
+
+import hashlib
+import os
+import re
+import shutil
+import socket
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from codegen.errors import ConfigError
+
+DEFAULT_MAX_MB = 256               # MiB: a default `esostc tune` adds about 18 MB
+MAX_ENV = "ESOSTC_CACHE_MAX_MB"
+STALE_AGE = 24 * 3600.0            # s: a build folder older than this is stale whoever made it
+CHECKSUM = ".sha256"
+_HOST = hashlib.sha256(socket.gethostname().encode()).hexdigest()[:8]
+_BUILD_RE = re.compile(r"\Aesostc-(cffi|pil)-(?:(?P<pid>[0-9]+)-(?P<host>[0-9a-f]{8})-)?")
+_MODULE_RE = re.compile(r"\A_[A-Za-z0-9_]+_[0-9a-f]{16}\.")     # build_module's names
+_PIL_RE = re.compile(r"\A[0-9a-f]{20}\Z")                         # host_sim.pil's keys
+
+
+def cache_root() -> Path:
+    """The cache folder (not created)."""
+    return Path(os.environ.get("ESOSTC_CACHE") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "esostc"))
+
+
+def cache_dir() -> Path:
+    """The folder of the compiled modules (created)."""
+    path = cache_root() / "cffi"
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def max_bytes() -> int:
+    """The size bound, from ``ESOSTC_CACHE_MAX_MB`` (a whole number of MiB, at least 1)."""
+    text = os.environ.get(MAX_ENV, "").strip()
+    if not text:
+        return DEFAULT_MAX_MB << 20
+    if not text.isdigit() or not 1 <= int(text) <= 1 << 30:
+        raise ConfigError(MAX_ENV, f"must be a whole number of MiB in 1..{1 << 30}, got {text[:40]!r}")
+    return int(text) << 20
+
+
+def build_prefix(kind: str) -> str:
+    """The name prefix of a build folder of this process (``kind``: cffi or pil)."""
+    return f"esostc-{kind}-{os.getpid()}-{_HOST}-"
+
+
+# --------------------------------------------------------------------------- checksums
+
+def sha256_file(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def record(module: Path) -> None:
+    """Write the checksum of the installed ``module`` beside it (atomically)."""
+    side = module.with_name(module.name + CHECKSUM)
+    tmp = side.with_name(f".{side.name}.{os.getpid()}")
+    tmp.write_text(sha256_file(module) + "\n", encoding="ascii")
+    os.replace(tmp, side)
+
+
+def verified(module: Path) -> bool:
+    """Is ``module`` in the cache, whole (its recorded checksum matches)? A good one is marked used;
+    a bad one is left for the build that replaces it (atomically: another process may be loading it)."""
+    side = module.with_name(module.name + CHECKSUM)
+    try:
+        ok = sha256_file(module) == side.read_text(encoding="ascii").strip()
+    except (OSError, UnicodeDecodeError):
+        return False
+    if ok:
+        touch(side)
+    return ok
+
+
+def discard(module: Path) -> None:
+    """Delete a cached module and its checksum (what is missing already is fine)."""
+    for p in (module, module.with_name(module.name + CHECKSUM)):
+        try:
+            os.remove(p)
+        except FileNotFoundError:
+            pass
+
+
+def touch(path: Path) -> None:
+    try:
+        os.utime(path)
+    except OSError:
+        pass
+
+
+# ------------------------------------------------------------------------------ entries
+
+@dataclass(frozen=True)
+class Entry:
+    paths: tuple[Path, ...]       # deleted together
+    size: int                     # bytes
+    used: float                   # last use (mtime)
+
+
+def _tree_size(path: Path) -> int:
+    total = 0
+    for root, _dirs, files in os.walk(path):
+        for name in files:
+            try:
+                total += os.lstat(os.path.join(root, name)).st_size
+            except OSError:
+                pass
+    return total
+
+
+def entries(root: Path | None = None) -> list[Entry]:
+    """Every cache entry: a module with its checksum, a PIL image folder."""
+    root = cache_root() if root is None else root
+    found = []
+    cffi = root / "cffi"
+    try:
+        names = sorted(os.listdir(cffi))
+    except OSError:
+        names = []
+    for name in names:
+        if not _MODULE_RE.match(name) or name.endswith(CHECKSUM):
+            continue
+        p, side = cffi / name, cffi / (name + CHECKSUM)
+        try:
+            st = os.lstat(p)
+        except OSError:
+            continue
+        size, used = st.st_size, st.st_mtime
+        try:
+            sst = os.lstat(side)
+            size, used = size + sst.st_size, max(used, sst.st_mtime)
+        except OSError:
+            pass
+        found.append(Entry((p, side), size, used))
+    pil = root / "pil"
+    try:
+        names = sorted(os.listdir(pil))
+    except OSError:
+        names = []
+    for name in names:
+        p = pil / name
+        if _PIL_RE.match(name) and p.is_dir() and not p.is_symlink():
+            found.append(Entry((p,), _tree_size(p), p.stat().st_mtime))
+    return found
+
+
+def _delete(entry: Entry) -> None:
+    for p in entry.paths:
+        try:
+            if p.is_dir() and not p.is_symlink():
+                shutil.rmtree(p)
+            else:
+                os.remove(p)
+        except FileNotFoundError:
+            pass
+
+
+def evict(keep: Path | None = None, limit: int | None = None) -> list[Entry]:
+    """Delete the least recently used entries until the cache is within ``limit`` bytes (default
+    ``max_bytes()``); the entry holding ``keep`` is never deleted. Returns the entries deleted."""
+    limit = max_bytes() if limit is None else limit
+    found = entries()
+    total = sum(e.size for e in found)
+    gone = []
+    for e in sorted(found, key=lambda e: e.used):
+        if total <= limit:
+            break
+        if keep is not None and keep in e.paths:
+            continue
+        try:
+            _delete(e)
+        except OSError:
+            continue
+        total -= e.size
+        gone.append(e)
+    return gone
+
+
+# ------------------------------------------------------------------------ build folders
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:
+        pass
+    return True
+
+
+def prune_builds(folder: Path) -> list[Path]:
+    """Remove the build folders in ``folder`` left by killed builds: of a process of this host that
+    no longer runs, or older than a day. Returns those removed."""
+    removed = []
+    try:
+        names = sorted(os.listdir(folder))
+    except OSError:
+        return removed
+    now = time.time()
+    for name in names:
+        m = _BUILD_RE.match(name)
+        if not m:
+            continue
+        p = folder / name
+        try:
+            st = os.lstat(p)
+        except OSError:
+            continue
+        if not os.path.isdir(p) or os.path.islink(p):
+            continue
+        dead = m.group("pid") is not None and m.group("host") == _HOST and int(m.group("pid")) != os.getpid() \
+            and not _alive(int(m.group("pid")))
+        if dead or now - st.st_mtime > STALE_AGE:
+            shutil.rmtree(p, ignore_errors=True)
+            if not os.path.lexists(p):
+                removed.append(p)
+    return removed
+
+
+# ------------------------------------------------------------------------------ the command
+
+def usage() -> tuple[int, int, int]:
+    """(entries, bytes in entries, bytes in everything under the cache folder)."""
+    root = cache_root()
+    found = entries(root)
+    return len(found), sum(e.size for e in found), _tree_size(root) if root.is_dir() else 0
+
+
+def clear() -> tuple[int, int]:
+    """Delete every entry and every build folder not in use; (entries, bytes) deleted. Only what
+    esostc puts there is touched (a cache folder pointed at a folder of other files keeps them)."""
+    found = entries()
+    for e in found:
+        _delete(e)
+    root = cache_root()
+    for sub in ("cffi", "pil"):
+        prune_builds(root / sub)
+    return len(found), sum(e.size for e in found)
