@@ -65,6 +65,11 @@ def _flag(name: str) -> str:
     return "--" + name.replace("_", "-")
 
 
+# --force of a command writing a folder DIR (codegen.output): esostc's own files go, every other stays
+FORCE_DIR_HELP = ("replace esostc's own files in DIR even where edited; what esostc did not write (your files, "
+                  "subfolders, the config) is kept, and a new file never takes its name")
+
+
 def _add_generate(sub) -> None:
     g = sub.add_parser("generate", help="emit the controller C (header and source) from a config",
                        description="Discretise the configured controller, check the observer is "
@@ -81,8 +86,7 @@ def _add_generate(sub) -> None:
                    "number_format = \"auto\", compiles the output with its cross compiler and prints the sizes")
     g.add_argument("--tests", action="store_true",
                    help="also write <prefix>_test.c: a cmocka test with golden vectors of the float64 reference")
-    g.add_argument("--force", action="store_true",
-                   help="replace DIR even if it holds files that are not esostc's own unedited output")
+    g.add_argument("--force", action="store_true", help=FORCE_DIR_HELP)
 
 
 def _add_verify(sub) -> None:
@@ -155,8 +159,7 @@ def _add_firmware(sub) -> None:
     f.add_argument("--config", required=True, metavar="F", help="TOML config")
     f.add_argument("--target", default="cortex-m4f", choices=sorted(BOARDS), help="default cortex-m4f")
     f.add_argument("--out", required=True, metavar="DIR", help="output folder")
-    f.add_argument("--force", action="store_true",
-                   help="replace DIR even if it holds files that are not esostc's own unedited firmware output")
+    f.add_argument("--force", action="store_true", help=FORCE_DIR_HELP)
 
 
 def _add_pil(sub) -> None:
@@ -221,8 +224,7 @@ def _add_reproduce(sub) -> None:
                         "analogues, valve command, lag sweep), CSV time series and report.md into DIR.")
     rp.add_argument("--out", required=True, metavar="DIR",
                     help="output folder (replaced if it holds a previous report)")
-    rp.add_argument("--force", action="store_true",
-                    help="replace DIR even if it holds files that are not esostc's own unedited report")
+    rp.add_argument("--force", action="store_true", help=FORCE_DIR_HELP)
     rp.add_argument("--config", metavar="F",
                     help="TOML config (default: the shipped examples/paper.toml)")
     rp.add_argument("--duration", type=float, metavar="S",
@@ -253,8 +255,7 @@ def _add_report(sub) -> None:
     rp.add_argument("--no-firmware", action="store_true",
                     help="skip the firmware builds (about 7 s per board) and their stack figures")
     rp.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
-    rp.add_argument("--force", action="store_true",
-                    help="replace DIR even if it holds files that are not an esostc report")
+    rp.add_argument("--force", action="store_true", help=FORCE_DIR_HELP)
 
 
 def _add_robust(sub) -> None:
@@ -277,7 +278,7 @@ def _add_robust(sub) -> None:
                        help="worker processes of the local cluster (default: one per core)")
     where.add_argument("--scheduler", metavar="ADDRESS", help="submit to a running cluster, e.g. tcp://10.0.0.5:8786")
     rb.add_argument("--out", metavar="DIR", help="write runs.csv, summary.md and the figures into DIR")
-    rb.add_argument("--force", action="store_true", help="replace DIR even if it is not an esostc robust study")
+    rb.add_argument("--force", action="store_true", help=FORCE_DIR_HELP)
     rb.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
 
 
