@@ -378,7 +378,17 @@ def _claims(owner: Owner | Callable | None, folder: Path) -> set[str]:
     if owner is None:
         return names
     claims = getattr(owner, "claims", None)
-    return set(claims(folder)) & names if claims is not None else set()
+    if claims is None:
+        return set()
+    # esostc writes plain files only: a folder or a link in the place of one is the user's
+    return {n for n in set(claims(folder)) & names if _plain_file(folder / n)}
+
+
+def _plain_file(p: Path) -> bool:
+    try:
+        return stat.S_ISREG(os.lstat(p).st_mode)
+    except OSError:
+        return False
 
 
 def _force_hint(force_flag: str | None, owner: Owner | None = None, folder: Path | None = None) -> str:

@@ -794,3 +794,18 @@ def test_kill_at_every_step_of_a_forced_write_keeps_the_users_files(tmp_path, mo
         pytest.fail("the forced write never completed")
     assert (out / "notes.txt").stat().st_ino == inode
     assert k >= 12, k
+
+
+def test_force_keeps_a_folder_in_the_place_of_an_esostc_file(tmp_path):
+    """A manifest lists report.md, but the user has made report.md a folder of their own: kept."""
+    out = tmp_path / "rep"
+    owner = output.manifest_owner("report")
+    output.write_dir(out, [("report.md", "old\n"), ("fig.png", b"\x89PNG")], owner, manifest="report")
+    (out / "report.md").unlink()
+    (out / "report.md").mkdir()
+    (out / "report.md" / "draft.txt").write_text("mine\n")
+    with pytest.raises(OutputError, match="report.md was not written by esostc"):
+        output.write_dir(out, [("report.md", "new\n")], owner, force=True, manifest="report")
+    output.write_dir(out, [("summary.md", "new\n")], owner, force=True, manifest="report")
+    assert (out / "report.md" / "draft.txt").read_text() == "mine\n"
+    assert sorted(os.listdir(out)) == [".esostc-manifest.json", "report.md", "summary.md"]
