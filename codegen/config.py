@@ -914,7 +914,7 @@ def config_table(cfg: Config) -> dict[str, Any]:
         if not isinstance(section, cls):
             raise ConfigError(name, f"expected a {cls.__name__}, got {type(section).__name__}")
         table[name] = {f.name: _table_value(getattr(section, f.name)) for f in fields(cls)
-                       if getattr(section, f.name) is not None}
+                       if not (getattr(section, f.name) is None and f.default is None)}   # None: not set
     unc = cfg.uncertainty
     ranges = unc.ranges if isinstance(unc, UncertaintyConfig) else None
     if not isinstance(ranges, tuple) or not all(isinstance(r, tuple) and len(r) == 3 and isinstance(r[0], str)

@@ -200,6 +200,10 @@ def tune_config(cfg: Config, **options):
     _options("tune_config", tune.tune_config, options)
     if "progress" in options:
         _flag("progress", options["progress"])
+    free = options.get("free")
+    if free is not None and not isinstance(free, str) and not (
+            isinstance(free, (tuple, list)) and all(isinstance(name, str) for name in free)):
+        raise ConfigError("free", f"expected gain names (a string 'w_o,c1' or a sequence of names), got {shown(free)}")
     if options.get("max_command_rate") is not None:
         rate = _number("max_command_rate", options["max_command_rate"])
         if not (math.isfinite(rate) and rate > 0.0):

@@ -99,6 +99,9 @@ def test_with_changes_validates_and_keeps_the_rest(cfg):
     (lambda cfg, tmp: esostc.run_robust(cfg, sampels=4), "sampels"),
     (lambda cfg, tmp: esostc.run_robust(cfg, progress="no"), "progress"),
     (lambda cfg, tmp: esostc.tune_config(cfg, max_command_rate=-1.0), "max_command_rate"),
+    (lambda cfg, tmp: esostc.tune_config(cfg, free=123), "free"),
+    (lambda cfg, tmp: esostc.render(dataclasses.replace(cfg, controller=dataclasses.replace(
+        cfg.controller, discretization=None))), "controller.discretization"),
 ])
 def test_bad_arguments_raise_one_config_error_naming_the_argument(cfg, tmp_path, call, field):
     with pytest.raises(esostc.ConfigError) as exc:
