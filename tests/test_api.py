@@ -16,6 +16,7 @@ from codegen import errors as codegen_errors
 from codegen.config import Config, load_config
 from host_sim import mainguard
 
+from attacks import API_ATTACKS, ApiAttack
 from helpers import PAPER, ROOT, paper_text, run_cli, tree_digest, write_config
 
 
@@ -59,6 +60,21 @@ def test_a_config_changed_in_code_is_refused_as_the_file_would_be(cfg, entry, tm
         call(_k1(cfg, -5))
     assert str(exc.value) == cli_reason
     assert tree_digest(tmp_path) == before
+
+
+@pytest.mark.parametrize("attack", API_ATTACKS, ids=[a.name for a in API_ATTACKS])
+def test_api_attack(cfg, attack: ApiAttack, tmp_path):
+    """Each row of tests/attacks.py's API table: esostc's error class, one line with the fragment, nothing written."""
+    scope = {"esostc": esostc, "cfg": cfg, "replace": dataclasses.replace, "PAPER": PAPER, "tmp": tmp_path}
+    with pytest.raises(esostc.EsostcError) as exc:
+        eval(attack.call, scope)   # noqa: S307 -- the rows of the table are this repository's test data
+    assert type(exc.value) is getattr(esostc, attack.error), (type(exc.value), str(exc.value))
+    assert attack.fragment in str(exc.value) and "\n" not in str(exc.value), str(exc.value)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_every_api_attack_has_a_unique_name():
+    assert len({a.name for a in API_ATTACKS}) == len(API_ATTACKS)
 
 
 def test_with_changes_validates_and_keeps_the_rest(cfg):
