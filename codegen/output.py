@@ -431,12 +431,37 @@ def _check_dir_target(out: Path, owner: Owner | None, force: bool, option: str, 
 
 
 def check_dir(out: str | os.PathLike, owner: Owner | None, *, force: bool = False, option: str = "--out",
-              force_flag: str | None = "--force") -> None:
-    """Everything ``staged_dir`` will refuse, checked before any work (nothing is written)."""
+              force_flag: str | None = "--force", names: Iterable[str] = ()) -> None:
+    """Everything ``staged_dir`` will refuse, checked before any work (nothing is written).
+    ``names``: the files the output may hold, when known before the work: one of them that would
+    take the place of an entry the swap keeps (the user's, a file being read) is refused now."""
     shown = Path(out)
     out = _norm(shown)
-    _check_dir_target(out, owner, force, option, force_flag, shown)
+    if _check_dir_target(out, owner, force, option, force_flag, shown):
+        names = set(names)
+        if names:
+            ours = set(os.listdir(out)) if not force else _claims(owner, out)
+            inputs = _protected()
+            for name in sorted(names & set(os.listdir(out))):
+                _refuse_collision(out / name, name in ours, inputs, option, force_flag, shown)
     _check_parent_writable(out, option)
+
+
+def _refuse_collision(entry: Path, ours: bool, inputs: set[tuple[int, int]], option: str,
+                      force_flag: str | None, shown: Path) -> None:
+    """Refuse a new output file of the name of ``entry`` unless that entry may be replaced."""
+    try:
+        st = os.lstat(entry)
+    except FileNotFoundError:
+        return
+    if (st.st_dev, st.st_ino) in inputs:
+        raise _refuse(option, f"{shown / entry.name} is a file esostc is reading or writing its log to (the "
+                              f"config?), and the new output has a file of that name; refusing to "
+                              f"replace {shown}: give another {option}")
+    if not ours:
+        raise _refuse(option, f"{shown / entry.name} was not written by esostc, and the new output has a file of "
+                              f"that name; {force_flag or 'force'} replaces only esostc's own files: move it "
+                              f"away or give another {option}")
 
 
 def check_file(path: str | os.PathLike, *, force: bool = False, option: str = "--out",
@@ -756,17 +781,10 @@ def _keep(out: Path, new: Path, owner: Owner | None, force: bool, option: str, f
             st = os.lstat(out / name)
         except FileNotFoundError:
             continue
-        protected = (st.st_dev, st.st_ino) in inputs
-        if name in ours and not protected:
+        if name in ours and (st.st_dev, st.st_ino) not in inputs:
             continue
         if os.path.lexists(new / name):
-            if protected:
-                raise _refuse(option, f"{shown / name} is a file esostc is reading or writing its log to (the "
-                                      f"config?), and the new output has a file of that name; refusing to "
-                                      f"replace {shown}: give another {option}")
-            raise _refuse(option, f"{shown / name} was not written by esostc, and the new output has a file of "
-                                  f"that name; {force_flag or 'force'} replaces only esostc's own files: move it "
-                                  f"away or give another {option}")
+            _refuse_collision(out / name, False, inputs, option, force_flag, shown)
         try:
             _link_tree(out / name, new / name)
         except OSError as exc:

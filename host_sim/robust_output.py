@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from codegen import output
+from codegen.constants import KINDS
 
 from . import plots
 from .robust import LABELS, SETTLED_B, RobustResult, loop_module, params_text, runs_csv, summary_markdown
@@ -19,9 +20,16 @@ from .robust import LABELS, SETTLED_B, RobustResult, loop_module, params_text, r
 MANIFEST_KIND = "robust"
 
 
+# every file a study may write (figures of every controller): with --force, one of them in the place
+# of a file of the user's is refused before the study, not after it
+NAMES = ("runs.csv", "summary.md", "hist_error_b_settled.png", "error_b_vs_parameters.png",
+         *(f"worst_{kind}.png" for kind in KINDS))
+
+
 def check_robust_out(out: str | Path, force: bool = False) -> None:
-    """Refuse, before the study runs, an output that is not a previous study (unless ``force``)."""
-    output.check_dir(out, output.manifest_owner(MANIFEST_KIND), force=force, option="--out")
+    """Refuse, before the study runs, an output that is not a previous study (unless ``force``), or
+    (with ``force``) one holding a file of the user's where the study writes one of its own."""
+    output.check_dir(out, output.manifest_owner(MANIFEST_KIND), force=force, option="--out", names=NAMES)
 
 
 def _figures(result: RobustResult) -> dict[str, object]:

@@ -48,8 +48,14 @@ def _foreign_esostc_c(monkeypatch) -> None:
     Path("proj/notes.txt").write_text("my notes\n")
 
 
+def _foreign_runs_csv(monkeypatch) -> None:
+    """{tmp}/cwd/proj: the user's own runs.csv, where a robust study writes its own."""
+    os.mkdir("proj")
+    Path("proj/runs.csv").write_text("sample,mine\n")
+
+
 SETUPS = {"": lambda monkeypatch: None, "no-matplotlib": _hide_matplotlib, "fifo": _fifo,
-          "foreign-esostc-c": _foreign_esostc_c}
+          "foreign-esostc-c": _foreign_esostc_c, "foreign-runs-csv": _foreign_runs_csv}
 
 
 @pytest.mark.parametrize("attack", ATTACKS, ids=[a.name for a in ATTACKS])

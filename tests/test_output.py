@@ -809,3 +809,17 @@ def test_force_keeps_a_folder_in_the_place_of_an_esostc_file(tmp_path):
     output.write_dir(out, [("summary.md", "new\n")], owner, force=True, manifest="report")
     assert (out / "report.md" / "draft.txt").read_text() == "mine\n"
     assert sorted(os.listdir(out)) == [".esostc-manifest.json", "report.md", "summary.md"]
+
+
+def test_check_dir_refuses_a_collision_before_the_work(tmp_path):
+    """``names`` (the files an output may hold): with force, one in the place of a user's file is
+    refused by the check before the work; esostc's own, even edited, is not."""
+    out = tmp_path / "study"
+    owner = output.manifest_owner("robust")
+    output.write_dir(out, [("runs.csv", "old\n")], owner, manifest="robust")
+    (out / "runs.csv").write_text("edited\n")
+    (out / "summary.md").write_text("my summary\n")
+    output.check_dir(out, owner, force=True, names=("runs.csv", "fig.png"))
+    with pytest.raises(OutputError, match="summary.md was not written by esostc"):
+        output.check_dir(out, owner, force=True, names=("runs.csv", "summary.md"))
+    assert (out / "summary.md").read_text() == "my summary\n" and _beside(tmp_path, {"study"}) == []
