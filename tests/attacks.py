@@ -207,3 +207,47 @@ ATTACKS: tuple[Attack, ...] = (
                                                   "proj", "--force"), (), 2,
            "proj/runs.csv was not written by esostc", setup="foreign-runs-csv"),
 )
+
+# --- issue 20 items 4 and 8 (the Python API is the CLI's equal): the same bad input through the API.
+# ``call`` is a Python expression (tests/test_api.py evaluates it with ``esostc``, ``cfg`` = the loaded
+# examples/paper.toml, ``replace`` = dataclasses.replace, ``PAPER`` and ``tmp``, an empty folder); it must
+# raise ``esostc.<error>`` whose one line contains ``fragment``, and write nothing.
+class ApiAttack(NamedTuple):
+    name: str
+    call: str
+    fragment: str
+    error: str = "ConfigError"
+
+
+API_ATTACKS: tuple[ApiAttack, ...] = (
+    ApiAttack("api-replace-k1-negative-generate",
+              "esostc.generate(replace(cfg, controller=replace(cfg.controller, k1=-5)), tmp / 'out')",
+              "controller.k1: must be positive, got -5"),
+    ApiAttack("api-replace-k1-negative-verify",
+              "esostc.verify(replace(cfg, controller=replace(cfg.controller, k1=-5)))",
+              "controller.k1: must be positive, got -5"),
+    ApiAttack("api-with-changes-k1-negative", "cfg.with_changes(controller={'k1': -5})",
+              "controller.k1: must be positive"),
+    ApiAttack("api-load-config-vectors-0", "esostc.load_config(PAPER, vectors=0)", "vectors: must be in 100..10000000"),
+    ApiAttack("api-load-config-target-cortex-m99", "esostc.load_config(PAPER, target='cortex-m99')",
+              "target: 'cortex-m99' is not one of cortex-m0plus"),
+    ApiAttack("api-simulate-load-negative", "esostc.simulate(cfg, load=-1)", "load: must be in [0, 1000], got -1"),
+    ApiAttack("api-simulate-load-nan", "esostc.simulate(cfg, load=float('nan'))", "load: must be finite"),
+    ApiAttack("api-simulate-x0-5m", "esostc.simulate(replace(cfg, plant=replace(cfg.plant, x0=5.0)))",
+              "plant.x0: 5 m is outside the sensor span"),
+    ApiAttack("api-verify-valve-tau-1e6", "esostc.verify(replace(cfg, plant=replace(cfg.plant, valve_tau=1e6)))",
+              "plant.valve_tau: 1e+06 s is longer than 1 s"),
+    ApiAttack("api-render-prefix-sem", "esostc.render(replace(cfg, controller=replace(cfg.controller, prefix='sem')))",
+              "controller.prefix: 'sem' gives sem_init"),
+    ApiAttack("api-generate-kinds-e", "esostc.generate(cfg, tmp / 'out', kinds='e')", "kinds: 'e' is not one of"),
+    ApiAttack("api-render-kind-unknown", "esostc.render(cfg, 'lqr')", "kind: 'lqr' is not one of eso-stc, stc, pid"),
+    ApiAttack("api-target-in-code", "esostc.render(replace(cfg, target=replace(cfg.target, name='cortex-m99')))",
+              "target.name: 'cortex-m99' is not one of"),
+    ApiAttack("api-robust-unknown-option", "esostc.run_robust(cfg, sampels=4)",
+              "sampels: not an option of run_robust; did you mean 'samples'?"),
+    ApiAttack("api-robust-samples-0", "esostc.run_robust(cfg, samples=0)", "--samples: must be an integer in",
+              "UsageError"),
+    ApiAttack("api-tune-budget-0", "esostc.tune_config(cfg, budget=0)", "--budget: must be an integer in",
+              "UsageError"),
+    ApiAttack("api-not-a-config", "esostc.verify({'controller': {}})", "cfg: expected an esostc Config"),
+)
