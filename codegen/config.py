@@ -924,9 +924,21 @@ def config_table(cfg: Config) -> dict[str, Any]:
     return table
 
 
+# Configs parse_config accepted, by repr (which tells 1 from 1.0 and True, unlike ==): check_config of one of
+# them (each command's config, handed on to the API) costs a lookup, not a second validation (~50 ms)
+_VALIDATED: dict[str, Config] = {}
+_VALIDATED_MAX = 64
+
+
 def check_config(cfg: Config) -> Config:
     """``cfg`` validated by the rules of a config file (a Config built or changed in code gets no less):
     the equal Config, or a ``ConfigError`` naming the field."""
+    try:
+        known = _VALIDATED.get(repr(cfg))
+    except Exception:   # noqa: BLE001 -- a field whose repr fails: validated below, which names it
+        known = None
+    if known is not None:
+        return known
     table = config_table(cfg)
     return parse_config(table, source=cfg.source if isinstance(cfg.source, str) else "")
 
@@ -953,6 +965,9 @@ def parse_config(data: dict, source: str = "") -> Config:
     _validate_firmware(cfg)
     _validate_robust(cfg)
     _validate_tune(cfg)
+    if len(_VALIDATED) >= _VALIDATED_MAX:
+        _VALIDATED.pop(next(iter(_VALIDATED)))
+    _VALIDATED[repr(cfg)] = cfg
     return cfg
 
 
