@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import functools
 import hashlib
 import json
 import math
@@ -737,6 +738,7 @@ def prefix_names(prefix: str) -> tuple[tuple[str, ...], tuple[str, ...]]:
             (f"{upper}_H", f"{upper}_U_MIN", f"{upper}_U_MAX", f"{upper}_SAMPLE_TIME_S"))
 
 
+@functools.lru_cache(maxsize=256)   # every sampled plant of [uncertainty] validates the same three prefixes
 def reserved_by(prefix: str) -> tuple[str, str] | None:
     """(a generated name, the rule that reserves it), or None when no name ``prefix`` gives is reserved."""
     if prefix.endswith("_t"):

@@ -92,7 +92,7 @@ def load_config(path: str | Path, *, target: str | None = None, vectors: int | N
     if vectors is not None and (isinstance(vectors, bool) or not isinstance(vectors, int)):
         raise ConfigError("vectors", f"expected an integer, got {type(vectors).__name__} {shown(vectors)}")
     _args.count("vectors", vectors, 100, VECTORS_MAX)
-    cfg = pipeline.with_target(_config.load_config(path), target)
+    cfg = check_config(pipeline.with_target(_config.load_config(path), target))   # validated as the target's
     if vectors is not None:
         cfg = cfg.with_changes(verify={"vectors": vectors})
     return cfg
