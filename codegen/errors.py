@@ -102,3 +102,19 @@ class PilError(EsostcError):
     def __init__(self, message: str, run: object = None):
         super().__init__(message)
         self.run = run
+
+
+class ClusterError(EsostcError):
+    """The Dask cluster of a study failed while it ran (every worker lost, a task that kills its
+    workers); ``result`` keeps what finished (exit 1)."""
+
+    def __init__(self, message: str, result: object = None):
+        super().__init__(one_line(message))
+        self.result = result
+
+
+class DivergedError(EsostcError):
+    """The simulated plant went non-finite during a run (exit 1: a result, not bad input)."""
+
+    def __init__(self, message: str):
+        super().__init__(one_line(message))

@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import signal
 import sys
 
 from codegen import __version__
@@ -19,7 +20,9 @@ from codegen.boards import BOARDS, FAULTS
 from codegen.constants import KINDS, OBSERVER_ARGS, SETTLE_ERROR_B, SETTLE_SAT_FRACTION
 from codegen.errors import (
     BuildError,
+    ClusterError,
     ConfigError,
+    DivergedError,
     EmulateError,
     EsostcError,
     MisraError,
@@ -43,6 +46,8 @@ EXIT_CODES: tuple[tuple[type[EsostcError], int], ...] = (
     (BuildError, EXIT_FAIL),
     (EmulateError, EXIT_FAIL),
     (PilError, EXIT_FAIL),
+    (ClusterError, EXIT_FAIL),     # every worker lost: what finished is kept
+    (DivergedError, EXIT_FAIL),    # the simulated plant went non-finite: a result
     (EsostcError, EXIT_FAIL),
 )
 
@@ -266,17 +271,21 @@ def _add_robust(sub) -> None:
         "the C closed loop on each, and check the settled Error_a and Error_b against [robust] error_a_max and "
         "error_b_max. Runs on a local Dask cluster (one single-threaded worker process per core, or --workers "
         "K) or on a running cluster (--scheduler tcp://HOST:PORT, started with `dask scheduler` and `dask "
-        "worker`). runs.csv is byte-identical for the same config and seed, whatever the workers. Exit status: "
-        "0 every sample meets the spec, 1 any fails (the count and the worst are printed), 2 bad input.")
+        "worker`). runs.csv is byte-identical for the same config and seed, whatever the workers. A run whose "
+        "plant state goes non-finite fails, its row saying when it diverged. Ctrl-C or SIGTERM writes the runs "
+        "that finished, marked PARTIAL (exit 130); a cluster without any worker for 30 s stops the study the "
+        "same way (one line, exit 1). Exit status: 0 every sample meets the spec, 1 any fails (the count and "
+        "the worst are printed), 2 bad input, 130 interrupted.")
     rb.add_argument("--config", required=True, metavar="F", help="TOML config with [uncertainty] and [robust]")
     rb.add_argument("--controller", choices=KINDS + ("all",), default="eso-stc",
                     help="which law (default eso-stc), or all three")
     rb.add_argument("--samples", type=int, metavar="N", help="plants drawn (default: [robust] samples)")
-    rb.add_argument("--seed", type=int, metavar="S", help="study seed (default: [robust] seed)")
+    rb.add_argument("--seed", type=int, metavar="S", help="study seed, 0..2^64-1 (default: [robust] seed)")
     where = rb.add_mutually_exclusive_group()
     where.add_argument("--workers", type=int, metavar="K",
                        help="worker processes of the local cluster (default: one per core)")
-    where.add_argument("--scheduler", metavar="ADDRESS", help="submit to a running cluster, e.g. tcp://10.0.0.5:8786")
+    where.add_argument("--scheduler", metavar="ADDRESS", help="submit to a running cluster, e.g. tcp://10.0.0.5:8786 "
+                       "(it must answer as a Dask scheduler within 10 s)")
     rb.add_argument("--out", metavar="DIR", help="write runs.csv, summary.md and the figures into DIR")
     rb.add_argument("--force", action="store_true", help=FORCE_DIR_HELP)
     rb.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
@@ -291,8 +300,9 @@ def _add_tune(sub) -> None:
         "observer, the command rate within [tune] max_command_rate (default 1.5x the starting gains') and every "
         "sample within the [robust] spec. Candidates run as in `esostc robust`, one Dask cluster for the whole "
         "run. Writes OUT: the config with only the tuned gains changed and a comment block saying how they were "
-        "found; the same seed and budget write the same bytes. Ctrl-C writes the best so far, marked "
-        "INTERRUPTED. Exit status: 0 written, 1 no candidate meets the constraints (nothing written), 2 bad "
+        "found; the same seed and budget write the same bytes. Ctrl-C or SIGTERM writes the best so far, marked "
+        "INTERRUPTED (a cluster that lost every worker too, then one line, exit 1). Exit status: 0 written, "
+        "1 no candidate meets the constraints (nothing written), 2 bad "
         "input (nothing written), 130 interrupted.")
     tn.add_argument("--config", required=True, metavar="F", help="TOML config to start from (its gains, [uncertainty])")
     tn.add_argument("--out", required=True, metavar="TUNED.toml", help="config file to write (never F itself)")
@@ -303,7 +313,8 @@ def _add_tune(sub) -> None:
     where = tn.add_mutually_exclusive_group()
     where.add_argument("--workers", type=int, metavar="K",
                        help="worker processes of the local cluster (default: one per core)")
-    where.add_argument("--scheduler", metavar="ADDRESS", help="submit to a running cluster, e.g. tcp://10.0.0.5:8786")
+    where.add_argument("--scheduler", metavar="ADDRESS", help="submit to a running cluster, e.g. tcp://10.0.0.5:8786 "
+                       "(it must answer as a Dask scheduler within 10 s)")
     tn.add_argument("--free", action="append", metavar="NAMES",
                     help="the gains to tune, comma-separated: beta (the bandwidth w_o), or beta1, beta2, beta3 one by "
                     "one; c1, k1, k2, g0 (default beta,c1,k1,k2)")
@@ -379,18 +390,23 @@ def main(argv: list[str] | None = None) -> int:
     try:
         args = parser.parse_args(argv)
         command = importlib.import_module(f"esostc.commands.{args.command.replace('-', '_')}")
-        return int(command.run(args))
+        rc = int(command.run(args))
     except EsostcError as exc:
         print(f"esostc: error: {exc}", file=sys.stderr)
         return exit_code(exc)
     except KeyboardInterrupt:
         print("esostc: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        rc = EXIT_INTERRUPTED
     except BrokenPipeError:
         # the reader went away (e.g. `| head`): stop quietly, as Unix tools do
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return EXIT_FAIL
+    if rc == EXIT_INTERRUPTED and argv is None:
+        # the process's own command was interrupted: a further Ctrl-C while it shuts down (a Dask
+        # cluster closing, exit handlers) would end it by SIGINT (status -2) instead of 130
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    return rc
 
 
 if __name__ == "__main__":

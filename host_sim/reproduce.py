@@ -121,7 +121,8 @@ class Claim:
 
 
 VERDICTS = ("supported", "not supported", "supported only with the valve lag",
-            "supported only with the ideal valve", "undecided (a run shorter than one reference period)")
+            "supported only with the ideal valve",
+            "undecided (a run shorter than one reference period, or one whose plant diverged)")
 
 
 def verdict(ideal: bool | None, regulator: bool | None) -> str:
@@ -325,6 +326,15 @@ class Results:
     def table1(self, plant: str) -> list[Metrics]:
         return [self.tables[plant][self.load][k] for k in CONTROLLERS]
 
+    def divergences(self) -> list[str]:
+        """Each run of the tables whose plant state went non-finite: where, and when."""
+        return [f"{p.title}, {LABELS[k]}, load {ld:g} kg, at t = {run.diverged_at:g} s"
+                for p in PLANTS for ld, by_kind in self.runs[p.name].items() for k, run in by_kind.items()
+                if run.diverged_at is not None]
+
+    def runs_count(self) -> int:
+        return sum(len(by_kind) for p in PLANTS for by_kind in self.runs[p.name].values())
+
 
 def check_report_dir(out: Path, force: bool = False) -> None:
     """Refuse an output that is a file or a symlink, or a folder holding anything but a previous
@@ -435,6 +445,16 @@ def reproduce(cfg: Config, out: Path, duration: float | None = None, force: bool
         write_regulators_csv(tmp / "regulator_class.csv", res)
         (tmp / "report.md").write_text(report_markdown(res, list(figures)))
     return res
+
+
+def diverged_markdown(res: Results) -> str:
+    """The paragraph report.md opens with when a run's plant diverged (empty otherwise)."""
+    div = res.divergences()
+    if not div:
+        return ""
+    return (f"**The plant diverged in {len(div)} of {res.runs_count()} runs** (its state went non-finite): "
+            + "; ".join(div) + ". Their metrics are n/a, their curves end where they diverged, and the "
+            "claims they decide are undecided.\n\n")
 
 
 FIGURES = {
@@ -611,6 +631,12 @@ def pressure_rate(res: Results, plant: Valve = REGULATOR) -> float:
 
 
 def report_markdown(res: Results, figures) -> str:
+    text = _report_markdown(res, figures)
+    warning = diverged_markdown(res)
+    return text.replace(REPORT_TITLE + "\n\n", REPORT_TITLE + "\n\n" + warning, 1) if warning else text
+
+
+def _report_markdown(res: Results, figures) -> str:
     cfg, c, duration = res.cfg, res.cfg.controller, res.duration
     ref = cfg.reference
     table1 = "\n\n".join(f"### {_cap(p.title)}: {p.describe()}\n\n{table_markdown(res.table1(p.name))}"

@@ -41,6 +41,16 @@ class Run:
     xdot: np.ndarray | None = None      # true velocity, m/s
     pressure: np.ndarray | None = None  # muscle pressure, bar
     scaled: tuple = ()                  # the law's scaled_states (stored = model / g)
+    diverged_at: float | None = None    # s, time of the first non-finite plant state (None: finite throughout)
+
+    @property
+    def diverged(self) -> bool:
+        return self.diverged_at is not None
+
+    def finite_part(self) -> slice:
+        """The samples before the plant's state went non-finite (the whole run when it did not)."""
+        return slice(0, len(self.t) if self.diverged_at is None else int(first_nonfinite(self.x, self.xdot,
+                                                                                               self.pressure)))
 
     def model_state(self, name: str) -> np.ndarray:
         """A controller state in the model's name and unit (d_hat = g0 d_bar, v = g0 v_bar where
@@ -49,6 +59,23 @@ class Run:
             if model_name == name:
                 return np.asarray(self.states[stored], dtype=float) * g
         return self.states[name]
+
+
+def first_nonfinite(*series) -> int:
+    """Index of the first sample where any of the plant's state series (position, velocity,
+    pressure; None skipped) is NaN or infinite; the length of the series when none is."""
+    n = len(series[0])
+    bad = np.zeros(n, dtype=bool)
+    for s in series:
+        if s is not None:
+            bad |= ~np.isfinite(np.asarray(s, dtype=float))
+    return int(np.argmax(bad)) if bad.any() else n
+
+
+def divergence_time(t: np.ndarray, *series) -> float | None:
+    """The time of the first non-finite sample of the plant state (None when the run stayed finite)."""
+    k = first_nonfinite(*series)
+    return None if k == len(t) else float(t[k])
 
 
 def reference_signal(cfg: Config, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -62,8 +89,9 @@ def reference_signal(cfg: Config, t: np.ndarray) -> tuple[np.ndarray, np.ndarray
 def tracking_errors(run: Run, start: float = 0.0) -> tuple[float, float]:
     """Eq. (36), (37): Error_a = mean |x1d - x1|, Error_b = max |x1d - x1| over t >= start."""
     sel = run.t >= start - 1e-12
-    err = np.abs(run.r[sel] - run.x[sel])
-    return float(err.mean()), float(err.max())
+    with np.errstate(all="ignore"):      # a diverged run: NaN, and no warning lines
+        err = np.abs(run.r[sel] - run.x[sel])
+        return float(err.mean()), float(err.max())
 
 
 def initial_pressure(plant: PlantConfig, x: float) -> float:
@@ -110,7 +138,8 @@ def run_python(cfg: Config, step: Callable, init: Callable, get_state: Callable,
         u = step(y, r[k], rd[k], rdd[k])
         us[k] = u
         plant.step(u)
-    return Run(t, r, xs, ys, us, hist, {"y": ys, "r": r, "r_dot": rd, "r_ddot": rdd}, vs, ps)
+    return Run(t, r, xs, ys, us, hist, {"y": ys, "r": r, "r_dot": rd, "r_ddot": rdd}, vs, ps,
+               diverged_at=divergence_time(t, xs, vs, ps))
 
 
 class LoopModule:
@@ -164,7 +193,8 @@ class LoopModule:
         st = st.reshape(n, nst).astype(float)
         states = {s.name: self.state_value(s.name, st[:, i]) for i, s in enumerate(self.law.states)}
         inputs = {"y": y, "r": r, "r_dot": rd, "r_ddot": rdd}
-        return Run(t, r, x, y, u, states, inputs, xdot, pres, self.law.scaled_states)
+        return Run(t, r, x, y, u, states, inputs, xdot, pres, self.law.scaled_states,
+                   divergence_time(t, x, xdot, pres))
 
     def run_python(self, cfg: Config, duration: float) -> Run:
         """The same run stepped from Python, calling the generated step through cffi each period."""

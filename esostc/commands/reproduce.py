@@ -4,7 +4,7 @@ from __future__ import annotations
 import importlib
 
 from codegen import resources
-from codegen.errors import ConfigError
+from codegen.errors import ConfigError, DivergedError
 from esostc import api
 from esostc import args as check
 from esostc.progress import stages
@@ -42,4 +42,8 @@ def run(args) -> int:
               f"of the class, {reproduce.class_range()})")
     print(reproduce.sweep_summary(res))
     print(f"wrote {out / 'report.md'} and its figures")
+    div = res.divergences()
+    if div:   # a result, written; but not the paper's experiments on a plant the loops hold: exit 1
+        raise DivergedError(f"reproduce: the plant diverged in {len(div)} of {res.runs_count()} runs (the first: "
+                            f"{div[0]}); report.md lists them, their metrics are n/a")
     return 0

@@ -5,7 +5,7 @@ import os
 
 from codegen import output
 from codegen.discretize import discretize
-from codegen.errors import OutputError
+from codegen.errors import DivergedError, OutputError
 from esostc import api
 from esostc import args as check
 from esostc.progress import stages
@@ -32,6 +32,8 @@ def run(args) -> int:
     sim = api.simulate(cfg, args.controller, load=args.load, duration=args.duration)
     run_cfg, m = sim.config, sim.metrics
     label = experiments.LABELS[args.controller]
+    if sim.run.diverged:
+        _diverged(args, plots, plot, csv, sim, label, stage)
     print(f"simulate {label}: load {run_cfg.plant.load:g} kg, "
           f"{sim.run.t[-1] + run_cfg.controller.sample_time:g} s at T = {run_cfg.controller.sample_time:g} s "
           f"({len(sim.run.t)} steps, generated C in the C loop)")
@@ -44,6 +46,22 @@ def run(args) -> int:
     else:
         print(f"Error_a = {experiments.fmt_metric(m.error_a_settled)} m   "
               f"Error_b = {experiments.fmt_metric(m.error_b_settled)} m   (after the first period of the reference)")
+    _write(args, plots, plot, csv, sim, label, stage)
+    return 0
+
+
+def _diverged(args, plots, plot, csv, sim, label, stage) -> None:
+    """The plant went non-finite: the figure and CSV up to then (when asked for), then one line, exit 1."""
+    run, T = sim.run, sim.config.controller.sample_time
+    _write(args, plots, plot, csv, sim, label, stage)
+    raise DivergedError(f"simulate {label}: the plant diverged at t = {run.diverged_at:g} s (step "
+                        f"{int(round(run.diverged_at / T))} of {len(run.t)}: its state went non-finite), so no "
+                        f"tracking error is defined for this plant (mass {sim.config.plant.mass:g} kg, load "
+                        f"{sim.config.plant.load:g} kg)")
+
+
+def _write(args, plots, plot, csv, sim, label, stage) -> None:
+    run_cfg = sim.config
     if plot is not None:
         stage(f"drawing {args.plot}")
         with output.staged_file(plot, force=args.force, option="--plot", protect=(args.config,)) as tmp:
@@ -53,4 +71,3 @@ def run(args) -> int:
         with output.staged_file(csv, force=args.force, option="--csv", protect=(args.config,)) as tmp:
             experiments.write_csv(tmp, run_cfg, sim.run)
         print(f"wrote {args.csv}")
-    return 0
