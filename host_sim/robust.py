@@ -32,6 +32,8 @@ import logging
 import math
 import os
 import signal
+import socket
+import struct
 import sys
 import threading
 import time
@@ -41,7 +43,9 @@ from dataclasses import dataclass, field
 
 import dask
 import numpy as np
-from distributed import Client, LocalCluster, as_completed
+from distributed import Client, LocalCluster, wait
+from distributed.client import FutureCancelledError
+from distributed.scheduler import KilledWorker
 
 from codegen.config import (
     KINDS,
@@ -49,7 +53,7 @@ from codegen.config import (
     Config,
     check_robust_duration,
 )
-from codegen.errors import UsageError
+from codegen.errors import ClusterError, UsageError, shown
 
 from .mainguard import main_not_reimported
 from .simulate import LoopModule, Run
@@ -63,6 +67,12 @@ CHUNK_MIN, CHUNK_MAX = 16, 64
 SEED_SPAN = 2 ** 63          # the noise seed of a sample is in 0 .. 2**63 - 1 (fits a TOML integer)
 PERCENTILES = (50, 95, 99)
 WORST_LISTED = 5
+SEED_MAX = 2 ** 64 - 1       # numpy's SeedSequence takes any, [robust] seed stops here: so does --seed
+CONNECT_TIMEOUT = 10.0       # s for a --scheduler to accept and send its handshake
+HANDSHAKE_MAX = 1 << 20      # bytes: a Dask handshake is a few hundred; more is another service
+WORKERS_WAIT = 30.0          # s for a first worker to register with a --scheduler
+LOST_WAIT = 30.0             # s a study waits without any worker before it stops (keeping what finished)
+POLL = 0.5                   # s between checks of the workers while no task completes
 
 
 # --------------------------------------------------------------------------------------------
@@ -153,17 +163,22 @@ def _load_modules(cfg: Config, kinds: Sequence[str], cache_root: str | None) -> 
 
 
 def run_chunk(cfg: Config, kind: str, start: int, stop: int, seed: int, duration: float,
-              cache_root: str | None = None) -> tuple[int, np.ndarray, np.ndarray]:
-    """Samples ``start .. stop - 1`` of one controller: (start, values, metrics)."""
+              cache_root: str | None = None) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+    """Samples ``start .. stop - 1`` of one controller: (start, values, metrics, diverged), where
+    ``diverged`` is each run's time of the first non-finite plant state (NaN: it stayed finite)."""
     lm = loop_module(cfg, kind, cache_root)
     n = stop - start
     values = np.empty((n, len(cfg.uncertainty.ranges)))
     metrics = np.empty((n, len(METRICS)))
+    diverged = np.full(n, np.nan)
     for j in range(n):
         values[j], noise_seed = sample_values(cfg, start + j, seed)
         c = _with_plant(cfg, values[j], noise_seed)
-        metrics[j] = run_metrics(c, lm.run_c(c, duration))
-    return start, values, metrics
+        run = lm.run_c(c, duration)
+        metrics[j] = run_metrics(c, run)
+        if run.diverged_at is not None:
+            diverged[j] = run.diverged_at
+    return start, values, metrics, diverged
 
 
 # --------------------------------------------------------------------------------------------
@@ -185,18 +200,60 @@ class RobustResult:
     workers: int                        # worker processes that ran it
     scheduler: str | None               # address, or None for a local cluster
     timing: dict[str, float] = field(default_factory=dict)   # setup, runs, total (s)
+    # kind -> (samples,) time (s) of the first non-finite plant state of each run, NaN if none
+    diverged: dict[str, np.ndarray] = field(default_factory=dict)
+    # kind -> (samples,) bool: the run finished; missing kinds: all finished (a partial study:
+    # interrupted, or its cluster lost every worker; ``partial`` says why)
+    finished: dict[str, np.ndarray] = field(default_factory=dict)
+    partial: str = ""
 
     @property
     def samples(self) -> int:
         return len(self.noise_seeds)
 
+    def done(self, kind: str) -> np.ndarray:
+        """(samples,) bool: which runs of ``kind`` finished."""
+        got = self.finished.get(kind)
+        return np.ones(self.samples, dtype=bool) if got is None else got
+
+    def runs_done(self, kind: str) -> int:
+        return int(np.count_nonzero(self.done(kind)))
+
     def failures(self, kind: str) -> int:
-        return int(np.count_nonzero(~self.ok[kind]))
+        """Finished runs of ``kind`` that fail the spec."""
+        return int(np.count_nonzero(~self.ok[kind] & self.done(kind)))
+
+    def diverged_at(self, kind: str, i: int) -> float | None:
+        got = self.diverged.get(kind)
+        return None if got is None or not np.isfinite(got[i]) else float(got[i])
+
+    def divergences(self, kind: str) -> int:
+        got = self.diverged.get(kind)
+        return 0 if got is None else int(np.count_nonzero(np.isfinite(got) & self.done(kind)))
+
+    def reason(self, kind: str, i: int) -> str:
+        """Why run ``i`` of ``kind`` fails (empty when it meets the spec)."""
+        if not self.done(kind)[i]:
+            return "not run"
+        t = self.diverged_at(kind, i)
+        if t is not None:
+            return f"diverged at t = {t:g} s"
+        if self.ok[kind][i]:
+            return ""
+        m, r = self.metrics[kind][i], self.cfg.robust
+        if not np.isfinite(m).all():
+            return "non-finite metric"
+        parts = [f"{name} {m[j]:.3e} > {limit:g}" for j, name, limit in
+                 ((SETTLED_B - 1, "error_a_settled", r.error_a_max), (SETTLED_B, "error_b_settled", r.error_b_max))
+                 if m[j] > limit]
+        return "; ".join(parts)
 
     def worst(self, kind: str, count: int = WORST_LISTED) -> list[int]:
-        """Sample indices by settled Error_b, worst first (a non-finite run counts as worst)."""
+        """Finished sample indices by settled Error_b, worst first (a non-finite run counts as worst)."""
         eb = np.nan_to_num(self.metrics[kind][:, SETTLED_B], nan=np.inf)
-        return [int(i) for i in np.argsort(-eb, kind="stable")[:count]]
+        order = np.argsort(-eb, kind="stable")
+        done = self.done(kind)
+        return [int(i) for i in order[done[order]][:count]]
 
     def sample_config(self, i: int) -> Config:
         return _with_plant(self.cfg, self.values[i], int(self.noise_seeds[i]))
@@ -209,8 +266,75 @@ def check_cluster_args(workers, scheduler) -> None:
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
                                 or not 1 <= workers <= WORKERS_MAX):
         raise UsageError(f"--workers: must be an integer in 1..{WORKERS_MAX}, got {workers!r}")
-    if scheduler is not None and (not isinstance(scheduler, str) or "://" not in scheduler):
-        raise UsageError(f"--scheduler: expected an address like tcp://HOST:PORT, got {scheduler!r}")
+    if scheduler is not None:
+        scheduler_host_port(scheduler)
+
+
+def scheduler_host_port(scheduler) -> tuple[str, int]:
+    """(host, port) of a ``tcp://HOST:PORT`` address (UsageError otherwise)."""
+    bad = UsageError(f"--scheduler: expected an address like tcp://HOST:PORT, got {shown(scheduler)}")
+    if not isinstance(scheduler, str) or not scheduler.startswith("tcp://"):
+        raise bad
+    host, sep, port = scheduler[len("tcp://"):].rpartition(":")
+    host = host[1:-1] if host.startswith("[") and host.endswith("]") else host
+    if not sep or not host or not port.isdigit() or not 1 <= int(port) <= 65535:
+        raise bad
+    return host, int(port)
+
+
+def _recv_exactly(sock: socket.socket, n: int, deadline: float) -> bytes:
+    buf = bytearray()
+    while len(buf) < n:
+        left = deadline - time.monotonic()
+        if left <= 0:
+            raise TimeoutError
+        sock.settimeout(left)
+        got = sock.recv(min(65536, n - len(buf)))
+        if not got:
+            raise ConnectionResetError("closed the connection")
+        buf += got
+    return bytes(buf)
+
+
+def probe_scheduler(scheduler: str, timeout: float | None = None) -> None:
+    """Refuse (UsageError, within ``timeout`` s) an address that does not answer as a Dask scheduler:
+    it must accept a TCP connection and send the handshake a Dask server sends first on every
+    connection, one message framed as distributed's TCP comm frames it (an 8-byte length, then a
+    frame count and lengths).  ``distributed.Client`` waits for that handshake without a timeout,
+    and reads another service's first 8 bytes as a length to allocate."""
+    timeout = CONNECT_TIMEOUT if timeout is None else timeout
+    host, port = scheduler_host_port(scheduler)
+    deadline = time.monotonic() + timeout
+    where = f"--scheduler: {scheduler}"
+    try:
+        sock = socket.create_connection((host, port), timeout=timeout)
+    except socket.gaierror as exc:
+        raise UsageError(f"{where}: unknown host {host!r} ({exc.strerror})") from None
+    except TimeoutError:
+        raise UsageError(f"{where}: no connection within {timeout:g} s") from None
+    except OSError as exc:
+        raise UsageError(f"{where}: cannot connect ({exc.strerror or exc}); is a Dask scheduler running "
+                         "there?") from None
+    try:
+        with sock:
+            (size,) = struct.unpack("<Q", _recv_exactly(sock, 8, deadline))
+            if not 16 <= size <= HANDSHAKE_MAX:
+                raise ValueError
+            body = _recv_exactly(sock, size, deadline)
+            (frames,) = struct.unpack_from("<Q", body)
+            if not 1 <= frames <= 64 or 8 * (frames + 1) > size:
+                raise ValueError
+            lengths = struct.unpack_from(f"<{frames}Q", body, 8)
+            if 8 * (frames + 1) + sum(lengths) != size:
+                raise ValueError
+    except TimeoutError:
+        raise UsageError(f"{where}: connected, but no Dask handshake within {timeout:g} s (not a Dask "
+                         "scheduler, or it hangs)") from None
+    except ValueError:
+        raise UsageError(f"{where}: answers, but not as a Dask scheduler (another service on that "
+                         "port?)") from None
+    except OSError as exc:
+        raise UsageError(f"{where}: the connection failed during the handshake ({exc.strerror or exc})") from None
 
 
 def _resolve(cfg: Config, kinds, samples, seed, workers, scheduler) -> tuple[tuple[str, ...], int, int]:
@@ -226,8 +350,8 @@ def _resolve(cfg: Config, kinds, samples, seed, workers, scheduler) -> tuple[tup
     seed = cfg.robust.seed if seed is None else seed
     if isinstance(samples, bool) or not isinstance(samples, int) or not 1 <= samples <= ROBUST_SAMPLES_MAX:
         raise UsageError(f"--samples: must be an integer in 1..{ROBUST_SAMPLES_MAX}, got {samples!r}")
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise UsageError(f"--seed: must be a non-negative integer, got {seed!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= SEED_MAX:
+        raise UsageError(f"--seed: must be an integer in 0..2^64-1 (as [robust] seed), got {shown(seed)}")
     check_cluster_args(workers, scheduler)
     check_robust_duration(cfg)
     return kinds, samples, seed
@@ -269,18 +393,42 @@ def _children_ignore_sigint() -> Iterator[None]:
 
 
 @contextmanager
-def dask_client(workers: int | None = None, scheduler: str | None = None) -> Iterator[tuple[object, int]]:
-    """(client, worker count): a local cluster of single-threaded processes, or a running scheduler."""
+def terminate_as_interrupt() -> Iterator[None]:
+    """SIGTERM (``kill``, a batch system's stop) raises KeyboardInterrupt, as Ctrl-C does, so a study
+    or a tune stops the same way and keeps what finished (only in the main thread)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    old = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+@contextmanager
+def dask_client(workers: int | None = None, scheduler: str | None = None,
+                probe: bool = True) -> Iterator[tuple[object, int]]:
+    """(client, worker count): a local cluster of single-threaded processes, or a running scheduler
+    (``probe_scheduler`` first unless ``probe`` is false: the caller did)."""
     if scheduler is not None:
+        if probe:
+            probe_scheduler(scheduler)
         try:
-            client = Client(scheduler, timeout="10s")
-        except (OSError, TimeoutError, ValueError) as exc:
-            raise UsageError(f"--scheduler: cannot connect to {scheduler}: {exc}") from None
+            client = Client(scheduler, timeout=f"{CONNECT_TIMEOUT:g}s")
+        except Exception as exc:  # noqa: BLE001 -- whatever the connection raises is one line
+            raise UsageError(f"--scheduler: cannot connect to {scheduler}: {type(exc).__name__}: "
+                             f"{exc}") from None
         try:
             try:
-                client.wait_for_workers(1, timeout=30)
+                client.wait_for_workers(1, timeout=WORKERS_WAIT)
             except TimeoutError:
-                raise UsageError(f"--scheduler: no worker registered with {scheduler} within 30 s") from None
+                raise UsageError(f"--scheduler: no worker registered with {scheduler} within "
+                                 f"{WORKERS_WAIT:g} s") from None
             yield client, len(client.nthreads())
         finally:
             client.close()
@@ -303,16 +451,68 @@ def dask_client(workers: int | None = None, scheduler: str | None = None) -> Ite
 
 
 @contextmanager
-def use_client(client=None, workers: int | None = None, scheduler: str | None = None
-               ) -> Iterator[tuple[object, int]]:
+def use_client(client=None, workers: int | None = None, scheduler: str | None = None,
+               probe: bool = True) -> Iterator[tuple[object, int]]:
     """(client, worker count): ``client`` itself when given (left open: several studies share one
     cluster, as ``esostc tune`` does), else a new one from ``dask_client(workers, scheduler)``."""
     if client is not None:
         check_client(client, workers, scheduler)
         yield client, max(1, len(client.nthreads()))
         return
-    with dask_client(workers, scheduler) as pair:
+    with dask_client(workers, scheduler, probe) as pair:
         yield pair
+
+
+class StudyInterrupted(KeyboardInterrupt):
+    """Ctrl-C (or SIGTERM) during a study's runs; ``result`` holds the runs that finished (``partial``)."""
+
+    def __init__(self, result: "RobustResult | None" = None):
+        super().__init__()
+        self.result = result
+
+
+def _live_workers(client) -> int:
+    if getattr(client, "status", "running") != "running":   # lost its scheduler: reconnecting or closed
+        return 0
+    try:
+        return len(client.nthreads())
+    except Exception:  # noqa: BLE001 -- a scheduler that went away counts as no worker
+        return 0
+
+
+def completed(client, futures, where: str = "the cluster", lost_wait: float | None = None) -> Iterator:
+    """``futures`` as they complete (their results), in any order; ClusterError when the cluster has
+    had no worker for ``lost_wait`` s (default ``LOST_WAIT``: a lost worker's tasks go to the others,
+    Dask's own retry) or a task killed the workers it ran on (``KilledWorker``)."""
+    lost_wait = LOST_WAIT if lost_wait is None else lost_wait
+    opt = "--scheduler: " if where.startswith("tcp://") else ""
+    pending = set(futures)
+    alone_since: float | None = None
+    while pending:
+        try:
+            done, _ = wait(list(pending), timeout=POLL, return_when="FIRST_COMPLETED")
+        except TimeoutError:
+            done = set()
+        got = False
+        for fut in done:
+            try:
+                value = fut.result(timeout=POLL)
+            except TimeoutError:     # its result was on a worker that died: recomputed, if a worker is left
+                continue
+            except KilledWorker as exc:
+                raise ClusterError(f"{opt}a task of the study was running on each of the workers of "
+                                   f"{where} that died ({exc})") from None
+            except FutureCancelledError:
+                raise ClusterError(f"{opt}{where} cancelled a task of the study (lost its scheduler?)") from None
+            pending.discard(fut)
+            got = True
+            yield fut, value
+        if got or _live_workers(client) > 0:
+            alone_since = None
+        elif alone_since is None:
+            alone_since = time.monotonic()
+        elif time.monotonic() - alone_since >= lost_wait:
+            raise ClusterError(f"{opt}every worker of {where} was lost and none came back within {lost_wait:g} s")
 
 
 class _Progress:
@@ -360,6 +560,8 @@ def run_robust(cfg: Config, kinds: str | Sequence[str] = ("eso-stc",), samples: 
     if chunk is not None and (isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1):
         raise UsageError(f"chunk: must be a positive integer, got {chunk!r}")
     duration = check_robust_duration(cfg)
+    if scheduler is not None:   # a bad address or another service is refused before any work
+        probe_scheduler(scheduler)
     t0 = time.perf_counter()
     for kind in kinds:          # fails early on a bad build, and warms the on-disk cache for the workers
         loop_module(cfg, kind)
@@ -369,8 +571,16 @@ def run_robust(cfg: Config, kinds: str | Sequence[str] = ("eso-stc",), samples: 
         values[i], noise_seeds[i] = sample_values(cfg, i, seed)
     cache_root = os.environ.get("ESOSTC_CACHE")
     metrics = {kind: np.full((samples, len(METRICS)), np.nan) for kind in kinds}
-    with use_client(client, workers, scheduler) as (client, n_workers):
-        client.run(_load_modules, cfg, kinds, cache_root)
+    diverged = {kind: np.full(samples, np.nan) for kind in kinds}
+    finished = {kind: np.zeros(samples, dtype=bool) for kind in kinds}
+    where = scheduler or "the local cluster"
+    with use_client(client, workers, scheduler, probe=False) as (client, n_workers):
+        try:
+            client.run(_load_modules, cfg, kinds, cache_root)
+        except (OSError, TimeoutError) as exc:
+            opt = "--scheduler: " if scheduler else ""
+            raise ClusterError(f"{opt}a worker of {where} failed while loading the controllers "
+                               f"({type(exc).__name__}: {exc})") from None
         t1 = time.perf_counter()
         size = chunk or chunk_size(samples * len(kinds), n_workers)
         futures, tasks = [], {}
@@ -381,25 +591,35 @@ def run_robust(cfg: Config, kinds: str | Sequence[str] = ("eso-stc",), samples: 
                 futures.append(fut)
                 tasks[fut.key] = kind
         bar = _Progress(samples * len(kinds), progress)
+
+        def result(partial: str = "") -> RobustResult:
+            t2 = time.perf_counter()
+            ok = {kind: meets_spec(cfg, metrics[kind]) & finished[kind] for kind in kinds}
+            return RobustResult(cfg, kinds, cfg.uncertainty.keys, seed, duration, values, noise_seeds, metrics,
+                                ok, n_workers, scheduler, {"setup": t1 - t0, "runs": t2 - t1, "total": t2 - t0},
+                                diverged, finished if partial else {}, partial)
+
         try:
-            for fut in as_completed(futures):
-                start, got_values, got_metrics = fut.result()
+            for fut, (start, got_values, got_metrics, got_diverged) in completed(client, futures, where):
                 kind = tasks[fut.key]
                 stop = start + len(got_metrics)
                 if not np.array_equal(got_values, values[start:stop]):
                     raise RuntimeError(f"a worker drew other values for samples {start}..{stop - 1} "
                                        "(another numpy version?)")
                 metrics[kind][start:stop] = got_metrics
+                diverged[kind][start:stop] = got_diverged
+                finished[kind][start:stop] = True
                 bar.add(stop - start)
                 fut.release()
+        except KeyboardInterrupt:
+            raise StudyInterrupted(result("interrupted")) from None
+        except ClusterError as exc:
+            raise ClusterError(str(exc), result(str(exc))) from None
         finally:
             bar.close()
             for fut in futures:
                 fut.cancel()
-    t2 = time.perf_counter()
-    ok = {kind: meets_spec(cfg, metrics[kind]) for kind in kinds}
-    return RobustResult(cfg, kinds, cfg.uncertainty.keys, seed, duration, values, noise_seeds, metrics, ok,
-                        n_workers, scheduler, {"setup": t1 - t0, "runs": t2 - t1, "total": t2 - t0})
+    return result()
 
 
 def exit_status(result: RobustResult) -> int:
@@ -418,13 +638,31 @@ def summary_lines(result: RobustResult) -> list[str]:
     lines = [(f"robust{where}: {result.samples} samples (seed {result.seed}), "
               f"{result.duration:g} s each, on {result.workers} worker{'s' if result.workers != 1 else ''}; "
               f"spec after the first period: Error_a <= {r.error_a_max:g} m, Error_b <= {r.error_b_max:g} m")]
+    if not result.keys:
+        noise = result.cfg.plant.sensor_noise
+        lines.append("note: [uncertainty] lists no plant key, so every sample is the nominal plant"
+                     + (f", differing only in its sensor-noise seed (sensor_noise {noise:g} m)" if noise > 0 else
+                        " and, with plant.sensor_noise = 0, every run is the same run"))
+    if result.partial:
+        done = sum(result.runs_done(k) for k in result.kinds)
+        lines.append(f"PARTIAL ({result.partial}): {done} of {result.samples * len(result.kinds)} runs finished; "
+                     "the figures below are over the finished runs only")
     for kind in result.kinds:
-        fails = result.failures(kind)
-        w = result.worst(kind, 1)[0]
+        fails, n = result.failures(kind), result.runs_done(kind)
+        head = f"{LABELS[kind]}: {fails} of {n} samples fail the spec ({100.0 * fails / max(n, 1):.1f} %)"
+        div = result.divergences(kind)
+        if div:
+            head += f", {div} diverged (the plant state went non-finite)"
+        worst = result.worst(kind, 1)
+        if not worst:
+            lines.append(f"{head}; no run finished")
+            continue
+        w = worst[0]
         m = result.metrics[kind][w]
-        lines.append(f"{LABELS[kind]}: {fails} of {result.samples} samples fail the spec "
-                     f"({100.0 * fails / result.samples:.1f} %); worst sample {w}: settled Error_b "
-                     f"{m[SETTLED_B]:.3e} m, Error_a {m[SETTLED_B - 1]:.3e} m ({params_text(result, w)})")
+        t = result.diverged_at(kind, w)
+        what = (f"diverged at t = {t:g} s" if t is not None else
+                f"settled Error_b {m[SETTLED_B]:.3e} m, Error_a {m[SETTLED_B - 1]:.3e} m")
+        lines.append(f"{head}; worst sample {w}: {what} ({params_text(result, w)})")
     return lines
 
 
@@ -436,14 +674,15 @@ def _fmt(x) -> str:
 
 
 def runs_csv(result: RobustResult) -> str:
-    """One row per controller and sample; floats exact (17 significant digits)."""
-    head = ["controller", "sample", *result.keys, *METRICS, "ok"]
+    """One row per controller and finished sample; floats exact (17 significant digits); ``reason``
+    says why a run fails (``diverged at t = ... s``, or the settled metric over the spec)."""
+    head = ["controller", "sample", *result.keys, *METRICS, "ok", "reason"]
     lines = [",".join(head)]
     for kind in result.kinds:
-        m, ok = result.metrics[kind], result.ok[kind]
-        for i in range(result.samples):
+        m, ok, done = result.metrics[kind], result.ok[kind], result.done(kind)
+        for i in np.flatnonzero(done):
             row = [kind, str(i), *(_fmt(v) for v in result.values[i]), *(_fmt(v) for v in m[i]),
-                   "true" if ok[i] else "false"]
+                   "true" if ok[i] else "false", result.reason(kind, i)]
             lines.append(",".join(row))
     return "\n".join(lines) + "\n"
 
@@ -455,7 +694,12 @@ def _quantiles(x: np.ndarray) -> list[float]:
 
 def summary_markdown(result: RobustResult, figures: Sequence[str]) -> str:
     cfg, r = result.cfg, result.cfg.robust
-    out = [SUMMARY_TITLE, "",
+    out = [SUMMARY_TITLE, ""]
+    if result.partial:
+        done = sum(result.runs_done(k) for k in result.kinds)
+        out += [f"**PARTIAL ({result.partial}): {done} of {result.samples * len(result.kinds)} runs finished.** "
+                "Everything below is over the finished runs only; `runs.csv` lists them.", ""]
+    out += [
            (f"Config `{cfg.source or '(in memory)'}`: {result.samples} samples, seed {result.seed}, "
             f"{result.duration:g} s per run at T = {cfg.controller.sample_time:g} s, reference "
             f"`x1d = {cfg.reference.amplitude:g} sin(2 pi {cfg.reference.frequency:g} t) + "
@@ -472,20 +716,26 @@ def summary_markdown(result: RobustResult, figures: Sequence[str]) -> str:
     else:
         out.append("None: every sample is the nominal plant (with its own noise seed).")
     for kind in result.kinds:
-        m, fails = result.metrics[kind], result.failures(kind)
+        done = result.done(kind)
+        m, fails, n = result.metrics[kind], result.failures(kind), result.runs_done(kind)
         out += ["", f"## {LABELS[kind]}", "",
-                f"Failures: {fails} of {result.samples} ({100.0 * fails / result.samples:.2f} %).", "",
-                "| metric | p50 | p95 | p99 | max |", "|---|---|---|---|---|"]
+                f"Failures: {fails} of {n} ({100.0 * fails / max(n, 1):.2f} %)"
+                + (f", {result.divergences(kind)} of them diverged (the plant state went non-finite)"
+                   if result.divergences(kind) else "") + ".", ""]
+        if not n:
+            out.append("No run finished.")
+            continue
+        out += ["| metric | p50 | p95 | p99 | max |", "|---|---|---|---|---|"]
         for j, name in enumerate(METRICS):
             unit = "bar/s" if name == "command_rate_rms" else "m"
-            out.append(f"| {name} ({unit}) | " + " | ".join(f"{q:.3e}" for q in _quantiles(m[:, j])) + " |")
-        out += ["", f"Worst {min(WORST_LISTED, result.samples)} samples by settled Error_b:", "",
-                "| sample | error_a_settled (m) | error_b_settled (m) | ok | " + " | ".join(result.keys)
+            out.append(f"| {name} ({unit}) | " + " | ".join(f"{q:.3e}" for q in _quantiles(m[done, j])) + " |")
+        out += ["", f"Worst {min(WORST_LISTED, n)} samples by settled Error_b:", "",
+                "| sample | error_a_settled (m) | error_b_settled (m) | ok | reason | " + " | ".join(result.keys)
                 + (" |" if result.keys else "|"),
-                "|---|---|---|---|" + "---|" * len(result.keys)]
+                "|---|---|---|---|---|" + "---|" * len(result.keys)]
         for i in result.worst(kind):
             out.append(f"| {i} | {m[i, SETTLED_B - 1]:.3e} | {m[i, SETTLED_B]:.3e} | "
-                       f"{'yes' if result.ok[kind][i] else 'no'} | "
+                       f"{'yes' if result.ok[kind][i] else 'no'} | {result.reason(kind, i)} | "
                        + " | ".join(f"{v:.6g}" for v in result.values[i]) + (" |" if result.keys else "|"))
     out += ["", "Quantiles are order statistics (numpy `inverted_cdf`); a non-finite run counts as +inf.", "",
             "## Figures", ""]

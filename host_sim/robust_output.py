@@ -42,12 +42,13 @@ def _figures(result: RobustResult) -> dict[str, object]:
     fig, axes = plt.subplots(len(result.kinds), 1, figsize=(8, 2.6 * len(result.kinds) + 0.6),
                              constrained_layout=True, squeeze=False)
     for ax, kind in zip(axes[:, 0], result.kinds):
-        eb = result.metrics[kind][:, SETTLED_B] * mm
+        eb = result.metrics[kind][result.done(kind), SETTLED_B] * mm
         fin = eb[np.isfinite(eb)]
         ax.hist(fin, bins=min(60, max(10, int(math.sqrt(max(1, fin.size))))), color="C0")
         ax.axvline(spec_b, color="C3", ls="--", lw=1.0, label=f"spec {spec_b:g} mm")
-        ax.set_title(f"{LABELS[kind]}: settled Error_b over {result.samples} samples "
-                     f"({result.failures(kind)} fail)")
+        gone = eb.size - fin.size
+        ax.set_title(f"{LABELS[kind]}: settled Error_b over {eb.size} samples "
+                     f"({result.failures(kind)} fail" + (f", {gone} non-finite, not drawn" if gone else "") + ")")
         ax.set_ylabel("samples")
         ax.legend(loc="upper right")
     axes[-1, 0].set_xlabel("Error_b after the first period (mm)")
@@ -61,8 +62,9 @@ def _figures(result: RobustResult) -> dict[str, object]:
         for j, key in enumerate(result.keys):
             ax = axes[j // ncols, j % ncols]
             for c, kind in enumerate(result.kinds):
-                ax.scatter(result.values[:, j], result.metrics[kind][:, SETTLED_B] * mm, s=6, color=f"C{c}",
-                           label=LABELS[kind])
+                eb = result.metrics[kind][:, SETTLED_B]
+                sel = result.done(kind) & np.isfinite(eb)
+                ax.scatter(result.values[sel, j], eb[sel] * mm, s=6, color=f"C{c}", label=LABELS[kind])
             ax.axhline(spec_b, color="C3", ls="--", lw=0.8)
             ax.set_xlabel(key)
             ax.set_ylabel("settled Error_b (mm)")
@@ -73,20 +75,26 @@ def _figures(result: RobustResult) -> dict[str, object]:
         figs["error_b_vs_parameters.png"] = fig
 
     for kind in result.kinds:
-        i = result.worst(kind, 1)[0]
+        worst = result.worst(kind, 1)
+        if not worst:      # a partial study in which no run of this controller finished
+            continue
+        i = worst[0]
         c = result.sample_config(i)
         run = loop_module(result.cfg, kind).run_c(c, result.duration)
         eb = result.metrics[kind][i, SETTLED_B]
+        what = (f"diverged at t = {run.diverged_at:g} s" if run.diverged_at is not None else
+                f"settled Error_b {eb * mm:.3g} mm")
         fig = plots.single(c, run, "")
-        fig.axes[0].set_title(f"{LABELS[kind]}, worst sample {i} (settled Error_b {eb * mm:.3g} mm)\n"
+        fig.axes[0].set_title(f"{LABELS[kind]}, worst sample {i} ({what})\n"
                               + "\n".join(textwrap.wrap(params_text(result, i), 110)), fontsize=8)
         figs[f"worst_{kind}.png"] = fig
     return figs
 
 
-def write_robust(result: RobustResult, out_dir: str | Path, force: bool = False) -> list[str]:
-    """``runs.csv``, ``summary.md`` and the figures into ``out_dir`` (all or nothing); the names written."""
-    figs = _figures(result)
+def write_robust(result: RobustResult, out_dir: str | Path, force: bool = False, figures: bool = True) -> list[str]:
+    """``runs.csv``, ``summary.md`` and (unless not ``figures``) the figures into ``out_dir`` (all or
+    nothing); the names written."""
+    figs = _figures(result) if figures else {}
     with output.staged_dir(out_dir, output.manifest_owner(MANIFEST_KIND), force=force, option="--out",
                            manifest=MANIFEST_KIND, purpose="robust") as stage:
         for name, fig in figs.items():

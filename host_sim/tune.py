@@ -56,7 +56,6 @@ from dataclasses import dataclass, field
 
 import cma
 import numpy as np
-from distributed import as_completed
 
 from codegen.config import (
     SECTIONS,
@@ -70,7 +69,7 @@ from codegen.config import (
 from codegen.constants import OBSERVER_ARGS
 from codegen.design import config_to_toml, eq33_max_L, observer_gains_from_bandwidth
 from codegen.discretize import discretize, observer_numeric, observer_realisation
-from codegen.errors import EsostcError, UsageError, one_line
+from codegen.errors import ClusterError, EsostcError, UsageError, one_line
 
 from .robust import (
     CHUNK_MIN,
@@ -80,8 +79,10 @@ from .robust import (
     _Progress,
     check_client,
     check_cluster_args,
+    completed,
     meets_spec,
     params_text,
+    probe_scheduler,
     run_chunk,
     run_robust,
     sample_values,
@@ -288,7 +289,7 @@ def run_candidate(cfg: Config, start: int, stop: int, seed: int, duration: float
     process): (start, values, metrics, "") or (start, None, None, reason) when its build is refused
     or fails (reason ``ERROR_PREFIX ...``: a generator bug must not end a long search; it is reported)."""
     try:
-        start, values, metrics = run_chunk(cfg, KIND, start, stop, seed, duration, cache_root)
+        start, values, metrics, _ = run_chunk(cfg, KIND, start, stop, seed, duration, cache_root)
     except EsostcError as exc:
         return start, None, None, one_line(str(exc))
     except Exception as exc:  # noqa: BLE001 (reported by summary_lines)
@@ -361,6 +362,7 @@ class TuneResult:
     start_L: float | None = None         # eq. (33): largest L for the starting k1, k2
     best_L: float | None = None
     timing: dict[str, float] = field(default_factory=dict)
+    cluster_error: str = ""              # the cluster lost every worker: the search stopped (interrupted)
 
     @property
     def start(self) -> Evaluation | None:
@@ -402,8 +404,9 @@ def _resolve(cfg: Config, budget, samples, seed, max_command_rate, workers, sche
 class _Batch:
     """One generation on the cluster: each candidate as one or more tasks, results by index."""
 
-    def __init__(self, client, n_workers, evs, base, samples, seed, duration, values, on_done):
+    def __init__(self, client, n_workers, evs, base, samples, seed, duration, values, on_done, where):
         self.client, self.samples, self.seed, self.duration = client, samples, seed, duration
+        self.where = where
         self.values, self.on_done = values, on_done
         self.cache_root = os.environ.get("ESOSTC_CACHE")
         live = max(1, len(evs))
@@ -427,8 +430,8 @@ class _Batch:
                     self.futures.append(fut)
                     self.owner[fut.key] = ev
                     self.pending[ev.index] += 1
-            for fut in as_completed(self.futures):
-                start, got_values, got_metrics, reason = fut.result()
+            for fut, (start, got_values, got_metrics, reason) in completed(self.client, self.futures,
+                                                                            self.where):
                 ev = self.owner[fut.key]
                 fut.release()
                 if ev.done:
@@ -472,6 +475,8 @@ def tune_config(cfg: Config, *, budget: int | None = None, samples: int | None =
     free = parse_free(free)
     duration = check_robust_duration(cfg)
     discretize(cfg, KIND)                      # the starting config itself must be valid
+    if scheduler is not None:                  # a bad address or another service: before any work
+        probe_scheduler(scheduler)
     variables = search_space(cfg, free)
     lam = popsize(len(variables))
     t0 = time.perf_counter()
@@ -496,7 +501,7 @@ def tune_config(cfg: Config, *, budget: int | None = None, samples: int | None =
             bar._draw()
 
     try:
-        with use_client(client, workers, scheduler) as (cl, n_workers):
+        with use_client(client, workers, scheduler, probe=False) as (cl, n_workers):
             result.workers = n_workers
             try:
                 t1 = time.perf_counter()
@@ -528,7 +533,8 @@ def tune_config(cfg: Config, *, budget: int | None = None, samples: int | None =
                         vals, gains = candidate_gains(variables, x)
                         evs.append(Evaluation(index, vals, gains))
                         index += 1
-                    _Batch(cl, n_workers, evs, cfg, samples, seed, duration, values, finished).run()
+                    _Batch(cl, n_workers, evs, cfg, samples, seed, duration, values, finished,
+                           scheduler or "the local cluster").run()
                     if take < len(X):
                         break
                     es.tell(X, [ev.objective for ev in evs])
@@ -538,6 +544,10 @@ def tune_config(cfg: Config, *, budget: int | None = None, samples: int | None =
             except KeyboardInterrupt:
                 result.interrupted = True
                 result.stop = f"INTERRUPTED after {len(result.evaluations)} of {budget} evaluations"
+            except ClusterError as exc:          # every worker lost: the best so far, then one line
+                result.interrupted, result.cluster_error = True, str(exc)
+                result.stop = (f"STOPPED after {len(result.evaluations)} of {budget} evaluations: the cluster "
+                               "lost every worker")
     except KeyboardInterrupt:                   # while the cluster started or closed
         result.interrupted = True
         result.stop = f"INTERRUPTED after {len(result.evaluations)} of {budget} evaluations"

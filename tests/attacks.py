@@ -206,7 +206,28 @@ ATTACKS: tuple[Attack, ...] = (
     Attack("robust-force-over-a-users-runs-csv", ("robust", "--config", "{config}", "--samples", "2", "--out",
                                                   "proj", "--force"), (), 2,
            "proj/runs.csv was not written by esostc", setup="foreign-runs-csv"),
+    # --- issue 20 items 2, 3 and 8 (a diverging plant, a broken --scheduler, the seed's range): one line,
+    # before any work; a diverged run is exit 1 (a result). The services (a port of another service, one
+    # that never answers, a cluster whose worker dies) are started by tests/test_scheduler.py
+    Attack("simulate-diverging-plant", _sim("--quiet"), ((r"^mass = 2\.9 ", "mass = 0.005 "),), 1,
+           "simulate ESO-STC: the plant diverged at t = "),
+    Attack("simulate-diverging-plant-pid", _sim("--quiet", "--controller", "pid"),
+           ((r"^mass = 2\.9 ", "mass = 0.005 "),), 1, "simulate PID: the plant diverged at t = "),
+    Attack("robust-seed-2-70", ("robust", "--config", "{config}", "--samples", "2", "--seed", str(2 ** 70)), (), 2,
+           "--seed: must be an integer in 0..2^64-1"),
+    Attack("tune-seed-2-70", ("tune", "--config", "{config}", "--budget", "1", "--out", "{tmp}/t.toml", "--seed",
+                              str(2 ** 70)), (), 2, "--seed"),
+    Attack("robust-scheduler-udp", ("robust", "--config", "{config}", "--scheduler", "udp://127.0.0.1:8786"), (), 2,
+           "--scheduler: expected an address like tcp://HOST:PORT, got 'udp://127.0.0.1:8786'"),
+    Attack("robust-scheduler-port-0", ("robust", "--config", "{config}", "--scheduler", "tcp://127.0.0.1:0"), (), 2,
+           "--scheduler: expected an address like tcp://HOST:PORT"),
+    Attack("robust-scheduler-unknown-host", ("robust", "--config", "{config}", "--scheduler",
+                                             "tcp://no-such-host.invalid:8786"), (), 2,
+           "--scheduler: tcp://no-such-host.invalid:8786: unknown host"),
+    Attack("tune-scheduler-no-port", ("tune", "--config", "{config}", "--budget", "1", "--out", "{tmp}/t.toml",
+                                      "--scheduler", "tcp://127.0.0.1"), (), 2, "--scheduler: expected an address"),
 )
+
 
 # --- issue 20 items 4 and 8 (the Python API is the CLI's equal): the same bad input through the API.
 # ``call`` is a Python expression (tests/test_api.py evaluates it with ``esostc``, ``cfg`` = the loaded

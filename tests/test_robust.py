@@ -241,10 +241,10 @@ def test_samples_are_within_bounds_and_from_their_own_stream():
 
 def test_a_sample_does_not_depend_on_its_chunk():
     cfg = small_cfg()
-    start, values, whole = run_chunk(cfg, "eso-stc", 0, 6, 7, 1.0)
-    assert start == 0 and whole.shape == (6, 5)
+    start, values, whole, diverged = run_chunk(cfg, "eso-stc", 0, 6, 7, 1.0)
+    assert start == 0 and whole.shape == (6, 5) and np.isnan(diverged).all()    # no run diverged
     for a, b in ((3, 6), (1, 2), (4, 5)):
-        s, v, part = run_chunk(cfg, "eso-stc", a, b, 7, 1.0)
+        s, v, part, _ = run_chunk(cfg, "eso-stc", a, b, 7, 1.0)
         assert s == a
         assert np.array_equal(v, values[a:b]) and np.array_equal(part, whole[a:b])
         assert np.array_equal(v[0], sample_values(cfg, a, 7)[0])
@@ -273,7 +273,7 @@ def test_one_and_two_workers_write_the_same_runs_csv(local_study, tmp_path, caps
 
     lines = one_csv.decode().splitlines()
     cfg = local_study.cfg
-    assert lines[0].split(",") == ["controller", "sample", *cfg.uncertainty.keys, *METRICS, "ok"]
+    assert lines[0].split(",") == ["controller", "sample", *cfg.uncertainty.keys, *METRICS, "ok", "reason"]
     assert len(lines) == 1 + 2 * 8
     rows = [ln.split(",") for ln in lines[1:]]
     assert [r[0] for r in rows] == ["eso-stc"] * 8 + ["pid"] * 8
@@ -282,8 +282,9 @@ def test_one_and_two_workers_write_the_same_runs_csv(local_study, tmp_path, caps
         kind, i = r[0], int(r[1])
         k = len(cfg.uncertainty.keys)
         assert [float(x) for x in r[2:2 + k]] == local_study.values[i].tolist()
-        assert [float(x) for x in r[2 + k:-1]] == local_study.metrics[kind][i].tolist()
-        assert r[-1] == ("true" if local_study.ok[kind][i] else "false")
+        assert [float(x) for x in r[2 + k:-2]] == local_study.metrics[kind][i].tolist()
+        assert r[-2] == ("true" if local_study.ok[kind][i] else "false")
+        assert r[-1] == local_study.reason(kind, i) and (r[-1] == "") == local_study.ok[kind][i]
     summary = (tmp_path / "one" / "summary.md").read_text()
     assert summary.startswith("# esostc robust") and "p95" in summary and "Failures: " in summary
     assert "worst_eso-stc.png" in names and "hist_error_b_settled.png" in names

@@ -5,10 +5,10 @@ import importlib
 
 from codegen import output
 from codegen.config import TUNE_BUDGET_MAX, TUNE_SAMPLES_MAX
-from codegen.errors import MissingPackageError
+from codegen.errors import ClusterError, MissingPackageError
 from esostc import api
 from esostc.args import count, existing_path, new_file
-from host_sim.robust import WORKERS_MAX
+from host_sim.robust import WORKERS_MAX, terminate_as_interrupt
 
 EXIT_OK, EXIT_INFEASIBLE, EXIT_INTERRUPTED = 0, 1, 130
 
@@ -36,8 +36,17 @@ def run(args) -> int:
     cfg = api.load_config(config)
     base_text = config.read_text(encoding="utf-8")
 
-    result = tune.tune_config(cfg, budget=args.budget, samples=args.samples, seed=args.seed, free=free,
-                              workers=args.workers, scheduler=args.scheduler, progress=not args.quiet)
+    with terminate_as_interrupt():   # SIGTERM stops the search as Ctrl-C does: the best so far is written
+        result = tune.tune_config(cfg, budget=args.budget, samples=args.samples, seed=args.seed, free=free,
+                                  workers=args.workers, scheduler=args.scheduler, progress=not args.quiet)
+        status = _write(tune, result, args, out, config, base_text)
+    if result.cluster_error:          # the cluster lost every worker: the best so far is written, one line
+        raise ClusterError(result.cluster_error)
+    return status
+
+
+def _write(tune, result, args, out, config, base_text) -> int:
+    """Print the summary and write the best so far (module docstring of host_sim.tune)."""
     for line in tune.summary_lines(result):
         print(line)
     if result.best is None:
