@@ -138,21 +138,26 @@ def test_the_probe_accepts_a_real_scheduler_and_parses_ipv6():
         probe_scheduler(cluster.scheduler_address, timeout=5.0)      # no error: a Dask handshake
 
 
-class _KillOnFirstResult(SchedulerPlugin):
-    """Kills the worker process the moment the client has taken the first result (and released it)."""
+class _KillOnResults(SchedulerPlugin):
+    """Kills the next worker process each time the client has taken a result (and released it): the
+    first after the first result; the second after a result the study got once the first had died."""
 
-    def __init__(self, worker: subprocess.Popen):
-        self.worker, self.killed = worker, threading.Event()
+    def __init__(self, workers: list[subprocess.Popen]):
+        self.workers, self.killed = list(workers), []
 
     def transition(self, key, start, finish, *args, **kwargs):
-        if start == "memory" and finish in ("released", "forgotten") and not self.killed.is_set():
-            os.kill(self.worker.pid, signal.SIGKILL)
-            self.killed.set()
+        released = str(kwargs.get("stimulus_id", "")).startswith("client-releases-keys")   # not a lost result
+        if start == "memory" and finish in ("released", "forgotten") and released and self.workers:
+            worker = self.workers.pop(0)
+            os.kill(worker.pid, signal.SIGKILL)
+            self.killed.append(worker)
 
 
-def test_a_study_whose_only_worker_dies_stops_and_keeps_what_finished(tmp_path, capsys, monkeypatch, cache_env):
-    """Once stuck at '0/16 runs' for ever: now one line after LOST_WAIT without a worker (1 s here), exit 1,
-    and the runs that finished are written, marked partial."""
+def test_lost_workers_rerun_on_the_others_then_the_study_stops_keeping_what_finished(tmp_path, capsys, monkeypatch,
+                                                                                     cache_env):
+    """Two workers, killed one after the other: the study goes on with the second (Dask reruns the lost
+    tasks there), and once none is left it stops after LOST_WAIT (1 s here) with one line, exit 1, the
+    runs that finished written, marked partial (once stuck at '0/16 runs' for ever)."""
     monkeypatch.setattr(robust, "LOST_WAIT", 1.0)
     cfg = _config(tmp_path).read_text().replace("samples = 4 ", "samples = 512 ")
     cfg_file = write_config(tmp_path, cfg)
@@ -160,24 +165,30 @@ def test_a_study_whose_only_worker_dies_stops_and_keeps_what_finished(tmp_path, 
                PYTHONPATH=os.pathsep.join([str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")])]))
     with LocalCluster(n_workers=0, processes=False, protocol="tcp", host="127.0.0.1", dashboard_address="127.0.0.1:0",
                       silence_logs=logging.CRITICAL) as cluster:
-        worker = subprocess.Popen([sys.executable, "-m", "dask", "worker", cluster.scheduler_address, "--nthreads",
-                                   "1", "--no-nanny", "--no-dashboard", "--host", "127.0.0.1"],
-                                  cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        workers = [subprocess.Popen([sys.executable, "-m", "dask", "worker", cluster.scheduler_address, "--nthreads",
+                                     "1", "--no-nanny", "--no-dashboard", "--host", "127.0.0.1"],
+                                    cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                   for _ in range(2)]
         try:
-            plugin = _KillOnFirstResult(worker)
+            deadline = time.monotonic() + 60
+            while len(cluster.scheduler.workers) < 2:
+                assert time.monotonic() < deadline, "the workers did not register"
+                time.sleep(0.1)
+            plugin = _KillOnResults(workers)
             cluster.scheduler.add_plugin(plugin)
             t0 = time.monotonic()
             rc, out, err = run_cli(capsys, "robust", "--config", str(cfg_file), "--scheduler",
                                    cluster.scheduler_address, "--out", str(tmp_path / "study"), "--quiet")
             elapsed = time.monotonic() - t0
         finally:
-            worker.kill()
-            worker.wait(10)
-    assert plugin.killed.is_set()
+            for worker in workers:
+                worker.kill()
+                worker.wait(10)
+    assert plugin.killed == workers, "the study did not go on after its first worker was lost"
     _one_line(rc, out, err, f"every worker of {cluster.scheduler_address} was lost and none came back within 1 s",
               status=1)
     assert elapsed < 60
     rows = (tmp_path / "study" / "runs.csv").read_text().splitlines()[1:]
-    assert 64 <= len(rows) < 512 and len(rows) % 64 == 0, len(rows)      # whole tasks of 64 runs
+    assert 128 <= len(rows) < 512 and len(rows) % 64 == 0, len(rows)      # whole tasks of 64 runs, two or more
     assert "PARTIAL (--scheduler: every worker" in (tmp_path / "study" / "summary.md").read_text()
     assert f"{len(rows)} of 512 runs finished" in out and "wrote " in out
