@@ -20,6 +20,13 @@ stops only the client, which closes the cluster.  Results
 are put back in sample order, so ``runs.csv`` is byte-identical for any worker count or scheduler
 (on one host: workers on another machine share the result only if their libm rounds alike).
 
+Failures.  A ``scheduler`` must answer with a Dask handshake within ``CONNECT_TIMEOUT``
+(``probe_scheduler``, before any work: distributed's own connect waits for it without a limit).
+A worker lost during the study has its tasks rerun on the others (Dask); with no worker for
+``LOST_WAIT`` the study raises ClusterError, and Ctrl-C raises StudyInterrupted (a
+KeyboardInterrupt): both carry the runs that finished as a partial ``RobustResult``.  A run whose
+plant state goes non-finite is a result (``RobustResult.diverged``: when; it fails the spec).
+
 Metrics per run (m; the settled ones from the end of the first period of the reference):
 ``error_a`` = mean |x1d - x1|, ``error_b`` = max |x1d - x1|, ``error_a_settled``,
 ``error_b_settled``, ``command_rate_rms`` = RMS of (u[k] - u[k-1]) / T in bar/s; ``ok`` when all
@@ -552,8 +559,9 @@ def run_robust(cfg: Config, kinds: str | Sequence[str] = ("eso-stc",), samples: 
     ``samples``/``seed`` override [robust]; ``workers`` (default: the number of cores) sizes a
     local cluster, ``scheduler`` ("tcp://HOST:PORT") uses a running one instead, ``client`` (a
     ``distributed.Client``, not with either) an open one, which is left open; ``chunk`` forces
-    the runs per task.  Raises UsageError for a bad argument, ConfigError for a bad config (exit 2
-    of the command).
+    the runs per task.  Raises UsageError for a bad argument or scheduler, ConfigError for a bad
+    config (exit 2 of the command); ClusterError when the cluster lost every worker and
+    StudyInterrupted on Ctrl-C, each with ``.result`` the runs that finished (``partial`` set).
     """
     kinds, samples, seed = _resolve(cfg, kinds, samples, seed, workers, scheduler)
     check_client(client, workers, scheduler)
