@@ -334,6 +334,9 @@ def probe_scheduler(scheduler: str, timeout: float | None = None) -> None:
             lengths = struct.unpack_from(f"<{frames}Q", body, 8)
             if 8 * (frames + 1) + sum(lengths) != size:
                 raise ValueError
+            # its own handshake back (the same options): the scheduler completes the handshake and
+            # sees a plain close, instead of logging one that never completed
+            sock.sendall(struct.pack("<Q", size) + body)
     except TimeoutError:
         raise UsageError(f"{where}: connected, but no Dask handshake within {timeout:g} s (not a Dask "
                          "scheduler, or it hangs)") from None
