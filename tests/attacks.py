@@ -226,6 +226,11 @@ ATTACKS: tuple[Attack, ...] = (
            "--scheduler: tcp://no-such-host.invalid:8786: unknown host"),
     Attack("tune-scheduler-no-port", ("tune", "--config", "{config}", "--budget", "1", "--out", "{tmp}/t.toml",
                                       "--scheduler", "tcp://127.0.0.1"), (), 2, "--scheduler: expected an address"),
+    Attack("robust-empty-uncertainty-says-so", ("robust", "--config", "{config}", "--samples", "2", "--workers", "1",
+                                                "--quiet"),
+           ((r"^\[uncertainty\]\n(?:#.*\n)*(?:\w+ = \[.*\n)+", "[uncertainty]\n"),), 0,
+           "note: [uncertainty] lists no plant key, so every sample is the nominal plant and, with "
+           "plant.sensor_noise = 0, every run is the same run"),
 )
 
 
