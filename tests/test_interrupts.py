@@ -6,6 +6,7 @@ Each test runs the command as its own process group on a local cluster of 127.0.
 """
 from __future__ import annotations
 
+import argparse
 import os
 import re
 import signal
@@ -14,7 +15,13 @@ import sys
 import time
 import tomllib
 
+import numpy as np
+import pytest
+
 from codegen.config import parse_config
+from esostc.commands import robust as robust_command
+from host_sim import robust_output
+from host_sim.robust import METRICS, RobustResult, sample_values
 
 from helpers import ROOT, paper_text, write_config
 
@@ -90,3 +97,28 @@ def test_sigterm_in_tune_writes_the_best_so_far_and_a_second_interrupt_still_exi
     k = int(head.split("INTERRUPTED after ", 1)[1].split(" ", 1)[0])
     assert 2 <= k < 400 and f"wrote {best}: the best so far (INTERRUPTED after {k} of 400 evaluations)" in out
     parse_config(tomllib.loads(best.read_text()))
+
+
+def test_ctrl_c_while_the_figures_are_drawn_writes_the_runs_without_them(tmp_path, monkeypatch, capsys):
+    """Every run finished, then Ctrl-C in the figures (seconds of matplotlib): runs.csv and summary.md,
+    marked PARTIAL, are written all the same (once: nothing), and the interrupt goes on (exit 130)."""
+    cfg = parse_config(tomllib.loads(paper_text()), source="cfg.toml")
+    n, keys = 3, cfg.uncertainty.keys
+    values = np.array([sample_values(cfg, i)[0] for i in range(n)])
+    metrics = np.full((n, len(METRICS)), 1e-4)
+    result = RobustResult(cfg, ("eso-stc",), keys, 0, 8.0, values, np.arange(n, dtype=np.uint64),
+                          {"eso-stc": metrics}, {"eso-stc": np.ones(n, dtype=bool)}, 1, None)
+
+    def interrupted(result):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(robust_output, "_figures", interrupted)
+    out_dir = tmp_path / "study"
+    args = argparse.Namespace(out=str(out_dir), force=False)
+    with pytest.raises(KeyboardInterrupt):
+        robust_command._report(result, args)
+    assert sorted(p.name for p in out_dir.iterdir() if not p.name.startswith(".")) == ["runs.csv", "summary.md"]
+    assert len((out_dir / "runs.csv").read_text().splitlines()) == 1 + n
+    assert "**PARTIAL (interrupted while the figures were drawn): 3 of 3 runs finished.**" in \
+        (out_dir / "summary.md").read_text()
+    assert "(PARTIAL: interrupted while the figures were drawn)" in capsys.readouterr().out
