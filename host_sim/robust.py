@@ -51,7 +51,7 @@ from dataclasses import dataclass, field
 import dask
 import numpy as np
 from distributed import Client, LocalCluster, wait
-from distributed.client import FutureCancelledError
+from distributed.client import FutureCancelledError, FuturesCancelledError
 from distributed.scheduler import KilledWorker
 
 from codegen.config import (
@@ -421,6 +421,22 @@ def terminate_as_interrupt() -> Iterator[None]:
 
 
 @contextmanager
+def _quiet_client_logs() -> Iterator[None]:
+    """distributed's client logs a lost scheduler as tracebacks on stderr, while it retries; the
+    study reports it in one line (ClusterError), so only its critical messages pass meanwhile."""
+    logs = [logging.getLogger(name) for name in ("distributed", *logging.root.manager.loggerDict)
+            if name == "distributed" or name.startswith("distributed.")]
+    old = [log.level for log in logs]
+    for log in logs:
+        log.setLevel(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        for log, level in zip(logs, old):
+            log.setLevel(level)
+
+
+@contextmanager
 def dask_client(workers: int | None = None, scheduler: str | None = None,
                 probe: bool = True) -> Iterator[tuple[object, int]]:
     """(client, worker count): a local cluster of single-threaded processes, or a running scheduler
@@ -428,20 +444,21 @@ def dask_client(workers: int | None = None, scheduler: str | None = None,
     if scheduler is not None:
         if probe:
             probe_scheduler(scheduler)
-        try:
-            client = Client(scheduler, timeout=f"{CONNECT_TIMEOUT:g}s")
-        except Exception as exc:  # noqa: BLE001 -- whatever the connection raises is one line
-            raise UsageError(f"--scheduler: cannot connect to {scheduler}: {type(exc).__name__}: "
-                             f"{exc}") from None
-        try:
+        with _quiet_client_logs():
             try:
-                client.wait_for_workers(1, timeout=WORKERS_WAIT)
-            except TimeoutError:
-                raise UsageError(f"--scheduler: no worker registered with {scheduler} within "
-                                 f"{WORKERS_WAIT:g} s") from None
-            yield client, len(client.nthreads())
-        finally:
-            client.close()
+                client = Client(scheduler, timeout=f"{CONNECT_TIMEOUT:g}s")
+            except Exception as exc:  # noqa: BLE001 -- whatever the connection raises is one line
+                raise UsageError(f"--scheduler: cannot connect to {scheduler}: {type(exc).__name__}: "
+                                 f"{exc}") from None
+            try:
+                try:
+                    client.wait_for_workers(1, timeout=WORKERS_WAIT)
+                except TimeoutError:
+                    raise UsageError(f"--scheduler: no worker registered with {scheduler} within "
+                                     f"{WORKERS_WAIT:g} s") from None
+                yield client, len(client.nthreads())
+            finally:
+                client.close()
         return
     n = default_workers() if workers is None else workers
     # no dashboard, so no statistical profiler either (it samples every worker thread every 10 ms)
@@ -503,6 +520,9 @@ def completed(client, futures, where: str = "the cluster", lost_wait: float | No
             done, _ = wait(list(pending), timeout=POLL, return_when="FIRST_COMPLETED")
         except TimeoutError:
             done = set()
+        except (FutureCancelledError, FuturesCancelledError):   # the client lost its scheduler
+            raise ClusterError(f"{opt}the connection to {where} was lost (its scheduler stopped?); the study's "
+                               "tasks were cancelled") from None
         got = False
         for fut in done:
             try:
@@ -512,8 +532,9 @@ def completed(client, futures, where: str = "the cluster", lost_wait: float | No
             except KilledWorker as exc:
                 raise ClusterError(f"{opt}a task of the study was running on each of the workers of "
                                    f"{where} that died ({exc})") from None
-            except FutureCancelledError:
-                raise ClusterError(f"{opt}{where} cancelled a task of the study (lost its scheduler?)") from None
+            except (FutureCancelledError, FuturesCancelledError):
+                raise ClusterError(f"{opt}the connection to {where} was lost (its scheduler stopped?); the "
+                                   "study's tasks were cancelled") from None
             pending.discard(fut)
             got = True
             yield fut, value
@@ -522,6 +543,8 @@ def completed(client, futures, where: str = "the cluster", lost_wait: float | No
         elif alone_since is None:
             alone_since = time.monotonic()
         elif time.monotonic() - alone_since >= lost_wait:
+            if getattr(client, "status", "running") != "running":
+                raise ClusterError(f"{opt}the connection to {where} was lost and not restored within {lost_wait:g} s")
             raise ClusterError(f"{opt}every worker of {where} was lost and none came back within {lost_wait:g} s")
 
 
