@@ -45,13 +45,13 @@ import sys
 import threading
 import time
 from collections.abc import Iterator, Sequence
+from concurrent.futures import CancelledError
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import dask
 import numpy as np
 from distributed import Client, LocalCluster, wait
-from distributed.client import FutureCancelledError, FuturesCancelledError
 from distributed.scheduler import KilledWorker
 
 from codegen.config import (
@@ -520,7 +520,7 @@ def completed(client, futures, where: str = "the cluster", lost_wait: float | No
             done, _ = wait(list(pending), timeout=POLL, return_when="FIRST_COMPLETED")
         except TimeoutError:
             done = set()
-        except (FutureCancelledError, FuturesCancelledError):   # the client lost its scheduler
+        except CancelledError:   # the client lost its scheduler (distributed raises subclasses of it)
             raise ClusterError(f"{opt}the connection to {where} was lost (its scheduler stopped?); the study's "
                                "tasks were cancelled") from None
         got = False
@@ -532,7 +532,7 @@ def completed(client, futures, where: str = "the cluster", lost_wait: float | No
             except KilledWorker as exc:
                 raise ClusterError(f"{opt}a task of the study was running on each of the workers of "
                                    f"{where} that died ({exc})") from None
-            except (FutureCancelledError, FuturesCancelledError):
+            except CancelledError:
                 raise ClusterError(f"{opt}the connection to {where} was lost (its scheduler stopped?); the "
                                    "study's tasks were cancelled") from None
             pending.discard(fut)
