@@ -1,6 +1,7 @@
 """The README's examples run as written (kept true by tests)."""
 from __future__ import annotations
 
+import argparse
 import importlib.util
 import os
 import re
@@ -9,6 +10,7 @@ import sys
 
 import pytest
 
+from esostc import cli
 from esostc.cli import COMMANDS
 
 from helpers import ROOT
@@ -38,6 +40,23 @@ def test_readme_names_every_command():
     table = text[text.index("## Commands"):text.index("## Architecture")]
     for name in COMMANDS:
         assert f"`esostc {name} " in table, name
+
+
+def test_readme_command_table_lists_each_command_s_options():
+    """Each row of the Commands table names exactly the options of the command's --help (a row whose
+    synopsis ends in '...' may leave some out, but names none the command lacks)."""
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    table = text[text.index("## Commands"):text.index("## Architecture")]
+    sub = next(a for a in cli.build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    rows = {m.group(1): m.group(2) for m in re.finditer(r"^\| `esostc ([a-z-]+)([^`]*)` \|", table, flags=re.M)}
+    problems = []
+    for name, parser in sub.choices.items():
+        have = {o for a in parser._actions for o in a.option_strings if o.startswith("--") and o != "--help"}
+        synopsis = rows[name]
+        named = set(re.findall(r"--[A-Za-z][A-Za-z0-9-]*", synopsis))
+        if named - have or (not synopsis.rstrip().endswith("...") and have - named):
+            problems.append(f"{name}: README lacks {sorted(have - named)}, names {sorted(named - have)} it lacks")
+    assert not problems, problems
 
 
 def test_readme_points_at_nothing_outside_the_repository():
