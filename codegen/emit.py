@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import re
+from collections.abc import Iterable
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -176,10 +177,13 @@ def _generated_claims(folder: Path) -> set[str]:
 generated_owner = output.Owner(_generated_check, _generated_claims)
 
 
-def check_output_dir(out: Path, force: bool = False, force_flag: str | None = None) -> None:
+def check_output_dir(out: Path, force: bool = False, force_flag: str | None = None,
+                     names: Iterable[str] = ()) -> None:
     """Refuse an output location that is a file or a symlink, or a folder holding anything but
-    esostc's unedited output (unless ``force``), before any work."""
-    output.check_dir(out, generated_owner, force=force, option="--out", force_flag=force_flag)
+    esostc's unedited output (unless ``force``), before any work; ``names`` (the files the folder
+    will hold, ``pipeline.output_names``): with ``force``, one in the place of a file of the user's
+    is refused now, not at the swap after the rendering."""
+    output.check_dir(out, generated_owner, force=force, option="--out", force_flag=force_flag, names=names)
 
 
 def check_parent_writable(out: Path) -> None:

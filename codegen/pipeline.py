@@ -14,7 +14,7 @@ from pathlib import Path
 from .config import Config
 from .ctests import render_tests
 from .discretize import DiscreteLaw, discretize
-from .emit import GeneratedFile, check_output_dir, render_cmake, render_controller, write_output
+from .emit import CMAKE_LISTS, GeneratedFile, check_output_dir, render_cmake, render_controller, write_output
 from .formats import NumberFormat, number_format_for
 from .formats.fixed import FixedPlan
 from .targets import resolve_number_format
@@ -95,6 +95,22 @@ def cmake_lists(rendered: list[Rendered], with_tests: bool = False) -> Generated
     return render_cmake(laws, rendered[0].number_format, {law.prefix for law in laws} if with_tests else set())
 
 
+def controller_prefix(cfg: Config, kind: str) -> str:
+    """The prefix the files of ``kind`` are named after (``<prefix>.h``, ``<prefix>.c``): the same as
+    ``discretize(cfg, kind).prefix``, known without discretising."""
+    return {"eso-stc": cfg.controller, "stc": cfg.stc, "pid": cfg.pid}[kind].prefix
+
+
+def output_names(cfg: Config, kinds: tuple[str, ...] = ("eso-stc",), with_tests: bool = False) -> tuple[str, ...]:
+    """The files ``generate`` writes into its folder, known from the config before any rendering
+    (``check_output_dir`` refuses one in the place of a file of the user's before the work)."""
+    names = []
+    for kind in kinds:
+        prefix = controller_prefix(cfg, kind)
+        names += [f"{prefix}.h", f"{prefix}.c"] + ([f"{prefix}_test.c"] if with_tests else [])
+    return (*names, CMAKE_LISTS)
+
+
 def generate(cfg: Config, out: Path, kinds: tuple[str, ...] = ("eso-stc",), with_tests: bool = False,
              state_ranges: dict[str, StateRanges] | None = None, force: bool = False) -> list[GeneratedFile]:
     """Write the C of each controller kind into ``out``; nothing is written if any check fails.
@@ -105,7 +121,7 @@ def generate(cfg: Config, out: Path, kinds: tuple[str, ...] = ("eso-stc",), with
     ``state_ranges`` maps a kind to its closed-loop ranges (needed for fixed point only);
     ``force`` replaces an ``out`` that holds files other than esostc's own unedited output.
     """
-    check_output_dir(Path(out), force=force, force_flag="--force")
+    check_output_dir(Path(out), force=force, force_flag="--force", names=output_names(cfg, kinds, with_tests))
     files: list[GeneratedFile] = []
     rendered = []
     for kind in kinds:

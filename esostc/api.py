@@ -124,7 +124,8 @@ def generate(cfg: Config, out: str | Path, kinds: str | tuple[str, ...] = ("eso-
     cfg, kinds = check_config(cfg), _kinds(kinds)
     out = _args.output_dir("out", str(_path("out", out)))
     with_tests, force = _flag("with_tests", with_tests), _flag("force", force)
-    check_output_dir(Path(out), force=force, force_flag="--force")     # before the closed-loop ranges
+    check_output_dir(Path(out), force=force, force_flag="--force",     # before the closed-loop ranges
+                     names=pipeline.output_names(cfg, kinds, with_tests))
     return pipeline.generate(cfg, Path(out), kinds, with_tests, state_ranges(cfg, kinds), force=force)
 
 

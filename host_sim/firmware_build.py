@@ -35,9 +35,9 @@ from typing import Callable
 from codegen import GENERATOR, output, resources
 from codegen.boards import BOARDS, IMAGE_NAMES, Board
 from codegen.config import Config, ConfigError
-from codegen.emit import GeneratedFile
+from codegen.emit import CMAKE_LISTS, GeneratedFile
 from codegen.errors import BuildError
-from codegen.firmware import check_firmware, firmware_config, render_sources
+from codegen.firmware import API_HEADER, check_firmware, firmware_config, render_sources
 from codegen.pipeline import needs_state_ranges, number_format
 from codegen.targets import TARGETS as PROFILES
 
@@ -209,6 +209,7 @@ def format_stack(st: dict) -> list[str]:
 # ------------------------------------------------------------------------------------ output
 
 MANIFEST = "firmware.json"
+IMAGE_EXTS = (".elf", ".bin", ".hex", ".map")   # the images build copies into DIR, of IMAGE_NAMES[port]
 
 
 def _firmware_check(folder: Path) -> str | None:
@@ -244,9 +245,21 @@ def _firmware_claims(folder: Path) -> set[str]:
 firmware_owner = output.Owner(_firmware_check, _firmware_claims)
 
 
-def check_firmware_out(out: Path, force: bool = False) -> None:
-    """DIR may be replaced only if it holds exactly the files of a previous run, unedited (or ``force``)."""
-    output.check_dir(out, firmware_owner, force=force, option="--out")
+def firmware_names(cfg: Config, board: Board) -> tuple[str, ...]:
+    """Every file ``build`` writes into DIR, known from the config before any work: the controller's
+    (``<prefix>.h``, ``<prefix>.c``), controller_api.h, CMakeLists.txt, board_config.h, the images,
+    stack_usage.txt and firmware.json (codegen.output adds its manifest)."""
+    prefix = cfg.controller.prefix      # firmware_config changes the target profile, never the prefix
+    base = IMAGE_NAMES[board.port]
+    return (f"{prefix}.h", f"{prefix}.c", API_HEADER, CMAKE_LISTS, "board_config.h",
+            *(f"{base}{ext}" for ext in IMAGE_EXTS), "stack_usage.txt", MANIFEST)
+
+
+def check_firmware_out(out: Path, force: bool = False, names: tuple[str, ...] = ()) -> None:
+    """DIR may be replaced only if it holds exactly the files of a previous run, unedited (or ``force``);
+    ``names`` (``firmware_names``): with ``force``, one in the place of a file of the user's is refused
+    now, not at the swap after the build."""
+    output.check_dir(out, firmware_owner, force=force, option="--out", names=names)
 
 
 @dataclass
@@ -277,7 +290,7 @@ def build(cfg: Config, target_name: str, out: Path, force: bool = False,
         raise ConfigError("--target", f"unknown target {target_name!r}; known: {', '.join(BOARDS)}")
     target = BOARDS[target_name]
     out = Path(out)
-    check_firmware_out(out, force)
+    check_firmware_out(out, force, firmware_names(cfg, target))
     fw_cfg = firmware_config(cfg, target)
     check_firmware(cfg, target)   # a config the board cannot take is refused before any stage line
     stage(f"generating the controller ({fw_cfg.controller.prefix}, {number_format(fw_cfg)}), controller_api.h and "
@@ -302,7 +315,7 @@ def build(cfg: Config, target_name: str, out: Path, force: bool = False,
             for f in files:
                 shutil.copy2(src / f.name, folder / f.name)
             base = IMAGE_NAMES[target.port]
-            for ext in (".elf", ".bin", ".hex", ".map"):
+            for ext in IMAGE_EXTS:
                 shutil.copy2(tmp / "build" / f"{base}{ext}", folder / f"{base}{ext}")
             (folder / "stack_usage.txt").write_text("\n".join(format_stack(stack)) + "\n")
             names = sorted(p.name for p in folder.iterdir())

@@ -56,7 +56,7 @@ from codegen.discretize import DiscreteLaw, observer_numeric
 from codegen.emit import GeneratedFile
 from codegen.errors import EsostcError
 from codegen.formats import fixed, float32
-from codegen.pipeline import number_format
+from codegen.pipeline import controller_prefix, number_format
 from codegen.vectors import BOUND_FACTOR, fixed_vectors, float32_bounds, open_loop_vectors, state_sampling_ranges
 
 from . import firmware_build, misra
@@ -1177,11 +1177,12 @@ def _equation_blocks(cfg: Config, law: DiscreteLaw, steps: list[StepRow]) -> lis
 
 def _figures(cfg: Config, law: DiscreteLaw, poles: list[PoleRow]) -> list[Figure]:
     bode, _, _ = bode_figure(cfg, law)
-    return [Figure("poles.svg", "Pole map",
+    poles_svg, bode_svg = FIGURE_NAMES
+    return [Figure(poles_svg, "Pole map",
                    "Observer poles (eig A; eig Ad of the emitted discrete observer, with exp(s T) of the "
                    "continuous poles for comparison) and the sliding-surface pole -c1 (exp(-c1 T)).",
                    pole_figure(cfg, law, poles)),
-            Figure("bode.svg", "Observer frequency responses",
+            Figure(bode_svg, "Observer frequency responses",
                    "Bode magnitude and phase of the observer from the measured position y to the velocity "
                    "estimate x2_hat, and from the lumped disturbance d* (through the plant x1'' = d* + g0 u, "
                    "u = 0) to the disturbance estimate d_hat; continuous law and the emitted discrete law, up "
@@ -1297,10 +1298,23 @@ def report_files(rep: CodegenReport) -> dict[str, bytes]:
     return out
 
 
-def check_report_dir(out: Path, force: bool = False) -> None:
+FIGURE_NAMES = ("poles.svg", "bode.svg")     # the figures of every report (``_figures``)
+
+
+def report_names(cfg: Config) -> tuple[str, ...]:
+    """Every file of the report folder of ``cfg``, known before any work: index.html, the figures
+    and the downloads of the controller's files (``<prefix>.h``, ``<prefix>.c``)."""
+    prefix = controller_prefix(cfg, REPORT_KIND)
+    return (INDEX, *FIGURE_NAMES, f"{prefix}.h", f"{prefix}.c")
+
+
+def check_report_dir(out: Path, force: bool = False, cfg: Config | None = None) -> None:
     """Refuse a file, a symlink, or a non-empty folder that is not an unedited previous report (its
-    manifest lists every file with its sha256), unless ``force``; checked before any work."""
-    output.check_dir(Path(out), report_owner, force=force, option="--out")
+    manifest lists every file with its sha256), unless ``force``; checked before any work. With
+    ``cfg`` (and ``force``), a file of the user's where the report writes one of ``report_names``
+    is refused now too, not at the swap after the report's stages."""
+    output.check_dir(Path(out), report_owner, force=force, option="--out",
+                     names=report_names(cfg) if cfg is not None else ())
 
 
 def write_report(rep: CodegenReport, out: Path, force: bool = False) -> list[str]:

@@ -338,8 +338,9 @@ class Results:
 
 def check_report_dir(out: Path, force: bool = False) -> None:
     """Refuse an output that is a file or a symlink, or a folder holding anything but a previous
-    report, unedited (its manifest lists every file with its sha256), unless ``force``."""
-    output.check_dir(Path(out), report_owner, force=force, option="--out")
+    report, unedited (its manifest lists every file with its sha256), unless ``force``; with
+    ``force``, a file of the user's where the report writes one of ``NAMES`` (before the runs)."""
+    output.check_dir(Path(out), report_owner, force=force, option="--out", names=NAMES)
 
 
 def default_tuned(cfg: Config) -> Path | None:
@@ -437,9 +438,8 @@ def reproduce(cfg: Config, out: Path, duration: float | None = None, force: bool
         for name, fig in figures.items():
             plots.save(fig, tmp / name)
         for plant in PLANTS:
-            suffix = "" if plant is IDEAL else f"_{plant.name}"
             for kind in CONTROLLERS:
-                write_csv(tmp / f"run_{kind}{suffix}.csv", _loaded(plant.apply(cfg), res.load),
+                write_csv(tmp / _run_csv(plant, kind), _loaded(plant.apply(cfg), res.load),
                           res.runs[plant.name][res.load][kind])
         write_sweep_csv(tmp / "lag_sweep.csv", res)
         write_regulators_csv(tmp / "regulator_class.csv", res)
@@ -468,6 +468,17 @@ FIGURES = {
     "valve_command.png": "Valve command of each controller (ideal valve)",
     "lag_sweep.png": "Settled Error_b of each controller against the valve lag",
 }
+
+
+def _run_csv(plant: Valve, kind: str) -> str:
+    """The name of the time series of ``kind`` on ``plant`` at the configured load."""
+    return f"run_{kind}{'' if plant is IDEAL else f'_{plant.name}'}.csv"
+
+
+# every file ``reproduce`` writes (codegen.output adds its manifest): with --force, one of them in the
+# place of a file of the user's is refused before the runs, not after them
+NAMES = (*FIGURES, *(_run_csv(plant, kind) for plant in PLANTS for kind in CONTROLLERS), "lag_sweep.csv",
+         "regulator_class.csv", "report.md")
 
 
 def _figures(res: Results) -> dict:

@@ -206,6 +206,14 @@ ATTACKS: tuple[Attack, ...] = (
     Attack("robust-force-over-a-users-runs-csv", ("robust", "--config", "{config}", "--samples", "2", "--out",
                                                   "proj", "--force"), (), 2,
            "proj/runs.csv was not written by esostc", setup="foreign-runs-csv"),
+    Attack("report-force-over-a-users-index-html", ("report", "--config", "{config}", "--out", "proj", "--force"),
+           (), 2, "proj/index.html was not written by esostc", setup="foreign-index-html"),
+    Attack("reproduce-force-over-a-users-report-md", ("reproduce", "--config", "{config}", "--out", "proj",
+                                                      "--force"), (), 2,
+           "proj/report.md was not written by esostc", setup="foreign-report-md"),
+    Attack("firmware-force-over-a-users-elf", ("firmware", "--config", "{config}", "--target", "cortex-m4f",
+                                               "--out", "proj", "--force"), (), 2,
+           "proj/esostc_fw.elf was not written by esostc", setup="foreign-esostc-fw-elf"),
     # --- issue 20 items 2, 3 and 8 (a diverging plant, a broken --scheduler, the seed's range): one line,
     # before any work; a diverged run is exit 1 (a result). The services (a port of another service, one
     # that never answers, a cluster whose worker dies) are started by tests/test_scheduler.py

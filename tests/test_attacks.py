@@ -7,6 +7,7 @@ import sys
 import tomllib
 import warnings
 from pathlib import Path
+from typing import Callable
 
 import pytest
 
@@ -54,8 +55,18 @@ def _foreign_runs_csv(monkeypatch) -> None:
     Path("proj/runs.csv").write_text("sample,mine\n")
 
 
+def _foreign(name: str) -> Callable:
+    """{tmp}/cwd/proj: the user's own ``name``, where a report, reproduce or firmware writes its own."""
+    def setup(monkeypatch) -> None:
+        os.mkdir("proj")
+        Path("proj", name).write_text("mine\n")
+    return setup
+
+
 SETUPS = {"": lambda monkeypatch: None, "no-matplotlib": _hide_matplotlib, "fifo": _fifo,
-          "foreign-esostc-c": _foreign_esostc_c, "foreign-runs-csv": _foreign_runs_csv}
+          "foreign-esostc-c": _foreign_esostc_c, "foreign-runs-csv": _foreign_runs_csv,
+          "foreign-index-html": _foreign("index.html"), "foreign-report-md": _foreign("report.md"),
+          "foreign-esostc-fw-elf": _foreign("esostc_fw.elf")}
 
 
 @pytest.mark.parametrize("attack", ATTACKS, ids=[a.name for a in ATTACKS])

@@ -15,6 +15,7 @@ import pytest
 from codegen import boards
 from codegen.config import load_config
 from esostc.cli import main
+from host_sim.firmware_build import firmware_names
 from host_sim.firmware_sim import (
     FLAGS,
     FirmwareSim,
@@ -58,6 +59,9 @@ def test_firmware_builds_and_prints_figures(fw_out):
     for name in ("esostc.h", "esostc.c", "board_config.h", "esostc_fw.elf", "esostc_fw.bin", "esostc_fw.hex",
                  "esostc_fw.map", "stack_usage.txt", "firmware.json"):
         assert (out / name).is_file(), name
+    # what ``check_firmware_out`` is given to refuse a user's file of an output name before the build
+    assert {p.name for p in out.iterdir()} == {*firmware_names(load_config(PAPER), boards.BOARDS["cortex-m4f"]),
+                                               ".esostc-manifest.json"}
     man = json.loads((out / "firmware.json").read_text())
     assert man["size"]["flash"] < 64 * 1024 and man["stack"]["total"] < man["size"]["stack_reserve"]
 

@@ -14,6 +14,7 @@ a new attack is one more row.
 from __future__ import annotations
 
 import hashlib
+import importlib
 import json
 import os
 import shutil
@@ -26,7 +27,10 @@ from typing import Callable, NamedTuple
 import pytest
 
 from codegen import emit, output
+from codegen.boards import BOARDS
+from codegen.config import KINDS, load_config
 from codegen.errors import OutputError
+from codegen.pipeline import generate, output_names
 from esostc.cli import main
 from host_sim import firmware_build, reproduce
 
@@ -823,3 +827,57 @@ def test_check_dir_refuses_a_collision_before_the_work(tmp_path):
     with pytest.raises(OutputError, match="summary.md was not written by esostc"):
         output.check_dir(out, owner, force=True, names=("runs.csv", "summary.md"))
     assert (out / "summary.md").read_text() == "my summary\n" and _beside(tmp_path, {"study"}) == []
+
+
+# --- with --force, a file of the user's where the command writes one of its own is refused in one line
+# (exit 2) before the work, naming the file: every folder writer passes the names its output will hold.
+# The work itself is replaced by a failure, so a refusal found only at the swap would fail the test.
+def _no_work(*args, **kwargs):
+    raise AssertionError("the work ran before the output was checked")
+
+
+FORCE_COLLISIONS = (
+    ("generate", "esostc.c", ("codegen.pipeline", "render_full"), ()),
+    ("generate", "esostc_pid_test.c", ("codegen.pipeline", "render_full"), ("--controller", "all", "--tests")),
+    ("generate", "CMakeLists.txt", ("codegen.pipeline", "render_full"), ()),
+    ("report", "index.html", ("host_sim.report", "gather"), ("--no-misra", "--no-firmware")),
+    ("report", "esostc.h", ("host_sim.report", "gather"), ("--no-misra", "--no-firmware")),
+    ("reproduce", "report.md", ("host_sim.reproduce", "run_all"), ()),
+    ("reproduce", "run_pid_regulator.csv", ("host_sim.reproduce", "run_all"), ()),
+    ("firmware", "esostc_fw.elf", ("host_sim.firmware_build", "firmware_sources"), ("--target", "cortex-m4f")),
+    ("firmware", "board_config.h", ("host_sim.firmware_build", "firmware_sources"), ("--target", "cortex-m4f")),
+)
+
+
+@pytest.mark.parametrize("command, name, work, extra", FORCE_COLLISIONS,
+                         ids=[f"{c[0]}-{c[1]}" for c in FORCE_COLLISIONS])
+def test_force_refuses_a_users_file_of_an_output_name_before_the_work(command, name, work, extra, tmp_path,
+                                                                     capsys, monkeypatch):
+    monkeypatch.setattr(importlib.import_module(work[0]), work[1], _no_work)
+    proj = tmp_path / "proj"
+    proj.mkdir()
+    (proj / name).write_text("mine\n")
+    before = tree_digest(tmp_path)
+    rc, out, err = run_cli(capsys, command, "--config", PAPER, "--out", proj, "--force", *extra)
+    assert rc == 2 and out == "" and len(err.splitlines()) == 1, (rc, out, err)
+    assert f"{proj / name} was not written by esostc" in err, err
+    assert tree_digest(tmp_path) == before and sorted(os.listdir(tmp_path)) == ["proj"]
+
+
+def test_output_names_are_the_files_generate_writes(tmp_path):
+    """``pipeline.output_names`` (what check_dir is given) is exactly what ``generate`` writes."""
+    cfg = load_config(PAPER)
+    for kinds, tests in ((("eso-stc",), False), (KINDS, True)):
+        out = tmp_path / f"out{len(kinds)}"
+        files = generate(cfg, out, kinds, with_tests=tests)
+        assert [f.name for f in files] == list(output_names(cfg, kinds, tests))
+
+
+def test_firmware_names_cover_the_rendered_sources():
+    """``firmware_build.firmware_names`` holds every source ``build`` renders into DIR (the images,
+    stack_usage.txt and firmware.json besides: tests/test_firmware.py checks the built folder)."""
+    cfg = load_config(PAPER)
+    for board in BOARDS.values():
+        names = firmware_build.firmware_names(cfg, board)
+        assert {f.name for f in firmware_build.firmware_sources(cfg, board)} <= set(names)
+        assert len(names) == len(set(names)) and all(n in names for n in ("stack_usage.txt", "firmware.json"))

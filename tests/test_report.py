@@ -198,6 +198,8 @@ def test_report_float32_in_the_browser(float_report, tmp_path):
     assert any("verify" in ln for ln in stages) and not any("misra" in ln or "firmware" in ln for ln in stages)
     assert {p.name for p in out.iterdir()} == {"index.html", "poles.svg", "bode.svg", "esostc.c", "esostc.h",
                                                ".esostc-manifest.json"}
+    # what ``check_report_dir`` is given to refuse a user's file of an output name before the work
+    assert {p.name for p in out.iterdir()} == {*report.report_names(api.load_config(PAPER)), ".esostc-manifest.json"}
     ARTIFACTS.mkdir(exist_ok=True)
     (ARTIFACTS / ".gitignore").write_text("*\n")
     shot = ARTIFACTS / "report.png"

@@ -115,6 +115,12 @@ def _claims_table(report: str) -> list[list[str]]:
 
 # ------------------------------------------------------------------------------ the report
 
+def test_the_folder_holds_exactly_the_names_checked_before_the_runs(run):
+    """``rp.NAMES`` (what ``check_report_dir`` is given to refuse a user's file of an output name
+    before the runs) is the folder ``reproduce`` writes, besides its manifest."""
+    assert sorted(p.name for p in run["dir"].iterdir()) == sorted({*rp.NAMES, ".esostc-manifest.json"})
+
+
 def test_report_lists_the_four_claims_with_verdicts_of_its_own_tables(run):
     report = run["report"]
     rows = _claims_table(report)

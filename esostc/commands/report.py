@@ -24,7 +24,7 @@ def run(args) -> int:
     out = check.output_dir("--out", args.out)     # a folder in a place that takes one, before any work
     report = _report_module()
     cfg = api.load_config(args.config, target=args.target)
-    report.check_report_dir(out, force=args.force)
+    report.check_report_dir(out, force=args.force, cfg=cfg)
 
     def progress(message: str) -> None:
         if not args.quiet:
