@@ -98,7 +98,8 @@ def cmake_lists(rendered: list[Rendered], with_tests: bool = False) -> Generated
 def controller_prefix(cfg: Config, kind: str) -> str:
     """The prefix the files of ``kind`` are named after (``<prefix>.h``, ``<prefix>.c``): the same as
     ``discretize(cfg, kind).prefix``, known without discretising."""
-    return {"eso-stc": cfg.controller, "stc": cfg.stc, "pid": cfg.pid}[kind].prefix
+    prefixes: dict[str, str] = {"eso-stc": cfg.controller.prefix, "stc": cfg.stc.prefix, "pid": cfg.pid.prefix}
+    return prefixes[kind]
 
 
 def output_names(cfg: Config, kinds: tuple[str, ...] = ("eso-stc",), with_tests: bool = False) -> tuple[str, ...]:
