@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from codegen.errors import ConfigError
+from codegen.output import sha256_file
 
 DEFAULT_MAX_MB = 256               # MiB: a default `esostc tune` adds about 18 MB
 MAX_ENV = "ESOSTC_CACHE_MAX_MB"
@@ -69,14 +70,6 @@ def build_prefix(kind: str) -> str:
 
 
 # --------------------------------------------------------------------------- checksums
-
-def sha256_file(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
 
 def record(module: Path) -> None:
     """Write the checksum of the installed ``module`` beside it (atomically)."""
