@@ -59,9 +59,12 @@ def test_readme_command_table_lists_each_command_s_options():
     assert not problems, problems
 
 
-def test_readme_points_at_nothing_outside_the_repository():
-    text = (ROOT / "README.md").read_text(encoding="utf-8")
-    assert "../" not in text and "shared/" not in text
+def test_readme_and_examples_point_at_nothing_outside_the_repository():
+    """The README and the example configs (shipped in the wheel, written by init-config) speak to users,
+    who have only the repository."""
+    for path in [ROOT / "README.md", *sorted((ROOT / "examples").glob("*.toml"))]:
+        text = path.read_text(encoding="utf-8")
+        assert "../" not in text and "shared/" not in text, path.name
 
 
 def _readme_outputs():
