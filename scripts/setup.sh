@@ -20,9 +20,17 @@ if [ ${#missing[@]} -gt 0 ]; then
 fi
 
 PY=${PYTHON:-python3}
+# PYTHON=DIR/bin/python for a DIR that does not exist yet: a fresh virtual environment there
+if [ -n "${PYTHON:-}" ] && [ ! -e "$PY" ] && [ "$(basename "$(dirname "$PY")")" = bin ]; then
+    echo "setup: creating the virtual environment $(dirname "$(dirname "$PY")")"
+    python3 -m venv "$(dirname "$(dirname "$PY")")"
+fi
+# the interpreter's own bin folder (a venv's, or pyenv's) holds esostc and cppcheck
+bin_dir=$("$PY" -c "import os, sys; print(os.path.dirname(sys.executable))")
+export PATH="$bin_dir:$PATH"
 stamp_dir=build
 stamp="$stamp_dir/.setup-stamp"
-want=$(cat pyproject.toml scripts/setup.sh constraints/tools.txt | sha256sum | cut -d' ' -f1)
+want=$( (cat pyproject.toml scripts/setup.sh constraints/tools.txt; echo "$bin_dir") | sha256sum | cut -d' ' -f1)
 if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ] || ! "$PY" -c "import codegen, host_sim, esostc, numpy, scipy, sympy, jinja2, cffi, pytest, matplotlib, unicorn, dask, distributed, tomlkit, elftools, hypothesis, cma" 2>/dev/null \
    || ! (here=$(pwd) && cd / && "$PY" -c "import codegen, pathlib, sys; sys.exit(pathlib.Path(codegen.__file__).resolve().parents[1] != pathlib.Path(sys.argv[1]).resolve())" "$here") 2>/dev/null \
    || ! command -v esostc >/dev/null || ! command -v cppcheck >/dev/null; then

@@ -4,4 +4,9 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
-exec python3 -m pytest "$@"
+PY=${PYTHON:-python3}
+# the interpreter set-up installed into (PYTHON=DIR/bin/python: a virtual environment), its
+# scripts (esostc, cppcheck) first on PATH
+PATH="$("$PY" -c "import os, sys; print(os.path.dirname(sys.executable))"):$PATH"
+export PATH
+exec "$PY" -m pytest "$@"
