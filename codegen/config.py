@@ -1012,14 +1012,20 @@ def _read_config_file(p: Path) -> bytes:
     return raw
 
 
+def read_config_text(path: str | Path) -> str:
+    """The text of config file ``path``, read as ``load_config`` reads it (a regular file of at most
+    ``CONFIG_MAX_BYTES``, UTF-8)."""
+    p = Path(path)
+    try:
+        return _read_config_file(p).decode("utf-8")
+    except UnicodeDecodeError:
+        raise ConfigError("--config", f"{p}: not UTF-8 text") from None
+
+
 def load_config(path: str | Path) -> Config:
     """Read, parse and validate a TOML config file."""
     p = Path(path)
-    raw = _read_config_file(p)
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError:
-        raise ConfigError("--config", f"{p}: not UTF-8 text") from None
+    text = read_config_text(p)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

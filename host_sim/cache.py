@@ -128,16 +128,20 @@ def _tree_size(path: Path) -> int:
     return total
 
 
+def _names(folder: Path) -> list[str]:
+    """The sorted names in ``folder``; none when it is missing or unreadable."""
+    try:
+        return sorted(os.listdir(folder))
+    except OSError:
+        return []
+
+
 def entries(root: Path | None = None) -> list[Entry]:
     """Every cache entry: a module with its checksum, a PIL image folder."""
     root = cache_root() if root is None else root
     found = []
     cffi = root / "cffi"
-    try:
-        names = sorted(os.listdir(cffi))
-    except OSError:
-        names = []
-    for name in names:
+    for name in _names(cffi):
         if not _MODULE_RE.match(name) or name.endswith(CHECKSUM):
             continue
         p, side = cffi / name, cffi / (name + CHECKSUM)
@@ -153,11 +157,7 @@ def entries(root: Path | None = None) -> list[Entry]:
             pass
         found.append(Entry((p, side), size, used))
     pil = root / "pil"
-    try:
-        names = sorted(os.listdir(pil))
-    except OSError:
-        names = []
-    for name in names:
+    for name in _names(pil):
         p = pil / name
         if _PIL_RE.match(name) and p.is_dir() and not p.is_symlink():
             found.append(Entry((p,), _tree_size(p), p.stat().st_mtime))
@@ -211,13 +211,9 @@ def _alive(pid: int) -> bool:
 def prune_builds(folder: Path) -> list[Path]:
     """Remove the build folders in ``folder`` left by killed builds: of a process of this host that
     no longer runs, or older than a day. Returns those removed."""
-    removed = []
-    try:
-        names = sorted(os.listdir(folder))
-    except OSError:
-        return removed
+    removed: list[Path] = []
     now = time.time()
-    for name in names:
+    for name in _names(folder):
         m = _BUILD_RE.match(name)
         if not m:
             continue

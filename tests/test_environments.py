@@ -17,6 +17,7 @@ import subprocess
 import tomllib
 
 import pytest
+from packaging.version import Version
 
 from helpers import LOWEST, ROOT, TOOLS, normalise_name, pinned
 
@@ -33,12 +34,6 @@ def _lower_bounds() -> dict[str, str]:
     return out
 
 
-def _same_version(a: str, b: str) -> bool:
-    pa, pb = [int(x) for x in a.split(".")], [int(x) for x in b.split(".")]
-    n = max(len(pa), len(pb))
-    return pa + [0] * (n - len(pa)) == pb + [0] * (n - len(pb))
-
-
 def test_the_test_tools_run_at_their_pinned_versions():
     pins = pinned(TOOLS)
     assert {"pytest", "ruff", "mypy", "hypothesis", "cppcheck"} <= pins.keys()
@@ -52,7 +47,7 @@ def test_lowest_constraints_are_the_lower_bounds_of_pyproject():
     lower, lowest = _lower_bounds(), pinned(LOWEST)
     assert lower.keys() == lowest.keys(), (sorted(lower.keys() ^ lowest.keys()),
                                            "constraints/lowest.txt and pyproject's dependencies differ")
-    off = {n: (lower[n], lowest[n]) for n in lower if not _same_version(lower[n], lowest[n])}
+    off = {n: (lower[n], lowest[n]) for n in lower if Version(lower[n]) != Version(lowest[n])}
     assert not off, f"lower bounds in pyproject vs constraints/lowest.txt: {off}"
 
 

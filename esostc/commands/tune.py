@@ -4,7 +4,7 @@ from __future__ import annotations
 import importlib
 
 from codegen import output
-from codegen.config import TUNE_BUDGET_MAX, TUNE_SAMPLES_MAX
+from codegen.config import TUNE_BUDGET_MAX, TUNE_SAMPLES_MAX, read_config_text
 from codegen.errors import ClusterError, MissingPackageError
 from esostc import api
 from esostc.args import count, existing_path, new_file
@@ -34,7 +34,7 @@ def run(args) -> int:
     out = new_file("--out", args.out)      # a file in a folder that takes one, before any work
     output.check_file(out, force=args.force, option="--out", protect=(config,))
     cfg = api.load_config(config)
-    base_text = config.read_text(encoding="utf-8")
+    base_text = read_config_text(config)    # the text TUNED.toml keeps, read with load_config's checks
 
     with terminate_as_interrupt():   # SIGTERM stops the search as Ctrl-C does: the best so far is written
         result = tune.tune_config(cfg, budget=args.budget, samples=args.samples, seed=args.seed, free=free,
