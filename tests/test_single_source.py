@@ -16,10 +16,12 @@ import pytest
 
 from codegen import boards, firmware
 from codegen.config import load_config
+from codegen.errors import BuildError
 from codegen.targets import STRICT_FLAGS, TARGETS
-from host_sim import build
+from host_sim.build import host_module as build
+from host_sim.build.cross import compile_for_target
 
-from helpers import PAPER, ROOT, STRICT
+from helpers import PAPER, ROOT, STRICT, compile_c
 
 FW = ROOT / "firmware"
 
@@ -32,11 +34,41 @@ def _cmake_list(text: str, var: str) -> list[str]:
     return [flag for word in shlex.split(body) for flag in word.split()]
 
 
-def test_python_copies_are_the_one_definition():
-    assert STRICT == list(STRICT_FLAGS)
-    assert not hasattr(build, "STRICT_CFLAGS")
-    for t in TARGETS.values():
-        assert t.cflags[:len(STRICT_FLAGS)] == STRICT_FLAGS
+# One C fragment per strict flag: accepted by a plain ``gcc -c``, refused with the given diagnostic
+# once that flag (with -Werror) is in force. Written from GCC's documentation of each flag, not
+# from STRICT_FLAGS, so a build that drops a flag lets its fragment through.
+FORBIDDEN_BY_FLAG = {
+    "-std=c99": ('#if __STDC_VERSION__ == 199901L\n#error "compiled as C99"\n#endif\nint f(void);\n',
+                 '#error "compiled as C99"'),
+    "-Wall": ("int f(void) { int unused = 0; return 0; }\n", "[-Werror=unused-variable]"),
+    "-Wextra": ("int f(int unused) { return 0; }\n", "[-Werror=unused-parameter]"),
+    "-Wpedantic": ("struct s { int n; int a[0]; };\nint f(struct s *p) { return p->n; }\n", "[-Werror=pedantic]"),
+    "-Wconversion": ("float f(double x) { return x; }\n", "[-Werror=float-conversion]"),
+    "-Wsign-conversion": ("unsigned f(int x) { return x; }\n", "[-Werror=sign-conversion]"),
+    "-Wdouble-promotion": ("double f(float x) { return x * 2.0; }\n", "[-Werror=double-promotion]"),
+    "-Wshadow": ("int f(int x) { { int x = 1; return x; } }\n", "[-Werror=shadow]"),
+}
+
+
+@pytest.mark.parametrize("flag", sorted(FORBIDDEN_BY_FLAG))
+def test_python_copies_are_the_one_definition(flag, tmp_path, cache_env):
+    """Every Python place that compiles C applies each strict flag: the host build
+    (host_sim.build.host_module), every target profile's cross build and the tests' own STRICT
+    refuse the fragment that flag forbids, with that flag's diagnostic."""
+    fragment, diagnostic = FORBIDDEN_BY_FLAG[flag]
+    src = tmp_path / "fragment.c"
+    src.write_text(fragment, encoding="utf-8")
+    plain = compile_c("gcc", [], src, tmp_path / "plain.o")
+    assert plain.returncode == 0, plain.stderr          # the fragment is refused for the flag alone
+    with pytest.raises(BuildError) as host:
+        build.build_module("fragment", "int f(void);", [src], [tmp_path], "")
+    assert diagnostic in str(host.value)
+    for target in TARGETS:
+        with pytest.raises(BuildError) as cross:
+            compile_for_target(src, target, tmp_path / f"{target}.o")
+        assert diagnostic in str(cross.value), target
+    helper = compile_c("gcc", STRICT, src, tmp_path / "helper.o")
+    assert helper.returncode != 0 and diagnostic in helper.stderr
 
 
 @pytest.mark.parametrize("path,var", [
