@@ -1,24 +1,37 @@
 """The number-format interface (codegen.formats): one object per format, asked instead of names."""
 from __future__ import annotations
 
+import dataclasses
 import re
 
 import numpy as np
 import pytest
 
 from codegen.config import KINDS, load_config
+from codegen.errors import UsageError
 from codegen.formats import FIXED, FLOAT32, FORMATS, NumberFormat, number_format_for
-from codegen.pipeline import with_target
-from host_sim.simulate import rendered_for
+from codegen.pipeline import render_full, with_target
+from host_sim.loop.simulate import rendered_for
 
 from helpers import PAPER
 
+# What each config name means, known without the registry: the C type of the controller's state
+# in the generated header (float32 keeps float states; fixed point keeps Q-format int32 states).
+STATE_C_TYPE = {"float32": "float", "fixed": "int32_t"}
 
-def test_registry_holds_each_format_once_by_its_config_name():
-    assert FORMATS == {"float32": FLOAT32, "fixed": FIXED}
-    for name, fmt in FORMATS.items():
-        assert isinstance(fmt, NumberFormat) and fmt.name == name
-        assert fmt.templates.header.endswith(".h.j2") and fmt.templates.source.endswith(".c.j2")
+
+@pytest.mark.parametrize("name", sorted(STATE_C_TYPE))
+def test_registry_holds_each_format_once_by_its_config_name(name):
+    paper = load_config(PAPER)
+    cfg = dataclasses.replace(paper, controller=dataclasses.replace(paper.controller, number_format=name))
+    fmt = number_format_for(cfg)
+    assert isinstance(fmt, NumberFormat)
+    assert set(FORMATS) == set(STATE_C_TYPE) and [n for n, f in FORMATS.items() if f is fmt] == [name]
+    header = next(f.text for f in rendered_for(cfg).files if f.name.endswith(".h"))
+    struct = re.search(r"typedef struct\s*\{(.*?)\}\s*\w+_state_t;", header, re.S)
+    assert struct, "no state struct in the header"
+    member_types = {line.split()[0] for line in struct.group(1).splitlines() if re.match(r"\s*\w", line)}
+    assert member_types == {STATE_C_TYPE[name]}
 
 
 @pytest.mark.parametrize("target, expected", [(None, FLOAT32), ("cortex-m4f", FLOAT32), ("cortex-m0plus", FIXED),
@@ -26,7 +39,13 @@ def test_registry_holds_each_format_once_by_its_config_name():
 def test_number_format_for_resolves_auto_against_the_target(target, expected):
     cfg = with_target(load_config(PAPER), target)
     assert number_format_for(cfg) is expected
-    assert expected.needs_state_ranges == (expected is FIXED)
+    # the flag says what the lowering does: fixed point refuses to render without the closed-loop ranges
+    try:
+        render_full(cfg)
+        refused = False
+    except UsageError:
+        refused = True
+    assert refused == (expected is FIXED) == expected.needs_state_ranges
 
 
 @pytest.fixture(scope="module")
