@@ -12,6 +12,7 @@ import itertools
 import math
 import shutil
 import subprocess
+from fractions import Fraction
 
 import cffi
 import numpy as np
@@ -20,7 +21,7 @@ from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 
 from codegen.config import Config, ConfigError, PlantConfig, load_config, parse_config
-from host_sim.plant import (
+from host_sim.loop.plant import (
     C_HEADER,
     C_SOURCE,
     CSRC_DIR,
@@ -492,9 +493,19 @@ def _square_commands(n: int) -> list[float]:
 
 def test_history_length_is_one_constant():
     text = C_HEADER.read_text(encoding="utf-8")
-    assert f"double u_hist[{DELAY_HISTORY}];" in c_cdef()
-    assert f"#define PMA_PLANT_HISTORY {DELAY_HISTORY}u" in text
-    assert DELAY_HISTORY == PlantConfig.DELAY_HISTORY == 4096
+    assert "double u_hist[4096];" in c_cdef()
+    assert "#define PMA_PLANT_HISTORY 4096u" in text
+    assert DELAY_HISTORY == 4096
+    # the config accepts exactly the delays that history holds (4096 - 2 whole periods; one more is
+    # refused by the config and by the plant alike); 0.2 ms periods keep them inside the 1 s maximum
+    dt = 0.0002
+    longest = _parse(controller={"sample_time": dt}, plant={"delay": 4094 * dt}).plant
+    assert delay_split(longest.delay, dt) == (4094, 0.0)
+    with pytest.raises(ConfigError) as exc:
+        _parse(controller={"sample_time": dt}, plant={"delay": 4095 * dt})
+    assert exc.value.field == "plant.delay"
+    with pytest.raises(ValueError, match="delay"):
+        delay_split(4095 * dt, dt)
 
 
 def test_delay_split():
@@ -844,9 +855,18 @@ def test_config_accepts():
     cfg = _parse(plant={"delay": 0.00037, "valve_rate": 120.0})
     assert cfg.plant.delay == 0.00037 and cfg.plant.valve_rate == 120.0
     assert _parse(plant={"delay": 1.0}).plant.delay == 1.0  # the maximum
-    # a span whose decimal sum rounds just below ranges.y's top (-0.1 + 0.3 = 0.19999999999999998)
-    assert -0.1 + 0.3 < 0.2
-    assert _parse(plant={"sensor_min": -0.1, "sensor_range": 0.3}).plant.sensor_min == -0.1
+    # the sensor span must cover ranges.y = [-0.05, 0.2] m: from sensor_min = -0.1 the shortest
+    # range is 0.3 m, computed here in exact decimals (in binary floating point -0.1 + 0.3 falls short
+    # of 0.2 by 3e-17 m, which the config forgives); a nanometre less is refused
+    y_lo, y_hi, sensor_min = Fraction("-0.05"), Fraction("0.2"), Fraction("-0.1")
+    shortest = float(y_hi - sensor_min)
+    assert _parse(plant={"sensor_min": float(sensor_min), "sensor_range": shortest}).plant.sensor_range == shortest
+    with pytest.raises(ConfigError, match="plant.sensor_range"):
+        _parse(plant={"sensor_min": float(sensor_min), "sensor_range": shortest - 1e-9})
+    # and sensor_min at most ranges.y's bottom
+    assert _parse(plant={"sensor_min": float(y_lo), "sensor_range": 0.25}).plant.sensor_min == float(y_lo)
+    with pytest.raises(ConfigError, match="plant.sensor_min"):
+        _parse(plant={"sensor_min": float(y_lo) + 1e-9, "sensor_range": 0.25})
     # command limits equal to, or inside, the valve's range
     assert _parse(controller={"u_min": 0.5, "u_max": 5.5}).controller.u_max == 5.5
     assert _parse(plant={"p_min": -1.0, "p_max": 8.0}).plant.p_max == 8.0
