@@ -11,7 +11,7 @@ import time
 from pathlib import Path
 
 from codegen.config import load_config
-from host_sim.simulate import LoopModule, run_reference
+from host_sim.loop.simulate import LoopModule, run_reference
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -31,9 +31,9 @@ import results_md  # noqa: E402
 from codegen.config import load_config  # noqa: E402
 from codegen.pipeline import with_target  # noqa: E402
 from codegen.targets import TARGETS  # noqa: E402
-from host_sim import cycles as cycle_models  # noqa: E402
-from host_sim import emulate  # noqa: E402
-from host_sim.simulate import rendered_for  # noqa: E402
+from host_sim.emulation import bit_exact as emulate  # noqa: E402
+from host_sim.emulation import cycles as cycle_models  # noqa: E402
+from host_sim.loop.simulate import rendered_for  # noqa: E402
 
 TARGET_LIST = ("cortex-m0plus", "cortex-m3", "rv32imac")
 KINDS = ("eso-stc", "stc", "pid")

@@ -13,7 +13,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from codegen.formats import isqrt  # noqa: E402
+from codegen.formats.fixed import isqrt  # noqa: E402
 
 
 def main() -> int:

@@ -12,7 +12,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from host_sim import cycles
+from host_sim.emulation import cycles
 
 _ANY_BEGIN = re.compile(r"<!-- [a-z0-9-]+:begin -->")
 

@@ -17,7 +17,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from codegen.config import load_config  # noqa: E402
-from host_sim.emulate import UNICORN_MODELS, EmulateError, compare_with_host  # noqa: E402
+from host_sim.emulation.bit_exact import UNICORN_MODELS, EmulateError, compare_with_host  # noqa: E402
 
 
 def main() -> int:

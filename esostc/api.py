@@ -30,12 +30,13 @@ from codegen.config import KINDS, LOAD_MAX, VECTORS_MAX, Config, check_config, d
 from codegen.discretize import DiscreteLaw
 from codegen.emit import GeneratedFile, check_output_dir
 from codegen.errors import ConfigError, MissingPackageError, shown
-from codegen.pipeline import Rendered, StateRanges
+from codegen.formats import StateRanges
+from codegen.pipeline import Rendered
 from codegen.targets import TARGETS
 from esostc import args as _args
-from host_sim import experiments
-from host_sim.simulate import Run, closed_loop_state_ranges, rendered_for
-from host_sim.verify import VerifyResult, verify_config
+from host_sim.checks.verify import VerifyResult, verify_config
+from host_sim.loop.simulate import Run, closed_loop_state_ranges, rendered_for
+from host_sim.studies import comparison as experiments
 
 __all__ = ["Config", "Rendered", "Run", "Simulation", "StateRanges", "VerifyResult", "check_config", "generate",
            "load_config", "number_format", "render", "run_robust", "simulate", "tune_config", "verify"]
@@ -179,7 +180,7 @@ def run_robust(cfg: Config, kinds: str | tuple[str, ...] = ("eso-stc",), **optio
     """The Monte Carlo study of ``esostc robust`` over ``[uncertainty]`` (``host_sim.robust.run_robust``:
     ``samples``, ``seed``, ``workers``, ``scheduler``, ``progress``, ...); returns a ``RobustResult``."""
     # dask and distributed take about half a second to import: only the study loads them
-    from host_sim import robust  # noqa: PLC0415
+    from host_sim.studies import robust  # noqa: PLC0415
 
     cfg, kinds = check_config(cfg), _kinds(kinds)
     _options("run_robust", robust.run_robust, options)
@@ -193,7 +194,7 @@ def tune_config(cfg: Config, **options):
     ``seed``, ``free``, ``max_command_rate``, ``workers``, ``scheduler``, ``progress``, ...); returns a
     ``TuneResult`` whose ``config`` is the tuned config."""
     try:   # the optimiser (cma), and dask: only tuning loads them
-        tune = importlib.import_module("host_sim.tune")
+        tune = importlib.import_module("host_sim.studies.tune")
     except ImportError as exc:
         raise MissingPackageError(f"tune_config needs the cma package (CMA-ES), which is not installed ({exc}): "
                                   "pip install cma") from None

@@ -129,7 +129,7 @@ def plots_module(opt: str):
     """``host_sim.plots`` (matplotlib), imported only by what draws figures; refused in one line when
     matplotlib is not installed, before any work."""
     try:
-        return importlib.import_module("host_sim.plots")
+        return importlib.import_module("host_sim.studies.plots")
     except ImportError as exc:
         raise MissingPackageError(f"{opt} needs matplotlib, which is not installed ({exc}): "
                                   "pip install matplotlib (scripts/setup.sh installs it)") from None

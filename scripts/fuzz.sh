@@ -60,7 +60,7 @@ from pathlib import Path
 
 from codegen.config import load_config
 from codegen.firmware import render_controller_api
-from host_sim.simulate import rendered_for
+from host_sim.loop.simulate import rendered_for
 
 r = rendered_for(load_config(sys.argv[1]), "eso-stc")
 out = Path(sys.argv[2])

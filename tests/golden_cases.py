@@ -23,7 +23,7 @@ from codegen.config import KINDS, load_config
 from codegen.ctests import render_tests
 from codegen.emit import render_cmake
 from codegen.pipeline import with_target
-from host_sim.simulate import rendered_for
+from host_sim.loop.simulate import rendered_for
 
 PAPER = Path(__file__).resolve().parent.parent / "examples" / "paper.toml"
 # golden folder -> the --target the config is generated with (None keeps [target] of the config)

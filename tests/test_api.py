@@ -14,7 +14,7 @@ import pytest
 import esostc
 from codegen import errors as codegen_errors
 from codegen.config import Config, load_config
-from host_sim import mainguard
+from host_sim.studies import mainguard
 
 from attacks import API_ATTACKS, ApiAttack
 from helpers import PAPER, ROOT, paper_text, run_cli, tree_digest, write_config

@@ -33,8 +33,8 @@ def mutate(text: str, config) -> str:
 
 def _hide_matplotlib(monkeypatch) -> None:
     monkeypatch.setitem(sys.modules, "matplotlib", None)   # import matplotlib raises ImportError
-    for name in [m for m in sys.modules if m.startswith("matplotlib.") or m in ("host_sim.plots",
-                                                                                 "host_sim.reproduce")]:
+    for name in [m for m in sys.modules if m.startswith("matplotlib.") or m in ("host_sim.studies.plots",
+                                                                                 "host_sim.studies.reproduce")]:
         monkeypatch.delitem(sys.modules, name)
 
 
@@ -102,8 +102,8 @@ def test_every_attack_has_a_unique_name():
 
 
 def test_reserved_file_names_cover_the_sources_built_beside_the_generated_files():
-    """A prefix may not name <prefix>.h/.c after a source of firmware/ or host_sim/csrc (see codegen.config)."""
-    stems = {p.stem.lower() for folder in ("firmware", "host_sim/csrc")
+    """A prefix may not name <prefix>.h/.c after a source of firmware/ or host_sim/*/csrc (see codegen.config)."""
+    stems = {p.stem.lower() for folder in ("firmware", "host_sim")
              for p in (ROOT / folder).rglob("*") if p.suffix in (".c", ".h")}
     assert stems <= PROJECT_FILE_NAMES | C_STD_HEADERS, sorted(stems - PROJECT_FILE_NAMES)
 

@@ -22,9 +22,9 @@ from codegen.formats import fixed
 from codegen.operating_point import initial_command
 from codegen.pipeline import with_target
 from codegen.reference import Float64Reference
-from host_sim import experiments
-from host_sim.build import build_closed_loop
-from host_sim.simulate import LoopModule, _start, rendered_for, run_reference, tracking_errors
+from host_sim.loop.closed_loop_module import build_closed_loop
+from host_sim.loop.simulate import LoopModule, _start, rendered_for, run_reference, tracking_errors
+from host_sim.studies import comparison as experiments
 
 from helpers import PAPER, STRICT
 

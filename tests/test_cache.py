@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from codegen.errors import ConfigError
-from host_sim import cache
+from host_sim.build import cache
 
 from helpers import ROOT, run_cli
 
@@ -23,7 +23,7 @@ SUFFIX = importlib.machinery.EXTENSION_SUFFIXES[0]
 _CHILD = """
 import sys
 from pathlib import Path
-from host_sim.build import build_module
+from host_sim.build.host_module import build_module
 src = Path(sys.argv[1])
 m = build_module("cachetest", "int answer(void);", [src], [src.parent], "int answer(void);")
 print(m.lib.answer())

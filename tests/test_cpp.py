@@ -12,7 +12,7 @@ import pytest
 from codegen.config import load_config
 from codegen.firmware import render_controller_api
 from codegen.pipeline import with_target
-from host_sim.simulate import rendered_for
+from host_sim.loop.simulate import rendered_for
 
 from helpers import PAPER, ROOT, STRICT
 

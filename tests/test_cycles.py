@@ -5,8 +5,9 @@ import pytest
 
 from codegen.config import load_config
 from codegen.targets import TARGETS
-from host_sim import cycles, emulate
-from host_sim.emulator import MAGIC_RETURN
+from host_sim.emulation import bit_exact as emulate
+from host_sim.emulation import cycles
+from host_sim.emulation.emulator import MAGIC_RETURN
 
 from helpers import PAPER, have
 

@@ -7,9 +7,9 @@ from pathlib import Path
 
 import pytest
 
-from codegen.config import Config, ConfigError, load_config
+from codegen.config import Config, ConfigError, config_to_toml, load_config
 from codegen.constants import SETTLE_ERROR_B
-from codegen.design import config_to_toml, observer_gains_from_bandwidth, stc_gains
+from codegen.design import observer_gains_from_bandwidth, stc_gains
 
 from helpers import PAPER, run_cli, tree_digest, write_config
 

@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 
 from codegen.config import parse_config
-from host_sim.robust import loop_module, sample_config
-from host_sim.simulate import divergence_time, first_nonfinite
+from host_sim.loop.simulate import divergence_time, first_nonfinite
+from host_sim.studies.robust import loop_module, sample_config
 
 from helpers import paper_text, run_cli, write_config
 

@@ -12,8 +12,8 @@ from codegen.config import load_config
 from codegen.pipeline import with_target
 from codegen.targets import TARGETS
 from codegen.transform import stored_states
-from host_sim import emulate
-from host_sim.simulate import rendered_for
+from host_sim.emulation import bit_exact as emulate
+from host_sim.loop.simulate import rendered_for
 
 from helpers import PAPER, have
 

@@ -15,8 +15,7 @@ import pytest
 from codegen import boards
 from codegen.config import load_config
 from esostc.cli import main
-from host_sim.firmware_build import firmware_names
-from host_sim.firmware_sim import (
+from host_sim.firmware.host_loop import (
     FLAGS,
     FirmwareSim,
     fault_flags,
@@ -25,7 +24,8 @@ from host_sim.firmware_sim import (
     safe_within_one_period,
     settle_start,
 )
-from host_sim.simulate import LoopModule, tracking_errors, with_load
+from host_sim.firmware.image import firmware_names
+from host_sim.loop.simulate import LoopModule, tracking_errors, with_load
 
 from helpers import PAPER, paper_text, run_cli, write_config
 

@@ -18,10 +18,10 @@ from codegen.firmware import render_controller_api
 from codegen.formats.fixed import RAW_MAX
 from codegen.pipeline import with_target
 from esostc.cli import main
-from host_sim import firmware_build
-from host_sim.build import build_module
-from host_sim.firmware_sim import FirmwareSim, fault_flags, safe_within_one_period, settle_start
-from host_sim.simulate import rendered_for
+from host_sim.build.host_module import build_module
+from host_sim.firmware import image as firmware_build
+from host_sim.firmware.host_loop import FirmwareSim, fault_flags, safe_within_one_period, settle_start
+from host_sim.loop.simulate import rendered_for
 
 from helpers import PAPER
 
@@ -189,7 +189,7 @@ def _to_raw(ffi, lib, x, n):
 
 
 def _expect(x, n):
-    """host_sim.simulate's conversion: np.rint (ties to even) of the exact product, saturated."""
+    """host_sim.loop.simulate's conversion: np.rint (ties to even) of the exact product, saturated."""
     v = float(np.float32(x)) * 2.0 ** n
     if v >= 2.0 ** 31:
         return RAW_MAX

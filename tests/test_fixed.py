@@ -13,9 +13,9 @@ from codegen.emit import write_output
 from codegen.formats import fixed
 from codegen.formats.fixed import Interval
 from codegen.pipeline import with_target
-from host_sim.build import build_closed_loop
-from host_sim.simulate import rendered_for
-from host_sim.verify import verify, verify_config
+from host_sim.checks.verify import verify, verify_config
+from host_sim.loop.closed_loop_module import build_closed_loop
+from host_sim.loop.simulate import rendered_for
 
 from helpers import PAPER, STRICT, compile_c, paper_text, run_cli, write_config
 

@@ -13,7 +13,7 @@ from codegen.firmware import render_controller_api
 from codegen.formats import fixed
 from codegen.pipeline import render, render_full, with_target
 from esostc.cli import main
-from host_sim.simulate import rendered_for
+from host_sim.loop.simulate import rendered_for
 
 from helpers import PAPER, ROOT
 

@@ -12,7 +12,7 @@ from codegen.emit import is_pristine_generated
 from codegen.formats.float32 import literal
 from codegen.pipeline import with_target
 from esostc.cli import main
-from host_sim.simulate import rendered_for
+from host_sim.loop.simulate import rendered_for
 
 from helpers import PAPER, STRICT, run_cli
 

@@ -20,8 +20,8 @@ import pytest
 
 from codegen.config import parse_config
 from esostc.commands import robust as robust_command
-from host_sim import robust_output
-from host_sim.robust import METRICS, RobustResult, sample_values
+from host_sim.studies import robust_output
+from host_sim.studies.robust import METRICS, RobustResult, sample_values
 
 from helpers import ROOT, paper_text, write_config
 

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from codegen.config import load_config
-from codegen.formats import isqrt
+from codegen.formats.fixed import isqrt
 from codegen.pipeline import with_target
-from host_sim.simulate import rendered_for
+from host_sim.loop.simulate import rendered_for
 
 from helpers import PAPER, STRICT
 

@@ -8,8 +8,8 @@ import pytest
 
 from codegen.config import KINDS, load_config
 from codegen.emit import write_output
-from host_sim import misra
-from host_sim.simulate import rendered_for
+from host_sim.checks import misra
+from host_sim.loop.simulate import rendered_for
 
 from helpers import PAPER, ROOT, run_cli
 

@@ -19,8 +19,8 @@ from codegen.formats import FLOAT32
 from codegen.pipeline import with_target
 from codegen.reference import Float64Reference
 from codegen.targets import TARGETS
-from host_sim import emulate
-from host_sim.simulate import rendered_for
+from host_sim.emulation import bit_exact as emulate
+from host_sim.loop.simulate import rendered_for
 
 from helpers import PAPER, have
 

@@ -32,7 +32,8 @@ from codegen.config import KINDS, load_config
 from codegen.errors import OutputError
 from codegen.pipeline import generate, output_names
 from esostc.cli import main
-from host_sim import firmware_build, reproduce
+from host_sim.firmware import image as firmware_build
+from host_sim.studies import reproduce
 
 from helpers import PAPER, paper_text, run_cli, tree_digest
 
@@ -842,10 +843,10 @@ FORCE_COLLISIONS = (
     ("generate", "CMakeLists.txt", ("codegen.pipeline", "render_full"), ()),
     ("report", "index.html", ("host_sim.report", "gather"), ("--no-misra", "--no-firmware")),
     ("report", "esostc.h", ("host_sim.report", "gather"), ("--no-misra", "--no-firmware")),
-    ("reproduce", "report.md", ("host_sim.reproduce", "run_all"), ()),
-    ("reproduce", "run_pid_regulator.csv", ("host_sim.reproduce", "run_all"), ()),
-    ("firmware", "esostc_fw.elf", ("host_sim.firmware_build", "firmware_sources"), ("--target", "cortex-m4f")),
-    ("firmware", "board_config.h", ("host_sim.firmware_build", "firmware_sources"), ("--target", "cortex-m4f")),
+    ("reproduce", "report.md", ("host_sim.studies.reproduce", "run_all"), ()),
+    ("reproduce", "run_pid_regulator.csv", ("host_sim.studies.reproduce", "run_all"), ()),
+    ("firmware", "esostc_fw.elf", ("host_sim.firmware.image", "firmware_sources"), ("--target", "cortex-m4f")),
+    ("firmware", "board_config.h", ("host_sim.firmware.image", "firmware_sources"), ("--target", "cortex-m4f")),
 )
 
 

@@ -8,8 +8,8 @@ from elftools.elf.elffile import ELFFile
 
 from codegen.boards import BOARDS as TARGETS
 from codegen.config import load_config
-from host_sim.firmware_sim import FirmwareSim, fault_flags, fault_names
-from host_sim.pil import PilError, build_image, compare, run_pil
+from host_sim.firmware.host_loop import FirmwareSim, fault_flags, fault_names
+from host_sim.firmware.pil import PilError, build_image, compare, run_pil
 
 from helpers import PAPER, run_cli
 

@@ -12,7 +12,7 @@ from codegen.boards import BOARDS
 from codegen.config import PREFIX_MAX_LEN, ConfigError, load_config, validate_prefix
 from codegen.firmware import API_HEADER, firmware_config, render_controller_api
 from codegen.pipeline import render_full
-from host_sim.simulate import closed_loop_state_ranges
+from host_sim.loop.simulate import closed_loop_state_ranges
 
 from helpers import ROOT, paper_text, run_cli, write_config
 

@@ -15,9 +15,9 @@ import pytest
 from codegen.config import load_config
 from codegen.operating_point import holding_pressure
 from esostc.cli import main
-from host_sim import plots
-from host_sim import reproduce as rp
-from host_sim.experiments import CONTROLLERS, LABELS, LOADS, Metrics, Simulator, metrics
+from host_sim.studies import plots
+from host_sim.studies import reproduce as rp
+from host_sim.studies.comparison import CONTROLLERS, LABELS, LOADS, Metrics, Simulator, metrics
 
 from helpers import PAPER, run_cli, tree_digest
 

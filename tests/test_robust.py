@@ -22,7 +22,8 @@ from distributed import Client
 from codegen.config import parse_config, robust_duration
 from codegen.errors import ConfigError, UsageError
 from codegen.pipeline import render
-from host_sim.robust import (
+from host_sim.loop.simulate import tracking_errors
+from host_sim.studies.robust import (
     METRICS,
     SEED_SPAN,
     SETTLED_B,
@@ -35,8 +36,7 @@ from host_sim.robust import (
     sample_values,
     summary_lines,
 )
-from host_sim.robust_output import write_robust
-from host_sim.simulate import tracking_errors
+from host_sim.studies.robust_output import write_robust
 
 from helpers import PAPER, ROOT, paper_text, run_cli, write_config
 

@@ -20,8 +20,8 @@ from distributed import LocalCluster
 from distributed.diagnostics.plugin import SchedulerPlugin
 
 from codegen.errors import UsageError
-from host_sim import robust
-from host_sim.robust import probe_scheduler, scheduler_host_port
+from host_sim.studies import robust
+from host_sim.studies.robust import probe_scheduler, scheduler_host_port
 
 from helpers import ROOT, paper_text, run_cli, write_config
 

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from codegen.config import load_config
-from host_sim import experiments
-from host_sim.simulate import LoopModule, tracking_errors, true_disturbance
+from host_sim.loop.simulate import LoopModule, tracking_errors, true_disturbance
+from host_sim.studies import comparison as experiments
 
 from helpers import PAPER, paper_text, run_cli, tree_digest, write_config
 

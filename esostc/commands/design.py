@@ -6,7 +6,16 @@ import sys
 from pathlib import Path
 
 from codegen import output
-from codegen.config import SECTIONS, Config, ConfigError, check_real, default_duration, load_config, parse_config
+from codegen.config import (
+    Config,
+    ConfigError,
+    check_real,
+    config_table,
+    config_to_toml,
+    default_duration,
+    load_config,
+    parse_config,
+)
 from codegen.constants import (
     MAX_DURATION,
     OBSERVER_ARGS,
@@ -15,12 +24,12 @@ from codegen.constants import (
     STC_AUX_ARGS,
     STC_GAIN_ARGS,
 )
-from codegen.design import config_to_toml, observer_gains_from_bandwidth, observer_poles, stc_gains
+from codegen.design import observer_gains_from_bandwidth, observer_poles, stc_gains
 from codegen.discretize import discretize
 from esostc.args import count, existing_path
 from esostc.progress import stages
-from host_sim.design_check import closed_loop_check
-from host_sim.robust import SETTLED_B, run_robust, summary_lines
+from host_sim.loop.design_check import closed_loop_check
+from host_sim.studies.robust import SETTLED_B, run_robust, summary_lines
 
 
 def _number(args, name: str, flag: str) -> float | None:
@@ -130,15 +139,10 @@ def run(args) -> int:
     _check_out(out, args.force, args.base)
     base = _load_base(args.base)
 
-    # 2. the designed config, validated as `generate` would (round trip through the parser)
+    # 2. the designed config, validated as `generate` would (round trip through the tables of a file)
     cfg = dataclasses.replace(base, controller=dataclasses.replace(base.controller, **ctl), source="")
     try:
-        data = {s: {f.name: getattr(getattr(cfg, s), f.name) for f in dataclasses.fields(getattr(cfg, s))
-                    if getattr(getattr(cfg, s), f.name) is not None} for s in SECTIONS}
-        data = {s: {k: list(v) if isinstance(v, tuple) else v for k, v in t.items()} for s, t in data.items()}
-        if base.uncertainty.ranges:
-            data["uncertainty"] = {k: [lo, hi] for k, lo, hi in base.uncertainty.ranges}
-        cfg = parse_config(data)
+        cfg = parse_config(config_table(cfg))
         law = discretize(cfg)
     except ConfigError as exc:
         key = exc.field.split(".", 1)[1] if exc.field.startswith("controller.") else None

@@ -5,7 +5,7 @@ from codegen.boards import BOARDS
 from esostc import api
 from esostc import args as check
 from esostc.progress import stages
-from host_sim.firmware_build import build, format_stack
+from host_sim.firmware.image import build, format_stack
 
 
 def run(args) -> int:

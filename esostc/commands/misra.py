@@ -5,7 +5,7 @@ from codegen import resources
 from esostc import api
 from esostc.args import existing_dir
 from esostc.progress import stages
-from host_sim.misra import check, summary
+from host_sim.checks.misra import check, summary
 
 
 def run(args) -> int:

@@ -10,8 +10,8 @@ from codegen.firmware import check_firmware
 from esostc import api
 from esostc import args as check
 from esostc.progress import stages
-from host_sim.firmware_sim import FirmwareSim, fault_flags, fault_names, settle_start
-from host_sim.pil import build_image, compare, run_pil
+from host_sim.firmware.host_loop import FirmwareSim, fault_flags, fault_names, settle_start
+from host_sim.firmware.pil import build_image, compare, run_pil
 
 TIMEOUT_MAX = 600.0   # s, longest wait for one reply of qemu
 

@@ -8,7 +8,7 @@ from codegen.errors import ConfigError, DivergedError
 from esostc import api
 from esostc import args as check
 from esostc.progress import stages
-from host_sim import experiments
+from host_sim.studies import comparison as experiments
 
 
 def _load_tuned(path):
@@ -23,7 +23,7 @@ def _load_tuned(path):
 def run(args) -> int:
     out = check.output_dir("--out", args.out)
     check.plots_module("reproduce")   # the figures need matplotlib: say so before any work
-    reproduce = importlib.import_module("host_sim.reproduce")
+    reproduce = importlib.import_module("host_sim.studies.reproduce")
     cfg = api.load_config(resources.example_config("paper") if args.config is None else args.config)
     tuned_path = check.existing_path("--tuned", args.tuned) if args.tuned is not None else reproduce.default_tuned(cfg)
     tuned = _load_tuned(tuned_path) if tuned_path is not None else None

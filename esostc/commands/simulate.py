@@ -9,7 +9,7 @@ from codegen.errors import DivergedError, OutputError
 from esostc import api
 from esostc import args as check
 from esostc.progress import stages
-from host_sim import experiments
+from host_sim.studies import comparison as experiments
 
 LOAD_MAX = 1000.0   # kg
 

@@ -8,7 +8,7 @@ from codegen.config import TUNE_BUDGET_MAX, TUNE_SAMPLES_MAX, read_config_text
 from codegen.errors import ClusterError, MissingPackageError
 from esostc import api
 from esostc.args import count, existing_path, new_file
-from host_sim.robust import WORKERS_MAX, terminate_as_interrupt
+from host_sim.studies.robust import WORKERS_MAX, terminate_as_interrupt
 
 EXIT_OK, EXIT_INFEASIBLE, EXIT_INTERRUPTED = 0, 1, 130
 
@@ -16,7 +16,7 @@ EXIT_OK, EXIT_INFEASIBLE, EXIT_INTERRUPTED = 0, 1, 130
 def _tune_module():
     """``host_sim.tune``, refused in one line when its optimiser (the ``cma`` package) is missing."""
     try:
-        return importlib.import_module("host_sim.tune")
+        return importlib.import_module("host_sim.studies.tune")
     except ImportError as exc:
         raise MissingPackageError(f"esostc tune needs the cma package (CMA-ES), which is not installed ({exc}): "
                                   "pip install cma") from None

@@ -6,8 +6,8 @@ from codegen.errors import OutputError
 from esostc import api
 from esostc import args as check
 from esostc.progress import stages
-from host_sim import emulate
-from host_sim.verify import Check
+from host_sim.checks.verify import Check
+from host_sim.emulation import bit_exact as emulate
 
 
 def run(args) -> int:

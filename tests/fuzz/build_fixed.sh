@@ -17,9 +17,9 @@ import sys
 from codegen.config import load_config
 from codegen.config import KINDS
 from codegen.discretize import discretize
-from codegen.formats.fixed import _to_raw
+from codegen.formats.fixed import to_raw
 from codegen.pipeline import with_target
-from host_sim.simulate import rendered_for
+from host_sim.loop.simulate import rendered_for
 cfg = with_target(load_config(sys.argv[1]), sys.argv[3])
 prefix = sys.argv[2]
 kind = next((k for k in KINDS if discretize(cfg, k).prefix == prefix), None)
@@ -33,7 +33,7 @@ def lit(v):
     return "INT32_MIN" if v == -2**31 else str(v)
 def rng(name):
     iv = plan.ranges[name]
-    return _to_raw(iv.lo, plan.frac[name]), _to_raw(iv.hi, plan.frac[name])
+    return to_raw(iv.lo, plan.frac[name]), to_raw(iv.hi, plan.frac[name])
 print(f"/* written by tests/fuzz/build_fixed.sh from {sys.argv[1]}, target {sys.argv[3]}, kind {kind} */")
 print(f'#define CTRL_HEADER "{prefix}.h"')
 print(f"#define CTRL_PREFIX {prefix}")

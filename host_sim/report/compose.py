@@ -17,7 +17,7 @@ In the spirit of Embedded Coder's code-generation report, for viewing offline fr
   integer operation) it implements, and every equation lists its steps and C lines.
 
 Traceability is computed from the generator's own data, not from the templates: each step of the
-DiscreteLaw (float32: ``codegen.printer.print_expr``; fixed point: each operation of the plan,
+DiscreteLaw (float32: ``codegen.formats.float32.print_expr``; fixed point: each operation of the plan,
 ``FixedPrinter.rhs``) is printed as the generator prints it, and the generated C is parsed for the
 statement that assigns exactly that expression to the step's variable. A comment block directly
 above a statement belongs to that statement; every other line is attributed to the region it
@@ -49,7 +49,7 @@ from matplotlib import rc_context
 from matplotlib.figure import Figure as MplFigure
 from sympy.printing.mathml import MathMLPresentationPrinter
 
-from codegen import model, output, printer
+from codegen import model, output
 from codegen.boards import BOARDS
 from codegen.config import Config
 from codegen.discretize import DiscreteLaw, observer_numeric
@@ -58,11 +58,11 @@ from codegen.errors import EsostcError
 from codegen.formats import fixed, float32
 from codegen.pipeline import controller_prefix, number_format
 from codegen.vectors import BOUND_FACTOR, fixed_vectors, float32_bounds, open_loop_vectors, state_sampling_ranges
-
-from . import firmware_build, misra
-from .crossbuild import build_sizes
-from .simulate import rendered_for
-from .verify import verify_config
+from host_sim.build.cross import build_sizes
+from host_sim.checks import misra
+from host_sim.checks.verify import verify_config
+from host_sim.firmware import image as firmware_build
+from host_sim.loop.simulate import rendered_for
 
 REPORT_KIND = "eso-stc"
 MANIFEST_KIND = "codegen-report"    # codegen.output: the kind in the folder's .esostc-manifest.json
@@ -1084,13 +1084,13 @@ def _step_rows(law: DiscreteLaw, plan) -> tuple[list[StepRow], dict, dict]:
                  _sym(f"{spec.name}_0"), init)
         link = (rw.anchor, f"{label}: {spec.name} initial")
         if plan is None:
-            rw.printed = printer.print_expr(init)
+            rw.printed = float32.print_expr(init)
             statements[(init_fn, spec.name, _norm(rw.printed))] = link
         by_name[(init_fn, spec.name)] = link
         rows.append(rw)
     pairs = [(st, "step", st.target.name) for st in law.steps] + \
             [(st, "update", f"{st.target.name}_next") for st in law.updates]
-    pr = printer.FixedPrinter(plan, law.prefix) if plan is not None else None
+    pr = fixed.FixedPrinter(plan, law.prefix) if plan is not None else None
     printed = float32.printed_statements(law) if plan is None else {}
     groups = _fixed_op_groups(plan, [(n, role) for _, role, n in pairs]) if plan is not None else {}
     for st, role, key in pairs:
@@ -1099,7 +1099,7 @@ def _step_rows(law: DiscreteLaw, plan) -> tuple[list[StepRow], dict, dict]:
         rw = row(f"step-{key}", st.target.name, role, st.equation, st.comment, lhs, expr)
         if pr is None:
             link = (rw.anchor, f"{st.equation}: {st.target.name}" + (" (next)" if role == "update" else ""))
-            stmts = printed.get((role, st.target.name)) or [(st.target.name, printer.print_expr(st.expr))]
+            stmts = printed.get((role, st.target.name)) or [(st.target.name, float32.print_expr(st.expr))]
             rw.printed = "; ".join(rhs if name == st.target.name else f"{name} = {rhs}" for name, rhs in stmts)
             for name, rhs in stmts:
                 statements[(step_fn, name, _norm(rhs))] = link

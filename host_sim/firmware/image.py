@@ -40,10 +40,9 @@ from codegen.errors import BuildError
 from codegen.firmware import API_HEADER, check_firmware, firmware_config, render_sources
 from codegen.pipeline import needs_state_ranges, number_format
 from codegen.targets import TARGETS as PROFILES
-
-from .elf import section_sizes
-from .elf import sizes as elf_sizes
-from .simulate import closed_loop_state_ranges
+from host_sim.build.elf import section_sizes
+from host_sim.build.elf import sizes as elf_sizes
+from host_sim.loop.simulate import closed_loop_state_ranges
 
 
 def cpu_flags(target: Board) -> str:

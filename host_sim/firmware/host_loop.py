@@ -29,11 +29,14 @@ from codegen.boards import BOARDS, FAULTS
 from codegen.config import Config
 from codegen.firmware import board_values
 from codegen.firmware import firmware_config as fw_config
+from host_sim.build.host_module import build_module
+from host_sim.loop.plant import CSRC_DIR as PLANT_CSRC_DIR
+from host_sim.loop.plant import c_cdef, c_x0, params_to_c
+from host_sim.loop.simulate import _start, reference_signal
 
-from .build import CSRC_DIR, build_module
-from .firmware_build import firmware_sources
-from .plant import c_cdef, c_x0, params_to_c
-from .simulate import _start, reference_signal
+from .image import firmware_sources
+
+CSRC_DIR = Path(__file__).resolve().parent / "csrc"     # fw_loop.c: the firmware's loop with the C plant
 
 FLAGS = {"adc-fail": 1, "overrun": 2, "nan": 4, "clear": 8, "sensor-range": 16, "stuck": 32, "nan-input": 64}
 PERSISTENT = ("sensor-range", "stuck")   # plant-side faults that stay from the start period on
@@ -108,9 +111,9 @@ class FirmwareSim:
                 (gen / f.name).write_text(f.text, encoding="utf-8", newline="\n")
             fw = resources.firmware_dir()
             sources = [gen / f"{fw_config(cfg, tgt).controller.prefix}.c"] + [fw / s for s in FW_SOURCES] + \
-                      [CSRC_DIR / "pma_plant.c", CSRC_DIR / "fw_loop.c"]
+                      [PLANT_CSRC_DIR / "pma_plant.c", CSRC_DIR / "fw_loop.c"]
             module = build_module("fwsim", c_cdef() + loop_cdef(), sources,
-                                  [gen, fw / "include", fw / "ports" / "host", CSRC_DIR],
+                                  [gen, fw / "include", fw / "ports" / "host", CSRC_DIR, PLANT_CSRC_DIR],
                                   '#include "fw_loop.h"\n', extra_cflags=["-DFW_FAULT_INJECTION=1"])
         return cls(module, cfg, board_values(cfg, tgt))
 

@@ -50,9 +50,8 @@ import numpy as np
 
 from codegen.errors import BuildError, EmulateError
 from codegen.targets import TARGETS
-
-from .elf import read_image
-from .target_build import RAM_BASE, RAM_IMAGE_SIZE, RAM_SIZE, ROM_BASE, ROM_SIZE
+from host_sim.build.elf import read_image
+from host_sim.build.emulator_image import RAM_BASE, RAM_IMAGE_SIZE, RAM_SIZE, ROM_BASE, ROM_SIZE
 
 STATE_ADDR = RAM_BASE + RAM_IMAGE_SIZE           # the caller's state struct (after .data/.bss)
 STACK_TOP = RAM_BASE + RAM_SIZE - 0x100          # 8- and 16-byte aligned

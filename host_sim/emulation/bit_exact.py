@@ -29,10 +29,12 @@ from codegen.errors import EmulateError
 from codegen.pipeline import with_target
 from codegen.targets import TARGETS
 from codegen.vectors import fixed_vectors, open_loop_vectors
+from host_sim.build.elf import sizes as elf_sizes
+from host_sim.build.emulator_image import build_target_object, disassembly_mnemonics
+from host_sim.loop.closed_loop_module import build_closed_loop
+from host_sim.loop.simulate import rendered_for
 
 from . import cycles as cycle_models
-from .build import build_closed_loop
-from .elf import sizes as elf_sizes
 from .emulator import (
     INSN_LIMIT,
     MAGIC_RETURN,
@@ -44,8 +46,6 @@ from .emulator import (
     TargetEmulator,
     f32_bits,
 )
-from .simulate import rendered_for
-from .target_build import build_target_object, disassembly_mnemonics
 
 # this module's names, and those callers import from here (from emulator, target_build)
 __all__ = [

@@ -64,10 +64,11 @@ from codegen.config import (
     Config,
     ConfigError,
     check_robust_duration,
+    config_to_toml,
     parse_config,
 )
 from codegen.constants import OBSERVER_ARGS
-from codegen.design import config_to_toml, eq33_max_L, observer_gains_from_bandwidth
+from codegen.design import eq33_max_L, observer_gains_from_bandwidth
 from codegen.discretize import discretize, observer_numeric, observer_realisation
 from codegen.errors import ClusterError, EsostcError, UsageError, one_line
 

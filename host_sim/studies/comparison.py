@@ -10,8 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from codegen.config import Config, default_duration
-
-from .simulate import LoopModule, Run, tracking_errors, with_load
+from host_sim.loop.simulate import LoopModule, Run, tracking_errors, with_load
 
 CONTROLLERS = ("eso-stc", "stc", "pid")
 LABELS = {"eso-stc": "ESO-STC", "stc": "STC", "pid": "PID"}

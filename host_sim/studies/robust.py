@@ -61,9 +61,9 @@ from codegen.config import (
     check_robust_duration,
 )
 from codegen.errors import ClusterError, UsageError, shown
+from host_sim.loop.simulate import LoopModule, Run
 
 from .mainguard import main_not_reimported
-from .simulate import LoopModule, Run
 
 METRICS = ("error_a", "error_b", "error_a_settled", "error_b_settled", "command_rate_rms")
 SETTLED_B = METRICS.index("error_b_settled")

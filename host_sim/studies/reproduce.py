@@ -35,9 +35,10 @@ import numpy as np
 from codegen import output
 from codegen.config import Config, default_duration
 from codegen.discretize import discretize
+from host_sim.loop.simulate import Run, true_disturbance
 
 from . import plots
-from .experiments import (
+from .comparison import (
     CONTROLLERS,
     LABELS,
     LOADS,
@@ -49,7 +50,6 @@ from .experiments import (
     table_markdown,
     write_csv,
 )
-from .simulate import Run, true_disturbance
 
 REPORT_TITLE = "# esostc: the paper's experiments on the simulated muscle"
 

@@ -42,12 +42,12 @@ from codegen import output, resources
 from codegen.boards import IMAGE_NAMES, Board
 from codegen.config import Config
 from codegen.errors import BuildError, PilError
+from host_sim.build import cache
+from host_sim.build.cache import cache_dir
+from host_sim.loop.simulate import reference_signal
 
-from . import cache
-from .build import cache_dir
-from .firmware_build import cmake_build, firmware_sources
-from .firmware_sim import FirmwareSim, FwRun
-from .simulate import reference_signal
+from .host_loop import FirmwareSim, FwRun
+from .image import cmake_build, firmware_sources
 
 HELLO = struct.Struct("<4sBBHII")
 CMD = struct.Struct("<BBBBHH")

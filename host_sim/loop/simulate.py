@@ -20,12 +20,12 @@ import numpy as np
 from codegen.config import Config, PlantConfig
 from codegen.discretize import DiscreteLaw
 from codegen.emit import write_output
-from codegen.formats import FIXED, FLOAT32, NumberFormat
+from codegen.formats import FIXED, FLOAT32, NumberFormat, StateRanges
 from codegen.operating_point import holding_pressure
-from codegen.pipeline import RANGE_LOADS, Rendered, StateRanges, as_float32, needs_state_ranges, render_full
+from codegen.pipeline import RANGE_LOADS, Rendered, as_float32, needs_state_ranges, render_full
 from codegen.reference import Float64Reference
 
-from .build import build_closed_loop
+from .closed_loop_module import build_closed_loop
 from .plant import PmaPlant, c_x0, params_to_c
 
 

@@ -25,9 +25,8 @@ from codegen.formats import FIXED, FLOAT32, fixed
 from codegen.pipeline import as_float32, cmake_lists
 from codegen.reference import Float64Reference
 from codegen.vectors import BOUND_FACTOR, FIXED_BOUND_SLACK, fixed_vectors, float32_bounds, open_loop_vectors
-
-from .build import build_closed_loop
-from .simulate import LoopModule, rendered_for, run_reference, tracking_errors
+from host_sim.loop.closed_loop_module import build_closed_loop
+from host_sim.loop.simulate import LoopModule, rendered_for, run_reference, tracking_errors
 
 METRIC_RTOL = 0.02
 

@@ -23,8 +23,7 @@ from codegen.errors import BuildError
 from codegen.targets import STRICT_FLAGS
 
 from . import cache
-from .cache import cache_dir as cache_dir  # the modules' folder (host_sim.cache: verified, bounded)
-from .plant import c_cdef
+from .cache import cache_dir
 
 # The strict flags of the project's C standard (codegen.targets.STRICT_FLAGS), plus no FMA
 # contraction so the host build rounds like the target profiles (which also pass -ffp-contract=off).
@@ -43,7 +42,7 @@ def cdef_from_header(text: str) -> str:
 def build_module(name: str, cdef: str, sources: list[Path], include_dirs: list[Path],
                  prelude: str, extra_cflags: list[str] | None = None) -> ModuleType:
     """Compile ``sources`` (unmodified) into a cffi module and import it; cached by content
-    (``host_sim.cache``: a cached module is verified by its checksum before it is loaded, a bad one
+    (``host_sim.build.cache``: a cached module is verified by its checksum before it is loaded, a bad one
     built again; the cache is bounded, least recently used out)."""
     flags = [*STRICT_FLAGS, *HOST_CFLAGS, *(extra_cflags or [])]
     digest = hashlib.sha256()
@@ -108,7 +107,7 @@ def _load(modname: str, so_path: Path) -> ModuleType:
     return module
 
 
-def _generated_pair(c_dir: Path, prefix: str) -> tuple[Path, Path]:
+def generated_pair(c_dir: Path, prefix: str) -> tuple[Path, Path]:
     """The generated ``<prefix>.h`` and ``<prefix>.c`` in ``c_dir``, which must both exist."""
     header, source = Path(c_dir) / f"{prefix}.h", Path(c_dir) / f"{prefix}.c"
     for p in (header, source):
@@ -119,31 +118,9 @@ def _generated_pair(c_dir: Path, prefix: str) -> tuple[Path, Path]:
 
 def build_controller(c_dir: Path, prefix: str) -> ModuleType:
     """Build the generated controller ``<prefix>.h/.c`` found in ``c_dir``."""
-    header, source = _generated_pair(c_dir, prefix)
+    header, source = generated_pair(c_dir, prefix)
     cdef = cdef_from_header(header.read_text(encoding="utf-8"))
     return build_module(f"ctrl_{prefix}", cdef, [source], [c_dir], f'#include "{prefix}.h"\n')
-
-
-CSRC_DIR = Path(__file__).resolve().parent / "csrc"
-
-
-def build_closed_loop(c_dir: Path, prefix: str, fixed: bool = False) -> ModuleType:
-    """Build the generated controller together with the C plant and the C closed loop.
-
-    The module exposes the controller API too, so one build serves per-step calls from
-    Python and whole runs in C.
-    """
-    c_dir = Path(c_dir)
-    header, source = _generated_pair(c_dir, prefix)
-    loop_h = (CSRC_DIR / "closed_loop.h").read_text(encoding="utf-8")
-    loop_cdef = loop_h[loop_h.index("/* CDEF-BEGIN */") + 16:loop_h.index("/* CDEF-END */")]
-    cdef = "\n".join([cdef_from_header(header.read_text(encoding="utf-8")), c_cdef(), loop_cdef])
-    flags = [f'-DCTRL_HEADER="{prefix}.h"', f"-DCTRL_PREFIX={prefix}", f"-DCTRL_PREFIX_UPPER={prefix.upper()}"]
-    if fixed:
-        flags.append("-DCTRL_FIXED")
-    return build_module(f"loop_{prefix}", cdef,
-                        [source, CSRC_DIR / "pma_plant.c", CSRC_DIR / "closed_loop.c"], [c_dir, CSRC_DIR],
-                        f'#include "{prefix}.h"\n#include "closed_loop.h"\n', extra_cflags=flags)
 
 
 def header_macros(c_dir: Path, prefix: str) -> dict[str, float]:

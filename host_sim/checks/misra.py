@@ -42,8 +42,7 @@ from codegen.errors import MisraError
 from codegen.firmware import render_controller_api
 from codegen.pipeline import with_target
 from codegen.targets import resolve_number_format
-
-from .simulate import rendered_for
+from host_sim.loop.simulate import rendered_for
 
 SUPPRESSIONS_NAME = "suppressions.txt"   # in misra/ (codegen.resources.misra_dir())
 DEVIATIONS_NAME = "deviations.md"
