@@ -61,7 +61,10 @@ def test_coding_rules(generated):
         # every floating literal carries the f suffix
         for lit in re.findall(r"(?<![\w.])(\d+\.\d*(?:e[-+]?\d+)?|\d+e[-+]?\d+)(f?)", code):
             assert lit[1] == "f", lit
-        assert "#include <math.h>" in text or name.endswith(".h")
+        # <math.h> exactly where a math function is called (the source's sqrtf/fabsf; never the header)
+        calls_math = re.search(r"\b(sqrtf|fabsf|copysignf|fminf|fmaxf|floorf|ceilf|roundf)\s*\(", code) is not None
+        assert ("#include <math.h>" in code) == calls_math, name
+        assert calls_math == name.endswith(".c"), name
     header = (generated / "esostc.h").read_text()
     for fn in ("void esostc_init(esostc_state_t *st, float y0, float u0);",
                "float esostc_step(esostc_state_t *st, float y, float r, float r_dot, float r_ddot);"):
