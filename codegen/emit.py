@@ -14,12 +14,16 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import jinja2
 
 from . import output
 from .discretize import DiscreteLaw
-from .formats import NumberFormat
+
+if TYPE_CHECKING:
+    # the interface only: emit renders the format object it is given and imports no format
+    from .formats.base import NumberFormat
 
 
 def environment() -> jinja2.Environment:

@@ -17,9 +17,9 @@ from .boards import Board
 from .config import Config, ConfigError, FirmwareConfig
 from .discretize import discretize
 from .emit import GeneratedFile
-from .formats import float32
+from .formats import StateRanges, float32
 from .operating_point import initial_command
-from .pipeline import Rendered, StateRanges, cmake_lists, render_full, with_target
+from .pipeline import Rendered, cmake_lists, render_full, with_target
 
 # plausibility monitor (firmware/include/plausibility.h): until [firmware] describes them
 FW_PLAUS_BAND_COUNTS = 2            # the reading "stands still" while within +/- 2 counts of its anchor

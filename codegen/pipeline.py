@@ -3,7 +3,7 @@
 Each stage lives in its own module; this one only passes the data structures along. Nothing
 here builds or runs C: a fixed-point format needs the state ranges visited in closed loop, which
 the host side (``host_sim.simulate.closed_loop_state_ranges``) computes and hands in as plain
-data (``StateRanges``), so the generator stays pure.
+data (``formats.base.StateRanges``), so the generator stays pure.
 """
 from __future__ import annotations
 
@@ -16,25 +16,12 @@ from .ctests import render_tests
 from .discretize import DiscreteLaw, discretize
 from .emit import CMAKE_LISTS, GeneratedFile, check_output_dir, render_cmake, render_controller, write_output
 from .formats import NumberFormat, number_format_for
-from .formats.fixed import FixedPlan
+from .formats.base import StateRanges
+from .formats.fixed.ops import FixedPlan
 from .targets import resolve_number_format
 
 # Loads the fixed-point range simulation covers besides the configured one (the paper's, kg).
 RANGE_LOADS = (0.0, 1.5, 2.5)
-
-
-@dataclass(frozen=True)
-class StateRanges:
-    """(min, max) of every controller state visited in closed loop, per state name."""
-
-    ranges: tuple[tuple[str, float, float], ...]
-
-    @classmethod
-    def from_dict(cls, d: dict[str, tuple[float, float]]) -> "StateRanges":
-        return cls(tuple((k, float(lo), float(hi)) for k, (lo, hi) in sorted(d.items())))
-
-    def as_dict(self) -> dict[str, tuple[float, float]]:
-        return {k: (lo, hi) for k, lo, hi in self.ranges}
 
 
 @dataclass(frozen=True)

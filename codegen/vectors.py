@@ -2,11 +2,11 @@
 
 Everything here is about the law itself (no C is built or run): random states and inputs
 across the declared ranges with the edge cases of each controller kind, the per-sample float32
-error bound of every step, and the raw fixed-point vectors inside the proved ranges.
+error bound of every step, and the raw fixed-point vectors inside the proved ranges.  The golden
+vectors of the cmocka test files are assembled from these in ``codegen.ctests``.
 """
 from __future__ import annotations
 
-import itertools
 import math
 
 import numpy as np
@@ -14,9 +14,7 @@ import sympy as sp
 
 from .config import Config
 from .discretize import DiscreteLaw
-from .formats import fixed, float32
-from .formats.fixed import INT32_MAX, INT32_MIN, _to_raw
-from .reference import Float64Reference
+from .formats import float32
 from .sampling import SampleStream
 from .transform import model_name, model_states, stored_states
 
@@ -153,7 +151,6 @@ def _edge_cases(c, rg, rng) -> dict:
     return {k: np.array([row[k] for row in rows], dtype=float) for k in base}
 
 
-
 def fixed_vectors(plan, cfg: Config, n: int, seed: int):
     """Raw int32 states inside their proved ranges, inputs across (and 10 % beyond) the declared ones."""
     rng = SampleStream(seed)
@@ -191,119 +188,3 @@ def fixed_vectors(plan, cfg: Config, n: int, seed: int):
         raw_state["x2_hat"] = np.where(zero, common * 2 ** (fx - fr) if fx >= fr else common >> (fr - fx),
                                        raw_state["x2_hat"])
     return raw_state, raw_in
-
-
-# ----------------------------------------------------------------------------- golden vectors
-# of the cmocka test files (codegen.ctests): the float64 reference's expectations with tolerances
-GOLDEN_RANDOM = 192
-GOLDEN_SEED = 20210335
-# test_init / test_first_command_is_u0: y0 in the middle of the declared y range and a held
-# pressure u0 at this fraction of [u_min, u_max] (pi/16: 1.18 bar for 0..6 bar, near the paper's
-# holding pressure, and no round binary number)
-INIT_U0_FRACTION = math.pi / 16.0
-INIT_FIXED_TOL_LSB = 2     # fixed point: |init - reference| per state and |first u - u0|, raw LSBs
-INIT_FLOAT32_TOL = 1e-6    # float32: |first u - u0|, bar (a few binary32 roundings of ~1 bar)
-
-
-def _up32(x: np.ndarray) -> np.ndarray:
-    """Round non-negative float64 values up to binary32 (never below the float64 value)."""
-    f = x.astype(np.float32)
-    low = f.astype(float) < x
-    f[low] = np.nextafter(f[low], np.float32(np.inf))
-    return f.astype(float)
-
-
-def golden_vectors(cfg: Config, law: DiscreteLaw, n: int = GOLDEN_RANDOM, seed: int = GOLDEN_SEED):
-    """(columns, rows of float values, random count, edge count) for the test file."""
-    state, inputs, m = open_loop_vectors(law, cfg, n, seed)
-    u_ref, nxt_ref, _ = Float64Reference(law).step(state, inputs)
-    env, nxt_bound = float32_bounds(law, state, inputs)
-    states = [s.name for s in law.states]
-    ins = [i.name for i in law.inputs]
-
-    def tol(ref, bound):
-        ref = np.asarray(ref, float)
-        rep = np.abs(ref - ref.astype(np.float32).astype(float))
-        return _up32(BOUND_FACTOR * np.asarray(bound, float) + rep)
-
-    cols = [(k, state[k]) for k in states] + [(k, inputs[k]) for k in ins]
-    cols += [("u", u_ref), ("u_tol", tol(u_ref, env[law.output.name][1]))]
-    for k in states:
-        cols += [(f"next_{k}", nxt_ref[k]), (f"tol_{k}", tol(nxt_ref[k], nxt_bound[k][1]))]
-    n_all = len(inputs["y"])
-    arrays = [np.broadcast_to(np.asarray(v, float), (n_all,)) for _, v in cols]
-    rows = [[float(a[i]) for a in arrays] for i in range(n_all)]
-    return [c for c, _ in cols], rows, n, m
-
-
-def _edgefixed_vectors(plan):
-    """Edge cases of raw inputs and states: (raw_state, raw_inputs) dicts of int lists."""
-    ins, sts = list(plan.inputs), list(plan.states)
-
-    def bounds(k):
-        iv = plan.ranges[k]
-        return _to_raw(iv.lo, plan.frac[k]), _to_raw(iv.hi, plan.frac[k])
-
-    def mid(k):
-        lo, hi = bounds(k)
-        return (lo + hi) // 2
-
-    rows = []
-    # every corner of the declared input ranges, states at the middle of their proved ranges
-    for corner in itertools.product((0, 1), repeat=len(ins)):
-        rows.append(({k: mid(k) for k in sts}, {k: bounds(k)[c] for k, c in zip(ins, corner)}))
-    # every corner of the proved state ranges, inputs at the middle of the declared ones
-    for corner in itertools.product((0, 1), repeat=len(sts)):
-        rows.append(({k: bounds(k)[c] for k, c in zip(sts, corner)}, {k: mid(k) for k in ins}))
-    # inputs at the int32 extremes (limited on entry), states at their corners alternately
-    for j, ext in enumerate((INT32_MIN, INT32_MAX, INT32_MIN + 1, INT32_MAX - 1)):
-        for i, k in enumerate(ins + ["all"]):
-            raw_in = {n: (ext if (n == k or k == "all") else mid(n)) for n in ins}
-            rows.append(({s: bounds(s)[(i + j + q) % 2] for q, s in enumerate(sts)}, raw_in))
-    # zero everywhere (s = 0 exactly for the sliding laws)
-    rows.append(({k: 0 for k in sts}, {k: 0 for k in ins}))
-    return ({k: [r[0][k] for r in rows] for k in sts}, {k: [r[1][k] for r in rows] for k in ins})
-
-
-def fixed_golden_vectors(cfg: Config, plan, n: int = GOLDEN_RANDOM, seed: int = GOLDEN_SEED):
-    """(columns, rows of int values, random count, edge count) for a fixed-point test file.
-
-    Columns: states and inputs (raw int32), then ``u``, ``u_tol`` (reference, raw LSB
-    tolerance), ``u_exact`` (bit-exact model), and per state ``next_<s>``, ``tol_<s>``,
-    ``exact_<s>``.
-    """
-    rs, ri = fixed_vectors(plan, cfg, n, seed)
-    es, ei = _edgefixed_vectors(plan)
-    m = len(next(iter(es.values())))
-    raw_state = {k: [int(x) for x in rs[k]] + es[k] for k in plan.states}
-    raw_in = {k: [int(x) for x in ri[k]] + ei[k] for k in plan.inputs}
-    n_all = n + m
-    real = lambda raw, k: np.asarray(raw, dtype=float) * 2.0 ** -plan.frac[k]  # noqa: E731
-    state_real = {k: real(v, k) for k, v in raw_state.items()}
-    in_real = {k: real(v, k) for k, v in raw_in.items()}
-    u_ref, nxt_ref, _ = Float64Reference(plan.law).step(state_real, in_real)
-    env = fixed.error_bound(plan, state_real, in_real)
-    exact = [fixed.emulate(plan, {k: raw_state[k][i] for k in plan.states},
-                           {k: raw_in[k][i] for k in plan.inputs}) for i in range(n_all)]
-
-    def expect(ref, bound, f):
-        ref = np.broadcast_to(np.asarray(ref, float), (n_all,))
-        bound = np.broadcast_to(np.asarray(bound, float), (n_all,))
-        want = [int(round(x * 2.0 ** f)) for x in ref]
-        tol = [int(math.ceil(b * (1.0 + FIXED_BOUND_SLACK) * 2.0 ** f + 0.5)) for b in bound]
-        return want, tol
-
-    def frac_of(name):
-        return plan.frac.get(name, plan.frac[name.replace("_next", "")])
-
-    cols = [(k, raw_state[k]) for k in plan.states] + [(k, raw_in[k]) for k in plan.inputs]
-    want, tol = expect(u_ref, env[plan.output][1], plan.frac[plan.output])
-    cols += [("u", want), ("u_tol", tol), ("u_exact", [e[0] for e in exact])]
-    for k in plan.states:
-        f = frac_of(k + "_next")
-        if f != plan.frac[k]:
-            raise AssertionError(f"{k}: next-state format Q{f} differs from the state's Q{plan.frac[k]}")
-        want, tol = expect(nxt_ref[k], env[k + "_next"][1], f)
-        cols += [(f"next_{k}", want), (f"tol_{k}", tol), (f"exact_{k}", [e[1][k] for e in exact])]
-    rows = [[int(c[1][i]) for c in cols] for i in range(n_all)]
-    return [c for c, _ in cols], rows, n, m

@@ -1,24 +1,27 @@
 """Number formats of the emitted C (literal printing, operation rules, error analysis).
 
-Each format implements ``base.NumberFormat``; ``FORMATS`` holds one object per format, keyed by
-the config's ``number_format`` value, and ``number_format_for(cfg)`` is the one lookup of the
-format a config emits (``"auto"`` resolved against the target).
+One backend package per format, SymForce's shape (``symforce/codegen/backends/<lang>/``):
+``float32/`` and ``fixed/``, each with its numbers, bounds, printer and format object (fixed point
+also its integer IR, lowering and bit-exact emulation); the templates they name stay in the
+top-level ``templates/``.  Each format implements ``base.NumberFormat``; ``FORMATS`` holds one
+object per format, keyed by the config's ``number_format`` value, and ``number_format_for(cfg)``
+is the one lookup of the format a config emits (``"auto"`` resolved against the target).
 """
 from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
 from ..targets import resolve_number_format
-from .base import NumberFormat, Templates
-from .fixed import FIXED
-from .float32 import FLOAT32
+from .base import NumberFormat, StateRanges, Templates
+from .fixed.format import FIXED
+from .float32.format import FLOAT32
 
 if TYPE_CHECKING:
     from ..config import Config
 
 FORMATS: dict[str, NumberFormat] = {f.name: f for f in (FLOAT32, FIXED)}
 
-__all__ = ["FIXED", "FLOAT32", "FORMATS", "NumberFormat", "Templates", "number_format_for"]
+__all__ = ["FIXED", "FLOAT32", "FORMATS", "NumberFormat", "StateRanges", "Templates", "number_format_for"]
 
 
 def number_format_for(cfg: Config) -> NumberFormat:

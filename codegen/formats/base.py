@@ -6,7 +6,11 @@ for fixed point), which printer writes its expressions, which templates lay out 
 the templates are given, and how the host side passes values to the C and reads them back.  The
 generator (``pipeline``, ``emit``, ``ctests``) and the host side (``host_sim.simulate``,
 ``host_sim.verify``) ask the format object (``formats.FORMATS``, ``formats.number_format_for``)
-instead of comparing format names.
+instead of comparing format names.  The cmocka test file of each format is built in
+``codegen.ctests`` (its golden vectors come from the float64 reference and the format's bounds).
+
+``StateRanges`` is the plain data a format that ``needs_state_ranges`` is lowered with: the
+host side (``host_sim.simulate.closed_loop_state_ranges``) computes it, so the generator stays pure.
 """
 from __future__ import annotations
 
@@ -17,8 +21,20 @@ from typing import TYPE_CHECKING, Any, ClassVar
 if TYPE_CHECKING:
     from ..config import Config
     from ..discretize import DiscreteLaw
-    from ..pipeline import StateRanges
-    from .fixed import FixedPlan
+
+
+@dataclass(frozen=True)
+class StateRanges:
+    """(min, max) of every controller state visited in closed loop, per state name."""
+
+    ranges: tuple[tuple[str, float, float], ...]
+
+    @classmethod
+    def from_dict(cls, d: dict[str, tuple[float, float]]) -> "StateRanges":
+        return cls(tuple((k, float(lo), float(hi)) for k, (lo, hi) in sorted(d.items())))
+
+    def as_dict(self) -> dict[str, tuple[float, float]]:
+        return {k: (lo, hi) for k, lo, hi in self.ranges}
 
 
 @dataclass(frozen=True)
@@ -34,7 +50,8 @@ class NumberFormat(abc.ABC):
     """One number format of the emitted C.
 
     ``plan`` below is what ``lower`` returns besides the law: the format's own lowering of the
-    law (``FixedPlan`` for fixed point; ``None`` for float32, which prints the law directly).
+    law (``fixed.FixedPlan`` for fixed point; ``None`` for float32, which prints the law directly);
+    this interface does not look inside it (``Any``), so it imports no format.
     """
 
     name: ClassVar[str]                 # the config's ``number_format`` value
@@ -47,31 +64,23 @@ class NumberFormat(abc.ABC):
 
     @abc.abstractmethod
     def lower(self, law: DiscreteLaw, cfg: Config,
-              state_ranges: StateRanges | None) -> tuple[DiscreteLaw, FixedPlan | None]:
+              state_ranges: StateRanges | None) -> tuple[DiscreteLaw, Any]:
         """The number-format stage: (the law the reference evaluates, the format's plan)."""
 
     @abc.abstractmethod
-    def printer(self, law: DiscreteLaw, plan: FixedPlan | None):
-        """The printer of the step's expressions (``codegen.printer``)."""
+    def printer(self, law: DiscreteLaw, plan: Any):
+        """The printer of the step's expressions (the format's ``printer`` module)."""
 
     @abc.abstractmethod
-    def context(self, law: DiscreteLaw, plan: FixedPlan | None) -> dict:
+    def context(self, law: DiscreteLaw, plan: Any) -> dict:
         """What the header and source templates are rendered with."""
 
     @abc.abstractmethod
-    def test_context(self, cfg: Config, law: DiscreteLaw, plan: FixedPlan | None) -> dict:
-        """What the test template is rendered with (golden vectors included)."""
-
-    @abc.abstractmethod
-    def test_title(self, law: DiscreteLaw) -> str:
-        """The title line of the test file's provenance block."""
-
-    @abc.abstractmethod
-    def to_c(self, plan: FixedPlan | None, name: str, value: float):
+    def to_c(self, plan: Any, name: str, value: float):
         """The argument the C takes for the real ``value`` of input ``name`` (host side)."""
 
     @abc.abstractmethod
-    def from_c(self, plan: FixedPlan | None, name: str, value):
+    def from_c(self, plan: Any, name: str, value):
         """The real value of what the C returns or stores for ``name`` (scalars or arrays)."""
 
     def __repr__(self) -> str:

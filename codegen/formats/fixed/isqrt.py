@@ -137,6 +137,15 @@ def output_error(n_max_sqrt, f: int):
     return 0.5 + ERROR * 2.0 ** f * np.minimum(1.0, np.asarray(n_max_sqrt, dtype=float) / 2.0 ** 15)
 
 
+def template_constants(f: int) -> dict:
+    """The routine's tables and constants for the fixed-point C template, with ``f`` extra
+    fraction bits."""
+    return {"root": ROOT, "inv": INV, "entries": ENTRIES, "first": FIRST, "split": SPLIT,
+            "low_bits": LOW_BITS, "high_bits": HIGH_BITS, "r_offset": R_OFFSET, "r_cut": R_CUT, "g": G,
+            "d_shift": D_SHIFT, "d_offset_shift": D_OFFSET_SHIFT, "c_shift": C_SHIFT,
+            "extra": f, "base_shift": G - f, "error": f"{ERROR:.3f}"}
+
+
 def exhaustive_error(chunk: int = 1 << 24) -> float:
     """The largest |root - sqrt(a)| over every normalised argument, before the final shift (the
     bound ERROR claims; numpy over 3 * 2^30 arguments: a few minutes)."""

@@ -1,0 +1,147 @@
+"""The sliding-mode command block of the float32 C: sgn(s), |s|^(1/2), the saturation and the
+anti-windup decision printed as statements (``command_blocks``), and what the C prints for each
+step (``printed_statements``, for the report's traceability)."""
+from __future__ import annotations
+
+import re
+
+import sympy as sp
+
+from ... import model
+from .binary32 import literal
+from .printer import Float32Printer
+
+# Locals of the printed sign and saturation block (``command_blocks``).
+_BLOCK_NAMES = ("sq", "z", "dvh", "dvl", "dvg")
+
+
+def _sign_saturation_pattern(law):
+    """The law's sgn/|s|^(1/2)/saturation/anti-windup chain, where it has the sliding-mode shape:
+    ``sg = sign(s)``, ``ssq = sg sqrt(|s|)``, ``u = Saturate(uc, lo, hi)``, ``sgi =
+    IntegralGate(sg, uc, u, sense, lo, hi)`` and one update ``v + K sgi (+ nf)``; else None."""
+    by = {st.target: st for st in law.steps}
+    out = by.get(law.output)
+    gate = next((st for st in law.steps if isinstance(st.expr, model.IntegralGate)), None)
+    if out is None or gate is None or not isinstance(out.expr, model.Saturate):
+        return None
+    uc, lo, hi = out.expr.args
+    sg, g_uc, g_u, sense = gate.expr.args[:4]
+    if not (isinstance(uc, sp.Symbol) and g_uc == uc and g_u == law.output and sg in by
+            and isinstance(by[sg].expr, sp.sign) and isinstance(by[sg].expr.args[0], sp.Symbol)):
+        return None
+    s = by[sg].expr.args[0]
+    users = [st for st in law.steps + law.updates if sg in st.expr.free_symbols and st is not gate]
+    if len(users) != 1 or users[0] not in law.steps or sp.expand(users[0].expr - sg * sp.sqrt(sp.Abs(s))) != 0:
+        return None
+    ssq = users[0]
+    ups = [up for up in law.updates if gate.target in up.expr.free_symbols]
+    if len(ups) != 1 or any(gate.target in st.expr.free_symbols for st in law.steps):
+        return None
+    k = ups[0].expr.coeff(gate.target)
+    rest = sp.expand(ups[0].expr - k * gate.target)
+    if not (k.is_Number and k != 0) or gate.target in rest.free_symbols:
+        return None
+    nf = sp.Symbol("nf", real=True)
+    poison = nf in rest.free_symbols and sp.expand(rest).coeff(nf) == 1
+    names = {x.name for st in law.steps + law.updates for x in st.expr.free_symbols | {st.target}}
+    if names & set(_BLOCK_NAMES):
+        return None
+    return {"s": s, "sg": by[sg], "ssq": ssq, "u": out, "gate": gate, "update": ups[0], "k": float(k),
+            "sense": int(sense), "uc": uc, "lo": lo, "hi": hi, "rest": rest - nf if poison else rest,
+            "poison": poison}
+
+
+def command_blocks(law, pr) -> tuple[list, list]:
+    """The steps and updates to print, with the sliding-mode chain as statements.
+
+    Where the law has the shape of ``_sign_saturation_pattern`` (the ESO-STC and the STC), sgn(s)
+    becomes one comparison of s: |s|^(1/2) takes its sign by a negation and the integral's
+    increment T k2 sgn(s) (the gate's factor folded in) is selected as ``dvh`` (allowed at the
+    upper limit) or ``dvl`` (at the lower limit); the saturation compares the command with the
+    limits once each and picks the increment with it, so the anti-windup costs no arithmetic.
+    It computes exactly the law's values (sgn(s) is +/-1 or 0, the increments are exact
+    multiples, one of dvh, dvl is zero).  A compiler turns the assignments into IT blocks and
+    branches.  Otherwise the steps print as they are.  Returns (steps, updates): Step objects to
+    print as assignments, or dicts already laid out as lines."""
+    pat = _sign_saturation_pattern(law)
+    if pat is None:
+        return list(law.steps), list(law.updates)
+    s, uc = pr.doprint(pat["s"]), pr.doprint(pat["uc"])
+    lo, hi = pr.doprint(pat["lo"]), pr.doprint(pat["hi"])
+    k, u = pat["k"], str(law.output)
+    up_name, down_name = ("dvh", "dvl") if pat["sense"] < 0 else ("dvl", "dvh")   # raised by s > 0
+    sign_lines = [
+        f"const float sq = sqrtf(fabsf({s}));",
+        f"float {pat['ssq'].target} = sq;",
+        "const float z = sq - sq; /* 0 (NaN for a non-finite s) */",
+        "float dvh = z; /* the integral's increment where the upper limit allows it */",
+        "float dvl = z; /* ... where the lower limit allows it */",
+        f"if ({s} > 0.0f) {{",
+        f"    {up_name} = {literal(k)};",
+        "}",
+        f"if ({s} < 0.0f) {{",
+        f"    {pat['ssq'].target} = -sq;",
+        f"    {down_name} = {literal(-k)};",
+        "}",
+    ]
+    tail = "((dvh + dvl) + nf)" if pat["poison"] else "(dvh + dvl)"
+    sat_lines = [
+        f"float {u} = {uc};",
+        "float dvg; /* the integral's increment, T k2 sgi */",
+        f"if ({uc} > {lo}) {{",
+        "    dvg = dvh + dvl;",
+        f"    if ({uc} > {hi}) {{",
+        f"        {u} = {hi};",
+        "        dvg = dvh;",
+        "    }",
+        "} else {",
+        f"    {u} = {lo};",
+        f"    dvg = ({uc} < {lo}) ? dvl : {tail};",
+        "}",
+    ]
+    sg, ssq, out, gate, upd = pat["sg"], pat["ssq"], pat["u"], pat["gate"], pat["update"]
+
+    def lines_block(first, second, lines, of_second):
+        """The block printing steps ``first`` and ``second``; ``statements``: (step printed, assigned
+        name, right-hand side) of every assignment in it (``printed_statements``)."""
+        stmts = []
+        for line in lines:
+            m = re.match(r"^\s*(?:(?:const\s+)?float\s+)?(\w+)\s*=\s*(.*?);", line)
+            if m:
+                stmts.append((str(second.target if m.group(1) in of_second else first.target), m.group(1), m.group(2)))
+        return {"target": str(first.target), "rhs": "", "equation": first.equation,
+                "comment": f"{first.comment}; {second.equation}: {second.comment}", "lines": lines,
+                "statements": stmts}
+
+    steps = []
+    for st in law.steps:
+        if st is sg:
+            steps.append(lines_block(sg, ssq, sign_lines, {str(ssq.target)}))
+        elif st is out:
+            steps.append(lines_block(out, gate, sat_lines, {"dvg"}))
+        elif st is not ssq and st is not gate:
+            steps.append(st)
+    dvg = sp.Symbol("dvg", real=True)
+    updates = [model.Step(up.target, pat["rest"] + dvg, up.equation, up.comment.replace(
+        "; non-finite (nf) after", "; dvg includes nf (non-finite) after")) if up is upd else up
+               for up in law.updates]
+    return steps, updates
+
+
+def printed_statements(law, pr=None) -> dict[tuple[str, str], list[tuple[str, str]]]:
+    """How the C prints each step: ("step" | "update", target) -> [(assigned name, right-hand
+    side), ...] (one assignment for a plain step; the block's for the sliding-mode chain, see
+    ``command_blocks``). For the report's traceability."""
+    if pr is None:
+        pr = Float32Printer()
+    steps, updates = command_blocks(law, pr)
+    out: dict[tuple[str, str], list[tuple[str, str]]] = {}
+    for x in steps:
+        if isinstance(x, dict):
+            for step, name, rhs in x["statements"]:
+                out.setdefault(("step", step), []).append((name, rhs))
+        else:
+            out[("step", str(x.target))] = [(str(x.target), pr.doprint(x.expr))]
+    for x in updates:
+        out[("update", str(x.target))] = [(str(x.target), pr.doprint(x.expr))]
+    return out
