@@ -1,12 +1,16 @@
-"""The README's examples run as written (kept true by tests)."""
+"""README.md and docs/*.md are true: their examples run, their quotes match what produced them, and
+every path, module, command and option they name exists (kept true by tests)."""
 from __future__ import annotations
 
 import argparse
+import functools
+import importlib
 import importlib.util
 import os
 import re
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -15,17 +19,47 @@ from esostc.cli import COMMANDS
 
 from helpers import ROOT
 
+PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+TOP = ("codegen", "host_sim", "esostc", "firmware", "tests", "benchmarks", "scripts", "examples", "misra",
+       "templates", "constraints", "docs", ".ci")
+REPO_PATH = re.compile(rf"^(?:{'|'.join(re.escape(t) for t in TOP)})/[\w./-]*$")
+MODULE = re.compile(r"^(?:codegen|host_sim|esostc)(?:\.\w+)+$")
+FILE_SUFFIXES = (".h", ".c", ".toml", ".md", ".py", ".txt", ".json", ".csv", ".png", ".elf")
 
-def _block_after(heading: str, lang: str) -> str:
-    text = (ROOT / "README.md").read_text(encoding="utf-8")
-    section = text[text.index(heading):]
-    m = re.search(rf"```{lang}\n(.*?)```", section, re.S)
-    assert m, f"no {lang} block after {heading}"
-    return m.group(1)
+
+def _text(path: Path) -> str:
+    return path.read_text(encoding="utf-8")
+
+
+def _spans(text: str) -> list[str]:
+    """The inline code spans of a page, fenced blocks left out."""
+    prose = re.sub(r"^```.*?^```", "", text, flags=re.M | re.S)
+    return [s.strip() for s in re.findall(r"`([^`]+)`", prose)]
+
+
+def _fenced(text: str, lang: str) -> list[str]:
+    return re.findall(rf"^```{lang}\n(.*?)^```", text, flags=re.M | re.S)
+
+
+def _subparsers() -> dict[str, argparse.ArgumentParser]:
+    sub = next(a for a in cli.build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    return dict(sub.choices)
+
+
+def _options(parser: argparse.ArgumentParser) -> set[str]:
+    return {o for a in parser._actions for o in a.option_strings if o.startswith("--")}
+
+
+@functools.cache
+def _script_options(script: str) -> frozenset[str]:
+    """The long options a benchmark or helper script's --help names."""
+    r = subprocess.run([sys.executable, script, "--help"], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, f"{script} --help: {r.stderr}"
+    return frozenset(re.findall(r"--[a-z][\w-]*", r.stdout))
 
 
 def test_python_api_example_runs(tmp_path, cache_env):
-    code = _block_after("## Python API", "python")
+    code = _fenced(_text(ROOT / "docs" / "python-api.md"), "python")[0]
     env = dict(os.environ, ESOSTC_CACHE=str(cache_env))
     r = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, env=env,
                        timeout=600)
@@ -35,9 +69,13 @@ def test_python_api_example_runs(tmp_path, cache_env):
     assert (tmp_path / "build" / "paper" / "esostc.c").is_file()
 
 
+def _command_table() -> str:
+    text = _text(ROOT / "README.md")
+    return text[text.index("## Commands"):text.index("\n## ", text.index("## Commands") + 1)]
+
+
 def test_readme_names_every_command():
-    text = (ROOT / "README.md").read_text(encoding="utf-8")
-    table = text[text.index("## Commands"):text.index("## Architecture")]
+    table = _command_table()
     for name in COMMANDS:
         assert f"`esostc {name} " in table, name
 
@@ -45,13 +83,11 @@ def test_readme_names_every_command():
 def test_readme_command_table_lists_each_command_s_options():
     """Each row of the Commands table names exactly the options of the command's --help (a row whose
     synopsis ends in '...' may leave some out, but names none the command lacks)."""
-    text = (ROOT / "README.md").read_text(encoding="utf-8")
-    table = text[text.index("## Commands"):text.index("## Architecture")]
-    sub = next(a for a in cli.build_parser()._actions if isinstance(a, argparse._SubParsersAction))
-    rows = {m.group(1): m.group(2) for m in re.finditer(r"^\| `esostc ([a-z-]+)([^`]*)` \|", table, flags=re.M)}
+    rows = {m.group(1): m.group(2)
+            for m in re.finditer(r"^\| `esostc ([a-z-]+)([^`]*)` \|", _command_table(), flags=re.M)}
     problems = []
-    for name, parser in sub.choices.items():
-        have = {o for a in parser._actions for o in a.option_strings if o.startswith("--") and o != "--help"}
+    for name, parser in _subparsers().items():
+        have = _options(parser) - {"--help"}
         synopsis = rows[name]
         named = set(re.findall(r"--[A-Za-z][A-Za-z0-9-]*", synopsis))
         if named - have or (not synopsis.rstrip().endswith("...") and have - named):
@@ -59,12 +95,86 @@ def test_readme_command_table_lists_each_command_s_options():
     assert not problems, problems
 
 
-def test_readme_and_examples_point_at_nothing_outside_the_repository():
-    """The README and the example configs (shipped in the wheel, written by init-config) speak to users,
-    who have only the repository."""
-    for path in [ROOT / "README.md", *sorted((ROOT / "examples").glob("*.toml"))]:
-        text = path.read_text(encoding="utf-8")
-        assert "../" not in text and "shared/" not in text, path.name
+def test_the_pages_and_examples_point_at_nothing_outside_the_repository():
+    """The README, docs/ and the example configs (shipped in the wheel, written by init-config) speak to
+    users, who have only the repository: no shared/ notes, every relative link inside the repository."""
+    for path in [*PAGES, *sorted((ROOT / "examples").glob("*.toml"))]:
+        text = _text(path)
+        assert "shared/" not in text, path.name
+        links = re.findall(r"\]\(([^)#]+)(?:#[^)]*)?\)", text)
+        outside = [t for t in links if not t.startswith("http")
+                   and not (path.parent / t).resolve().is_relative_to(ROOT)]
+        assert not outside, (path.name, outside)
+        bare = re.sub(r"\]\([^)]*\)", "]", text)          # what is left once links are taken out
+        assert "../" not in bare, path.name
+
+
+@pytest.mark.parametrize("page", PAGES, ids=lambda p: p.name)
+def test_every_path_a_page_names_exists(page):
+    """Paths in code spans are from the repository's root; link targets from the page's folder."""
+    text = _text(page)
+    missing = [s for s in _spans(text) if REPO_PATH.match(s) and "<" not in s and not (ROOT / s).exists()]
+    for target in re.findall(r"\]\(([^)#]+)(?:#[^)]*)?\)", text):
+        if not target.startswith("http") and not (page.parent / target).exists():
+            missing.append(target)
+    assert not missing, missing
+
+
+@pytest.mark.parametrize("page", PAGES, ids=lambda p: p.name)
+def test_every_module_a_page_names_exists(page):
+    """A dotted name (`host_sim.xxx.yyy`) is a module, or an attribute of the longest module prefix."""
+    missing = []
+    for name in {s for s in _spans(_text(page)) if MODULE.match(s) and not s.endswith(FILE_SUFFIXES)}:
+        parts = name.split(".")
+        k = len(parts)
+        while k > 1 and importlib.util.find_spec(".".join(parts[:k])) is None:
+            k -= 1
+        obj = importlib.import_module(".".join(parts[:k]))
+        for attr in parts[k:]:
+            if not hasattr(obj, attr):
+                missing.append(name)
+                break
+            obj = getattr(obj, attr)
+    assert not missing, missing
+
+
+def _command_mentions(text: str) -> list[str]:
+    """Every `esostc ...` a page shows: code spans, and lines of its shell blocks."""
+    lines = [ln.strip() for block in _fenced(text, "sh") for ln in block.splitlines()]
+    mentions = [s for s in _spans(text) + lines if s.startswith("esostc ")]
+    return [part.strip() for m in mentions for part in re.split(r"&&|\|\|(?= )", m) if part.strip()]
+
+
+@pytest.mark.parametrize("page", PAGES, ids=lambda p: p.name)
+def test_every_command_and_option_a_page_names_exists(page):
+    """`esostc NAME --opt ...` names a command and options it has; a lone `--opt` is an option of some
+    command or of a script the page runs; `python3 SCRIPT --opt` is an option of that script."""
+    text = _text(page)
+    parsers = _subparsers()
+    every = set().union(*(_options(p) for p in parsers.values()))
+    scripts = set(re.findall(r"python3 ((?:benchmarks|scripts)/\w+\.py)", text))
+    problems = []
+    for mention in _command_mentions(text):
+        words = mention.split()
+        if words[1] in ("COMMAND", "--version", "--help"):
+            continue
+        if words[1] not in parsers:
+            problems.append(f"no command: {mention}")
+            continue
+        unknown = set(re.findall(r"--[A-Za-z][\w-]*", mention)) - _options(parsers[words[1]])
+        if unknown:
+            problems.append(f"{mention}: {sorted(unknown)}")
+    for script in scripts:
+        for m in re.finditer(rf"python3 {re.escape(script)}([^`\n]*)", text):
+            unknown = set(re.findall(r"--[a-z][\w-]*", m.group(1))) - _script_options(script)
+            if unknown:
+                problems.append(f"python3 {script}: {sorted(unknown)}")
+    known = every.union(*(_script_options(s) for s in scripts))
+    for span in _spans(text):
+        m = re.match(r"--[a-z][\w-]*", span)
+        if m and m.group(0) not in known:
+            problems.append(f"no such option: {span}")
+    assert not problems, problems
 
 
 def _readme_outputs():
@@ -75,14 +185,36 @@ def _readme_outputs():
     return mod
 
 
-def test_readme_quotes_what_the_tool_prints(cache_env):
-    """The sample outputs in the README (scripts/readme_outputs.py regenerates them) match the tool."""
+def test_every_quote_names_a_source_and_the_pages_are_short():
+    """Each marked quote names a source scripts/readme_outputs.py knows (a RESULTS.md section that
+    exists); the README stays an overview."""
+    mod = _readme_outputs()
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    outputs = mod.Outputs()
+    for page in PAGES:
+        text = _text(page)
+        for m in mod.OUTPUT.finditer(text):
+            assert m["name"] in mod.SOURCES, (page.name, m["name"])
+        for pattern in (mod.TABLE, mod.FIGURES):
+            for m in pattern.finditer(text):
+                name = m["name"]
+                assert name in mod.SOURCES or name.startswith("results:"), (page.name, name)
+                if name.startswith("results:"):
+                    outputs.text(name)           # raises when RESULTS.md lacks the section
+    assert len(_text(ROOT / "README.md").splitlines()) <= 230
+
+
+def test_readme_and_docs_quote_what_the_tool_prints(cache_env):
+    """The sample outputs, tables and figures (scripts/readme_outputs.py regenerates them) match their
+    sources; RESULTS.md sections and the quick commands here, the rest in the slow test below."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
     problems = _readme_outputs().check(include_slow=False)
     assert not problems, "\n\n".join(problems) + "\n(run: python3 scripts/readme_outputs.py)"
 
 
 @pytest.mark.slow
-def test_readme_quotes_what_the_firmware_and_pil_print(cache_env):
+def test_readme_and_docs_quote_what_the_firmware_pil_studies_and_benchmarks_print(cache_env):
+    sys.path.insert(0, str(ROOT / "benchmarks"))
     mod = _readme_outputs()
-    problems = mod.check([n for n, b in mod.BLOCKS.items() if b.slow])
+    problems = mod.check([n for n, s in mod.SOURCES.items() if s.slow])
     assert not problems, "\n\n".join(problems) + "\n(run: python3 scripts/readme_outputs.py)"
