@@ -12,7 +12,7 @@ or ``k1, k2`` given explicitly.
 
 The designed config is validated as ``generate`` would (including the discrete observer's
 stability at the sample time), then simulated in closed loop on the configured ``[plant]``
-with the generated C (``host_sim.design_check``), and written as TOML.
+with the generated C (``host_sim.design_check``), and written as TOML (``codegen.config.write``).
 
 Settling criterion (``settles``; its thresholds in ``codegen.constants``, which the command
 line imports without numpy): over the LAST reference period of the run,
@@ -25,13 +25,11 @@ Exit status 2: bad input (nothing written); 1: the host C build failed (nothing 
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
-import tomlkit
 
-from .config import SECTIONS, Config, ConfigError
+from .errors import ConfigError
 
 # ---------------------------------------------------------------------------------------------
 # The design equations
@@ -121,60 +119,3 @@ def eq33_max_L(k1: float, k2: float) -> float:
 def observer_poles(beta1: float, beta2: float, beta3: float):
     """Continuous observer poles: roots of s^3 + beta1 s^2 + beta2 s + beta3."""
     return np.roots([1.0, beta1, beta2, beta3])
-
-
-# ---------------------------------------------------------------------------------------------
-# TOML writer (tomlkit: an edited base keeps its comments and layout)
-
-
-def _toml_item(name: str, v):
-    if isinstance(v, bool):
-        return v   # [firmware] disable_valve_on_fault
-    if isinstance(v, float) and not math.isfinite(v):
-        raise ValueError(f"{name}: non-finite value {v}")
-    if isinstance(v, tuple):
-        return [_toml_item(name, x) for x in v]
-    if isinstance(v, (int, float, str)):
-        return v
-    raise TypeError(f"{name}: cannot write {type(v).__name__}")
-
-
-def config_to_toml(cfg: Config, header: tuple[str, ...] = (), base_text: str | None = None) -> str:
-    """TOML text of ``cfg``.
-
-    Without ``base_text``: every section with every key spelled out (``None`` keys as comments).
-    With ``base_text`` (the TOML ``cfg`` was derived from): that text with only the values that
-    differ replaced, comments and layout kept. ``header`` lines become a comment block on top.
-    """
-    doc = tomlkit.parse(base_text) if base_text is not None else tomlkit.document()
-    for section in SECTIONS:
-        obj = getattr(cfg, section)
-        if section not in doc:
-            if base_text is not None and all(getattr(obj, f.name) == f.default for f in dataclasses.fields(obj)):
-                continue                      # the base left this section to its defaults
-            doc.add(section, tomlkit.table())
-        table = doc[section]
-        for f in dataclasses.fields(obj):
-            v = getattr(obj, f.name)
-            name = f"{section}.{f.name}"
-            if v is None:
-                if base_text is None:
-                    table.add(tomlkit.comment(f"{f.name} = (unset: default)"))
-                continue
-            if f.name in table:
-                old = table[f.name]
-                old_v = old.unwrap() if hasattr(old, "unwrap") else old
-                old_v = tuple(old_v) if isinstance(old_v, list) else old_v
-                if old_v != v or type(old_v) is not type(v):
-                    width = len(old.as_string()) + len(old.trivia.comment_ws) if hasattr(old, "trivia") else 0
-                    table[f.name] = _toml_item(name, v)
-                    new = table[f.name]
-                    if width and old.trivia.comment and hasattr(new, "trivia"):   # keep the comment's column
-                        new.trivia.comment_ws = " " * max(1, width - len(new.as_string()))
-            elif base_text is None or v != f.default:
-                table[f.name] = _toml_item(name, v)
-    text = tomlkit.dumps(doc)
-    if header:
-        text = "".join(f"# {h}\n" if h else "#\n" for h in header) + "\n" + text.lstrip("\n")
-    return text
-

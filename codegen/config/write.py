@@ -1,0 +1,106 @@
+"""Config -> raw tables -> TOML text: the inverse of ``codegen.config.parse``.
+
+``config_table`` gives a Config as the parsed TOML document it would be read from (so a Config
+changed in code is validated as a file would be); ``config_to_toml`` writes it with tomlkit, and
+an edited base keeps its comments and layout.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import numbers
+from dataclasses import fields
+from typing import TYPE_CHECKING, Any
+
+import tomlkit
+
+from ..errors import ConfigError
+from .schema import SECTIONS, UncertaintyConfig
+
+if TYPE_CHECKING:
+    from .document import Config
+
+
+def table_value(v: Any) -> Any:
+    """A value of a dataclass field as a config file would hold it (tuples as lists, numpy scalars as numbers)."""
+    if isinstance(v, (tuple, list)):
+        return [table_value(x) for x in v]
+    if isinstance(v, numbers.Integral) and not isinstance(v, (bool, int)) and type(v).__module__ == "numpy":
+        return int(v)
+    if isinstance(v, numbers.Real) and not isinstance(v, (bool, int, float)) and type(v).__module__ == "numpy":
+        return float(v)
+    return v
+
+
+def config_table(cfg: Config) -> dict[str, Any]:
+    """``cfg`` (a Config: ``check_config`` says so first) as the parsed TOML document it would be read
+    from (keys at None left out)."""
+    table: dict[str, Any] = {}
+    for name, cls in SECTIONS.items():
+        section = getattr(cfg, name)
+        if not isinstance(section, cls):
+            raise ConfigError(name, f"expected a {cls.__name__}, got {type(section).__name__}")
+        table[name] = {f.name: table_value(getattr(section, f.name)) for f in fields(cls)
+                       if not (getattr(section, f.name) is None and f.default is None)}   # None: not set
+    unc = cfg.uncertainty
+    ranges = unc.ranges if isinstance(unc, UncertaintyConfig) else None
+    if not isinstance(ranges, tuple) or not all(isinstance(r, tuple) and len(r) == 3 and isinstance(r[0], str)
+                                                for r in ranges):
+        raise ConfigError("uncertainty", "expected an UncertaintyConfig of (plant key, low, high) ranges")
+    table["uncertainty"] = {key: table_value([lo, hi]) for key, lo, hi in ranges}
+    return table
+
+
+
+
+def _toml_item(name: str, v):
+    if isinstance(v, bool):
+        return v   # [firmware] disable_valve_on_fault
+    if isinstance(v, float) and not math.isfinite(v):
+        raise ValueError(f"{name}: non-finite value {v}")
+    if isinstance(v, tuple):
+        return [_toml_item(name, x) for x in v]
+    if isinstance(v, (int, float, str)):
+        return v
+    raise TypeError(f"{name}: cannot write {type(v).__name__}")
+
+
+def config_to_toml(cfg: Config, header: tuple[str, ...] = (), base_text: str | None = None) -> str:
+    """TOML text of ``cfg``.
+
+    Without ``base_text``: every section with every key spelled out (``None`` keys as comments).
+    With ``base_text`` (the TOML ``cfg`` was derived from): that text with only the values that
+    differ replaced, comments and layout kept. ``header`` lines become a comment block on top.
+    """
+    doc = tomlkit.parse(base_text) if base_text is not None else tomlkit.document()
+    for section in SECTIONS:
+        obj = getattr(cfg, section)
+        if section not in doc:
+            if base_text is not None and all(getattr(obj, f.name) == f.default for f in dataclasses.fields(obj)):
+                continue                      # the base left this section to its defaults
+            doc.add(section, tomlkit.table())
+        table = doc[section]
+        for f in dataclasses.fields(obj):
+            v = getattr(obj, f.name)
+            name = f"{section}.{f.name}"
+            if v is None:
+                if base_text is None:
+                    table.add(tomlkit.comment(f"{f.name} = (unset: default)"))
+                continue
+            if f.name in table:
+                old = table[f.name]
+                old_v = old.unwrap() if hasattr(old, "unwrap") else old
+                old_v = tuple(old_v) if isinstance(old_v, list) else old_v
+                if old_v != v or type(old_v) is not type(v):
+                    width = len(old.as_string()) + len(old.trivia.comment_ws) if hasattr(old, "trivia") else 0
+                    table[f.name] = _toml_item(name, v)
+                    new = table[f.name]
+                    if width and old.trivia.comment and hasattr(new, "trivia"):   # keep the comment's column
+                        new.trivia.comment_ws = " " * max(1, width - len(new.as_string()))
+            elif base_text is None or v != f.default:
+                table[f.name] = _toml_item(name, v)
+    text = tomlkit.dumps(doc)
+    if header:
+        text = "".join(f"# {h}\n" if h else "#\n" for h in header) + "\n" + text.lstrip("\n")
+    return text
+
