@@ -220,8 +220,15 @@ def test_only_the_freed_gains_change(tmp_path, capsys):
     old, new = (parse_config(tomllib.loads(p.read_text())) for p in (cfg, tmp_path / "k.toml"))
     for k in ("beta1", "beta2", "beta3", "c1", "g0"):
         assert getattr(old.controller, k) == getattr(new.controller, k)
-    assert "free (log scale): k1 [0.797, 79.7], k2 [1.936, 1.936e+04]; kept: beta1, beta2, beta3, c1, g0" \
-        in (tmp_path / "k.toml").read_text()
+    written = (tmp_path / "k.toml").read_text()
+    assert "free (log scale): k1 [0.797, 79.7], k2 [1.936, 1.936e+04]; kept: beta1, beta2, beta3, c1, g0" in written
+    # the freed gains moved (this seed's search finds better gains than the start), inside their
+    # spans (k1 within 10x, k2 within 100x of the paper's 7.97 and 193.6), and the header names them
+    for k, start, span in (("k1", 7.97, 10.0), ("k2", 193.6, 100.0)):
+        assert getattr(old.controller, k) == start
+        moved = getattr(new.controller, k)
+        assert moved != start and start / span <= moved <= start * span, (k, moved)
+    assert f"# tuned: k1 = {new.controller.k1:g}, k2 = {new.controller.k2:g}" in written
 
 
 def test_an_impossible_command_rate_writes_nothing(tmp_path, capsys):
