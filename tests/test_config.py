@@ -2,15 +2,18 @@
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
 import re
 import tomllib
 from pathlib import Path
 
 import pytest
 
-from codegen.config import SECTIONS, Config, ConfigError, load_config, parse_config
+from codegen import resources
+from codegen.config import SECTIONS, Config, ConfigError, Spec, load_config, parse_config, spec_of
+from codegen.config.validate import refusal
 
-from helpers import PAPER, paper_text, run_cli, tree_digest, write_config
+from helpers import PAPER, ROOT, paper_text, run_cli, tree_digest, write_config
 
 
 def _sub(pattern: str, repl: str) -> str:
@@ -229,3 +232,98 @@ def test_config_error_carries_field():
     with pytest.raises(ConfigError) as exc:
         parse_config({"controller": {"beta1": "x"}})
     assert exc.value.field.startswith("controller.")
+
+
+def _config_reference_script():
+    spec = importlib.util.spec_from_file_location("config_reference", ROOT / "scripts" / "config_reference.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_config_reference_is_the_schema_rendered():
+    """docs/config.md is what scripts/config_reference.py makes of the schema today (it cannot go stale)."""
+    text = _config_reference_script().render()
+    assert (ROOT / "docs" / "config.md").read_text(encoding="utf-8") == text, \
+        "docs/config.md is stale: run python3 scripts/config_reference.py"
+    for name, cls in SECTIONS.items():          # every key of every section has its row
+        for f in dataclasses.fields(cls):
+            assert f"| `{f.name}` |" in text.split(f"## [{name}]", 1)[1].split("\n## ", 1)[0]
+
+
+def _outside(s: Spec, default) -> list:
+    """Values that each break one bound of ``s`` (the sign first, then either end of the interval)."""
+    integer = isinstance(default, int) or isinstance(s.lo, int)
+    if s.sign:
+        return [0.0 if s.sign == "positive" else (-1 if integer else -1.0)]
+    values = []
+    if s.lo is not None:
+        values.append(s.lo - 1 if integer else s.lo - 1.0)
+    if s.hi is not None and s.hi < 1e9:           # a larger one is refused as no 64-bit integer first
+        values.append(s.hi + 1 if integer else s.hi * 2.0 + 1.0)
+    if s.choices and not isinstance(s.choices[0], str):
+        values.append(max(s.choices) + 1)
+    return values
+
+
+@pytest.mark.parametrize("section,key,bad", [(name, f.name, bad) for name, cls in SECTIONS.items()
+                                             for f in dataclasses.fields(cls)
+                                             for bad in _outside(spec_of(f), f.default)])
+def test_each_bound_of_the_schema_is_checked_with_its_message(section, key, bad):
+    """The range check of every key is the one its metadata declares: a value beyond the bound is
+    refused naming the key, with the reason the Spec gives."""
+    f = {f.name: f for f in dataclasses.fields(SECTIONS[section])}[key]
+    with pytest.raises(ConfigError) as exc:
+        Config().with_changes(**{section: {key: bad}})
+    assert exc.value.field == f"{section}.{key}"
+    assert exc.value.reason == refusal(spec_of(f), bad)
+
+
+# Example comments that name no unit where the schema has one (for the examples' owner to add; the
+# test fails once they do, so that the entry goes)
+UNSTATED_UNITS = {"controller.k1", "controller.k2"}
+# a stated bound: "in [lo, hi]" or ", lo..hi" ending its clause (not "0..10 V", a scale)
+_BOUNDS = re.compile(r"\bin \[([-0-9.e]+), ([-0-9.e]+)\]|(?:^|, )(\d+)\.\.(\d+(?:\^\d+)?)(?=$|[,;)])")
+
+
+def _commented_keys(text: str):
+    """(section, key, comment) of every ``key = value  # comment`` line of a config text."""
+    section = None
+    for line in text.splitlines():
+        head = re.match(r"\[(\w+)\]", line)
+        if head:
+            section = head.group(1)
+            continue
+        m = re.match(r"(\w+)\s*=\s*[^#]*?\s*#\s*(.*)$", line)
+        if m and section is not None:
+            yield section, m.group(1), m.group(2)
+
+
+def _number(text: str) -> float:
+    base, _, power = text.partition("^")
+    return float(base) ** float(power) if power else float(base)
+
+
+@pytest.mark.parametrize("example", resources.EXAMPLES)
+def test_example_comments_state_the_schema_units_and_bounds(example):
+    """Every commented key of a shipped example (what ``esostc init-config`` writes, byte for byte)
+    is a key of the schema, names the unit the schema gives it and states no other bounds."""
+    text = resources.example_config(example).read_text(encoding="utf-8")
+    seen = set()
+    for section, key, comment in _commented_keys(text):
+        of = "plant" if section == "uncertainty" else section     # [uncertainty] ranges [plant] keys
+        fields_ = {f.name: f for f in dataclasses.fields(SECTIONS[of])} if of in SECTIONS else {}
+        assert key in fields_, f"{example}: [{section}] {key} is no key of the schema"
+        s, name = spec_of(fields_[key]), f"{section}.{key}"
+        named = bool(s.unit) and re.search(rf"(^|[\s,(]){re.escape(s.unit)}($|[\s,;:)])", comment) is not None
+        if name in UNSTATED_UNITS:
+            assert not named, f"{name} now states its unit: drop it from UNSTATED_UNITS"
+        elif s.unit:
+            assert named, f"{example}: {name}'s comment {comment!r} does not name its unit {s.unit!r}"
+        for m in _BOUNDS.finditer(comment):
+            lo, hi = (_number(m.group(1)), _number(m.group(2))) if m.group(1) else \
+                (_number(m.group(3)), _number(m.group(4)))
+            assert (lo, hi) == (s.lo if s.lo is not None else 0.0, s.hi), \
+                f"{example}: {name}'s comment states [{lo:g}, {hi:g}], the schema {s.lo}..{s.hi}"
+        seen.add(name)
+    assert {"controller.beta1", "plant.mass"} <= seen

@@ -97,7 +97,7 @@ class ControllerConfig:
     beta3: float = setting(1.0e6, "1/s^3", "observer gain", **_GAIN)
     c1: float = setting(173.9, "1/s", "sliding-surface slope", **_GAIN)
     k1: float = setting(7.97, "(m/s^2)/sqrt(m/s)", "super-twisting proportional gain", **_GAIN)
-    k2: float = setting(193.6, "(m/s^3)/(m/s)^0", "super-twisting integral gain", **_GAIN)
+    k2: float = setting(193.6, "m/s^3", "super-twisting integral gain", **_GAIN)
     g0: float = setting(100.4, "(m/s^2)/bar", "nominal input gain", **_GAIN)
     sample_time: float = setting(
         0.001, "s", "control period", **_GAIN, lo=SAMPLE_TIME_MIN, hi=SAMPLE_TIME_MAX,
@@ -131,7 +131,7 @@ class StcConfig:
 
     c1: float = setting(173.9, "1/s", "sliding-surface slope", sign="positive")
     k1: float = setting(7.97, "(m/s^2)/sqrt(m/s)", "super-twisting proportional gain", sign="positive")
-    k2: float = setting(193.6, "(m/s^3)/(m/s)^0", "super-twisting integral gain", sign="positive")
+    k2: float = setting(193.6, "m/s^3", "super-twisting integral gain", sign="positive")
     g0: float = setting(100.4, "(m/s^2)/bar", "nominal input gain", sign="positive")
     velocity_tau: float = setting(0.002, "s", "low-pass of the position difference", sign="positive")
     prefix: str = setting("esostc_stc", "", "C identifier prefix (differs from the other controllers')")
