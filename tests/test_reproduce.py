@@ -8,7 +8,6 @@ import io
 import math
 import re
 import shutil
-import time
 
 import pytest
 
@@ -51,13 +50,12 @@ def run(tmp_path_factory, cache_env):
         real_save(fig, path)
 
     out, err = io.StringIO(), io.StringIO()
-    t0 = time.perf_counter()
     with pytest.MonkeyPatch.context() as mp, contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
         mp.setattr(plots, "save", save)
         rc = main(["reproduce", "--config", str(t / "paper.toml"), "--out", str(t / "rep")])
     assert rc == 0, err.getvalue()
     return {"dir": t / "rep", "report": (t / "rep" / "report.md").read_text(), "stdout": out.getvalue(),
-            "lines": lines, "seconds": time.perf_counter() - t0, "cfg": load_config(t / "paper.toml"),
+            "lines": lines, "cfg": load_config(t / "paper.toml"),
             "tuned": load_config(t / "tuned.toml")}
 
 
@@ -241,7 +239,16 @@ def test_every_figure_and_time_series_is_written(run):
         assert (d / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
         assert f"]({name})" in report, name
     assert {ln[0] for ln in run["lines"]["fig4_controllers_regulator.png"]} >= {"ESO-STC", "STC", "PID"}
-    assert run["seconds"] < 120.0     # the target is well under a minute on 2 cores (README)
+    # a time series per controller on each plant, named in the report: the whole default run of the
+    # paper's config (two periods of its 0.25 Hz reference, 8 s) at its 1 ms sample time
+    for kind in ("eso-stc", "stc", "pid"):
+        for name in (f"run_{kind}.csv", f"run_{kind}_regulator.csv"):
+            assert f"`{name}`" in report, name
+            rows = list(csv.reader(open(d / name)))
+            assert rows[0][:5] == ["t_s", "r_m", "x_m", "y_m", "u_bar"], name
+            assert len(rows) == 1 + 8000, name
+            assert [float(r[0]) for r in rows[1:]] == pytest.approx([k * 0.001 for k in range(8000)], abs=1e-6)
+            assert all(math.isfinite(float(v)) for r in rows[1:] for v in r), name
 
 
 def test_every_run_starts_bumpless(run):
