@@ -28,6 +28,7 @@ from codegen.formats import FLOAT32
 from codegen.formats.float32 import printed_statements
 from esostc import api
 from host_sim import report
+from host_sim.report import equations, figures
 
 from helpers import PAPER, ROOT
 
@@ -230,8 +231,8 @@ def test_every_step_line_links_both_ways(float_report, tmp_path):
         row = by_id[f"c-esostc-c-L{n}"]
         assert row["trace"] == f"#step-{st.target.name}", (st.target.name, row)
         assert f"#c-esostc-c-L{n}" in dom.steps[f"step-{st.target.name}"]
-        for key in report.equation_keys(st.equation):
-            eq = next(e for e in dom.eqs if e["id"] == report.eq_anchor(key))
+        for key in equations.equation_keys(st.equation):
+            eq = next(e for e in dom.eqs if e["id"] == equations.eq_anchor(key))
             assert f"#c-esostc-c-L{n}" in eq["back"]
         # the comment above the statement (or above its block) names the equation and links to a step
         k = next(j for j in range(n - 1, 0, -1) if lines[j - 1].strip().startswith("/*"))
@@ -281,14 +282,14 @@ def test_poles_and_frequency_responses():
     cfg = api.load_config(PAPER)
     law = discretize(cfg)
     c = cfg.controller
-    rows = report.pole_data(cfg, law)
+    rows = figures.pole_data(cfg, law)
     obs = [p.s for p in rows if p.what.startswith("observer")]
     assert np.allclose(np.sort_complex(obs), np.sort_complex(np.roots([1.0, c.beta1, c.beta2, c.beta3])))
     assert max(abs(p.z) for p in rows if p.what.startswith("observer")) == pytest.approx(law.spectral_radius)
     sl = [p for p in rows if not p.what.startswith("observer")]
     assert sl[0].s == -c.c1 and sl[0].z == pytest.approx(np.exp(-c.c1 * c.sample_time))
     w = np.array([1e-3, 10.0, 300.0])
-    H = report.frequency_responses(cfg, law, w)
+    H = figures.frequency_responses(cfg, law, w)
     s = 1j * w
     # continuous: d* -> d_hat = beta3 / p(s); y -> x2_hat = s (beta2 s + beta3) / p(s), about s at low frequency
     p = s ** 3 + c.beta1 * s ** 2 + c.beta2 * s + c.beta3
@@ -313,13 +314,13 @@ def test_poles_and_frequency_responses():
 
 
 def test_equation_keys():
-    assert report.equation_keys("eq. (6)-(8), zoh") == ["6-8"]
-    assert report.equation_keys("eq. (6) at rest") == ["6-8"]
-    assert report.equation_keys("eq. (19), (23)") == ["19", "23"]
-    assert report.equation_keys("eq. (23), forward Euler") == ["23"]
-    assert report.equation_keys("saturation") == ["saturation"]
-    assert report.equation_keys("anti-windup") == ["anti-windup"]
-    assert report.equation_keys("eq. (31)") == ["31"]
+    assert equations.equation_keys("eq. (6)-(8), zoh") == ["6-8"]
+    assert equations.equation_keys("eq. (6) at rest") == ["6-8"]
+    assert equations.equation_keys("eq. (19), (23)") == ["19", "23"]
+    assert equations.equation_keys("eq. (23), forward Euler") == ["23"]
+    assert equations.equation_keys("saturation") == ["saturation"]
+    assert equations.equation_keys("anti-windup") == ["anti-windup"]
+    assert equations.equation_keys("eq. (31)") == ["31"]
 
 
 @pytest.mark.slow

@@ -1,5 +1,6 @@
-"""The code-generation report of ``esostc report``: its front door (gather the report, check and write its
-folder); the parts live in the modules beside this one."""
-from .compose import INDEX, check_report_dir, gather, report_names, write_report
+"""``esostc report``, the code-generation report: its front door (gather it, check and write its folder),
+handed on from the modules beside this one (``compose`` describes the parts)."""
+from .compose import gather
+from .page import INDEX, check_report_dir, render_html, report_names, write_report
 
-__all__ = ["INDEX", "check_report_dir", "gather", "report_names", "write_report"]
+__all__ = ["INDEX", "check_report_dir", "gather", "render_html", "report_names", "write_report"]

@@ -1,0 +1,255 @@
+"""The plain data of the code-generation report (no sympy objects): what ``compose.gather`` fills in and
+``templates/report.html.j2`` lays out."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+REPORT_KIND = "eso-stc"
+
+
+# ----------------------------------------------------------------------------- the report's data
+@dataclass
+class CodeLine:
+    number: int
+    text: str
+    anchor: str          # id of this line
+    target: str          # id it links to ("" for a blank line)
+    label: str           # link text
+    how: str             # expression | name | comment | state | region | ""
+
+
+@dataclass
+class CodeFile:
+    name: str
+    slug: str
+    lines: list[CodeLine]
+    download: str        # file name of the copy beside index.html
+
+
+@dataclass
+class LineRef:
+    file: str
+    number: int
+    anchor: str
+
+
+@dataclass
+class OpRow:
+    """One integer operation of a fixed-point step (a step may take several)."""
+
+    anchor: str
+    target: str
+    kind: str
+    describe: str
+    lines: list[LineRef] = field(default_factory=list)
+
+
+@dataclass
+class StepRow:
+    anchor: str
+    target: str
+    role: str            # step | update
+    equation: str        # the step's own label, e.g. "eq. (6)-(8), zoh"
+    equation_anchors: list[str]
+    equation_links: list[tuple[str, str]]   # (anchor, short label) per equation group
+    comment: str
+    mathml: str
+    printed: str         # the C right-hand side the generator prints (float32) or "" (fixed: see ops)
+    ops: list[OpRow] = field(default_factory=list)
+    lines: list[LineRef] = field(default_factory=list)
+    traced: str = ""     # how its C lines were found: expression | name | "" (not found)
+
+
+@dataclass
+class EquationBlock:
+    anchor: str
+    label: str
+    title: str
+    mathml: list[str]
+    notes: list[str]
+    symbolic: list[str]          # the model's step chain for this equation (MathML)
+    steps: list[str]             # step anchors
+    step_labels: list[str]
+    lines: list[LineRef] = field(default_factory=list)
+
+
+@dataclass
+class MatrixBlock:
+    name: str
+    meaning: str
+    rows: list[list[float]]
+    mathml: str
+
+
+@dataclass
+class Variable:
+    name: str
+    anchor: str
+    role: str            # input | state | local | next state | temporary
+    unit: str
+    number_format: str   # "binary32" or a Q format
+    lsb: float | None
+    lo: float
+    hi: float
+    range_source: str    # declared | proved | sampled
+    bound: float         # largest per-step error bound over the verify vectors
+    bound_smooth: float  # the same away from a sgn switch (where a jump is allowed)
+    init: str = ""
+    init_equation: str = ""
+    description: str = ""
+
+
+@dataclass
+class ConstantRow:
+    anchor: str
+    name: str
+    value: str
+    representation: str
+    rel_error: float
+    meaning: str
+
+
+@dataclass
+class PoleRow:
+    what: str
+    s: complex
+    z: complex
+    z_mapped: complex
+    wn: float
+    zeta: float
+
+
+@dataclass
+class Figure:
+    file: str
+    title: str
+    caption: str
+    data: bytes = field(repr=False, default=b"")
+
+
+@dataclass
+class CheckRow:
+    name: str
+    value: float
+    limit: float
+    ok: bool
+    note: str
+
+
+@dataclass
+class VerifyInfo:
+    passed: bool
+    checks: list[CheckRow]
+    lines: list[str]
+    error: str = ""
+
+
+@dataclass
+class DeviationRow:
+    rule: str
+    category: str
+    where: str
+    why: str
+    suppression: str
+    matched: int
+
+
+@dataclass
+class MisraInfo:
+    ran: bool
+    note: str
+    ok: bool = True
+    summary: list[str] = field(default_factory=list)
+    deviations: list[DeviationRow] = field(default_factory=list)
+    unjustified: list[str] = field(default_factory=list)
+    findings: int = 0
+    justified: int = 0
+
+
+@dataclass
+class SizeRow:
+    target: str
+    source: str
+    text: int
+    data: int
+    bss: int
+
+
+@dataclass
+class FirmwareRow:
+    target: str
+    board: str
+    flash: int
+    flash_size: int
+    ram: int
+    ram_size: int
+    stack_total: int
+    call_chain: int
+    exception_frame: int
+    frame_note: str
+    path: list[tuple[str, int, str]]
+
+
+@dataclass
+class Stage:
+    name: str
+    seconds: float
+    note: str = ""
+
+
+@dataclass
+class CodegenReport:
+    """Everything the HTML shows, as plain data (no sympy objects)."""
+
+    title: str
+    generator: str
+    config_path: str
+    config_hash: str
+    kind: str
+    prefix: str
+    number_format: str
+    target: str
+    method: str
+    method_note: str
+    method_text: str
+    sample_time: float
+    spectral_radius: float | None
+    stability_margin: float
+    continuous_matrices: list[MatrixBlock]
+    discrete_matrices: list[MatrixBlock]
+    equations: list[EquationBlock]
+    steps: list[StepRow]
+    files: list[CodeFile]
+    variables: list[Variable]
+    constants: list[ConstantRow]
+    api: list[ApiEntry]
+    poles: list[PoleRow]
+    figures: list[Figure]
+    verify: VerifyInfo | None
+    misra: MisraInfo
+    sizes: list[SizeRow]
+    size_errors: list[str]
+    firmware: list[FirmwareRow]
+    firmware_note: str
+    firmware_errors: list[str]
+    bound_note: str
+    untraced: list[str] = field(default_factory=list)
+    stages: list[Stage] = field(default_factory=list)
+
+    @property
+    def passed(self) -> bool:
+        """Verify passed, MISRA had no unjustified finding, and every tool ran."""
+        return (self.verify is not None and self.verify.passed and not self.verify.error
+                and self.misra.ok and not self.size_errors and not self.firmware_errors and not self.untraced)
+
+
+@dataclass
+class ApiEntry:
+    """A function (defined or declared) or a macro of the generated files."""
+
+    anchor: str
+    name: str
+    kind: str            # function | static function | macro
+    doc: str
+    text: str            # signature or macro value
+    where: list[LineRef] = field(default_factory=list)
