@@ -1,4 +1,4 @@
-"""The fixed-point square root (codegen/formats/isqrt.py) over every normalised argument.
+"""The fixed-point square root (codegen/formats/fixed/isqrt.py) over every normalised argument.
 
     python3 benchmarks/isqrt_exhaustive.py
 

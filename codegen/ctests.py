@@ -40,7 +40,7 @@ from .formats.fixed import INT32_MAX, INT32_MIN, to_raw
 from .reference import Float64Reference
 from .vectors import BOUND_FACTOR, FIXED_BOUND_SLACK, fixed_vectors, float32_bounds, open_loop_vectors
 
-# of the cmocka test files: the float64 reference's expectations with tolerances
+# the golden vectors of the test files: the float64 reference's expectations with tolerances
 GOLDEN_RANDOM = 192
 GOLDEN_SEED = 20210335
 # test_init / test_first_command_is_u0: y0 in the middle of the declared y range and a held

@@ -1,4 +1,4 @@
-"""The loop-free square root of the fixed-point format (codegen/formats/isqrt.py): the generated C
+"""The loop-free square root of the fixed-point format (codegen/formats/fixed/isqrt.py): the generated C
 routine against its bit-exact model, and the model against sqrt and the stated error bound."""
 from __future__ import annotations
 
