@@ -29,7 +29,8 @@ sys.path.insert(0, str(ROOT))          # the checkout's packages first (also whe
 import results_md  # noqa: E402
 
 from codegen.config import load_config, robust_duration  # noqa: E402
-from host_sim.studies.robust import dask_client, loop_module, run_robust, sample_config  # noqa: E402
+from host_sim.studies.cluster import dask_client  # noqa: E402
+from host_sim.studies.robust import loop_module, run_robust, sample_config  # noqa: E402
 
 MARKER = "robust-speed"                # its section of RESULTS.md (benchmarks/results_md.py)
 

@@ -36,7 +36,8 @@ sys.path.insert(0, str(ROOT))          # the checkout's packages first (also whe
 import results_md  # noqa: E402
 
 from codegen.config import load_config  # noqa: E402
-from host_sim.studies.robust import METRICS, SETTLED_B, dask_client, run_robust  # noqa: E402
+from host_sim.studies.cluster import dask_client  # noqa: E402
+from host_sim.studies.robust import METRICS, SETTLED_B, run_robust  # noqa: E402
 
 RATE = METRICS.index("command_rate_rms")
 GOAL_P95, GOAL_RATE, GOAL_WALL = 0.25, 1.5, 600.0

@@ -31,12 +31,11 @@ from host_sim.studies.robust import (
     loop_module,
     run_chunk,
     run_robust,
-    runs_csv,
     sample_config,
     sample_values,
-    summary_lines,
 )
 from host_sim.studies.robust_output import write_robust
+from host_sim.studies.robust_text import runs_csv, summary_lines
 
 from helpers import PAPER, ROOT, paper_text, run_cli, write_config
 

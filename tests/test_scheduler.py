@@ -20,8 +20,8 @@ from distributed import LocalCluster
 from distributed.diagnostics.plugin import SchedulerPlugin
 
 from codegen.errors import UsageError
-from host_sim.studies import robust
-from host_sim.studies.robust import probe_scheduler, scheduler_host_port
+from host_sim.studies import cluster as dask_cluster
+from host_sim.studies.cluster import probe_scheduler, scheduler_host_port
 
 from helpers import ROOT, paper_text, run_cli, write_config
 
@@ -70,7 +70,7 @@ def http_port():
 
 @pytest.fixture
 def silent_port(monkeypatch):
-    monkeypatch.setattr(robust, "CONNECT_TIMEOUT", 1.0)
+    monkeypatch.setattr(dask_cluster, "CONNECT_TIMEOUT", 1.0)
     server = _Server(None)
     yield server.address
     server.stop()
@@ -158,7 +158,7 @@ def test_lost_workers_rerun_on_the_others_then_the_study_stops_keeping_what_fini
     """Two workers, killed one after the other: the study goes on with the second (Dask reruns the lost
     tasks there), and once none is left it stops after LOST_WAIT (1 s here) with one line, exit 1, the
     runs that finished written, marked partial (once stuck at '0/16 runs' for ever)."""
-    monkeypatch.setattr(robust, "LOST_WAIT", 1.0)
+    monkeypatch.setattr(dask_cluster, "LOST_WAIT", 1.0)
     cfg = _config(tmp_path).read_text().replace("samples = 4 ", "samples = 512 ")
     cfg_file = write_config(tmp_path, cfg)
     env = dict(os.environ, ESOSTC_CACHE=str(cache_env),

@@ -25,7 +25,8 @@ from codegen.config import parse_config
 from codegen.design import eq33_margin, eq33_max_L
 from codegen.errors import ConfigError, UsageError
 from esostc.cli import main
-from host_sim.studies.robust import METRICS, dask_client
+from host_sim.studies.cluster import dask_client
+from host_sim.studies.robust import METRICS
 from host_sim.studies.tune import (
     DEFAULT_FREE,
     HEADER_TITLE,

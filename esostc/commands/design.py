@@ -29,7 +29,8 @@ from codegen.discretize import discretize
 from esostc.args import count, existing_path
 from esostc.progress import stages
 from host_sim.loop.design_check import closed_loop_check
-from host_sim.studies.robust import SETTLED_B, run_robust, summary_lines
+from host_sim.studies.robust import SETTLED_B, run_robust
+from host_sim.studies.robust_text import summary_lines
 
 
 def _number(args, name: str, flag: str) -> float | None:

@@ -8,8 +8,10 @@ from codegen.config import KINDS
 from codegen.errors import ClusterError
 from esostc import api
 from esostc import args as check
-from host_sim.studies.robust import StudyInterrupted, exit_status, run_robust, summary_lines, terminate_as_interrupt
+from host_sim.studies.cluster import terminate_as_interrupt
+from host_sim.studies.robust import StudyInterrupted, exit_status, run_robust
 from host_sim.studies.robust_output import check_robust_out, write_robust
+from host_sim.studies.robust_text import summary_lines
 
 
 def _report(result, args) -> None:

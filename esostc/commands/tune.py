@@ -8,7 +8,7 @@ from codegen.config import TUNE_BUDGET_MAX, TUNE_SAMPLES_MAX, read_config_text
 from codegen.errors import ClusterError, MissingPackageError
 from esostc import api
 from esostc.args import count, existing_path, new_file
-from host_sim.studies.robust import WORKERS_MAX, terminate_as_interrupt
+from host_sim.studies.cluster import WORKERS_MAX, terminate_as_interrupt
 
 EXIT_OK, EXIT_INFEASIBLE, EXIT_INTERRUPTED = 0, 1, 130
 

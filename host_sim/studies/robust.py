@@ -11,7 +11,7 @@ Execution.  Runs are grouped into tasks of one controller and a contiguous chunk
 (16-64 runs for any study of useful size); a task makes one cffi call per run
 (``LoopModule.run_c``, the whole closed loop in C).  Each worker process keeps its loaded
 modules in a per-process dict; the client builds every module first, so the content-addressed
-build cache (``host_sim/build.py``, ``ESOSTC_CACHE``) is warm and workers on the same host only
+build cache (``host_sim/build/host_module.py``, ``ESOSTC_CACHE``) is warm and workers on the same host only
 import.  By default the study runs on a ``distributed.LocalCluster`` of one single-threaded
 worker process per core; ``scheduler="tcp://HOST:PORT"`` uses running workers instead, and
 ``client=`` an open ``distributed.Client`` (left open: ``esostc tune`` runs every candidate's study
@@ -35,24 +35,16 @@ five are finite and the settled ones are within [robust] error_a_max, error_b_ma
 from __future__ import annotations
 
 import dataclasses
-import logging
 import math
 import os
-import signal
-import socket
-import struct
 import sys
 import threading
 import time
 from collections.abc import Iterator, Sequence
-from concurrent.futures import CancelledError
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 
-import dask
 import numpy as np
-from distributed import Client, LocalCluster, wait
-from distributed.scheduler import KilledWorker
 
 from codegen.config import (
     KINDS,
@@ -63,27 +55,28 @@ from codegen.config import (
 from codegen.errors import ClusterError, UsageError, shown
 from host_sim.loop.simulate import LoopModule, Run
 
-from .mainguard import main_not_reimported
+from .cluster import check_client, check_cluster_args, completed, probe_scheduler, use_client
 
 METRICS = ("error_a", "error_b", "error_a_settled", "error_b_settled", "command_rate_rms")
+
+
 SETTLED_B = METRICS.index("error_b_settled")
+
+
 LABELS = {"eso-stc": "ESO-STC", "stc": "STC", "pid": "PID"}
-SUMMARY_TITLE = "# esostc robust: Monte Carlo over the uncertain plant"
-WORKERS_MAX = 1024
+
+
 CHUNK_MIN, CHUNK_MAX = 16, 64
+
+
 SEED_SPAN = 2 ** 63          # the noise seed of a sample is in 0 .. 2**63 - 1 (fits a TOML integer)
-PERCENTILES = (50, 95, 99)
+
+
 WORST_LISTED = 5
+
+
 SEED_MAX = 2 ** 64 - 1       # numpy's SeedSequence takes any, [robust] seed stops here: so does --seed
-CONNECT_TIMEOUT = 10.0       # s for a --scheduler to accept and send its handshake
-HANDSHAKE_MAX = 1 << 20      # bytes: a Dask handshake is a few hundred; more is another service
-WORKERS_WAIT = 30.0          # s for a first worker to register with a --scheduler
-LOST_WAIT = 30.0             # s a study waits without any worker before it stops (keeping what finished)
-POLL = 0.5                   # s between checks of the workers while no task completes
 
-
-# --------------------------------------------------------------------------------------------
-# sampling
 
 def sample_values(cfg: Config, i: int, seed: int | None = None) -> tuple[np.ndarray, int]:
     """The [uncertainty] values (config order) and the noise seed of sample ``i``."""
@@ -131,10 +124,9 @@ def meets_spec(cfg: Config, m: np.ndarray) -> np.ndarray:
                 & (m[:, SETTLED_B] <= cfg.robust.error_b_max))
 
 
-# --------------------------------------------------------------------------------------------
-# per-process modules and the task
-
 _MODULES: dict[tuple[str, str], LoopModule] = {}
+
+
 _MODULES_LOCK = threading.Lock()
 
 
@@ -187,9 +179,6 @@ def run_chunk(cfg: Config, kind: str, start: int, stop: int, seed: int, duration
             diverged[j] = run.diverged_at
     return start, values, metrics, diverged
 
-
-# --------------------------------------------------------------------------------------------
-# the study
 
 @dataclass
 class RobustResult:
@@ -266,87 +255,6 @@ class RobustResult:
         return _with_plant(self.cfg, self.values[i], int(self.noise_seeds[i]))
 
 
-def check_cluster_args(workers, scheduler) -> None:
-    """--workers (a local cluster's size) or --scheduler (a running cluster), not both (UsageError)."""
-    if workers is not None and scheduler is not None:
-        raise UsageError("--scheduler: give either --workers or --scheduler, not both")
-    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
-                                or not 1 <= workers <= WORKERS_MAX):
-        raise UsageError(f"--workers: must be an integer in 1..{WORKERS_MAX}, got {workers!r}")
-    if scheduler is not None:
-        scheduler_host_port(scheduler)
-
-
-def scheduler_host_port(scheduler) -> tuple[str, int]:
-    """(host, port) of a ``tcp://HOST:PORT`` address (UsageError otherwise)."""
-    bad = UsageError(f"--scheduler: expected an address like tcp://HOST:PORT, got {shown(scheduler)}")
-    if not isinstance(scheduler, str) or not scheduler.startswith("tcp://"):
-        raise bad
-    host, sep, port = scheduler[len("tcp://"):].rpartition(":")
-    host = host[1:-1] if host.startswith("[") and host.endswith("]") else host
-    if not sep or not host or not port.isdigit() or not 1 <= int(port) <= 65535:
-        raise bad
-    return host, int(port)
-
-
-def _recv_exactly(sock: socket.socket, n: int, deadline: float) -> bytes:
-    buf = bytearray()
-    while len(buf) < n:
-        left = deadline - time.monotonic()
-        if left <= 0:
-            raise TimeoutError
-        sock.settimeout(left)
-        got = sock.recv(min(65536, n - len(buf)))
-        if not got:
-            raise ConnectionResetError("closed the connection")
-        buf += got
-    return bytes(buf)
-
-
-def probe_scheduler(scheduler: str, timeout: float | None = None) -> None:
-    """Refuse (UsageError, within ``timeout`` s) an address that does not answer as a Dask scheduler:
-    it must accept a TCP connection and send the handshake a Dask server sends first on every
-    connection, one message framed as distributed's TCP comm frames it (an 8-byte length, then a
-    frame count and lengths).  ``distributed.Client`` waits for that handshake without a timeout,
-    and reads another service's first 8 bytes as a length to allocate."""
-    timeout = CONNECT_TIMEOUT if timeout is None else timeout
-    host, port = scheduler_host_port(scheduler)
-    deadline = time.monotonic() + timeout
-    where = f"--scheduler: {scheduler}"
-    try:
-        sock = socket.create_connection((host, port), timeout=timeout)
-    except socket.gaierror as exc:
-        raise UsageError(f"{where}: unknown host {host!r} ({exc.strerror})") from None
-    except TimeoutError:
-        raise UsageError(f"{where}: no connection within {timeout:g} s") from None
-    except OSError as exc:
-        raise UsageError(f"{where}: cannot connect ({exc.strerror or exc}); is a Dask scheduler running "
-                         "there?") from None
-    try:
-        with sock:
-            (size,) = struct.unpack("<Q", _recv_exactly(sock, 8, deadline))
-            if not 16 <= size <= HANDSHAKE_MAX:
-                raise ValueError
-            body = _recv_exactly(sock, size, deadline)
-            (frames,) = struct.unpack_from("<Q", body)
-            if not 1 <= frames <= 64 or 8 * (frames + 1) > size:
-                raise ValueError
-            lengths = struct.unpack_from(f"<{frames}Q", body, 8)
-            if 8 * (frames + 1) + sum(lengths) != size:
-                raise ValueError
-            # its own handshake back (the same options): the scheduler completes the handshake and
-            # sees a plain close, instead of logging one that never completed
-            sock.sendall(struct.pack("<Q", size) + body)
-    except TimeoutError:
-        raise UsageError(f"{where}: connected, but no Dask handshake within {timeout:g} s (not a Dask "
-                         "scheduler, or it hangs)") from None
-    except ValueError:
-        raise UsageError(f"{where}: answers, but not as a Dask scheduler (another service on that "
-                         "port?)") from None
-    except OSError as exc:
-        raise UsageError(f"{where}: the connection failed during the handshake ({exc.strerror or exc})") from None
-
-
 def _resolve(cfg: Config, kinds, samples, seed, workers, scheduler) -> tuple[tuple[str, ...], int, int]:
     kinds = (kinds,) if isinstance(kinds, str) else tuple(kinds)
     if not kinds:
@@ -367,127 +275,11 @@ def _resolve(cfg: Config, kinds, samples, seed, workers, scheduler) -> tuple[tup
     return kinds, samples, seed
 
 
-def check_client(client, workers, scheduler) -> None:
-    """A given Dask client excludes --workers and --scheduler (its workers are used as they are)."""
-    if client is not None and (workers is not None or scheduler is not None):
-        raise UsageError("--workers/--scheduler: not with a Dask client given (its workers run the study)")
-
-
-def default_workers() -> int:
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:
-        return max(1, os.cpu_count() or 1)
-
-
 def chunk_size(runs: int, workers: int) -> int:
     """Runs per task for a study of ``runs`` runs: about four tasks per worker, 16-64 runs each
     (fewer only when the study is too small to give every worker 16)."""
     per_worker = math.ceil(runs / workers)
     return max(1, min(CHUNK_MAX, max(min(CHUNK_MIN, per_worker), math.ceil(runs / (4 * workers)))))
-
-
-@contextmanager
-def _children_ignore_sigint() -> Iterator[None]:
-    """Processes started inside ignore SIGINT (inherited across exec): Ctrl-C, which a terminal
-    sends to the whole process group, then reaches only this process, which closes the cluster,
-    instead of every worker dying with a traceback.  (A Ctrl-C during the start is lost.)"""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, old)
-
-
-@contextmanager
-def terminate_as_interrupt() -> Iterator[None]:
-    """SIGTERM (``kill``, a batch system's stop) raises KeyboardInterrupt, as Ctrl-C does, so a study
-    or a tune stops the same way and keeps what finished (only in the main thread)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def interrupt(signum, frame):
-        raise KeyboardInterrupt
-
-    old = signal.signal(signal.SIGTERM, interrupt)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, old)
-
-
-@contextmanager
-def _quiet_client_logs() -> Iterator[None]:
-    """distributed's client logs a lost scheduler as tracebacks on stderr, while it retries; the
-    study reports it in one line (ClusterError), so only its critical messages pass meanwhile."""
-    logs = [logging.getLogger(name) for name in ("distributed", *logging.root.manager.loggerDict)
-            if name == "distributed" or name.startswith("distributed.")]
-    old = [log.level for log in logs]
-    for log in logs:
-        log.setLevel(logging.CRITICAL)
-    try:
-        yield
-    finally:
-        for log, level in zip(logs, old):
-            log.setLevel(level)
-
-
-@contextmanager
-def dask_client(workers: int | None = None, scheduler: str | None = None,
-                probe: bool = True) -> Iterator[tuple[object, int]]:
-    """(client, worker count): a local cluster of single-threaded processes, or a running scheduler
-    (``probe_scheduler`` first unless ``probe`` is false: the caller did)."""
-    if scheduler is not None:
-        if probe:
-            probe_scheduler(scheduler)
-        with _quiet_client_logs():
-            try:
-                client = Client(scheduler, timeout=f"{CONNECT_TIMEOUT:g}s")
-            except Exception as exc:  # noqa: BLE001 -- whatever the connection raises is one line
-                raise UsageError(f"--scheduler: cannot connect to {scheduler}: {type(exc).__name__}: "
-                                 f"{exc}") from None
-            try:
-                try:
-                    client.wait_for_workers(1, timeout=WORKERS_WAIT)
-                except TimeoutError:
-                    raise UsageError(f"--scheduler: no worker registered with {scheduler} within "
-                                     f"{WORKERS_WAIT:g} s") from None
-                yield client, len(client.nthreads())
-            finally:
-                client.close()
-        return
-    n = default_workers() if workers is None else workers
-    # no dashboard, so no statistical profiler either (it samples every worker thread every 10 ms)
-    with dask.config.set({"distributed.worker.profile.enabled": False}), _children_ignore_sigint(), \
-            main_not_reimported():   # a plain script (no __main__ guard) is not run again by its workers
-        # the scheduler's HTTP endpoint (health checks) on a free loopback port, never a fixed 8787
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                               dashboard_address="127.0.0.1:0", silence_logs=logging.CRITICAL)
-    try:
-        client = Client(cluster)
-        try:
-            yield client, n
-        finally:
-            client.close()
-    finally:
-        cluster.close()
-
-
-@contextmanager
-def use_client(client=None, workers: int | None = None, scheduler: str | None = None,
-               probe: bool = True) -> Iterator[tuple[object, int]]:
-    """(client, worker count): ``client`` itself when given (left open: several studies share one
-    cluster, as ``esostc tune`` does), else a new one from ``dask_client(workers, scheduler)``."""
-    if client is not None:
-        check_client(client, workers, scheduler)
-        yield client, max(1, len(client.nthreads()))
-        return
-    with dask_client(workers, scheduler, probe) as pair:
-        yield pair
 
 
 class StudyInterrupted(KeyboardInterrupt):
@@ -496,56 +288,6 @@ class StudyInterrupted(KeyboardInterrupt):
     def __init__(self, result: "RobustResult | None" = None):
         super().__init__()
         self.result = result
-
-
-def _live_workers(client) -> int:
-    if getattr(client, "status", "running") != "running":   # lost its scheduler: reconnecting or closed
-        return 0
-    try:
-        return len(client.nthreads())
-    except Exception:  # noqa: BLE001 -- a scheduler that went away counts as no worker
-        return 0
-
-
-def completed(client, futures, where: str = "the cluster", lost_wait: float | None = None) -> Iterator:
-    """``futures`` as they complete (their results), in any order; ClusterError when the cluster has
-    had no worker for ``lost_wait`` s (default ``LOST_WAIT``: a lost worker's tasks go to the others,
-    Dask's own retry) or a task killed the workers it ran on (``KilledWorker``)."""
-    lost_wait = LOST_WAIT if lost_wait is None else lost_wait
-    opt = "--scheduler: " if where.startswith("tcp://") else ""
-    pending = set(futures)
-    alone_since: float | None = None
-    while pending:
-        try:
-            done, _ = wait(list(pending), timeout=POLL, return_when="FIRST_COMPLETED")
-        except TimeoutError:
-            done = set()
-        except CancelledError:   # the client lost its scheduler (distributed raises subclasses of it)
-            raise ClusterError(f"{opt}the connection to {where} was lost (its scheduler stopped?); the study's "
-                               "tasks were cancelled") from None
-        got = False
-        for fut in done:
-            try:
-                value = fut.result(timeout=POLL)
-            except TimeoutError:     # its result was on a worker that died: recomputed, if a worker is left
-                continue
-            except KilledWorker as exc:
-                raise ClusterError(f"{opt}a task of the study was running on each of the workers of "
-                                   f"{where} that died ({exc})") from None
-            except CancelledError:
-                raise ClusterError(f"{opt}the connection to {where} was lost (its scheduler stopped?); the "
-                                   "study's tasks were cancelled") from None
-            pending.discard(fut)
-            got = True
-            yield fut, value
-        if got or _live_workers(client) > 0:
-            alone_since = None
-        elif alone_since is None:
-            alone_since = time.monotonic()
-        elif time.monotonic() - alone_since >= lost_wait:
-            if getattr(client, "status", "running") != "running":
-                raise ClusterError(f"{opt}the connection to {where} was lost and not restored within {lost_wait:g} s")
-            raise ClusterError(f"{opt}every worker of {where} was lost and none came back within {lost_wait:g} s")
 
 
 class _Progress:
@@ -659,120 +401,3 @@ def run_robust(cfg: Config, kinds: str | Sequence[str] = ("eso-stc",), samples: 
 def exit_status(result: RobustResult) -> int:
     """0 when every sample of every controller meets the spec, 1 otherwise."""
     return 0 if all(result.failures(k) == 0 for k in result.kinds) else 1
-
-
-def params_text(result: RobustResult, i: int) -> str:
-    return ", ".join(f"{k} = {v:.6g}" for k, v in zip(result.keys, result.values[i])) or "nominal plant"
-
-
-def summary_lines(result: RobustResult) -> list[str]:
-    """What the command prints: failures and the worst sample of each controller."""
-    r = result.cfg.robust
-    where = f" {result.cfg.source}" if result.cfg.source else ""
-    lines = [(f"robust{where}: {result.samples} samples (seed {result.seed}), "
-              f"{result.duration:g} s each, on {result.workers} worker{'s' if result.workers != 1 else ''}; "
-              f"spec after the first period: Error_a <= {r.error_a_max:g} m, Error_b <= {r.error_b_max:g} m")]
-    if not result.keys:
-        noise = result.cfg.plant.sensor_noise
-        lines.append("note: [uncertainty] lists no plant key, so every sample is the nominal plant"
-                     + (f", differing only in its sensor-noise seed (sensor_noise {noise:g} m)" if noise > 0 else
-                        " and, with plant.sensor_noise = 0, every run is the same run"))
-    if result.partial:
-        done = sum(result.runs_done(k) for k in result.kinds)
-        lines.append(f"PARTIAL ({result.partial}): {done} of {result.samples * len(result.kinds)} runs finished; "
-                     "the figures below are over the finished runs only")
-    for kind in result.kinds:
-        fails, n = result.failures(kind), result.runs_done(kind)
-        head = f"{LABELS[kind]}: {fails} of {n} samples fail the spec ({100.0 * fails / max(n, 1):.1f} %)"
-        div = result.divergences(kind)
-        if div:
-            head += f", {div} diverged (the plant state went non-finite)"
-        worst = result.worst(kind, 1)
-        if not worst:
-            lines.append(f"{head}; no run finished")
-            continue
-        w = worst[0]
-        m = result.metrics[kind][w]
-        t = result.diverged_at(kind, w)
-        what = (f"diverged at t = {t:g} s" if t is not None else
-                f"settled Error_b {m[SETTLED_B]:.3e} m, Error_a {m[SETTLED_B - 1]:.3e} m")
-        lines.append(f"{head}; worst sample {w}: {what} ({params_text(result, w)})")
-    return lines
-
-
-# --------------------------------------------------------------------------------------------
-# output folder
-
-def _fmt(x) -> str:
-    return format(float(x), ".17g")
-
-
-def runs_csv(result: RobustResult) -> str:
-    """One row per controller and finished sample; floats exact (17 significant digits); ``reason``
-    says why a run fails (``diverged at t = ... s``, or the settled metric over the spec)."""
-    head = ["controller", "sample", *result.keys, *METRICS, "ok", "reason"]
-    lines = [",".join(head)]
-    for kind in result.kinds:
-        m, ok, done = result.metrics[kind], result.ok[kind], result.done(kind)
-        for i in np.flatnonzero(done):
-            row = [kind, str(i), *(_fmt(v) for v in result.values[i]), *(_fmt(v) for v in m[i]),
-                   "true" if ok[i] else "false", result.reason(kind, i)]
-            lines.append(",".join(row))
-    return "\n".join(lines) + "\n"
-
-
-def _quantiles(x: np.ndarray) -> list[float]:
-    x = np.nan_to_num(x, nan=np.inf)
-    return [float(np.percentile(x, q, method="inverted_cdf")) for q in PERCENTILES] + [float(np.max(x))]
-
-
-def summary_markdown(result: RobustResult, figures: Sequence[str]) -> str:
-    cfg, r = result.cfg, result.cfg.robust
-    out = [SUMMARY_TITLE, ""]
-    if result.partial:
-        done = sum(result.runs_done(k) for k in result.kinds)
-        out += [f"**PARTIAL ({result.partial}): {done} of {result.samples * len(result.kinds)} runs finished.** "
-                "Everything below is over the finished runs only; `runs.csv` lists them.", ""]
-    out += [
-           (f"Config `{cfg.source or '(in memory)'}`: {result.samples} samples, seed {result.seed}, "
-            f"{result.duration:g} s per run at T = {cfg.controller.sample_time:g} s, reference "
-            f"`x1d = {cfg.reference.amplitude:g} sin(2 pi {cfg.reference.frequency:g} t) + "
-            f"{cfg.reference.offset:g}` m."),
-           (f"Spec, after the first period of the reference ({1.0 / cfg.reference.frequency:g} s): "
-            f"Error_a <= {r.error_a_max:g} m and Error_b <= {r.error_b_max:g} m, every metric finite."),
-           ("Each run is the controller's generated C in the C closed loop on the sampled plant; sample i "
-            "draws from `numpy.random.SeedSequence(seed, spawn_key=(i,))` (host_sim/robust.py)."), "",
-           "## Uncertain plant parameters (uniform)", ""]
-    if result.keys:
-        out += ["| key | nominal | low | high |", "|---|---|---|---|"]
-        for key, lo, hi in cfg.uncertainty.ranges:
-            out.append(f"| {key} | {getattr(cfg.plant, key)} | {lo:g} | {hi:g} |")
-    else:
-        out.append("None: every sample is the nominal plant (with its own noise seed).")
-    for kind in result.kinds:
-        done = result.done(kind)
-        m, fails, n = result.metrics[kind], result.failures(kind), result.runs_done(kind)
-        out += ["", f"## {LABELS[kind]}", "",
-                f"Failures: {fails} of {n} ({100.0 * fails / max(n, 1):.2f} %)"
-                + (f", {result.divergences(kind)} of them diverged (the plant state went non-finite)"
-                   if result.divergences(kind) else "") + ".", ""]
-        if not n:
-            out.append("No run finished.")
-            continue
-        out += ["| metric | p50 | p95 | p99 | max |", "|---|---|---|---|---|"]
-        for j, name in enumerate(METRICS):
-            unit = "bar/s" if name == "command_rate_rms" else "m"
-            out.append(f"| {name} ({unit}) | " + " | ".join(f"{q:.3e}" for q in _quantiles(m[done, j])) + " |")
-        out += ["", f"Worst {min(WORST_LISTED, n)} samples by settled Error_b:", "",
-                "| sample | error_a_settled (m) | error_b_settled (m) | ok | reason | " + " | ".join(result.keys)
-                + (" |" if result.keys else "|"),
-                "|---|---|---|---|---|" + "---|" * len(result.keys)]
-        for i in result.worst(kind):
-            out.append(f"| {i} | {m[i, SETTLED_B - 1]:.3e} | {m[i, SETTLED_B]:.3e} | "
-                       f"{'yes' if result.ok[kind][i] else 'no'} | {result.reason(kind, i)} | "
-                       + " | ".join(f"{v:.6g}" for v in result.values[i]) + (" |" if result.keys else "|"))
-    out += ["", "Quantiles are order statistics (numpy `inverted_cdf`); a non-finite run counts as +inf.", "",
-            "## Figures", ""]
-    out += [f"- ![{name}]({name})" for name in figures]
-    out += ["", "All runs: `runs.csv`.", ""]
-    return "\n".join(out)

@@ -15,7 +15,8 @@ from codegen import output
 from codegen.constants import KINDS
 
 from . import plots
-from .robust import LABELS, SETTLED_B, RobustResult, loop_module, params_text, runs_csv, summary_markdown
+from .robust import LABELS, SETTLED_B, RobustResult, loop_module
+from .robust_text import params_text, runs_csv, summary_markdown
 
 MANIFEST_KIND = "robust"
 

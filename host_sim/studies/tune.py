@@ -72,23 +72,19 @@ from codegen.design import eq33_max_L, observer_gains_from_bandwidth
 from codegen.discretize import discretize, observer_numeric, observer_realisation
 from codegen.errors import ClusterError, EsostcError, UsageError, one_line
 
+from .cluster import check_client, check_cluster_args, completed, probe_scheduler, use_client
 from .robust import (
     CHUNK_MIN,
     METRICS,
     SETTLED_B,
     RobustResult,
     _Progress,
-    check_client,
-    check_cluster_args,
-    completed,
     meets_spec,
-    params_text,
-    probe_scheduler,
     run_chunk,
     run_robust,
     sample_values,
-    use_client,
 )
+from .robust_text import params_text
 
 KIND = "eso-stc"
 RATE = METRICS.index("command_rate_rms")
