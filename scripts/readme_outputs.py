@@ -69,7 +69,8 @@ SOURCES = {
     "design-w200": Source(("design", "--w-o", "200", "--out", "{tmp}/d.toml", "--quiet"),
                           keep=r"^(  Error_a|warning)", slow=True),
     "header-float32": Source(("generate", "--config", PAPER, "--out", "{tmp}/g"), file="{tmp}/g/esostc.h",
-                             keep=r"^( \* (generator|number format|method):|#define ESOSTC_\w+ |(void|float|bool) esostc_)"),
+                             keep=r"^( \* (generator|number format|method):"
+                                  r"|#define ESOSTC_\w+ |(void|float|bool) esostc_)"),
     "header-fixed": Source(("generate", "--config", PAPER, "--target", "cortex-m0plus", "--out", "{tmp}/g"),
                            file="{tmp}/g/esostc.h", keep=r"^(#define ESOSTC_\w+ |(void|int32_t|bool) esostc_)"),
     "step-cost": Source(("benchmarks/step_cost.py",), slow=True),

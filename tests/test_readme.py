@@ -52,10 +52,10 @@ def _options(parser: argparse.ArgumentParser) -> set[str]:
 
 @functools.cache
 def _script_options(script: str) -> frozenset[str]:
-    """The long options a benchmark or helper script's --help names."""
-    r = subprocess.run([sys.executable, script, "--help"], cwd=ROOT, capture_output=True, text=True, timeout=300)
-    assert r.returncode == 0, f"{script} --help: {r.stderr}"
-    return frozenset(re.findall(r"--[a-z][\w-]*", r.stdout))
+    """The long options a benchmark or helper script declares (read from its source: running a script
+    without an argument parser, even with --help, would run it)."""
+    source = (ROOT / script).read_text(encoding="utf-8")
+    return frozenset(re.findall(r"add_argument\(\s*\"(--[a-z][\w-]*)\"", source))
 
 
 def test_python_api_example_runs(tmp_path, cache_env):
@@ -120,6 +120,13 @@ def test_every_path_a_page_names_exists(page):
     assert not missing, missing
 
 
+def _is_module(name: str) -> bool:
+    try:
+        return importlib.util.find_spec(name) is not None
+    except ModuleNotFoundError:          # a parent is a module, not a package
+        return False
+
+
 @pytest.mark.parametrize("page", PAGES, ids=lambda p: p.name)
 def test_every_module_a_page_names_exists(page):
     """A dotted name (`host_sim.xxx.yyy`) is a module, or an attribute of the longest module prefix."""
@@ -127,7 +134,7 @@ def test_every_module_a_page_names_exists(page):
     for name in {s for s in _spans(_text(page)) if MODULE.match(s) and not s.endswith(FILE_SUFFIXES)}:
         parts = name.split(".")
         k = len(parts)
-        while k > 1 and importlib.util.find_spec(".".join(parts[:k])) is None:
+        while k > 1 and not _is_module(".".join(parts[:k])):
             k -= 1
         obj = importlib.import_module(".".join(parts[:k]))
         for attr in parts[k:]:
@@ -151,7 +158,7 @@ def test_every_command_and_option_a_page_names_exists(page):
     command or of a script the page runs; `python3 SCRIPT --opt` is an option of that script."""
     text = _text(page)
     parsers = _subparsers()
-    every = set().union(*(_options(p) for p in parsers.values()))
+    every = set().union(_options(cli.build_parser()), *(_options(p) for p in parsers.values()))
     scripts = set(re.findall(r"python3 ((?:benchmarks|scripts)/\w+\.py)", text))
     problems = []
     for mention in _command_mentions(text):
