@@ -73,6 +73,66 @@ def _flag(name: str) -> str:
 # --force of a command writing a folder DIR (codegen.output): esostc's own files go, every other stays
 FORCE_DIR_HELP = ("replace esostc's own files in DIR even where edited; what esostc did not write (your files, "
                   "subfolders, the config) is kept, and a new file never takes its name")
+STAGES_QUIET_HELP = "no progress lines on stderr (one per stage otherwise)"
+
+
+# Parent parsers: each option that several commands share is declared once here, and a command
+# names the parents it takes (their options come first in its --help, in the order named).
+def _parent(*options: tuple[tuple[str, ...], dict], exclusive: bool = False) -> argparse.ArgumentParser:
+    """A parent parser holding ``options`` (each ``(flags, keywords)``), as one mutually exclusive
+    group when ``exclusive``."""
+    parent = argparse.ArgumentParser(add_help=False)
+    holder = parent.add_mutually_exclusive_group() if exclusive else parent
+    for flags, keywords in options:
+        holder.add_argument(*flags, **keywords)
+    return parent
+
+
+def config_option(help: str = "TOML config", required: bool = True) -> argparse.ArgumentParser:
+    return _parent((("--config",), {"required": required, "metavar": "F", "help": help}))
+
+
+def out_option(metavar: str = "DIR", help: str = "output folder", required: bool = True) -> argparse.ArgumentParser:
+    return _parent((("--out",), {"required": required, "metavar": metavar, "help": help}))
+
+
+def force_option(help: str = FORCE_DIR_HELP) -> argparse.ArgumentParser:
+    return _parent((("--force",), {"action": "store_true", "help": help}))
+
+
+def quiet_option(help: str = STAGES_QUIET_HELP) -> argparse.ArgumentParser:
+    return _parent((("--quiet",), {"action": "store_true", "help": help}))
+
+
+def controller_option(with_all: bool, help: str) -> argparse.ArgumentParser:
+    return _parent((("--controller",), {"choices": KINDS + (("all",) if with_all else ()), "default": "eso-stc",
+                                        "help": help}))
+
+
+def target_option(help: str) -> argparse.ArgumentParser:
+    """--target T of a target profile (codegen.targets): its number format, its cross build."""
+    return _parent((("--target",), {"choices": sorted(TARGETS), "metavar": "T", "help": help}))
+
+
+def board_option(choices: list[str], help: str = "default cortex-m4f") -> argparse.ArgumentParser:
+    """--target of a firmware board (codegen.boards)."""
+    return _parent((("--target",), {"default": "cortex-m4f", "choices": choices, "help": help}))
+
+
+CONFIG = config_option()
+OUT_DIR = out_option()
+FORCE_DIR = force_option()
+QUIET_STAGES = quiet_option()
+# where a study's runs go: a local cluster or a running one (robust, tune)
+CLUSTER = _parent((("--workers",), {"type": int, "metavar": "K",
+                                    "help": "worker processes of the local cluster (default: one per core)"}),
+                  (("--scheduler",), {"metavar": "ADDRESS", "help": "submit to a running cluster, e.g. "
+                                      "tcp://10.0.0.5:8786 (it must answer as a Dask scheduler within 10 s)"}),
+                  exclusive=True)
+QUIET_BAR = quiet_option("no progress bar on stderr")
+TWO_PERIODS = _parent((("--duration",), {"type": float, "metavar": "S",
+                                         "help": "run length, s (default: two periods of the reference, at least "
+                                                 "8 s)"}))
 
 
 def _add_generate(sub) -> None:
@@ -80,18 +140,17 @@ def _add_generate(sub) -> None:
                        description="Discretise the configured controller, check the observer is "
                        "stable at the sample time, and write <prefix>.h, <prefix>.c and CMakeLists.txt into DIR "
                        "(atomically; an existing DIR is replaced only if it holds esostc's own, "
-                       "unedited output).")
-    g.add_argument("--config", required=True, metavar="F",
-                   help="TOML config (`esostc init-config --out F` writes the example examples/paper.toml)")
-    g.add_argument("--out", required=True, metavar="DIR", help="output folder")
-    g.add_argument("--controller", choices=KINDS + ("all",), default="eso-stc",
-                   help="which law: the ESO-STC (default), a baseline (stc: no observer; pid), or all three")
-    g.add_argument("--target", choices=sorted(TARGETS), metavar="T",
-                   help=f"target profile ({', '.join(sorted(TARGETS))}): picks the number format for "
-                   "number_format = \"auto\", compiles the output with its cross compiler and prints the sizes")
+                       "unedited output).",
+                       parents=[config_option("TOML config (`esostc init-config --out F` writes the example "
+                                              "examples/paper.toml)"), OUT_DIR,
+                                controller_option(True, "which law: the ESO-STC (default), a baseline (stc: no "
+                                                        "observer; pid), or all three"),
+                                target_option(f"target profile ({', '.join(sorted(TARGETS))}): picks the number "
+                                              "format for number_format = \"auto\", compiles the output with its "
+                                              "cross compiler and prints the sizes"),
+                                FORCE_DIR])
     g.add_argument("--tests", action="store_true",
                    help="also write <prefix>_test.c: a cmocka test with golden vectors of the float64 reference")
-    g.add_argument("--force", action="store_true", help=FORCE_DIR_HELP)
 
 
 def _add_verify(sub) -> None:
@@ -100,14 +159,14 @@ def _add_verify(sub) -> None:
                        "that C on the host with cffi, and step it beside the float64 reference: "
                        "open loop over random and edge-case vectors, and closed loop on the "
                        "configured plant. Exit 0 when every error is within its float32 bound, 1 "
-                       "otherwise.")
-    v.add_argument("--config", required=True, metavar="F", help="TOML config")
+                       "otherwise.",
+                       parents=[CONFIG, controller_option(False, "which law to verify (default eso-stc)"),
+                                target_option("target profile: its number format (for \"auto\"), and the "
+                                              "cross-compiled step run in an instruction-set emulator on the "
+                                              "open-loop vectors, bit-identical to the host build"),
+                                QUIET_STAGES])
     v.add_argument("--vectors", type=int, metavar="N", help="random open-loop vectors (default: [verify] vectors)")
     v.add_argument("--keep", metavar="DIR", help="also write the verified C into DIR")
-    v.add_argument("--controller", choices=KINDS, default="eso-stc", help="which law to verify (default eso-stc)")
-    v.add_argument("--target", choices=sorted(TARGETS), metavar="T",
-                   help="target profile: its number format (for \"auto\"), and the cross-compiled step run in an "
-                   "instruction-set emulator on the open-loop vectors, bit-identical to the host build")
     v.add_argument("--emulate-vectors", type=int, default=1000, metavar="N",
                    help="vectors for the emulator comparison with --target (default 1000)")
 
@@ -127,7 +186,9 @@ def _add_design(sub) -> None:
             f"over the last reference period, Error_b <= {SETTLE_ERROR_B:g} m and the command is at a "
             f"limit in fewer than {100 * SETTLE_SAT_FRACTION:g} % of the samples; otherwise a "
             "'warning:' line is printed. Exit status: 0 config written (also when the loop does not "
-            "settle: see the warning), 1 host build failed, 2 bad input (nothing written)."))
+            "settle: see the warning), 1 host build failed, 2 bad input (nothing written)."),
+        parents=[out_option("FILE.toml", "config file to write"), force_option("overwrite an existing --out"),
+                 QUIET_STAGES])
     d.add_argument("--base", metavar="F", help="config to start from (default: package defaults)")
     d.add_argument("--w-o", dest="w_o", metavar="W", help="observer bandwidth, rad/s (triple pole at -W)")
     for n, unit in zip(OBSERVER_ARGS, ("1/s", "1/s^2", "1/s^3")):
@@ -145,9 +206,7 @@ def _add_design(sub) -> None:
     d.add_argument("--c1", metavar="C1", help="sliding-surface slope, 1/s (default: base, 173.9)")
     d.add_argument("--g0", metavar="G0", help="nominal input gain, (m/s^2)/bar (default: base, 100.4)")
     d.add_argument("--sample-time", dest="sample_time", metavar="T", help="control period, s (default: base)")
-    d.add_argument("--out", required=True, metavar="FILE.toml", help="config file to write")
     d.add_argument("--duration", metavar="S", help="closed-loop run, s (default: two reference periods, at least 8 s)")
-    d.add_argument("--force", action="store_true", help="overwrite an existing --out")
     d.add_argument("--robust-samples", type=int, default=32, metavar="N",
                    help="also run the ESO-STC on N plants drawn from the config's [uncertainty] (the engine of "
                    "`esostc robust`) and print the worst case against the [robust] spec (default 32; 0: skip)")
@@ -155,19 +214,17 @@ def _add_design(sub) -> None:
 
 
 def _add_firmware(sub) -> None:
-    f = sub.add_parser(
+    sub.add_parser(
         "firmware", help="generate the controller and board_config.h, cross-build the firmware image",
         description="Generate the ESO-STC C and the firmware's board_config.h from the config, build the "
         "firmware with CMake and the target's toolchain, and write ELF, BIN, HEX, map, the sources and "
         "stack_usage.txt into DIR. Prints flash and RAM use and the worst-case stack of the control "
-        "interrupt. Exit status: 0 built, 1 build failed, 2 bad input.")
-    f.add_argument("--config", required=True, metavar="F", help="TOML config")
-    f.add_argument("--target", default="cortex-m4f", choices=sorted(BOARDS), help="default cortex-m4f")
-    f.add_argument("--out", required=True, metavar="DIR", help="output folder")
-    f.add_argument("--force", action="store_true", help=FORCE_DIR_HELP)
+        "interrupt. Exit status: 0 built, 1 build failed, 2 bad input.",
+        parents=[CONFIG, board_option(sorted(BOARDS)), OUT_DIR, FORCE_DIR, QUIET_STAGES])
 
 
 def _add_pil(sub) -> None:
+    pil_targets = sorted(t for t, v in BOARDS.items() if v.qemu_machine)
     p = sub.add_parser(
         "pil", help="processor-in-the-loop: the firmware on an emulated Cortex-M against the host plant",
         description="Build the firmware with the target's PIL port (cortex-m4f: pil on qemu's netduinoplus2; "
@@ -175,11 +232,10 @@ def _add_pil(sub) -> None:
         "qemu-system-arm (semihosting, binary "
         "frames, one exchange per control period in lock step with the simulated muscle), follow the "
         "configured reference and compare every command bit for bit with the host simulation of the same "
-        "firmware modules. Exit status: 0 identical, 1 mismatch or qemu failure (timeout, exit), 2 bad input.")
-    p.add_argument("--config", required=True, metavar="F", help="TOML config")
-    pil_targets = sorted(t for t, v in BOARDS.items() if v.qemu_machine)
-    p.add_argument("--target", default="cortex-m4f", choices=pil_targets,
-                   help=f"a target with an emulated board ({', '.join(pil_targets)}); default cortex-m4f")
+        "firmware modules. Exit status: 0 identical, 1 mismatch or qemu failure (timeout, exit), 2 bad input.",
+        parents=[CONFIG, board_option(pil_targets, f"a target with an emulated board ({', '.join(pil_targets)}); "
+                                                   "default cortex-m4f"),
+                 force_option("overwrite an existing --samples FILE"), QUIET_STAGES])
     p.add_argument("--duration", type=float, default=PIL_DURATION, metavar="S",
                    help=f"run length, s (default {PIL_DURATION:g}: two periods of the paper's reference)")
     p.add_argument("--timeout", type=float, default=PIL_TIMEOUT, metavar="S",
@@ -188,7 +244,6 @@ def _add_pil(sub) -> None:
     p.add_argument("--fault-at", type=float, default=2.0, metavar="S", help="when, s (default 2)")
     p.add_argument("--samples", metavar="FILE", help="write the PIL samples as CSV (also those received "
                    "before a failure)")
-    p.add_argument("--force", action="store_true", help="overwrite an existing --samples FILE")
 
 
 def _add_misra(sub) -> None:
@@ -197,8 +252,8 @@ def _add_misra(sub) -> None:
                        "and run cppcheck's MISRA C:2012 addon over it and over firmware/ (one run per "
                        "port, when present), native and 32-bit platform models. Findings are justified "
                        "only by misra/suppressions.txt (reasons: misra/deviations.md). Exit status: 0 "
-                       "no unjustified finding, 1 unjustified findings, 2 bad input or no cppcheck.")
-    m.add_argument("--config", required=True, metavar="F", help="TOML config")
+                       "no unjustified finding, 1 unjustified findings, 2 bad input or no cppcheck.",
+                       parents=[CONFIG, QUIET_STAGES])
     m.add_argument("--firmware", metavar="DIR",
                    help="firmware folder (default: the firmware/ esostc ships, the source tree's own)")
     m.add_argument("--no-firmware", action="store_true", help="check only the generated C")
@@ -209,15 +264,12 @@ def _add_simulate(sub) -> None:
                         description="Generate the chosen controller, build it with the C plant and "
                         "closed loop, follow the configured reference and print Error_a = mean "
                         "|x1d - x1| and Error_b = max |x1d - x1| (eq. 36, 37), over the whole run "
-                        "and after the first period of the reference.")
-    sm.add_argument("--config", required=True, metavar="F", help="TOML config")
-    sm.add_argument("--controller", choices=KINDS, default="eso-stc", help="default eso-stc")
+                        "and after the first period of the reference.",
+                        parents=[CONFIG, controller_option(False, "default eso-stc"), TWO_PERIODS,
+                                 force_option("overwrite an existing --plot or --csv FILE"), QUIET_STAGES])
     sm.add_argument("--load", type=float, metavar="KG", help="extra load mass (default: [plant] load)")
-    sm.add_argument("--duration", type=float, metavar="S",
-                    help="run length, s (default: two periods of the reference, at least 8 s)")
     sm.add_argument("--plot", metavar="FILE", help="write a PNG of position, error and command")
     sm.add_argument("--csv", metavar="FILE", help="write the time series as CSV")
-    sm.add_argument("--force", action="store_true", help="overwrite an existing --plot or --csv FILE")
 
 
 def _add_reproduce(sub) -> None:
@@ -226,14 +278,11 @@ def _add_reproduce(sub) -> None:
                         "and with a proportional pressure regulator (15 ms lag, 1.5 ms delay), each "
                         "at loads of 0, 1.5 and 2.5 kg, and against the valve lag 0-40 ms; judge the "
                         "paper's four claims from the numbers; write PNG figures (Fig. 1, 2, 4, 5 "
-                        "analogues, valve command, lag sweep), CSV time series and report.md into DIR.")
-    rp.add_argument("--out", required=True, metavar="DIR",
-                    help="output folder (replaced if it holds a previous report)")
-    rp.add_argument("--force", action="store_true", help=FORCE_DIR_HELP)
-    rp.add_argument("--config", metavar="F",
-                    help="TOML config (default: the shipped examples/paper.toml)")
-    rp.add_argument("--duration", type=float, metavar="S",
-                    help="run length, s (default: two periods of the reference, at least 8 s)")
+                        "analogues, valve command, lag sweep), CSV time series and report.md into DIR.",
+                        parents=[out_option(help="output folder (replaced if it holds a previous report)"), FORCE_DIR,
+                                 config_option("TOML config (default: the shipped examples/paper.toml)",
+                                               required=False),
+                                 TWO_PERIODS, QUIET_STAGES])
     rp.add_argument("--tuned", metavar="F",
                     help="a tuned config whose controllers join the valve-lag sweep (default: tuned.toml "
                     "beside --config, when it exists)")
@@ -250,17 +299,13 @@ def _add_report(sub) -> None:
         "result, the MISRA summary with deviations, sizes per target and the firmware's worst-case stack, "
         "and every line of the generated C linked to the step or equation it implements. One progress "
         "line per stage on stderr. Exit status: 0 written and every check passed, 1 written but a check "
-        "failed (verify, MISRA, a build, an untraced step), 2 bad input (nothing written).")
-    rp.add_argument("--config", required=True, metavar="F", help="TOML config")
-    rp.add_argument("--out", required=True, metavar="DIR",
-                    help="output folder (replaced only if it holds a previous report, unedited)")
-    rp.add_argument("--target", choices=sorted(TARGETS), metavar="T",
-                    help="target profile: its number format for number_format = \"auto\" (as for generate)")
+        "failed (verify, MISRA, a build, an untraced step), 2 bad input (nothing written).",
+        parents=[CONFIG, out_option(help="output folder (replaced only if it holds a previous report, unedited)"),
+                 target_option("target profile: its number format for number_format = \"auto\" (as for generate)"),
+                 quiet_option("no progress lines on stderr"), FORCE_DIR])
     rp.add_argument("--no-misra", action="store_true", help="skip the MISRA check (about 30 s); the report says so")
     rp.add_argument("--no-firmware", action="store_true",
                     help="skip the firmware builds (about 7 s per board) and their stack figures")
-    rp.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
-    rp.add_argument("--force", action="store_true", help=FORCE_DIR_HELP)
 
 
 def _add_robust(sub) -> None:
@@ -275,20 +320,13 @@ def _add_robust(sub) -> None:
         "plant state goes non-finite fails, its row saying when it diverged. Ctrl-C or SIGTERM writes the runs "
         "that finished, marked PARTIAL (exit 130); a cluster without any worker for 30 s stops the study the "
         "same way (one line, exit 1). Exit status: 0 every sample meets the spec, 1 any fails (the count and "
-        "the worst are printed), 2 bad input, 130 interrupted.")
-    rb.add_argument("--config", required=True, metavar="F", help="TOML config with [uncertainty] and [robust]")
-    rb.add_argument("--controller", choices=KINDS + ("all",), default="eso-stc",
-                    help="which law (default eso-stc), or all three")
+        "the worst are printed), 2 bad input, 130 interrupted.",
+        parents=[config_option("TOML config with [uncertainty] and [robust]"),
+                 controller_option(True, "which law (default eso-stc), or all three"), CLUSTER,
+                 out_option(help="write runs.csv, summary.md and the figures into DIR", required=False),
+                 FORCE_DIR, QUIET_BAR])
     rb.add_argument("--samples", type=int, metavar="N", help="plants drawn (default: [robust] samples)")
     rb.add_argument("--seed", type=int, metavar="S", help="study seed, 0..2^64-1 (default: [robust] seed)")
-    where = rb.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, metavar="K",
-                       help="worker processes of the local cluster (default: one per core)")
-    where.add_argument("--scheduler", metavar="ADDRESS", help="submit to a running cluster, e.g. tcp://10.0.0.5:8786 "
-                       "(it must answer as a Dask scheduler within 10 s)")
-    rb.add_argument("--out", metavar="DIR", help="write runs.csv, summary.md and the figures into DIR")
-    rb.add_argument("--force", action="store_true", help=FORCE_DIR_HELP)
-    rb.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
 
 
 def _add_tune(sub) -> None:
@@ -303,23 +341,17 @@ def _add_tune(sub) -> None:
         "found; the same seed and budget write the same bytes. Ctrl-C or SIGTERM writes the best so far, marked "
         "INTERRUPTED (a cluster that lost every worker too, then one line, exit 1). Exit status: 0 written, "
         "1 no candidate meets the constraints (nothing written), 2 bad "
-        "input (nothing written), 130 interrupted.")
-    tn.add_argument("--config", required=True, metavar="F", help="TOML config to start from (its gains, [uncertainty])")
-    tn.add_argument("--out", required=True, metavar="TUNED.toml", help="config file to write (never F itself)")
+        "input (nothing written), 130 interrupted.",
+        parents=[config_option("TOML config to start from (its gains, [uncertainty])"),
+                 out_option("TUNED.toml", "config file to write (never F itself)"), CLUSTER,
+                 force_option("overwrite an existing OUT"), QUIET_BAR])
     tn.add_argument("--budget", type=int, metavar="N", help="candidate evaluations, the start included "
                     "(default: [tune] budget, 240)")
     tn.add_argument("--samples", type=int, metavar="M", help="plants per candidate (default: [tune] samples, 48)")
     tn.add_argument("--seed", type=int, metavar="S", help="plants and optimiser seed (default: [tune] seed, 1)")
-    where = tn.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, metavar="K",
-                       help="worker processes of the local cluster (default: one per core)")
-    where.add_argument("--scheduler", metavar="ADDRESS", help="submit to a running cluster, e.g. tcp://10.0.0.5:8786 "
-                       "(it must answer as a Dask scheduler within 10 s)")
     tn.add_argument("--free", action="append", metavar="NAMES",
                     help="the gains to tune, comma-separated: beta (the bandwidth w_o), or beta1, beta2, beta3 one by "
                     "one; c1, k1, k2, g0 (default beta,c1,k1,k2)")
-    tn.add_argument("--force", action="store_true", help="overwrite an existing OUT")
-    tn.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
 
 
 def _add_init_config(sub) -> None:
@@ -329,10 +361,10 @@ def _add_init_config(sub) -> None:
         "(examples/paper.toml: the paper's ESO-STC at 1 kHz on the nominal muscle; every key spelled out "
         "with its default, so the file documents the format) or tuned (examples/tuned.toml: the same with "
         "the gains of `esostc tune`). Needs no source tree. Exit status: 0 written, 2 bad input (FILE "
-        "exists without --force, or cannot be written: nothing written).")
-    ic.add_argument("--out", required=True, metavar="FILE", help="config file to write, e.g. esostc.toml")
+        "exists without --force, or cannot be written: nothing written).",
+        parents=[out_option("FILE", "config file to write, e.g. esostc.toml"),
+                 force_option("overwrite an existing FILE")])
     ic.add_argument("--example", choices=EXAMPLES, default="paper", help="which example (default paper)")
-    ic.add_argument("--force", action="store_true", help="overwrite an existing FILE")
 
 
 def _add_cache(sub) -> None:
@@ -366,22 +398,14 @@ COMMANDS = {
 }
 
 
-# commands that say what they are doing, one line per stage on stderr (esostc.progress), and take
-# --quiet; report, robust and tune have their own --quiet
-STAGED = ("verify", "simulate", "reproduce", "design", "firmware", "pil", "misra")
-
-
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="esostc", description="Generate and verify embedded C for an ESO-based "
                 "super-twisting controller of a pneumatic muscle actuator.")
     p.add_argument("--version", action="version", version=f"esostc {__version__}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
-    for name, add in COMMANDS.items():
+    for add in COMMANDS.values():
         add(sub)
-        if name in STAGED:
-            sub.choices[name].add_argument("--quiet", action="store_true",
-                                           help="no progress lines on stderr (one per stage otherwise)")
     return p
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from ..errors import ConfigError, shown
 from .prefix import validate_prefix, validate_prefixes
@@ -29,9 +29,6 @@ from .schema import (
     UncertaintyConfig,
     spec_of,
 )
-
-if TYPE_CHECKING:
-    from .document import Config
 
 
 def _interval(s: Spec) -> str:
@@ -86,7 +83,7 @@ def check_fields(section: str, values: Any) -> None:
             raise ConfigError(f"{section}.{f.name}", reason)
 
 
-def validate(cfg: Config) -> None:
+def validate(cfg: Any) -> None:
     """Every section the controller C depends on, and [plant], [verify], [target]."""
     c = cfg.controller
     check_fields("controller", c)
@@ -118,7 +115,7 @@ def validate(cfg: Config) -> None:
     check_duration("verify.duration", cfg.verify.duration, cfg)
 
 
-def _validate_reference(cfg: Config) -> None:
+def _validate_reference(cfg: Any) -> None:
     ref, T = cfg.reference, cfg.controller.sample_time
     check_fields("reference", ref)
     f_lo, f_hi = 2.0 / DURATION_MAX, 0.5 / T
@@ -140,7 +137,7 @@ def _validate_reference(cfg: Config) -> None:
                                     f"[{r_lo:g}, {r_hi:g}]: change [reference] or widen ranges.{key}")
 
 
-def _validate_plant(cfg: Config) -> None:
+def _validate_plant(cfg: Any) -> None:
     p, c = cfg.plant, cfg.controller
     check_fields("plant", p)
     if p.delay / c.sample_time > DELAY_HISTORY - 2:
@@ -180,7 +177,7 @@ def _validate_plant(cfg: Config) -> None:
                                                f"({100 * SENSOR_BIAS_MAX:g} % of plant.sensor_range)")
 
 
-def check_duration(name: str, duration: float, cfg: Config) -> float:
+def check_duration(name: str, duration: float, cfg: Any) -> float:
     """A closed-loop run length: finite, at least one control period, at most DURATION_MAX and
     RUN_STEPS_MAX periods.  ``name`` is the setting or the argument (``--duration``) it came from."""
     T = cfg.controller.sample_time
@@ -193,7 +190,7 @@ def check_duration(name: str, duration: float, cfg: Config) -> float:
     return duration
 
 
-def validate_firmware(cfg: Config) -> None:
+def validate_firmware(cfg: Any) -> None:
     """[firmware] on its own and against the other sections; what depends on the target board
     (its clocks, the sample rate they take, the sensor's plausible band around the reference)
     is checked by ``codegen.firmware.board_values`` when a firmware is built."""
@@ -205,12 +202,12 @@ def validate_firmware(cfg: Config) -> None:
                                                    "while following it")
 
 
-def robust_duration(cfg: Config) -> float:
+def robust_duration(cfg: Any) -> float:
     """Run length of the robust study: [robust] duration, else [verify] duration."""
     return cfg.robust.duration if cfg.robust.duration is not None else cfg.verify.duration
 
 
-def check_robust_duration(cfg: Config) -> float:
+def check_robust_duration(cfg: Any) -> float:
     """The study's run length, refused unless it covers a reference period and some settled steps."""
     dur, period, T = robust_duration(cfg), 1.0 / cfg.reference.frequency, cfg.controller.sample_time
     shortest = period + ROBUST_SETTLED_STEPS_MIN * T
@@ -222,7 +219,7 @@ def check_robust_duration(cfg: Config) -> float:
     return dur
 
 
-def validate_robust(cfg: Config) -> None:
+def validate_robust(cfg: Any) -> None:
     """[robust] and [uncertainty]; runs after ``validate`` (it re-validates sampled plants with it)."""
     r = cfg.robust
     check_fields("robust", r)
@@ -253,10 +250,10 @@ def validate_robust(cfg: Config) -> None:
                     check({ka: va, kb: vb}, kb, f" with uncertainty.{ka} at {va:g}")
 
 
-def validate_tune(cfg: Config) -> None:
+def validate_tune(cfg: Any) -> None:
     check_fields("tune", cfg.tune)
 
 
-def default_duration(cfg: Config) -> float:
+def default_duration(cfg: Any) -> float:
     """Default closed-loop run: two periods of the reference, at least ``MIN_DURATION`` seconds."""
     return max(MIN_DURATION, 2.0 / cfg.reference.frequency)

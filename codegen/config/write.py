@@ -10,15 +10,12 @@ import dataclasses
 import math
 import numbers
 from dataclasses import fields
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import tomlkit
 
 from ..errors import ConfigError
 from .schema import SECTIONS, UncertaintyConfig
-
-if TYPE_CHECKING:
-    from .document import Config
 
 
 def table_value(v: Any) -> Any:
@@ -32,7 +29,7 @@ def table_value(v: Any) -> Any:
     return v
 
 
-def config_table(cfg: Config) -> dict[str, Any]:
+def config_table(cfg: Any) -> dict[str, Any]:
     """``cfg`` (a Config: ``check_config`` says so first) as the parsed TOML document it would be read
     from (keys at None left out)."""
     table: dict[str, Any] = {}
@@ -65,7 +62,7 @@ def _toml_item(name: str, v):
     raise TypeError(f"{name}: cannot write {type(v).__name__}")
 
 
-def config_to_toml(cfg: Config, header: tuple[str, ...] = (), base_text: str | None = None) -> str:
+def config_to_toml(cfg: Any, header: tuple[str, ...] = (), base_text: str | None = None) -> str:
     """TOML text of ``cfg``.
 
     Without ``base_text``: every section with every key spelled out (``None`` keys as comments).
