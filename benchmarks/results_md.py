@@ -16,6 +16,16 @@ from host_sim.emulation import cycles
 
 _ANY_BEGIN = re.compile(r"<!-- [a-z0-9-]+:begin -->")
 
+# each section and the scripts of benchmarks/ that write it (in the file's order); README.md and
+# docs/*.md quote them as results:NAME (scripts/readme_outputs.py)
+WRITERS: dict[str, tuple[str, ...]] = {
+    "run": ("run.py",),
+    "cycle-model": ("run.py", "fixed_cost.py"),
+    "fixed-cost": ("fixed_cost.py",),
+    "robust-speed": ("robust_speed.py",),
+    "tune-goal": ("tune_goal.py",),
+}
+
 
 def markers(name: str) -> tuple[str, str]:
     return f"<!-- {name}:begin -->", f"<!-- {name}:end -->"

@@ -1,7 +1,10 @@
 """benchmarks/RESULTS.md: each benchmark script replaces only its own marked section and keeps the
-others; run.py's goal verdicts are computed; the cycle model section is host_sim.cycles' docstring."""
+others; each section has the writers results_md.WRITERS names; two sections that state the same
+figure agree; run.py's goal verdicts are computed; the cycle model section is the cycle model's
+docstring."""
 from __future__ import annotations
 
+import re
 import sys
 
 import pytest
@@ -12,7 +15,9 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import results_md  # noqa: E402
 
-NAMES = ("run", "cycle-model", "fixed-cost", "robust-speed", "tune-goal")
+RESULTS = ROOT / "benchmarks" / "RESULTS.md"
+
+NAMES = tuple(results_md.WRITERS)
 
 
 def _file(tmp_path):
@@ -120,3 +125,36 @@ def test_the_committed_results_document_the_cycle_models():
     for core in ("Cortex-M4F", "Cortex-M0+", "Cortex-M3", "RV32IMAC"):
         assert f"- {core} (" in results_md.read_section(text, "cycle-model")
     assert [text.count(results_md.markers(n)[0]) for n in NAMES] == [1] * len(NAMES)
+
+
+def test_every_section_is_written_by_the_scripts_that_own_it():
+    """The committed file holds exactly the sections WRITERS names, in that order, and each writer
+    script names its section (so a renamed section or a new script cannot leave a stale one)."""
+    text = RESULTS.read_text(encoding="utf-8")
+    found = re.findall(r"<!-- ([a-z0-9-]+):begin -->", text)
+    assert found == list(results_md.WRITERS)
+    for name, scripts in results_md.WRITERS.items():
+        for script in scripts:
+            source = (ROOT / "benchmarks" / script).read_text(encoding="utf-8")
+            assert f'"{name}"' in source or (name == "cycle-model" and "cycle_model_section()" in source), \
+                (name, script)
+
+
+def _row(table: str, *cells: str) -> list[str]:
+    """The cells of the first table row that starts with ``cells``."""
+    for line in table.splitlines():
+        row = [c.strip() for c in line.strip().strip("|").split("|")]
+        if row[:len(cells)] == list(cells):
+            return row
+    raise AssertionError(f"no row {cells}")
+
+
+def test_the_run_and_fixed_cost_sections_agree_on_the_fixed_point_step():
+    """run.py and fixed_cost.py both measure the Cortex-M0+ fixed-point ESO-STC step: the two
+    sections give the same instructions, estimated cycles and object .text (README and docs quote
+    either; a stale one of the two is how "536 instructions" stood beside "344")."""
+    text = RESULTS.read_text(encoding="utf-8")
+    run = _row(results_md.read_section(text, "run"), "cortex-m0plus", "fixed point", "esostc")
+    fixed = _row(results_md.read_section(text, "fixed-cost"), "cortex-m0plus", "eso-stc", "after")
+    # run: instructions, cycles, x esostc, x lower bound, object .text; fixed-cost: insns, cycles, step, object
+    assert (run[3], run[4], run[7]) == (fixed[3], fixed[4], fixed[6])
