@@ -89,15 +89,16 @@ def _run(source: Source) -> str:
         argv = [a.replace("{tmp}", tmp) for a in source.argv]
         if argv[0].endswith(".py"):
             r = subprocess.run([sys.executable, *argv], cwd=ROOT, capture_output=True, text=True, check=False)
-            rc, out = r.returncode, r.stdout
+            rc, out, err = r.returncode, r.stdout, r.stderr
         else:
             from esostc.cli import main  # noqa: PLC0415  (the tool is imported only when a source is run)
-            buf = io.StringIO()
-            with contextlib.redirect_stdout(buf), contextlib.redirect_stderr(io.StringIO()):
+            buf, errbuf = io.StringIO(), io.StringIO()
+            with contextlib.redirect_stdout(buf), contextlib.redirect_stderr(errbuf):
                 rc = main(argv)
-            out = buf.getvalue()
+            out, err = buf.getvalue(), errbuf.getvalue()
         if rc != 0:
-            raise SystemExit(f"readme_outputs: {' '.join(source.argv)} exited with {rc}")
+            tail = "\n".join(err.splitlines()[-5:])
+            raise SystemExit(f"readme_outputs: {' '.join(source.argv)} exited with {rc}:\n{tail}")
         if source.file:
             out = Path(source.file.replace("{tmp}", tmp)).read_text(encoding="utf-8")
     return out
