@@ -30,10 +30,13 @@ from codegen import emit, output
 from codegen.boards import BOARDS
 from codegen.config import KINDS, load_config
 from codegen.errors import OutputError
+from codegen.output import fs as output_fs
+from codegen.output import guard as output_guard
+from codegen.output import stage as output_stage
 from codegen.pipeline import generate, output_names
 from esostc.cli import main
 from host_sim.firmware import image as firmware_build
-from host_sim.studies import reproduce
+from host_sim.studies import reproduce_output as reproduce
 
 from helpers import PAPER, paper_text, run_cli, tree_digest
 
@@ -121,7 +124,7 @@ def test_kill_at_every_step_of_generate(tmp_path, capsys, monkeypatch, mode):
     """``generate`` over a previous output (old = paper.toml, new = k1 changed), killed before
     each of its file-system steps; ``fallback``: as if renameat2 were missing (two renames)."""
     if mode == "fallback":
-        monkeypatch.setattr(output, "_have_renameat2", False)
+        monkeypatch.setattr(output_fs, "_have_renameat2", False)
     root = tmp_path.resolve()
     out, new_cfg = root / "build", _new_config(root)
     keep = {"build", "new.toml"}
@@ -286,7 +289,7 @@ def _container(t: Path, target: str, pid: int, hexid: str = "0123abcd", marker: 
     c.mkdir(mode=0o1700)
     if marker:
         (c / ".esostc-stage").write_text(json.dumps({"esostc": "stage", "target": target, "pid": pid,
-                                                      "host": output._HOST, "purpose": "generate"}))
+                                                      "host": output_stage._HOST, "purpose": "generate"}))
     return c
 
 
@@ -329,7 +332,7 @@ def immutable_file(t, mp):
     if subprocess.run(["chattr", "+i", str(f)], capture_output=True).returncode == 0:
         _CHATTR.append(t)
     else:                           # no CAP_LINUX_IMMUTABLE here: the flag as the kernel would report it
-        mp.setattr(output, "_inode_flags", lambda p: 0x10 if p == str(f) else 0)
+        mp.setattr(output_fs, "inode_flags", lambda p: 0x10 if p == str(f) else 0)
 
 
 _CHATTR: list = []
@@ -337,23 +340,23 @@ _CHATTR: list = []
 
 def file_added_before_swap(t, mp):
     gen_old(t)
-    real = output._fsync_tree
+    real = output_fs.fsync_tree
 
     def add_then_fsync(folder):
         (t / "build" / "notes.txt").write_text("added meanwhile\n")
         real(folder)
-    mp.setattr(output, "_fsync_tree", add_then_fsync)
+    mp.setattr(output_fs, "fsync_tree", add_then_fsync)
 
 
 def file_added_at_exchange(t, mp):
     gen_old(t)
-    real = output._renameat2
+    real = output_fs.renameat2
 
     def add_then_rename(src, dst, flags):
         if flags == output.RENAME_EXCHANGE and not (t / "build" / "notes.txt").exists():
             (t / "build" / "notes.txt").write_text("added in the last instant\n")
         return real(src, dst, flags)
-    mp.setattr(output, "_renameat2", add_then_rename)
+    mp.setattr(output_fs, "renameat2", add_then_rename)
 
 
 def report_folder(t, mp, append: bool = True, manifest: bool = True):
@@ -568,7 +571,7 @@ def test_renameat2_exchange_is_used_here(tmp_path):
 
 def test_fallback_when_exchange_is_unsupported(tmp_path, monkeypatch):
     """ENOSYS/EINVAL from renameat2 (an old kernel, some filesystems): two renames in our container."""
-    monkeypatch.setattr(output, "_have_renameat2", False)
+    monkeypatch.setattr(output_fs, "_have_renameat2", False)
     out = tmp_path / "o"
     for text in ("1\n", "2\n"):
         output.write_dir(out, [("a.txt", text)], output.manifest_owner("x"), manifest="x")
@@ -732,7 +735,7 @@ def test_a_file_being_read_is_kept_even_if_esostc_wrote_it(tmp_path):
             output.write_dir(out, [("tuned.toml", "b = 2\n")], owner, force=True, manifest="report")
         assert (out / "tuned.toml").read_text() == "a = 1\n"
     finally:
-        output._INPUTS.discard(key)
+        output_guard._INPUTS.discard(key)
     assert _beside(tmp_path, {"rep"}) == []
 
 
@@ -741,7 +744,7 @@ def test_kill_at_every_step_of_a_forced_write_keeps_the_users_files(tmp_path, mo
     """``--force`` over a manifest folder holding the user's file and subfolder, killed before each
     step: the folder holds the old or the new output, always with the user's entries, unchanged."""
     if mode == "fallback":
-        monkeypatch.setattr(output, "_have_renameat2", False)
+        monkeypatch.setattr(output_fs, "_have_renameat2", False)
     root = tmp_path.resolve()
     out = root / "fw"
     owner = output.manifest_owner("firmware")
@@ -843,8 +846,8 @@ FORCE_COLLISIONS = (
     ("generate", "CMakeLists.txt", ("codegen.pipeline", "render_full"), ()),
     ("report", "index.html", ("host_sim.report", "gather"), ("--no-misra", "--no-firmware")),
     ("report", "esostc.h", ("host_sim.report", "gather"), ("--no-misra", "--no-firmware")),
-    ("reproduce", "report.md", ("host_sim.studies.reproduce", "run_all"), ()),
-    ("reproduce", "run_pid_regulator.csv", ("host_sim.studies.reproduce", "run_all"), ()),
+    ("reproduce", "report.md", ("host_sim.studies.reproduce_output", "run_all"), ()),
+    ("reproduce", "run_pid_regulator.csv", ("host_sim.studies.reproduce_output", "run_all"), ()),
     ("firmware", "esostc_fw.elf", ("host_sim.firmware.image", "firmware_sources"), ("--target", "cortex-m4f")),
     ("firmware", "board_config.h", ("host_sim.firmware.image", "firmware_sources"), ("--target", "cortex-m4f")),
 )
