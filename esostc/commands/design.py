@@ -7,6 +7,7 @@ from pathlib import Path
 
 from codegen import output
 from codegen.config import (
+    SAMPLE_TIME_MAX,
     Config,
     ConfigError,
     check_real,
@@ -110,8 +111,8 @@ def run(args) -> int:
     for flag, v in (("--c1", c1), ("--g0", g0), ("--sample-time", T)):
         if v is not None:
             _positive_arg(flag, v)
-    if T is not None and T > 1.0:
-        raise ConfigError("--sample-time", f"{T:g} s is not a control period (expected <= 1 s)")
+    if T is not None and T > SAMPLE_TIME_MAX:
+        raise ConfigError("--sample-time", f"{T:g} s is not a control period (expected <= {SAMPLE_TIME_MAX:g} s)")
 
     ctl: dict[str, float] = {}
     source: dict[str, str] = {}
