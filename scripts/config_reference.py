@@ -45,7 +45,7 @@ def _number(x: float) -> str:
 def allowed(s: Spec) -> str:
     """The values a key takes, in words, from its Spec."""
     parts = []
-    if s.sign == "positive":
+    if s.sign == "positive" and not (s.lo is not None and s.lo > 0):   # a positive lower bound says it
         parts.append("> 0")
     elif s.sign == "nonneg":
         parts.append(">= 0")

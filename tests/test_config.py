@@ -79,6 +79,7 @@ def _assert_one_clear_line(rc: int, out: str, err: str, field: str, word: str) -
     assert "Traceback" not in err + out
 
 
+@pytest.mark.cc   # the infeasible fixed-point row takes its ranges from a closed-loop run
 @pytest.mark.parametrize("name,text,field,word", BAD_CONFIGS, ids=[c[0] for c in BAD_CONFIGS])
 def test_bad_config_is_refused_without_writing(tmp_path, capsys, name, text, field, word):
     cfg = write_config(tmp_path, text)
@@ -210,8 +211,6 @@ def test_defaults_fill_optional_sections(tmp_path):
 
 def test_paper_example_spells_out_every_setting():
     """examples/paper.toml documents the format: every known key appears in it."""
-
-
     data = tomllib.loads(paper_text())
     for section, cls in SECTIONS.items():
         for f in dataclasses.fields(cls):
