@@ -48,12 +48,12 @@ from codegen.emit import write_output  # noqa: E402
 from codegen.pipeline import with_target  # noqa: E402
 from codegen.targets import COMMON_FLAGS, TARGETS  # noqa: E402
 from codegen.transform import model_states  # noqa: E402
-from host_sim.build.elf import sizes as elf_sizes  # noqa: E402
-from host_sim.build.emulator_image import build_target_object  # noqa: E402
 from host_sim.emulation import cycles  # noqa: E402
 from host_sim.emulation.bit_exact import vectors_for  # noqa: E402
 from host_sim.emulation.emulator import MAGIC_RETURN, TargetEmulator  # noqa: E402
 from host_sim.loop.simulate import LoopModule, rendered_for, run_reference  # noqa: E402
+from host_sim.toolchain.elf import sizes as elf_sizes  # noqa: E402
+from host_sim.toolchain.emulator_image import build_target_object  # noqa: E402
 
 # The goals the Goals table checks (issues "Benchmarks against the alternatives", 13 and "controller steps at the
 # measured floor"): medians over the verify vectors, estimated cycles of host_sim.cycles

@@ -34,7 +34,7 @@ def mutate(text: str, config) -> str:
 def _hide_matplotlib(monkeypatch) -> None:
     monkeypatch.setitem(sys.modules, "matplotlib", None)   # import matplotlib raises ImportError
     for name in [m for m in sys.modules if m.startswith("matplotlib.") or m in ("host_sim.studies.plots",
-                                                                                 "host_sim.studies.reproduce")]:
+                                                                                 "host_sim.studies.reproduce_output")]:
         monkeypatch.delitem(sys.modules, name)
 
 

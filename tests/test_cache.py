@@ -1,4 +1,4 @@
-"""The build cache (``host_sim.cache``, ``host_sim.build.build_module``, ``esostc cache``): a bad
+"""The build cache (``host_sim.cache``, ``host_sim.toolchain.build_module``, ``esostc cache``): a bad
 module is built again, the size bound evicts the least recently used, ``--clear`` empties it, and
 build folders of killed builds are removed."""
 from __future__ import annotations
@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from codegen.errors import ConfigError
-from host_sim.build import cache
+from host_sim.toolchain import cache
 
 from helpers import ROOT, run_cli
 
@@ -23,7 +23,7 @@ SUFFIX = importlib.machinery.EXTENSION_SUFFIXES[0]
 _CHILD = """
 import sys
 from pathlib import Path
-from host_sim.build.host_module import build_module
+from host_sim.toolchain.host_module import build_module
 src = Path(sys.argv[1])
 m = build_module("cachetest", "int answer(void);", [src], [src.parent], "int answer(void);")
 print(m.lib.answer())

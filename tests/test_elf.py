@@ -14,10 +14,10 @@ from codegen.emit import write_output
 from codegen.errors import BuildError
 from codegen.pipeline import with_target
 from codegen.targets import TARGETS
-from host_sim.build import elf
-from host_sim.build.emulator_image import build_target_object
 from host_sim.firmware import image as firmware_build
 from host_sim.loop.simulate import rendered_for
+from host_sim.toolchain import elf
+from host_sim.toolchain.emulator_image import build_target_object
 
 from helpers import PAPER
 

@@ -18,10 +18,10 @@ from codegen.firmware import render_controller_api
 from codegen.formats.fixed import RAW_MAX
 from codegen.pipeline import with_target
 from esostc.cli import main
-from host_sim.build.host_module import build_module
 from host_sim.firmware import image as firmware_build
 from host_sim.firmware.host_loop import FirmwareSim, fault_flags, safe_within_one_period, settle_start
 from host_sim.loop.simulate import rendered_for
+from host_sim.toolchain.host_module import build_module
 
 from helpers import PAPER
 

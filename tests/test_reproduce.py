@@ -16,6 +16,7 @@ from codegen.operating_point import holding_pressure
 from esostc.cli import main
 from host_sim.studies import plots
 from host_sim.studies import reproduce as rp
+from host_sim.studies import reproduce_output as rp_out
 from host_sim.studies.comparison import CONTROLLERS, LABELS, LOADS, Metrics, Simulator, metrics
 
 from helpers import PAPER, run_cli, tree_digest
@@ -114,9 +115,9 @@ def _claims_table(report: str) -> list[list[str]]:
 # ------------------------------------------------------------------------------ the report
 
 def test_the_folder_holds_exactly_the_names_checked_before_the_runs(run):
-    """``rp.NAMES`` (what ``check_report_dir`` is given to refuse a user's file of an output name
+    """``rp_out.NAMES`` (what ``check_report_dir`` is given to refuse a user's file of an output name
     before the runs) is the folder ``reproduce`` writes, besides its manifest."""
-    assert sorted(p.name for p in run["dir"].iterdir()) == sorted({*rp.NAMES, ".esostc-manifest.json"})
+    assert sorted(p.name for p in run["dir"].iterdir()) == sorted({*rp_out.NAMES, ".esostc-manifest.json"})
 
 
 def test_report_lists_the_four_claims_with_verdicts_of_its_own_tables(run):
@@ -133,8 +134,8 @@ def test_report_lists_the_four_claims_with_verdicts_of_its_own_tables(run):
         _, _, ideal, regulator, verdict, _ = row
         assert verdict == f"**{claim.verdict}**", (row, claim)
         assert claim.verdict in rp.VERDICTS[:4]
-        assert (ideal, regulator) == (rp.holds_word(claim.findings["ideal"]),
-                                      rp.holds_word(claim.findings["regulator"]))
+        assert (ideal, regulator) == (rp_out.holds_word(claim.findings["ideal"]),
+                                      rp_out.holds_word(claim.findings["regulator"]))
         # each claim's paragraph names the verdict and the deciding numbers
         para = _paragraph(report, f"**{claim.number}. ")
         assert f": {claim.verdict}.**" in para.splitlines()[0]
@@ -164,12 +165,12 @@ def test_regulator_class_judgements_follow_its_csv(run):
     assert len(rows) == len(rp.REGULATOR_CLASS)
     for row, key in zip(rows, rp.REGULATOR_CLASS):
         assert float(row[0].split()[0]) == pytest.approx(key[0] * 1e3) and float(row[1]) == pytest.approx(key[1] * 1e3)
-        assert row[2:] == [rp.holds_word(rp.Finding(c.regulators[key], "")) for c in judged]
+        assert row[2:] == [rp_out.holds_word(rp.Finding(c.regulators[key], "")) for c in judged]
         if key == (rp.REGULATOR.valve_tau, rp.REGULATOR.delay):
             assert "(the regulator above)" in row[0]
             assert [c.regulators[key] for c in judged] == [c.findings["regulator"].holds for c in judged]
     for row, c in zip(_claims_table(report), judged):
-        assert row[5] == rp.holds_count(c)
+        assert row[5] == rp_out.holds_count(c)
 
 
 def test_failed_claims_state_the_observer_limit_from_the_config(run):
@@ -235,7 +236,7 @@ def test_lag_figure_has_the_expected_series(run):
 
 def test_every_figure_and_time_series_is_written(run):
     d, report = run["dir"], run["report"]
-    for name in rp.FIGURES:
+    for name in rp_out.FIGURES:
         assert (d / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
         assert f"]({name})" in report, name
     assert {ln[0] for ln in run["lines"]["fig4_controllers_regulator.png"]} >= {"ESO-STC", "STC", "PID"}
@@ -337,8 +338,8 @@ def test_claims_combine_both_plants():
     nan = _tables(*([[(math.nan, math.nan)] * 3] * 3))
     found = rp.claims({"ideal": nan, "regulator": nan}, 0.0, {(0.01, 0.001): nan, (0.02, 0.002): good})
     assert {c.verdict for c in found} == {rp.VERDICTS[4]}
-    assert [rp.holds_count(c) for c in found] == ["1 of 2"] * 4
-    assert rp.holds_count(rp.claims({"ideal": nan, "regulator": nan}, 0.0, {(0.01, 0.001): nan})[0]) == "n/a"
+    assert [rp_out.holds_count(c) for c in found] == ["1 of 2"] * 4
+    assert rp_out.holds_count(rp.claims({"ideal": nan, "regulator": nan}, 0.0, {(0.01, 0.001): nan})[0]) == "n/a"
 
 
 # ------------------------------------------------------------------------------ the output folder

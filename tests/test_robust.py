@@ -1,4 +1,4 @@
-"""The robust study (host_sim/robust.py): [uncertainty]/[robust] parsing, sampling, determinism on Dask.
+"""The robust study (host_sim/studies/robust.py): [uncertainty]/[robust] parsing, sampling, determinism on Dask.
 
 Real runs throughout: the generated C in the C closed loop, a real local cluster, and a real
 ``dask scheduler`` with two ``dask worker`` processes.  Studies are short (8 samples of 1 s on a

@@ -1,6 +1,6 @@
 """Values that must be written in more than one file agree with their one Python definition.
 
-* the strict warning flags: ``codegen.targets.STRICT_FLAGS`` (host_sim.build and tests/helpers.py
+* the strict warning flags: ``codegen.targets.STRICT_FLAGS`` (host_sim.toolchain and tests/helpers.py
   import it); the CMake lists and the fuzz build scripts repeat them and must list the same;
 * the firmware's hand-written ``firmware/include/board_config.h`` (the defaults a build without
   ``esostc firmware`` uses) has the numeric values the generator writes for examples/paper.toml
@@ -18,8 +18,8 @@ from codegen import boards, firmware
 from codegen.config import load_config
 from codegen.errors import BuildError
 from codegen.targets import STRICT_FLAGS, TARGETS
-from host_sim.build import host_module as build
-from host_sim.build.cross import compile_for_target
+from host_sim.toolchain import host_module as build
+from host_sim.toolchain.cross import compile_for_target
 
 from helpers import PAPER, ROOT, STRICT, compile_c
 
@@ -53,7 +53,7 @@ FORBIDDEN_BY_FLAG = {
 @pytest.mark.parametrize("flag", sorted(FORBIDDEN_BY_FLAG))
 def test_python_copies_are_the_one_definition(flag, tmp_path, cache_env):
     """Every Python place that compiles C applies each strict flag: the host build
-    (host_sim.build.host_module), every target profile's cross build and the tests' own STRICT
+    (host_sim.toolchain.host_module), every target profile's cross build and the tests' own STRICT
     refuse the fragment that flag forbids, with that flag's diagnostic."""
     fragment, diagnostic = FORBIDDEN_BY_FLAG[flag]
     src = tmp_path / "fragment.c"

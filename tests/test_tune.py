@@ -1,4 +1,4 @@
-"""``esostc tune`` (host_sim/tune.py): CMA-ES over the ESO-STC gains against the robust study.
+"""``esostc tune`` (host_sim/studies/tune.py): CMA-ES over the ESO-STC gains against the robust study.
 
 Real runs throughout: the generated C of every candidate in the C closed loop, on a real Dask local
 cluster of one or two workers.  Tuning runs are tiny (a budget of a few candidates, 3-4 plants of
@@ -29,11 +29,9 @@ from host_sim.studies.cluster import dask_client
 from host_sim.studies.robust import METRICS
 from host_sim.studies.tune import (
     DEFAULT_FREE,
-    HEADER_TITLE,
     INFEASIBLE,
     PENALTY,
     Evaluation,
-    _strip_tune_header,
     bandwidth_bounds,
     parse_free,
     popsize,
@@ -41,6 +39,7 @@ from host_sim.studies.tune import (
     search_space,
     tune_config,
 )
+from host_sim.studies.tune_text import HEADER_TITLE, _strip_tune_header
 
 from helpers import PAPER, ROOT, paper_text, run_cli, write_config
 

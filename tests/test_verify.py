@@ -9,9 +9,9 @@ import pytest
 from codegen.config import load_config
 from codegen.emit import write_output
 from codegen.pipeline import render
-from host_sim.build.host_module import header_macros
 from host_sim.checks.verify import CController, verify
 from host_sim.loop.closed_loop_module import build_closed_loop as build_controller
+from host_sim.toolchain.host_module import header_macros
 
 from helpers import PAPER, paper_text, run_cli, write_config
 

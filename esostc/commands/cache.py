@@ -1,7 +1,7 @@
 """``esostc cache``: where the build cache is and how big (``--clear``: empty it)."""
 from __future__ import annotations
 
-from host_sim.build import cache
+from host_sim.toolchain import cache
 
 
 def _mib(size: int) -> str:

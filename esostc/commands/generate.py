@@ -5,7 +5,7 @@ from codegen.config import KINDS
 from codegen.targets import TARGETS
 from esostc import api
 from esostc import args as check
-from host_sim.build.cross import build_sizes
+from host_sim.toolchain.cross import build_sizes
 
 
 def run(args) -> int:

@@ -9,6 +9,7 @@ from esostc import api
 from esostc import args as check
 from esostc.progress import stages
 from host_sim.studies import comparison as experiments
+from host_sim.studies.reproduce import PLANTS, default_tuned
 
 
 def _load_tuned(path):
@@ -23,21 +24,21 @@ def _load_tuned(path):
 def run(args) -> int:
     out = check.output_dir("--out", args.out)
     check.plots_module("reproduce")   # the figures need matplotlib: say so before any work
-    reproduce = importlib.import_module("host_sim.studies.reproduce")
+    reproduce = importlib.import_module("host_sim.studies.reproduce_output")
     cfg = api.load_config(resources.example_config("paper") if args.config is None else args.config)
-    tuned_path = check.existing_path("--tuned", args.tuned) if args.tuned is not None else reproduce.default_tuned(cfg)
+    tuned_path = check.existing_path("--tuned", args.tuned) if args.tuned is not None else default_tuned(cfg)
     tuned = _load_tuned(tuned_path) if tuned_path is not None else None
     check.duration("--duration", args.duration, cfg)
     reproduce.check_report_dir(out, force=args.force)
     res = reproduce.reproduce(cfg, out, args.duration, force=args.force, tuned=tuned,
                               tuned_path=None if tuned_path is None else str(tuned_path), stage=stages(args))
-    for plant in reproduce.PLANTS:
+    for plant in PLANTS:
         print(f"Table 1 analogue, {plant.title}: {plant.describe()} (simulated muscle; paper: hardware)")
         print(experiments.table_markdown(res.table1(plant.name)))
         print()
     print("The paper's claims (settled metrics):")
     for c in res.claims:
-        holds = ", ".join(f"{p.title} {reproduce.holds_word(c.findings[p.name])}" for p in reproduce.PLANTS)
+        holds = ", ".join(f"{p.title} {reproduce.holds_word(c.findings[p.name])}" for p in PLANTS)
         print(f"  {c.number}. {c.title}: {c.verdict} ({holds}; holds on {reproduce.holds_count(c)} regulators "
               f"of the class, {reproduce.class_range()})")
     print(reproduce.sweep_summary(res))

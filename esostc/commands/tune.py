@@ -39,15 +39,15 @@ def run(args) -> int:
     with terminate_as_interrupt():   # SIGTERM stops the search as Ctrl-C does: the best so far is written
         result = tune.tune_config(cfg, budget=args.budget, samples=args.samples, seed=args.seed, free=free,
                                   workers=args.workers, scheduler=args.scheduler, progress=not args.quiet)
-        status = _write(tune, result, args, out, config, base_text)
+        status = _write(importlib.import_module("host_sim.studies.tune_text"), result, args, out, config, base_text)
     if result.cluster_error:          # the cluster lost every worker: the best so far is written, one line
         raise ClusterError(result.cluster_error)
     return status
 
 
-def _write(tune, result, args, out, config, base_text) -> int:
-    """Print the summary and write the best so far (module docstring of host_sim.tune)."""
-    for line in tune.summary_lines(result):
+def _write(tune_text, result, args, out, config, base_text) -> int:
+    """Print the summary and write the best so far (module docstring of host_sim.studies.tune)."""
+    for line in tune_text.summary_lines(result):
         print(line)
     if result.best is None:
         print("interrupted before the starting gains were evaluated: nothing written")
@@ -56,7 +56,7 @@ def _write(tune, result, args, out, config, base_text) -> int:
         print(f"nothing written: no candidate meets the constraints (command rate <= "
               f"{result.max_command_rate:.4g} bar/s, every sample within the [robust] spec)")
         return EXIT_INTERRUPTED if result.interrupted else EXIT_INFEASIBLE
-    text = tune.tuned_text(result, base_text, source=str(args.config))
+    text = tune_text.tuned_text(result, base_text, source=str(args.config))
     output.write_file(out, text, force=args.force, option="--out", protect=(config,), purpose="tune")
     if result.interrupted:
         print(f"wrote {out}: the best so far ({result.stop})")

@@ -1,9 +1,9 @@
 """Compare, bit for bit, the cross-compiled controller step run in an instruction-set emulator
 with the host cffi build of exactly the same C.
 
-* ``build_pair`` writes the rendered files, builds them for the host (``host_sim.build``) and
-  for the target (``host_sim.target_build``: compile and link a freestanding image), and loads
-  the image into the emulator (``host_sim.emulator.TargetEmulator``, Unicorn; the CPU models
+* ``build_pair`` writes the rendered files, builds them for the host (``host_sim.toolchain.host_module``) and
+  for the target (``host_sim.toolchain.emulator_image``: compile and link a freestanding image), and loads
+  the image into the emulator (``host_sim.emulation.emulator.TargetEmulator``, Unicorn; the CPU models
   and the FPSCR the step runs with are described there);
 * ``compare_with_host`` steps the host build and the emulator from the same state bytes and the
   same inputs (``vectors_for``: those of ``esostc verify``) and requires identical bytes of the
@@ -29,10 +29,10 @@ from codegen.errors import EmulateError
 from codegen.pipeline import with_target
 from codegen.targets import TARGETS
 from codegen.vectors import fixed_vectors, open_loop_vectors
-from host_sim.build.elf import sizes as elf_sizes
-from host_sim.build.emulator_image import build_target_object, disassembly_mnemonics
 from host_sim.loop.closed_loop_module import build_closed_loop
 from host_sim.loop.simulate import rendered_for
+from host_sim.toolchain.elf import sizes as elf_sizes
+from host_sim.toolchain.emulator_image import build_target_object, disassembly_mnemonics
 
 from . import cycles as cycle_models
 from .emulator import (
@@ -69,7 +69,7 @@ class EmulateReport:
     init_ok: bool = True
     seconds: float = 0.0
     notes: list[str] = field(default_factory=list)
-    cycles: list[int] = field(default_factory=list)     # estimated per step (host_sim.cycles), if modelled
+    cycles: list[int] = field(default_factory=list)     # estimated per step (host_sim.emulation.cycles), if modelled
     cycle_model: str = ""
 
     @property
@@ -118,7 +118,7 @@ class HostTargetPair:
         self._init = getattr(lib, f"{prefix}_init")
         self.st = ffi.new(f"{stype} *")
         self.buf = ffi.buffer(self.st)
-        self.cycle_model = None          # with a traced emulator: host_sim.cycles model and the image's code
+        self.cycle_model = None          # with a traced emulator: host_sim.emulation.cycles model and the image's code
         self.code: dict = {}
         self.cycles: list[int] = []      # estimated cycles of every step ``run`` made
 
@@ -174,7 +174,7 @@ def build_pair(rendered, target: str, work: Path, host_c_edit=None, fpscr: int =
     """Write the rendered files into ``work``, build them for the host and for ``target``.
 
     Returns the pair, notes (image size, sqrtf lowering) and the object's sizes. ``trace``
-    (default: where ``host_sim.cycles`` has a model of the target) records every step's executed
+    (default: where ``host_sim.emulation.cycles`` has a model of the target) records every step's executed
     addresses, and the pair estimates its cycles (``HostTargetPair.cycles``).
     """
     fixed = rendered.plan is not None

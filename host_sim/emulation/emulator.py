@@ -1,11 +1,11 @@
 """The target image in an instruction-set emulator (Unicorn): ``TargetEmulator`` loads the ELF's
-PT_LOAD segments (``host_sim.elf.read_image``) into one Unicorn instance per target and calls
+PT_LOAD segments (``host_sim.toolchain.elf.read_image``) into one Unicorn instance per target and calls
 the step once per vector by setting the argument registers of the target's ABI (Arm AAPCS
 hard-float or soft-float/integer, RISC-V ilp32), returning to a magic address where the
 emulation stops. Executed instructions are counted by a code hook; with ``trace=True`` it also
-records their addresses (``StepResult.trace``), from which ``host_sim.cycles`` estimates the
+records their addresses (``StepResult.trace``), from which ``host_sim.emulation.cycles`` estimates the
 cycles. The image is the one
-``host_sim.target_build.build_target_object`` links (its memory layout is defined there).
+``host_sim.toolchain.emulator_image.build_target_object`` links (its memory layout is defined there).
 
 Emulator models (Unicorn 2.1 = QEMU 5 CPU models):
 
@@ -50,8 +50,8 @@ import numpy as np
 
 from codegen.errors import BuildError, EmulateError
 from codegen.targets import TARGETS
-from host_sim.build.elf import read_image
-from host_sim.build.emulator_image import RAM_BASE, RAM_IMAGE_SIZE, RAM_SIZE, ROM_BASE, ROM_SIZE
+from host_sim.toolchain.elf import read_image
+from host_sim.toolchain.emulator_image import RAM_BASE, RAM_IMAGE_SIZE, RAM_SIZE, ROM_BASE, ROM_SIZE
 
 STATE_ADDR = RAM_BASE + RAM_IMAGE_SIZE           # the caller's state struct (after .data/.bss)
 STACK_TOP = RAM_BASE + RAM_SIZE - 0x100          # 8- and 16-byte aligned

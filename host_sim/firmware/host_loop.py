@@ -29,10 +29,10 @@ from codegen.boards import BOARDS, FAULTS
 from codegen.config import Config
 from codegen.firmware import board_values
 from codegen.firmware import firmware_config as fw_config
-from host_sim.build.host_module import build_module
 from host_sim.loop.plant import CSRC_DIR as PLANT_CSRC_DIR
 from host_sim.loop.plant import c_cdef, c_x0, params_to_c
 from host_sim.loop.simulate import _start, reference_signal
+from host_sim.toolchain.host_module import build_module
 
 from .image import firmware_sources
 

@@ -3,7 +3,7 @@
 Steps (``build(cfg, target, out)``):
 
 1. render the controller and ``board_config.h`` (``codegen.firmware.render_sources``; a
-   fixed-point controller gets its closed-loop state ranges from ``host_sim.simulate``);
+   fixed-point controller gets its closed-loop state ranges from ``host_sim.loop.simulate``);
 2. configure and build ``firmware/`` with CMake and the target's toolchain file in a temporary
    build folder (``-DBOARD_CONFIG_DIR`` makes the generated ``board_config.h`` replace the
    hand-written defaults of ``firmware/include``);
@@ -40,9 +40,9 @@ from codegen.errors import BuildError
 from codegen.firmware import API_HEADER, check_firmware, firmware_config, render_sources
 from codegen.pipeline import needs_state_ranges, number_format
 from codegen.targets import TARGETS as PROFILES
-from host_sim.build.elf import section_sizes
-from host_sim.build.elf import sizes as elf_sizes
 from host_sim.loop.simulate import closed_loop_state_ranges
+from host_sim.toolchain.elf import section_sizes
+from host_sim.toolchain.elf import sizes as elf_sizes
 
 
 def cpu_flags(target: Board) -> str:
@@ -82,7 +82,7 @@ def cmake_build(src_dir: Path, board_dir: Path, build_dir: Path, target: Board, 
 
 
 def size_figures(elf: Path, target: Board) -> dict:
-    """Flash and RAM of the image from its sections (``host_sim.elf``: GNU ``size``'s figures)."""
+    """Flash and RAM of the image from its sections (``host_sim.toolchain.elf``: GNU ``size``'s figures)."""
     berkeley = elf_sizes(elf)
     text, data, bss = berkeley["text"], berkeley["data"], berkeley["bss"]
     stack_reserve = section_sizes(elf).get(".stack_reserve", 0)

@@ -42,9 +42,9 @@ from codegen import output, resources
 from codegen.boards import IMAGE_NAMES, Board
 from codegen.config import Config
 from codegen.errors import BuildError, PilError
-from host_sim.build import cache
-from host_sim.build.cache import cache_dir
 from host_sim.loop.simulate import reference_signal
+from host_sim.toolchain import cache
+from host_sim.toolchain.cache import cache_dir
 
 from .host_loop import FirmwareSim, FwRun
 from .image import cmake_build, firmware_sources

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from types import ModuleType
 
-from host_sim.build.host_module import build_module, cdef_from_header, generated_pair
+from host_sim.toolchain.host_module import build_module, cdef_from_header, generated_pair
 
 from .plant import CSRC_DIR, c_cdef
 

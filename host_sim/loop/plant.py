@@ -42,7 +42,7 @@ Sensor: span ``[sensor_min, sensor_min + sensor_range]``, ``q = sensor_range / 2
 (only when ``sensor_noise > 0``) from :class:`SplitMix64` - splitmix64 -> uniform in (0, 1] ->
 Box-Muller (cosine branch, two uniforms per normal).
 
-This module and ``host_sim/csrc/pma_plant.c`` implement the same algorithm with the same
+This module and ``host_sim/loop/csrc/pma_plant.c`` implement the same algorithm with the same
 floating-point operation order and the same libm calls (``math``, not numpy), so on one host
 the two agree bit for bit when the C is built without FP contraction (``-ffp-contract=off``).
 """

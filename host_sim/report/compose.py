@@ -12,7 +12,7 @@ In the spirit of Embedded Coder's code-generation report, for viewing offline fr
   verify vectors for float32), per-step error bound over the verify vectors, and the folded
   constants;
 * the verify result (``verify_config``), the MISRA summary with its deviations
-  (``host_sim.misra.check``), object sizes per target and the firmware's worst-case stack;
+  (``host_sim.checks.misra.check``), object sizes per target and the firmware's worst-case stack;
 * traceability: every line of the generated C links to the step (or, for fixed point, the
   integer operation) it implements, and every equation lists its steps and C lines.
 

@@ -18,10 +18,10 @@ from codegen.emit import GeneratedFile
 from codegen.errors import EsostcError
 from codegen.formats import fixed, float32
 from codegen.vectors import BOUND_FACTOR, fixed_vectors, float32_bounds, open_loop_vectors, state_sampling_ranges
-from host_sim.build.cross import build_sizes
 from host_sim.checks import misra
 from host_sim.checks.verify import verify_config
 from host_sim.firmware import image as firmware_image
+from host_sim.toolchain.cross import build_sizes
 
 from .records import (
     REPORT_KIND,

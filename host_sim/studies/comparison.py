@@ -1,7 +1,10 @@
-"""The paper's experiments on the simulated muscle: controllers compared, loads, figures, report.
+"""The controllers compared (ESO-STC, STC baseline, PID baseline) at the paper's loads: each controller
+built once and run on a config's plant (``Simulator``), the tracking metrics of a run (``metrics``), a
+run's time series as CSV, and the metric tables as Markdown (Table 1 and the loads). ``esostc simulate``
+and ``esostc reproduce`` (``reproduce``, ``reproduce_output``) use them.
 
-Every run uses the generated C of the controller (ESO-STC, STC baseline, PID baseline) in the C
-closed loop; nothing here stands in for the controller.
+Every run uses the generated C of the controller in the C closed loop; nothing here stands in for the
+controller.
 """
 from __future__ import annotations
 

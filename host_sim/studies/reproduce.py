@@ -1,4 +1,5 @@
-"""``esostc reproduce``: the paper's experiments on the simulated muscle, as figures, CSV and report.md.
+"""``esostc reproduce``: the paper's experiments on the simulated muscle, its runs and numbers (nothing
+written: ``reproduce_output`` writes the figures, CSV and report.md).
 
 Two plants, both the config's ``[plant]`` with only the valve replaced (its ``valve_tau``,
 ``delay`` and ``valve_rate`` are set here, not read from the config):
@@ -18,26 +19,21 @@ controller against the valve lag ``LAG_SWEEP`` at the regulator's delay, with th
 a tuned config (``tuned.toml`` beside the config, or ``tuned=``) beside the config's.
 
 Every run is the generated C in the C closed loop, starting bumpless (``<prefix>_init(st, y0,
-u0)`` with the muscle at rest held by u0; ``host_sim/csrc/closed_loop.c``). About 100 runs of
+u0)`` with the muscle at rest held by u0; ``host_sim/loop/csrc/closed_loop.c``). About 100 runs of
 8 s at about 7 ms each: one process; a Dask cluster would cost more to start than it saves.
 """
 from __future__ import annotations
 
-import csv
 import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
-from codegen import output
 from codegen.config import Config, default_duration
-from codegen.discretize import discretize
 from host_sim.loop.simulate import Run, true_disturbance
 
-from . import plots
 from .comparison import (
     CONTROLLERS,
     LABELS,
@@ -47,15 +43,7 @@ from .comparison import (
     Simulator,
     fmt_metric,
     metrics,
-    table_markdown,
-    write_csv,
 )
-
-REPORT_TITLE = "# esostc: the paper's experiments on the simulated muscle"
-
-
-MANIFEST_KIND = "report"      # codegen.output: the kind in the report folder's .esostc-manifest.json
-report_owner = output.manifest_owner(MANIFEST_KIND)
 
 
 @dataclass(frozen=True)
@@ -81,23 +69,34 @@ class Valve:
 
 
 IDEAL = Valve("ideal", "ideal valve", 0.0, 0.0)
+
+
 # A Festo VPPM-class proportional pressure regulator (the paper's valve): lag 10-20 ms, dead time
 # 1-2 ms into a muscle's volume; the middle of each (module docstring).
 REGULATOR = Valve("regulator", "pressure regulator", 0.015, 0.0015)
+
+
 PLANTS = (IDEAL, REGULATOR)
+
+
 # The class REGULATOR stands for: every lag and delay of these (s), to show how much a verdict
 # with the valve lag rests on the regulator's exact figures.
 REGULATOR_CLASS = tuple((tau, delay) for tau in (0.010, 0.015, 0.020) for delay in (0.001, 0.0015, 0.002))
+
+
 LAG_SWEEP = tuple(0.005 * i for i in range(9))     # s: valve lags of the sweep, 0..40 ms
+
+
 # claim 2: "close" = each settled error within a factor 1.25 (25 %). The paper's Table 1 gives the
 # two equal; the smallest gap it does rank (PID's Error_b over the ESO-STC's) is a factor 1.625.
 CLOSE = 1.25
+
+
 DISTURBANCE_AVERAGE = 0.02   # s: moving average of the lumped disturbance before its rate is taken
+
+
 TUNED_NAME = "tuned.toml"
 
-
-# --------------------------------------------------------------------------------------------
-# the claims
 
 @dataclass(frozen=True)
 class Finding:
@@ -139,33 +138,33 @@ def verdict(ideal: bool | None, regulator: bool | None) -> str:
 Table = dict   # load (kg) -> controller kind -> Metrics, of one plant
 
 
-def _settled(m: Metrics) -> tuple[float, float]:
+def settled_errors(m: Metrics) -> tuple[float, float]:
     return m.error_a_settled, m.error_b_settled
 
 
-def _finite(*xs: float) -> bool:
+def all_finite(*xs: float) -> bool:
     return all(math.isfinite(x) for x in xs)
 
 
 def _pair(m: Metrics) -> str:
-    a, b = _settled(m)
+    a, b = settled_errors(m)
     return f"{fmt_metric(a)} / {fmt_metric(b)}"
 
 
 def pid_worst(table: Table, load: float) -> Finding:
     """Claim 1: PID's settled Error_a and Error_b each above both the ESO-STC's and the STC's."""
     row = table[load]
-    pid, eso, stc = (_settled(row[k]) for k in ("pid", "eso-stc", "stc"))
+    pid, eso, stc = (settled_errors(row[k]) for k in ("pid", "eso-stc", "stc"))
     text = ", ".join(f"{LABELS[k]} {_pair(row[k])}" for k in CONTROLLERS) + " m"
-    if not _finite(*pid, *eso, *stc):
+    if not all_finite(*pid, *eso, *stc):
         return Finding(None, text)
     return Finding(all(pid[i] > max(eso[i], stc[i]) for i in (0, 1)), text)
 
 
 def stc_close(table: Table, load: float = 0.0) -> Finding:
     """Claim 2: at ``load``, the STC's settled Error_a and Error_b each within CLOSE of the ESO-STC's."""
-    eso, stc = _settled(table[load]["eso-stc"]), _settled(table[load]["stc"])
-    if not _finite(*eso, *stc) or min(*eso, *stc) <= 0.0:
+    eso, stc = settled_errors(table[load]["eso-stc"]), settled_errors(table[load]["stc"])
+    if not all_finite(*eso, *stc) or min(*eso, *stc) <= 0.0:
         return Finding(None, f"ESO-STC {_pair(table[load]['eso-stc'])}, STC {_pair(table[load]['stc'])} m")
     ratios = [stc[i] / eso[i] for i in (0, 1)]
     text = (f"ESO-STC {_pair(table[load]['eso-stc'])}, STC {_pair(table[load]['stc'])} m: "
@@ -173,26 +172,26 @@ def stc_close(table: Table, load: float = 0.0) -> Finding:
     return Finding(all(max(r, 1.0 / r) <= CLOSE for r in ratios), text)
 
 
-def _worst(table: Table, kind: str, loads) -> tuple[float, float]:
-    vals = [_settled(table[ld][kind]) for ld in loads]
-    return (max(v[0] for v in vals), max(v[1] for v in vals)) if _finite(*(x for v in vals for x in v)) \
+def worst_errors(table: Table, kind: str, loads) -> tuple[float, float]:
+    vals = [settled_errors(table[ld][kind]) for ld in loads]
+    return (max(v[0] for v in vals), max(v[1] for v in vals)) if all_finite(*(x for v in vals for x in v)) \
         else (math.nan, math.nan)
 
 
 def eso_most_robust(table: Table, loads=LOADS) -> Finding:
     """Claim 3: the ESO-STC's worst settled Error_a and worst Error_b over the loads each below the
     STC's and the PID's (robust performance over the load range)."""
-    worst = {k: _worst(table, k, loads) for k in CONTROLLERS}
+    worst = {k: worst_errors(table, k, loads) for k in CONTROLLERS}
     text = "worst over the loads: " + ", ".join(
         f"{LABELS[k]} {fmt_metric(worst[k][0])} / {fmt_metric(worst[k][1])}" for k in CONTROLLERS) + " m"
     growth = []
     for k in CONTROLLERS:
         b0, b1 = table[loads[0]][k].error_b_settled, table[loads[-1]][k].error_b_settled
-        if _finite(b0, b1) and b0 > 0.0:
+        if all_finite(b0, b1) and b0 > 0.0:
             growth.append(f"{LABELS[k]} {100.0 * (b1 / b0 - 1.0):+.1f} %")
     if growth:
         text += f"; Error_b from {loads[0]:g} to {loads[-1]:g} kg: " + ", ".join(growth)
-    if not _finite(*(x for w in worst.values() for x in w)):
+    if not all_finite(*(x for w in worst.values() for x in w)):
         return Finding(None, text)
     eso = worst["eso-stc"]
     return Finding(all(eso[i] < min(worst["stc"][i], worst["pid"][i]) for i in (0, 1)), text)
@@ -200,10 +199,10 @@ def eso_most_robust(table: Table, loads=LOADS) -> Finding:
 
 def error_grows(table: Table, loads=LOADS) -> Finding:
     """Claim 4: the ESO-STC's settled Error_a and Error_b each increase from each load to the next."""
-    vals = [_settled(table[ld]["eso-stc"]) for ld in loads]
+    vals = [settled_errors(table[ld]["eso-stc"]) for ld in loads]
     text = "ESO-STC " + ", ".join(f"{ld:g} kg {fmt_metric(a)} / {fmt_metric(b)}"
                                   for ld, (a, b) in zip(loads, vals)) + " m"
-    if not _finite(*(x for v in vals for x in v)):
+    if not all_finite(*(x for v in vals for x in v)):
         return Finding(None, text)
     return Finding(all(vals[j + 1][i] > vals[j][i] for j in range(len(vals) - 1) for i in (0, 1)), text)
 
@@ -237,9 +236,6 @@ def claims(tables: dict, load: float, regulators: dict | None = None) -> list[Cl
         c.regulators.update({key: judge(t, *a).holds for key, t in (regulators or {}).items()})
     return found
 
-
-# --------------------------------------------------------------------------------------------
-# the observer limit
 
 def _state(run: Run, name: str) -> np.ndarray:
     """A controller state in the model's unit (however the law stores it)."""
@@ -306,9 +302,6 @@ extended state observer's. From the config's gains:
   {self.quantum * self.noise_gain:.3g} bar{noise}."""
 
 
-# --------------------------------------------------------------------------------------------
-# the runs
-
 @dataclass
 class Results:
     cfg: Config
@@ -334,13 +327,6 @@ class Results:
 
     def runs_count(self) -> int:
         return sum(len(by_kind) for p in PLANTS for by_kind in self.runs[p.name].values())
-
-
-def check_report_dir(out: Path, force: bool = False) -> None:
-    """Refuse an output that is a file or a symlink, or a folder holding anything but a previous
-    report, unedited (its manifest lists every file with its sha256), unless ``force``; with
-    ``force``, a file of the user's where the report writes one of ``NAMES`` (before the runs)."""
-    output.check_dir(Path(out), report_owner, force=force, option="--out", names=NAMES)
 
 
 def default_tuned(cfg: Config) -> Path | None:
@@ -379,9 +365,9 @@ def run_all(cfg: Config, duration: float | None = None, tuned: Config | None = N
     runs: dict = {}
     for plant in PLANTS:
         pc = plant.apply(cfg)
-        runs[plant.name] = {ld: {k: sim.module(k).run_c(_loaded(pc, ld), dur)
+        runs[plant.name] = {ld: {k: sim.module(k).run_c(loaded(pc, ld), dur)
                                  for k in CONTROLLERS} for ld in loads}
-        tables[plant.name] = {ld: {k: metrics(_loaded(pc, ld), k, ld, r) for k, r in by_kind.items()}
+        tables[plant.name] = {ld: {k: metrics(loaded(pc, ld), k, ld, r) for k, r in by_kind.items()}
                               for ld, by_kind in runs[plant.name].items()}
     regulators = {}
     for tau, delay in REGULATOR_CLASS:
@@ -390,7 +376,7 @@ def run_all(cfg: Config, duration: float | None = None, tuned: Config | None = N
             continue
         pc = dataclasses.replace(REGULATOR, delay=delay).apply(cfg, tau)
         regulators[(tau, delay)] = {ld: {k: metrics(c, k, ld, sim.module(k).run_c(c, dur)) for k in CONTROLLERS}
-                                    for ld, c in ((ld, _loaded(pc, ld)) for ld in loads)}
+                                    for ld, c in ((ld, loaded(pc, ld)) for ld in loads)}
     sweep = {LABELS[k]: (v, False) for k, v in _sweep(sim, cfg, CONTROLLERS, dur).items()}
     same: tuple = ()
     if tuned is not None:
@@ -404,332 +390,10 @@ def run_all(cfg: Config, duration: float | None = None, tuned: Config | None = N
                   regulators=regulators)
     res.claims = claims(tables, load, regulators)
     ideal = IDEAL.apply(cfg)
-    res.observer = ObserverLimit.of(_loaded(ideal, load), runs[IDEAL.name][load]["eso-stc"],
+    res.observer = ObserverLimit.of(loaded(ideal, load), runs[IDEAL.name][load]["eso-stc"],
                                     tables[IDEAL.name][load]["eso-stc"], tables[IDEAL.name][load]["stc"])
     return res
 
 
-def _loaded(cfg: Config, load: float) -> Config:
+def loaded(cfg: Config, load: float) -> Config:
     return dataclasses.replace(cfg, plant=dataclasses.replace(cfg.plant, load=float(load)))
-
-
-def _no_stage(message: str) -> None:
-    """The default ``stage`` callback: says nothing (the command layer prints, esostc.progress)."""
-
-
-def reproduce(cfg: Config, out: Path, duration: float | None = None, force: bool = False,
-              tuned: Config | None = None, tuned_path: str | None = None,
-              stage: Callable[[str], None] = _no_stage) -> Results:
-    """All runs, figures and ``report.md`` into ``out`` (``codegen.output``: staged beside it and
-    swapped in atomically as one folder; the ownership check is repeated at the swap).
-    ``tuned``: a tuned config whose controllers join the valve-lag sweep; ``stage(message)`` is
-    called before each stage."""
-    out = Path(out)
-    for kind in CONTROLLERS:   # a controller the config makes unstable is refused before any stage
-        discretize(cfg, kind)
-    stage(f"running {', '.join(CONTROLLERS)} on {' and '.join(p.title for p in PLANTS)} at loads "
-          f"{', '.join(f'{ld:g}' for ld in LOADS)} kg, and the valve-lag sweep"
-          + (" with the tuned controllers" if tuned is not None else ""))
-    res = run_all(cfg, duration, tuned, tuned_path)
-    stage(f"drawing the figures and writing {out}")
-    with output.staged_dir(out, report_owner, force=force, option="--out", manifest=MANIFEST_KIND,
-                           purpose="reproduce") as tmp:
-        figures = _figures(res)
-        for name, fig in figures.items():
-            plots.save(fig, tmp / name)
-        for plant in PLANTS:
-            for kind in CONTROLLERS:
-                write_csv(tmp / _run_csv(plant, kind), _loaded(plant.apply(cfg), res.load),
-                          res.runs[plant.name][res.load][kind])
-        write_sweep_csv(tmp / "lag_sweep.csv", res)
-        write_regulators_csv(tmp / "regulator_class.csv", res)
-        (tmp / "report.md").write_text(report_markdown(res, list(figures)))
-    return res
-
-
-def diverged_markdown(res: Results) -> str:
-    """The paragraph report.md opens with when a run's plant diverged (empty otherwise)."""
-    div = res.divergences()
-    if not div:
-        return ""
-    return (f"**The plant diverged in {len(div)} of {res.runs_count()} runs** (its state went non-finite): "
-            + "; ".join(div) + ". Their metrics are n/a, their curves end where they diverged, and the "
-            "claims they decide are undecided.\n\n")
-
-
-FIGURES = {
-    "fig1_observer.png": "Fig. 1 analogue, observer estimate vs measured position and the estimated vs true "
-                         "lumped disturbance (ideal valve)",
-    "fig2_tracking.png": "Fig. 2 analogue, ESO-STC tracking and error (ideal valve)",
-    "fig4_controllers.png": "Fig. 4 analogue, ESO-STC vs STC vs PID, ideal valve",
-    "fig4_controllers_regulator.png": "Fig. 4 analogue, ESO-STC vs STC vs PID, pressure regulator",
-    "fig5_loads.png": "Fig. 5 analogue, ESO-STC under loads of 0, 1.5 and 2.5 kg, ideal valve",
-    "fig5_loads_regulator.png": "Fig. 5 analogue, ESO-STC under loads, pressure regulator",
-    "valve_command.png": "Valve command of each controller (ideal valve)",
-    "lag_sweep.png": "Settled Error_b of each controller against the valve lag",
-}
-
-
-def _run_csv(plant: Valve, kind: str) -> str:
-    """The name of the time series of ``kind`` on ``plant`` at the configured load."""
-    return f"run_{kind}{'' if plant is IDEAL else f'_{plant.name}'}.csv"
-
-
-# every file ``reproduce`` writes (codegen.output adds its manifest): with --force, one of them in the
-# place of a file of the user's is refused before the runs, not after them
-NAMES = (*FIGURES, *(_run_csv(plant, kind) for plant in PLANTS for kind in CONTROLLERS), "lag_sweep.csv",
-         "regulator_class.csv", "report.md")
-
-
-def _figures(res: Results) -> dict:
-    cfg, load = res.cfg, res.load
-    figures = {}
-    for plant in PLANTS:
-        suffix = "" if plant is IDEAL else f"_{plant.name}"
-        runs = res.runs[plant.name]
-        pc = plant.apply(cfg)
-        if plant is IDEAL:
-            eso = runs[load]["eso-stc"]
-            figures["fig1_observer.png"] = plots.observer(pc, eso, true_disturbance(_loaded(pc, load), eso))
-            figures["fig2_tracking.png"] = plots.tracking(pc, eso)
-        fig4 = plots.controllers(pc, {LABELS[k]: r for k, r in runs[load].items()})
-        fig5 = plots.loads(pc, {f"{ld:g} kg": runs[ld]["eso-stc"] for ld in LOADS})
-        for fig in (fig4, fig5):
-            fig.axes[0].set_title(f"{fig.axes[0].get_title()} ({plant.title})")
-        figures[f"fig4_controllers{suffix}.png"] = fig4
-        figures[f"fig5_loads{suffix}.png"] = fig5
-        if plant is IDEAL:
-            figures["valve_command.png"] = plots.commands(pc, {LABELS[k]: r for k, r in runs[load].items()})
-    figures["lag_sweep.png"] = plots.lag_sweep(LAG_SWEEP, res.sweep, REGULATOR.delay, REGULATOR.valve_tau)
-    return {name: figures[name] for name in FIGURES}
-
-
-def write_sweep_csv(path: Path, res: Results) -> None:
-    with open(path, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(["valve_tau_s", "delay_s", *(f"{label} error_b_settled_m" for label in res.sweep)])
-        for i, lag in enumerate(LAG_SWEEP):
-            w.writerow([f"{lag:.6f}", f"{REGULATOR.delay:.6f}", *(f"{v[i]:.9e}" for v, _ in res.sweep.values())])
-
-
-def write_regulators_csv(path: Path, res: Results) -> None:
-    with open(path, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(["valve_tau_s", "delay_s", "load_kg", "controller", "error_a_m", "error_b_m",
-                    "error_a_settled_m", "error_b_settled_m"])
-        for (tau, delay), table in res.regulators.items():
-            for ld, row in table.items():
-                for k, m in row.items():
-                    w.writerow([f"{tau:.6f}", f"{delay:.6f}", f"{ld:g}", k, *(f"{x:.9e}" for x in (
-                        m.error_a, m.error_b, m.error_a_settled, m.error_b_settled))])
-
-
-# --------------------------------------------------------------------------------------------
-# report.md
-
-def loads_markdown(table: Table, loads=LOADS) -> str:
-    lines = ["| load (kg) | controller | Error_a (m) | Error_b (m) | Error_a after 1st period (m) | "
-             "Error_b after 1st period (m) |", "|---|---|---|---|---|---|"]
-    for ld in loads:
-        for k in CONTROLLERS:
-            m = table[ld][k]
-            lines.append(f"| {ld:g} | {LABELS[k]} | {fmt_metric(m.error_a)} | {fmt_metric(m.error_b)} | "
-                         f"{fmt_metric(m.error_a_settled)} | {fmt_metric(m.error_b_settled)} |")
-    return "\n".join(lines)
-
-
-def sweep_markdown(res: Results) -> str:
-    labels = list(res.sweep)
-    lines = ["| valve lag (ms) | " + " | ".join(labels) + " |", "|---|" + "---|" * len(labels)]
-    for i, lag in enumerate(LAG_SWEEP):
-        lines.append(f"| {lag * 1e3:g} | " + " | ".join(fmt_metric(res.sweep[lb][0][i]) for lb in labels) + " |")
-    return "\n".join(lines)
-
-
-def sweep_summary(res: Results) -> str:
-    """Which of the config's controllers has the lowest settled Error_b at each lag, as ranges."""
-    best = []
-    for i in range(len(LAG_SWEEP)):
-        vals = {lb: v[i] for lb, (v, tuned) in res.sweep.items() if not tuned and math.isfinite(v[i])}
-        best.append(min(vals, key=vals.get) if vals else None)
-    spans, start = [], 0
-    for i in range(1, len(best) + 1):
-        if i == len(best) or best[i] != best[start]:
-            lo, hi = LAG_SWEEP[start] * 1e3, LAG_SWEEP[i - 1] * 1e3
-            where = f"{lo:g} ms" if lo == hi else f"{lo:g}-{hi:g} ms"
-            spans.append(f"{best[start] or 'none (runs too short)'} at {where}")
-            start = i
-    return "Lowest settled Error_b of the three: " + "; ".join(spans) + "."
-
-
-def holds_word(f: Finding) -> str:
-    return "n/a" if f.holds is None else ("holds" if f.holds else "fails")
-
-
-def class_range() -> str:
-    taus = sorted({t for t, _ in REGULATOR_CLASS})
-    delays = sorted({d for _, d in REGULATOR_CLASS})
-    return (f"lag {taus[0] * 1e3:g}-{taus[-1] * 1e3:g} ms, delay {delays[0] * 1e3:g}-{delays[-1] * 1e3:g} ms")
-
-
-def holds_count(c: Claim) -> str:
-    """On how many regulators of the class claim ``c`` holds ("n/a" if the runs decide none)."""
-    decided = [h for h in c.regulators.values() if h is not None]
-    return f"{sum(decided)} of {len(c.regulators)}" if decided else "n/a"
-
-
-def claims_markdown(res: Results) -> str:
-    head = (f"| claim | criterion (settled metrics, after the 1st period) | {IDEAL.title} | "
-            f"{REGULATOR.title} | verdict | holds on the regulators of the class ({class_range()}) |\n"
-            "|---|---|---|---|---|---|")
-    rows = [f"| {c.number}. {c.title} | {c.criterion} | {holds_word(c.findings[IDEAL.name])} | "
-            f"{holds_word(c.findings[REGULATOR.name])} | **{c.verdict}** | {holds_count(c)} |" for c in res.claims]
-    detail = []
-    for c in res.claims:
-        lines = [f"**{c.number}. {_cap(c.title)}: {c.verdict}.**"]
-        for p in PLANTS:
-            f = c.findings[p.name]
-            lines.append(f"- {p.title}: {holds_word(f)}; {f.numbers}{_why(res, c, p) if f.holds is False else ''}.")
-        held = [h for h in c.regulators.values() if h is not None]
-        if held and any(held) and not all(held):
-            lines.append(f"- Not settled by the regulator class: it holds on {sum(1 for h in held if h)} of its "
-                         f"{len(c.regulators)} regulators (table below).")
-        detail.append("\n".join(lines))
-    return "\n".join([head, *rows]) + "\n\n" + "\n\n".join(detail)
-
-
-def regulators_markdown(res: Results) -> str:
-    lines = ["| valve lag (ms) | delay (ms) | " + " | ".join(f"claim {c.number}" for c in res.claims) + " |",
-             "|---|---|" + "---|" * len(res.claims)]
-    for tau, delay in REGULATOR_CLASS:
-        words = ["n/a" if c.regulators.get((tau, delay)) is None else
-                 ("holds" if c.regulators[(tau, delay)] else "fails") for c in res.claims]
-        mark = " (the regulator above)" if (tau, delay) == (REGULATOR.valve_tau, REGULATOR.delay) else ""
-        lines.append(f"| {tau * 1e3:g}{mark} | {delay * 1e3:g} | " + " | ".join(words) + " |")
-    return "\n".join(lines)
-
-
-def _why(res: Results, c: Claim, plant: Valve) -> str:
-    """Why claim ``c`` fails on ``plant``, from the same numbers: the ESO-STC against the STC."""
-    table = res.tables[plant.name]
-    if c.number == 3:
-        eso, stc = _worst(table, "eso-stc", LOADS), _worst(table, "stc", LOADS)
-    else:
-        row = table[0.0 if c.number == 2 else res.load]
-        eso, stc = _settled(row["eso-stc"]), _settled(row["stc"])
-    if not _finite(*eso, *stc) or c.number == 4:
-        return ""
-    if eso[0] > stc[0] or eso[1] > stc[1]:
-        return (" - the ESO-STC loses to the STC, the same law and gains without the observer: "
-                "the observer limit below")
-    if c.number == 2:
-        return " - in the ESO-STC's favour: here the observer pays off"
-    return ""
-
-
-def _cap(text: str) -> str:
-    return text[:1].upper() + text[1:]
-
-
-def pressure_rate(res: Results, plant: Valve = REGULATOR) -> float:
-    """The largest settled |dP/dt| (bar/s) of the muscle pressure over ``plant``'s Table 1 runs."""
-    rates = [0.0]
-    for run in res.runs[plant.name][res.load].values():
-        sel = run.t >= 1.0 / res.cfg.reference.frequency - 1e-12
-        if np.count_nonzero(sel) > 1:
-            rates.append(float(np.max(np.abs(np.diff(run.pressure[sel])))) / res.cfg.controller.sample_time)
-    return max(rates)
-
-
-def report_markdown(res: Results, figures) -> str:
-    text = _report_markdown(res, figures)
-    warning = diverged_markdown(res)
-    return text.replace(REPORT_TITLE + "\n\n", REPORT_TITLE + "\n\n" + warning, 1) if warning else text
-
-
-def _report_markdown(res: Results, figures) -> str:
-    cfg, c, duration = res.cfg, res.cfg.controller, res.duration
-    ref = cfg.reference
-    table1 = "\n\n".join(f"### {_cap(p.title)}: {p.describe()}\n\n{table_markdown(res.table1(p.name))}"
-                          for p in PLANTS)
-    loads_tables = "\n\n".join(f"### {_cap(p.title)}\n\n{loads_markdown(res.tables[p.name])}" for p in PLANTS)
-    if res.tuned is None:
-        tuned = (f"No tuned config ran (none given, and no `{TUNED_NAME}` beside the config): the sweep has "
-                 "the config's controllers only.")
-    else:
-        tuned = (f"Dashed (\"tuned\"): the controllers of `{res.tuned}` on the same plants"
-                 + (f" ({', '.join(LABELS[k] for k in res.tuned_same)} equal to the config's, not repeated)"
-                    if res.tuned_same else "") + ".")
-    valve = cfg.plant
-    ignored = ("" if not (valve.valve_tau or valve.delay or valve.valve_rate) else
-               f" The config's own valve (lag {valve.valve_tau:g} s, delay {valve.delay:g} s, slew "
-               f"{valve.valve_rate:g} bar/s) is not used: reproduce sets the valve of each plant.")
-    slew = ("" if REGULATOR.valve_rate else
-            f" No slew limit: once settled the runs move the pressure by at most {pressure_rate(res):.3g} bar/s, "
-            "well within what a regulator of this class delivers into a muscle's volume.")
-    return f"""{REPORT_TITLE}
-
-The config's plant (for `examples/paper.toml` the nominal muscle of the paper's rig; sensor
-{cfg.plant.sensor_range * 1e3:g} mm over {cfg.plant.sensor_bits} bits, noise {cfg.plant.sensor_noise:g} m),
-with two valves:
-
-- **{IDEAL.title}**: {IDEAL.describe()};
-- **{REGULATOR.title}**: {REGULATOR.describe()}. The paper's rig has a Festo VPPM
-  proportional pressure regulator; a regulator of this class closes its own pressure loop
-  through a piloted valve and, into the volume of a 20 mm muscle, follows a pressure step like a
-  first-order lag of 10-20 ms behind a dead time of 1-2 ms. We take the middle of each.{slew}{ignored}
-
-Sample time {c.sample_time:g} s, reference `x1d = {ref.amplitude:g} sin(2 pi {ref.frequency:g} t) + {ref.offset:g}` m
-for {duration:g} s. Each controller is esostc's generated C, run in the C closed loop, and starts
-bumpless: at rest at the first measurement, with the pressure that holds the muscle there
-(`<prefix>_init(st, y0, u0)`: the ESO's disturbance estimate, the STC's and the PID's integral
-balance it). ESO-STC gains: beta = {c.beta1:g}, {c.beta2:g}, {c.beta3:g}; c1 = {c.c1:g}, k1 = {c.k1:g},
-k2 = {c.k2:g}, g0 = {c.g0:g}; discretisation {c.discretization}.
-
-## The paper's claims
-
-Judged on the settled metrics (after the first period of the reference, leaving out the
-start-up, where the observer and the integrals settle) of the tables below.
-
-{claims_markdown(res)}
-
-### How much rests on the regulator
-
-The same four judgements on each regulator of the class ({class_range()}); their errors
-are in `regulator_class.csv`.
-
-{regulators_markdown(res)}
-
-### The observer limit
-
-{res.observer.markdown()}
-
-## Table 1 analogue: tracking errors (eq. 36, 37)
-
-The paper's figures are from the hardware rig; ours are from the simulated muscle, so they
-compare in order, not in value. Load {res.load:g} kg.
-
-{table1}
-
-## Fig. 4 and 5 analogues: every controller under loads
-
-{loads_tables}
-
-## Settled Error_b against the valve lag
-
-Each controller at valve lags of {LAG_SWEEP[0] * 1e3:g}-{LAG_SWEEP[-1] * 1e3:g} ms with the regulator's
-transport delay of {REGULATOR.delay * 1e3:g} ms (load {res.load:g} kg); settled Error_b (m). {tuned}
-
-{sweep_markdown(res)}
-
-{sweep_summary(res)}
-
-![lag sweep](lag_sweep.png)
-
-## Figures
-
-{chr(10).join(f"- {FIGURES[name]}: ![{name[:-4]}]({name})" for name in figures)}
-
-Time series: {", ".join(f"`run_{k}{'' if p is IDEAL else '_' + p.name}.csv`" for p in PLANTS for k in CONTROLLERS)};
-the sweep: `lag_sweep.csv`.
-"""

@@ -11,7 +11,7 @@ Execution.  Runs are grouped into tasks of one controller and a contiguous chunk
 (16-64 runs for any study of useful size); a task makes one cffi call per run
 (``LoopModule.run_c``, the whole closed loop in C).  Each worker process keeps its loaded
 modules in a per-process dict; the client builds every module first, so the content-addressed
-build cache (``host_sim/build/host_module.py``, ``ESOSTC_CACHE``) is warm and workers on the same host only
+build cache (``host_sim/toolchain/host_module.py``, ``ESOSTC_CACHE``) is warm and workers on the same host only
 import.  By default the study runs on a ``distributed.LocalCluster`` of one single-threaded
 worker process per core; ``scheduler="tcp://HOST:PORT"`` uses running workers instead, and
 ``client=`` an open ``distributed.Client`` (left open: ``esostc tune`` runs every candidate's study

@@ -1,6 +1,6 @@
 """The output folder of ``esostc robust``: runs.csv, summary.md and the figures.
 
-Separate from the engine (``host_sim.robust``) so that Dask workers, which import the engine,
+Separate from the engine (``host_sim.studies.robust``) so that Dask workers, which import the engine,
 never load matplotlib. Written through the one output writer (``codegen.output``).
 """
 from __future__ import annotations

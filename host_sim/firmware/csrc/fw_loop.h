@@ -8,7 +8,7 @@
  *   FW_SIM_* plant-side faults applied) -> hal_host_set_adc -> hal_host_tick() (the registered
  *   control_task_step, as the TIM2 interrupt on target) -> hal_host_get_dac -> counts -> bar
  *   through the valve calibration -> pma_plant_step (fw_plant_apply).
- * The PIL driver (host_sim/pil.py) uses the very same fw_plant_* functions for its plant, so the
+ * The PIL driver (host_sim/firmware/pil.py) uses the very same fw_plant_* functions for its plant, so the
  * plant arithmetic is shared and only the firmware runs elsewhere.
  */
 #ifndef FW_LOOP_H

@@ -18,7 +18,7 @@
  * advance the plant one period holding u.  The controller is initialised (bumpless start)
  * with a first measurement taken before period 0 as y0 and the pressure the plant starts with
  * (p0, clamped to the valve's range: the pressure holding the muscle at rest) as u0, in the
- * same order as host_sim.simulate's Python loop.
+ * same order as host_sim.loop.simulate's Python loop.
  *
  * x_out, xdot_out, p_out record the plant's position, velocity and muscle pressure at the
  * measurement. state_out may be NULL; otherwise it receives n * closed_loop_state_words() 32-bit

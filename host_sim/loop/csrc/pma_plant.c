@@ -1,7 +1,7 @@
 /*
  * pma_plant.c - host-only PMA plant simulation; see pma_plant.h for the model and the algorithm.
  *
- * host_sim/plant.py implements the same algorithm with the same operation order; keep the two in
+ * host_sim/loop/plant.py implements the same algorithm with the same operation order; keep the two in
  * step when changing either.
  */
 #include "pma_plant.h"

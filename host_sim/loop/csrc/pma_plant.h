@@ -40,7 +40,7 @@
  * y = (sensor_min + counts * q) + sensor_bias + sensor_noise * n, n ~ N(0, 1) from the generator
  * below (drawn only when sensor_noise > 0).
  *
- * Noise generator (reproduced bit for bit by host_sim/plant.py):
+ * Noise generator (reproduced bit for bit by host_sim/loop/plant.py):
  *   splitmix64: state += 0x9E3779B97F4A7C15; z = state;
  *               z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9; z = (z ^ (z >> 27)) * 0x94D049BB133111EB;
  *               return z ^ (z >> 31)                       (initial state = seed)

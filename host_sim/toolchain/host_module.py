@@ -42,7 +42,7 @@ def cdef_from_header(text: str) -> str:
 def build_module(name: str, cdef: str, sources: list[Path], include_dirs: list[Path],
                  prelude: str, extra_cflags: list[str] | None = None) -> ModuleType:
     """Compile ``sources`` (unmodified) into a cffi module and import it; cached by content
-    (``host_sim.build.cache``: a cached module is verified by its checksum before it is loaded, a bad one
+    (``host_sim.toolchain.cache``: a cached module is verified by its checksum before it is loaded, a bad one
     built again; the cache is bounded, least recently used out)."""
     flags = [*STRICT_FLAGS, *HOST_CFLAGS, *(extra_cflags or [])]
     digest = hashlib.sha256()

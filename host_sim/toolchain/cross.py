@@ -1,5 +1,5 @@
 """Build stage for a target: compile the emitted C with the profile's cross compiler, report size
-(``host_sim.elf.sizes``: the Berkeley figures of GNU ``size``)."""
+(``host_sim.toolchain.elf.sizes``: the Berkeley figures of GNU ``size``)."""
 from __future__ import annotations
 
 import shutil

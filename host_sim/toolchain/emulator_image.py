@@ -1,9 +1,9 @@
 """Build the emulator's image of a target: compile ``<prefix>.c`` with the target profile's
 compiler and flags and link a minimal freestanding image (own linker script, no start files,
-unused sections collected). The emulator (``host_sim.emulator``) calls ``<prefix>_step``
+unused sections collected). The emulator (``host_sim.emulation.emulator``) calls ``<prefix>_step``
 directly, so no start-up code is needed. Also the disassembly the emulation report quotes.
 
-Sizes of the object and of the image: ``host_sim.elf.sizes``.
+Sizes of the object and of the image: ``host_sim.toolchain.elf.sizes``.
 """
 from __future__ import annotations
 

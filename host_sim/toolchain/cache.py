@@ -38,7 +38,7 @@ CHECKSUM = ".sha256"
 _HOST = hashlib.sha256(socket.gethostname().encode()).hexdigest()[:8]
 _BUILD_RE = re.compile(r"\Aesostc-(cffi|pil)-(?:(?P<pid>[0-9]+)-(?P<host>[0-9a-f]{8})-)?")
 _MODULE_RE = re.compile(r"\A_[A-Za-z0-9_]+_[0-9a-f]{16}\.")     # build_module's names
-_PIL_RE = re.compile(r"\A[0-9a-f]{20}\Z")                         # host_sim.pil's keys
+_PIL_RE = re.compile(r"\A[0-9a-f]{20}\Z")                         # host_sim.firmware.pil's keys
 
 
 def cache_root() -> Path:

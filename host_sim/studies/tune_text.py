@@ -1,0 +1,147 @@
+"""The text of a tuning run (``esostc tune``): the summary it prints and the tuned config it writes (the
+starting config's text with the new gains and a header that says how they were found)."""
+from __future__ import annotations
+
+import math
+import tomllib
+
+from codegen.config import (
+    config_to_toml,
+    parse_config,
+)
+from codegen.constants import OBSERVER_ARGS
+
+from .robust import (
+    SETTLED_B,
+)
+from .robust_text import params_text
+from .tune import ERROR_PREFIX, GAIN_KEYS, KIND, OPTIMISER, RATE_FACTOR, SIGMA0, UNITS, Evaluation, TuneResult
+
+HEADER_TITLE = "esostc tune:"
+
+
+def _ratio(a: float, b: float) -> str:
+    return f"{a / b:.3g}x" if b > 0 and math.isfinite(a) and math.isfinite(b) else "-"
+
+
+def _values_text(ev: Evaluation) -> str:
+    parts = []
+    for k, v in ev.values.items():
+        unit = f" {UNITS[k]}" if UNITS[k] else ""
+        note = " (beta1 = 3 w_o, beta2 = 3 w_o^2, beta3 = w_o^3, each to 6 digits)" if k == "w_o" else ""
+        parts.append(f"{k} = {v:.6g}{unit}{note}")
+    return ", ".join(parts)
+
+
+def _figures(ev: Evaluation, samples: int) -> str:
+    return (f"p95 {ev.p95:.3e} m, p50 {ev.p50:.3e} m, max {ev.max:.3e} m, command rate {ev.rate:.4g} bar/s, "
+            f"{ev.failures} of {samples} outside the [robust] spec")
+
+
+def _rate_rule(result: TuneResult) -> str:
+    if result.rate_given:
+        return f"{result.max_command_rate:.4g} bar/s ([tune] max_command_rate)"
+    return f"{result.max_command_rate:.4g} bar/s ({RATE_FACTOR:g}x the starting gains')"
+
+
+def header_lines(result: TuneResult, source: str) -> tuple[str, ...]:
+    """The comment block on top of TUNED.toml (deterministic: no times, no worker count)."""
+    best, start, c = result.best, result.start, result.start_cfg.controller
+    kept = [k for k in GAIN_KEYS if k not in best.gains and not (k in OBSERVER_ARGS and "w_o" in best.values)]
+    done = len(result.evaluations)
+    run = (f"{result.stop}: the best so far" if result.interrupted
+           else f"{done} of a budget of {result.budget} evaluations"
+           + ("" if done == result.budget else f" ({result.stop})"))
+    found = f"tuned: {_values_text(best)}" if best.index else "tuned: no candidate beat the starting gains, kept"
+    lines = [
+        f"{HEADER_TITLE} ESO-STC gains tuned from {source or '(in memory)'} by `esostc tune` (host_sim/tune.py)",
+        f"optimiser: {OPTIMISER}, population {result.popsize}, sigma0 {SIGMA0:g} in the unit box, seed "
+        f"{result.seed}; {run}",
+        "free (log scale): " + ", ".join(v.text() for v in result.variables)
+        + (f"; kept: {', '.join(kept)}" if kept else ""),
+        found,
+        f"objective: p95 of the settled Error_b over {result.samples} plants of [uncertainty] (seed {result.seed}, "
+        f"the same plants for every candidate), {result.duration:g} s runs",
+        f"constraints: discrete observer spectral radius <= {1.0 - c.stability_margin:g} (1 - stability_margin); "
+        f"command rate <= {_rate_rule(result)}; every sample within the [robust] spec",
+        f"before (the starting gains): {_figures(start, result.samples)}",
+        f"after: {_figures(best, result.samples)}; p95 {_ratio(best.p95, start.p95)}, command rate "
+        f"{_ratio(best.rate, start.rate)} of before",
+    ]
+    if result.best_L is not None:
+        lines.append(f"eq. (33), reported, not imposed: these k1, k2 are an eq. (30)-(31) design meeting (33) for L "
+                     f"up to {result.best_L:.4g} (the starting gains: up to {result.start_L:.4g})")
+    return tuple(lines)
+
+
+def _strip_tune_header(text: str) -> str:
+    """The base without the comment block of an earlier tune (re-tuning a tuned file)."""
+    if not text.startswith(f"# {HEADER_TITLE}"):
+        return text
+    lines = text.splitlines(keepends=True)
+    for i, line in enumerate(lines):
+        if not line.startswith("#"):
+            return "".join(lines[i + 1 if not line.strip() else i:])
+    return ""
+
+
+def tuned_text(result: TuneResult, base_text: str, source: str = "") -> str:
+    """TUNED.toml: ``base_text`` (the input config) with only the tuned gains changed, comments and
+    layout kept, and the comment block of ``header_lines`` on top; checked by parsing it back."""
+    if not result.feasible:
+        raise ValueError("tuned_text: no feasible candidate to write")
+    best = result.best
+    text = config_to_toml(best.cfg, header_lines(result, source), _strip_tune_header(base_text))
+    back = parse_config(tomllib.loads(text), source=best.cfg.source)
+    if back != best.cfg:
+        raise RuntimeError("tuned_text: the written config does not read back as the tuned gains")
+    return text
+
+
+def summary_lines(result: TuneResult) -> list[str]:
+    """What ``esostc tune`` prints: the run, then a before/after table."""
+    start, best = result.start, result.best
+    where = f" {result.start_cfg.source}" if result.start_cfg.source else ""
+    w = result.workers
+    lines = [f"tune{where}: {OPTIMISER}, {len(result.evaluations)} of {result.budget} evaluations "
+             f"(population {result.popsize}), {result.samples} plants of [uncertainty] (seed {result.seed}), "
+             f"{result.duration:g} s runs, on {w} worker{'s' if w != 1 else ''}, "
+             f"{result.timing.get('total', 0.0):.1f} s; {result.stop}",
+             "free (log scale): " + ", ".join(v.text() for v in result.variables),
+             f"constraints: observer stable with margin; command rate <= {_rate_rule(result)}; [robust] spec on "
+             "every sample"]
+    if start is None or best is None:
+        return lines
+    rows = [("", "start", "tuned" if result.feasible else "best (infeasible)", "tuned/start")]
+    for k in GAIN_KEYS:
+        a, b = getattr(result.start_cfg.controller, k), (best.cfg or result.start_cfg).controller
+        b = best.gains.get(k, getattr(b, k))
+        unit = f" ({UNITS[k]})" if UNITS[k] else ""
+        rows.append((f"{k}{unit}", f"{a:.6g}", f"{b:.6g}", _ratio(b, a)))
+    for name, attr in (("p50 settled Error_b (m)", "p50"), ("p95 settled Error_b (m)", "p95"),
+                       ("max settled Error_b (m)", "max")):
+        a, b = getattr(start, attr), getattr(best, attr)
+        rows.append((name, f"{a:.3e}", f"{b:.3e}", _ratio(b, a)))
+    rows.append(("command rate RMS (bar/s)", f"{start.rate:.4g}", f"{best.rate:.4g}", _ratio(best.rate, start.rate)))
+    rows.append(("outside the [robust] spec", f"{start.failures} of {result.samples}",
+                 f"{best.failures} of {result.samples}", ""))
+    studies = [result.start_study, result.best_study]
+    worst = [s.worst(KIND, 1)[0] if s is not None else None for s in studies]
+    rows.append(("worst sample", *(str(i) if i is not None else "-" for i in worst), ""))
+    if result.start_L is not None:
+        rows.append(("eq. (33) holds for L up to", f"{result.start_L:.4g}",
+                     f"{result.best_L:.4g}" if result.best_L is not None else "-", ""))
+    widths = [max(len(r[i]) for r in rows) for i in range(4)]
+    lines += ["  ".join(cell.ljust(widths[i]) if i == 0 else cell.rjust(widths[i]) for i, cell in enumerate(r))
+              .rstrip() for r in rows]
+    for label, s, i in (("start", studies[0], worst[0]), ("tuned", studies[1], worst[1])):
+        if s is not None and i is not None:
+            lines.append(f"worst sample, {label}: {i}, settled Error_b {s.metrics[KIND][i, SETTLED_B]:.3e} m "
+                         f"({params_text(s, i)})")
+    errors = [e for e in result.evaluations if e.reason.startswith(ERROR_PREFIX)]
+    if errors:
+        lines.append(f"warning: {len(errors)} candidate{'s' if len(errors) != 1 else ''} could not be evaluated "
+                     f"(penalised; first, evaluation {errors[0].index}: {errors[0].reason})")
+    if not result.feasible:
+        lines.append(f"no feasible candidate: the best misses {best.reason or 'a constraint'}")
+    return lines
