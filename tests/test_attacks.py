@@ -17,6 +17,8 @@ from codegen.errors import OutputError, UsageError
 from attacks import APPEND, ATTACKS, Attack
 from helpers import PAPER, ROOT, paper_text, run_cli, tree_digest
 
+pytestmark = [pytest.mark.cc, pytest.mark.dask]   # cffi builds (simulate, verify rows), robust rows on a local cluster
+
 
 def mutate(text: str, config) -> str:
     """examples/paper.toml with an attack's mutation applied (see tests/attacks.py)."""

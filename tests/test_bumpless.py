@@ -28,6 +28,8 @@ from host_sim.studies import comparison as experiments
 
 from helpers import PAPER, STRICT
 
+pytestmark = [pytest.mark.cc, pytest.mark.arm, pytest.mark.unicorn]
+
 FORMATS = {"float32": None, "fixed": "cortex-m0plus"}
 U0S = (0.0, 0.3, 1.1769013, 2.5, 4.75, 6.0)          # bar, across [u_min, u_max]
 Y0S = (0.0, 0.015, 0.11, 0.19)                        # m, inside the declared y and r ranges

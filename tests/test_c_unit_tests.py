@@ -18,7 +18,7 @@ from helpers import PAPER, ROOT
 EXPECTED = {"test_sensor", "test_valve", "test_trajectory", "test_control_task", "test_control_task_inject",
             "test_control_task_generated", "test_plausibility"}
 
-pytestmark = pytest.mark.usefixtures("required_tools")
+pytestmark = [pytest.mark.cc, pytest.mark.cmake, pytest.mark.slow]   # CMake and CTest
 
 
 def test_ctest_all_pass(tmp_path):

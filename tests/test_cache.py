@@ -17,6 +17,8 @@ from host_sim.toolchain import cache
 
 from helpers import ROOT, run_cli
 
+pytestmark = [pytest.mark.cc]   # builds cffi modules
+
 SUFFIX = importlib.machinery.EXTENSION_SUFFIXES[0]
 
 # a child process builds (or loads from the cache) a one-function module and calls it

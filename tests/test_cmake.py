@@ -16,7 +16,7 @@ from esostc.cli import main
 
 from helpers import PAPER, ROOT, run_cli
 
-pytestmark = pytest.mark.usefixtures("required_tools")
+pytestmark = [pytest.mark.cc, pytest.mark.cmake, pytest.mark.arm, pytest.mark.slow]   # CMake projects, host and ARM
 TOOLCHAIN = ROOT / "firmware" / "cmake" / "arm-none-eabi.cmake"
 
 APP_CMAKE = """cmake_minimum_required(VERSION 3.16)

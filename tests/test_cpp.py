@@ -16,7 +16,7 @@ from host_sim.loop.simulate import rendered_for
 
 from helpers import PAPER, ROOT, STRICT
 
-pytestmark = pytest.mark.usefixtures("required_tools")
+pytestmark = [pytest.mark.cc]   # gcc and g++ callers
 FW = ROOT / "firmware"
 CXXFLAGS = ["-std=c++17", "-Wall", "-Wextra", "-Wpedantic", "-Werror"]
 

@@ -11,6 +11,8 @@ from host_sim.emulation.emulator import MAGIC_RETURN
 
 from helpers import PAPER, have
 
+pytestmark = [pytest.mark.cc, pytest.mark.arm, pytest.mark.riscv, pytest.mark.unicorn]
+
 
 def _i(text: str, size: int = 4) -> cycles.Insn:
     mnemonic, _, operands = text.partition(" ")

@@ -13,6 +13,8 @@ from codegen.design import observer_gains_from_bandwidth, stc_gains
 
 from helpers import PAPER, run_cli, tree_digest, write_config
 
+pytestmark = [pytest.mark.cc, pytest.mark.dask]   # closed-loop checks of the designed gains
+
 # One admissible parameter set, checked by hand:
 #   (33) lhs = chi - (2/gamma) alpha = 1 - 0.2 * 0.5 = 0.9
 #        rhs = alpha^2 - beta (1 + chi) alpha + (1 + chi)^2 / 4 = 0.25 - 0.5 + 1 = 0.75  -> 0.9 > 0.75

@@ -22,6 +22,8 @@ from host_sim.studies.robust import loop_module, sample_config
 
 from helpers import paper_text, run_cli, write_config
 
+pytestmark = [pytest.mark.cc, pytest.mark.dask]
+
 UNCERTAIN = re.compile(r"^\[uncertainty\]\n(?:#.*\n)*(?:\w+ = \[.*\n)+", re.M)
 
 

@@ -21,6 +21,8 @@ from host_sim.toolchain.emulator_image import build_target_object
 
 from helpers import PAPER
 
+pytestmark = [pytest.mark.cc, pytest.mark.arm, pytest.mark.riscv]
+
 needs_tools = pytest.mark.usefixtures("required_tools")   # scripts/setup.sh installs the toolchains
 
 # every kind of section the Berkeley totals sort: code, constants, initialised and zeroed data,

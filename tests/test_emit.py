@@ -10,10 +10,18 @@ import pytest
 
 from codegen import __version__
 from codegen.config import load_config
+from codegen.constants import KINDS
+from codegen.ctests import render_tests
+from codegen.emit import render_cmake
+from codegen.firmware import render_controller_api
 from codegen.formats.float32 import literal
+from codegen.pipeline import with_target
 from esostc.cli import main
+from host_sim.loop.simulate import rendered_for
 
 from helpers import CORTEX_M4F, PAPER, ROOT, STRICT, compile_c, paper_text, run_cli, write_config
+
+pytestmark = [pytest.mark.cc, pytest.mark.arm]   # strict host and Cortex-M4F compilation
 
 
 @pytest.fixture(scope="module")
@@ -56,6 +64,7 @@ def test_coding_rules(generated):
     for name in ("esostc.c", "esostc.h"):
         text = (generated / name).read_text()
         code = re.sub(r"/\*.*?\*/", "", text, flags=re.S)
+        code = re.sub(r'"[^"\n]*"', '""', code)     # string literals (the header's version and hash macros)
         assert "double" not in code
         assert not re.search(r"\b(malloc|free|calloc|realloc|pow|sqrt|fabs)\s*\(", code)
         # every floating literal carries the f suffix
@@ -120,3 +129,25 @@ def test_prefix_renames_everything(tmp_path, capsys):
     assert "add_library(pma_left STATIC" in cmake and "esostc_" not in cmake
     proc = compile_c("gcc", STRICT, out / "pma_left.c", tmp_path / "p.o")
     assert proc.returncode == 0, proc.stderr
+
+
+EXAMPLES = sorted((ROOT / "examples").glob("*.toml"))
+MAX_LINE = 120     # columns: every generated line reads without scrolling in review
+
+
+@pytest.mark.parametrize("target", [None, "cortex-m0plus"], ids=["float32", "fixed"])
+@pytest.mark.parametrize("example", EXAMPLES, ids=lambda p: p.stem)
+def test_no_generated_line_exceeds_120_columns(example, target, cache_env):
+    """Every file esostc writes for a controller (header, source, cmocka test, CMakeLists.txt and the
+    firmware's controller_api.h), for every example config and controller kind, in both formats."""
+    cfg = load_config(example)
+    if target:
+        cfg = with_target(cfg, target)
+    rendered = [rendered_for(cfg, kind) for kind in KINDS]
+    files = [f for r in rendered for f in (*r.files, render_tests(cfg, r), render_controller_api(r))]
+    files.append(render_cmake([r.law for r in rendered], rendered[0].number_format,
+                              {r.law.prefix for r in rendered}))
+    assert rendered[0].number_format == ("fixed" if target else "float32")
+    long_lines = [f"{f.name}:{n}: {len(line)} columns" for f in files
+                  for n, line in enumerate(f.text.split("\n"), 1) if len(line) > MAX_LINE]
+    assert not long_lines, long_lines

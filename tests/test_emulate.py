@@ -17,6 +17,8 @@ from host_sim.loop.simulate import rendered_for
 
 from helpers import PAPER, have
 
+pytestmark = [pytest.mark.cc, pytest.mark.arm, pytest.mark.riscv, pytest.mark.unicorn]
+
 N = 1000
 
 CASES = [("cortex-m4f", "eso-stc"), ("cortex-m7", "eso-stc"), ("cortex-m3", "eso-stc"),

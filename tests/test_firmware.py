@@ -29,6 +29,8 @@ from host_sim.loop.simulate import LoopModule, tracking_errors, with_load
 
 from helpers import PAPER, paper_text, run_cli, write_config
 
+pytestmark = [pytest.mark.cc, pytest.mark.arm, pytest.mark.cmake, pytest.mark.qemu]
+
 needs_arm = pytest.mark.usefixtures("required_tools")  # scripts/setup.sh installs the toolchain
 
 # the host-simulated firmware must track the paper's reference at least this well after the first

@@ -25,6 +25,8 @@ from host_sim.toolchain.host_module import build_module
 
 from helpers import PAPER
 
+pytestmark = [pytest.mark.cc, pytest.mark.arm, pytest.mark.cmake]
+
 needs_arm = pytest.mark.usefixtures("required_tools")  # scripts/setup.sh installs the toolchain
 
 FLASH, RAM = 128 * 1024, 36 * 1024

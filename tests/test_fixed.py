@@ -19,6 +19,8 @@ from host_sim.loop.simulate import rendered_for
 
 from helpers import PAPER, STRICT, compile_c, paper_text, run_cli, write_config
 
+pytestmark = [pytest.mark.cc, pytest.mark.arm, pytest.mark.riscv, pytest.mark.unicorn]
+
 
 @pytest.fixture(scope="module")
 def m0(tmp_path_factory, cache_env):
@@ -108,7 +110,7 @@ def test_fixed_verify_within_printed_bound(m0, cache_env):
 def test_perturbed_multiplier_is_caught(m0, tmp_path, cache_env):
     cfg, r, out, _ = m0
     src = (out / "esostc.c").read_text()
-    m = re.search(r"st->d_bar = d_bar \+ .*? \* (\d+)U", src)
+    m = re.search(r"st->d_bar = d_bar \+ .*? \* (\d+)U", src, re.S)   # a multiplier of the update (one term a line)
     bad = src[:m.start(1)] + str(int(m.group(1)) + 1) + src[m.end(1):]
     d = tmp_path / "bad"
     d.mkdir()

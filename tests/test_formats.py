@@ -15,6 +15,8 @@ from host_sim.loop.simulate import rendered_for
 
 from helpers import PAPER
 
+pytestmark = [pytest.mark.cc]   # the fixed-point format is scaled from a closed-loop run
+
 # What each config name means, known without the registry: the C type of the controller's state
 # in the generated header (float32 keeps float states; fixed point keeps Q-format int32 states).
 STATE_C_TYPE = {"float32": "float", "fixed": "int32_t"}

@@ -17,6 +17,8 @@ from host_sim.loop.simulate import rendered_for
 
 from helpers import PAPER, ROOT
 
+pytestmark = [pytest.mark.cc, pytest.mark.slow]   # fuzzing harnesses
+
 N_CI = 50_000
 SUMMARY_RE = re.compile(r"^FUZZ-SUMMARY controller=(\S+) inputs=(\d+) seed=(\d+) .*failures=(\d+)$", re.M)
 SANITIZER_RE = re.compile(r"runtime error|AddressSanitizer|UndefinedBehaviorSanitizer|LeakSanitizer")

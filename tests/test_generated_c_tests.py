@@ -16,6 +16,8 @@ from host_sim.loop.simulate import rendered_for
 
 from helpers import PAPER, STRICT, run_cli
 
+pytestmark = [pytest.mark.cc, pytest.mark.cmake]   # cmocka tests of the generated C
+
 PASSED_RE = re.compile(r"\[  PASSED  \] (\d+) test\(s\)\.")
 
 
@@ -119,7 +121,7 @@ def test_fixed_files_raw_vectors_with_both_expectations(generated_fixed):
         n = int(re.search(r"^ \* (\d+) vectors", text, re.M).group(1))
         assert 200 <= n <= 320
         assert text.count("\n    { ") == n
-        cols = re.search(r"/\* \{ (.*) \} \*/", text).group(1).split(", ")
+        cols = re.split(r",\s+(?:\*\s+)?", re.search(r"/\* \{ (.*?) \} \*/", text, re.S).group(1))
         assert {"u", "u_tol", "u_exact"} <= set(cols)
         body = text.split("k_vectors[] = {")[1].split("};")[0]
         assert "." not in body and "f," not in body            # integers only

@@ -32,6 +32,8 @@ from golden_cases import (
 )
 from helpers import ROOT
 
+pytestmark = [pytest.mark.cc]   # the fixed-point goldens take their ranges from a closed-loop run
+
 GOLDEN = ROOT / "tests" / "golden"
 CHANGELOG = ROOT / "CHANGELOG.md"
 

@@ -25,6 +25,8 @@ from host_sim.studies.robust import METRICS, RobustResult, sample_values
 
 from helpers import ROOT, paper_text, write_config
 
+pytestmark = [pytest.mark.cc, pytest.mark.dask, pytest.mark.slow]   # real processes on a local Dask cluster
+
 
 def _start(argv: list[str], cwd, cache_env) -> subprocess.Popen:
     env = dict(os.environ, PYTHONPATH=str(ROOT), ESOSTC_CACHE=str(cache_env), PYTHONUNBUFFERED="1")

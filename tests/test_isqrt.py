@@ -16,6 +16,8 @@ from host_sim.loop.simulate import rendered_for
 
 from helpers import PAPER, STRICT
 
+pytestmark = [pytest.mark.cc]
+
 
 def _arguments(n_random: int, seed: int) -> list[int]:
     """Edge arguments (0, 1, powers of two and their neighbours, every segment's ends at every

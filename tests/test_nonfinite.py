@@ -24,6 +24,8 @@ from host_sim.loop.simulate import rendered_for
 
 from helpers import PAPER, have
 
+pytestmark = [pytest.mark.cc, pytest.mark.arm, pytest.mark.unicorn]
+
 NAN_BITS = {"nan": 0x7FC00000, "-nan": 0xFFC00000}
 SPECIALS = ("nan", "-nan", "inf", "-inf")
 INTEGRAL = {"eso-stc": "v_bar", "stc": "v", "pid": "i_pid"}

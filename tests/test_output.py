@@ -40,6 +40,10 @@ from host_sim.studies import reproduce_output as reproduce
 
 from helpers import PAPER, paper_text, run_cli, tree_digest
 
+# every command's output folder, each command run
+pytestmark = [pytest.mark.cc, pytest.mark.arm, pytest.mark.cmake, pytest.mark.qemu,
+              pytest.mark.cppcheck, pytest.mark.dask]
+
 # ------------------------------------------------------------------------------ kill harness
 
 KILL_EVENTS = frozenset({"open", "os.mkdir", "os.rename", "os.replace", "os.link", "os.remove", "os.rmdir",

@@ -13,7 +13,7 @@ from host_sim.firmware.pil import PilError, build_image, compare, run_pil
 
 from helpers import PAPER, run_cli
 
-pytestmark = [pytest.mark.usefixtures("required_tools"), pytest.mark.slow]   # qemu
+pytestmark = [pytest.mark.cc, pytest.mark.arm, pytest.mark.cmake, pytest.mark.qemu, pytest.mark.slow]
 
 TARGET = TARGETS["cortex-m4f"]
 

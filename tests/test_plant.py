@@ -37,6 +37,8 @@ from host_sim.loop.plant import (
 
 from helpers import ROOT
 
+pytestmark = [pytest.mark.cc]   # the C plant, built with cffi
+
 NOMINAL = PlantConfig()
 
 

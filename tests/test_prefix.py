@@ -17,7 +17,7 @@ from host_sim.loop.simulate import closed_loop_state_ranges
 from helpers import ROOT, paper_text, run_cli, write_config
 
 PREFIX = "pma_ctl"
-pytestmark = pytest.mark.usefixtures("required_tools")
+pytestmark = [pytest.mark.cc, pytest.mark.arm, pytest.mark.cmake, pytest.mark.cppcheck]
 
 
 @pytest.fixture(scope="module")
@@ -52,7 +52,10 @@ def test_controller_api_maps_the_prefix(pma_config, target):
     assert f'#include "{PREFIX}.h"' in api.text
     assert f"typedef {PREFIX}_state_t controller_state_t;" in api.text
     assert f"#define CONTROLLER_API_STEP {PREFIX}_step" in api.text
-    assert ("#define CONTROLLER_FIXED_POINT (1)" in api.text) == bool(target)
+    # the format is the one the header states, read by the preprocessor, not decided here
+    assert f"#if {PREFIX.upper()}_NUMBER_FORMAT == {PREFIX.upper()}_NUMBER_FORMAT_FIXED" in api.text
+    number_format = "FIXED" if target else "FLOAT32"
+    assert f"#define {PREFIX.upper()}_NUMBER_FORMAT ({PREFIX.upper()}_NUMBER_FORMAT_{number_format})" in r.files[0].text
     assert "esostc_" not in api.text.split("*/", 1)[1]
 
 

@@ -10,6 +10,10 @@ from esostc import cli, progress
 
 from helpers import PAPER, paper_text, run_cli, write_config
 
+# every command's progress lines, each command run
+pytestmark = [pytest.mark.cc, pytest.mark.arm, pytest.mark.cmake, pytest.mark.qemu,
+              pytest.mark.cppcheck, pytest.mark.dask]
+
 STAGE = re.compile(r"^esostc: [a-z].*\.\.\.$")
 
 

@@ -32,6 +32,8 @@ from host_sim.report import equations, figures
 
 from helpers import PAPER, ROOT
 
+pytestmark = [pytest.mark.cc, pytest.mark.arm, pytest.mark.cppcheck]
+
 ARTIFACTS = ROOT / "tests" / "artifacts"
 VOID = {"area", "base", "br", "col", "embed", "hr", "img", "input", "link", "meta", "source", "track", "wbr"}
 

@@ -21,6 +21,8 @@ from host_sim.studies.comparison import CONTROLLERS, LABELS, LOADS, Metrics, Sim
 
 from helpers import PAPER, run_cli, tree_digest
 
+pytestmark = [pytest.mark.cc, pytest.mark.slow]   # esostc reproduce: about 100 closed-loop runs
+
 KIND = {label: kind for kind, label in LABELS.items()}
 NUM = r"([0-9.e+-]+|n/a)"
 

@@ -39,6 +39,8 @@ from host_sim.studies.robust_text import runs_csv, summary_lines
 
 from helpers import PAPER, ROOT, paper_text, run_cli, write_config
 
+pytestmark = [pytest.mark.cc, pytest.mark.dask, pytest.mark.slow]
+
 SMALL = {"samples": 8, "seed": 7, "duration": 1.0}
 
 

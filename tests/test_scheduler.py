@@ -25,6 +25,8 @@ from host_sim.studies.cluster import probe_scheduler, scheduler_host_port
 
 from helpers import ROOT, paper_text, run_cli, write_config
 
+pytestmark = [pytest.mark.cc, pytest.mark.dask, pytest.mark.slow]
+
 
 class _Server:
     """A TCP server on a free loopback port: ``reply`` is sent to each connection (None: nothing,

@@ -15,6 +15,8 @@ from host_sim.studies import comparison as experiments
 
 from helpers import PAPER, paper_text, run_cli, tree_digest, write_config
 
+pytestmark = [pytest.mark.cc]
+
 
 @pytest.fixture(scope="module")
 def cfg():

@@ -23,6 +23,8 @@ from host_sim.toolchain.cross import compile_for_target
 
 from helpers import PAPER, ROOT, STRICT, compile_c
 
+pytestmark = [pytest.mark.cc, pytest.mark.arm, pytest.mark.riscv]
+
 FW = ROOT / "firmware"
 
 

@@ -43,6 +43,8 @@ from host_sim.studies.tune_text import HEADER_TITLE, _strip_tune_header
 
 from helpers import PAPER, ROOT, paper_text, run_cli, write_config
 
+pytestmark = [pytest.mark.cc, pytest.mark.dask, pytest.mark.slow]
+
 TUNED_KEYS = ("beta1", "beta2", "beta3", "c1", "k1", "k2")
 
 

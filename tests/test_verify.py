@@ -15,6 +15,8 @@ from host_sim.toolchain.host_module import header_macros
 
 from helpers import PAPER, paper_text, run_cli, write_config
 
+pytestmark = [pytest.mark.cc]
+
 
 @pytest.fixture(scope="module")
 def paper_build(tmp_path_factory, cache_env):

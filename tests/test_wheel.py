@@ -27,7 +27,9 @@ from esostc.cli import COMMANDS
 
 from helpers import ROOT, source_files
 
-pytestmark = pytest.mark.slow   # builds a wheel and a virtual environment, runs cppcheck, cmake and qemu
+# builds a wheel and a virtual environment, runs every command
+pytestmark = [pytest.mark.cc, pytest.mark.arm, pytest.mark.riscv, pytest.mark.cmake,
+              pytest.mark.qemu, pytest.mark.cppcheck, pytest.mark.dask, pytest.mark.slow]
 
 # where the wheel puts a source-tree folder (pyproject.toml: [tool.setuptools.package-dir])
 SHIPPED_AS = {"firmware": "codegen/data/firmware", "misra": "codegen/data/misra",
