@@ -65,7 +65,9 @@ def render_controller(fmt: NumberFormat, law: DiscreteLaw, plan=None) -> tuple[G
     """The header and source of one controller in number format ``fmt``, as text (``plan``: what
     ``fmt.lower`` returned with ``law``)."""
     env = environment()
-    ctx = fmt.context(law, plan)
+    # what the headers state as macros (the provenance block states it in prose)
+    ctx = {**fmt.context(law, plan), "number_format": fmt.name, "config_hash": law.config_hash,
+           "generator_version": law.generator.rsplit(" ", 1)[-1]}
     return _with_provenance(env, law, ctx, law.method_note + fmt.method_note, fmt.name,
                             ((fmt.templates.header, f"{law.title}: interface"),
                              (fmt.templates.source, f"{law.title}: step")))

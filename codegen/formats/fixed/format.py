@@ -81,7 +81,8 @@ class FixedFormat(NumberFormat):
         io.append({"NAME": "U", "frac": frac[plan.output], "q": q_name(frac[plan.output]),
                    "lo": f"{law.u_min:g}", "hi": f"{law.u_max:g}", "unit": "bar", "doc": "command u"})
         states = [{"name": s.name, "unit": s.unit, "description": s.description, "q": q_name(frac[s.name]),
-                   "init_equation": s.init_equation, "lo": f"{rng[s.name].lo:.6g}", "hi": f"{rng[s.name].hi:.6g}",
+                   "frac": frac[s.name], "init_equation": s.init_equation,
+                   "lo": f"{rng[s.name].lo:.6g}", "hi": f"{rng[s.name].hi:.6g}",
                    "lo_raw": int_literal(plan.entry[s.name][0]), "hi_raw": int_literal(plan.entry[s.name][1])}
                   for s in law.states]
         init_doc = {"y0": ("measured position", "the declared range of y", "m"),
@@ -103,7 +104,7 @@ class FixedFormat(NumberFormat):
             "unused_inputs": [f"{n}_raw" for n in plan.inputs if n not in used],
             "ops": [block(op) for op in plan.ops], "output": plan.output, "sqrt": _sqrt_context(plan),
             "uses_sqrt": "sqrt" in helpers, "uses_out": "out" in helpers, "uses_mul_sign": "mul_sign" in helpers,
-            "uses_sgn": "sgn" in helpers,
+            "uses_sgn": "sgn" in helpers, "product_helpers": pr.product_helpers(),
             "init_ops": [block(op) for op in plan.init_ops], "init_inputs": init_inputs,
         }
 

@@ -5,9 +5,24 @@ from .qformat import RAW_MAX as RAW_LIMIT
 from .qformat import int_literal as _int_literal
 from .qformat import q_name
 
+STATEMENT_INDENT = " " * 4      # the templates' indentation of a statement in a function body
+CONTINUATION = STATEMENT_INDENT * 2
+HELPER_FORMS = ("mul2", "mul3", "mul4")   # the product forms of more than one partial product
+_HOW = {"mul2": "from two 32-bit products",
+        "mul3": "from three 16 x 16-bit partial products of the halves of x (the low halves' product, below one "
+                "unit of the sum, left out)",
+        "mul4": "from all four 16 x 16-bit partial products of the halves of x"}
+
 
 def _u32(v: int) -> str:
     return f"{v % 2 ** 32}U"
+
+
+def _wrapped_call(function: str, lines: list[str], tail: str) -> str:
+    """``function(`` with ``lines`` one a line at CONTINUATION (the first argument), then ``tail``
+    (the other arguments) on a line of its own."""
+    body = "".join(f"\n{CONTINUATION}{line}" for line in lines)
+    return f"{function}({body},\n{CONTINUATION}{tail})"
 
 
 class FixedPrinter:
@@ -19,6 +34,13 @@ class FixedPrinter:
     shift of a signed value.  ``helpers()`` tells which ``<prefix>_q_*`` helper functions the
     printed operations call, decided from the plan's operations by the same rules the printing
     follows.
+
+    Layout (the statements sit at ``STATEMENT_INDENT`` in the step and the init): a sum of
+    products goes one term a line at ``CONTINUATION``, its constant first and the shift and
+    offset of ``q_out`` last.  A product of more than one partial product (``HELPER_FORMS``) is
+    a call of its own ``static inline`` helper ``<prefix>_<sum>_<factor>_product`` on the offset
+    operand (``product_helpers``): called once, so gcc inlines it at -O2 and -Os alike and the
+    step costs what the same products written in the sum cost.
     """
 
     def __init__(self, plan, prefix: str):
@@ -26,8 +48,9 @@ class FixedPrinter:
         self.p = prefix
 
     def helpers(self) -> frozenset[str]:
-        """The helpers the step and init call besides q_clamp (always emitted): any of "out",
-        "mul_sign", "sgn" and "sqrt" (which brings q_abs)."""
+        """The helpers the step and init call besides q_clamp (always emitted) and the product
+        helpers (``product_helpers``): any of "out", "mul_sign", "sgn" and "sqrt" (which brings
+        q_abs)."""
         used = set()
         for op in self.plan.ops + self.plan.init_ops:
             if op.kind == "lin" and not self._is_constant(op) and self._exact_signed(op) is None:
@@ -49,28 +72,71 @@ class FixedPrinter:
     def _times(x: str, k: int) -> str:
         return x if k == 1 else f"({x} * {_u32(k)})"
 
-    def _term(self, t) -> str:
-        x = t.factors[0]
-        xo = f"(uint32_t){x}"
+    @staticmethod
+    def _offset_operand(t) -> str:
+        """The term's factor minus the low end of its raw range, as uint32_t (never negative)."""
+        xo = f"(uint32_t){t.factors[0]}"
         if t.offset > 0:
-            xo = f"({xo} - {_u32(t.offset)})"
-        elif t.offset < 0:
-            xo = f"({xo} + {_u32(-t.offset)})"
-        if t.form in ("shift", "mul1", "mul2"):
-            xr = f"({xo} >> {t.pre}U)" if t.pre else xo
-            if t.form != "mul2":
-                return self._times(xr, t.k[0])
-            lo = f"({self._times(xr, t.k[1])} >> {t.k[2]}U)"
-            return f"({self._times(xr, t.k[0])} + {lo})" if t.k[0] else lo
-        xh, xl = f"({xo} >> 16U)", f"({xo} & 65535U)"
+            return f"{xo} - {_u32(t.offset)}"
+        if t.offset < 0:
+            return f"{xo} + {_u32(-t.offset)}"
+        return xo
+
+    def _helper_name(self, op, t) -> str:
+        return f"{self.p}_{op.target}_{t.factors[0]}_product"
+
+    def _term(self, op, t) -> str:
+        """The product of one term of ``op``'s sum on its offset operand (``ops.Term`` gives each form)."""
+        xo = self._offset_operand(t)
+        if t.form in HELPER_FORMS:
+            return f"{self._helper_name(op, t)}({xo})"
+        if t.pre:
+            return self._times(f"(({xo}) >> {t.pre}U)", t.k[0])
+        return self._times(f"({xo})" if t.offset else xo, t.k[0])
+
+    def product_helpers(self) -> list[dict]:
+        """The ``static inline`` helper of each product of ``HELPER_FORMS`` the init and the step
+        call, in the order of the file: its name, what it computes (a comment) and its body's lines;
+        each takes the offset operand ``x`` and returns the product as ``ops.product`` forms it."""
+        out = []
+        for op in self.plan.init_ops + self.plan.ops:
+            if op.kind != "lin" or self._is_constant(op) or self._exact_signed(op) is not None:
+                continue
+            for t in op.terms:
+                if t.form not in HELPER_FORMS:
+                    continue
+                doc = (f"The product of {t.factors[0]} in {op.target}: x * {t.scale():.6g} on the offset operand "
+                       f"x = {self._offset_operand(t).removeprefix('(uint32_t)')}, {_HOW[t.form]}.")
+                out.append({"name": self._helper_name(op, t), "doc": doc, "lines": self._product_body(t)})
+        return out
+
+    @staticmethod
+    def _product_body(t) -> list[str]:
+        """The statements of a product helper on ``x`` (the forms of ``ops.Term``, constants folded in)."""
+        def times(v: str, k: int) -> str:
+            return v if k == 1 else f"({v} * {_u32(k)})"
+
+        def shifted(v: str, n: int) -> str:
+            return f"({v} >> {n}U)" if n else v
+
+        if t.form == "mul2":
+            xr = "xr" if t.pre else "x"
+            lines = [f"const uint32_t xr = x >> {t.pre}U;"] if t.pre else []
+            parts = [times(xr, t.k[0])] if t.k[0] else []
+            parts.append(shifted(times(xr, t.k[1]), t.k[2]))
+            return lines + [f"return {' + '.join(parts)};"]
         s = 16 - t.pre
-        parts = [self._times(self._times(xh, t.k[0]), 1 << t.pre)] if t.k[0] else []
-        for a, k in ((xl, t.k[0]), (xh, t.k[1])):
-            if k:
-                parts.append(f"({self._times(a, k)} >> {s}U)" if s else self._times(a, k))
-        if t.form == "mul4" and t.k[1]:
-            parts.append(f"({self._times(xl, t.k[1])} >> {32 - t.pre}U)")
-        return f"({' + '.join(parts)})"
+        parts = []
+        if t.k[0]:
+            # times 2^pre, not << pre: gcc -Os then forms the sum exactly as from the products inline
+            parts += [times(times("x_hi", t.k[0]), 1 << t.pre), shifted(times("x_lo", t.k[0]), s)]
+        if t.k[1]:
+            parts.append(shifted(times("x_hi", t.k[1]), s))
+            if t.form == "mul4":
+                parts.append(shifted(times("x_lo", t.k[1]), 32 - t.pre))
+        text = " + ".join(parts)
+        lines = [f"const uint32_t {v} = {e};" for v, e in (("x_hi", "x >> 16U"), ("x_lo", "x & 65535U")) if v in text]
+        return lines + [f"return {text or '0U'};"]
 
     def _exact_signed(self, op) -> str | None:
         """An exact sum of power-of-two multiples (no shift back, no rounding: e = y - x1_hat) as
@@ -108,11 +174,13 @@ class FixedPrinter:
             exact = self._exact_signed(op)
             if exact is not None:
                 return exact
-            acc = _u32(op.const_raw)
-            for t in op.terms:
-                if t.form != "zero":      # below the sum's tolerance: folded in its constant
-                    acc += f" {'+' if t.sign > 0 else '-'} {self._term(t)}"
-            out = f"{p}_q_out({acc}, {op.sum_shift}U, {_int_literal(op.sum_off)})"
+            # a term below the sum's tolerance ("zero") is folded in its constant
+            terms = [f"{'+' if t.sign > 0 else '-'} {self._term(op, t)}" for t in op.terms if t.form != "zero"]
+            tail = f"{op.sum_shift}U, {_int_literal(op.sum_off)}"
+            if terms:
+                out = _wrapped_call(f"{p}_q_out", [_u32(op.const_raw), *terms], tail)
+            else:
+                out = f"{p}_q_out({_u32(op.const_raw)}, {tail})"
             return f"{op.base} + {out}" if op.base else out
         if op.kind == "clamp":
             x, lo, hi = op.args
@@ -120,8 +188,8 @@ class FixedPrinter:
             if op.out_shift > 0:   # exact: the clamped value fits the finer format by construction
                 return f"({clamped} * {_int_literal(1 << op.out_shift)})"
             if op.out_shift < 0:
-                return f"{p}_q_out((uint32_t){clamped} + {_u32(op.const_raw)}, {-op.out_shift}U, " \
-                       f"{_int_literal(op.sum_off)})"
+                return _wrapped_call(f"{p}_q_out", [f"(uint32_t){clamped} + {_u32(op.const_raw)}"],
+                                     f"{-op.out_shift}U, {_int_literal(op.sum_off)}")
             return clamped
         if op.kind == "gate":
             dv, ueq, u, sense = op.args

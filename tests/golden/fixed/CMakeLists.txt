@@ -1,9 +1,9 @@
 # CMakeLists.txt -- CMake library targets of esostc, esostc_stc, esostc_pid
 # Generated code: do not edit. Change the config and regenerate instead.
 #
-# generator:     esostc 0.2.0
+# generator:     esostc 0.3.0
 # config hash:   sha256:c33ff3c58f8f73372002ec372d8f20dedc9d065f84814ad86068f7331c9018c3
-# content hash:  sha256:ac1253f7caf1a32f79df42c015dc8fc709d924f3928767f7d378b6f579b9fec5
+# content hash:  sha256:56d0c1976703cbedb1f8bb828d1253b79a60cca0926aa1b0770758f48d0e5a64
 # number format: fixed
 # method:        one static library per controller, named after its prefix
 # source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic

@@ -2,11 +2,12 @@
  * esostc.c -- ESO-STC controller: step
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.2.0
+ * generator:     esostc 0.3.0
  * config hash:   sha256:fa9a127b07c176ff341118ee72cb2be4e0a6677224e01d1a022355e92f5c1c64
- * content hash:  sha256:eb907d739093038348e9f597b43b9d741985888c2ddddcbd6fc6edb5a3dacd81
+ * content hash:  sha256:9ecc2b3d54dcf418eb937a8335d3284f528ea88692f85b2bd34c7bf84952a8e0
  * number format: fixed
- * method:        observer zoh at T = 0.001 s, spectral radius 0.992844 (limit 0.999000); STC integral forward Euler; Q-format int32, 32-bit partial products
+ * method:        observer zoh at T = 0.001 s, spectral radius 0.992844 (limit 0.999000); STC integral forward Euler;
+ *                Q-format int32, 32-bit partial products
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
  *                Muscle Actuators, Actuators 2021, 10(2), 35 (equation numbers below).
  */
@@ -29,6 +30,66 @@ static int32_t esostc_q_out(uint32_t s, uint32_t n, int32_t m)
 {
     const uint32_t q = s >> n;
     return (int32_t)q + m;
+}
+
+/* The product of ey in s: x * 2.71719 on the offset operand x = ey + 536870913U, from three 16 x 16-bit partial
+ * products of the halves of x (the low halves' product, below one unit of the sum, left out). */
+static inline uint32_t esostc_s_ey_product(uint32_t x)
+{
+    const uint32_t x_hi = x >> 16U;
+    const uint32_t x_lo = x & 65535U;
+    return ((x_hi * 44518U) * 4U) + ((x_lo * 44518U) >> 14U) + ((x_hi * 26214U) >> 14U);
+}
+
+/* The product of r_ddot in w_bar: x * 0.0199203 on the offset operand x = r_ddot + 671088640U, from two 32-bit
+ * products. */
+static inline uint32_t esostc_w_bar_r_ddot_product(uint32_t x)
+{
+    const uint32_t xr = x >> 8U;
+    return (xr * 5U) + ((xr * 51U) >> 9U);
+}
+
+/* The product of e2 in u_eq: x * 0.108254 on the offset operand x = e2 + 691131521U, from two 32-bit products. */
+static inline uint32_t esostc_u_eq_e2_product(uint32_t x)
+{
+    const uint32_t xr = x >> 10U;
+    return (xr * 110U) + ((xr * 1746U) >> 11U);
+}
+
+/* The product of ssq in u_eq: x * 81.2876 on the offset operand x = ssq + 435305U, from two 32-bit products. */
+static inline uint32_t esostc_u_eq_ssq_product(uint32_t x)
+{
+    return (x * 81U) + ((x * 1178U) >> 12U);
+}
+
+/* The product of u_eq_t2 in u_eq: x * 87.1514 on the offset operand x = u_eq_t2 + 10775439U, from three 16 x 16-bit
+ * partial products of the halves of x (the low halves' product, below one unit of the sum, left out). */
+static inline uint32_t esostc_u_eq_u_eq_t2_product(uint32_t x)
+{
+    const uint32_t x_hi = x >> 16U;
+    const uint32_t x_lo = x & 65535U;
+    return ((x_hi * 44621U) * 128U) + ((x_lo * 44621U) >> 9U) + ((x_hi * 33682U) >> 9U);
+}
+
+/* The product of e in x1_hat_next: x * 2.74446 on the offset operand x = e + 536870964U, from two 32-bit products. */
+static inline uint32_t esostc_x1_hat_next_e_product(uint32_t x)
+{
+    const uint32_t xr = x >> 7U;
+    return (xr * 351U) + ((xr * 149U) >> 9U);
+}
+
+/* The product of e in x2_hat_next: x * 2.02747 on the offset operand x = e + 536870964U, from two 32-bit products. */
+static inline uint32_t esostc_x2_hat_next_e_product(uint32_t x)
+{
+    const uint32_t xr = x >> 9U;
+    return (xr * 1038U) + ((xr * 135U) >> 11U);
+}
+
+/* The product of e in d_bar_next: x * 2.29941 on the offset operand x = e + 536870964U, from two 32-bit products. */
+static inline uint32_t esostc_d_bar_next_e_product(uint32_t x)
+{
+    const uint32_t xr = x >> 7U;
+    return (xr * 294U) + ((xr * 166U) >> 9U);
 }
 
 /* s * x for s in {-1, 0, 1}: a conditional negation (x is never INT32_MIN). */
@@ -125,15 +186,22 @@ void esostc_init(esostc_state_t *st, int32_t y0_raw, int32_t u0_raw)
     /* input u0, pressure the valve holds: Q6.25, limited to the command range [u_min, u_max] [0, 6] bar */
     const int32_t u0 = esostc_q_clamp(u0_raw, 0, 201326592);
 
-    /* eq. (6) at rest: x1_hat = y0 (e = 0): initial x1_hat, limited to its proved range; Q1.30, proved range [-0.05, 0.2], raw [-53687091, 214748365] */
+    /* eq. (6) at rest: x1_hat = y0 (e = 0): initial x1_hat, limited to its proved range; Q1.30, proved range [-0.05,
+     * 0.2], raw [-53687091, 214748365] */
     st->x1_hat = esostc_q_clamp(y0, -322122560, 483183872);
     /* eq. (6) at rest: x2_hat = 0 (x1' = 0): initial x2_hat; Q8.23, proved range [0, 0], raw [0, 0] */
     st->x2_hat = 0;
-    /* eq. (7) at rest: d_hat = -g0 u0, the disturbance the held pressure balances; stored as d_bar = d_hat / g0: initial d_bar, limited to its proved range; Q4.27, proved range [-6, 0], raw [-805306369, 1]; sum in Q4.27, products u0: shift */
+    /* eq. (7) at rest: d_hat = -g0 u0, the disturbance the held pressure balances; stored as d_bar = d_hat / g0:
+     * initial d_bar, limited to its proved range; Q4.27, proved range [-6, 0], raw [-805306369, 1]; sum in Q4.27,
+     * products u0: shift */
     const int32_t d_bar_init_t3 = -(u0 * 4);
-    /* eq. (7) at rest: d_hat = -g0 u0, the disturbance the held pressure balances; stored as d_bar = d_hat / g0: initial d_bar, limited to its proved range; Q6.25, proved range [-6, 0], raw [-201326592, 0] */
-    st->d_bar = esostc_q_out((uint32_t)esostc_q_clamp(d_bar_init_t3, -1610612736, 805306368) + 805306370U, 2U, -201326592);
-    /* eq. (23): v = 0, so that u = -d_hat / g0 = u0 at s = 0; stored as v_bar = v / g0: initial v_bar; Q0.31, proved range [0, 0], raw [0, 0] */
+    /* eq. (7) at rest: d_hat = -g0 u0, the disturbance the held pressure balances; stored as d_bar = d_hat / g0:
+     * initial d_bar, limited to its proved range; Q6.25, proved range [-6, 0], raw [-201326592, 0] */
+    st->d_bar = esostc_q_out(
+        (uint32_t)esostc_q_clamp(d_bar_init_t3, -1610612736, 805306368) + 805306370U,
+        2U, -201326592);
+    /* eq. (23): v = 0, so that u = -d_hat / g0 = u0 at s = 0; stored as v_bar = v / g0: initial v_bar; Q0.31, proved
+     * range [0, 0], raw [0, 0] */
     st->v_bar = 0;
 }
 
@@ -156,40 +224,89 @@ int32_t esostc_step(esostc_state_t *st, int32_t y_raw, int32_t r_raw, int32_t r_
     /* state v_bar: Q0.31, limited to its proved range [-0.252606, 0.198614] bar */
     const int32_t v_bar = esostc_q_clamp(st->v_bar, -542466304, 426519360);
 
-    /* eq. (6)-(8): output error of the observer; Q1.30, proved range [-0.5, 0.5], raw [-536870964, 536870926]; sum in Q1.30, products x1_hat: shift, y: shift */
+    /* eq. (6)-(8): output error of the observer; Q1.30, proved range [-0.5, 0.5], raw [-536870964, 536870926]; sum
+     * in Q1.30, products x1_hat: shift, y: shift */
     const int32_t e = -x1_hat + y;
-    /* eq. (19), (23): estimated velocity error; Q1.30, proved range [-0.643666, 0.670937], raw [-691131521, 720413057]; sum in Q1.30, products r_dot: shift, x2_hat: shift */
+    /* eq. (19), (23): estimated velocity error; Q1.30, proved range [-0.643666, 0.670937], raw [-691131521,
+     * 720413057]; sum in Q1.30, products r_dot: shift, x2_hat: shift */
     const int32_t e2 = -r_dot + (x2_hat * 128);
-    /* eq. (19): position error; Q0.31, proved range [-0.25, 0.2], raw [-536870913, 429496731]; sum in Q0.31, products r: shift, y: shift */
+    /* eq. (19): position error; Q0.31, proved range [-0.25, 0.2], raw [-536870913, 429496731]; sum in Q0.31,
+     * products r: shift, y: shift */
     const int32_t ey = -(r * 2) + (y * 2);
-    /* eq. (19): sliding variable; Q7.24, proved range [-44.1187, 35.4509], raw [-740188399, 594768031]; sum in Q6.25, products e2: shift, ey: mul3 */
-    const int32_t s = esostc_q_out(6U + (((uint32_t)e2 + 691131521U) >> 5U) + ((((((uint32_t)ey + 536870913U) >> 16U) * 44518U) * 4U) + (((((uint32_t)ey + 536870913U) & 65535U) * 44518U) >> 14U) + (((((uint32_t)ey + 536870913U) >> 16U) * 26214U) >> 14U)), 1U, -740188399);
+    /* eq. (19): sliding variable; Q7.24, proved range [-44.1187, 35.4509], raw [-740188399, 594768031]; sum in
+     * Q6.25, products e2: shift, ey: mul3 */
+    const int32_t s = esostc_q_out(
+        6U
+        + (((uint32_t)e2 + 691131521U) >> 5U)
+        + esostc_s_ey_product((uint32_t)ey + 536870913U),
+        1U, -740188399);
     /* eq. (23): sgn(s), with sgn(0) = 0; Q31.0, proved range [-1, 1], raw [-1, 1] */
     const int32_t sg = esostc_q_sgn(s);
     /* eq. (23): |s|^(1/2) sgn(s); Q15.16, proved range [0, 6.64219], raw [0, 435305] */
     const int32_t ssq_t1 = esostc_q_sqrt((esostc_q_abs(s) << 2U));
     /* eq. (23): |s|^(1/2) sgn(s); Q15.16, proved range [-6.64219, 6.64219], raw [-435305, 435305] */
     const int32_t ssq = esostc_q_mul_sign(sg, ssq_t1);
-    /* eq. (23): feed-forward minus integral and disturbance estimate (over g0, in bar); Q5.26, proved range [-6.29822, 12.3522], raw [-422666078, 828942604]; sum in Q4.27, products d_bar: shift, r_ddot: mul2, v_bar: shift */
-    const int32_t w_bar = esostc_q_out(2476480717U - (((uint32_t)d_bar + 402653184U) * 4U) + (((((uint32_t)r_ddot + 671088640U) >> 8U) * 5U) + (((((uint32_t)r_ddot + 671088640U) >> 8U) * 51U) >> 9U)) - (((uint32_t)v_bar + 542466304U) >> 4U), 1U, -422666078);
-    /* eq. (23): unsaturated command (e limited to [-0.0100354, 0.0100403], where the command saturates either way); Q1.30, proved range [-0.0100354, 0.0100403], raw [-10775439, 10780642] */
+    /* eq. (23): feed-forward minus integral and disturbance estimate (over g0, in bar); Q5.26, proved range
+     * [-6.29822, 12.3522], raw [-422666078, 828942604]; sum in Q4.27, products d_bar: shift, r_ddot: mul2, v_bar:
+     * shift */
+    const int32_t w_bar = esostc_q_out(
+        2476480717U
+        - (((uint32_t)d_bar + 402653184U) * 4U)
+        + esostc_w_bar_r_ddot_product((uint32_t)r_ddot + 671088640U)
+        - (((uint32_t)v_bar + 542466304U) >> 4U),
+        1U, -422666078);
+    /* eq. (23): unsaturated command (e limited to [-0.0100354, 0.0100403], where the command saturates either way);
+     * Q1.30, proved range [-0.0100354, 0.0100403], raw [-10775439, 10780642] */
     const int32_t u_eq_t2 = esostc_q_clamp(e, -10775439, 10780642);
-    /* eq. (23): unsaturated command (e limited to [-0.0100354, 0.0100403], where the command saturates either way); Q6.25, proved range [-21.988, 27.988], raw [-737793560, 939120170]; sum in Q5.26, products e2: mul2, ssq: mul2, u_eq_t2: mul3, w_bar: shift */
-    const int32_t u_eq = esostc_q_out(2102218482U - (((((uint32_t)e2 + 691131521U) >> 10U) * 110U) + (((((uint32_t)e2 + 691131521U) >> 10U) * 1746U) >> 11U)) - ((((uint32_t)ssq + 435305U) * 81U) + ((((uint32_t)ssq + 435305U) * 1178U) >> 12U)) - ((((((uint32_t)u_eq_t2 + 10775439U) >> 16U) * 44621U) * 128U) + (((((uint32_t)u_eq_t2 + 10775439U) & 65535U) * 44621U) >> 9U) + (((((uint32_t)u_eq_t2 + 10775439U) >> 16U) * 33682U) >> 9U)) + ((uint32_t)w_bar + 422666078U), 1U, -737793560);
+    /* eq. (23): unsaturated command (e limited to [-0.0100354, 0.0100403], where the command saturates either way);
+     * Q6.25, proved range [-21.988, 27.988], raw [-737793560, 939120170]; sum in Q5.26, products e2: mul2, ssq:
+     * mul2, u_eq_t2: mul3, w_bar: shift */
+    const int32_t u_eq = esostc_q_out(
+        2102218482U
+        - esostc_u_eq_e2_product((uint32_t)e2 + 691131521U)
+        - esostc_u_eq_ssq_product((uint32_t)ssq + 435305U)
+        - esostc_u_eq_u_eq_t2_product((uint32_t)u_eq_t2 + 10775439U)
+        + ((uint32_t)w_bar + 422666078U),
+        1U, -737793560);
     /* saturation: applied command, limited to [u_min, u_max]; Q6.25, proved range [0, 6], raw [0, 201326592] */
     const int32_t u = esostc_q_clamp(u_eq, 0, 201326592);
-    /* anti-windup: sgn(s) while integrating, 0 while the integral would deepen saturation; Q31.0, proved range [-1, 1], raw [-1, 1] */
+    /* anti-windup: sgn(s) while integrating, 0 while the integral would deepen saturation; Q31.0, proved range [-1,
+     * 1], raw [-1, 1] */
     const int32_t sgi = (((u_eq > u) && (sg < 0)) || ((u_eq < u) && (sg > 0))) ? 0 : sg;
-    /* eq. (6)-(8), zoh: observer input: disturbance estimate plus applied command, in bar (u enters the observer exactly where d_hat does); Q5.26, proved range [-12, 12], raw [-805306369, 805306369]; sum in Q5.26, products d_bar: shift, u: shift */
+    /* eq. (6)-(8), zoh: observer input: disturbance estimate plus applied command, in bar (u enters the observer
+     * exactly where d_hat does); Q5.26, proved range [-12, 12], raw [-805306369, 805306369]; sum in Q5.26, products
+     * d_bar: shift, u: shift */
     const int32_t q = (d_bar * 2) + (u * 2);
-    /* eq. (6)-(8), zoh: observer update of x1_hat (merged input q); Q1.30, proved range [-0.386471, 0.536496], raw [-414969881, 576058227]; sum in, products e: mul2, q: mul1, x2_hat: mul1 */
-    st->x1_hat = x1_hat + esostc_q_out(2426U + (((((uint32_t)e + 536870964U) >> 7U) * 351U) + (((((uint32_t)e + 536870964U) >> 7U) * 149U) >> 9U)) + ((((uint32_t)q + 805306369U) >> 15U) * 401U) + ((((uint32_t)x2_hat + 1205161U) >> 6U) * 121U), 4U, -92847321);
-    /* eq. (6)-(8), zoh: observer update of x2_hat (merged input q); Q8.23, proved range [-66.2118, 66.2373], raw [-555426821, 555640261]; sum in Q7.24, products e: mul2, q: mul1, x2_hat: mul1 */
-    st->x2_hat = x2_hat + esostc_q_out(354321U + (((((uint32_t)e + 536870964U) >> 9U) * 1038U) + (((((uint32_t)e + 536870964U) >> 9U) * 135U) >> 11U)) + ((((uint32_t)q + 805306369U) >> 13U) * 201U) - ((((uint32_t)x2_hat + 1205161U) >> 10U) * 137U), 1U, -554221660);
-    /* eq. (6)-(8), zoh: observer update of d_bar (merged input q); Q6.25, proved range [-16.6016, 10.6014], raw [-557056657, 355725716]; sum in Q3.28, products e: mul2, q: mul1, x2_hat: mul1 */
-    st->d_bar = d_bar + esostc_q_out(1443988U + (((((uint32_t)e + 536870964U) >> 7U) * 294U) + (((((uint32_t)e + 536870964U) >> 7U) * 166U) >> 9U)) - ((((uint32_t)q + 805306369U) >> 18U) * 169U) - ((((uint32_t)x2_hat + 1205161U) >> 10U) * 155U), 3U, -154403473);
-    /* eq. (23), forward Euler: STC integral; Q0.31, proved range [-0.254534, 0.200542], raw [-546607270, 430660326]; sum in Q0.31, products sgi: mul1 */
-    st->v_bar = v_bar + esostc_q_out(2U + (((uint32_t)sgi + 1U) * 4140964U), 0U, -4140966);
+    /* eq. (6)-(8), zoh: observer update of x1_hat (merged input q); Q1.30, proved range [-0.386471, 0.536496], raw
+     * [-414969881, 576058227]; sum in Q-3.34, products e: mul2, q: mul1, x2_hat: mul1 */
+    st->x1_hat = x1_hat + esostc_q_out(
+        2426U
+        + esostc_x1_hat_next_e_product((uint32_t)e + 536870964U)
+        + ((((uint32_t)q + 805306369U) >> 15U) * 401U)
+        + ((((uint32_t)x2_hat + 1205161U) >> 6U) * 121U),
+        4U, -92847321);
+    /* eq. (6)-(8), zoh: observer update of x2_hat (merged input q); Q8.23, proved range [-66.2118, 66.2373], raw
+     * [-555426821, 555640261]; sum in Q7.24, products e: mul2, q: mul1, x2_hat: mul1 */
+    st->x2_hat = x2_hat + esostc_q_out(
+        354321U
+        + esostc_x2_hat_next_e_product((uint32_t)e + 536870964U)
+        + ((((uint32_t)q + 805306369U) >> 13U) * 201U)
+        - ((((uint32_t)x2_hat + 1205161U) >> 10U) * 137U),
+        1U, -554221660);
+    /* eq. (6)-(8), zoh: observer update of d_bar (merged input q); Q6.25, proved range [-16.6016, 10.6014], raw
+     * [-557056657, 355725716]; sum in Q3.28, products e: mul2, q: mul1, x2_hat: mul1 */
+    st->d_bar = d_bar + esostc_q_out(
+        1443988U
+        + esostc_d_bar_next_e_product((uint32_t)e + 536870964U)
+        - ((((uint32_t)q + 805306369U) >> 18U) * 169U)
+        - ((((uint32_t)x2_hat + 1205161U) >> 10U) * 155U),
+        3U, -154403473);
+    /* eq. (23), forward Euler: STC integral; Q0.31, proved range [-0.254534, 0.200542], raw [-546607270, 430660326];
+     * sum in Q0.31, products sgi: mul1 */
+    st->v_bar = v_bar + esostc_q_out(
+        2U
+        + (((uint32_t)sgi + 1U) * 4140964U),
+        0U, -4140966);
 
     return u;
 }

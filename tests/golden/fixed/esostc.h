@@ -2,11 +2,12 @@
  * esostc.h -- ESO-STC controller: interface
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.2.0
+ * generator:     esostc 0.3.0
  * config hash:   sha256:fa9a127b07c176ff341118ee72cb2be4e0a6677224e01d1a022355e92f5c1c64
- * content hash:  sha256:aaf5213d78811e84be1b7c29c6c554988aa9b3b9049785abaf091ba6f306174d
+ * content hash:  sha256:e8779bb433402e227f8fa448261c279e557cd587eab810e0da38d3dddf17de5e
  * number format: fixed
- * method:        observer zoh at T = 0.001 s, spectral radius 0.992844 (limit 0.999000); STC integral forward Euler; Q-format int32, 32-bit partial products
+ * method:        observer zoh at T = 0.001 s, spectral radius 0.992844 (limit 0.999000); STC integral forward Euler;
+ *                Q-format int32, 32-bit partial products
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
  *                Muscle Actuators, Actuators 2021, 10(2), 35 (equation numbers below).
  */
@@ -31,6 +32,15 @@ extern "C" {
  * Only <stdint.h> is needed; no dynamic memory, no global state, no floating point.
  */
 
+/** Number format of this controller: ESOSTC_NUMBER_FORMAT is ESOSTC_NUMBER_FORMAT_FLOAT32 (float values)
+ * or ESOSTC_NUMBER_FORMAT_FIXED (raw int32_t values in Q formats). */
+#define ESOSTC_NUMBER_FORMAT_FLOAT32 (1)
+#define ESOSTC_NUMBER_FORMAT_FIXED (2)
+#define ESOSTC_NUMBER_FORMAT (ESOSTC_NUMBER_FORMAT_FIXED)
+/** Version of the generator that wrote this file, and sha256 of the config it was generated from. */
+#define ESOSTC_GENERATOR_VERSION "0.3.0"
+#define ESOSTC_CONFIG_HASH "sha256:fa9a127b07c176ff341118ee72cb2be4e0a6677224e01d1a022355e92f5c1c64"
+
 /** Sample period the controller was discretised for, ns. */
 #define ESOSTC_SAMPLE_TIME_NS (1000000)
 /** measured position x1: Q1.30, raw = round(value * 2^30); proved range [-0.05, 0.2] m. */
@@ -46,6 +56,11 @@ extern "C" {
 /** Command limits as raw values of the command's format. */
 #define ESOSTC_U_MIN_RAW (0)
 #define ESOSTC_U_MAX_RAW (201326592)
+/** Fraction bits of each state member's Q format (raw = round(value * 2^FRAC_BITS)). */
+#define ESOSTC_X1_HAT_FRAC_BITS (30)
+#define ESOSTC_X2_HAT_FRAC_BITS (23)
+#define ESOSTC_D_BAR_FRAC_BITS (25)
+#define ESOSTC_V_BAR_FRAC_BITS (31)
 
 /** Controller state (raw fixed-point values). Read-only for the caller. */
 typedef struct

@@ -2,9 +2,9 @@
  * esostc_pid.c -- PID baseline: step
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.2.0
+ * generator:     esostc 0.3.0
  * config hash:   sha256:4e6a6ea6ba437a8d3737dd56360ebda44b06ef831511adafc173cb5b6cd66a3f
- * content hash:  sha256:1ac0f3b6a5717c897d7936773106ace0b7033f12116c4e0bedfc9ac2fc54cfb6
+ * content hash:  sha256:1f880c4c03ec4ba59e945730d481b7e1be10457881ab6f64c8e6881954a873db
  * number format: fixed
  * method:        filtered difference, forward Euler at T = 0.001 s; Q-format int32, 32-bit partial products
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -31,6 +31,22 @@ static int32_t esostc_pid_q_out(uint32_t s, uint32_t n, int32_t m)
     return (int32_t)q + m;
 }
 
+/* The product of dy in vn: x * 2.83233 on the offset operand x = dy + 536870963U, from three 16 x 16-bit partial
+ * products of the halves of x (the low halves' product, below one unit of the sum, left out). */
+static inline uint32_t esostc_pid_vn_dy_product(uint32_t x)
+{
+    const uint32_t x_hi = x >> 16U;
+    const uint32_t x_lo = x & 65535U;
+    return ((x_hi * 46404U) * 4U) + ((x_lo * 46404U) >> 14U) + ((x_hi * 60766U) >> 14U);
+}
+
+/* The product of v_f in vn: x * 1.63746 on the offset operand x = v_f + 640258U, from two 32-bit products. */
+static inline uint32_t esostc_pid_vn_v_f_product(uint32_t x)
+{
+    const uint32_t xr = x >> 3U;
+    return (xr * 13U) + ((xr * 1633U) >> 14U);
+}
+
 /* Limit x to [lo, hi]. */
 static int32_t esostc_pid_q_clamp(int32_t x, int32_t lo, int32_t hi)
 {
@@ -45,11 +61,13 @@ void esostc_pid_init(esostc_pid_state_t *st, int32_t y0_raw, int32_t u0_raw)
     /* input u0, pressure the valve holds: Q9.22, limited to the command range [u_min, u_max] [0, 6] bar */
     const int32_t u0 = esostc_pid_q_clamp(u0_raw, 0, 25165824);
 
-    /* PID at rest: y_prev = y0 (no difference): initial y_prev, limited to its proved range; Q0.31, proved range [-0.05, 0.2], raw [-107374182, 429496730] */
+    /* PID at rest: y_prev = y0 (no difference): initial y_prev, limited to its proved range; Q0.31, proved range
+     * [-0.05, 0.2], raw [-107374182, 429496730] */
     st->y_prev = esostc_pid_q_clamp(y0, -644245120, 966367744);
     /* PID at rest: v_f = 0: initial v_f; Q8.23, proved range [0, 0], raw [0, 0] */
     st->v_f = 0;
-    /* PID at rest: u = i_pid, so i_pid = u0 gives u = u0: initial i_pid, limited to its proved range; Q5.26, proved range [0, 6], raw [0, 402653184] */
+    /* PID at rest: u = i_pid, so i_pid = u0 gives u = u0: initial i_pid, limited to its proved range; Q5.26, proved
+     * range [0, 6], raw [0, 402653184] */
     st->i_pid = (esostc_pid_q_clamp(u0, -25165824, 50331648) * 16);
 }
 
@@ -69,26 +87,55 @@ int32_t esostc_pid_step(esostc_pid_state_t *st, int32_t y_raw, int32_t r_raw, in
     /* state i_pid: Q5.26, limited to its proved range [-6, 12] bar */
     const int32_t i_pid = esostc_pid_q_clamp(st->i_pid, -402653184, 805306368);
 
-    /* PID: position error; Q0.31, proved range [-0.2, 0.25], raw [-429496731, 536870913]; sum in Q0.31, products r: shift, y: shift */
+    /* PID: position error; Q0.31, proved range [-0.2, 0.25], raw [-429496731, 536870913]; sum in Q0.31, products r:
+     * shift, y: shift */
     const int32_t e_i = r - y;
-    /* PID: position difference over one period; Q1.30, proved range [-0.5, 0.5], raw [-536870963, 536870926]; sum in Q0.31, products y: shift, y_prev: shift */
-    const int32_t dy = esostc_pid_q_out(1610612865U + ((uint32_t)y + 107374182U) - ((uint32_t)y_prev + 644245120U), 1U, -536870963);
-    /* PID: velocity by filtered difference; Q8.23, proved range [-90.6971, 90.7], raw [-760822607, 760846417]; sum in Q7.24, products dy: mul3, v_f: mul2 */
-    const int32_t vn = esostc_pid_q_out(24U + ((((((uint32_t)dy + 536870963U) >> 16U) * 46404U) * 4U) + (((((uint32_t)dy + 536870963U) & 65535U) * 46404U) >> 14U) + (((((uint32_t)dy + 536870963U) >> 16U) * 60766U) >> 14U)) + (((((uint32_t)v_f + 640258U) >> 3U) * 13U) + (((((uint32_t)v_f + 640258U) >> 3U) * 1633U) >> 14U)), 1U, -760822607);
-    /* PID: derivative of the error (reference rate minus filtered y'); Q8.23, proved range [-91.2, 91.1971], raw [-765040722, 765016912]; sum in Q7.24, products r_dot: shift, vn: shift */
-    const int32_t ed = esostc_pid_q_out(3043338051U + (((uint32_t)r_dot + 536870912U) >> 6U) - (((uint32_t)vn + 760822607U) * 2U), 1U, -765040722);
-    /* PID: unsaturated command; Q9.22, proved range [-228.4, 244.394], raw [-957978718, 1025063772]; sum in Q8.23, products e_i: mul1, ed: shift, i_pid: shift */
-    const int32_t u_eq = esostc_pid_q_out(45U + ((((uint32_t)e_i + 429496731U) >> 5U) * 25U) + (((uint32_t)ed + 765040722U) * 2U) + (((uint32_t)i_pid + 402653184U) >> 3U), 1U, -957978718);
+    /* PID: position difference over one period; Q1.30, proved range [-0.5, 0.5], raw [-536870963, 536870926]; sum in
+     * Q0.31, products y: shift, y_prev: shift */
+    const int32_t dy = esostc_pid_q_out(
+        1610612865U
+        + ((uint32_t)y + 107374182U)
+        - ((uint32_t)y_prev + 644245120U),
+        1U, -536870963);
+    /* PID: velocity by filtered difference; Q8.23, proved range [-90.6971, 90.7], raw [-760822607, 760846417]; sum
+     * in Q7.24, products dy: mul3, v_f: mul2 */
+    const int32_t vn = esostc_pid_q_out(
+        24U
+        + esostc_pid_vn_dy_product((uint32_t)dy + 536870963U)
+        + esostc_pid_vn_v_f_product((uint32_t)v_f + 640258U),
+        1U, -760822607);
+    /* PID: derivative of the error (reference rate minus filtered y'); Q8.23, proved range [-91.2, 91.1971], raw
+     * [-765040722, 765016912]; sum in Q7.24, products r_dot: shift, vn: shift */
+    const int32_t ed = esostc_pid_q_out(
+        3043338051U
+        + (((uint32_t)r_dot + 536870912U) >> 6U)
+        - (((uint32_t)vn + 760822607U) * 2U),
+        1U, -765040722);
+    /* PID: unsaturated command; Q9.22, proved range [-228.4, 244.394], raw [-957978718, 1025063772]; sum in Q8.23,
+     * products e_i: mul1, ed: shift, i_pid: shift */
+    const int32_t u_eq = esostc_pid_q_out(
+        45U
+        + ((((uint32_t)e_i + 429496731U) >> 5U) * 25U)
+        + (((uint32_t)ed + 765040722U) * 2U)
+        + (((uint32_t)i_pid + 402653184U) >> 3U),
+        1U, -957978718);
     /* saturation: applied command, limited to [u_min, u_max]; Q9.22, proved range [0, 6], raw [0, 25165824] */
     const int32_t u = esostc_pid_q_clamp(u_eq, 0, 25165824);
-    /* anti-windup: error while integrating, 0 while the integral would deepen saturation; Q0.31, proved range [-0.2, 0.25], raw [-429496731, 536870913] */
+    /* anti-windup: error while integrating, 0 while the integral would deepen saturation; Q0.31, proved range [-0.2,
+     * 0.25], raw [-429496731, 536870913] */
     const int32_t e_g = (((u_eq > u) && (e_i > 0)) || ((u_eq < u) && (e_i < 0))) ? 0 : e_i;
-    /* PID: position for the next difference; Q0.31, proved range [-0.05, 0.2], raw [-107374183, 429496731]; sum in Q0.31, products y: shift */
+    /* PID: position for the next difference; Q0.31, proved range [-0.05, 0.2], raw [-107374183, 429496731]; sum in
+     * Q0.31, products y: shift */
     st->y_prev = y;
-    /* PID: filtered velocity; Q8.23, proved range [-90.6971, 90.7], raw [-760822608, 760846418]; sum in Q8.23, products vn: shift */
+    /* PID: filtered velocity; Q8.23, proved range [-90.6971, 90.7], raw [-760822608, 760846418]; sum in Q8.23,
+     * products vn: shift */
     st->v_f = vn;
-    /* PID, forward Euler: integral term; Q5.26, proved range [-6.8, 13], raw [-456340275, 872415232]; sum in Q0.31, products e_g: shift */
-    st->i_pid = i_pid + esostc_pid_q_out(4U + (((uint32_t)e_g + 429496731U) * 4U), 5U, -53687091);
+    /* PID, forward Euler: integral term; Q5.26, proved range [-6.8, 13], raw [-456340275, 872415232]; sum in Q0.31,
+     * products e_g: shift */
+    st->i_pid = i_pid + esostc_pid_q_out(
+        4U
+        + (((uint32_t)e_g + 429496731U) * 4U),
+        5U, -53687091);
 
     return u;
 }

@@ -2,9 +2,9 @@
  * esostc_pid.h -- PID baseline: interface
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.2.0
+ * generator:     esostc 0.3.0
  * config hash:   sha256:4e6a6ea6ba437a8d3737dd56360ebda44b06ef831511adafc173cb5b6cd66a3f
- * content hash:  sha256:c4f3611997ca501c0bc760ebe80fd208feb20f8f2872adc9d3ec2e5d93b0665d
+ * content hash:  sha256:7ccb5a26f02c85d972b6ffe28dff5dc02ee7546401d83c44c2702877e830e630
  * number format: fixed
  * method:        filtered difference, forward Euler at T = 0.001 s; Q-format int32, 32-bit partial products
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -29,6 +29,15 @@ extern "C" {
  * Only <stdint.h> is needed; no dynamic memory, no global state, no floating point.
  */
 
+/** Number format of this controller: ESOSTC_PID_NUMBER_FORMAT is ESOSTC_PID_NUMBER_FORMAT_FLOAT32 (float values)
+ * or ESOSTC_PID_NUMBER_FORMAT_FIXED (raw int32_t values in Q formats). */
+#define ESOSTC_PID_NUMBER_FORMAT_FLOAT32 (1)
+#define ESOSTC_PID_NUMBER_FORMAT_FIXED (2)
+#define ESOSTC_PID_NUMBER_FORMAT (ESOSTC_PID_NUMBER_FORMAT_FIXED)
+/** Version of the generator that wrote this file, and sha256 of the config it was generated from. */
+#define ESOSTC_PID_GENERATOR_VERSION "0.3.0"
+#define ESOSTC_PID_CONFIG_HASH "sha256:4e6a6ea6ba437a8d3737dd56360ebda44b06ef831511adafc173cb5b6cd66a3f"
+
 /** Sample period the controller was discretised for, ns. */
 #define ESOSTC_PID_SAMPLE_TIME_NS (1000000)
 /** measured position x1: Q0.31, raw = round(value * 2^31); proved range [-0.05, 0.2] m. */
@@ -44,6 +53,10 @@ extern "C" {
 /** Command limits as raw values of the command's format. */
 #define ESOSTC_PID_U_MIN_RAW (0)
 #define ESOSTC_PID_U_MAX_RAW (25165824)
+/** Fraction bits of each state member's Q format (raw = round(value * 2^FRAC_BITS)). */
+#define ESOSTC_PID_Y_PREV_FRAC_BITS (31)
+#define ESOSTC_PID_V_F_FRAC_BITS (23)
+#define ESOSTC_PID_I_PID_FRAC_BITS (26)
 
 /** Controller state (raw fixed-point values). Read-only for the caller. */
 typedef struct

@@ -2,9 +2,9 @@
  * esostc_stc.c -- STC baseline (no observer): step
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.2.0
+ * generator:     esostc 0.3.0
  * config hash:   sha256:e0add47287acfb960ff6fbb11907308a4ffa6320c240e104c785d471ddb805ed
- * content hash:  sha256:80a184ae614bea0a5f6323853801d73e386d4d89653cf74b61f39379188dd3cb
+ * content hash:  sha256:02e2bf065858d1231848ec0edccd3ac19aa845811a0fbcd60293397972471a22
  * number format: fixed
  * method:        filtered difference, forward Euler at T = 0.001 s; Q-format int32, 32-bit partial products
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -29,6 +29,64 @@ static int32_t esostc_stc_q_out(uint32_t s, uint32_t n, int32_t m)
 {
     const uint32_t q = s >> n;
     return (int32_t)q + m;
+}
+
+/* The product of u0 in v_init_t3: x * 12.55 on the offset operand x = u0, from all four 16 x 16-bit partial products
+ * of the halves of x. */
+static inline uint32_t esostc_stc_v_init_t3_u0_product(uint32_t x)
+{
+    const uint32_t x_hi = x >> 16U;
+    const uint32_t x_lo = x & 65535U;
+    return ((x_hi * 51404U) * 16U) + ((x_lo * 51404U) >> 12U) + ((x_hi * 52429U) >> 12U) + ((x_lo * 52429U) >> 28U);
+}
+
+/* The product of dy in x2n: x * 3.07398 on the offset operand x = dy + 536870963U, from three 16 x 16-bit partial
+ * products of the halves of x (the low halves' product, below one unit of the sum, left out). */
+static inline uint32_t esostc_stc_x2n_dy_product(uint32_t x)
+{
+    const uint32_t x_hi = x >> 16U;
+    const uint32_t x_lo = x & 65535U;
+    return ((x_hi * 50364U) * 4U) + ((x_lo * 50364U) >> 14U) + ((x_hi * 4952U) >> 14U);
+}
+
+/* The product of x2_f in x2n: x * 1.21306 on the offset operand x = x2_f + 316331U, from two 32-bit products. */
+static inline uint32_t esostc_stc_x2n_x2_f_product(uint32_t x)
+{
+    const uint32_t xr = x >> 2U;
+    return (xr * 4U) + ((xr * 13963U) >> 14U);
+}
+
+/* The product of ey in s: x * 0.679297 on the offset operand x = ey + 536870913U, from three 16 x 16-bit partial
+ * products of the halves of x (the low halves' product, below one unit of the sum, left out). */
+static inline uint32_t esostc_stc_s_ey_product(uint32_t x)
+{
+    const uint32_t x_hi = x >> 16U;
+    const uint32_t x_lo = x & 65535U;
+    return (x_hi * 44518U) + ((x_lo * 44518U) >> 16U) + ((x_hi * 26214U) >> 16U);
+}
+
+/* The product of ssq in u_eq: x * 162.575 on the offset operand x = ssq + 508440U, from two 32-bit products. */
+static inline uint32_t esostc_stc_u_eq_ssq_product(uint32_t x)
+{
+    return (x * 162U) + ((x * 2356U) >> 12U);
+}
+
+/* The product of u_eq_t2 in u_eq: x * 27.7131 on the offset operand x = u_eq_t2 + 32297040U, from three 16 x 16-bit
+ * partial products of the halves of x (the low halves' product, below one unit of the sum, left out). */
+static inline uint32_t esostc_stc_u_eq_u_eq_t2_product(uint32_t x)
+{
+    const uint32_t x_hi = x >> 16U;
+    const uint32_t x_lo = x & 65535U;
+    return ((x_hi * 56756U) * 32U) + ((x_lo * 56756U) >> 11U) + ((x_hi * 34465U) >> 11U);
+}
+
+/* The product of w in u_eq: x * 1.2749 on the offset operand x = w + 321073984U, from three 16 x 16-bit partial
+ * products of the halves of x (the low halves' product, below one unit of the sum, left out). */
+static inline uint32_t esostc_stc_u_eq_w_product(uint32_t x)
+{
+    const uint32_t x_hi = x >> 16U;
+    const uint32_t x_lo = x & 65535U;
+    return ((x_hi * 41775U) * 2U) + ((x_lo * 41775U) >> 15U) + ((x_hi * 61358U) >> 15U);
 }
 
 /* s * x for s in {-1, 0, 1}: a conditional negation (x is never INT32_MIN). */
@@ -125,14 +183,22 @@ void esostc_stc_init(esostc_stc_state_t *st, int32_t y0_raw, int32_t u0_raw)
     /* input u0, pressure the valve holds: Q6.25, limited to the command range [u_min, u_max] [0, 6] bar */
     const int32_t u0 = esostc_stc_q_clamp(u0_raw, 0, 201326592);
 
-    /* baseline at rest: y_prev = y0 (no difference): initial y_prev, limited to its proved range; Q0.31, proved range [-0.05, 0.2], raw [-107374182, 429496730] */
+    /* baseline at rest: y_prev = y0 (no difference): initial y_prev, limited to its proved range; Q0.31, proved
+     * range [-0.05, 0.2], raw [-107374182, 429496730] */
     st->y_prev = esostc_stc_q_clamp(y0, -644245120, 966367744);
     /* baseline at rest: x2_f = 0: initial x2_f; Q9.22, proved range [0, 0], raw [0, 0] */
     st->x2_f = 0;
-    /* eq. (23) at s = 0: u = -v / g0, so v = -g0 u0 gives u = u0: initial v, limited to its proved range; Q11.20, proved range [-602.4, 0], raw [-631662183, 1]; sum in Q9.22, products u0: mul4 */
-    const int32_t v_init_t3 = esostc_stc_q_out(2526648734U - (((((uint32_t)u0 >> 16U) * 51404U) * 16U) + ((((uint32_t)u0 & 65535U) * 51404U) >> 12U) + ((((uint32_t)u0 >> 16U) * 52429U) >> 12U) + ((((uint32_t)u0 & 65535U) * 52429U) >> 28U)), 2U, -631662183);
-    /* eq. (23) at s = 0: u = -v / g0, so v = -g0 u0 gives u = u0: initial v, limited to its proved range; Q12.19, proved range [-602.4, 0], raw [-315831091, 1] */
-    st->v = esostc_stc_q_out((uint32_t)esostc_stc_q_clamp(v_init_t3, -1263324416, 631662208) + 631662183U, 1U, -315831091);
+    /* eq. (23) at s = 0: u = -v / g0, so v = -g0 u0 gives u = u0: initial v, limited to its proved range; Q11.20,
+     * proved range [-602.4, 0], raw [-631662183, 1]; sum in Q9.22, products u0: mul4 */
+    const int32_t v_init_t3 = esostc_stc_q_out(
+        2526648734U
+        - esostc_stc_v_init_t3_u0_product((uint32_t)u0),
+        2U, -631662183);
+    /* eq. (23) at s = 0: u = -v / g0, so v = -g0 u0 gives u = u0: initial v, limited to its proved range; Q12.19,
+     * proved range [-602.4, 0], raw [-315831091, 1] */
+    st->v = esostc_stc_q_out(
+        (uint32_t)esostc_stc_q_clamp(v_init_t3, -1263324416, 631662208) + 631662183U,
+        1U, -315831091);
 }
 
 int32_t esostc_stc_step(esostc_stc_state_t *st, int32_t y_raw, int32_t r_raw, int32_t r_dot_raw, int32_t r_ddot_raw)
@@ -152,38 +218,79 @@ int32_t esostc_stc_step(esostc_stc_state_t *st, int32_t y_raw, int32_t r_raw, in
     /* state v: Q12.19, limited to its proved range [-1204.8, 602.4] m/s^2 */
     const int32_t v = esostc_stc_q_clamp(st->v, -631662208, 315831104);
 
-    /* baseline: position difference over one period; Q1.30, proved range [-0.5, 0.5], raw [-536870963, 536870926]; sum in Q0.31, products y: shift, y_prev: shift */
-    const int32_t dy = esostc_stc_q_out(1610612865U + ((uint32_t)y + 107374182U) - ((uint32_t)y_prev + 644245120U), 1U, -536870963);
-    /* baseline: velocity by filtered difference; Q9.22, proved range [-196.78, 196.781], raw [-825356960, 825359728]; sum in Q8.23, products dy: mul3, x2_f: mul2 */
-    const int32_t x2n = esostc_stc_q_out(13U + ((((((uint32_t)dy + 536870963U) >> 16U) * 50364U) * 4U) + (((((uint32_t)dy + 536870963U) & 65535U) * 50364U) >> 14U) + (((((uint32_t)dy + 536870963U) >> 16U) * 4952U) >> 14U)) + (((((uint32_t)x2_f + 316331U) >> 2U) * 4U) + (((((uint32_t)x2_f + 316331U) >> 2U) * 13963U) >> 14U)), 1U, -825356960);
-    /* eq. (19): velocity error; Q9.22, proved range [-197.28, 197.281], raw [-827454113, 827456881]; sum in Q8.23, products r_dot: shift, x2n: shift */
-    const int32_t e2 = esostc_stc_q_out(8388611U - (((uint32_t)r_dot + 536870912U) >> 7U) + (((uint32_t)x2n + 825356960U) * 2U), 1U, -827454113);
-    /* eq. (19): position error; Q0.31, proved range [-0.25, 0.2], raw [-536870913, 429496731]; sum in Q0.31, products r: shift, y: shift */
+    /* baseline: position difference over one period; Q1.30, proved range [-0.5, 0.5], raw [-536870963, 536870926];
+     * sum in Q0.31, products y: shift, y_prev: shift */
+    const int32_t dy = esostc_stc_q_out(
+        1610612865U
+        + ((uint32_t)y + 107374182U)
+        - ((uint32_t)y_prev + 644245120U),
+        1U, -536870963);
+    /* baseline: velocity by filtered difference; Q9.22, proved range [-196.78, 196.781], raw [-825356960,
+     * 825359728]; sum in Q8.23, products dy: mul3, x2_f: mul2 */
+    const int32_t x2n = esostc_stc_q_out(
+        13U
+        + esostc_stc_x2n_dy_product((uint32_t)dy + 536870963U)
+        + esostc_stc_x2n_x2_f_product((uint32_t)x2_f + 316331U),
+        1U, -825356960);
+    /* eq. (19): velocity error; Q9.22, proved range [-197.28, 197.281], raw [-827454113, 827456881]; sum in Q8.23,
+     * products r_dot: shift, x2n: shift */
+    const int32_t e2 = esostc_stc_q_out(
+        8388611U
+        - (((uint32_t)r_dot + 536870912U) >> 7U)
+        + (((uint32_t)x2n + 825356960U) * 2U),
+        1U, -827454113);
+    /* eq. (19): position error; Q0.31, proved range [-0.25, 0.2], raw [-536870913, 429496731]; sum in Q0.31,
+     * products r: shift, y: shift */
     const int32_t ey = -r + y;
-    /* eq. (19): sliding variable; Q9.22, proved range [-240.755, 232.061], raw [-1009801481, 973334776]; sum in Q8.23, products e2: shift, ey: mul3 */
-    const int32_t s = esostc_stc_q_out(5U + (((uint32_t)e2 + 827454113U) * 2U) + (((((uint32_t)ey + 536870913U) >> 16U) * 44518U) + (((((uint32_t)ey + 536870913U) & 65535U) * 44518U) >> 16U) + (((((uint32_t)ey + 536870913U) >> 16U) * 26214U) >> 16U)), 1U, -1009801481);
+    /* eq. (19): sliding variable; Q9.22, proved range [-240.755, 232.061], raw [-1009801481, 973334776]; sum in
+     * Q8.23, products e2: shift, ey: mul3 */
+    const int32_t s = esostc_stc_q_out(
+        5U
+        + (((uint32_t)e2 + 827454113U) * 2U)
+        + esostc_stc_s_ey_product((uint32_t)ey + 536870913U),
+        1U, -1009801481);
     /* eq. (23): sgn(s), with sgn(0) = 0; Q31.0, proved range [-1, 1], raw [-1, 1] */
     const int32_t sg = esostc_stc_q_sgn(s);
     /* eq. (23): |s|^(1/2) sgn(s); Q16.15, proved range [0, 15.5163], raw [0, 508440] */
     const int32_t ssq_t1 = esostc_stc_q_sqrt((esostc_stc_q_abs(s) << 2U));
     /* eq. (23): |s|^(1/2) sgn(s); Q16.15, proved range [-15.5163, 15.5163], raw [-508440, 508440] */
     const int32_t ssq = esostc_stc_q_mul_sign(sg, ssq_t1);
-    /* eq. (23): feed-forward minus integral; Q12.19, proved range [-612.4, 1214.8], raw [-321073984, 636905089]; sum in Q10.21, products r_ddot: shift, v: shift */
-    const int32_t w = esostc_stc_q_out(3789973250U + (((uint32_t)r_ddot + 671088640U) >> 5U) - (((uint32_t)v + 631662208U) * 4U), 2U, -321073984);
-    /* eq. (23) without d_hat: unsaturated command (e2 limited to [-7.70021, 7.70021], where the command saturates either way); Q9.22, proved range [-7.70021, 7.70021], raw [-32297040, 32297041] */
+    /* eq. (23): feed-forward minus integral; Q12.19, proved range [-612.4, 1214.8], raw [-321073984, 636905089]; sum
+     * in Q10.21, products r_ddot: shift, v: shift */
+    const int32_t w = esostc_stc_q_out(
+        3789973250U
+        + (((uint32_t)r_ddot + 671088640U) >> 5U)
+        - (((uint32_t)v + 631662208U) * 4U),
+        2U, -321073984);
+    /* eq. (23) without d_hat: unsaturated command (e2 limited to [-7.70021, 7.70021], where the command saturates
+     * either way); Q9.22, proved range [-7.70021, 7.70021], raw [-32297040, 32297041] */
     const int32_t u_eq_t2 = esostc_stc_q_clamp(e2, -32297040, 32297041);
-    /* eq. (23) without d_hat: unsaturated command (e2 limited to [-7.70021, 7.70021], where the command saturates either way); Q6.25, proved range [-20.6686, 26.6686], raw [-693524932, 894851520]; sum in Q5.26, products ssq: mul2, u_eq_t2: mul3, w: mul3 */
-    const int32_t u_eq = esostc_stc_q_out(1955424864U - ((((uint32_t)ssq + 508440U) * 162U) + ((((uint32_t)ssq + 508440U) * 2356U) >> 12U)) - ((((((uint32_t)u_eq_t2 + 32297040U) >> 16U) * 56756U) * 32U) + (((((uint32_t)u_eq_t2 + 32297040U) & 65535U) * 56756U) >> 11U) + (((((uint32_t)u_eq_t2 + 32297040U) >> 16U) * 34465U) >> 11U)) + ((((((uint32_t)w + 321073984U) >> 16U) * 41775U) * 2U) + (((((uint32_t)w + 321073984U) & 65535U) * 41775U) >> 15U) + (((((uint32_t)w + 321073984U) >> 16U) * 61358U) >> 15U)), 1U, -693524932);
+    /* eq. (23) without d_hat: unsaturated command (e2 limited to [-7.70021, 7.70021], where the command saturates
+     * either way); Q6.25, proved range [-20.6686, 26.6686], raw [-693524932, 894851520]; sum in Q5.26, products ssq:
+     * mul2, u_eq_t2: mul3, w: mul3 */
+    const int32_t u_eq = esostc_stc_q_out(
+        1955424864U
+        - esostc_stc_u_eq_ssq_product((uint32_t)ssq + 508440U)
+        - esostc_stc_u_eq_u_eq_t2_product((uint32_t)u_eq_t2 + 32297040U)
+        + esostc_stc_u_eq_w_product((uint32_t)w + 321073984U),
+        1U, -693524932);
     /* saturation: applied command, limited to [u_min, u_max]; Q6.25, proved range [0, 6], raw [0, 201326592] */
     const int32_t u = esostc_stc_q_clamp(u_eq, 0, 201326592);
-    /* anti-windup: sgn(s) while integrating, 0 while the integral would deepen saturation; Q31.0, proved range [-1, 1], raw [-1, 1] */
+    /* anti-windup: sgn(s) while integrating, 0 while the integral would deepen saturation; Q31.0, proved range [-1,
+     * 1], raw [-1, 1] */
     const int32_t sgi = (((u_eq > u) && (sg < 0)) || ((u_eq < u) && (sg > 0))) ? 0 : sg;
-    /* baseline: position for the next difference; Q0.31, proved range [-0.05, 0.2], raw [-107374183, 429496731]; sum in Q0.31, products y: shift */
+    /* baseline: position for the next difference; Q0.31, proved range [-0.05, 0.2], raw [-107374183, 429496731]; sum
+     * in Q0.31, products y: shift */
     st->y_prev = y;
-    /* baseline: filtered velocity; Q9.22, proved range [-196.78, 196.781], raw [-825356961, 825359729]; sum in Q9.22, products x2n: shift */
+    /* baseline: filtered velocity; Q9.22, proved range [-196.78, 196.781], raw [-825356961, 825359729]; sum in
+     * Q9.22, products x2n: shift */
     st->x2_f = x2n;
-    /* eq. (23), forward Euler: STC integral; Q12.19, proved range [-1204.99, 602.594], raw [-631763711, 315932607]; sum in Q12.19, products sgi: mul1 */
-    st->v = v + esostc_stc_q_out(1U + (((uint32_t)sgi + 1U) * 101502U), 0U, -101503);
+    /* eq. (23), forward Euler: STC integral; Q12.19, proved range [-1204.99, 602.594], raw [-631763711, 315932607];
+     * sum in Q12.19, products sgi: mul1 */
+    st->v = v + esostc_stc_q_out(
+        1U
+        + (((uint32_t)sgi + 1U) * 101502U),
+        0U, -101503);
 
     return u;
 }

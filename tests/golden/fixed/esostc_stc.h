@@ -2,9 +2,9 @@
  * esostc_stc.h -- STC baseline (no observer): interface
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.2.0
+ * generator:     esostc 0.3.0
  * config hash:   sha256:e0add47287acfb960ff6fbb11907308a4ffa6320c240e104c785d471ddb805ed
- * content hash:  sha256:45219608830534333687838b7c92acfb1d960ca4316ddc9de131b21f626cc21b
+ * content hash:  sha256:8a967b400eaf4118c168bcb28560ec226d3d6fff293509acd315ac784af156aa
  * number format: fixed
  * method:        filtered difference, forward Euler at T = 0.001 s; Q-format int32, 32-bit partial products
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -30,6 +30,15 @@ extern "C" {
  * Only <stdint.h> is needed; no dynamic memory, no global state, no floating point.
  */
 
+/** Number format of this controller: ESOSTC_STC_NUMBER_FORMAT is ESOSTC_STC_NUMBER_FORMAT_FLOAT32 (float values)
+ * or ESOSTC_STC_NUMBER_FORMAT_FIXED (raw int32_t values in Q formats). */
+#define ESOSTC_STC_NUMBER_FORMAT_FLOAT32 (1)
+#define ESOSTC_STC_NUMBER_FORMAT_FIXED (2)
+#define ESOSTC_STC_NUMBER_FORMAT (ESOSTC_STC_NUMBER_FORMAT_FIXED)
+/** Version of the generator that wrote this file, and sha256 of the config it was generated from. */
+#define ESOSTC_STC_GENERATOR_VERSION "0.3.0"
+#define ESOSTC_STC_CONFIG_HASH "sha256:e0add47287acfb960ff6fbb11907308a4ffa6320c240e104c785d471ddb805ed"
+
 /** Sample period the controller was discretised for, ns. */
 #define ESOSTC_STC_SAMPLE_TIME_NS (1000000)
 /** measured position x1: Q0.31, raw = round(value * 2^31); proved range [-0.05, 0.2] m. */
@@ -45,6 +54,10 @@ extern "C" {
 /** Command limits as raw values of the command's format. */
 #define ESOSTC_STC_U_MIN_RAW (0)
 #define ESOSTC_STC_U_MAX_RAW (201326592)
+/** Fraction bits of each state member's Q format (raw = round(value * 2^FRAC_BITS)). */
+#define ESOSTC_STC_Y_PREV_FRAC_BITS (31)
+#define ESOSTC_STC_X2_F_FRAC_BITS (22)
+#define ESOSTC_STC_V_FRAC_BITS (19)
 
 /** Controller state (raw fixed-point values). Read-only for the caller. */
 typedef struct

@@ -1,9 +1,9 @@
 # CMakeLists.txt -- CMake library targets of esostc, esostc_stc, esostc_pid
 # Generated code: do not edit. Change the config and regenerate instead.
 #
-# generator:     esostc 0.2.0
+# generator:     esostc 0.3.0
 # config hash:   sha256:ce95fcc81b44d84482e76b36c55436ac355a2f6a3fbf5c128624a134d39c7659
-# content hash:  sha256:83b435caef4ca33e81bd4a78ef3824b273a4edf924c35eb29c751e9699e19274
+# content hash:  sha256:f6c1a756161b9595543a68cbd88cc510318222fe51ddbd36ca2efb146e79b5fb
 # number format: float32
 # method:        one static library per controller, named after its prefix
 # source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic

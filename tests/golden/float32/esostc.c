@@ -2,9 +2,9 @@
  * esostc.c -- ESO-STC controller: step
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.2.0
+ * generator:     esostc 0.3.0
  * config hash:   sha256:1d443e8f0a29c058e2290dae155f6562268970183e85db6d41c41be5aa2bb848
- * content hash:  sha256:834fd875ab90ab5567cfaed43f6e07e1c23ccd2e3786ebd1011df205b548e891
+ * content hash:  sha256:090083ca40f10d02e1dbb6ffa3025e40ef968ba5b3deaefc208f8c3804ce45e0
  * number format: float32
  * method:        observer zoh at T = 0.001 s, spectral radius 0.992844 (limit 0.999000); STC integral forward Euler
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -47,7 +47,10 @@ void esostc_init(esostc_state_t *st, float y0, float u0)
 
 bool esostc_state_is_finite(const esostc_state_t *st)
 {
-    return (isfinite(st->x1_hat) != 0) && (isfinite(st->x2_hat) != 0) && (isfinite(st->d_bar) != 0) && (isfinite(st->v_bar) != 0);
+    return (isfinite(st->x1_hat) != 0)
+        && (isfinite(st->x2_hat) != 0)
+        && (isfinite(st->d_bar) != 0)
+        && (isfinite(st->v_bar) != 0);
 }
 
 float esostc_step(esostc_state_t *st, float y, float r, float r_dot, float r_ddot)
@@ -82,11 +85,13 @@ float esostc_step(esostc_state_t *st, float y, float r, float r_dot, float r_ddo
     const float w_bar = (0.00996016f*r_ddot) - (d_bar + v_bar);
     /* eq. (23): unsaturated command */
     const float u_eq = -(1394.4224f*e) - (1.7320718f*e2) - (0.07938247f*ssq) + w_bar;
-    /* non-finite values: x - x of u_eq: 0, or NaN when any input or state is non-finite (the combined finiteness check) */
+    /* non-finite values: x - x of u_eq: 0, or NaN when any input or state is non-finite (the combined finiteness
+     * check) */
     const float nf = (u_eq - u_eq);
     /* non-finite values: unsaturated command, NaN when anything is non-finite (the saturation takes NaN to u_min) */
     const float u_eq_ck = u_eq + nf;
-    /* saturation: applied command, limited to [u_min, u_max]; anti-windup: sgn(s) while integrating, 0 while the integral would deepen saturation */
+    /* saturation: applied command, limited to [u_min, u_max]; anti-windup: sgn(s) while integrating, 0 while the
+     * integral would deepen saturation */
     float u = u_eq_ck;
     float dvg; /* the integral's increment, T k2 sgi */
     if (u_eq_ck > 0.0f) {
@@ -99,7 +104,8 @@ float esostc_step(esostc_state_t *st, float y, float r, float r_dot, float r_ddo
         u = 0.0f;
         dvg = (u_eq_ck < 0.0f) ? dvl : ((dvh + dvl) + nf);
     }
-    /* eq. (6)-(8), zoh: observer input: disturbance estimate plus applied command, in bar (u enters the observer exactly where d_hat does) */
+    /* eq. (6)-(8), zoh: observer input: disturbance estimate plus applied command, in bar (u enters the observer
+     * exactly where d_hat does) */
     const float q = d_bar + u;
 
     /* eq. (6)-(8), zoh: observer update of x1_hat (merged input q) */

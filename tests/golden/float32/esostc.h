@@ -2,9 +2,9 @@
  * esostc.h -- ESO-STC controller: interface
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.2.0
+ * generator:     esostc 0.3.0
  * config hash:   sha256:1d443e8f0a29c058e2290dae155f6562268970183e85db6d41c41be5aa2bb848
- * content hash:  sha256:72722681a42fbbfdb619ce42b62ef1a56b8b33750bd3d06a22aee4f5216c451a
+ * content hash:  sha256:086a7caf6a0885f165bc00b62e3928895a69eb8982c2575f3d7162fa0d95885d
  * number format: float32
  * method:        observer zoh at T = 0.001 s, spectral radius 0.992844 (limit 0.999000); STC integral forward Euler
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -28,6 +28,15 @@
 #ifdef __cplusplus
 extern "C" {
 #endif
+
+/** Number format of this controller: ESOSTC_NUMBER_FORMAT is ESOSTC_NUMBER_FORMAT_FLOAT32 (float values)
+ * or ESOSTC_NUMBER_FORMAT_FIXED (raw int32_t values in Q formats). */
+#define ESOSTC_NUMBER_FORMAT_FLOAT32 (1)
+#define ESOSTC_NUMBER_FORMAT_FIXED (2)
+#define ESOSTC_NUMBER_FORMAT (ESOSTC_NUMBER_FORMAT_FLOAT32)
+/** Version of the generator that wrote this file, and sha256 of the config it was generated from. */
+#define ESOSTC_GENERATOR_VERSION "0.3.0"
+#define ESOSTC_CONFIG_HASH "sha256:1d443e8f0a29c058e2290dae155f6562268970183e85db6d41c41be5aa2bb848"
 
 /** Sample period the controller was discretised for, s. */
 #define ESOSTC_SAMPLE_TIME_S (0.001f)

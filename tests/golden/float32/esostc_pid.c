@@ -2,9 +2,9 @@
  * esostc_pid.c -- PID baseline: step
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.2.0
+ * generator:     esostc 0.3.0
  * config hash:   sha256:f7eb793859554987560693288e5138b158d9691d0b56da862880c413d9714b38
- * content hash:  sha256:71d40517d825b9c7c0daeaf94ce46edff3a1055db8cf5285fa37df9a7b5d5e8b
+ * content hash:  sha256:5dcb18f24cd2ac8a21c348d62078b05f8f236b8231bdcd759fab7526c42c3063
  * number format: float32
  * method:        filtered difference, forward Euler at T = 0.001 s
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -33,7 +33,9 @@ void esostc_pid_init(esostc_pid_state_t *st, float y0, float u0)
 
 bool esostc_pid_state_is_finite(const esostc_pid_state_t *st)
 {
-    return (isfinite(st->y_prev) != 0) && (isfinite(st->v_f) != 0) && (isfinite(st->i_pid) != 0);
+    return (isfinite(st->y_prev) != 0)
+        && (isfinite(st->v_f) != 0)
+        && (isfinite(st->i_pid) != 0);
 }
 
 float esostc_pid_step(esostc_pid_state_t *st, float y, float r, float r_dot, float r_ddot)
@@ -52,7 +54,8 @@ float esostc_pid_step(esostc_pid_state_t *st, float y, float r, float r_dot, flo
     const float ed = r_dot - vn;
     /* PID: unsaturated command */
     const float u_eq = (200.0f*e_i) + (2.0f*ed) + i_pid;
-    /* non-finite values: x - x of u_eq, r_ddot: 0, or NaN when any input or state is non-finite (the combined finiteness check) */
+    /* non-finite values: x - x of u_eq, r_ddot: 0, or NaN when any input or state is non-finite (the combined
+     * finiteness check) */
     const float nf = ((u_eq - u_eq) + (r_ddot - r_ddot));
     /* non-finite values: unsaturated command, NaN when anything is non-finite (the saturation takes NaN to u_min) */
     const float u_eq_ck = u_eq + nf;

@@ -2,9 +2,9 @@
  * esostc_pid.h -- PID baseline: interface
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.2.0
+ * generator:     esostc 0.3.0
  * config hash:   sha256:f7eb793859554987560693288e5138b158d9691d0b56da862880c413d9714b38
- * content hash:  sha256:5eec7b23497ea9e6759d7bcf901c14bd4cb3f8a0d9d8f59acb6393f0528dcf9a
+ * content hash:  sha256:eb55103dbdc2fe535ca9c292f66e939f2829b947c5128c669320e8323869171b
  * number format: float32
  * method:        filtered difference, forward Euler at T = 0.001 s
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -26,6 +26,15 @@
 #ifdef __cplusplus
 extern "C" {
 #endif
+
+/** Number format of this controller: ESOSTC_PID_NUMBER_FORMAT is ESOSTC_PID_NUMBER_FORMAT_FLOAT32 (float values)
+ * or ESOSTC_PID_NUMBER_FORMAT_FIXED (raw int32_t values in Q formats). */
+#define ESOSTC_PID_NUMBER_FORMAT_FLOAT32 (1)
+#define ESOSTC_PID_NUMBER_FORMAT_FIXED (2)
+#define ESOSTC_PID_NUMBER_FORMAT (ESOSTC_PID_NUMBER_FORMAT_FLOAT32)
+/** Version of the generator that wrote this file, and sha256 of the config it was generated from. */
+#define ESOSTC_PID_GENERATOR_VERSION "0.3.0"
+#define ESOSTC_PID_CONFIG_HASH "sha256:f7eb793859554987560693288e5138b158d9691d0b56da862880c413d9714b38"
 
 /** Sample period the controller was discretised for, s. */
 #define ESOSTC_PID_SAMPLE_TIME_S (0.001f)

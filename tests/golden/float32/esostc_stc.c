@@ -2,9 +2,9 @@
  * esostc_stc.c -- STC baseline (no observer): step
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.2.0
+ * generator:     esostc 0.3.0
  * config hash:   sha256:92bd04845bd41a5b9c3bbcb6cbc7a50332225021f00bd4a99af9cced2de8a83e
- * content hash:  sha256:93175afe1ad03261bd7567f6fb840a910d9e5cb4727f997de4af79788657a118
+ * content hash:  sha256:5ef765d2593bff87a64e0073a978f64d9069d406857fb72c7acdb1772311976d
  * number format: float32
  * method:        filtered difference, forward Euler at T = 0.001 s
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -34,7 +34,9 @@ void esostc_stc_init(esostc_stc_state_t *st, float y0, float u0)
 
 bool esostc_stc_state_is_finite(const esostc_stc_state_t *st)
 {
-    return (isfinite(st->y_prev) != 0) && (isfinite(st->x2_f) != 0) && (isfinite(st->v) != 0);
+    return (isfinite(st->y_prev) != 0)
+        && (isfinite(st->x2_f) != 0)
+        && (isfinite(st->v) != 0);
 }
 
 float esostc_stc_step(esostc_stc_state_t *st, float y, float r, float r_dot, float r_ddot)
@@ -70,11 +72,13 @@ float esostc_stc_step(esostc_stc_state_t *st, float y, float r, float r_dot, flo
     const float w = r_ddot - v;
     /* eq. (23) without d_hat: unsaturated command */
     const float u_eq = (0.00996016f*w) - (1.7320718f*e2) - (0.07938247f*ssq);
-    /* non-finite values: x - x of u_eq: 0, or NaN when any input or state is non-finite (the combined finiteness check) */
+    /* non-finite values: x - x of u_eq: 0, or NaN when any input or state is non-finite (the combined finiteness
+     * check) */
     const float nf = (u_eq - u_eq);
     /* non-finite values: unsaturated command, NaN when anything is non-finite (the saturation takes NaN to u_min) */
     const float u_eq_ck = u_eq + nf;
-    /* saturation: applied command, limited to [u_min, u_max]; anti-windup: sgn(s) while integrating, 0 while the integral would deepen saturation */
+    /* saturation: applied command, limited to [u_min, u_max]; anti-windup: sgn(s) while integrating, 0 while the
+     * integral would deepen saturation */
     float u = u_eq_ck;
     float dvg; /* the integral's increment, T k2 sgi */
     if (u_eq_ck > 0.0f) {

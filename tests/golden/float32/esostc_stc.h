@@ -2,9 +2,9 @@
  * esostc_stc.h -- STC baseline (no observer): interface
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.2.0
+ * generator:     esostc 0.3.0
  * config hash:   sha256:92bd04845bd41a5b9c3bbcb6cbc7a50332225021f00bd4a99af9cced2de8a83e
- * content hash:  sha256:0f1c2bbd157a28dff5183c812ebe43f6e00212729ec0b9bfb16f4ee867ff7754
+ * content hash:  sha256:57244e7f653906984f88be23c53c336d4a954acb539f67a33cbad313bc2cb4ba
  * number format: float32
  * method:        filtered difference, forward Euler at T = 0.001 s
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -27,6 +27,15 @@
 #ifdef __cplusplus
 extern "C" {
 #endif
+
+/** Number format of this controller: ESOSTC_STC_NUMBER_FORMAT is ESOSTC_STC_NUMBER_FORMAT_FLOAT32 (float values)
+ * or ESOSTC_STC_NUMBER_FORMAT_FIXED (raw int32_t values in Q formats). */
+#define ESOSTC_STC_NUMBER_FORMAT_FLOAT32 (1)
+#define ESOSTC_STC_NUMBER_FORMAT_FIXED (2)
+#define ESOSTC_STC_NUMBER_FORMAT (ESOSTC_STC_NUMBER_FORMAT_FLOAT32)
+/** Version of the generator that wrote this file, and sha256 of the config it was generated from. */
+#define ESOSTC_STC_GENERATOR_VERSION "0.3.0"
+#define ESOSTC_STC_CONFIG_HASH "sha256:92bd04845bd41a5b9c3bbcb6cbc7a50332225021f00bd4a99af9cced2de8a83e"
 
 /** Sample period the controller was discretised for, s. */
 #define ESOSTC_STC_SAMPLE_TIME_S (0.001f)
