@@ -147,7 +147,6 @@ def parse_config(data: dict, source: str = "") -> Config:
     return cfg
 
 
-
 def load_config(path: str | Path) -> Config:
     """Read, parse and validate a TOML config file."""
     p = Path(path)

@@ -72,7 +72,6 @@ def read_config_text(path: str | Path) -> str:
         raise ConfigError("--config", f"{p}: not UTF-8 text") from None
 
 
-
 def parse_toml(text: str, p: Path) -> dict[str, Any]:
     """The raw tables of config text read from ``p`` (named in the messages)."""
     try:
@@ -176,7 +175,6 @@ def convert_section(section: str, cls: type, table: Any) -> Any:
         else:
             values[key] = _as_float(name, raw)
     return cls(**values)
-
 
 
 def plant_key_kinds() -> dict[str, str]:

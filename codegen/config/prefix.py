@@ -145,7 +145,6 @@ def validate_prefix(name: str, prefix: str) -> None:
         raise ConfigError(name, f"{prefix!r} {what} the C library reserves: {rule}")
 
 
-
 def validate_prefixes(cfg: Any) -> None:
     """The three prefixes go into one folder (``--controller all``) and one build: no two may give
     the same file, include guard (upper case) or cmocka test file (``<prefix>_test.c``)."""

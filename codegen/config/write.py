@@ -48,8 +48,6 @@ def config_table(cfg: Any) -> dict[str, Any]:
     return table
 
 
-
-
 def _toml_item(name: str, v):
     if isinstance(v, bool):
         return v   # [firmware] disable_valve_on_fault

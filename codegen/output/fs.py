@@ -1,6 +1,7 @@
 """The file system steps of the writer that the standard library lacks: ``renameat2`` (an atomic
 exchange, a rename that never replaces), fsync of a tree, and whether a folder can be deleted
-(Linux inode flags). Tests replace ``renameat2``, ``fsync_tree`` and ``inode_flags`` here.
+(Linux inode flags), and how a target path is named (``norm``, ``parent_of``). Tests replace
+``renameat2``, ``fsync_tree`` and ``inode_flags`` here.
 """
 from __future__ import annotations
 
@@ -55,8 +56,6 @@ def renameat2(src: Path, dst: Path, flags: int) -> bool:
     raise OSError(err, os.strerror(err), str(src), None, str(dst))
 
 
-
-
 def fsync_tree(folder: Path) -> None:
     for root, _dirs, files in os.walk(folder):
         for name in files:
@@ -79,7 +78,6 @@ def fsync_dir(folder: Path) -> None:
         pass
     finally:
         os.close(fd)
-
 
 
 # Linux inode flags (chattr): an immutable or append-only entry cannot be deleted, even by root

@@ -14,7 +14,6 @@ MANIFEST = ".esostc-manifest.json"    # in a manifest folder: every file with it
 MANIFEST_FORMAT = 1
 
 
-
 def sha256_file(path: Path) -> str:
     h = hashlib.sha256()
     with open(path, "rb") as fh:
