@@ -278,9 +278,6 @@ def test_each_bound_of_the_schema_is_checked_with_its_message(section, key, bad)
     assert exc.value.reason == refusal(spec_of(f), bad)
 
 
-# Example comments that name no unit where the schema has one (for the examples' owner to add; the
-# test fails once they do, so that the entry goes)
-UNSTATED_UNITS = {"controller.k1", "controller.k2"}
 # a stated bound: "in [lo, hi]" or ", lo..hi" ending its clause (not "0..10 V", a scale)
 _BOUNDS = re.compile(r"\bin \[([-0-9.e]+), ([-0-9.e]+)\]|(?:^|, )(\d+)\.\.(\d+(?:\^\d+)?)(?=$|[,;)])")
 
@@ -315,9 +312,7 @@ def test_example_comments_state_the_schema_units_and_bounds(example):
         assert key in fields_, f"{example}: [{section}] {key} is no key of the schema"
         s, name = spec_of(fields_[key]), f"{section}.{key}"
         named = bool(s.unit) and re.search(rf"(^|[\s,(]){re.escape(s.unit)}($|[\s,;:)])", comment) is not None
-        if name in UNSTATED_UNITS:
-            assert not named, f"{name} now states its unit: drop it from UNSTATED_UNITS"
-        elif s.unit:
+        if s.unit:
             assert named, f"{example}: {name}'s comment {comment!r} does not name its unit {s.unit!r}"
         for m in _BOUNDS.finditer(comment):
             lo, hi = (_number(m.group(1)), _number(m.group(2))) if m.group(1) else \
