@@ -34,7 +34,6 @@ def check_robust_out(out: str | Path, force: bool = False) -> None:
 
 
 def _figures(result: RobustResult) -> dict[str, object]:
-    from . import plots  # noqa: PLC0415 -- matplotlib only where figures are drawn, never in the workers
     plt = plots.plt
     mm = plots.MM
     spec_b = result.cfg.robust.error_b_max * mm
