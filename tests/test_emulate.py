@@ -64,8 +64,8 @@ def _nudge(pattern: str, bump):
 @pytest.mark.parametrize("target,pattern,bump,member", [
     # float32: the coefficient of e in the update of d_bar = d_hat / g0 changed in its 7th digit
     ("cortex-m4f", r"st->d_bar = .*?\(([0-9.]+)f\*e\)", lambda s: f"{float(s) * (1 + 1e-6):.9g}", "d_bar"),
-    # fixed point: the first raw multiplier of the d_bar update off by 1 ppm (at least 1)
-    ("cortex-m3", r"st->d_bar = d_bar \+ .*? \* ([0-9]+)U", lambda s: str(int(s) + max(1, int(s) // 1_000_000)),
+    # fixed point: the first raw multiplier written in the d_bar update (one term a line) off by 1 ppm (at least 1)
+    ("cortex-m3", r"(?s)st->d_bar = d_bar \+ .*? \* ([0-9]+)U", lambda s: str(int(s) + max(1, int(s) // 1_000_000)),
      "d_bar"),
 ])
 def test_a_difference_is_detected(cache_env, cfg, target, pattern, bump, member):
