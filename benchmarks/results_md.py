@@ -81,5 +81,5 @@ def read_section(text: str, name: str) -> str | None:
 
 def cycle_model_section() -> str:
     """The "Cycle model" section: host_sim.cycles' module docstring as Markdown."""
-    return "\n".join(["## Cycle model", "", "Estimated cycles (host_sim/cycles.py, its module docstring):",
+    return "\n".join(["## Cycle model", "", "Estimated cycles (host_sim/emulation/cycles.py, its module docstring):",
                       "", *cycles.documentation()])

@@ -39,7 +39,7 @@ ROBUST_SETTLED_STEPS_MIN = 10      # sample periods after the first reference pe
 TUNE_BUDGET_MAX = 1_000_000
 TUNE_SAMPLES_MAX = 100_000
 CLOCK_MAX = 2 ** 32 - 1   # Hz, a clock of [firmware] fits the firmware's uint32_t
-# The plant keeps the last DELAY_HISTORY commands (host_sim/csrc/pma_plant.h, pma_plant_t.u_hist),
+# The plant keeps the last DELAY_HISTORY commands (host_sim/loop/csrc/pma_plant.h, pma_plant_t.u_hist),
 # so delay / sample_time <= DELAY_HISTORY - 2.
 DELAY_MAX = 1.0           # s, longest transport delay
 DELAY_HISTORY = 4096      # commands
@@ -247,7 +247,7 @@ class UncertaintyConfig:
 
 @dataclass(frozen=True)
 class RobustConfig:
-    """[robust]: the Monte Carlo study over [uncertainty] (host_sim/robust.py).
+    """[robust]: the Monte Carlo study over [uncertainty] (``esostc robust``).
 
     Neither [robust] nor [uncertainty] enters ``Config.codegen_hash``: they choose what is
     simulated, never what C is emitted.  The spec bounds the settled metrics (after the first
@@ -265,7 +265,7 @@ class RobustConfig:
 
 @dataclass(frozen=True)
 class TuneConfig:
-    """[tune]: ``esostc tune`` (host_sim/tune.py), CMA-ES over the ESO-STC gains against the p95
+    """[tune]: ``esostc tune``, CMA-ES over the ESO-STC gains against the p95
     settled Error_b over ``samples`` plants of [uncertainty] (the same plants for every candidate).
 
     Not part of ``Config.codegen_hash`` (it chooses gains, it emits nothing).  ``budget`` is the

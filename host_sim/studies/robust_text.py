@@ -91,7 +91,7 @@ def summary_markdown(result: RobustResult, figures: Sequence[str]) -> str:
            (f"Spec, after the first period of the reference ({1.0 / cfg.reference.frequency:g} s): "
             f"Error_a <= {r.error_a_max:g} m and Error_b <= {r.error_b_max:g} m, every metric finite."),
            ("Each run is the controller's generated C in the C closed loop on the sampled plant; sample i "
-            "draws from `numpy.random.SeedSequence(seed, spawn_key=(i,))` (host_sim/robust.py)."), "",
+            "draws from `numpy.random.SeedSequence(seed, spawn_key=(i,))`."), "",
            "## Uncertain plant parameters (uniform)", ""]
     if result.keys:
         out += ["| key | nominal | low | high |", "|---|---|---|---|"]

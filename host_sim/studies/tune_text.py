@@ -54,7 +54,7 @@ def header_lines(result: TuneResult, source: str) -> tuple[str, ...]:
            + ("" if done == result.budget else f" ({result.stop})"))
     found = f"tuned: {_values_text(best)}" if best.index else "tuned: no candidate beat the starting gains, kept"
     lines = [
-        f"{HEADER_TITLE} ESO-STC gains tuned from {source or '(in memory)'} by `esostc tune` (host_sim/tune.py)",
+        f"{HEADER_TITLE} ESO-STC gains tuned from {source or '(in memory)'} by `esostc tune`",
         f"optimiser: {OPTIMISER}, population {result.popsize}, sigma0 {SIGMA0:g} in the unit box, seed "
         f"{result.seed}; {run}",
         "free (log scale): " + ", ".join(v.text() for v in result.variables)
