@@ -158,6 +158,7 @@ print("tune", len(tuned.evaluations))
 
 @pytest.mark.cc
 @pytest.mark.dask
+@pytest.mark.slow
 def test_studies_run_from_a_plain_script_without_a_main_guard(tmp_path, cache_env):
     """No ``if __name__ == "__main__":``: the workers do not run the script again (its body once)."""
     script = tmp_path / "study.py"

@@ -17,7 +17,9 @@ from codegen.errors import OutputError, UsageError
 from attacks import APPEND, ATTACKS, Attack
 from helpers import PAPER, ROOT, paper_text, run_cli, tree_digest
 
-pytestmark = [pytest.mark.cc, pytest.mark.dask]   # cffi builds (simulate, verify rows), robust rows on a local cluster
+# rows for every command
+pytestmark = [pytest.mark.cc, pytest.mark.arm, pytest.mark.cmake, pytest.mark.qemu, pytest.mark.cppcheck,
+              pytest.mark.dask]
 
 
 def mutate(text: str, config) -> str:
@@ -72,6 +74,7 @@ SETUPS = {"": lambda monkeypatch: None, "no-matplotlib": _hide_matplotlib, "fifo
 
 
 @pytest.mark.parametrize("attack", ATTACKS, ids=[a.name for a in ATTACKS])
+@pytest.mark.slow
 def test_attack(attack: Attack, tmp_path, capsys, monkeypatch, cache_env):
     cfg = tmp_path / "cfg.toml"
     cfg.write_text(mutate(paper_text(), attack.config) if attack.config else paper_text(), encoding="utf-8")
@@ -110,6 +113,7 @@ def test_reserved_file_names_cover_the_sources_built_beside_the_generated_files(
     assert stems <= PROJECT_FILE_NAMES | C_STD_HEADERS, sorted(stems - PROJECT_FILE_NAMES)
 
 
+@pytest.mark.slow
 def test_a_40_mb_value_is_cut_in_the_message():
     """The one helper of codegen.errors cuts every echoed value (here a 40 MB string, a 40 MB key)."""
     for section, key, value in (("controller", "beta1", "v" * 40_000_000), ("plant", "k" * 40_000_000, 1.0),

@@ -28,7 +28,7 @@ from host_sim.studies import comparison as experiments
 
 from helpers import PAPER, STRICT
 
-pytestmark = [pytest.mark.cc, pytest.mark.arm, pytest.mark.unicorn]
+pytestmark = [pytest.mark.cc, pytest.mark.arm, pytest.mark.unicorn, pytest.mark.slow]   # every controller's loop
 
 FORMATS = {"float32": None, "fixed": "cortex-m0plus"}
 U0S = (0.0, 0.3, 1.1769013, 2.5, 4.75, 6.0)          # bar, across [u_min, u_max]
@@ -95,6 +95,7 @@ def test_reference_init(cfg, kind):
 # ------------------------------------------------------------------------------ the C, via cffi
 @pytest.mark.parametrize("fmt", list(FORMATS))
 @pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.slow
 def test_first_command_equals_u0_at_rest_on_the_reference(builds, fmt, kind):
     """init(y0, u0), then one step at y = r = y0, r_dot = r_ddot = 0: u = u0 (float32: to 1e-6 relative;
     fixed point: within 2 LSB of u's format, and bit-exact with the plan's integer model)."""
@@ -233,6 +234,7 @@ def test_fixed_point_loop_starts_bumpless(cfg, builds):
 
 
 @pytest.mark.parametrize("fmt", list(FORMATS))
+@pytest.mark.slow
 def test_cmocka_test_catches_a_cold_start(cfg, fmt, tmp_path):
     """The generated cmocka test (--tests) fails when the init leaves d_hat at 0 (the cold start)."""
     r = rendered_for(with_target(cfg, FORMATS[fmt]), "eso-stc")

@@ -53,6 +53,7 @@ def _dead_pid() -> int:
     return p.pid
 
 
+@pytest.mark.slow
 def test_a_truncated_module_is_built_again(tmp_path):
     src = _source(tmp_path, 41)
     first = _child(src, tmp_path / "c")
@@ -130,6 +131,7 @@ def test_cache_shows_and_clears(tmp_path, capsys, monkeypatch):
     assert out.startswith(f"{root}: 0 entries, 0.0 MiB"), out
 
 
+@pytest.mark.slow
 def test_build_folders_of_killed_builds_are_removed(tmp_path):
     folder = tmp_path / "c" / "cffi"
     folder.mkdir(parents=True)

@@ -80,7 +80,9 @@ def _assert_one_clear_line(rc: int, out: str, err: str, field: str, word: str) -
 
 
 @pytest.mark.cc   # the infeasible fixed-point row takes its ranges from a closed-loop run
+@pytest.mark.arm
 @pytest.mark.parametrize("name,text,field,word", BAD_CONFIGS, ids=[c[0] for c in BAD_CONFIGS])
+@pytest.mark.slow
 def test_bad_config_is_refused_without_writing(tmp_path, capsys, name, text, field, word):
     cfg = write_config(tmp_path, text)
     # a fresh output path stays absent ...

@@ -69,6 +69,7 @@ def test_every_header_has_extern_c_guards():
 
 
 @pytest.mark.parametrize("target", [None, "cortex-m0plus"], ids=["float32", "fixed"])
+@pytest.mark.slow
 def test_cpp17_caller_links_against_the_c(tmp_path, cache_env, target):
     cfg = with_target(load_config(PAPER), target)
     r = rendered_for(cfg, "eso-stc")

@@ -142,6 +142,7 @@ def test_models_per_target():
 
 
 @pytest.mark.parametrize("target", ["cortex-m4f", "cortex-m0plus", "cortex-m3", "rv32imac"])
+@pytest.mark.slow
 def test_the_emulated_step_reports_estimated_cycles(cache_env, target):
     assert have(TARGETS[target].compiler)
     rep = emulate.compare_with_host(load_config(PAPER), "eso-stc", target, 60)

@@ -111,6 +111,7 @@ def test_bad_arguments_refused(tmp_path, capsys, args, field, word):
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_unstable_discrete_observer_refused(tmp_path, capsys):
     # forward Euler of the paper's observer is unstable above about 0.76 ms
     base = write_config(tmp_path, config_to_toml(dataclasses.replace(
@@ -144,6 +145,7 @@ def test_writer_round_trips_awkward_values(tmp_path):
     assert dataclasses.replace(load_config(p2), source="") == Config()
 
 
+@pytest.mark.slow
 def test_bandwidth_design_loads_back_and_regenerates(tmp_path, capsys, cache_env):
     out = tmp_path / "w300.toml"
     rc, o, e = _design(capsys, out, "--w-o", "300")
@@ -229,6 +231,7 @@ def test_out_is_a_directory_or_in_a_missing_folder(tmp_path, capsys):
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_design_keeps_the_base_comments_and_changes_only_the_gains(tmp_path, capsys, cache_env):
     """With --base, the written config is the base text with only the designed values replaced (tomlkit)."""
     out = tmp_path / "designed.toml"
@@ -246,6 +249,7 @@ def test_design_keeps_the_base_comments_and_changes_only_the_gains(tmp_path, cap
     assert load_config(out).controller.k1 == 9.5
 
 
+@pytest.mark.slow
 def test_design_checks_the_gains_over_the_uncertainty(tmp_path, capsys, cache_env):
     """The verdict also runs the robust engine over [uncertainty] and reports the worst plant."""
     out = tmp_path / "d.toml"

@@ -70,6 +70,7 @@ def test_a_5_g_mass_diverges_and_simulate_says_when(tmp_path, capsys):
     assert all(math.isfinite(float(r["x_m"])) for r in rows[:rows.index(first)])
 
 
+@pytest.mark.slow
 def test_a_robust_study_with_diverging_samples_is_written(tmp_path, capsys):
     """`mass = [0.005, 0.06]` without load: some runs diverge; the study is written, exit 1."""
     text = _text(uncertainty="mass = [0.005, 0.06]")

@@ -117,6 +117,7 @@ def test_controller_object_and_emulator_image(tmp_path, cfg, target):
 
 @needs_tools
 @pytest.mark.parametrize("board", ["cortex-m4f", "cortex-m0plus"])
+@pytest.mark.slow
 def test_firmware_image_sizes_equal_gnu_size(tmp_path, cfg, board):
     res = firmware_build.build(cfg, board, tmp_path / "out")
     image = next((tmp_path / "out").glob("*.elf"))

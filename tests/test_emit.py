@@ -89,6 +89,7 @@ def test_provenance_and_equations(generated):
     assert "zoh at T = 0.001 s" in text
 
 
+@pytest.mark.slow
 def test_byte_identical_regeneration(tmp_path):
     """Same config, same bytes: in-process twice and in a fresh interpreter with another hash seed."""
     outs = []

@@ -37,6 +37,7 @@ def cfg():
 
 
 @pytest.mark.parametrize("target,kind", CASES)
+@pytest.mark.slow
 def test_bit_identical_to_host(cache_env, cfg, target, kind):
     _needs(target)
     rep = emulate.compare_with_host(cfg, kind, target, N)
@@ -68,6 +69,7 @@ def _nudge(pattern: str, bump):
     ("cortex-m3", r"(?s)st->d_bar = d_bar \+ .*? \* ([0-9]+)U", lambda s: str(int(s) + max(1, int(s) // 1_000_000)),
      "d_bar"),
 ])
+@pytest.mark.slow
 def test_a_difference_is_detected(cache_env, cfg, target, pattern, bump, member):
     _needs(target)
     rep = emulate.compare_with_host(cfg, "eso-stc", target, 300, host_c_edit=_nudge(pattern, bump))

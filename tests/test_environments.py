@@ -53,6 +53,8 @@ def test_lowest_constraints_are_the_lower_bounds_of_pyproject():
 
 @pytest.mark.slow
 @pytest.mark.cc
+@pytest.mark.arm
+@pytest.mark.riscv
 def test_the_oldest_allowed_dependencies_generate_the_goldens_byte_for_byte(lowest_env, tmp_path):
     py = lowest_env / "bin" / "python"
     # outside the source tree: codegen must come from the installed wheel

@@ -49,6 +49,7 @@ def fw_out(tmp_path_factory):
 
 
 @needs_arm
+@pytest.mark.slow
 def test_firmware_builds_and_prints_figures(fw_out):
     rc, text, out = fw_out
     assert rc == 0, text
@@ -96,6 +97,7 @@ def test_image_has_vector_table_at_flash_start(fw_out):
 
 
 @needs_arm
+@pytest.mark.slow
 def test_rerun_replaces_own_output_and_refuses_foreign(fw_out, capsys):
     rc, _, out = fw_out
     assert rc == 0
@@ -152,6 +154,7 @@ def sim(cache_env):
     return FirmwareSim.build(load_config(PAPER))
 
 
+@pytest.mark.slow
 def test_host_sim_tracks_paper_reference(sim):
     cfg = sim.cfg
     run = sim.run(8.0)
@@ -223,6 +226,7 @@ def _with_plant(sim, **plant):
 
 
 @pytest.mark.parametrize("load", [0.0, 1.5, 2.5])
+@pytest.mark.slow
 def test_host_sim_plausibility_no_false_trip(load_sims, load):
     """Nominal and uncertain plants (sensor noise up to 5 um, the [uncertainty] valve lag and delay)
     run 8 s without a fault, with the command moving by at most 75 % of the monitor's threshold while
@@ -269,6 +273,7 @@ def test_host_sim_plausibility_uncertain_plants(sim):
         sim.cfg = cfg
 
 
+@pytest.mark.slow
 def test_host_sim_plausibility_no_false_trip_m0(cache_env):
     """The fixed-point M0+ firmware (paper config) on the plants with the largest still-reading
     command changes (the slowest valve, 5 um of noise) at each load: no fault either."""

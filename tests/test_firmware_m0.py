@@ -25,7 +25,7 @@ from host_sim.toolchain.host_module import build_module
 
 from helpers import PAPER
 
-pytestmark = [pytest.mark.cc, pytest.mark.arm, pytest.mark.cmake]
+pytestmark = [pytest.mark.cc, pytest.mark.arm, pytest.mark.cmake, pytest.mark.qemu]
 
 needs_arm = pytest.mark.usefixtures("required_tools")  # scripts/setup.sh installs the toolchain
 
@@ -59,6 +59,7 @@ def _functions(dis: str) -> dict[str, list[str]]:
 
 
 @needs_arm
+@pytest.mark.slow
 def test_m0_image_builds_warning_free_and_prints_figures(m0_out):
     rc, text, out = m0_out
     assert rc == 0, text

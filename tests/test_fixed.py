@@ -142,6 +142,7 @@ def test_m0plus_output_is_integer_only(tmp_path, capsys, cache_env):
 
 @pytest.mark.parametrize("target,fmt", [("cortex-m4f", "float32"), ("cortex-m7", "float32"),
                                         ("cortex-m3", "fixed"), ("cortex-m0plus", "fixed"), ("rv32imac", "fixed")])
+@pytest.mark.slow
 def test_every_profile_compiles_strict_and_reports_size(tmp_path, capsys, cache_env, target, fmt):
     rc, stdout, err = run_cli(capsys, "generate", "--config", PAPER, "--target", target, "--out", tmp_path / "o",
                               "--controller", "all")
@@ -171,6 +172,7 @@ def test_fixed_generation_is_deterministic(tmp_path, capsys, cache_env):
 
 
 @pytest.mark.parametrize("kind", ["eso-stc", "pid"])
+@pytest.mark.slow
 def test_bound_covers_input_limits_off_the_lsb_grid(tmp_path, kind):
     # y in [-0.1, 0.3] is no multiple of its LSB: the C limits at the nearest raw value, the
     # reference at the real limit, and the open-loop vectors go 10 % beyond: the bound must hold
@@ -184,6 +186,7 @@ def test_bound_covers_input_limits_off_the_lsb_grid(tmp_path, kind):
 
 
 @pytest.mark.parametrize("variant", ["T=0.0005", "T=0.002", "tuned"])
+@pytest.mark.slow
 def test_other_sample_times_and_gains_verify_within_the_accuracy_class(tmp_path, variant):
     # the fixed-point lowering holds beyond the paper's config: 0.5 and 2 ms, the tuned gains
     if variant == "tuned":
@@ -205,6 +208,7 @@ def test_other_sample_times_and_gains_verify_within_the_accuracy_class(tmp_path,
 
 
 @pytest.mark.parametrize("gain", ["ki", "kd"])
+@pytest.mark.slow
 def test_pid_with_a_zero_gain_verifies(tmp_path, gain):
     # a zero gain removes the term that read a local (the anti-windup gate, the derivative): the
     # local goes too, so the C (float32 for the range simulation, and fixed point) has no unused variable
@@ -215,6 +219,7 @@ def test_pid_with_a_zero_gain_verifies(tmp_path, gain):
     assert res.passed, "\n".join(res.lines)
 
 
+@pytest.mark.slow
 def test_a_float_noise_coefficient_needs_no_product(tmp_path):
     # tustin at 1.2 ms with wide ranges leaves d_bar_next a 1e-18 x2_hat term: below any 32-bit
     # product's resolution, it is folded into the sum's constant (form "zero") instead of failing

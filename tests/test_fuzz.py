@@ -17,7 +17,7 @@ from host_sim.loop.simulate import rendered_for
 
 from helpers import PAPER, ROOT
 
-pytestmark = [pytest.mark.cc, pytest.mark.slow]   # fuzzing harnesses
+pytestmark = [pytest.mark.cc, pytest.mark.arm, pytest.mark.slow]   # fuzzing harnesses
 
 N_CI = 50_000
 SUMMARY_RE = re.compile(r"^FUZZ-SUMMARY controller=(\S+) inputs=(\d+) seed=(\d+) .*failures=(\d+)$", re.M)

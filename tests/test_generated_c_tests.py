@@ -16,7 +16,7 @@ from host_sim.loop.simulate import rendered_for
 
 from helpers import PAPER, STRICT, run_cli
 
-pytestmark = [pytest.mark.cc, pytest.mark.cmake]   # cmocka tests of the generated C
+pytestmark = [pytest.mark.cc, pytest.mark.arm, pytest.mark.cmake]   # cmocka tests; the M0+ generate cross-compiles
 
 PASSED_RE = re.compile(r"\[  PASSED  \] (\d+) test\(s\)\.")
 
@@ -110,6 +110,7 @@ def _build_and_run_fixed(src_dir, prefix, tmp_path, controller_c=None):
     return subprocess.run([str(exe)], capture_output=True, text=True, timeout=60)
 
 
+@pytest.mark.slow
 def test_fixed_files_raw_vectors_with_both_expectations(generated_fixed):
     names = sorted(p.name for p in generated_fixed.iterdir())
     assert names == sorted(["CMakeLists.txt"] + [f"{p}{s}" for p in FIXED_PREFIXES for s in (".c", ".h", "_test.c")])

@@ -139,6 +139,10 @@ def _assert_refused_in_one_line(rc: int, out: str, err: str) -> None:
 
 @SETTINGS
 @given(text=mutated_config(), controller=st.sampled_from(("eso-stc", "stc", "pid", "all")))
+@pytest.mark.slow
+@pytest.mark.cc
+@pytest.mark.arm
+@pytest.mark.riscv
 def test_generate_takes_any_mutated_config(capsys, cache_env, text, controller):
     with tempfile.TemporaryDirectory() as tmp:
         cfg = Path(tmp) / "cfg.toml"
@@ -207,6 +211,10 @@ def command_line(draw) -> list[str]:
 
 @SETTINGS
 @given(argv=command_line())
+@pytest.mark.slow
+@pytest.mark.cc
+@pytest.mark.arm
+@pytest.mark.riscv
 def test_any_command_line_is_checked_before_work(capsys, monkeypatch, cache_env, argv):
     for name in ("generate", "verify", "simulate"):
         monkeypatch.setattr(esostc.api, name, _stop)

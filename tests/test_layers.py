@@ -163,6 +163,10 @@ def test_the_cycle_check_sees_a_cycle(tmp_path):
     assert _cycles(_import_graph(tmp_path, "pkg")) == [["pkg.a", "pkg.b", "pkg.c"], ["pkg.d", "pkg.e", "pkg.sub.leaf"]]
 
 
+@pytest.mark.slow
+@pytest.mark.cc
+@pytest.mark.arm
+@pytest.mark.riscv
 def test_python_m_and_the_script_behave_the_same():
     """A usage error deep in a command is one line and exit 2 both ways (no second error class)."""
     args = ["pil", "--config", str(PAPER), "--fault", "nan", "--fault-at", "-1", "--duration", "0"]

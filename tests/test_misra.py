@@ -13,7 +13,7 @@ from host_sim.loop.simulate import rendered_for
 
 from helpers import PAPER, ROOT, run_cli
 
-pytestmark = [pytest.mark.cc, pytest.mark.cppcheck, pytest.mark.slow]
+pytestmark = [pytest.mark.cc, pytest.mark.arm, pytest.mark.cppcheck, pytest.mark.slow]
 
 
 GEN_DIRS = ("generated", "generated-fixed")      # float32 and fixed point (host_sim.misra.GENERATED_DIRS)

@@ -41,8 +41,8 @@ from host_sim.studies import reproduce_output as reproduce
 from helpers import PAPER, paper_text, run_cli, tree_digest
 
 # every command's output folder, each command run
-pytestmark = [pytest.mark.cc, pytest.mark.arm, pytest.mark.cmake, pytest.mark.qemu,
-              pytest.mark.cppcheck, pytest.mark.dask]
+pytestmark = [pytest.mark.cc, pytest.mark.arm, pytest.mark.riscv, pytest.mark.cmake,
+              pytest.mark.qemu, pytest.mark.cppcheck, pytest.mark.dask]
 
 # ------------------------------------------------------------------------------ kill harness
 
@@ -124,6 +124,7 @@ def _new_config(folder: Path) -> Path:
 # ---------------------------------------------------------------------------- kill tests
 
 @pytest.mark.parametrize("mode", ["exchange", "fallback"])
+@pytest.mark.slow
 def test_kill_at_every_step_of_generate(tmp_path, capsys, monkeypatch, mode):
     """``generate`` over a previous output (old = paper.toml, new = k1 changed), killed before
     each of its file-system steps; ``fallback``: as if renameat2 were missing (two renames)."""
@@ -202,6 +203,7 @@ def test_kill_at_every_step_of_a_single_file_write(tmp_path, existing):
     assert k >= 6, k
 
 
+@pytest.mark.slow
 def test_kill_at_every_step_of_a_manifest_folder(tmp_path):
     """A manifest folder (firmware, reproduce, robust) written over a previous one, killed at each step."""
     root = tmp_path.resolve()
@@ -541,6 +543,7 @@ def attack_folder(tmp_path):
 
 
 @pytest.mark.parametrize("attack", ATTACKS, ids=[a.name for a in ATTACKS])
+@pytest.mark.slow
 def test_attack(attack, attack_folder, capsys, monkeypatch, cache_env):
     t = attack_folder
     attack.setup(t, monkeypatch)
@@ -744,6 +747,7 @@ def test_a_file_being_read_is_kept_even_if_esostc_wrote_it(tmp_path):
 
 
 @pytest.mark.parametrize("mode", ["exchange", "fallback"])
+@pytest.mark.slow
 def test_kill_at_every_step_of_a_forced_write_keeps_the_users_files(tmp_path, monkeypatch, mode):
     """``--force`` over a manifest folder holding the user's file and subfolder, killed before each
     step: the folder holds the old or the new output, always with the user's entries, unchanged."""

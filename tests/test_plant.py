@@ -315,6 +315,7 @@ def _reference_dop853(cfg: PlantConfig, dt: float, cmds, x0: float, p0: float) -
 
 
 @pytest.mark.parametrize("tau", [0.0, 0.02])
+@pytest.mark.slow
 def test_integration_accuracy_vs_dop853(tau):
     dt, n = 1e-3, 2000
     cfg = cfg_with(valve_tau=tau, b1i=50.0, b1d=20.0)
@@ -663,6 +664,7 @@ def _reference_delay_dop853(cfg: PlantConfig, dt: float, cmds, x0: float, p0: fl
 
 @pytest.mark.parametrize("tau,rate", [(0.0, 0.0), (0.015, 0.0), (0.015, 60.0)])
 @pytest.mark.parametrize("delay_periods", [0.5, 1.3, 0.37])
+@pytest.mark.slow
 def test_fractional_delay_matches_fine_reference(tau, rate, delay_periods):
     """0.5 T falls on an RK4 step boundary (20 substeps), 0.37 T inside a step (split), 1.3 T
     1e-19 s after a boundary (split with a sliver)."""

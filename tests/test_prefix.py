@@ -17,7 +17,7 @@ from host_sim.loop.simulate import closed_loop_state_ranges
 from helpers import ROOT, paper_text, run_cli, write_config
 
 PREFIX = "pma_ctl"
-pytestmark = [pytest.mark.cc, pytest.mark.arm, pytest.mark.cmake, pytest.mark.cppcheck]
+pytestmark = [pytest.mark.cc, pytest.mark.arm, pytest.mark.cmake, pytest.mark.qemu, pytest.mark.cppcheck]
 
 
 @pytest.fixture(scope="module")
@@ -59,6 +59,7 @@ def test_controller_api_maps_the_prefix(pma_config, target):
     assert "esostc_" not in api.text.split("*/", 1)[1]
 
 
+@pytest.mark.slow
 def test_generate_and_verify(pma_config, tmp_path, capsys, cache_env):
     rc, out, err = run_cli(capsys, "generate", "--config", pma_config, "--out", tmp_path / "gen", "--tests")
     assert rc == 0, err

@@ -11,13 +11,14 @@ from esostc import cli, progress
 from helpers import PAPER, paper_text, run_cli, write_config
 
 # every command's progress lines, each command run
-pytestmark = [pytest.mark.cc, pytest.mark.arm, pytest.mark.cmake, pytest.mark.qemu,
-              pytest.mark.cppcheck, pytest.mark.dask]
+pytestmark = [pytest.mark.cc, pytest.mark.arm, pytest.mark.riscv, pytest.mark.cmake,
+              pytest.mark.qemu, pytest.mark.cppcheck, pytest.mark.dask]
 
 STAGE = re.compile(r"^esostc: [a-z].*\.\.\.$")
 
 
 @pytest.mark.usefixtures("required_tools")
+@pytest.mark.slow
 def test_firmware_says_what_it_is_doing(tmp_path, capsys, cache_env):
     rc, out, err = run_cli(capsys, "firmware", "--config", PAPER, "--out", tmp_path / "fw")
     assert rc == 0, err
@@ -30,6 +31,7 @@ def test_firmware_says_what_it_is_doing(tmp_path, capsys, cache_env):
     assert rc == 0 and err == "" and "flash" in out
 
 
+@pytest.mark.slow
 def test_verify_and_simulate_stage_lines_and_quiet(capsys, cache_env):
     rc, _, err = run_cli(capsys, "verify", "--config", PAPER, "--vectors", "200")
     assert rc == 0 and len(err.splitlines()) == 1 and STAGE.match(err.strip()), err

@@ -60,6 +60,7 @@ def _script_options(script: str) -> frozenset[str]:
 
 @pytest.mark.cc
 @pytest.mark.dask
+@pytest.mark.slow
 def test_python_api_example_runs(tmp_path, cache_env):
     code = _fenced(_text(ROOT / "docs" / "python-api.md"), "python")[0]
     env = dict(os.environ, ESOSTC_CACHE=str(cache_env))
@@ -214,6 +215,7 @@ def test_every_quote_names_a_source_and_the_pages_are_short():
 
 
 @pytest.mark.cc
+@pytest.mark.slow
 def test_readme_and_docs_quote_what_the_tool_prints(cache_env):
     """The sample outputs, tables and figures (scripts/readme_outputs.py regenerates them) match their
     sources; RESULTS.md sections and the quick commands here, the rest in the slow test below."""
@@ -225,8 +227,11 @@ def test_readme_and_docs_quote_what_the_tool_prints(cache_env):
 @pytest.mark.slow
 @pytest.mark.cc
 @pytest.mark.arm
+@pytest.mark.riscv
+@pytest.mark.unicorn
 @pytest.mark.cmake
 @pytest.mark.qemu
+@pytest.mark.cppcheck
 @pytest.mark.dask
 def test_readme_and_docs_quote_what_the_firmware_pil_studies_and_benchmarks_print(cache_env):
     sys.path.insert(0, str(ROOT / "benchmarks"))

@@ -32,7 +32,7 @@ from host_sim.report import equations, figures
 
 from helpers import PAPER, ROOT
 
-pytestmark = [pytest.mark.cc, pytest.mark.arm, pytest.mark.cppcheck]
+pytestmark = [pytest.mark.cc, pytest.mark.arm, pytest.mark.riscv, pytest.mark.unicorn, pytest.mark.cppcheck]
 
 ARTIFACTS = ROOT / "tests" / "artifacts"
 VOID = {"area", "base", "br", "col", "embed", "hr", "img", "input", "link", "meta", "source", "track", "wbr"}
@@ -192,6 +192,7 @@ def float_report(tmp_path_factory, cache_env):
     return out, r
 
 
+@pytest.mark.slow
 def test_report_float32_in_the_browser(float_report, tmp_path):
     out, r = float_report
     assert r.returncode == 0, r.stderr
@@ -216,6 +217,7 @@ def test_report_float32_in_the_browser(float_report, tmp_path):
     assert "skipped (--no-misra)" in text and "skipped (--no-firmware)" in text
 
 
+@pytest.mark.slow
 def test_every_step_line_links_both_ways(float_report, tmp_path):
     """The C line of each step links to that step, and the step and its equations link back to it."""
     out, _ = float_report
@@ -245,6 +247,7 @@ def test_every_step_line_links_both_ways(float_report, tmp_path):
         assert by_id[f"c-esostc-c-L{n}"]["trace"] == f"#step-{st.target.name}_next"
 
 
+@pytest.mark.slow
 def test_report_fixed_point_in_the_browser(tmp_path, cache_env):
     out = tmp_path / "rep"
     r = _generate(out, "--target", "cortex-m0plus", "--no-misra", "--no-firmware", "--quiet")
@@ -259,6 +262,7 @@ def test_report_fixed_point_in_the_browser(tmp_path, cache_env):
     assert ops and all(any(r["trace"] == f"#{o}" for r in dom.rows) for o in ops)
 
 
+@pytest.mark.slow
 def test_report_refuses_a_folder_that_is_not_a_report(tmp_path, float_report):
     out = tmp_path / "mine"
     out.mkdir()

@@ -120,6 +120,7 @@ def test_simulate_cli_bad_arguments(tmp_path, capsys):
         assert rc == 2 and word in err and len(err.strip().splitlines()) == 1, (args, err)
 
 
+@pytest.mark.slow
 def test_reproduce_short_run(tmp_path, capsys, cache_env, sim):
     out = tmp_path / "rep"
     rc, stdout, err = run_cli(capsys, "reproduce", "--out", out, "--duration", "4.5")
