@@ -4,7 +4,7 @@
  *
  * generator:     esostc 0.3.0
  * config hash:   sha256:fa9a127b07c176ff341118ee72cb2be4e0a6677224e01d1a022355e92f5c1c64
- * content hash:  sha256:e8779bb433402e227f8fa448261c279e557cd587eab810e0da38d3dddf17de5e
+ * content hash:  sha256:31e9a3bb640870ce7ef1cd682e8a8f0c1198ae57693b6d533f2c8fcdf7efce42
  * number format: fixed
  * method:        observer zoh at T = 0.001 s, spectral radius 0.992844 (limit 0.999000); STC integral forward Euler;
  *                Q-format int32, 32-bit partial products
@@ -32,8 +32,8 @@ extern "C" {
  * Only <stdint.h> is needed; no dynamic memory, no global state, no floating point.
  */
 
-/** Number format of this controller: ESOSTC_NUMBER_FORMAT is ESOSTC_NUMBER_FORMAT_FLOAT32 (float values)
- * or ESOSTC_NUMBER_FORMAT_FIXED (raw int32_t values in Q formats). */
+/** Number format of this controller, one of the two values below: float values (FLOAT32) or raw
+ * int32_t values in Q formats (FIXED). */
 #define ESOSTC_NUMBER_FORMAT_FLOAT32 (1)
 #define ESOSTC_NUMBER_FORMAT_FIXED (2)
 #define ESOSTC_NUMBER_FORMAT (ESOSTC_NUMBER_FORMAT_FIXED)

@@ -4,7 +4,7 @@
  *
  * generator:     esostc 0.3.0
  * config hash:   sha256:4e6a6ea6ba437a8d3737dd56360ebda44b06ef831511adafc173cb5b6cd66a3f
- * content hash:  sha256:7ccb5a26f02c85d972b6ffe28dff5dc02ee7546401d83c44c2702877e830e630
+ * content hash:  sha256:82dc0e1d5420281d49f69537658b750048411de205ad2e34eb786c6e328a3267
  * number format: fixed
  * method:        filtered difference, forward Euler at T = 0.001 s; Q-format int32, 32-bit partial products
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -29,8 +29,8 @@ extern "C" {
  * Only <stdint.h> is needed; no dynamic memory, no global state, no floating point.
  */
 
-/** Number format of this controller: ESOSTC_PID_NUMBER_FORMAT is ESOSTC_PID_NUMBER_FORMAT_FLOAT32 (float values)
- * or ESOSTC_PID_NUMBER_FORMAT_FIXED (raw int32_t values in Q formats). */
+/** Number format of this controller, one of the two values below: float values (FLOAT32) or raw
+ * int32_t values in Q formats (FIXED). */
 #define ESOSTC_PID_NUMBER_FORMAT_FLOAT32 (1)
 #define ESOSTC_PID_NUMBER_FORMAT_FIXED (2)
 #define ESOSTC_PID_NUMBER_FORMAT (ESOSTC_PID_NUMBER_FORMAT_FIXED)

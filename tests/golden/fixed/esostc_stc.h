@@ -4,7 +4,7 @@
  *
  * generator:     esostc 0.3.0
  * config hash:   sha256:e0add47287acfb960ff6fbb11907308a4ffa6320c240e104c785d471ddb805ed
- * content hash:  sha256:8a967b400eaf4118c168bcb28560ec226d3d6fff293509acd315ac784af156aa
+ * content hash:  sha256:bcef006297e22c7d8d3dc5a191f63124492c92622b5185fbb0d9bd83d57bd734
  * number format: fixed
  * method:        filtered difference, forward Euler at T = 0.001 s; Q-format int32, 32-bit partial products
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -30,8 +30,8 @@ extern "C" {
  * Only <stdint.h> is needed; no dynamic memory, no global state, no floating point.
  */
 
-/** Number format of this controller: ESOSTC_STC_NUMBER_FORMAT is ESOSTC_STC_NUMBER_FORMAT_FLOAT32 (float values)
- * or ESOSTC_STC_NUMBER_FORMAT_FIXED (raw int32_t values in Q formats). */
+/** Number format of this controller, one of the two values below: float values (FLOAT32) or raw
+ * int32_t values in Q formats (FIXED). */
 #define ESOSTC_STC_NUMBER_FORMAT_FLOAT32 (1)
 #define ESOSTC_STC_NUMBER_FORMAT_FIXED (2)
 #define ESOSTC_STC_NUMBER_FORMAT (ESOSTC_STC_NUMBER_FORMAT_FIXED)

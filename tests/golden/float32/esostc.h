@@ -4,7 +4,7 @@
  *
  * generator:     esostc 0.3.0
  * config hash:   sha256:1d443e8f0a29c058e2290dae155f6562268970183e85db6d41c41be5aa2bb848
- * content hash:  sha256:086a7caf6a0885f165bc00b62e3928895a69eb8982c2575f3d7162fa0d95885d
+ * content hash:  sha256:cdc5138ef6a1bb46d89dabdc3fab3caf875d1dbe39020709b191289391cd6cbe
  * number format: float32
  * method:        observer zoh at T = 0.001 s, spectral radius 0.992844 (limit 0.999000); STC integral forward Euler
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -29,8 +29,8 @@
 extern "C" {
 #endif
 
-/** Number format of this controller: ESOSTC_NUMBER_FORMAT is ESOSTC_NUMBER_FORMAT_FLOAT32 (float values)
- * or ESOSTC_NUMBER_FORMAT_FIXED (raw int32_t values in Q formats). */
+/** Number format of this controller, one of the two values below: float values (FLOAT32) or raw
+ * int32_t values in Q formats (FIXED). */
 #define ESOSTC_NUMBER_FORMAT_FLOAT32 (1)
 #define ESOSTC_NUMBER_FORMAT_FIXED (2)
 #define ESOSTC_NUMBER_FORMAT (ESOSTC_NUMBER_FORMAT_FLOAT32)

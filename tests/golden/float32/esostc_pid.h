@@ -4,7 +4,7 @@
  *
  * generator:     esostc 0.3.0
  * config hash:   sha256:f7eb793859554987560693288e5138b158d9691d0b56da862880c413d9714b38
- * content hash:  sha256:eb55103dbdc2fe535ca9c292f66e939f2829b947c5128c669320e8323869171b
+ * content hash:  sha256:40222ffbd91fc3e2a7fdb0831cfff2ccd88a38f580d434ecba6ee0a4c0d7fde5
  * number format: float32
  * method:        filtered difference, forward Euler at T = 0.001 s
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -27,8 +27,8 @@
 extern "C" {
 #endif
 
-/** Number format of this controller: ESOSTC_PID_NUMBER_FORMAT is ESOSTC_PID_NUMBER_FORMAT_FLOAT32 (float values)
- * or ESOSTC_PID_NUMBER_FORMAT_FIXED (raw int32_t values in Q formats). */
+/** Number format of this controller, one of the two values below: float values (FLOAT32) or raw
+ * int32_t values in Q formats (FIXED). */
 #define ESOSTC_PID_NUMBER_FORMAT_FLOAT32 (1)
 #define ESOSTC_PID_NUMBER_FORMAT_FIXED (2)
 #define ESOSTC_PID_NUMBER_FORMAT (ESOSTC_PID_NUMBER_FORMAT_FLOAT32)

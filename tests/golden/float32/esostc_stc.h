@@ -4,7 +4,7 @@
  *
  * generator:     esostc 0.3.0
  * config hash:   sha256:92bd04845bd41a5b9c3bbcb6cbc7a50332225021f00bd4a99af9cced2de8a83e
- * content hash:  sha256:57244e7f653906984f88be23c53c336d4a954acb539f67a33cbad313bc2cb4ba
+ * content hash:  sha256:e2f8c666d1940872ff3705f4c61b631d865784b4e6c9d9a9c7fda5cc065e1429
  * number format: float32
  * method:        filtered difference, forward Euler at T = 0.001 s
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -28,8 +28,8 @@
 extern "C" {
 #endif
 
-/** Number format of this controller: ESOSTC_STC_NUMBER_FORMAT is ESOSTC_STC_NUMBER_FORMAT_FLOAT32 (float values)
- * or ESOSTC_STC_NUMBER_FORMAT_FIXED (raw int32_t values in Q formats). */
+/** Number format of this controller, one of the two values below: float values (FLOAT32) or raw
+ * int32_t values in Q formats (FIXED). */
 #define ESOSTC_STC_NUMBER_FORMAT_FLOAT32 (1)
 #define ESOSTC_STC_NUMBER_FORMAT_FIXED (2)
 #define ESOSTC_STC_NUMBER_FORMAT (ESOSTC_STC_NUMBER_FORMAT_FLOAT32)
