@@ -1,4 +1,5 @@
-"""Plain constants the command line shows: the controller kinds, and the names and thresholds of ``esostc design``.
+"""Plain constants the command line shows: the controller kinds, the paper's loads, and the names and thresholds
+of ``esostc design``.
 
 This module imports nothing: the argument specifications (``esostc.cli``) take these for
 ``--help`` without loading numpy (``codegen.design`` does) or the config parser
@@ -7,6 +8,10 @@ This module imports nothing: the argument specifications (``esostc.cli``) take t
 from __future__ import annotations
 
 KINDS = ("eso-stc", "stc", "pid")   # the controller laws: ESO-STC and the two baselines
+
+# The paper's payloads (kg): the loads ``esostc reproduce`` compares the controllers at, and those the
+# fixed-point range simulation covers besides the configured one (codegen.pipeline, host_sim.loop.simulate).
+PAPER_LOADS = (0.0, 1.5, 2.5)
 
 # Settling criterion of the designed loop (codegen.design, host_sim.design_check), over the LAST
 # reference period of the closed-loop run:

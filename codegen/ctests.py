@@ -1,6 +1,6 @@
 """cmocka test file of a generated controller, with golden vectors of the float64 reference.
 
-``render_tests(cfg, law)`` returns ``<prefix>_test.c``: ``GOLDEN_RANDOM`` random vectors drawn
+``render_tests(cfg, lowered)`` returns ``<prefix>_test.c``: ``GOLDEN_RANDOM`` random vectors drawn
 like the open loop of ``esostc verify`` (``codegen.vectors.open_loop_vectors``, fixed seed
 ``GOLDEN_SEED``) plus that function's edge cases.  For each vector the state before the step,
 the inputs, the reference's command and next state and a tolerance per value are printed as
@@ -35,7 +35,7 @@ import numpy as np
 from . import emit, model
 from .config import Config
 from .discretize import DiscreteLaw
-from .formats import FIXED, FLOAT32, fixed, float32
+from .formats import FIXED, FLOAT32, Lowered, fixed, float32
 from .formats.fixed import INT32_MAX, INT32_MIN, to_raw
 from .reference import Float64Reference
 from .vectors import BOUND_FACTOR, FIXED_BOUND_SLACK, fixed_vectors, float32_bounds, open_loop_vectors
@@ -155,10 +155,10 @@ def fixed_golden_vectors(cfg: Config, plan, n: int = GOLDEN_RANDOM, seed: int = 
     return [c for c, _ in cols], rows, n, m
 
 
-def _float32_test_context(cfg: Config, law: DiscreteLaw, plan) -> dict:
+def _float32_test_context(cfg: Config, lowered: Lowered) -> dict:
     """The float32 test template's context: binary32 golden vectors with tolerances and the
     init checks."""
-
+    law = lowered.law
     columns, rows, n, m = golden_vectors(cfg, law)
     y_lo, y_hi = dict((i.name, i.range) for i in law.inputs)["y"]
     y0 = float32.to_float32(0.5 * (y_lo + y_hi))
@@ -188,10 +188,10 @@ def _float32_test_context(cfg: Config, law: DiscreteLaw, plan) -> dict:
     }
 
 
-def _fixed_test_context(cfg: Config, law: DiscreteLaw, plan) -> dict:
+def _fixed_test_context(cfg: Config, lowered: Lowered) -> dict:
     """The fixed-point test template's context: raw int32 golden vectors with the reference's
     and the bit-exact model's expectations, the init checks and the first command."""
-
+    law, plan = lowered.law, lowered.plan
     columns, rows, n, m = fixed_golden_vectors(cfg, plan)
     wide = {"u", "u_tol"} | {f"{p}_{k}" for k in plan.states for p in ("next", "tol")}
     y0_real = 0.5 * (plan.ranges["y"].lo + plan.ranges["y"].hi)
@@ -249,16 +249,14 @@ TEST_FILES = {
 }
 
 
-def render_tests(cfg: Config, rendered) -> emit.GeneratedFile:
-    """The cmocka test file ``<prefix>_test.c`` of one generated controller.
-
-    ``rendered`` is a ``pipeline.Rendered`` (or a bare ``DiscreteLaw``, taken as float32).  A
-    fixed-point one gets raw int32 vectors with two expectations each (module docstring).
+def render_tests(cfg: Config, lowered: Lowered) -> emit.GeneratedFile:
+    """The cmocka test file ``<prefix>_test.c`` of one generated controller (``lowered``: a
+    ``pipeline.Rendered``).  A fixed-point one gets raw int32 vectors with two expectations each
+    (module docstring).
     """
-    law = getattr(rendered, "law", rendered)
-    fmt = getattr(rendered, "fmt", FLOAT32)
+    law, fmt = lowered.law, lowered.fmt
     title, context = TEST_FILES[fmt.name]
-    ctx = context(cfg, law, getattr(rendered, "plan", None))
+    ctx = context(cfg, lowered)
     name = f"{law.prefix}_test.c"
     env = emit.environment()
     body = env.get_template(fmt.templates.test).render(ctx)

@@ -1,42 +1,42 @@
 """The generator's stages wired together: config -> DiscreteLaw -> number format -> C files.
 
-Each stage lives in its own module; this one only passes the data structures along. Nothing
-here builds or runs C: a fixed-point format needs the state ranges visited in closed loop, which
-the host side (``host_sim.simulate.closed_loop_state_ranges``) computes and hands in as plain
-data (``formats.base.StateRanges``), so the generator stays pure.
+Each stage lives in its own module; this one only passes the data structures along, and
+``render_full`` is the one place they are composed.  Nothing here builds or runs C: a fixed-point
+format needs the state ranges visited in closed loop, which the host side computes; it injects
+that computation as a ``RangeProvider`` (``host_sim.loop.simulate.closed_loop_state_ranges``),
+called only for a format that needs ranges, and gets plain data back
+(``formats.base.StateRanges``), so the generator stays pure.
 """
 from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 from .config import Config
 from .ctests import render_tests
 from .discretize import DiscreteLaw, discretize
 from .emit import CMAKE_LISTS, GeneratedFile, check_output_dir, render_cmake, render_controller, write_output
-from .formats import NumberFormat, number_format_for
+from .formats import Lowered, number_format_for
 from .formats.base import StateRanges
-from .formats.fixed.ops import FixedPlan
 from .targets import resolve_number_format
 
-# Loads the fixed-point range simulation covers besides the configured one (the paper's, kg).
-RANGE_LOADS = (0.0, 1.5, 2.5)
+# What the host injects into ``render_full``: (config, kind) -> the closed-loop state ranges of
+# that controller; called only when the config's number format needs them.
+RangeProvider = Callable[[Config, str], StateRanges]
 
 
 @dataclass(frozen=True)
-class Rendered:
-    """One controller through the number-format stage: what verify and the targets need."""
+class Rendered(Lowered):
+    """One controller through every stage: the product of lowering and the files rendered from it.
 
-    law: DiscreteLaw          # the law the reference evaluates (with the fixed-point limits, if any)
-    fmt: NumberFormat         # the number format (formats.FORMATS)
-    plan: FixedPlan | None    # the format's lowering of the law (the fixed-point plan; None for float32)
+    A ``Lowered`` with its files, not a wrapper around one: whatever takes the product of lowering
+    (the loop module, verify, the report, the emulator comparison, the test file) takes a
+    ``Rendered`` as it is.
+    """
+
     files: tuple[GeneratedFile, ...]
-
-    @property
-    def number_format(self) -> str:
-        """The format's name: float32 | fixed."""
-        return self.fmt.name
 
 
 def number_format(cfg: Config) -> str:
@@ -61,17 +61,28 @@ def as_float32(cfg: Config) -> Config:
                                target=dataclasses.replace(cfg.target, name=""))
 
 
-def render_full(cfg: Config, kind: str = "eso-stc", state_ranges: StateRanges | None = None) -> Rendered:
-    """Discretise (refusing an unstable observer) and render one controller in its number format."""
+def render_full(cfg: Config, kind: str = "eso-stc",
+                ranges: RangeProvider | StateRanges | None = None) -> Rendered:
+    """Discretise (refusing an unstable observer), lower into the config's number format and render
+    one controller.
+
+    ``ranges``: the host's ``RangeProvider``, called (once) only when the format needs the
+    closed-loop state ranges; or ranges computed already; without them a fixed-point config is
+    refused (``UsageError``)."""
     fmt = number_format_for(cfg)
-    law, plan = fmt.lower(discretize(cfg, kind), cfg, state_ranges)
-    return Rendered(law, fmt, plan, tuple(render_controller(fmt, law, plan)))
+    law = discretize(cfg, kind)
+    if callable(ranges):
+        state_ranges = ranges(cfg, kind) if fmt.needs_state_ranges else None
+    else:
+        state_ranges = ranges
+    lowered_law, plan = fmt.lower(law, cfg, state_ranges)
+    return Rendered(lowered_law, fmt, plan, tuple(render_controller(fmt, lowered_law, plan)))
 
 
 def render(cfg: Config, kind: str = "eso-stc",
-           state_ranges: StateRanges | None = None) -> tuple[DiscreteLaw, list[GeneratedFile]]:
+           ranges: RangeProvider | StateRanges | None = None) -> tuple[DiscreteLaw, list[GeneratedFile]]:
     """Discretise and render the controller files (the law and the files of ``render_full``)."""
-    r = render_full(cfg, kind, state_ranges)
+    r = render_full(cfg, kind, ranges)
     return r.law, list(r.files)
 
 
@@ -100,20 +111,21 @@ def output_names(cfg: Config, kinds: tuple[str, ...] = ("eso-stc",), with_tests:
 
 
 def generate(cfg: Config, out: Path, kinds: tuple[str, ...] = ("eso-stc",), with_tests: bool = False,
-             state_ranges: dict[str, StateRanges] | None = None, force: bool = False) -> list[GeneratedFile]:
+             ranges: RangeProvider | None = None, force: bool = False) -> list[GeneratedFile]:
     """Write the C of each controller kind into ``out``; nothing is written if any check fails.
 
     The folder also gets a ``CMakeLists.txt`` (``cmake_lists``): ``add_subdirectory(out)`` and
     ``target_link_libraries(app PRIVATE <prefix>)``.
     ``with_tests`` adds each controller's cmocka test ``<prefix>_test.c`` (codegen.ctests);
-    ``state_ranges`` maps a kind to its closed-loop ranges (needed for fixed point only);
+    ``ranges`` is the host's ``RangeProvider`` (``render_full``; called for fixed point only, after
+    the folder is checked);
     ``force`` replaces an ``out`` that holds files other than esostc's own unedited output.
     """
     check_output_dir(Path(out), force=force, force_flag="--force", names=output_names(cfg, kinds, with_tests))
     files: list[GeneratedFile] = []
     rendered = []
     for kind in kinds:
-        r = render_full(cfg, kind, (state_ranges or {}).get(kind))
+        r = render_full(cfg, kind, ranges)
         rendered.append(r)
         files += r.files
         if with_tests:

@@ -28,14 +28,14 @@ from codegen import config as _config
 from codegen import pipeline
 from codegen.config import KINDS, LOAD_MAX, VECTORS_MAX, Config, check_config, default_duration
 from codegen.discretize import DiscreteLaw
-from codegen.emit import GeneratedFile, check_output_dir
+from codegen.emit import GeneratedFile
 from codegen.errors import ConfigError, MissingPackageError, shown
 from codegen.formats import StateRanges
 from codegen.pipeline import Rendered
 from codegen.targets import TARGETS
 from esostc import args as _args
 from host_sim.checks.verify import VerifyResult, verify_config
-from host_sim.loop.simulate import Run, closed_loop_state_ranges, rendered_for
+from host_sim.loop.simulate import ClosedLoopRanges, Run, rendered_for
 from host_sim.studies import comparison as experiments
 
 __all__ = ["Config", "Rendered", "Run", "Simulation", "StateRanges", "VerifyResult", "check_config", "generate",
@@ -104,14 +104,6 @@ def number_format(cfg: Config) -> str:
     return pipeline.number_format(check_config(cfg))
 
 
-def state_ranges(cfg: Config, kinds: tuple[str, ...]) -> dict[str, StateRanges]:
-    """The closed-loop state ranges a fixed-point config needs, per kind (empty for float32)."""
-    cfg, kinds = check_config(cfg), _kinds(kinds)
-    if not pipeline.needs_state_ranges(cfg):
-        return {}
-    return {kind: closed_loop_state_ranges(cfg, kind) for kind in kinds}
-
-
 def render(cfg: Config, kind: str = "eso-stc") -> Rendered:
     """One controller through every generator stage (files in memory, nothing written)."""
     return rendered_for(check_config(cfg), _kind("kind", kind))
@@ -125,9 +117,8 @@ def generate(cfg: Config, out: str | Path, kinds: str | tuple[str, ...] = ("eso-
     cfg, kinds = check_config(cfg), _kinds(kinds)
     out = _args.output_dir("out", str(_path("out", out)))
     with_tests, force = _flag("with_tests", with_tests), _flag("force", force)
-    check_output_dir(Path(out), force=force, force_flag="--force",     # before the closed-loop ranges
-                     names=pipeline.output_names(cfg, kinds, with_tests))
-    return pipeline.generate(cfg, Path(out), kinds, with_tests, state_ranges(cfg, kinds), force=force)
+    # the folder is checked before the closed-loop ranges are computed (pipeline.generate)
+    return pipeline.generate(cfg, Path(out), kinds, with_tests, ClosedLoopRanges(), force=force)
 
 
 def verify(cfg: Config, kind: str = "eso-stc", keep: str | Path | None = None,

@@ -189,7 +189,7 @@ def test_every_loop_starts_held_and_passes_that_pressure(cfg, builds):
     """C loop, Python loop over the same build, float64 reference loop: the muscle starts at rest
     at x0 held by its equilibrium pressure p0, and the controller's state is init(y0, p0)."""
     r, mod = builds["float32", "eso-stc"]
-    lm = LoopModule(mod, r.law)
+    lm = LoopModule(mod, r)
     x0, p0 = _start(cfg, cfg.plant, cfg.reference.offset)
     assert p0 == pytest.approx(1.1769, abs=1e-4)
     for run in (lm.run_c(cfg, 0.05), lm.run_python(cfg, 0.05), run_reference(cfg, r.law, 0.05)):
@@ -225,7 +225,7 @@ def test_baselines_start_bumpless_too(cfg, cache_env):
 
 def test_fixed_point_loop_starts_bumpless(cfg, builds):
     r, mod = builds["fixed", "eso-stc"]
-    run = LoopModule(mod, r.law, r.plan).run_c(cfg, 8.0)
+    run = LoopModule(mod, r).run_c(cfg, 8.0)
     assert tracking_errors(run)[1] <= 4e-4
     x0, p0 = _start(cfg, cfg.plant, cfg.reference.offset)
     d = r.law.states[2].name                            # d_hat, or d_bar = d_hat / g0 (codegen.transform)

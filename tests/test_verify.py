@@ -8,7 +8,7 @@ import pytest
 
 from codegen.config import load_config
 from codegen.emit import write_output
-from codegen.pipeline import render
+from codegen.pipeline import render_full
 from host_sim.checks.verify import CController, verify
 from host_sim.loop.closed_loop_module import build_closed_loop as build_controller
 from host_sim.toolchain.host_module import header_macros
@@ -21,10 +21,10 @@ pytestmark = [pytest.mark.cc]
 @pytest.fixture(scope="module")
 def paper_build(tmp_path_factory, cache_env):
     cfg = load_config(PAPER)
-    law, files = render(cfg)
+    r = render_full(cfg)                 # the rendered controller: what verify checks
     out = tmp_path_factory.mktemp("c") / "c"
-    write_output(files, out)
-    return cfg, law, out, build_controller(out, law.prefix)
+    write_output(list(r.files), out)
+    return cfg, r, out, build_controller(out, r.law.prefix)
 
 
 def test_cli_verify_passes_and_prints_figures(capsys, cache_env):
@@ -36,8 +36,8 @@ def test_cli_verify_passes_and_prints_figures(capsys, cache_env):
 
 
 def test_open_and_closed_loop_equivalence(paper_build):
-    cfg, law, out, mod = paper_build
-    res = verify(law, cfg, mod)
+    cfg, r, out, mod = paper_build
+    res = verify(r, cfg, mod)
     assert res.passed, "\n".join(res.lines)
     names = [c.name for c in res.checks]
     for k in ("u", "x1_hat", "x2_hat", "d_bar", "v_bar"):     # d_hat, v stored over g0 (codegen.transform)
@@ -49,7 +49,7 @@ def test_open_and_closed_loop_equivalence(paper_build):
 
 def test_perturbed_constant_is_caught(paper_build, tmp_path):
     """Change one literal of the emitted C by 1e-4 relative: verify must fail."""
-    cfg, law, out, _ = paper_build
+    cfg, r, out, _ = paper_build
     src = (out / "esostc.c").read_text()
     bad = src.replace("0.93318987f*x2_hat", "0.93328320f*x2_hat")
     assert bad != src
@@ -57,14 +57,14 @@ def test_perturbed_constant_is_caught(paper_build, tmp_path):
     d.mkdir()
     (d / "esostc.h").write_text((out / "esostc.h").read_text())
     (d / "esostc.c").write_text(bad)
-    res = verify(law, cfg, build_controller(d, law.prefix))
+    res = verify(r, cfg, build_controller(d, r.law.prefix))
     assert not res.passed
     failed = {c.name for c in res.checks if not c.ok}
     assert "open-loop x2_hat" in failed
 
 
 def test_wrong_sign_of_sgn_is_caught(paper_build, tmp_path):
-    cfg, law, out, _ = paper_build
+    cfg, r, out, _ = paper_build
     src = (out / "esostc.c").read_text()
     bad = src.replace("if (s > 0.0f) {", "if (s >= 0.0f) {")   # sgn(0) = 1: the integral moves at s = 0
     assert bad != src
@@ -72,13 +72,13 @@ def test_wrong_sign_of_sgn_is_caught(paper_build, tmp_path):
     d.mkdir()
     (d / "esostc.h").write_text((out / "esostc.h").read_text())
     (d / "esostc.c").write_text(bad)
-    res = verify(law, cfg, build_controller(d, law.prefix))
+    res = verify(r, cfg, build_controller(d, r.law.prefix))
     assert not res.passed
 
 
 def test_c_semantics(paper_build):
-    cfg, law, out, mod = paper_build
-    ctrl = CController(mod, law)
+    cfg, r, out, mod = paper_build
+    ctrl = CController(mod, r.law)
     c = cfg.controller
     # init: observer at y0, at rest, the held pressure u0 balanced by d_hat = -g0 u0 (bumpless start),
     # stored over g0: d_bar = -u0 exactly
@@ -134,9 +134,9 @@ def test_other_discretisation_verifies(tmp_path, capsys, cache_env, method):
 
 
 def test_rebuild_only_when_sources_change(paper_build, cache_env):
-    cfg, law, out, mod = paper_build
+    cfg, r, out, mod = paper_build
     before = sorted(p.name for p in (cache_env / "cffi").iterdir())
-    again = build_controller(out, law.prefix)
+    again = build_controller(out, r.law.prefix)
     assert again is mod
     assert sorted(p.name for p in (cache_env / "cffi").iterdir()) == before
 

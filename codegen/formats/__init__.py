@@ -12,7 +12,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 from ..targets import resolve_number_format
-from .base import NumberFormat, StateRanges, Templates
+from .base import Lowered, NumberFormat, StateRanges, Templates
 from .fixed.format import FIXED
 from .float32.format import FLOAT32
 
@@ -21,7 +21,7 @@ if TYPE_CHECKING:
 
 FORMATS: dict[str, NumberFormat] = {f.name: f for f in (FLOAT32, FIXED)}
 
-__all__ = ["FIXED", "FLOAT32", "FORMATS", "NumberFormat", "StateRanges", "Templates", "number_format_for"]
+__all__ = ["FIXED", "FLOAT32", "FORMATS", "Lowered", "NumberFormat", "StateRanges", "Templates", "number_format_for"]
 
 
 def number_format_for(cfg: Config) -> NumberFormat:

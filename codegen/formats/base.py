@@ -10,7 +10,10 @@ instead of comparing format names.  The cmocka test file of each format is built
 ``codegen.ctests`` (its golden vectors come from the float64 reference and the format's bounds).
 
 ``StateRanges`` is the plain data a format that ``needs_state_ranges`` is lowered with: the
-host side (``host_sim.simulate.closed_loop_state_ranges``) computes it, so the generator stays pure.
+host side (``host_sim.loop.simulate.closed_loop_state_ranges``) computes it, so the generator stays
+pure.  ``Lowered`` is the product of the number-format stage: the law the reference evaluates, the
+format, and the format's plan bound to it, so that a caller passes one value and never asks which
+format it holds (``lowered.to_c(name, value)``, ``lowered.printer()``).
 """
 from __future__ import annotations
 
@@ -85,3 +88,44 @@ class NumberFormat(abc.ABC):
 
     def __repr__(self) -> str:
         return f"<number format {self.name}>"
+
+
+@dataclass(frozen=True)
+class Lowered:
+    """One controller through the number-format stage (``NumberFormat.lower``'s two values and the
+    format that made them).
+
+    ``plan`` is the format's own lowering of the law (``fixed.FixedPlan``; ``None`` for float32):
+    only the format's code and its host-side adapter (``host_sim.formats``) look inside it; every
+    other caller goes through the methods below, which hand it to the format.
+    """
+
+    law: DiscreteLaw      # the law the reference evaluates (with the fixed-point limits, if any)
+    fmt: NumberFormat     # the number format (formats.FORMATS)
+    plan: Any             # the format's plan of the law (formats.base.NumberFormat)
+
+    @property
+    def number_format(self) -> str:
+        """The format's name: float32 | fixed."""
+        return self.fmt.name
+
+    @property
+    def state_names(self) -> list[str]:
+        """The members of ``<prefix>_state_t``, in order."""
+        return [s.name for s in self.law.states]
+
+    def printer(self):
+        """The printer of the step's expressions."""
+        return self.fmt.printer(self.law, self.plan)
+
+    def context(self) -> dict:
+        """What the header and source templates are rendered with."""
+        return self.fmt.context(self.law, self.plan)
+
+    def to_c(self, name: str, value: float):
+        """The argument the C takes for the real ``value`` of ``name`` (host side)."""
+        return self.fmt.to_c(self.plan, name, value)
+
+    def from_c(self, name: str, raw):
+        """The real value of what the C returns or stores for ``name`` (scalars or arrays)."""
+        return self.fmt.from_c(self.plan, name, raw)

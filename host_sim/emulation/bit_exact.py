@@ -22,13 +22,11 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
-
 from codegen.emit import write_output
 from codegen.errors import EmulateError
 from codegen.pipeline import with_target
 from codegen.targets import TARGETS
-from codegen.vectors import fixed_vectors, open_loop_vectors
+from host_sim.formats import host_format
 from host_sim.loop.closed_loop_module import build_closed_loop
 from host_sim.loop.simulate import rendered_for
 from host_sim.toolchain.elf import sizes as elf_sizes
@@ -177,7 +175,7 @@ def build_pair(rendered, target: str, work: Path, host_c_edit=None, fpscr: int =
     (default: where ``host_sim.emulation.cycles`` has a model of the target) records every step's executed
     addresses, and the pair estimates its cycles (``HostTargetPair.cycles``).
     """
-    fixed = rendered.plan is not None
+    fixed = rendered.fmt.integer     # values cross the C interface as raw integers
     model = cycle_models.model_for(target)
     trace = (model is not None and count) if trace is None else trace
     prefix = rendered.law.prefix
@@ -197,7 +195,7 @@ def build_pair(rendered, target: str, work: Path, host_c_edit=None, fpscr: int =
     elf = build_target_object(c_dir, prefix, target, work / f"target-{target}")
     sizes = elf_sizes(elf.with_suffix(".o"))
     emu = TargetEmulator(elf, prefix, target, float_args=not fixed, fpscr=fpscr, count=count, trace=trace)
-    names = list(rendered.plan.states) if fixed else [s.name for s in rendered.law.states]
+    names = rendered.state_names
     notes = []
     if fpscr:
         notes.append(f"FPSCR = 0x{fpscr:08x} (deliberately not the IEEE default)")
@@ -216,15 +214,9 @@ def build_pair(rendered, target: str, work: Path, host_c_edit=None, fpscr: int =
 
 
 def vectors_for(rendered, cfg, n: int, seed: int) -> tuple[dict, list]:
-    """The verification vectors of ``esostc verify``: float32 open-loop or raw int32 fixed-point."""
-    keys = ("y", "r", "r_dot", "r_ddot")
-    if rendered.plan is not None:
-        raw_state, raw_in = fixed_vectors(rendered.plan, cfg, n, seed)
-        return ({k: [int(x) for x in v] for k, v in raw_state.items()},
-                [[int(x) for x in raw_in[k]] for k in keys])
-    state, inputs, _m = open_loop_vectors(rendered.law, cfg, n, seed)
-    return ({k: np.asarray(v, dtype=np.float32).tolist() for k, v in state.items()},
-            [np.asarray(inputs[k], dtype=np.float32).tolist() for k in keys])
+    """The verification vectors of ``esostc verify`` as the C of ``rendered`` takes them (float32
+    open-loop or raw int32 fixed-point; ``host_sim.formats``)."""
+    return host_format(rendered).vectors(rendered, cfg, n, seed)
 
 
 def compare_with_host(cfg, kind: str, target: str, n: int, *, seed: int | None = None,
@@ -245,9 +237,8 @@ def compare_with_host(cfg, kind: str, target: str, n: int, *, seed: int | None =
         states, inputs = vectors_for(rendered, tcfg, n, seed)
         count, shown, insns = pair.run(states, inputs)
         y = inputs[0]
-        law, plan = rendered.law, rendered.plan    # u0: both limits and the middle of the command range
-        u0s = [plan.raw(plan.output, x) if plan is not None else float(np.float32(x))
-               for x in (law.u_min, 0.5 * (law.u_min + law.u_max), law.u_max)]
+        law = rendered.law    # u0: both limits and the middle of the command range
+        u0s = [rendered.to_c(law.output.name, x) for x in (law.u_min, 0.5 * (law.u_min + law.u_max), law.u_max)]
         init_ok = all(pair.init_matches(y0, u0) for y0, u0 in zip((y[0], y[len(y) // 2], y[-1]), u0s))
     return EmulateReport(target, kind, rendered.number_format, MODEL_NOTES[target], len(y), insns, sizes,
                          shown, count, init_ok, time.perf_counter() - t0, notes, list(pair.cycles),

@@ -18,11 +18,12 @@ from typing import Callable
 import numpy as np
 
 from codegen.config import Config, PlantConfig
+from codegen.constants import PAPER_LOADS
 from codegen.discretize import DiscreteLaw
 from codegen.emit import write_output
-from codegen.formats import FIXED, FLOAT32, NumberFormat, StateRanges
+from codegen.formats import Lowered, StateRanges
 from codegen.operating_point import holding_pressure
-from codegen.pipeline import RANGE_LOADS, Rendered, as_float32, needs_state_ranges, render_full
+from codegen.pipeline import Rendered, as_float32, render_full
 from codegen.reference import Float64Reference
 
 from .closed_loop_module import build_closed_loop
@@ -87,8 +88,11 @@ def reference_signal(cfg: Config, t: np.ndarray) -> tuple[np.ndarray, np.ndarray
 
 
 def tracking_errors(run: Run, start: float = 0.0) -> tuple[float, float]:
-    """Eq. (36), (37): Error_a = mean |x1d - x1|, Error_b = max |x1d - x1| over t >= start."""
+    """Eq. (36), (37): Error_a = mean |x1d - x1|, Error_b = max |x1d - x1| over t >= start (NaN,
+    NaN when the run ends before ``start``). The one definition of the tracking metrics."""
     sel = run.t >= start - 1e-12
+    if not sel.any():
+        return math.nan, math.nan
     with np.errstate(all="ignore"):      # a diverged run: NaN, and no warning lines
         err = np.abs(run.r[sel] - run.x[sel])
         return float(err.mean()), float(err.max())
@@ -143,32 +147,36 @@ def run_python(cfg: Config, step: Callable, init: Callable, get_state: Callable,
 
 
 class LoopModule:
-    """A cffi build of one generated controller with the C plant and C loop."""
+    """A cffi build of one generated controller with the C plant and C loop.
 
-    def __init__(self, module, law: DiscreteLaw, plan=None, fmt: NumberFormat | None = None):
+    ``lowered`` (a ``codegen.pipeline.Rendered`` or any ``Lowered``) says how values cross the C
+    interface in the build's number format."""
+
+    def __init__(self, module, lowered: Lowered):
         self.module = module
         self.ffi, self.lib = module.ffi, module.lib
-        self.law = law
-        self.plan = plan          # the format's plan (formats.fixed.FixedPlan for a fixed-point build)
-        # the number format of the build: how values cross the C interface (a caller that gives
-        # only a plan means fixed point, the one format with a plan)
-        self.fmt = fmt if fmt is not None else (FIXED if plan is not None else FLOAT32)
+        self.lowered = lowered
+        self.law = lowered.law
 
     @classmethod
     def build(cls, cfg: Config, kind: str = "eso-stc") -> "LoopModule":
-        r = rendered_for(cfg, kind)
+        return cls.build_rendered(rendered_for(cfg, kind))
+
+    @classmethod
+    def build_rendered(cls, r: Rendered) -> "LoopModule":
+        """The cffi build of the files of ``r``."""
         with tempfile.TemporaryDirectory(prefix="esostc-sim-") as tmp:
             write_output(list(r.files), Path(tmp) / "c")
             module = build_closed_loop(Path(tmp) / "c", r.law.prefix, fixed=r.fmt.integer)
-        return cls(module, r.law, r.plan, r.fmt)
+        return cls(module, r)
 
     def to_c(self, name: str, v: float):
         """The argument the C takes for the real value ``v`` of ``name``."""
-        return self.fmt.to_c(self.plan, name, v)
+        return self.lowered.to_c(name, v)
 
     def state_value(self, name: str, raw) -> float:
         """The real value of what the C stores (or returns) for ``name``."""
-        return self.fmt.from_c(self.plan, name, raw)
+        return self.lowered.from_c(name, raw)
 
     def run_c(self, cfg: Config, duration: float) -> Run:
         """The whole run in C: one call."""
@@ -180,7 +188,7 @@ class LoopModule:
         params = ffi.new("pma_plant_params_t *", params_to_c(cfg.plant))
         x, xdot, pres, y, u = (np.empty(n) for _ in range(5))
         nst = int(lib.closed_loop_state_words())
-        st = np.empty(n * nst, dtype=self.fmt.state_dtype)
+        st = np.empty(n * nst, dtype=self.lowered.fmt.state_dtype)
         r_c, rd_c, rdd_c = (np.ascontiguousarray(a, dtype=float) for a in (r, rd, rdd))
 
         def ptr(a, ctype):
@@ -243,27 +251,48 @@ def run_reference(cfg: Config, law: DiscreteLaw, duration: float) -> Run:
     return run
 
 
+class ClosedLoopRanges:
+    """The host's range provider (``codegen.pipeline.RangeProvider``): the state ranges the float32
+    build of the same law visits in closed loop on the plant, at the configured load and the paper's
+    loads (what a fixed-point format is scaled for).
+
+    It keeps the float32 builds it made (``float32_loop``), so a caller that also runs that build
+    (verify's fixed-point comparison loop) renders and builds it once."""
+
+    def __init__(self) -> None:
+        self._loops: dict[tuple[Config, str], LoopModule] = {}
+
+    def float32_loop(self, cfg: Config, kind: str = "eso-stc") -> LoopModule:
+        """The float32 build of ``cfg``'s law without a target (``pipeline.as_float32``)."""
+        key = (as_float32(cfg), kind)
+        if key not in self._loops:
+            self._loops[key] = LoopModule.build_rendered(render_full(*key))
+        return self._loops[key]
+
+    def __call__(self, cfg: Config, kind: str = "eso-stc") -> StateRanges:
+        lm = self.float32_loop(cfg, kind)
+        float_cfg = as_float32(cfg)
+        ranges: dict[str, tuple[float, float]] = {}
+        for load in sorted({cfg.plant.load, *PAPER_LOADS}):
+            run = lm.run_c(with_load(float_cfg, load), cfg.verify.duration)
+            for name, values in run.states.items():
+                lo, hi = float(values.min()), float(values.max())
+                old = ranges.get(name, (lo, hi))
+                ranges[name] = (min(old[0], lo), max(old[1], hi))
+        # a state the float32 law stores scaled (d_bar = d_hat / g0) also under its model name, so a
+        # law that stores it unscaled finds its range
+        for stored, name, g in lm.law.scaled_states:
+            lo, hi = ranges[stored]
+            ranges.setdefault(name, (lo * g, hi * g))
+        return StateRanges.from_dict(ranges)
+
+
 def closed_loop_state_ranges(cfg: Config, kind: str = "eso-stc") -> StateRanges:
-    """State ranges visited by the float32 build of the same law in closed loop on the plant,
-    at the configured load and the paper's loads (what a fixed-point format is scaled for)."""
-    float_cfg = as_float32(cfg)
-    lm = LoopModule.build(float_cfg, kind)
-    ranges: dict[str, tuple[float, float]] = {}
-    for load in sorted({cfg.plant.load, *RANGE_LOADS}):
-        run = lm.run_c(with_load(float_cfg, load), cfg.verify.duration)
-        for name, values in run.states.items():
-            lo, hi = float(values.min()), float(values.max())
-            old = ranges.get(name, (lo, hi))
-            ranges[name] = (min(old[0], lo), max(old[1], hi))
-    # a state the float32 law stores scaled (d_bar = d_hat / g0) also under its model name, so a
-    # law that stores it unscaled finds its range
-    for stored, name, g in lm.law.scaled_states:
-        lo, hi = ranges[stored]
-        ranges.setdefault(name, (lo * g, hi * g))
-    return StateRanges.from_dict(ranges)
+    """The closed-loop state ranges of ``ClosedLoopRanges``, from a build made for this call."""
+    return ClosedLoopRanges()(cfg, kind)
 
 
-def rendered_for(cfg: Config, kind: str = "eso-stc") -> Rendered:
-    """``codegen.pipeline.render_full`` with the closed-loop state ranges a fixed-point format needs."""
-    ranges = closed_loop_state_ranges(cfg, kind) if needs_state_ranges(cfg) else None
-    return render_full(cfg, kind, ranges)
+def rendered_for(cfg: Config, kind: str = "eso-stc", ranges: ClosedLoopRanges | None = None) -> Rendered:
+    """``codegen.pipeline.render_full`` with the host's range provider (``ranges``: one whose
+    float32 builds the caller reuses; by default a new one)."""
+    return render_full(cfg, kind, ranges if ranges is not None else ClosedLoopRanges())

@@ -25,10 +25,11 @@ sits in (provenance, interface, constants, number format helpers, states, the st
 The equation a step implements is read from the step itself (``Step.equation``).
 
 ``gather`` (here) returns a plain ``CodegenReport`` (``records``), from the model text
-(``equations``, ``mathml``), the C tracing (``tracing``), the figures (``figures``) and the tables
-(``tables``); ``page.render_html`` lays it out with ``templates/report.html.j2``;
-``page.write_report`` writes the folder through ``codegen.output`` (atomically, replacing only a
-previous report: its manifest lists every file with its hash).
+(``equations``, ``mathml``), the C tracing (``tracing``), the figures (``figures``), the number
+tables of the controller's format (``variables``) and the tools' tables (``tables``);
+``page.render_html`` lays it out with ``templates/report.html.j2``; ``page.write_report`` writes the
+folder through ``codegen.output`` (atomically, replacing only a previous report: its manifest lists
+every file with its hash).
 """
 from __future__ import annotations
 
@@ -39,22 +40,15 @@ from codegen.boards import BOARDS
 from codegen.config import Config
 from codegen.errors import EsostcError
 from codegen.pipeline import number_format
+from host_sim.formats import host_format
 from host_sim.loop.simulate import rendered_for
 
 from .equations import METHOD_TEXT, equation_blocks, matrix_blocks
 from .figures import pole_data, report_figures
 from .records import REPORT_KIND, ApiEntry, CodegenReport, MisraInfo, Stage
-from .tables import (
-    SIZE_TARGETS,
-    constant_rows,
-    firmware_row,
-    fixed_variables,
-    float32_variables,
-    misra_info,
-    size_rows,
-    verify_info,
-)
-from .tracing import back_links, step_rows, trace_file
+from .tables import SIZE_TARGETS, firmware_row, misra_info, size_rows, verify_info
+from .tracing import back_links, trace_file
+from .variables import constant_rows, format_rows
 
 
 # ----------------------------------------------------------------------------- gather
@@ -85,16 +79,16 @@ def gather(cfg: Config, *, run_misra: bool = True, run_firmware: bool = True,
     fmt = number_format(cfg)
     clock.stage("discretise and render", f"{fmt}, {REPORT_KIND}")
     r = rendered_for(cfg, REPORT_KIND)
-    law, plan = r.law, r.plan
+    law = r.law
 
     clock.stage("traceability and error bounds")
-    steps, statements, by_name = step_rows(law, plan)
-    variables, bound_note = float32_variables(law, cfg) if plan is None else fixed_variables(plan, cfg)
-    constants = constant_rows(law, plan)
+    rows = format_rows(host_format(r), r, cfg)
+    steps, variables, bound_note = rows.steps, rows.variables, rows.bound_note
+    constants = constant_rows(law) + rows.constants
     api: dict[str, ApiEntry] = {}
-    files = [trace_file(gf, law.prefix, statements, by_name, {v.name: v.anchor for v in variables},
+    files = [trace_file(gf, law.prefix, rows.statements, rows.by_name, {v.name: v.anchor for v in variables},
                         {c.name: c.anchor for c in constants}, api) for gf in r.files]
-    untraced = back_links(steps, files, plan is not None)
+    untraced = back_links(steps, files, rows.init_by_name)
     equations = equation_blocks(cfg, law, steps)
 
     clock.stage("figures", "pole map, frequency responses")

@@ -239,14 +239,16 @@ def fixed_op_groups(plan, steps: list[tuple[str, str]]) -> dict[str, str]:
     return {op.target: re.sub(r"_t\d+$", "", op.target) for op in plan.ops}
 
 
-def step_rows(law: DiscreteLaw, plan) -> tuple[list[StepRow], dict, dict]:
-    """One row per initial value, step and next state (fixed point: with the plan's operations), and
-    what ``trace_file`` looks for: the statements as the generator prints them, and the names."""
+def _step_rows(law: DiscreteLaw, strip_limits: bool, on_init, on_step) -> tuple[list[StepRow], dict, dict]:
+    """One row per initial value, step and next state, and what ``trace_file`` looks for: the
+    statements as the generator prints them, and the names. ``on_init(row, init, link, statements)``
+    and ``on_step(step, role, key, row, statements, by_name)`` add a format's own (``float32_step_rows``,
+    ``fixed_step_rows``); ``strip_limits``: the rows show the steps without the inputs' entry limits."""
     inputs = {i.name for i in law.inputs}
     rows: list[StepRow] = []
     statements: dict[tuple[str, str, str], tuple[str, str]] = {}
     by_name: dict[tuple[str, str], tuple[str, str]] = {}
-    step_fn, init_fn = f"{law.prefix}_step", f"{law.prefix}_init"
+    init_fn = f"{law.prefix}_init"
 
     def row(anchor, target, role, label, comment, lhs, expr) -> StepRow:
         keys = equation_keys(label)
@@ -259,46 +261,75 @@ def step_rows(law: DiscreteLaw, plan) -> tuple[list[StepRow], dict, dict]:
         rw = row(f"init-{spec.name}", spec.name, "init", label, f"initial value of {spec.name}",
                  symbol(f"{spec.name}_0"), init)
         link = (rw.anchor, f"{label}: {spec.name} initial")
-        if plan is None:
-            rw.printed = float32.print_expr(init)
-            statements[(init_fn, spec.name, normalise_c(rw.printed))] = link
+        on_init(rw, init, link, statements)
         by_name[(init_fn, spec.name)] = link
         rows.append(rw)
-    pairs = [(st, "step", st.target.name) for st in law.steps] + \
-            [(st, "update", f"{st.target.name}_next") for st in law.updates]
-    pr = fixed.FixedPrinter(plan, law.prefix) if plan is not None else None
-    printed = float32.printed_statements(law) if plan is None else {}
-    groups = fixed_op_groups(plan, [(n, role) for _, role, n in pairs]) if plan is not None else {}
-    for st, role, key in pairs:
-        expr = strip_input_limits(st.expr, inputs) if plan is not None else st.expr
+    for st, role, key in step_pairs(law):
+        expr = strip_input_limits(st.expr, inputs) if strip_limits else st.expr
         lhs = symbol(f"{st.target.name}_next") if role == "update" else st.target
         rw = row(f"step-{key}", st.target.name, role, st.equation, st.comment, lhs, expr)
-        if pr is None:
-            link = (rw.anchor, f"{st.equation}: {st.target.name}" + (" (next)" if role == "update" else ""))
-            stmts = printed.get((role, st.target.name)) or [(st.target.name, float32.print_expr(st.expr))]
-            rw.printed = "; ".join(rhs if name == st.target.name else f"{name} = {rhs}" for name, rhs in stmts)
-            for name, rhs in stmts:
-                statements[(step_fn, name, normalise_c(rhs))] = link
-                by_name.setdefault((step_fn, name), link)
-            by_name[(step_fn, st.target.name)] = link
-        else:
-            for op in plan.ops:
-                if groups.get(op.target) != key:
-                    continue
-                rw.ops.append(OpRow(f"op-{op.target}", op.target, op.kind, pr.describe(op)))
-                name = op.target[:-len("_next")] if op.is_update else op.target
-                link = (f"op-{op.target}", f"{st.equation}: {op.target}")
-                statements[(step_fn, name, normalise_c(pr.rhs(op)))] = link
-                if not op.is_update or op.target == key:
-                    by_name.setdefault((step_fn, name), link)
-            if role == "update" and rw.ops:     # the store writes the state's name: the update's last op
-                by_name[(step_fn, rw.target)] = (rw.ops[-1].anchor, f"{st.equation}: {rw.target}")
+        on_step(st, role, key, rw, statements, by_name)
         rows.append(rw)
     return rows, statements, by_name
 
 
-def back_links(steps: list[StepRow], files: list[CodeFile], fixed_point: bool) -> list[str]:
-    """Give every step (and operation) its C lines; returns the steps not traced by their expression."""
+def step_pairs(law: DiscreteLaw) -> list[tuple]:
+    """(step, role, key) of every step and state update, in the law's order (key: the update's
+    ``<state>_next``)."""
+    return [(st, "step", st.target.name) for st in law.steps] + \
+           [(st, "update", f"{st.target.name}_next") for st in law.updates]
+
+
+def float32_step_rows(law: DiscreteLaw) -> tuple[list[StepRow], dict, dict]:
+    """The rows of a float32 law: each step found by its expression as the float32 printer prints it."""
+    step_fn, init_fn = f"{law.prefix}_step", f"{law.prefix}_init"
+    printed = float32.printed_statements(law)
+
+    def on_init(rw, init, link, statements) -> None:
+        rw.printed = float32.print_expr(init)
+        statements[(init_fn, rw.target, normalise_c(rw.printed))] = link
+
+    def on_step(st, role, key, rw, statements, by_name) -> None:
+        link = (rw.anchor, f"{st.equation}: {st.target.name}" + (" (next)" if role == "update" else ""))
+        stmts = printed.get((role, st.target.name)) or [(st.target.name, float32.print_expr(st.expr))]
+        rw.printed = "; ".join(rhs if name == st.target.name else f"{name} = {rhs}" for name, rhs in stmts)
+        for name, rhs in stmts:
+            statements[(step_fn, name, normalise_c(rhs))] = link
+            by_name.setdefault((step_fn, name), link)
+        by_name[(step_fn, st.target.name)] = link
+
+    return _step_rows(law, False, on_init, on_step)
+
+
+def fixed_step_rows(law: DiscreteLaw, plan) -> tuple[list[StepRow], dict, dict]:
+    """The rows of a fixed-point law: each step with the plan's operations, each found by its
+    expression as ``FixedPrinter.rhs`` prints it (the initial values by the states' names)."""
+    step_fn = f"{law.prefix}_step"
+    pr = fixed.FixedPrinter(plan, law.prefix)
+    groups = fixed_op_groups(plan, [(n, role) for _, role, n in step_pairs(law)])
+
+    def on_init(rw, init, link, statements) -> None:
+        return None     # printed as raw conversions: found by the state's name only (back_links)
+
+    def on_step(st, role, key, rw, statements, by_name) -> None:
+        for op in plan.ops:
+            if groups.get(op.target) != key:
+                continue
+            rw.ops.append(OpRow(f"op-{op.target}", op.target, op.kind, pr.describe(op)))
+            name = op.target[:-len("_next")] if op.is_update else op.target
+            link = (f"op-{op.target}", f"{st.equation}: {op.target}")
+            statements[(step_fn, name, normalise_c(pr.rhs(op)))] = link
+            if not op.is_update or op.target == key:
+                by_name.setdefault((step_fn, name), link)
+        if role == "update" and rw.ops:     # the store writes the state's name: the update's last op
+            by_name[(step_fn, rw.target)] = (rw.ops[-1].anchor, f"{st.equation}: {rw.target}")
+
+    return _step_rows(law, True, on_init, on_step)
+
+
+def back_links(steps: list[StepRow], files: list[CodeFile], init_by_name: bool) -> list[str]:
+    """Give every step (and operation) its C lines; returns the steps not traced by their expression
+    (``init_by_name``: the initial values are printed so that only their names can find them)."""
     owner: dict[str, tuple[StepRow, OpRow | None]] = {}
     for s in steps:
         owner[s.anchor] = (s, None)
@@ -317,7 +348,7 @@ def back_links(steps: list[StepRow], files: list[CodeFile], fixed_point: bool) -
     untraced = []
     for s in steps:
         s.traced = "expression" if "expression" in hows[s.anchor] else ("name" if "name" in hows[s.anchor] else "")
-        # fixed point: the initial values are printed as raw conversions, found by the state's name
-        if s.traced != "expression" and not (s.role == "init" and fixed_point and s.traced):
+        # (fixed point: the initial values are printed as raw conversions, found by the state's name)
+        if s.traced != "expression" and not (s.role == "init" and init_by_name and s.traced):
             untraced.append(f"{s.target} ({s.role}): " + ("found by its name only" if s.traced else "no C line"))
     return untraced
