@@ -53,7 +53,7 @@ from codegen.config import (
     check_robust_duration,
 )
 from codegen.errors import ClusterError, UsageError, shown
-from host_sim.loop.simulate import LoopModule, Run
+from host_sim.loop.simulate import LoopModule, Run, tracking_errors
 
 from .cluster import check_client, check_cluster_args, completed, probe_scheduler, use_client
 
@@ -102,17 +102,15 @@ def _with_plant(cfg: Config, values: np.ndarray, noise_seed: int) -> Config:
 
 
 def run_metrics(cfg: Config, run: Run) -> np.ndarray:
-    """The five METRICS of one run (NaN where the run blew up)."""
-    # the errors of simulate.tracking_errors (the same samples, so the same sums), computed once
+    """The five METRICS of one run (NaN where the run blew up): the tracking errors over the whole run
+    and after the first reference period (``simulate.tracking_errors``), and the RMS command rate."""
     period = 1.0 / cfg.reference.frequency
+    error_a, error_b = tracking_errors(run)
+    settled_a, settled_b = tracking_errors(run, period)
     with np.errstate(all="ignore"):
-        err = np.abs(run.r - run.x)
-        k0 = int(np.searchsorted(run.t, period - 1e-12))     # first t >= period (t is increasing)
-        settled = err[k0:]
         du = np.diff(run.u)
         du /= cfg.controller.sample_time
-        return np.array([err.mean(), err.max(), settled.mean() if settled.size else math.nan,
-                         settled.max() if settled.size else math.nan,
+        return np.array([error_a, error_b, settled_a, settled_b,
                          math.sqrt(np.dot(du, du) / du.size) if du.size else 0.0])
 
 
