@@ -50,7 +50,7 @@ def builds(cfg, cache_env, tmp_path_factory):
             r = rendered_for(c, kind)
             d = tmp_path_factory.mktemp(f"bumpless-{fmt}-{kind}")
             write_output(list(r.files), d / "c")
-            out[fmt, kind] = (r, build_closed_loop(d / "c", r.law.prefix, fixed=r.plan is not None))
+            out[fmt, kind] = (r, build_closed_loop(d / "c", r.law.prefix, fixed=r.fmt.integer))
     return out
 
 

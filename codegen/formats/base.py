@@ -4,14 +4,15 @@ A number format is everything that differs between the float32 and the fixed-poi
 ``DiscreteLaw``: how the law is lowered (nothing for float32, a ``FixedPlan`` of integer operations
 for fixed point), which printer writes its expressions, which templates lay out the files, what
 the templates are given, and how the host side passes values to the C and reads them back.  The
-generator (``pipeline``, ``emit``, ``ctests``) and the host side (``host_sim.simulate``,
-``host_sim.verify``) ask the format object (``formats.FORMATS``, ``formats.number_format_for``)
-instead of comparing format names.  The cmocka test file of each format is built in
-``codegen.ctests`` (its golden vectors come from the float64 reference and the format's bounds).
+generator (``pipeline``, ``emit``, ``ctests``) asks the format object (``formats.FORMATS``,
+``formats.number_format_for``) instead of comparing format names; the host side asks the
+``Lowered`` it holds, and its adapter per format (``host_sim.formats``).  The cmocka test file of
+each format is built in ``codegen.ctests`` (its golden vectors come from the float64 reference and
+the format's bounds).
 
 ``StateRanges`` is the plain data a format that ``needs_state_ranges`` is lowered with: the
-host side (``host_sim.loop.simulate.closed_loop_state_ranges``) computes it, so the generator stays
-pure.  ``Lowered`` is the product of the number-format stage: the law the reference evaluates, the
+host side computes it (``pipeline.RangeProvider``: ``host_sim.loop.simulate.ClosedLoopRanges``), so
+the generator stays pure.  ``Lowered`` is the product of the number-format stage: the law the reference evaluates, the
 format, and the format's plan bound to it, so that a caller passes one value and never asks which
 format it holds (``lowered.to_c(name, value)``, ``lowered.printer()``).
 """
@@ -54,7 +55,8 @@ class NumberFormat(abc.ABC):
 
     ``plan`` below is what ``lower`` returns besides the law: the format's own lowering of the
     law (``fixed.FixedPlan`` for fixed point; ``None`` for float32, which prints the law directly);
-    this interface does not look inside it (``Any``), so it imports no format.
+    this interface does not look inside it (``Any``), so it imports no format.  Callers outside
+    the format hold the two bound together as a ``Lowered``.
     """
 
     name: ClassVar[str]                 # the config's ``number_format`` value

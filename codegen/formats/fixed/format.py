@@ -49,7 +49,7 @@ class FixedFormat(NumberFormat):
     def lower(self, law, cfg, state_ranges):
         if state_ranges is None:
             raise UsageError("the fixed-point format needs the closed-loop state ranges "
-                             "(host_sim.simulate.closed_loop_state_ranges)")
+                             "(pipeline.render_full's ranges: host_sim.loop.simulate.ClosedLoopRanges)")
         # the merged observer input where the law shows it (codegen.transform): d_hat, v in bar,
         # one input q = d_bar + u; the closed-loop ranges are given under the stored names too
         law = merge_observer_input(law)
