@@ -26,7 +26,7 @@ from codegen.formats import Lowered, fixed
 from codegen.pipeline import as_float32
 from codegen.reference import Float64Reference
 from codegen.vectors import BOUND_FACTOR, FIXED_BOUND_SLACK, fixed_vectors, float32_bounds, open_loop_vectors
-from host_sim.loop.simulate import LoopModule, run_reference, tracking_errors
+from host_sim.loop.simulate import LoopModule, Run, run_reference, tracking_errors
 
 METRIC_RTOL = 0.02
 
@@ -126,6 +126,22 @@ def verify_open_loop(law: DiscreteLaw, cfg: Config, ctrl: CController, res: Veri
 
 
 # ----------------------------------------------------------------------------- closed loop
+def _two_loops(res: VerifyResult, title: str, first: tuple[str, Run], second: tuple[str, Run],
+               percent: bool = False) -> tuple[float, float, float, float]:
+    """The tracking metrics of two closed loops side by side in ``res.lines`` (``percent``: Error_a's
+    relative difference too); returns Error_a and Error_b of the first, then of the second."""
+    (a, run_a), (b, run_b) = first, second
+    ea, eb = tracking_errors(run_a)
+    ea_o, eb_o = tracking_errors(run_b)
+    res.lines.append(f"closed loop, {title}:")
+    res.lines.append(f"  Error_a  {a} {ea:.4e} m   {b} {ea_o:.4e} m"
+                     + (f"   ({100 * (ea - ea_o) / ea_o:+.2f} %)" if percent else ""))
+    res.lines.append(f"  Error_b  {a} {eb:.4e} m   {b} {eb_o:.4e} m")
+    res.lines.append(f"  largest difference: u {np.max(np.abs(run_a.u - run_b.u)):.3e} bar, "
+                     f"x {np.max(np.abs(run_a.x - run_b.x)):.3e} m")
+    return ea, eb, ea_o, eb_o
+
+
 def verify_closed_loop(lowered: Lowered, cfg: Config, ctrl: CController, res: VerifyResult) -> None:
     law, dur = lowered.law, cfg.verify.duration
     run_c = LoopModule(ctrl.module, lowered).run_c(cfg, dur)
@@ -141,15 +157,9 @@ def verify_closed_loop(lowered: Lowered, cfg: Config, ctrl: CController, res: Ve
     for k in ctrl.state_names:   # the last step's successor is not recorded
         _compare(k, run_c.states[k][1:], nxt_ref[k][:-1], nxt_bound[k][1][:-1], res, "closed-loop")
 
-    run_r = run_reference(cfg, law, dur)
     q = cfg.plant.sensor_range / 2 ** cfg.plant.sensor_bits
-    ea_c, eb_c = tracking_errors(run_c)
-    ea_r, eb_r = tracking_errors(run_r)
-    res.lines.append("closed loop, independent float32 C and float64 reference loops:")
-    res.lines.append(f"  Error_a  C {ea_c:.4e} m   reference {ea_r:.4e} m")
-    res.lines.append(f"  Error_b  C {eb_c:.4e} m   reference {eb_r:.4e} m")
-    res.lines.append(f"  largest difference: u {np.max(np.abs(run_c.u - run_r.u)):.3e} bar, "
-                     f"x {np.max(np.abs(run_c.x - run_r.x)):.3e} m")
+    ea_c, eb_c, ea_r, eb_r = _two_loops(res, "independent float32 C and float64 reference loops",
+                                        ("C", run_c), ("reference", run_reference(cfg, law, dur)))
     for name, a, b in (("Error_a", ea_c, ea_r), ("Error_b", eb_c, eb_r)):
         lim = METRIC_RTOL * abs(b) + q
         res.checks.append(Check(f"closed-loop {name}", abs(a - b), lim, abs(a - b) <= lim))
@@ -245,13 +255,7 @@ def verify_fixed_closed_loop(lowered: Lowered, cfg: Config, module, float32_loop
         b = np.asarray(env[k + "_next"][1]) * np.ones(n)
         _fixed_compare(plan, k + "_next", np.rint(run.states[k][1:] * 2.0 ** plan.frac[k]), nxt_ref[k][:-1],
                        b[:-1], res, "closed-loop")
-    run_f = float32_loop.run_c(as_float32(cfg), dur)
-    ea_q, eb_q = tracking_errors(run)
-    ea_f, eb_f = tracking_errors(run_f)
-    res.lines.append("closed loop, fixed-point C and float32 C of the same law:")
-    res.lines.append(f"  Error_a  fixed {ea_q:.4e} m   float32 {ea_f:.4e} m   ({100 * (ea_q - ea_f) / ea_f:+.2f} %)")
-    res.lines.append(f"  Error_b  fixed {eb_q:.4e} m   float32 {eb_f:.4e} m")
-    res.lines.append(f"  largest difference: u {np.max(np.abs(run.u - run_f.u)):.3e} bar, "
-                     f"x {np.max(np.abs(run.x - run_f.x)):.3e} m")
+    ea_q, _, ea_f, _ = _two_loops(res, "fixed-point C and float32 C of the same law", ("fixed", run),
+                                  ("float32", float32_loop.run_c(as_float32(cfg), dur)), percent=True)
     res.checks.append(Check("closed-loop Error_a within 5 % of float32", abs(ea_q - ea_f),
                             FIXED_METRIC_RTOL * ea_f, abs(ea_q - ea_f) <= FIXED_METRIC_RTOL * ea_f))
