@@ -170,8 +170,7 @@ def render_controller_api(rendered: Rendered) -> GeneratedFile:
     law = rendered.law
     env = emit.environment()
     body = env.get_template("controller_api.h.j2").render(
-        prefix=law.prefix, PREFIX=law.prefix.upper(), number_format=rendered.number_format,
-        fixed=rendered.number_format == "fixed")
+        prefix=law.prefix, PREFIX=law.prefix.upper())
     prov = env.get_template("provenance.j2").render(
         filename=API_HEADER, title=f"{law.title}: the firmware's names for it", generator=law.generator,
         config_hash=law.config_hash, content_hash=emit.HASH_PLACEHOLDER, number_format=rendered.number_format,

@@ -9,7 +9,7 @@ import subprocess
 import pytest
 
 from codegen.boards import BOARDS
-from codegen.config import PREFIX_MAX_LEN, ConfigError, load_config, validate_prefix
+from codegen.config import PREFIX_MAX_LEN, ConfigError, load_config, prefix_names, validate_prefix
 from codegen.firmware import API_HEADER, firmware_config, render_controller_api
 from codegen.pipeline import render_full
 from host_sim.loop.simulate import closed_loop_state_ranges
@@ -121,3 +121,17 @@ def test_no_accepted_prefix_gives_a_name_the_c_library_declares(tmp_path):
                 validate_prefix("controller.prefix", prefix)
     for prefix in ("esostc", "esostc_stc", "esostc_pid", PREFIX, "ctl", "muscle", "Esostc2"):
         validate_prefix("controller.prefix", prefix)   # ordinary prefixes stay valid
+
+
+@pytest.mark.parametrize("target", ["", "cortex-m0plus"])
+def test_the_reserved_name_check_knows_every_macro_the_header_defines(target):
+    """``prefix_names`` is what the reserved-name rules are checked on: every macro a generated header
+    defines must be among its names (the state members' ``_FRAC_BITS`` follow the member names)."""
+    cfg = load_config(ROOT / "examples" / "paper.toml")
+    cfg = cfg.with_changes(target={"name": target}) if target else cfg
+    header = next(f for f in render_full(cfg, "eso-stc", ranges=closed_loop_state_ranges).files
+                  if f.name.endswith(".h"))
+    defined = set(re.findall(r"#define\s+(\w+)", header.text))
+    _, macros = prefix_names("esostc")
+    assert defined - set(macros) == {m for m in defined if m.endswith("_FRAC_BITS")}
+    assert bool(target) == any(m.endswith("_FRAC_BITS") for m in defined)

@@ -104,7 +104,9 @@ def prefix_names(prefix: str) -> tuple[tuple[str, ...], tuple[str, ...]]:
     """(functions and types, macros) of the kinds the generated files declare for ``prefix``."""
     upper = prefix.upper()
     return ((f"{prefix}_init", f"{prefix}_step", f"{prefix}_state_t", f"{prefix}_state_is_finite"),
-            (f"{upper}_H", f"{upper}_U_MIN", f"{upper}_U_MAX", f"{upper}_SAMPLE_TIME_S"))
+            (f"{upper}_H", f"{upper}_U_MIN", f"{upper}_U_MAX", f"{upper}_SAMPLE_TIME_S", f"{upper}_NUMBER_FORMAT",
+             f"{upper}_NUMBER_FORMAT_FLOAT32", f"{upper}_NUMBER_FORMAT_FIXED", f"{upper}_GENERATOR_VERSION",
+             f"{upper}_CONFIG_HASH", f"{upper}_U_MIN_RAW", f"{upper}_U_MAX_RAW", f"{upper}_SAMPLE_TIME_NS"))
 
 
 @functools.lru_cache(maxsize=256)   # every sampled plant of [uncertainty] validates the same three prefixes
