@@ -9,7 +9,6 @@ from ``step_checks``.
 """
 from __future__ import annotations
 
-import tempfile
 from pathlib import Path
 from typing import Callable
 
@@ -19,8 +18,7 @@ from codegen.emit import check_output_dir, write_output
 from codegen.formats import Lowered
 from codegen.pipeline import cmake_lists
 from host_sim.formats import host_format
-from host_sim.loop.closed_loop_module import build_closed_loop
-from host_sim.loop.simulate import ClosedLoopRanges, rendered_for
+from host_sim.loop.simulate import ClosedLoopRanges, LoopModule, rendered_for
 
 from .step_checks import CController, Check, VerifyResult
 
@@ -52,10 +50,7 @@ def verify_config(cfg: Config, kind: str = "eso-stc", keep: Path | None = None,
     r = rendered_for(cfg, kind, ranges)
     stage(f"building the generated {r.law.prefix}.c ({r.number_format}) with cffi and stepping it beside the "
           f"float64 reference ({cfg.verify.vectors} open-loop vectors, {cfg.verify.duration:g} s closed loop)")
-    with tempfile.TemporaryDirectory(prefix="esostc-verify-") as tmp:
-        write_output(list(r.files), Path(tmp) / "c")
-        module = build_closed_loop(Path(tmp) / "c", r.law.prefix, fixed=r.fmt.integer)
-    result = verify(r, cfg, module, ranges)
+    result = verify(r, cfg, LoopModule.build_rendered(r).module, ranges)
     if keep is not None:
         write_output([*r.files, cmake_lists([r])], keep)   # with its CMakeLists.txt, as generate writes it
     return result, r.law
