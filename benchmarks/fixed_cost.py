@@ -29,6 +29,7 @@ sys.path.insert(0, str(ROOT))          # the checkout's packages first (also whe
 import results_md  # noqa: E402
 
 from codegen.config import load_config  # noqa: E402
+from codegen.constants import KINDS  # noqa: E402
 from codegen.pipeline import with_target  # noqa: E402
 from codegen.targets import TARGETS  # noqa: E402
 from host_sim.emulation import bit_exact as emulate  # noqa: E402
@@ -36,7 +37,6 @@ from host_sim.emulation import cycles as cycle_models  # noqa: E402
 from host_sim.loop.simulate import rendered_for  # noqa: E402
 
 TARGET_LIST = ("cortex-m0plus", "cortex-m3", "rv32imac")
-KINDS = ("eso-stc", "stc", "pid")
 SECTION = "fixed-cost"                 # its section of RESULTS.md (benchmarks/results_md.py)
 HELPERS = ("__aeabi_lmul", "__muldi3", "__aeabi_llsl", "__aeabi_lasr", "__aeabi_llsr", "__ashldi3", "__ashrdi3",
            "__lshrdi3", "__aeabi_ldivmod", "__divdi3")

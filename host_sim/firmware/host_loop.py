@@ -31,7 +31,7 @@ from codegen.firmware import board_values
 from codegen.firmware import firmware_config as fw_config
 from host_sim.loop.plant import CSRC_DIR as PLANT_CSRC_DIR
 from host_sim.loop.plant import c_cdef, c_x0, params_to_c
-from host_sim.loop.simulate import _start, reference_signal
+from host_sim.loop.simulate import _start, reference_signal, tracking_errors
 from host_sim.toolchain.host_module import build_module
 
 from .image import firmware_sources
@@ -63,9 +63,7 @@ class FwRun:
 
     def errors(self, start: float = 0.0) -> tuple[float, float]:
         """Error_a = mean |x1d - x1|, Error_b = max |x1d - x1| over t >= start (eq. 36, 37)."""
-        sel = self.t >= start - 1e-12
-        e = np.abs(self.r[sel] - self.x[sel])
-        return float(e.mean()), float(e.max())
+        return tracking_errors(self, start)
 
 
 def fault_flags(n: int, kind: str | None = None, start: int = 0) -> np.ndarray:

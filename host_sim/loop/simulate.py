@@ -13,7 +13,7 @@ import math
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Protocol
 
 import numpy as np
 
@@ -87,7 +87,15 @@ def reference_signal(cfg: Config, t: np.ndarray) -> tuple[np.ndarray, np.ndarray
             -ref.amplitude * wt * wt * np.sin(wt * t))
 
 
-def tracking_errors(run: Run, start: float = 0.0) -> tuple[float, float]:
+class TrackedRun(Protocol):
+    """What the tracking metrics read of a run: the sample times, the reference and the position."""
+
+    t: np.ndarray
+    r: np.ndarray
+    x: np.ndarray
+
+
+def tracking_errors(run: TrackedRun, start: float = 0.0) -> tuple[float, float]:
     """Eq. (36), (37): Error_a = mean |x1d - x1|, Error_b = max |x1d - x1| over t >= start (NaN,
     NaN when the run ends before ``start``). The one definition of the tracking metrics."""
     sel = run.t >= start - 1e-12
