@@ -214,11 +214,22 @@ def test_every_quote_names_a_source_and_the_pages_are_short():
     assert len(_text(ROOT / "README.md").splitlines()) <= 230
 
 
+def test_readme_and_docs_quote_benchmarks_results_as_it_is():
+    """The tables and figures quoted from benchmarks/RESULTS.md match its sections (no tool runs)."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    mod = _readme_outputs()
+    names = sorted({m["name"] for page in PAGES for pattern in (mod.TABLE, mod.FIGURES)
+                    for m in pattern.finditer(_text(page)) if m["name"].startswith("results:")})
+    assert names
+    problems = mod.check(names)
+    assert not problems, "\n\n".join(problems) + "\n(run: python3 scripts/readme_outputs.py)"
+
+
 @pytest.mark.cc
 @pytest.mark.slow
 def test_readme_and_docs_quote_what_the_tool_prints(cache_env):
     """The sample outputs, tables and figures (scripts/readme_outputs.py regenerates them) match their
-    sources; RESULTS.md sections and the quick commands here, the rest in the slow test below."""
+    sources: the quick commands here, the firmware, PIL, studies and benchmarks in the test below."""
     sys.path.insert(0, str(ROOT / "benchmarks"))
     problems = _readme_outputs().check(include_slow=False)
     assert not problems, "\n\n".join(problems) + "\n(run: python3 scripts/readme_outputs.py)"
