@@ -19,7 +19,7 @@ from .discretize import discretize
 from .emit import GeneratedFile
 from .formats import StateRanges, float32
 from .operating_point import initial_command
-from .pipeline import Rendered, cmake_lists, render_full, with_target
+from .pipeline import RangeProvider, Rendered, cmake_lists, render_full, with_target
 
 # plausibility monitor (firmware/include/plausibility.h): until [firmware] describes them
 FW_PLAUS_BAND_COUNTS = 2            # the reading "stands still" while within +/- 2 counts of its anchor
@@ -178,13 +178,14 @@ def render_controller_api(rendered: Rendered) -> GeneratedFile:
     return GeneratedFile(API_HEADER, emit.seal(prov + "\n" + body))
 
 
-def render_sources(cfg: Config, board: Board, state_ranges: StateRanges | None = None) -> list[GeneratedFile]:
+def render_sources(cfg: Config, board: Board,
+                   ranges: RangeProvider | StateRanges | None = None) -> list[GeneratedFile]:
     """The controller files, ``controller_api.h``, the controller's ``CMakeLists.txt`` (as for
     ``generate``) and board_config.h (ConfigError on anything the firmware cannot take).
 
-    ``cfg`` is the ``firmware_config``; ``state_ranges`` are its closed-loop ranges when that is
-    fixed point. The firmware's controller adapter (firmware/src/controller.c) takes either API,
-    of any prefix, through ``controller_api.h``."""
+    ``cfg`` is the ``firmware_config``; ``ranges`` the host's range provider (or its ranges) that a
+    fixed-point controller is lowered with (``pipeline.render_full``). The firmware's controller
+    adapter (firmware/src/controller.c) takes either API, of any prefix, through ``controller_api.h``."""
     board_file = render_board_config(cfg, board)
-    rendered = render_full(cfg, "eso-stc", state_ranges)
+    rendered = render_full(cfg, "eso-stc", ranges)
     return list(rendered.files) + [render_controller_api(rendered), cmake_lists([rendered]), board_file]

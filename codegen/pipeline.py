@@ -43,11 +43,6 @@ def number_format(cfg: Config) -> str:
     return resolve_number_format(cfg.controller.number_format, cfg.target.name or None)
 
 
-def needs_state_ranges(cfg: Config) -> bool:
-    """Whether rendering ``cfg`` needs the closed-loop ``StateRanges`` (fixed point does)."""
-    return number_format_for(cfg).needs_state_ranges
-
-
 def with_target(cfg: Config, target: str | None) -> Config:
     """The config with ``--target`` applied (it overrides ``[target] name``)."""
     if target is None:

@@ -38,7 +38,7 @@ from codegen.config import Config, ConfigError
 from codegen.emit import CMAKE_LISTS, GeneratedFile
 from codegen.errors import BuildError
 from codegen.firmware import API_HEADER, check_firmware, firmware_config, render_sources
-from codegen.pipeline import needs_state_ranges, number_format
+from codegen.pipeline import number_format
 from codegen.targets import TARGETS as PROFILES
 from host_sim.loop.simulate import closed_loop_state_ranges
 from host_sim.toolchain.elf import section_sizes
@@ -272,9 +272,7 @@ class FirmwareResult:
 
 def firmware_sources(cfg: Config, board: Board) -> list[GeneratedFile]:
     """``codegen.firmware.render_sources`` with the closed-loop ranges a fixed-point controller needs."""
-    fw_cfg = firmware_config(cfg, board)
-    ranges = closed_loop_state_ranges(fw_cfg, "eso-stc") if needs_state_ranges(fw_cfg) else None
-    return render_sources(fw_cfg, board, ranges)
+    return render_sources(firmware_config(cfg, board), board, closed_loop_state_ranges)
 
 
 def _no_stage(message: str) -> None:
