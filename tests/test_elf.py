@@ -21,7 +21,7 @@ from host_sim.toolchain.emulator_image import build_target_object
 
 from helpers import PAPER
 
-pytestmark = [pytest.mark.cc, pytest.mark.arm, pytest.mark.riscv]
+pytestmark = [pytest.mark.cc, pytest.mark.arm, pytest.mark.riscv, pytest.mark.cmake]
 
 needs_tools = pytest.mark.usefixtures("required_tools")   # scripts/setup.sh installs the toolchains
 

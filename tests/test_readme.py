@@ -225,8 +225,12 @@ def test_readme_and_docs_quote_benchmarks_results_as_it_is():
     assert not problems, "\n\n".join(problems) + "\n(run: python3 scripts/readme_outputs.py)"
 
 
-@pytest.mark.cc
 @pytest.mark.slow
+@pytest.mark.cc
+@pytest.mark.arm
+@pytest.mark.riscv
+@pytest.mark.unicorn
+@pytest.mark.cmake
 def test_readme_and_docs_quote_what_the_tool_prints(cache_env):
     """The sample outputs, tables and figures (scripts/readme_outputs.py regenerates them) match their
     sources: the quick commands here, the firmware, PIL, studies and benchmarks in the test below."""
