@@ -72,7 +72,8 @@ SOURCES = {
                              keep=r"^( \* (generator|number format|method):"
                                   r"|#define ESOSTC_\w+ |(void|float|bool) esostc_)"),
     "header-fixed": Source(("generate", "--config", PAPER, "--target", "cortex-m0plus", "--out", "{tmp}/g"),
-                           file="{tmp}/g/esostc.h", keep=r"^(#define ESOSTC_\w+ |(void|int32_t|bool) esostc_)"),
+                           file="{tmp}/g/esostc.h",   # the step's parameters: one a line
+                           keep=r"^(#define ESOSTC_\w+ |(void|int32_t|bool) esostc_| +int32_t \w+(,|\);))"),
     "step-cost": Source(("benchmarks/step_cost.py",), slow=True),
     "startup": Source(("benchmarks/startup.py", "--runs", "10"), volatile=r".", slow=True),
 }

@@ -9,7 +9,8 @@ import sys
 import pytest
 
 from codegen import __version__
-from codegen.config import load_config
+from codegen.boards import BOARDS
+from codegen.config import PREFIX_MAX_LEN, load_config
 from codegen.constants import KINDS
 from codegen.ctests import render_tests
 from codegen.emit import render_cmake
@@ -17,6 +18,7 @@ from codegen.firmware import render_controller_api
 from codegen.formats.float32 import literal
 from codegen.pipeline import with_target
 from esostc.cli import main
+from host_sim.firmware.image import firmware_sources
 from host_sim.loop.simulate import rendered_for
 
 from helpers import CORTEX_M4F, PAPER, ROOT, STRICT, compile_c, paper_text, run_cli, write_config
@@ -134,20 +136,40 @@ def test_prefix_renames_everything(tmp_path, capsys):
 
 EXAMPLES = sorted((ROOT / "examples").glob("*.toml"))
 MAX_LINE = 120     # columns: every generated line reads without scrolling in review
+LONGEST_PREFIXES = "longest-prefixes"   # the paper's config, each prefix PREFIX_MAX_LEN characters long
+
+
+def _longest_prefixes_text() -> str:
+    """The paper's config with every prefix ([controller], [stc], [pid]) padded to the longest
+    the config accepts."""
+    text = paper_text()
+    for prefix in ("esostc", "esostc_stc", "esostc_pid"):
+        longest = (prefix + "_").ljust(PREFIX_MAX_LEN, "x")
+        assert f'prefix = "{prefix}"' in text and len(longest) == PREFIX_MAX_LEN
+        text = text.replace(f'prefix = "{prefix}"', f'prefix = "{longest}"')
+    return text
 
 
 @pytest.mark.parametrize("target", [None, "cortex-m0plus"], ids=["float32", "fixed"])
-@pytest.mark.parametrize("example", EXAMPLES, ids=lambda p: p.stem)
-def test_no_generated_line_exceeds_120_columns(example, target, cache_env):
+@pytest.mark.parametrize("example", [*EXAMPLES, LONGEST_PREFIXES],
+                         ids=lambda p: p if p == LONGEST_PREFIXES else p.stem)
+def test_no_generated_line_exceeds_120_columns(example, target, cache_env, tmp_path):
     """Every file esostc writes for a controller (header, source, cmocka test, CMakeLists.txt and the
-    firmware's controller_api.h), for every example config and controller kind, in both formats."""
-    cfg = load_config(example)
+    firmware's controller_api.h), for every example config and for the longest prefixes, every
+    controller kind, in both formats; the float32 case also takes what ``esostc firmware`` renders
+    for each board (its controller in the board's format, controller_api.h, CMakeLists.txt and
+    board_config.h)."""
+    path = (write_config(tmp_path, _longest_prefixes_text(), PAPER.name) if example == LONGEST_PREFIXES
+            else example)
+    cfg = load_config(path)
     if target:
         cfg = with_target(cfg, target)
     rendered = [rendered_for(cfg, kind) for kind in KINDS]
     files = [f for r in rendered for f in (*r.files, render_tests(cfg, r), render_controller_api(r))]
     files.append(render_cmake([r.law for r in rendered], rendered[0].number_format,
                               {r.law.prefix for r in rendered}))
+    if target is None:
+        files += [f for board in BOARDS.values() for f in firmware_sources(load_config(path), board)]
     assert rendered[0].number_format == ("fixed" if target else "float32")
     long_lines = [f"{f.name}:{n}: {len(line)} columns" for f in files
                   for n, line in enumerate(f.text.split("\n"), 1) if len(line) > MAX_LINE]

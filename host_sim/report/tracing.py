@@ -32,6 +32,13 @@ _STMT_START_RE = re.compile(r"^\s*(?:const\s+\w+\s+\w+|st->\w+)\s*=")
 
 
 _FUNC_RE = re.compile(r"^(?:static\s+)?[A-Za-z_][\w\s\*]*?\b(?P<name>\w+)\s*\([^;]*\)\s*$")
+# the first line of a signature whose parameters go on over the next lines (one a line, aligned)
+_SIGNATURE_OPEN_RE = re.compile(r"^(?:static\s+)?[A-Za-z_][\w\s\*]*?\b\w+\s*\([^;()]*,\s*$")
+
+
+def _signature(lines: list[str], first: int, last: int) -> str:
+    """The code of lines ``first`` to ``last`` on one line, as ``_FUNC_RE`` and ``_PROTO_RE`` read it."""
+    return " ".join(line.strip() for line in lines[first:last + 1])
 
 
 _RETURN_RE = re.compile(r"^\s*return\s+(?P<name>\w+)\s*;\s*$")
@@ -74,9 +81,12 @@ def _units(lines: list[str]) -> list[_Unit]:
         if _STMT_START_RE.match(lines[i]) and not s.endswith(";"):
             while j + 1 < n and not lines[j].rstrip().endswith(";"):
                 j += 1
+        elif _SIGNATURE_OPEN_RE.match(lines[i]):
+            while j + 1 < n and ")" not in lines[j]:
+                j += 1
         if not lines[i].startswith((" ", "\t")):
-            m = _FUNC_RE.match(lines[i])
-            if m and i + 1 < n and lines[i + 1].strip() == "{":
+            m = _FUNC_RE.match(_signature(lines, i, j))
+            if m and j + 1 < n and lines[j + 1].strip() == "{":
                 func = m.group("name")
             elif s.startswith("typedef struct"):
                 func = "<struct>"
@@ -141,15 +151,16 @@ def trace_file(gf: GeneratedFile, prefix: str, statements: dict[tuple[str, str, 
         r = _RETURN_RE.match(text)
         link = None
         if not head.startswith((" ", "\t", "{", "}")):
-            fm = _FUNC_RE.match(head)
-            pm = _PROTO_RE.match(head)
+            signature = _signature(lines, u.first, u.last)
+            fm = _FUNC_RE.match(signature)
+            pm = _PROTO_RE.match(signature)
             dm = _DEFINE_RE.match(head)
             if fm and u.func == fm.group("name"):
                 e = entry(fm.group("name"), "static function" if head.startswith("static") else "function",
-                          head.strip(), k, u.first)
+                          signature, k, u.first)
                 link = (e.anchor, e.name, "function")
             elif pm and not head.startswith("#"):
-                e = entry(pm.group("name"), "function", head.strip(), k, u.first)
+                e = entry(pm.group("name"), "function", signature, k, u.first)
                 link = (e.anchor, e.name, "function")
             elif dm and not re.fullmatch(r"\w+_H", dm.group("name")):
                 fb = re.fullmatch(rf"{prefix.upper()}_(\w+)_FRAC_BITS", dm.group("name"))

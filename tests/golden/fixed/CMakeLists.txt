@@ -3,7 +3,7 @@
 #
 # generator:     esostc 0.3.0
 # config hash:   sha256:c33ff3c58f8f73372002ec372d8f20dedc9d065f84814ad86068f7331c9018c3
-# content hash:  sha256:56d0c1976703cbedb1f8bb828d1253b79a60cca0926aa1b0770758f48d0e5a64
+# content hash:  sha256:21a168ba388958ccd3930b0ce9cf0a052102c671d64e0c4e23bee65b92fa5f8f
 # number format: fixed
 # method:        one static library per controller, named after its prefix
 # source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -14,7 +14,8 @@
 #   target_link_libraries(app PRIVATE esostc)
 # One static library per controller, named after its prefix, with this folder as its PUBLIC
 # include directory:
-#   esostc: ESO-STC controller (esostc.c, esostc.h); test esostc_test (cmocka)
+#   esostc: ESO-STC controller (esostc.c, esostc.h)
+#     test esostc_test (cmocka)
 #   esostc_stc: STC baseline (no observer) (esostc_stc.c, esostc_stc.h)
 #   esostc_pid: PID baseline (esostc_pid.c, esostc_pid.h)
 

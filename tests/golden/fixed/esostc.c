@@ -4,7 +4,7 @@
  *
  * generator:     esostc 0.3.0
  * config hash:   sha256:fa9a127b07c176ff341118ee72cb2be4e0a6677224e01d1a022355e92f5c1c64
- * content hash:  sha256:9ecc2b3d54dcf418eb937a8335d3284f528ea88692f85b2bd34c7bf84952a8e0
+ * content hash:  sha256:ecc2b7b07a1ac92d687661c497989e1f4c176336b49269d85e76e2fdcce203c7
  * number format: fixed
  * method:        observer zoh at T = 0.001 s, spectral radius 0.992844 (limit 0.999000); STC integral forward Euler;
  *                Q-format int32, 32-bit partial products
@@ -205,7 +205,11 @@ void esostc_init(esostc_state_t *st, int32_t y0_raw, int32_t u0_raw)
     st->v_bar = 0;
 }
 
-int32_t esostc_step(esostc_state_t *st, int32_t y_raw, int32_t r_raw, int32_t r_dot_raw, int32_t r_ddot_raw)
+int32_t esostc_step(esostc_state_t *st,
+                    int32_t y_raw,
+                    int32_t r_raw,
+                    int32_t r_dot_raw,
+                    int32_t r_ddot_raw)
 {
     /* input y: Q1.30, limited to its declared range [-0.05, 0.2] m */
     const int32_t y = esostc_q_clamp(y_raw, -53687091, 214748365);

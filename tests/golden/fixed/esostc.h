@@ -4,7 +4,7 @@
  *
  * generator:     esostc 0.3.0
  * config hash:   sha256:fa9a127b07c176ff341118ee72cb2be4e0a6677224e01d1a022355e92f5c1c64
- * content hash:  sha256:31e9a3bb640870ce7ef1cd682e8a8f0c1198ae57693b6d533f2c8fcdf7efce42
+ * content hash:  sha256:c570e28ee347f3563ee7bc1c2b980a84145a56768320824a5450ac3155b0956a
  * number format: fixed
  * method:        observer zoh at T = 0.001 s, spectral radius 0.992844 (limit 0.999000); STC integral forward Euler;
  *                Q-format int32, 32-bit partial products
@@ -92,9 +92,10 @@ void esostc_init(esostc_state_t *st, int32_t y0_raw, int32_t u0_raw);
 
 /**
  * One control period: limit the inputs to their declared ranges, compute the command,
- * saturate it to [ESOSTC_U_MIN_RAW, ESOSTC_U_MAX_RAW], then advance the state with the
- * applied command (the integral is held while it would deepen saturation). Every input and
- * every state is limited to its proved range on entry, so any content of *st is safe.
+ * saturate it to [ESOSTC_U_MIN_RAW, ESOSTC_U_MAX_RAW], then advance the
+ * state with the applied command (the integral is held while it would deepen saturation).
+ * Every input and every state is limited to its proved range on entry, so any content of *st
+ * is safe.
  *
  * @param[in,out] st          controller state; must not be NULL
  * @param[in] y_raw       measured position x1 (raw, ESOSTC_Y_FRAC_BITS)
@@ -103,7 +104,11 @@ void esostc_init(esostc_state_t *st, int32_t y0_raw, int32_t u0_raw);
  * @param[in] r_ddot_raw  reference acceleration x1d'' (raw, ESOSTC_R_DDOT_FRAC_BITS)
  * @return            the command u (raw, ESOSTC_U_FRAC_BITS), bar
  */
-int32_t esostc_step(esostc_state_t *st, int32_t y_raw, int32_t r_raw, int32_t r_dot_raw, int32_t r_ddot_raw);
+int32_t esostc_step(esostc_state_t *st,
+                    int32_t y_raw,
+                    int32_t r_raw,
+                    int32_t r_dot_raw,
+                    int32_t r_ddot_raw);
 
 #ifdef __cplusplus
 }

@@ -4,7 +4,7 @@
  *
  * generator:     esostc 0.3.0
  * config hash:   sha256:4e6a6ea6ba437a8d3737dd56360ebda44b06ef831511adafc173cb5b6cd66a3f
- * content hash:  sha256:1f880c4c03ec4ba59e945730d481b7e1be10457881ab6f64c8e6881954a873db
+ * content hash:  sha256:6fccb18da580b0ce88418802eb3e93cc17204a7df8d9777e712bdcae43876c8d
  * number format: fixed
  * method:        filtered difference, forward Euler at T = 0.001 s; Q-format int32, 32-bit partial products
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -71,7 +71,11 @@ void esostc_pid_init(esostc_pid_state_t *st, int32_t y0_raw, int32_t u0_raw)
     st->i_pid = (esostc_pid_q_clamp(u0, -25165824, 50331648) * 16);
 }
 
-int32_t esostc_pid_step(esostc_pid_state_t *st, int32_t y_raw, int32_t r_raw, int32_t r_dot_raw, int32_t r_ddot_raw)
+int32_t esostc_pid_step(esostc_pid_state_t *st,
+                        int32_t y_raw,
+                        int32_t r_raw,
+                        int32_t r_dot_raw,
+                        int32_t r_ddot_raw)
 {
     /* input y: Q0.31, limited to its declared range [-0.05, 0.2] m */
     const int32_t y = esostc_pid_q_clamp(y_raw, -107374182, 429496730);

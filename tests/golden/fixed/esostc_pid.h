@@ -4,7 +4,7 @@
  *
  * generator:     esostc 0.3.0
  * config hash:   sha256:4e6a6ea6ba437a8d3737dd56360ebda44b06ef831511adafc173cb5b6cd66a3f
- * content hash:  sha256:82dc0e1d5420281d49f69537658b750048411de205ad2e34eb786c6e328a3267
+ * content hash:  sha256:76bdeb1e0cd84c2f0f53414fc50ba9bda5206387a6862c5b1213b742026092f3
  * number format: fixed
  * method:        filtered difference, forward Euler at T = 0.001 s; Q-format int32, 32-bit partial products
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -86,9 +86,10 @@ void esostc_pid_init(esostc_pid_state_t *st, int32_t y0_raw, int32_t u0_raw);
 
 /**
  * One control period: limit the inputs to their declared ranges, compute the command,
- * saturate it to [ESOSTC_PID_U_MIN_RAW, ESOSTC_PID_U_MAX_RAW], then advance the state with the
- * applied command (the integral is held while it would deepen saturation). Every input and
- * every state is limited to its proved range on entry, so any content of *st is safe.
+ * saturate it to [ESOSTC_PID_U_MIN_RAW, ESOSTC_PID_U_MAX_RAW], then advance the
+ * state with the applied command (the integral is held while it would deepen saturation).
+ * Every input and every state is limited to its proved range on entry, so any content of *st
+ * is safe.
  *
  * @param[in,out] st          controller state; must not be NULL
  * @param[in] y_raw       measured position x1 (raw, ESOSTC_PID_Y_FRAC_BITS)
@@ -97,7 +98,11 @@ void esostc_pid_init(esostc_pid_state_t *st, int32_t y0_raw, int32_t u0_raw);
  * @param[in] r_ddot_raw  reference acceleration x1d'' (raw, ESOSTC_PID_R_DDOT_FRAC_BITS)
  * @return            the command u (raw, ESOSTC_PID_U_FRAC_BITS), bar
  */
-int32_t esostc_pid_step(esostc_pid_state_t *st, int32_t y_raw, int32_t r_raw, int32_t r_dot_raw, int32_t r_ddot_raw);
+int32_t esostc_pid_step(esostc_pid_state_t *st,
+                        int32_t y_raw,
+                        int32_t r_raw,
+                        int32_t r_dot_raw,
+                        int32_t r_ddot_raw);
 
 #ifdef __cplusplus
 }

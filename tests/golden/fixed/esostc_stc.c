@@ -4,7 +4,7 @@
  *
  * generator:     esostc 0.3.0
  * config hash:   sha256:e0add47287acfb960ff6fbb11907308a4ffa6320c240e104c785d471ddb805ed
- * content hash:  sha256:02e2bf065858d1231848ec0edccd3ac19aa845811a0fbcd60293397972471a22
+ * content hash:  sha256:2fa5bcb0ae1307ccef84181ee01f0f36504a3aa1c1de78a1053b0a2e575fcd8b
  * number format: fixed
  * method:        filtered difference, forward Euler at T = 0.001 s; Q-format int32, 32-bit partial products
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -201,7 +201,11 @@ void esostc_stc_init(esostc_stc_state_t *st, int32_t y0_raw, int32_t u0_raw)
         1U, -315831091);
 }
 
-int32_t esostc_stc_step(esostc_stc_state_t *st, int32_t y_raw, int32_t r_raw, int32_t r_dot_raw, int32_t r_ddot_raw)
+int32_t esostc_stc_step(esostc_stc_state_t *st,
+                        int32_t y_raw,
+                        int32_t r_raw,
+                        int32_t r_dot_raw,
+                        int32_t r_ddot_raw)
 {
     /* input y: Q0.31, limited to its declared range [-0.05, 0.2] m */
     const int32_t y = esostc_stc_q_clamp(y_raw, -107374182, 429496730);

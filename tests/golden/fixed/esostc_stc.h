@@ -4,7 +4,7 @@
  *
  * generator:     esostc 0.3.0
  * config hash:   sha256:e0add47287acfb960ff6fbb11907308a4ffa6320c240e104c785d471ddb805ed
- * content hash:  sha256:bcef006297e22c7d8d3dc5a191f63124492c92622b5185fbb0d9bd83d57bd734
+ * content hash:  sha256:78e7fe06ff84855bf1c59802aca28d67d0e967cc84b352e8cf098eabc3afaff6
  * number format: fixed
  * method:        filtered difference, forward Euler at T = 0.001 s; Q-format int32, 32-bit partial products
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -87,9 +87,10 @@ void esostc_stc_init(esostc_stc_state_t *st, int32_t y0_raw, int32_t u0_raw);
 
 /**
  * One control period: limit the inputs to their declared ranges, compute the command,
- * saturate it to [ESOSTC_STC_U_MIN_RAW, ESOSTC_STC_U_MAX_RAW], then advance the state with the
- * applied command (the integral is held while it would deepen saturation). Every input and
- * every state is limited to its proved range on entry, so any content of *st is safe.
+ * saturate it to [ESOSTC_STC_U_MIN_RAW, ESOSTC_STC_U_MAX_RAW], then advance the
+ * state with the applied command (the integral is held while it would deepen saturation).
+ * Every input and every state is limited to its proved range on entry, so any content of *st
+ * is safe.
  *
  * @param[in,out] st          controller state; must not be NULL
  * @param[in] y_raw       measured position x1 (raw, ESOSTC_STC_Y_FRAC_BITS)
@@ -98,7 +99,11 @@ void esostc_stc_init(esostc_stc_state_t *st, int32_t y0_raw, int32_t u0_raw);
  * @param[in] r_ddot_raw  reference acceleration x1d'' (raw, ESOSTC_STC_R_DDOT_FRAC_BITS)
  * @return            the command u (raw, ESOSTC_STC_U_FRAC_BITS), bar
  */
-int32_t esostc_stc_step(esostc_stc_state_t *st, int32_t y_raw, int32_t r_raw, int32_t r_dot_raw, int32_t r_ddot_raw);
+int32_t esostc_stc_step(esostc_stc_state_t *st,
+                        int32_t y_raw,
+                        int32_t r_raw,
+                        int32_t r_dot_raw,
+                        int32_t r_ddot_raw);
 
 #ifdef __cplusplus
 }

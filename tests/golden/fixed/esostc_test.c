@@ -4,7 +4,7 @@
  *
  * generator:     esostc 0.3.0
  * config hash:   sha256:fa9a127b07c176ff341118ee72cb2be4e0a6677224e01d1a022355e92f5c1c64
- * content hash:  sha256:47cc6345c4d2306f51d8ee913caedf2acc71a7316eaf991288f031022d8fc43d
+ * content hash:  sha256:f33a69f6a4316b55578dcdfec1e424fd31ea65f44d03e7d3dd91787fc243a0cc
  * number format: fixed
  * method:        observer zoh at T = 0.001 s, spectral radius 0.992844 (limit 0.999000); STC integral forward Euler
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -12,8 +12,8 @@
  */
 
 /*
- * cmocka unit test of the fixed-point esostc_step() / esostc_init() (raw int32 Q-format
- * values) against two expectations per value:
+ * cmocka unit test of the fixed-point esostc_step() / esostc_init()
+ * (raw int32 Q-format values) against two expectations per value:
  *   - the float64 reference of the same discrete law (codegen.reference.Float64Reference),
  *     converted to raw (rounded to nearest), with a tolerance in raw LSBs: the per-sample bound
  *     codegen.formats.fixed.error_bound (x (1 + 1e-09)) in LSBs plus half an LSB for the

@@ -3,7 +3,7 @@
 #
 # generator:     esostc 0.3.0
 # config hash:   sha256:ce95fcc81b44d84482e76b36c55436ac355a2f6a3fbf5c128624a134d39c7659
-# content hash:  sha256:f6c1a756161b9595543a68cbd88cc510318222fe51ddbd36ca2efb146e79b5fb
+# content hash:  sha256:39c1841a318d2c66c5f7410f415bab231db1a67dc5f2d77c1db59735496d422e
 # number format: float32
 # method:        one static library per controller, named after its prefix
 # source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -14,7 +14,8 @@
 #   target_link_libraries(app PRIVATE esostc)
 # One static library per controller, named after its prefix, with this folder as its PUBLIC
 # include directory:
-#   esostc: ESO-STC controller (esostc.c, esostc.h); test esostc_test (cmocka)
+#   esostc: ESO-STC controller (esostc.c, esostc.h)
+#     test esostc_test (cmocka)
 #   esostc_stc: STC baseline (no observer) (esostc_stc.c, esostc_stc.h)
 #   esostc_pid: PID baseline (esostc_pid.c, esostc_pid.h)
 

@@ -4,7 +4,7 @@
  *
  * generator:     esostc 0.3.0
  * config hash:   sha256:1d443e8f0a29c058e2290dae155f6562268970183e85db6d41c41be5aa2bb848
- * content hash:  sha256:cdc5138ef6a1bb46d89dabdc3fab3caf875d1dbe39020709b191289391cd6cbe
+ * content hash:  sha256:98d60ab08d729e0f215903cc3922f7f849d41c21bf7e7a8775cf8fcf9ad17580
  * number format: float32
  * method:        observer zoh at T = 0.001 s, spectral radius 0.992844 (limit 0.999000); STC integral forward Euler
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -83,9 +83,10 @@ void esostc_init(esostc_state_t *st, float y0, float u0);
  * @param[in] r       reference position x1d, m
  * @param[in] r_dot   reference velocity x1d', m/s
  * @param[in] r_ddot  reference acceleration x1d'', m/s^2
- * @return        the command u (muscle pressure), bar, within [ESOSTC_U_MIN, ESOSTC_U_MAX];
- *                a non-finite value anywhere (a NaN of either sign or an infinity in any input
- *                or state member, or an overflow) yields exactly ESOSTC_U_MIN
+ * @return        the command u (muscle pressure), bar, within [ESOSTC_U_MIN,
+ *                ESOSTC_U_MAX]; a non-finite value anywhere (a NaN of either sign or an
+ *                infinity in any input or state member, or an overflow) yields exactly
+ *                ESOSTC_U_MIN
  *
  * Non-finite values: the step then leaves the state defined but non-finite: v_bar
  * becomes NaN, and the other members advance as usual with the applied command

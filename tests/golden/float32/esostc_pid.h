@@ -4,7 +4,7 @@
  *
  * generator:     esostc 0.3.0
  * config hash:   sha256:f7eb793859554987560693288e5138b158d9691d0b56da862880c413d9714b38
- * content hash:  sha256:40222ffbd91fc3e2a7fdb0831cfff2ccd88a38f580d434ecba6ee0a4c0d7fde5
+ * content hash:  sha256:675e90240736eaf3a5d591a7f15944dfc6ccb89850d9247d0f3e6496a754aa70
  * number format: float32
  * method:        filtered difference, forward Euler at T = 0.001 s
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -79,9 +79,10 @@ void esostc_pid_init(esostc_pid_state_t *st, float y0, float u0);
  * @param[in] r       reference position x1d, m
  * @param[in] r_dot   reference velocity x1d', m/s
  * @param[in] r_ddot  reference acceleration x1d'', m/s^2
- * @return        the command u (muscle pressure), bar, within [ESOSTC_PID_U_MIN, ESOSTC_PID_U_MAX];
- *                a non-finite value anywhere (a NaN of either sign or an infinity in any input
- *                or state member, or an overflow) yields exactly ESOSTC_PID_U_MIN
+ * @return        the command u (muscle pressure), bar, within [ESOSTC_PID_U_MIN,
+ *                ESOSTC_PID_U_MAX]; a non-finite value anywhere (a NaN of either sign or an
+ *                infinity in any input or state member, or an overflow) yields exactly
+ *                ESOSTC_PID_U_MIN
  *
  * Non-finite values: the step then leaves the state defined but non-finite: i_pid
  * becomes NaN, and the other members advance as usual with the applied command

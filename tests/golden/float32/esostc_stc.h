@@ -4,7 +4,7 @@
  *
  * generator:     esostc 0.3.0
  * config hash:   sha256:92bd04845bd41a5b9c3bbcb6cbc7a50332225021f00bd4a99af9cced2de8a83e
- * content hash:  sha256:e2f8c666d1940872ff3705f4c61b631d865784b4e6c9d9a9c7fda5cc065e1429
+ * content hash:  sha256:c11a004fbc87b04fa5cebb3017daec8aa51ece314c7139cca4c97aaae6269d30
  * number format: float32
  * method:        filtered difference, forward Euler at T = 0.001 s
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -80,9 +80,10 @@ void esostc_stc_init(esostc_stc_state_t *st, float y0, float u0);
  * @param[in] r       reference position x1d, m
  * @param[in] r_dot   reference velocity x1d', m/s
  * @param[in] r_ddot  reference acceleration x1d'', m/s^2
- * @return        the command u (muscle pressure), bar, within [ESOSTC_STC_U_MIN, ESOSTC_STC_U_MAX];
- *                a non-finite value anywhere (a NaN of either sign or an infinity in any input
- *                or state member, or an overflow) yields exactly ESOSTC_STC_U_MIN
+ * @return        the command u (muscle pressure), bar, within [ESOSTC_STC_U_MIN,
+ *                ESOSTC_STC_U_MAX]; a non-finite value anywhere (a NaN of either sign or an
+ *                infinity in any input or state member, or an overflow) yields exactly
+ *                ESOSTC_STC_U_MIN
  *
  * Non-finite values: the step then leaves the state defined but non-finite: v
  * becomes NaN, and the other members advance as usual with the applied command
