@@ -1,8 +1,10 @@
 """The golden generated C (tests/golden): what each golden folder holds, generated in memory, and
-its manifest. Used by tests/test_golden.py, and run as a program by tests/test_environments.py in
+its manifest. Used by tests/codegen/test_golden.py, and run as a program by tests/cli/test_environments.py in
 a virtual environment of other library versions (it imports only the installed esostc):
 
-    python tests/golden_cases.py check tests/golden     # exit 0 when every file is byte-identical
+    python -P tests/golden_cases.py check tests/golden  # exit 0 when every file is byte-identical
+
+(-P: without it tests/ leads sys.path, and its folders codegen/ and host_sim/ hide the packages.)
 
 * ``float32/``: the portable float32 build (no target): ``<prefix>.h/.c`` of the ESO-STC, the
   STC and the PID, the cmocka test ``esostc_test.c`` of the ESO-STC and the folder's
