@@ -1,5 +1,5 @@
 """The golden generated C (tests/golden): what each golden folder holds, generated in memory, and
-its manifest. Used by tests/codegen/test_golden.py, and run as a program by tests/cli/test_environments.py in
+its manifest. Used by tests/host_sim/test_golden.py, and run as a program by tests/cli/test_environments.py in
 a virtual environment of other library versions (it imports only the installed esostc):
 
     python -P tests/golden_cases.py check tests/golden  # exit 0 when every file is byte-identical

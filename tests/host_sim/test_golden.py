@@ -10,7 +10,7 @@ the version is the one of ``esostc --version`` and of the newest CHANGELOG entry
 cannot change without a new version. After an intended change to the generated C, bump
 ``codegen.__version__``, add its CHANGELOG entry, refresh the goldens and review the diff::
 
-    scripts/update_goldens.sh        # = python3 -m pytest tests/codegen/test_golden.py --update-goldens
+    scripts/update_goldens.sh        # = python3 -m pytest tests/host_sim/test_golden.py --update-goldens
 """
 from __future__ import annotations
 
