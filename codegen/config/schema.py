@@ -142,7 +142,7 @@ class PidConfig:
     """Baseline PID with a filtered derivative on the measurement and conditional integration.
 
     Shares sample_time and limits with [controller].  Defaults tuned on the nominal plant
-    (see README)."""
+    (docs/studies.md, Baselines)."""
 
     kp: float = setting(200.0, "bar/m", "proportional gain", sign="positive")
     ki: float = setting(4000.0, "bar/(m s)", "integral gain", sign="nonneg")
@@ -270,7 +270,7 @@ class TuneConfig:
 
     Not part of ``Config.codegen_hash`` (it chooses gains, it emits nothing).  ``budget`` is the
     number of candidate gain sets evaluated, the starting gains included; the default keeps the
-    default tune of examples/paper.toml within 10 minutes on 2 cores (README, Gain tuning)."""
+    default tune of examples/paper.toml within 10 minutes on 2 cores (docs/studies.md, Gain tuning)."""
 
     max_command_rate: float | None = setting(None, "bar/s", "RMS of (u[k]-u[k-1])/T (unset: 1.5x the starting "
                                                             "gains')", sign="positive")
