@@ -3,7 +3,7 @@
     python3 benchmarks/startup.py [--runs 5]
 
 Prints one line per command (median, min, max wall time in s). The goals: `esostc --version` and
-`--help` within 0.1 s of `python3 -c pass` (they import no numpy: tests/cli/test_layers.py); `esostc
+`--help` within 0.1 s of `python3 -c pass` (they import no numpy: tests/commands/test_layers.py); `esostc
 generate --config examples/paper.toml` at most 1.0 s. Measured as installed, with bytecode caches
 (PYTHONDONTWRITEBYTECODE is ignored; the first run writes them).
 """

@@ -2,7 +2,7 @@
 
 Every key's default, unit, allowed values and meaning come from its ``setting(...)`` declaration,
 the same metadata ``codegen.config.validate`` checks against, so the reference cannot disagree
-with the checks. ``tests/codegen/test_config.py`` renders it in memory and compares with the committed file.
+with the checks. ``tests/generator/test_config.py`` renders it in memory and compares with the committed file.
 
     python3 scripts/config_reference.py            # rewrite docs/config.md
     python3 scripts/config_reference.py --check    # exit 1 when docs/config.md is stale

@@ -17,7 +17,7 @@ are compared with their numbers masked, so their shape is checked and not their 
     python3 scripts/readme_outputs.py            # rewrite every output block and table
     python3 scripts/readme_outputs.py --check    # exit 1 and show what disagrees
 
-``tests/cli/test_readme.py`` runs the check (the slow sources in its slow test).
+``tests/commands/test_readme.py`` runs the check (the slow sources in its slow test).
 """
 from __future__ import annotations
 

@@ -4,5 +4,5 @@
 # every line of it is a change to the C the users get.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-python3 -m pytest -q tests/host_sim/test_golden.py --update-goldens "$@"
+python3 -m pytest -q tests/host/test_golden.py --update-goldens "$@"
 git status --short -- tests/golden

@@ -6,7 +6,7 @@ an empty folder of the test (the current folder is another empty folder, ``{tmp}
 ``config`` mutates examples/paper.toml: a tuple of ``(pattern, replacement)`` applied in turn, each
 to its first match (multi-line regex; ``APPEND`` adds text at the end), or a callable returning the
 whole text.  ``exit`` is the expected status; ``fragment`` must appear in the one line on stderr
-(exit 2) or on stdout (exit 0).  ``setup`` names an environment of tests/cli/test_attacks.py
+(exit 2) or on stdout (exit 0).  ``setup`` names an environment of tests/commands/test_attacks.py
 (``"no-matplotlib"``).  A new attack is one line here.
 """
 from __future__ import annotations
@@ -216,7 +216,7 @@ ATTACKS: tuple[Attack, ...] = (
            "proj/esostc_fw.elf was not written by esostc", setup="foreign-esostc-fw-elf"),
     # --- issue 20 items 2, 3 and 8 (a diverging plant, a broken --scheduler, the seed's range): one line,
     # before any work; a diverged run is exit 1 (a result). The services (a port of another service, one
-    # that never answers, a cluster whose worker dies) are started by tests/host_sim/test_scheduler.py
+    # that never answers, a cluster whose worker dies) are started by tests/host/test_scheduler.py
     Attack("simulate-diverging-plant", _sim("--quiet"), ((r"^mass = 2\.9 ", "mass = 0.005 "),), 1,
            "simulate ESO-STC: the plant diverged at t = "),
     Attack("simulate-diverging-plant-pid", _sim("--quiet", "--controller", "pid"),
@@ -243,7 +243,7 @@ ATTACKS: tuple[Attack, ...] = (
 
 
 # --- issue 20 items 4 and 8 (the Python API is the CLI's equal): the same bad input through the API.
-# ``call`` is a Python expression (tests/cli/test_api.py evaluates it with ``esostc``, ``cfg`` = the loaded
+# ``call`` is a Python expression (tests/commands/test_api.py evaluates it with ``esostc``, ``cfg`` = the loaded
 # examples/paper.toml, ``replace`` = dataclasses.replace, ``PAPER`` and ``tmp``, an empty folder); it must
 # raise ``esostc.<error>`` whose one line contains ``fragment``, and write nothing.
 class ApiAttack(NamedTuple):

@@ -37,7 +37,7 @@ exit 127
 def pytest_addoption(parser):
     parser.addoption("--update-goldens", action="store_true", default=False,
                      help="rewrite tests/golden from the current generator instead of comparing "
-                          "(tests/host_sim/test_golden.py; scripts/update_goldens.sh)")
+                          "(tests/host/test_golden.py; scripts/update_goldens.sh)")
 
 
 @pytest.fixture

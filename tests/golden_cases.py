@@ -1,10 +1,8 @@
 """The golden generated C (tests/golden): what each golden folder holds, generated in memory, and
-its manifest. Used by tests/host_sim/test_golden.py, and run as a program by tests/cli/test_environments.py in
-a virtual environment of other library versions (it imports only the installed esostc):
+its manifest. Used by tests/host/test_golden.py, and run as a program by tests/commands/test_environments.py
+in a virtual environment of other library versions (it imports only the installed esostc):
 
-    python -P tests/golden_cases.py check tests/golden  # exit 0 when every file is byte-identical
-
-(-P: without it tests/ leads sys.path, and its folders codegen/ and host_sim/ hide the packages.)
+    python tests/golden_cases.py check tests/golden  # exit 0 when every file is byte-identical
 
 * ``float32/``: the portable float32 build (no target): ``<prefix>.h/.c`` of the ESO-STC, the
   STC and the PID, the cmocka test ``esostc_test.c`` of the ESO-STC and the folder's

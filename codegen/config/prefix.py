@@ -30,7 +30,7 @@ PREFIX_MAX_LEN = 24  # keeps every emitted identifier within C99's 31 significan
 # File names the generated <prefix>.h and <prefix>.c must not take: they would shadow a header on the
 # include path (compared ignoring case, as on case-insensitive file systems) or replace a source
 # compiled beside them: every header of C99 and C11, the test framework, the sources of firmware/ and
-# host_sim/csrc (tests/cli/test_attacks.py checks that this list covers those folders) and the firmware's
+# host_sim/csrc (tests/commands/test_attacks.py checks that this list covers those folders) and the firmware's
 # generated controller_api.h.
 C_STD_HEADERS = frozenset(
     """assert complex ctype errno fenv float inttypes iso646 limits locale math setjmp signal stdarg stdbool

@@ -55,7 +55,7 @@ Single file (``staged_file``, ``write_file``)
     An existing file is refused without ``force``; the file the run reads its config from
     (``protect``: same inode) is refused even with ``force``; a symlink or folder always.
 
-Kill safety is tested by ``tests/cli/test_output.py``: the process is SIGKILLed before every file
+Kill safety is tested by ``tests/commands/test_output.py``: the process is SIGKILLed before every file
 system step of a run (an audit hook; the exchange raises the audit event
 ``esostc.output.exchange``) and the target must hold the old or the new output byte for byte.
 """

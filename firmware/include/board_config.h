@@ -6,7 +6,7 @@
  * codegen/firmware.py); a build without it uses these hand-written defaults for the reference rig
  * (paper: Festo DMSP-20-200N muscle, Festo VPPM 0..6 bar valve, 16-bit position measurement) and
  * the STM32F405 board. Their values equal the generated ones for examples/paper.toml on the
- * cortex-m4f target (tests/host_sim/test_single_source.py checks it): change both together.
+ * cortex-m4f target (tests/host/test_single_source.py checks it): change both together.
  *
  * Calibration chains (all explicit):
  *  - Position: counts (16-bit, 0..65535) -> x = BOARD_SENSOR_OFFSET_M + counts * BOARD_SENSOR_GAIN_M_PER_COUNT.

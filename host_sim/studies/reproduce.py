@@ -32,12 +32,11 @@ from pathlib import Path
 import numpy as np
 
 from codegen.config import Config, default_duration
+from codegen.constants import KINDS, PAPER_LOADS
 from host_sim.loop.simulate import Run, true_disturbance
 
 from .comparison import (
-    CONTROLLERS,
     LABELS,
-    LOADS,
     PAPER_TABLE1,
     Metrics,
     Simulator,
@@ -155,7 +154,7 @@ def pid_worst(table: Table, load: float) -> Finding:
     """Claim 1: PID's settled Error_a and Error_b each above both the ESO-STC's and the STC's."""
     row = table[load]
     pid, eso, stc = (settled_errors(row[k]) for k in ("pid", "eso-stc", "stc"))
-    text = ", ".join(f"{LABELS[k]} {_pair(row[k])}" for k in CONTROLLERS) + " m"
+    text = ", ".join(f"{LABELS[k]} {_pair(row[k])}" for k in KINDS) + " m"
     if not all_finite(*pid, *eso, *stc):
         return Finding(None, text)
     return Finding(all(pid[i] > max(eso[i], stc[i]) for i in (0, 1)), text)
@@ -178,14 +177,14 @@ def worst_errors(table: Table, kind: str, loads) -> tuple[float, float]:
         else (math.nan, math.nan)
 
 
-def eso_most_robust(table: Table, loads=LOADS) -> Finding:
+def eso_most_robust(table: Table, loads=PAPER_LOADS) -> Finding:
     """Claim 3: the ESO-STC's worst settled Error_a and worst Error_b over the loads each below the
     STC's and the PID's (robust performance over the load range)."""
-    worst = {k: worst_errors(table, k, loads) for k in CONTROLLERS}
+    worst = {k: worst_errors(table, k, loads) for k in KINDS}
     text = "worst over the loads: " + ", ".join(
-        f"{LABELS[k]} {fmt_metric(worst[k][0])} / {fmt_metric(worst[k][1])}" for k in CONTROLLERS) + " m"
+        f"{LABELS[k]} {fmt_metric(worst[k][0])} / {fmt_metric(worst[k][1])}" for k in KINDS) + " m"
     growth = []
-    for k in CONTROLLERS:
+    for k in KINDS:
         b0, b1 = table[loads[0]][k].error_b_settled, table[loads[-1]][k].error_b_settled
         if all_finite(b0, b1) and b0 > 0.0:
             growth.append(f"{LABELS[k]} {100.0 * (b1 / b0 - 1.0):+.1f} %")
@@ -197,7 +196,7 @@ def eso_most_robust(table: Table, loads=LOADS) -> Finding:
     return Finding(all(eso[i] < min(worst["stc"][i], worst["pid"][i]) for i in (0, 1)), text)
 
 
-def error_grows(table: Table, loads=LOADS) -> Finding:
+def error_grows(table: Table, loads=PAPER_LOADS) -> Finding:
     """Claim 4: the ESO-STC's settled Error_a and Error_b each increase from each load to the next."""
     vals = [settled_errors(table[ld]["eso-stc"]) for ld in loads]
     text = "ESO-STC " + ", ".join(f"{ld:g} kg {fmt_metric(a)} / {fmt_metric(b)}"
@@ -226,10 +225,10 @@ def claims(tables: dict, load: float, regulators: dict | None = None) -> list[Cl
               f"the smallest gap it ranks, PID's Error_b over the ESO-STC's, is a factor {_paper_gap():.3g})",
               on_each(stc_close, 0.0)),
         Claim(3, "the ESO-STC is more robust under load", "over the loads "
-              + ", ".join(f"{ld:g}" for ld in LOADS) + " kg the ESO-STC's worst settled Error_a and worst "
+              + ", ".join(f"{ld:g}" for ld in PAPER_LOADS) + " kg the ESO-STC's worst settled Error_a and worst "
               "Error_b each smaller than the STC's and the PID's", on_each(eso_most_robust)),
         Claim(4, "the error grows with the load", "the ESO-STC's settled Error_a and Error_b each increase "
-              "from " + " to ".join(f"{ld:g}" for ld in LOADS) + " kg", on_each(error_grows)),
+              "from " + " to ".join(f"{ld:g}" for ld in PAPER_LOADS) + " kg", on_each(error_grows)),
     ]
     judges = ((pid_worst, (load,)), (stc_close, (0.0,)), (eso_most_robust, ()), (error_grows, ()))
     for c, (judge, a) in zip(found, judges):
@@ -317,7 +316,7 @@ class Results:
     observer: ObserverLimit | None = None
 
     def table1(self, plant: str) -> list[Metrics]:
-        return [self.tables[plant][self.load][k] for k in CONTROLLERS]
+        return [self.tables[plant][self.load][k] for k in KINDS]
 
     def divergences(self) -> list[str]:
         """Each run of the tables whose plant state went non-finite: where, and when."""
@@ -360,13 +359,13 @@ def run_all(cfg: Config, duration: float | None = None, tuned: Config | None = N
     sim = Simulator(cfg)
     dur = duration if duration is not None else default_duration(cfg)
     load = cfg.plant.load
-    loads = sorted({load, *LOADS})
+    loads = sorted({load, *PAPER_LOADS})
     tables: dict = {}
     runs: dict = {}
     for plant in PLANTS:
         pc = plant.apply(cfg)
         runs[plant.name] = {ld: {k: sim.module(k).run_c(loaded(pc, ld), dur)
-                                 for k in CONTROLLERS} for ld in loads}
+                                 for k in KINDS} for ld in loads}
         tables[plant.name] = {ld: {k: metrics(loaded(pc, ld), k, ld, r) for k, r in by_kind.items()}
                               for ld, by_kind in runs[plant.name].items()}
     regulators = {}
@@ -375,15 +374,15 @@ def run_all(cfg: Config, duration: float | None = None, tuned: Config | None = N
             regulators[(tau, delay)] = tables[REGULATOR.name]
             continue
         pc = dataclasses.replace(REGULATOR, delay=delay).apply(cfg, tau)
-        regulators[(tau, delay)] = {ld: {k: metrics(c, k, ld, sim.module(k).run_c(c, dur)) for k in CONTROLLERS}
+        regulators[(tau, delay)] = {ld: {k: metrics(c, k, ld, sim.module(k).run_c(c, dur)) for k in KINDS}
                                     for ld, c in ((ld, loaded(pc, ld)) for ld in loads)}
-    sweep = {LABELS[k]: (v, False) for k, v in _sweep(sim, cfg, CONTROLLERS, dur).items()}
+    sweep = {LABELS[k]: (v, False) for k, v in _sweep(sim, cfg, KINDS, dur).items()}
     same: tuple = ()
     if tuned is not None:
         # the tuned controllers on the config's plant and reference
         hybrid = dataclasses.replace(tuned, plant=cfg.plant, reference=cfg.reference)
-        differ = tuple(k for k in CONTROLLERS if not same_controller(hybrid, cfg, k))
-        same = tuple(k for k in CONTROLLERS if k not in differ)
+        differ = tuple(k for k in KINDS if not same_controller(hybrid, cfg, k))
+        same = tuple(k for k in KINDS if k not in differ)
         tuned_sweep = _sweep(Simulator(hybrid), hybrid, differ, dur)
         sweep.update({f"{LABELS[k]} (tuned)": (v, True) for k, v in tuned_sweep.items()})
     res = Results(cfg, dur, load, tables, runs, sweep, tuned_path if tuned is not None else None, same,

@@ -11,14 +11,13 @@ import numpy as np
 
 from codegen import output
 from codegen.config import Config
+from codegen.constants import KINDS, PAPER_LOADS
 from codegen.discretize import discretize
 from host_sim.loop.simulate import true_disturbance
 
 from . import plots
 from .comparison import (
-    CONTROLLERS,
     LABELS,
-    LOADS,
     fmt_metric,
     table_markdown,
     write_csv,
@@ -70,10 +69,10 @@ def reproduce(cfg: Config, out: Path, duration: float | None = None, force: bool
     ``tuned``: a tuned config whose controllers join the valve-lag sweep; ``stage(message)`` is
     called before each stage."""
     out = Path(out)
-    for kind in CONTROLLERS:   # a controller the config makes unstable is refused before any stage
+    for kind in KINDS:   # a controller the config makes unstable is refused before any stage
         discretize(cfg, kind)
-    stage(f"running {', '.join(CONTROLLERS)} on {' and '.join(p.title for p in PLANTS)} at loads "
-          f"{', '.join(f'{ld:g}' for ld in LOADS)} kg, and the valve-lag sweep"
+    stage(f"running {', '.join(KINDS)} on {' and '.join(p.title for p in PLANTS)} at loads "
+          f"{', '.join(f'{ld:g}' for ld in PAPER_LOADS)} kg, and the valve-lag sweep"
           + (" with the tuned controllers" if tuned is not None else ""))
     res = run_all(cfg, duration, tuned, tuned_path)
     stage(f"drawing the figures and writing {out}")
@@ -83,7 +82,7 @@ def reproduce(cfg: Config, out: Path, duration: float | None = None, force: bool
         for name, fig in figures.items():
             plots.save(fig, tmp / name)
         for plant in PLANTS:
-            for kind in CONTROLLERS:
+            for kind in KINDS:
                 write_csv(tmp / _run_csv(plant, kind), loaded(plant.apply(cfg), res.load),
                           res.runs[plant.name][res.load][kind])
         write_sweep_csv(tmp / "lag_sweep.csv", res)
@@ -122,7 +121,7 @@ def _run_csv(plant: Valve, kind: str) -> str:
 
 # every file ``reproduce`` writes (codegen.output adds its manifest): with --force, one of them in the
 # place of a file of the user's is refused before the runs, not after them
-NAMES = (*FIGURES, *(_run_csv(plant, kind) for plant in PLANTS for kind in CONTROLLERS), "lag_sweep.csv",
+NAMES = (*FIGURES, *(_run_csv(plant, kind) for plant in PLANTS for kind in KINDS), "lag_sweep.csv",
          "regulator_class.csv", "report.md")
 
 
@@ -138,7 +137,7 @@ def _figures(res: Results) -> dict:
             figures["fig1_observer.png"] = plots.observer(pc, eso, true_disturbance(loaded(pc, load), eso))
             figures["fig2_tracking.png"] = plots.tracking(pc, eso)
         fig4 = plots.controllers(pc, {LABELS[k]: r for k, r in runs[load].items()})
-        fig5 = plots.loads(pc, {f"{ld:g} kg": runs[ld]["eso-stc"] for ld in LOADS})
+        fig5 = plots.loads(pc, {f"{ld:g} kg": runs[ld]["eso-stc"] for ld in PAPER_LOADS})
         for fig in (fig4, fig5):
             fig.axes[0].set_title(f"{fig.axes[0].get_title()} ({plant.title})")
         figures[f"fig4_controllers{suffix}.png"] = fig4
@@ -169,11 +168,11 @@ def write_regulators_csv(path: Path, res: Results) -> None:
                         m.error_a, m.error_b, m.error_a_settled, m.error_b_settled))])
 
 
-def loads_markdown(table: Table, loads=LOADS) -> str:
+def loads_markdown(table: Table, loads=PAPER_LOADS) -> str:
     lines = ["| load (kg) | controller | Error_a (m) | Error_b (m) | Error_a after 1st period (m) | "
              "Error_b after 1st period (m) |", "|---|---|---|---|---|---|"]
     for ld in loads:
-        for k in CONTROLLERS:
+        for k in KINDS:
             m = table[ld][k]
             lines.append(f"| {ld:g} | {LABELS[k]} | {fmt_metric(m.error_a)} | {fmt_metric(m.error_b)} | "
                          f"{fmt_metric(m.error_a_settled)} | {fmt_metric(m.error_b_settled)} |")
@@ -255,7 +254,7 @@ def _why(res: Results, c: Claim, plant: Valve) -> str:
     """Why claim ``c`` fails on ``plant``, from the same numbers: the ESO-STC against the STC."""
     table = res.tables[plant.name]
     if c.number == 3:
-        eso, stc = worst_errors(table, "eso-stc", LOADS), worst_errors(table, "stc", LOADS)
+        eso, stc = worst_errors(table, "eso-stc", PAPER_LOADS), worst_errors(table, "stc", PAPER_LOADS)
     else:
         row = table[0.0 if c.number == 2 else res.load]
         eso, stc = settled_errors(row["eso-stc"]), settled_errors(row["stc"])
@@ -372,6 +371,6 @@ transport delay of {REGULATOR.delay * 1e3:g} ms (load {res.load:g} kg); settled 
 
 {chr(10).join(f"- {FIGURES[name]}: ![{name[:-4]}]({name})" for name in figures)}
 
-Time series: {", ".join(f"`run_{k}{'' if p is IDEAL else '_' + p.name}.csv`" for p in PLANTS for k in CONTROLLERS)};
+Time series: {", ".join(f"`run_{k}{'' if p is IDEAL else '_' + p.name}.csv`" for p in PLANTS for k in KINDS)};
 the sweep: `lag_sweep.csv`.
 """

@@ -6,7 +6,7 @@
   The slow test installs the wheel into a clean virtual environment with exactly those versions
   (the ``lowest_env`` fixture of conftest.py) and checks that it generates tests/golden byte for
   byte; this suite's own environment has the newest versions the resolver gives, and
-  tests/host_sim/test_golden.py checks the same files there. tests/cli/test_wheel.py runs every command in
+  tests/host/test_golden.py checks the same files there. tests/commands/test_wheel.py runs every command in
   that environment too.
 """
 from __future__ import annotations

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from codegen.config import load_config
+from codegen.constants import PAPER_LOADS
 from host_sim.loop.simulate import LoopModule, tracking_errors, true_disturbance
 from host_sim.studies import comparison as experiments
 
@@ -48,7 +49,7 @@ def write_config_tmp(cfg, noise: bool):
     return write_config(d, text)
 
 
-@pytest.mark.parametrize("load", experiments.LOADS)
+@pytest.mark.parametrize("load", PAPER_LOADS)
 def test_quality_target_at_every_load(sim, cfg, load):
     """Nominal plant, ideal valve, 3 um quantisation, paper gains, ZOH: after the first period
     ESO-STC Error_a <= 1e-4 m and Error_b <= 2e-4 m."""

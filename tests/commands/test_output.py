@@ -887,7 +887,7 @@ def test_output_names_are_the_files_generate_writes(tmp_path):
 
 def test_firmware_names_cover_the_rendered_sources():
     """``firmware_build.firmware_names`` holds every source ``build`` renders into DIR (the images,
-    stack_usage.txt and firmware.json besides: tests/host_sim/test_firmware.py checks the built folder)."""
+    stack_usage.txt and firmware.json besides: tests/host/test_firmware.py checks the built folder)."""
     cfg = load_config(PAPER)
     for board in BOARDS.values():
         names = firmware_build.firmware_names(cfg, board)

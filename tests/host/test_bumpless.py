@@ -16,6 +16,7 @@ from codegen import discretize as disc
 from codegen import firmware, model
 from codegen.boards import BOARDS
 from codegen.config import KINDS, load_config
+from codegen.constants import PAPER_LOADS
 from codegen.ctests import render_tests
 from codegen.emit import write_output
 from codegen.formats import fixed
@@ -201,7 +202,7 @@ def test_every_loop_starts_held_and_passes_that_pressure(cfg, builds):
     assert np.float32(board["initial_bar"]) == np.float32(p0) == np.float32(initial_command(cfg))
 
 
-@pytest.mark.parametrize("load", experiments.LOADS)
+@pytest.mark.parametrize("load", PAPER_LOADS)
 def test_whole_run_error_b_with_the_paper_gains(cfg, load, cache_env):
     """The paper's ESO-STC on the nominal plant: whole-run Error_b <= 4e-4 m at 0, 1.5 and 2.5 kg
     (2.3e-3 .. 2.5e-3 m with the cold start d_hat(0) = 0), and settled within the quality target."""

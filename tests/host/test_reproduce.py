@@ -12,12 +12,13 @@ import shutil
 import pytest
 
 from codegen.config import load_config
+from codegen.constants import KINDS, PAPER_LOADS
 from codegen.operating_point import holding_pressure
 from esostc.cli import main
 from host_sim.studies import plots
 from host_sim.studies import reproduce as rp
 from host_sim.studies import reproduce_output as rp_out
-from host_sim.studies.comparison import CONTROLLERS, LABELS, LOADS, Metrics, Simulator, metrics
+from host_sim.studies.comparison import LABELS, Metrics, Simulator, metrics
 
 from helpers import PAPER, run_cli, tree_digest
 
@@ -204,7 +205,7 @@ def test_regulator_plant_is_documented_and_simulated(run):
     m = metrics(c, "eso-stc", c.plant.load, Simulator(c).module("eso-stc").run_c(c, 8.0))
     tables, _ = _parsed_tables(report)
     assert tables["regulator"][0.0]["eso-stc"].error_b_settled == pytest.approx(m.error_b_settled, rel=2e-3)
-    assert set(LOADS) <= set(tables["regulator"]) and set(LOADS) <= set(tables["ideal"])
+    assert set(PAPER_LOADS) <= set(tables["regulator"]) and set(PAPER_LOADS) <= set(tables["ideal"])
 
 
 def test_lag_figure_has_the_expected_series(run):
@@ -260,7 +261,7 @@ def test_every_run_starts_bumpless(run):
     cfg = run["cfg"]
     for plant in rp.PLANTS:
         pc = plant.apply(cfg)
-        for kind in CONTROLLERS:
+        for kind in KINDS:
             name = f"run_{kind}{'' if plant is rp.IDEAL else '_' + plant.name}.csv"
             rows = list(csv.DictReader(open(run["dir"] / name)))
             x0, u0 = float(rows[0]["x_m"]), float(rows[0]["u_bar"])
@@ -286,7 +287,7 @@ def _metrics(kind: str, load: float, a: float, b: float) -> Metrics:
 def _tables(eso, stc, pid):
     """One plant's Table from (Error_a, Error_b) per load of each controller."""
     return {ld: {"eso-stc": _metrics("eso-stc", ld, *eso[i]), "stc": _metrics("stc", ld, *stc[i]),
-                 "pid": _metrics("pid", ld, *pid[i])} for i, ld in enumerate(LOADS)}
+                 "pid": _metrics("pid", ld, *pid[i])} for i, ld in enumerate(PAPER_LOADS)}
 
 
 BASE = dict(eso=[(1.0e-4, 3.0e-4), (1.1e-4, 3.2e-4), (1.2e-4, 3.4e-4)],

@@ -2,7 +2,7 @@
 
 Every change to the generated C shows up as a diff of these files in review, and an unintended
 change fails here with the diff. The goldens are regenerated in memory and compared byte for byte
-(what each folder holds: tests/golden_cases.py). tests/cli/test_environments.py compares the same
+(what each folder holds: tests/golden_cases.py). tests/commands/test_environments.py compares the same
 files generated with the oldest library versions pyproject allows.
 
 The MANIFEST records the generator version that made the goldens and each file's sha256, and
@@ -10,7 +10,7 @@ the version is the one of ``esostc --version`` and of the newest CHANGELOG entry
 cannot change without a new version. After an intended change to the generated C, bump
 ``codegen.__version__``, add its CHANGELOG entry, refresh the goldens and review the diff::
 
-    scripts/update_goldens.sh        # = python3 -m pytest tests/host_sim/test_golden.py --update-goldens
+    scripts/update_goldens.sh        # = python3 -m pytest tests/host/test_golden.py --update-goldens
 """
 from __future__ import annotations
 

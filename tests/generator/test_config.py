@@ -79,10 +79,13 @@ def _assert_one_clear_line(rc: int, out: str, err: str, field: str, word: str) -
     assert "Traceback" not in err + out
 
 
-@pytest.mark.cc   # the infeasible fixed-point row takes its ranges from a closed-loop run
-@pytest.mark.arm
-@pytest.mark.parametrize("name,text,field,word", BAD_CONFIGS, ids=[c[0] for c in BAD_CONFIGS])
-@pytest.mark.slow
+# the infeasible fixed-point row takes its ranges from a closed-loop run (the host C compiler)
+_NEEDS_CC = {"infeasible-q-ranges"}
+
+
+@pytest.mark.parametrize("name,text,field,word", [
+    pytest.param(*c, id=c[0], marks=[pytest.mark.cc, pytest.mark.slow] if c[0] in _NEEDS_CC else [])
+    for c in BAD_CONFIGS])
 def test_bad_config_is_refused_without_writing(tmp_path, capsys, name, text, field, word):
     cfg = write_config(tmp_path, text)
     # a fresh output path stays absent ...
