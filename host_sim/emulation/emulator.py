@@ -29,7 +29,7 @@ rv32imac       ``RISCV32_SIFIVE_E31`` SiFive E31 = RV32IMAC, exactly the target'
 The engine is opened in ``UC_MODE_THUMB`` without ``UC_MODE_MCLASS``: with MCLASS, Unicorn
 2.1.4 builds a Cortex-M33 whatever ``ctl_set_cpu_model`` asked for (``ctl_get_cpu_model``
 answers 11); the M models chosen here are M-profile CPUs by themselves (``mrs r0, msp`` runs,
-the M0 model rejects ``smull``, the M3 model rejects VFP; tests/host_sim/test_emulate.py checks both).
+the M0 model rejects ``smull``, the M3 model rejects VFP; tests/host/test_emulate.py checks both).
 
 The M-profile system control space (CPACR at 0xE000ED88) is not emulated by Unicorn (the address
 is unmapped); its reset of the FPU models already grants CP10/CP11 access (a VFP instruction

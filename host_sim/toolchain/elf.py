@@ -9,7 +9,7 @@
   read-only ones count as text (``.text``, ``.rodata``, ``.ARM.exidx``, the vector table, even
   a read-only ``NOBITS`` one), writable ones with contents as data (``PROGBITS``,
   ``INIT_ARRAY``...), writable ``NOBITS`` ones as bss (``.bss``, a reserved stack).
-  tests/host_sim/test_elf.py checks the figures against ``arm-none-eabi-size`` and
+  tests/host/test_elf.py checks the figures against ``arm-none-eabi-size`` and
   ``riscv64-unknown-elf-size`` for objects and for the firmware image.
 
 Errors are ``BuildError`` (the file is missing or is no ELF file).
