@@ -235,7 +235,7 @@ def _add_pil(sub) -> None:
         "firmware modules. Exit status: 0 identical, 1 mismatch or qemu failure (timeout, exit), 2 bad input.",
         parents=[CONFIG, board_option(pil_targets, f"a target with an emulated board ({', '.join(pil_targets)}); "
                                                    "default cortex-m4f"),
-                 force_option("overwrite an existing --samples FILE"), QUIET_STAGES])
+                 force_option("overwrite an existing --samples or --log FILE"), QUIET_STAGES])
     p.add_argument("--duration", type=float, default=PIL_DURATION, metavar="S",
                    help=f"run length, s (default {PIL_DURATION:g}: two periods of the paper's reference)")
     p.add_argument("--timeout", type=float, default=PIL_TIMEOUT, metavar="S",
@@ -244,6 +244,8 @@ def _add_pil(sub) -> None:
     p.add_argument("--fault-at", type=float, default=2.0, metavar="S", help="when, s (default 2)")
     p.add_argument("--samples", metavar="FILE", help="write the PIL samples as CSV (also those received "
                    "before a failure)")
+    p.add_argument("--log", metavar="FILE", help="write the run as a bench log (t, u, y, r as the firmware "
+                   "reports them: the format esostc identify reads, docs/identification.md; also after a failure)")
 
 
 def _add_misra(sub) -> None:
@@ -266,10 +268,12 @@ def _add_simulate(sub) -> None:
                         "|x1d - x1| and Error_b = max |x1d - x1| (eq. 36, 37), over the whole run "
                         "and after the first period of the reference.",
                         parents=[CONFIG, controller_option(False, "default eso-stc"), TWO_PERIODS,
-                                 force_option("overwrite an existing --plot or --csv FILE"), QUIET_STAGES])
+                                 force_option("overwrite an existing --plot, --csv or --log FILE"), QUIET_STAGES])
     sm.add_argument("--load", type=float, metavar="KG", help="extra load mass (default: [plant] load)")
     sm.add_argument("--plot", metavar="FILE", help="write a PNG of position, error and command")
     sm.add_argument("--csv", metavar="FILE", help="write the time series as CSV")
+    sm.add_argument("--log", metavar="FILE", help="write the run as a bench log (t, u, y as measured, p, r: the "
+                    "format esostc identify reads, docs/identification.md)")
 
 
 def _add_reproduce(sub) -> None:

@@ -1,6 +1,8 @@
 """``esostc pil``: the firmware on an emulated board in lock step with the simulated muscle."""
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 from codegen import output
@@ -11,15 +13,20 @@ from esostc import api
 from esostc import args as check
 from esostc.progress import stages
 from host_sim.firmware.host_loop import FirmwareSim, fault_flags, fault_names, settle_start
-from host_sim.firmware.pil import build_image, compare, run_pil
+from host_sim.firmware.pil import PilRun, build_image, compare, run_pil
+from host_sim.identify.log import BenchLog, write_log
 
 TIMEOUT_MAX = 600.0   # s, longest wait for one reply of qemu
 
 
 def run(args) -> int:
     samples = check.new_file("--samples", args.samples) if args.samples else None
-    if samples is not None:   # an existing file only with --force, never the config itself
-        output.check_file(samples, force=args.force, option="--samples", protect=(args.config,))
+    log = check.new_file("--log", args.log) if args.log else None
+    for opt, path in (("--samples", samples), ("--log", log)):
+        if path is not None:   # an existing file only with --force, never the config itself
+            output.check_file(path, force=args.force, option=opt, protect=(args.config,))
+    if samples is not None and log is not None and os.path.abspath(samples) == os.path.abspath(log):
+        raise OutputError("--log", f"{log} is also the --samples file")
     cfg = api.load_config(args.config)
     check.duration("--duration", args.duration, cfg)
     if not (0.0 < args.timeout <= TIMEOUT_MAX):   # also refuses nan
@@ -53,9 +60,17 @@ def run(args) -> int:
                 msg += f" (not written: {err})"
         else:
             msg += " (give --samples FILE to write them)"
+        if log is not None:
+            try:
+                _write_log(args, log, exc.run, sim, target.name)
+                msg += f" (log written to {args.log})"
+            except OutputError as err:
+                msg += f" (log not written: {err})"
         raise BuildError(msg) from None
     if samples is not None:
         pil.write_csv(samples, force=args.force, protect=(args.config,))
+    if log is not None:
+        _write_log(args, log, pil, sim, target.name)
     cmp_ = compare(host, pil)
     pr = pil.arrays(cfg)
     st = settle_start(cfg)
@@ -78,3 +93,20 @@ def run(args) -> int:
         return 0
     print(f"FAIL: first mismatch at period {cmp_.first_mismatch}")
     return 1
+
+
+def _write_log(args, path, pil: PilRun, sim: FirmwareSim, board: str) -> None:
+    """The PIL run as a bench log: what the firmware reported, as a board streams it (``write_log``)."""
+    cfg, values = sim.cfg, sim.board
+    bench = BenchLog(t=np.asarray(pil.t, dtype=float), u=np.asarray(pil.pressure, dtype=float),
+                     y=values["offset"] + values["gain"] * np.asarray(pil.adc, dtype=float), p=None,
+                     r=pil.arrays(cfg).r, source="")
+    comments = [f"esostc pil --log: the {board} firmware in qemu in lock step with the simulated muscle "
+                f"({pil.n} periods{', fault ' + args.fault if args.fault else ''})",
+                f"config: {args.config}; sample_time {cfg.controller.sample_time:g} s",
+                "t: s; u: bar, the valve command of the firmware's DAC code (valve_offset + bar per count * code); "
+                "y: m, the firmware's reading of its ADC counts (sensor_offset + counts / sensor_counts_per_m); "
+                "r: m, the configured reference (eq. 34, float64; the firmware's own generator runs in float32)",
+                "no p column: the PIL run reports no muscle pressure (a bench with a pressure sensor logs it)"]
+    with output.staged_file(path, force=args.force, option="--log", protect=(args.config,), purpose="log") as tmp:
+        write_log(tmp, bench, comments)

@@ -9,6 +9,7 @@ from codegen.errors import DivergedError, OutputError
 from esostc import api
 from esostc import args as check
 from esostc.progress import stages
+from host_sim.identify.log import BenchLog, write_log
 from host_sim.studies import comparison as experiments
 
 LOAD_MAX = 1000.0   # kg
@@ -17,11 +18,15 @@ LOAD_MAX = 1000.0   # kg
 def run(args) -> int:
     plot = check.new_file("--plot", args.plot, (".png",)) if args.plot is not None else None
     csv = check.new_file("--csv", args.csv) if args.csv is not None else None
-    for opt, path in (("--plot", plot), ("--csv", csv)):
+    log = check.new_file("--log", args.log) if args.log is not None else None
+    outputs = (("--plot", plot), ("--csv", csv), ("--log", log))
+    for opt, path in outputs:
         if path is not None:   # an existing file only with --force, never the config itself
             output.check_file(path, force=args.force, option=opt, protect=(args.config,))
-    if plot is not None and csv is not None and os.path.abspath(plot) == os.path.abspath(csv):
-        raise OutputError("--csv", f"{csv} is also the --plot file")
+    for i, (opt, path) in enumerate(outputs):   # each output a file of its own
+        for other, earlier in outputs[:i]:
+            if path is not None and earlier is not None and os.path.abspath(path) == os.path.abspath(earlier):
+                raise OutputError(opt, f"{path} is also the {other} file")
     plots = check.plots_module("--plot") if plot is not None else None
     cfg = api.load_config(args.config)
     check.real("--load", args.load, 0.0, LOAD_MAX)
@@ -71,3 +76,31 @@ def _write(args, plots, plot, csv, sim, label, stage) -> None:
         with output.staged_file(csv, force=args.force, option="--csv", protect=(args.config,)) as tmp:
             experiments.write_csv(tmp, run_cfg, sim.run)
         print(f"wrote {args.csv}")
+    if args.log is not None:
+        with output.staged_file(args.log, force=args.force, option="--log", protect=(args.config,),
+                                purpose="log") as tmp:
+            write_log(tmp, _bench_log(sim), _log_comments(args, sim, label))
+        print(f"wrote {args.log}")
+
+
+def _bench_log(sim) -> BenchLog:
+    """The run as the firmware would stream it (up to a divergence: a log holds finite numbers only)."""
+    run = sim.run
+    part = run.finite_part()
+    return BenchLog(t=run.t[part], u=run.u[part], y=run.y[part], p=run.pressure[part], r=run.r[part], source="")
+
+
+def _log_comments(args, sim, label) -> list[str]:
+    run_cfg, run = sim.config, sim.run
+    plant, T = run_cfg.plant, run_cfg.controller.sample_time
+    lines = [f"esostc simulate --log: {label} (generated C) in the C closed loop on the simulated muscle",
+             f"config: {args.config} (controller hash {run_cfg.codegen_hash(args.controller)[:16]})",
+             f"sample_time {T:g} s; plant mass {plant.mass:g} kg + load {plant.load:g} kg, valve_tau "
+             f"{plant.valve_tau:g} s, delay {plant.delay:g} s; sensor {plant.sensor_bits} bits over "
+             f"[{plant.sensor_min:g}, {plant.sensor_min + plant.sensor_range:g}] m, noise {plant.sensor_noise:g} m, "
+             f"seed {plant.seed}",
+             "t: s; u: bar, the controller's command to the valve; y: m, the position as measured (the sensor "
+             "model's quantised, noisy reading); p: bar, the simulated valve (muscle) pressure; r: m, the reference"]
+    if run.diverged:
+        lines.append(f"the plant diverged at t = {run.diverged_at:g} s: the log ends before it")
+    return lines
