@@ -28,6 +28,7 @@ from .prefix import validate_prefixes as validate_prefixes
 from .schema import CLOCK_MAX as CLOCK_MAX
 from .schema import DISCRETIZATIONS as DISCRETIZATIONS
 from .schema import DURATION_MAX as DURATION_MAX
+from .schema import IDENTIFY_FREE as IDENTIFY_FREE
 from .schema import INT_MAX as INT_MAX
 from .schema import LOAD_MAX as LOAD_MAX
 from .schema import MIN_DURATION as MIN_DURATION
@@ -52,6 +53,7 @@ from .schema import VALVE_TAU_MAX as VALVE_TAU_MAX
 from .schema import VECTORS_MAX as VECTORS_MAX
 from .schema import ControllerConfig as ControllerConfig
 from .schema import FirmwareConfig as FirmwareConfig
+from .schema import IdentifyConfig as IdentifyConfig
 from .schema import PidConfig as PidConfig
 from .schema import PlantConfig as PlantConfig
 from .schema import RangesConfig as RangesConfig

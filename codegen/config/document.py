@@ -16,13 +16,14 @@ from typing import Any
 
 from ..errors import ConfigError
 from ..targets import resolve_number_format
-from .parse import convert_section, did_you_mean, parse_toml, parse_uncertainty, read_config_text
+from .parse import convert_section, did_you_mean, parse_toml, parse_uncertainty, plant_key_kinds, read_config_text
 from .schema import (
     REQUIRED_CONTROLLER_KEYS,
     SECTIONS,
     TABLE_SECTIONS,
     ControllerConfig,
     FirmwareConfig,
+    IdentifyConfig,
     PidConfig,
     PlantConfig,
     RangesConfig,
@@ -34,7 +35,7 @@ from .schema import (
     UncertaintyConfig,
     VerifyConfig,
 )
-from .validate import validate, validate_firmware, validate_robust, validate_tune
+from .validate import validate, validate_firmware, validate_identify, validate_robust, validate_tune
 from .write import config_table, table_value
 
 
@@ -53,6 +54,7 @@ class Config:
     uncertainty: UncertaintyConfig = field(default_factory=UncertaintyConfig)
     tune: TuneConfig = field(default_factory=TuneConfig)   # esostc tune (not in codegen_hash)
     firmware: FirmwareConfig = field(default_factory=FirmwareConfig)   # the board (not in codegen_hash)
+    identify: IdentifyConfig = field(default_factory=IdentifyConfig)   # esostc identify (not in codegen_hash)
     source: str = ""  # path the config was read from (not part of the hash)
 
     def with_changes(self, **sections: Any) -> Config:
@@ -141,6 +143,7 @@ def parse_config(data: dict, source: str = "") -> Config:
     validate_firmware(cfg)
     validate_robust(cfg)
     validate_tune(cfg)
+    validate_identify(cfg, tuple(k for k, kind in plant_key_kinds().items() if kind == "real"))
     if len(_VALIDATED) >= _VALIDATED_MAX:
         _VALIDATED.pop(next(iter(_VALIDATED)))
     _VALIDATED[repr(cfg)] = cfg

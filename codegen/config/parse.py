@@ -147,6 +147,17 @@ def _as_range(name: str, v: Any) -> tuple[float, float]:
     return (lo, hi)
 
 
+def _as_names(name: str, v: Any) -> tuple[str, ...]:
+    """A list of names (e.g. [identify] free): strings, each once."""
+    if not isinstance(v, list):
+        raise ConfigError(name, f"expected a list of names, got {type(v).__name__} {shown(v)}")
+    names = tuple(_as_str(name, x) for x in v)
+    for i, x in enumerate(names):
+        if x in names[:i]:
+            raise ConfigError(name, f"{shown(x)} is listed twice")
+    return names
+
+
 def did_you_mean(word: str, known) -> str:
     """``; did you mean 'x'?`` for the known name closest to a misspelt ``word`` (empty if none is close)."""
     close = difflib.get_close_matches(word, list(known), n=1) if len(word) <= 100 else []
@@ -164,7 +175,9 @@ def convert_section(section: str, cls: type, table: Any) -> Any:
     for key, raw in table.items():
         name = f"{section}.{key}"
         default = known[key].default
-        if isinstance(default, tuple):
+        if isinstance(default, tuple) and default and isinstance(default[0], str):
+            values[key] = _as_names(name, raw)
+        elif isinstance(default, tuple):
             values[key] = _as_range(name, raw)
         elif isinstance(default, str):
             values[key] = _as_str(name, raw)

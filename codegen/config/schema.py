@@ -279,6 +279,26 @@ class TuneConfig:
     seed: int = setting(1, "", "plants: SeedSequence(seed, spawn_key=(i,)); also seeds CMA-ES", sign="nonneg")
 
 
+# the [plant] keys esostc identify estimates unless told otherwise: the three-element model, the valve
+IDENTIFY_FREE = ("f0", "f1", "k0", "k1", "b0i", "b0d", "valve_tau", "delay")
+
+
+@dataclass(frozen=True)
+class IdentifyConfig:
+    """[identify]: ``esostc identify``, the plant estimated from a bench log (docs/identification.md).
+
+    Not part of ``Config.codegen_hash``: it chooses what is estimated and when a fit is good enough,
+    it emits nothing (the identified config's [plant] and [controller] g0 do)."""
+
+    min_fit: float = setting(90.0, "%", "exit 0 when the NRMSE fit of the validation log (else of the log) is at "
+                                        "least this", lo=0.0, hi=100.0, lo_open=True)
+    free: tuple[str, ...] = setting(IDENTIFY_FREE, "", "the [plant] keys estimated (real-valued [plant] keys, each "
+                                                       "once; --free overrides)")
+    interval_floor: float = setting(0.05, "", "each written [uncertainty] range is at least +- this fraction of "
+                                              "the estimate", lo=0.0, hi=1.0, hi_open=True,
+                                    note="a fraction of the estimate", fmt="g")
+
+
 _OFF = {"sign": "nonneg", "note": "0: off", "fmt": "g"}
 
 
@@ -349,6 +369,7 @@ SECTIONS = {
     "robust": RobustConfig,
     "tune": TuneConfig,
     "firmware": FirmwareConfig,
+    "identify": IdentifyConfig,
 }
 # Sections that are not one dataclass of fixed keys ([uncertainty] maps any [plant] key to a range).
 TABLE_SECTIONS = ("uncertainty",)

@@ -254,6 +254,18 @@ def validate_tune(cfg: Any) -> None:
     check_fields("tune", cfg.tune)
 
 
+def validate_identify(cfg: Any, real_plant_keys: tuple[str, ...]) -> None:
+    """[identify]: its bounds, and ``free`` naming real-valued [plant] keys (``real_plant_keys``)."""
+    ident = cfg.identify
+    check_fields("identify", ident)
+    if not ident.free:
+        raise ConfigError("identify.free", "names no key: identify needs at least one [plant] key to estimate")
+    for key in ident.free:
+        if key not in real_plant_keys:
+            raise ConfigError("identify.free", f"{shown(key)} is not a real-valued [plant] key (those are: "
+                                               f"{', '.join(real_plant_keys)})")
+
+
 def default_duration(cfg: Any) -> float:
     """Default closed-loop run: two periods of the reference, at least ``MIN_DURATION`` seconds."""
     return max(MIN_DURATION, 2.0 / cfg.reference.frequency)
