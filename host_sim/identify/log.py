@@ -139,8 +139,8 @@ def _check_time(t: np.ndarray, lines: np.ndarray, cfg: Config, refuse) -> None:
     dt = np.diff(t)
     if dt.size and not np.all(dt > 0.0):
         i = int(np.flatnonzero(~(dt > 0.0))[0])
-        raise refuse(f"line {lines[i + 1]}: t = {t[i + 1]!r} s does not increase (the row before has "
-                     f"t = {t[i]!r} s)")
+        raise refuse(f"line {lines[i + 1]}: t = {t[i + 1]:.9g} s does not increase (the row before has "
+                     f"t = {t[i]:.9g} s)")
     # tolerance: the relative one, plus the rounding of t itself (t = k T printed as a decimal)
     tol = PERIOD_RTOL * T + 4.0 * float(np.spacing(np.max(np.abs(t))))
     if dt.size:
