@@ -358,6 +358,25 @@ def _add_tune(sub) -> None:
                     "one; c1, k1, k2, g0 (default beta,c1,k1,k2)")
 
 
+def _add_experiment(sub) -> None:
+    ex = sub.add_parser(
+        "experiment", help="design an identification experiment for the bench: the program, how to run it, what it "
+        "can identify",
+        description="Design an experiment that identifies the config's muscle (the free [plant] keys): an open-loop "
+        "valve program t,u (steps, chirp, prbs) within [controller] u_min..u_max and the valve slew, narrowed until "
+        "the nominal plant stays within [ranges] y and the [firmware] stroke limit, rising and falling; or a "
+        "multi-sine reference t,r the configured ESO-STC follows (closed-loop). Deterministic from --seed. Computes "
+        "the expected standard deviation of each free key from the Fisher information of the nominal C plant at the "
+        "sensor noise, and refuses an experiment that cannot identify one (relative std above 50 %%). Writes "
+        "experiment.csv, README.md (how to run it, what to log) and identifiability.md into DIR. Exit status: 0 "
+        "written, 2 bad input or an experiment that cannot identify a key (nothing written).",
+        parents=[CONFIG, OUT_DIR, FORCE_DIR, QUIET_STAGES])
+    ex.add_argument("--kind", choices=("steps", "chirp", "prbs", "closed-loop"), default="chirp",
+                    help="the excitation (default chirp)")
+    ex.add_argument("--duration", type=float, default=20.0, metavar="S", help="length, s (default 20)")
+    ex.add_argument("--seed", type=int, default=1, metavar="N", help="seed of the program's random draws (default 1)")
+
+
 def _add_init_config(sub) -> None:
     ic = sub.add_parser(
         "init-config", help="write an example config (the paper's, or its tuned gains) to start from",
@@ -399,6 +418,7 @@ COMMANDS = {
     "robust": _add_robust,
     "tune": _add_tune,
     "cache": _add_cache,
+    "experiment": _add_experiment,
 }
 
 
