@@ -1,0 +1,223 @@
+"""Grey-box identification of the three-element muscle model (paper eq. 1-2, with the valve) from logs.
+
+What a position log can tell. Dividing eq. (1) by the moving mass ``m = mass + load`` leaves only
+``(f0 - m g) / m``, ``f1 / m``, ``k / m`` and ``b / m``: the mass itself is not separable from a
+log of the command and the position. It is taken from the config (the user weighs it), and the
+estimates are those parameters times that mass. The input gain ``g0 = f1 / m`` does not depend on it.
+
+Method: an equation-error start (``host_sim.identify.start``) refined by output error,
+``scipy.optimize.least_squares`` (trust region reflective, bounds) on the difference between each
+logged position and the response of the project's C plant (``host_sim.identify.response``) to the
+logged command, in the coordinates of ``host_sim.identify.coordinates`` (the delay continuous: the
+C plant places the valve's target switch inside a period, so a fractional delay is a delay). Each
+log's start position is a nuisance parameter (the log starts at rest there).
+
+Uncertainty: the covariance ``sigma^2 (J^T J)^-1`` of the Jacobian at the optimum, ``sigma`` from
+the residual, carried to the reported coordinates, gives each key's 95 % interval (multiplicative
+for a key reported as its logarithm). A requested key the logs do not excite (its interval wider
+than its own magnitude, or a direction of ``J^T J`` that is numerically zero) is refused by name.
+``sensor_noise`` is the residual's spread less the sensor's quantisation.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from codegen.config import Config, PlantConfig
+from codegen.errors import ConfigError
+
+from .coordinates import MECHANICAL_KEYS, VALVE_KEYS, X0_UNIT, FitCoordinates, Scale, magnitude
+from .fit import Z95, Whiteness, nrmse_fit, whiteness
+from .log import BenchLog
+from .response import initial_position, measured
+from .start import equation_error_start
+
+ESTIMABLE_KEYS = MECHANICAL_KEYS + VALVE_KEYS
+WIDTH_MAX = 1.0                # a 95 % half-width above this times the value's magnitude: not identified
+LOG_WIDTH_MAX = math.log(2.0)  # a key reported as its logarithm known to less than a factor 2: not identified
+CONDITION_MIN = 1e-10          # smallest singular value of J over its largest: numerically zero below
+MAX_EVALUATIONS = 200          # output-error runs of the residual (each Jacobian costs one run per coordinate more)
+PROGRESS_EVERY = 5.0           # s between two progress lines of the output-error fit
+
+Progress = Callable[[str], None]
+
+
+def _quiet(message: str) -> None:
+    """The progress function that says nothing."""
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """One estimated [plant] key: its value, standard deviation and 95 % interval."""
+
+    key: str
+    value: float
+    std: float
+    low: float
+    high: float
+    start: float                # the start of the output-error fit
+
+
+@dataclass(frozen=True)
+class LogFit:
+    """How the identified model explains one log."""
+
+    source: str
+    fit: float                  # NRMSE fit, %
+    y_model: np.ndarray         # the model's measurement (true position + the sensor's bias)
+    residual: np.ndarray        # y - y_model
+    whiteness: Whiteness
+    x0: float                   # the start position fitted for this log, m
+
+
+@dataclass(frozen=True)
+class Identification:
+    """What ``identify`` found: the plant with the estimates, their intervals, and the fits."""
+
+    plant: PlantConfig          # the config's [plant] with the estimated keys (and sensor_noise) replaced
+    estimates: tuple[Estimate, ...]
+    g0: Estimate                # f1 / m, (m/s^2)/bar
+    mass: float                 # mass + load of the config, kg: the scale of every estimate
+    sigma: float                # residual standard deviation, m
+    sensor_noise: float         # sigma less the quantisation, m
+    fits: tuple[LogFit, ...]
+    validation: LogFit | None
+    start_delay: float          # s, the whole-period delay the start chose
+    start_lag: float            # s, the valve lag it chose
+    evaluations: int            # runs of the residual by least squares
+    seconds: float
+
+    def estimate(self, key: str) -> Estimate:
+        return next(e for e in self.estimates if e.key == key)
+
+
+def check_free(keys: Sequence[str], field: str = "--free") -> tuple[str, ...]:
+    """``keys`` as the set to estimate: each an estimable [plant] key, once (``ConfigError(field)``)."""
+    free: list[str] = []
+    for key in keys:
+        if key in ("mass", "load"):
+            raise ConfigError(field, f"{key} is not separable from a position log (eq. 1 divided by the mass "
+                                     "leaves only the parameters over it): weigh it and set [plant] mass, load")
+        if key not in ESTIMABLE_KEYS:
+            raise ConfigError(field, f"{key!r} is not a key identify estimates (one of {', '.join(ESTIMABLE_KEYS)})")
+        if key in free:
+            raise ConfigError(field, f"{key} is named twice")
+        free.append(key)
+    if not free:
+        raise ConfigError(field, "names no key to estimate")
+    return tuple(free)
+
+
+def fit_start_position(plant: PlantConfig, dt: float, log: BenchLog) -> float:
+    """The start position that makes ``plant``'s response closest to ``log`` (what a validation log
+    needs: where it starts is a fact of the experiment, not of the model)."""
+    x_start = initial_position(log.y, plant)
+    res = least_squares(lambda c: log.y - measured(plant, dt, log.u, log.y, x_start + c[0] * X0_UNIT), [0.0],
+                        x_scale="jac", max_nfev=30)
+    return x_start + float(res.x[0]) * X0_UNIT
+
+
+def log_fit(plant: PlantConfig, dt: float, log: BenchLog, x0: float | None = None) -> LogFit:
+    """``plant``'s fit to ``log`` from ``x0`` (None: the best start position)."""
+    x0 = fit_start_position(plant, dt, log) if x0 is None else x0
+    y_model = measured(plant, dt, log.u, log.y, x0)
+    residual = log.y - y_model
+    return LogFit(log.source, nrmse_fit(log.y, y_model), y_model, residual, whiteness(residual), x0)
+
+
+def identify(cfg: Config, logs: Sequence[BenchLog], free: Sequence[str], validate: BenchLog | None = None,
+             progress: Progress = _quiet) -> Identification:
+    """Estimate the ``free`` [plant] keys of ``cfg`` from ``logs`` (module docstring); ``validate``:
+    a log kept out of the fit, on which the result is judged."""
+    began = time.monotonic()
+    free = check_free(free)
+    if not logs:
+        raise ConfigError("--log", "no log given")
+    dt = cfg.controller.sample_time
+    base = cfg.plant
+    start, start_delay, start_lag = equation_error_start(base, dt, logs, free, progress)
+    coords = FitCoordinates(start, free, dt, [initial_position(log.y, base) for log in logs])
+    lower, upper = coords.bounds()
+    c0 = np.clip(coords.initial(), lower, upper)
+    runs, last = [0], [time.monotonic()]
+
+    def residual(c: np.ndarray) -> np.ndarray:
+        plant, x0s = coords.plant(c)
+        runs[0] += 1
+        out = np.concatenate([log.y - measured(plant, dt, log.u, log.y, x0) for log, x0 in zip(logs, x0s)])
+        if time.monotonic() - last[0] > PROGRESS_EVERY:
+            last[0] = time.monotonic()
+            progress(f"output error: {runs[0]} runs of the C plant, residual {math.sqrt(np.mean(out ** 2)):.3g} m")
+        return out
+
+    progress(f"output error: least squares over {', '.join(free)} and {len(logs)} start position(s)")
+    res = least_squares(residual, c0, bounds=(lower, upper), x_scale="jac", method="trf",
+                        max_nfev=MAX_EVALUATIONS)
+    plant, x0s = coords.plant(res.x)
+    n = res.fun.shape[0]
+    sigma = math.sqrt(float(res.fun @ res.fun) / max(n - res.x.shape[0], 1))
+    cov_fit = _covariance(res.jac, sigma, list(free) + [f"the start of {log.source or 'the log'}" for log in logs])
+    g = coords.reporting_jacobian(res.x)
+    cov = g @ cov_fit @ g.T
+    reported = coords.reported_coordinates(res.x)
+    estimates = tuple(_estimate(rep, float(reported[i]), math.sqrt(max(cov[i, i], 0.0)), getattr(start, rep.key))
+                      for i, rep in enumerate(coords.reported))
+    _check_identified(estimates, coords.reported, plant, dt, logs)
+    quantum = base.sensor_range / math.ldexp(1.0, base.sensor_bits)
+    noise = math.sqrt(max(sigma ** 2 - quantum ** 2 / 12.0, 0.0))
+    plant = dataclasses.replace(plant, sensor_noise=noise)
+    fits = tuple(log_fit(plant, dt, log, x0) for log, x0 in zip(logs, x0s))
+    checked = log_fit(plant, dt, validate) if validate is not None else None
+    m = base.mass + base.load
+    f1 = next((e for e in estimates if e.key == "f1"), None)
+    g0 = (Estimate("g0", f1.value / m, f1.std / m, f1.low / m, f1.high / m, f1.start / m) if f1 is not None
+          else Estimate("g0", base.f1 / m, 0.0, base.f1 / m, base.f1 / m, base.f1 / m))
+    return Identification(plant, estimates, g0, m, sigma, noise, fits, checked, start_delay, start_lag,
+                          runs[0], time.monotonic() - began)
+
+
+def _covariance(jac: np.ndarray, sigma: float, names: list[str]) -> np.ndarray:
+    """``sigma^2 (J^T J)^-1`` by the SVD of J; a direction of J that is numerically zero is refused,
+    naming the parameter that carries it most."""
+    _, s, vt = np.linalg.svd(np.asarray(jac, dtype=float), full_matrices=False)
+    if s.size == 0 or not s[0] > 0.0:
+        raise ConfigError("--log", f"the logs do not excite {names[0]}: the response does not depend on it")
+    if s[-1] < CONDITION_MIN * s[0]:
+        worst = names[int(np.argmax(np.abs(vt[-1])))]
+        raise ConfigError("--log", f"too little excitation to identify {worst}: the response barely changes with "
+                                   "it (or with a combination of it and the others); drop it from --free or log a "
+                                   "richer experiment (esostc experiment)")
+    return (vt.T / s ** 2) @ vt * sigma ** 2
+
+
+def _estimate(scale: Scale, coordinate: float, std: float, start: float) -> Estimate:
+    """The estimate at its reported ``coordinate`` with that coordinate's standard deviation."""
+    value = scale.value(coordinate)
+    low, high = scale.value(coordinate - Z95 * std), scale.value(coordinate + Z95 * std)
+    slope = value if scale.log else scale.unit
+    return Estimate(scale.key, value, std * abs(slope), max(low, scale.lower), min(high, scale.upper), start)
+
+
+def _check_identified(estimates: Sequence[Estimate], scales: Sequence[Scale], plant: PlantConfig, dt: float,
+                      logs: Sequence[BenchLog]) -> None:
+    """Refuse, naming them, the keys whose interval says the logs do not determine them."""
+    vague = []
+    for e, s in zip(estimates, scales):
+        if not math.isfinite(e.std):
+            wide = True
+        elif s.log:
+            wide = Z95 * e.std / max(e.value, 1e-300) > LOG_WIDTH_MAX
+        else:
+            wide = Z95 * e.std > WIDTH_MAX * max(abs(e.value), magnitude(e.key, plant, dt))
+        if wide:
+            vague.append(f"{e.key} ({e.value:.4g} +- {Z95 * e.std:.3g})")
+    if vague:
+        names = ", ".join(log.source or "the log" for log in logs)
+        raise ConfigError("--log", f"{names}: too little excitation to identify {'; '.join(vague)}: drop it from "
+                                   "--free or log a richer experiment (esostc experiment)")
