@@ -377,6 +377,30 @@ def _add_experiment(sub) -> None:
     ex.add_argument("--seed", type=int, default=1, metavar="N", help="seed of the program's random draws (default 1)")
 
 
+def _add_identify(sub) -> None:
+    idf = sub.add_parser(
+        "identify", help="identify the muscle from logged experiments: the [plant] with its uncertainty, as a config",
+        description="Grey-box identification of the three-element model (eq. 1-2) with the valve from bench logs "
+        "(t, u, y CSV: docs/identification.md): an equation-error start refined by output-error least squares on "
+        "the C plant's response to the logged command. Estimates the --free [plant] keys (default [identify] free) "
+        "with 95 % intervals from the covariance at the optimum, and sensor_noise from the residual; the moving "
+        "mass is the config's (a position log gives only the parameters over it). Prints the estimates, the NRMSE "
+        "fit of each log and of --validate, and a residual whiteness check. Writes OUT: the config with [plant] "
+        "replaced by the estimates, [controller] g0 = f1 / m and [uncertainty] from the intervals (at least "
+        "+-[identify] interval_floor), comments kept. Exit status: 0 written (the validation fit, or the fit, is at "
+        "least [identify] min_fit), 1 below it (the model does not explain the log: OUT not written), 2 bad input "
+        "or a key the logs do not excite (nothing written).",
+        parents=[CONFIG, out_option("ID.toml", "config file to write (never F itself)"),
+                 force_option("overwrite an existing OUT or --plot FILE"), QUIET_STAGES])
+    idf.add_argument("--log", action="append", required=True, metavar="LOG.csv",
+                     help="a bench log to identify from (repeat for several; each starts at rest)")
+    idf.add_argument("--validate", metavar="LOG.csv", help="a log kept out of the fit, on which the model is judged")
+    idf.add_argument("--free", action="append", metavar="KEYS",
+                     help="the [plant] keys to estimate, comma-separated, of f0, f1, k0, k1, b0i, b1i, b0d, b1d, "
+                     "valve_tau, delay (default [identify] free)")
+    idf.add_argument("--plot", metavar="FILE", help="write a PNG of measured against model position and the residual")
+
+
 def _add_init_config(sub) -> None:
     ic = sub.add_parser(
         "init-config", help="write an example config (the paper's, or its tuned gains) to start from",
@@ -419,6 +443,7 @@ COMMANDS = {
     "tune": _add_tune,
     "cache": _add_cache,
     "experiment": _add_experiment,
+    "identify": _add_identify,
 }
 
 

@@ -1,0 +1,99 @@
+"""``esostc identify``: the user's muscle from logged experiments, written as a config (ID.toml)."""
+from __future__ import annotations
+
+import importlib
+from pathlib import Path
+
+from codegen import output
+from codegen.config import read_config_text
+from codegen.errors import ConfigError, MissingPackageError
+from esostc import api
+from esostc.args import existing_path, new_file
+from esostc.progress import stages
+from host_sim.identify.estimate import Identification, LogFit, check_free, identify
+from host_sim.identify.id_config import id_text
+from host_sim.identify.log import read_log
+
+EXIT_OK, EXIT_POOR_FIT = 0, 1
+UNITS = {"f0": "N", "f1": "N/bar", "k0": "N/m", "k1": "N/(m bar)", "b0i": "N s/m", "b1i": "N s/(m bar)",
+         "b0d": "N s/m", "b1d": "N s/(m bar)", "valve_tau": "s", "delay": "s", "g0": "(m/s^2)/bar"}
+
+
+def _figure_module():
+    """``host_sim.identify.figure`` (matplotlib), refused in one line when matplotlib is missing."""
+    try:
+        return importlib.import_module("host_sim.identify.figure")
+    except ImportError as exc:
+        raise MissingPackageError(f"--plot needs matplotlib, which is not installed ({exc}): pip install "
+                                  "matplotlib (scripts/setup.sh installs it)") from None
+
+
+def free_keys(values: list[str] | None, default: tuple[str, ...]) -> tuple[str, ...]:
+    """The keys of ``--free`` (comma-separated, the option repeatable), else ``default``."""
+    if not values:
+        return check_free(default, "identify.free")
+    return check_free([k.strip() for v in values for k in v.split(",") if k.strip()], "--free")
+
+
+def run(args) -> int:
+    # every argument, before any work (exit 2, nothing written)
+    config = existing_path("--config", args.config)
+    logs = [existing_path("--log", p) for p in args.log]
+    validate = existing_path("--validate", args.validate) if args.validate is not None else None
+    inputs = (config, *logs, *([validate] if validate is not None else []))
+    out = new_file("--out", args.out)
+    output.check_file(out, force=args.force, option="--out", protect=inputs)
+    plot = new_file("--plot", args.plot, (".png",)) if args.plot is not None else None
+    if plot is not None:
+        output.check_file(plot, force=args.force, option="--plot", protect=inputs)
+        if Path(plot).resolve() == Path(out).resolve():
+            raise ConfigError("--plot", f"{plot} is also the --out file")
+    figure = _figure_module() if plot is not None else None
+    cfg = api.load_config(config)
+    base_text = read_config_text(config)
+    free = free_keys(args.free, cfg.identify.free)
+    bench = [read_log(p, cfg, "--log") for p in logs]
+    held_out = read_log(validate, cfg, "--validate") if validate is not None else None
+
+    stage = stages(args)
+    ident = identify(cfg, bench, free, held_out, progress=stage)
+    for line in summary_lines(ident, cfg.identify.min_fit):
+        print(line)
+    if figure is not None:
+        stage(f"drawing {plot}")
+        with output.staged_file(plot, force=args.force, option="--plot", protect=inputs) as tmp:
+            figure.save(figure.measured_vs_model(ident, bench, held_out), tmp)
+        print(f"wrote {plot}")
+    judged = ident.validation if ident.validation is not None else min(ident.fits, key=lambda f: f.fit)
+    if judged.fit < cfg.identify.min_fit:
+        print(f"the model does not explain this log: {judged.source} fit {judged.fit:.2f} % < [identify] min_fit "
+              f"{cfg.identify.min_fit:g} %; {out} not written")
+        return EXIT_POOR_FIT
+    text = id_text(cfg, ident, base_text, cfg.identify.interval_floor, str(args.config),
+                   str(args.validate) if args.validate is not None else None)
+    output.write_file(out, text, force=args.force, option="--out", protect=inputs, purpose="identify")
+    print(f"wrote {out}")
+    return EXIT_OK
+
+
+def _fit_line(what: str, fit: LogFit) -> str:
+    w = fit.whiteness
+    return (f"{what} {fit.source}: NRMSE fit {fit.fit:.2f} %; residual whiteness: {w.outside} of "
+            f"{len(w.autocorrelation)} lags outside +-{w.band:.3g} (a white residual: about {w.expected_outside:g})")
+
+
+def summary_lines(ident: Identification, min_fit: float) -> list[str]:
+    """What ``esostc identify`` prints: the estimates with their intervals, then each fit."""
+    lines = [f"identify: {len(ident.fits)} log(s), {ident.evaluations} runs of the C plant, {ident.seconds:.1f} s; "
+             f"the mass is the config's, mass + load = {ident.mass:g} kg (a position log gives only the "
+             "parameters over it)",
+             f"{'parameter':<22} {'estimate':>12}   95 % interval"]
+    for e in (*ident.estimates, ident.g0):
+        name = f"{e.key} ({UNITS[e.key]})"
+        lines.append(f"{name:<22} {e.value:>12.6g}   [{e.low:.6g}, {e.high:.6g}]")
+    lines.append(f"sensor_noise: {ident.sensor_noise:.3g} m (residual {ident.sigma:.3g} m less the quantisation)")
+    for fit in ident.fits:
+        lines.append(_fit_line("fit", fit))
+    if ident.validation is not None:
+        lines.append(_fit_line("validation", ident.validation))
+    return lines

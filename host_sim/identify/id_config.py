@@ -1,0 +1,98 @@
+"""ID.toml: the user's config with the identified plant, written by ``esostc identify``.
+
+The input config's text (tomlkit: its layout and comments kept) with ``[plant]`` holding the
+estimates (and the ``sensor_noise`` of the residual), ``[controller] g0`` the identified input gain
+``f1 / m``, and in ``[uncertainty]`` each estimated key's 95 % interval widened to at least
+``+-[identify] interval_floor`` of the estimate (other keys of ``[uncertainty]`` are kept). A comment
+block on top says where each value came from; it holds no date, so the same logs give the same bytes.
+"""
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+
+import tomlkit
+
+from codegen.config import Config, UncertaintyConfig, parse_config
+from codegen.config.write import config_to_toml
+
+from .estimate import Identification
+from .fit import Z95
+
+HEADER_TITLE = "identified by esostc identify"
+
+
+def uncertainty_ranges(ident: Identification, floor: float) -> dict[str, tuple[float, float]]:
+    """Each estimated key's range: its 95 % interval, widened to at least +-``floor`` of the estimate
+    (never below 0 for a key that is not negative, never past the key's bound)."""
+    ranges = {}
+    for e in ident.estimates:
+        low = min(e.low, e.value - floor * abs(e.value))
+        high = max(e.high, e.value + floor * abs(e.value))
+        if e.value >= 0.0 and e.low >= 0.0:
+            low = max(low, 0.0)
+        ranges[e.key] = (low, high)
+    return ranges
+
+
+def identified_config(cfg: Config, ident: Identification, floor: float) -> Config:
+    """``cfg`` with the identified [plant], [controller] g0 and [uncertainty] ranges."""
+    ranges = uncertainty_ranges(ident, floor)
+    kept = tuple(r for r in cfg.uncertainty.ranges if r[0] not in ranges)
+    unc = UncertaintyConfig(kept + tuple((k, lo, hi) for k, (lo, hi) in ranges.items()))
+    controller = dataclasses.replace(cfg.controller, g0=ident.g0.value)
+    return dataclasses.replace(cfg, plant=ident.plant, controller=controller, uncertainty=unc)
+
+
+def header_lines(ident: Identification, floor: float, config: str, validation: str | None) -> tuple[str, ...]:
+    """The comment block of ID.toml: the logs, how each kind of value was found, the fits."""
+    keys = ", ".join(e.key for e in ident.estimates)
+    lines = [f"{HEADER_TITLE} from --config {config}",
+             "  and the log(s) " + ", ".join(f.source for f in ident.fits)
+             + (f" (validation: {validation})" if validation else ""),
+             f"[plant] {keys}: output-error estimates",
+             "  (least squares on the C plant's response to the logged command);",
+             f"  the moving mass mass + load = {ident.mass:.6g} kg is the config's: a position log gives only the "
+             "parameters over it",
+             f"[plant] sensor_noise = {ident.sensor_noise:.3g} m: the residual's spread ({ident.sigma:.3g} m) less the "
+             "sensor's quantisation",
+             f"[controller] g0 = f1 / m = {ident.g0.value:.6g} (m/s^2)/bar, the identified input gain",
+             f"[uncertainty] {keys}: the 95 % intervals (+-{Z95:.2f} sigma, the covariance sigma^2 (J^T J)^-1),",
+             f"  at least +-{100 * floor:g} % of the estimate; other keys as in the config",
+             "NRMSE fit: " + "; ".join(f"{f.source} {f.fit:.2f} %" for f in ident.fits)
+             + (f"; validation {ident.validation.source} {ident.validation.fit:.2f} %" if ident.validation else ""),
+             "every other value is the config's"]
+    return tuple(lines)
+
+
+def _strip_identify_header(text: str) -> str:
+    """The base without the comment block of an earlier identify (identifying from an ID.toml)."""
+    if not text.startswith(f"# {HEADER_TITLE}"):
+        return text
+    lines = text.splitlines(keepends=True)
+    for i, line in enumerate(lines):
+        if not line.startswith("#"):
+            return "".join(lines[i + 1 if not line.strip() else i:])
+    return ""
+
+
+def id_text(cfg: Config, ident: Identification, base_text: str, floor: float, config: str,
+            validation: str | None = None) -> str:
+    """ID.toml's text, checked by parsing it back to the identified config."""
+    new = identified_config(cfg, ident, floor)
+    text = config_to_toml(new, header_lines(ident, floor, config, validation), _strip_identify_header(base_text))
+    doc = tomlkit.parse(text)
+    if "uncertainty" not in doc:
+        doc.add("uncertainty", tomlkit.table())
+    table = doc["uncertainty"]
+    estimated = {e.key for e in ident.estimates}
+    for key, lo, hi in new.uncertainty.ranges:
+        if key in estimated:
+            table[key] = [lo, hi]
+            table[key].comment(f"identified: 95 % interval, at least +-{100 * floor:g} %")
+    text = tomlkit.dumps(doc)
+    back = parse_config(tomllib.loads(text), source=cfg.source)
+    if back.plant != new.plant or back.controller != new.controller or \
+            set(back.uncertainty.ranges) != set(new.uncertainty.ranges):
+        raise RuntimeError("id_text: the written config does not read back as the identified one")
+    return text
