@@ -166,7 +166,10 @@ def _check_range(name: str, x: np.ndarray, lo: float, hi: float, lines: np.ndarr
     i = int(np.flatnonzero(outside)[0])
     unit = UNITS[name]
     hint = ""
-    if name == "y" and np.all((x / MM_PER_M >= lo - slack) & (x / MM_PER_M <= hi + slack)):
+    # a log in mm: most of it outside the span in m, all of it inside once divided by 1000 (a few
+    # samples outside are a spike or a limit, not a unit)
+    in_m = x / MM_PER_M
+    if name == "y" and np.mean(outside) > 0.5 and np.all((in_m >= lo - slack) & (in_m <= hi + slack)):
         hint = "; a log in mm? (y is in m)"
     raise refuse(f"line {lines[i]}: {name} = {x[i]:.6g} {unit} is outside {what} [{lo:g}, {hi:g}] {unit}{hint}")
 
