@@ -47,18 +47,34 @@ def rest_pressure(plant: PlantConfig, x0: float) -> float:
     return min(max(p, plant.p_min), plant.p_max)
 
 
-def simulate(plant: PlantConfig, dt: float, u: np.ndarray, x0: float) -> np.ndarray:
-    """The true position (no sensor) at each period of a run from rest at ``x0`` holding ``u[k]`` in
-    period ``k``; NaN from where the plant's state goes non-finite."""
-    lib, ffi = open_loop_module().lib, open_loop_module().ffi
+def _run(plant: PlantConfig, dt: float, u: np.ndarray, x0: float,
+         measure: bool) -> tuple[np.ndarray, np.ndarray | None]:
+    module = open_loop_module()
+    lib, ffi = module.lib, module.ffi
     u_c = np.ascontiguousarray(u, dtype=np.float64)
     x = np.empty(u_c.shape[0])
+    y = np.empty(u_c.shape[0]) if measure else None
     params = ffi.new("pma_plant_params_t *", params_to_c(plant))
     with np.errstate(all="ignore"):
         lib.open_loop_run(params, float(dt), float(x0), rest_pressure(plant, float(x0)),
                           ffi.cast("double *", ffi.from_buffer(u_c)), u_c.shape[0],
-                          ffi.cast("double *", ffi.from_buffer(x)), ffi.NULL)
-    return x
+                          ffi.cast("double *", ffi.from_buffer(x)), ffi.NULL,
+                          ffi.cast("double *", ffi.from_buffer(y)) if y is not None else ffi.NULL)
+    return x, y
+
+
+def simulate(plant: PlantConfig, dt: float, u: np.ndarray, x0: float) -> np.ndarray:
+    """The true position (no sensor) at each period of a run from rest at ``x0`` holding ``u[k]`` in
+    period ``k``; NaN from where the plant's state goes non-finite."""
+    return _run(plant, dt, u, x0, False)[0]
+
+
+def simulate_measured(plant: PlantConfig, dt: float, u: np.ndarray, x0: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(x, y)``: the true position and the plant's sensor reading of it (quantised, biased, with the
+    ``sensor_noise`` of ``plant.seed``) at each period of the same run: a simulated open-loop log."""
+    x, y = _run(plant, dt, u, x0, True)
+    assert y is not None
+    return x, y
 
 
 DIVERGED_RESIDUAL = 1.0   # m: the model's miss on a sample where it went non-finite (least squares needs finite)

@@ -74,6 +74,8 @@ def _window(dt: float) -> int:
 def _regression(plant: PlantConfig, dt: float, logs: Sequence[_Derivatives], free_mech: tuple[str, ...],
                 delay_periods: int, lag: float) -> dict[str, float]:
     """Eq. (1) solved for the free mechanical keys by least squares on the smoothed derivatives."""
+    if not free_mech:
+        return {}
     m = plant.mass + plant.load
     window = _window(dt)
     rows, rhs = [], []
@@ -90,7 +92,7 @@ def _regression(plant: PlantConfig, dt: float, logs: Sequence[_Derivatives], fre
         keep = slice(window, -window)       # the filter's edges are extrapolated
         rows.append(np.column_stack([columns[k][keep] for k in free_mech]))
         rhs.append(target[keep])
-    if not rows or not free_mech:
+    if not rows:
         return {}
     solution = np.linalg.lstsq(np.vstack(rows), np.concatenate(rhs), rcond=None)[0]
     return {k: float(v) for k, v in zip(free_mech, solution)}

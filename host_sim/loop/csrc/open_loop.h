@@ -17,10 +17,12 @@
  * Start the plant at rest at x0 with pressure p0 (clamped to the valve's range; it is also the
  * valve's input before the first command) and run n periods of dt, holding u[k] in period k.
  * x_out[k] receives the true position at k dt (no quantisation, no noise); p_out, when not
- * NULL, the muscle pressure then. x0 NaN starts at the static equilibrium of p0. Returns n.
+ * NULL, the muscle pressure then; y_out, when not NULL, a measurement then (pma_plant_measure:
+ * quantised, biased, noisy; a simulated log). x0 NaN starts at the static equilibrium of p0.
+ * Returns n.
  */
 size_t open_loop_run(const pma_plant_params_t *params, double dt, double x0, double p0,
-                     const double *u, size_t n, double *x_out, double *p_out);
+                     const double *u, size_t n, double *x_out, double *p_out, double *y_out);
 /* CDEF-END */
 
 #endif /* OPEN_LOOP_H */

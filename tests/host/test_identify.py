@@ -1,0 +1,161 @@
+"""esostc identify: a simulated muscle with known, non-paper parameters is recovered within its intervals.
+
+The logs are the project's simulation: the C plant (host_sim/loop/csrc/pma_plant.c) run open loop on
+a staircase of valve commands, measured by its own sensor model (16-bit quantisation, 3 um noise).
+"""
+from __future__ import annotations
+
+import dataclasses
+import re
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from codegen.config import load_config
+from codegen.config.write import config_to_toml
+from host_sim.identify.estimate import identify
+from host_sim.identify.log import BenchLog, read_log, write_log
+from host_sim.identify.response import simulate_measured
+from host_sim.loop.plant import static_equilibrium
+
+from helpers import PAPER, paper_text, run_cli, write_config
+
+pytestmark = [pytest.mark.cc]
+
+NOMINAL = load_config(PAPER)
+T = NOMINAL.controller.sample_time
+# a muscle other than the paper's: f1 +30 %, k0 -25 %, b0i +35 %, a 10 ms valve lag, a 2 ms delay, 3 um noise
+TRUE = dataclasses.replace(NOMINAL.plant, f1=1.3 * NOMINAL.plant.f1, k0=0.75 * NOMINAL.plant.k0,
+                           b0i=1.35 * NOMINAL.plant.b0i, valve_tau=0.010, delay=0.002, sensor_noise=3e-6, seed=7)
+HOLD = 2.0          # bar, the pressure the log starts at rest with
+STEP_TIME = 0.4     # s between two levels of the staircase
+
+
+def staircase(duration: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(t, u)``: a hold, then random levels in 0.5..5.5 bar (both directions, the whole valve range)."""
+    n = int(round(duration / T))
+    t = np.arange(n) * T
+    levels = np.random.default_rng(seed).uniform(0.5, 5.5, size=int(duration / STEP_TIME) + 2)
+    u = levels[(t / STEP_TIME).astype(int)]
+    u[: int(0.5 / T)] = HOLD
+    return t, u
+
+
+def simulated_log(path: Path, plant, duration: float, seed: int, u: np.ndarray | None = None) -> Path:
+    t, steps = staircase(duration, seed)
+    u = steps if u is None else u
+    _, y = simulate_measured(dataclasses.replace(plant, seed=seed), T, u, static_equilibrium(plant, float(u[0])))
+    write_log(path, BenchLog(t, u, y, None, None, ""), [f"simulated open loop, seed {seed}"])
+    return path
+
+
+def table(out: str) -> dict[str, tuple[float, float, float]]:
+    """The printed estimates: key -> (estimate, low, high)."""
+    rows = re.findall(r"^(\w+) \(.*?\)\s+(\S+)\s+\[(\S+), (\S+)\]$", out, flags=re.M)
+    return {k: (float(v), float(lo), float(hi)) for k, v, lo, hi in rows}
+
+
+def fits(out: str) -> list[float]:
+    return [float(f) for f in re.findall(r"NRMSE fit (\S+) %", out)]
+
+
+@pytest.fixture(scope="module")
+def logs(tmp_path_factory, cache_env):
+    d = tmp_path_factory.mktemp("logs")
+    return {"fit": simulated_log(d / "fit.csv", TRUE, 6.0, 11), "check": simulated_log(d / "check.csv", TRUE, 3.0, 12)}
+
+
+FAST_FREE = ("f1", "k0", "b0i", "valve_tau", "delay")
+
+
+def test_identify_recovers_the_muscle_within_its_intervals(tmp_path, capsys, logs):
+    out = tmp_path / "id.toml"
+    rc, stdout, err = run_cli(capsys, "identify", "--config", PAPER, "--log", logs["fit"], "--validate",
+                              logs["check"], "--out", out, "--free", ",".join(FAST_FREE), "--quiet")
+    assert rc == 0, err
+    found = table(stdout)
+    assert set(found) == {*FAST_FREE, "g0"}
+    m = TRUE.mass + TRUE.load
+    for key in FAST_FREE:
+        value, low, high = found[key]
+        truth = getattr(TRUE, key)
+        assert low <= truth <= high, (key, truth, found[key])        # inside the 95 % interval
+        assert abs(value - truth) <= 0.02 * truth, (key, value, truth)  # and within 2 %
+    assert abs(found["g0"][0] - TRUE.f1 / m) <= 0.01 * TRUE.f1 / m
+    assert all(f >= 95.0 for f in fits(stdout)) and len(fits(stdout)) == 2
+    assert re.search(r"residual whiteness: \d+ of 20 lags outside", stdout)
+    # ID.toml: loads, carries the estimates, and its [uncertainty] holds the truth
+    written = load_config(out)
+    ranges = {k: (lo, hi) for k, lo, hi in written.uncertainty.ranges}
+    for key in FAST_FREE:
+        assert getattr(written.plant, key) == pytest.approx(found[key][0], rel=1e-5)
+        lo, hi = ranges[key]
+        assert lo <= getattr(TRUE, key) <= hi
+        assert hi - lo >= 0.1 * abs(getattr(written.plant, key)) * (1 - 1e-12)   # at least +-5 %
+    assert written.controller.g0 == pytest.approx(written.plant.f1 / m)
+    assert written.plant.sensor_noise == pytest.approx(TRUE.sensor_noise, rel=0.2)
+    assert written.plant.mass == NOMINAL.plant.mass and written.plant.k1 == NOMINAL.plant.k1   # not estimated
+    assert ranges["load"] == (0.0, 2.5)                        # the config's own uncertainty is kept
+    text = out.read_text()
+    assert text.startswith("# identified by esostc identify") and "fit.csv" in text
+    assert "# Units: SI" in text                               # the user's comments are kept
+
+
+@pytest.mark.parametrize("free, words", [("f1,gain", "'gain' is not a key identify estimates"),
+                                         ("mass", "mass is not separable from a position log"),
+                                         ("f1,f1", "f1 is named twice")])
+def test_a_bad_free_key_is_refused(tmp_path, capsys, logs, free, words):
+    out = tmp_path / "id.toml"
+    rc, stdout, err = run_cli(capsys, "identify", "--config", PAPER, "--log", logs["fit"], "--out", out,
+                              "--free", free)
+    assert rc == 2
+    assert err.count("\n") == 1 and err.startswith("esostc: error: --free: ") and words in err
+    assert not out.exists()
+
+
+def test_a_log_the_model_does_not_explain_exits_1(tmp_path, capsys, logs):
+    # the log's muscle differs from the config's in k0, b0i and the valve, and only f1 is free: the
+    # best f1 leaves a fit under a min_fit of 99.9 %
+    cfg = write_config(tmp_path, paper_text().replace("min_fit = 90.0", "min_fit = 99.9"))
+    out = tmp_path / "id.toml"
+    rc, stdout, err = run_cli(capsys, "identify", "--config", cfg, "--log", logs["fit"], "--out", out,
+                              "--free", "f1", "--quiet")
+    assert rc == 1, err
+    fit = fits(stdout)[0]
+    assert fit < 99.9
+    assert f"the model does not explain this log: {logs['fit']} fit {fit:.2f} % < [identify] min_fit 99.9 %" in stdout
+    assert not out.exists()
+
+
+def test_a_key_the_log_does_not_excite_is_refused(tmp_path, capsys):
+    # a constant command on the config's own muscle: it rests, so its response says nothing of the valve's lag
+    cfg = write_config(tmp_path, config_to_toml(dataclasses.replace(NOMINAL, plant=TRUE), base_text=paper_text()))
+    t, _ = staircase(2.5, 3)
+    log = simulated_log(tmp_path / "rest.csv", TRUE, 2.5, 3, u=np.full(t.shape[0], HOLD))
+    out = tmp_path / "id.toml"
+    rc, stdout, err = run_cli(capsys, "identify", "--config", cfg, "--log", log, "--out", out,
+                              "--free", "valve_tau", "--quiet")
+    assert rc == 2, stdout
+    assert err.count("\n") == 1 and err.startswith("esostc: error: --log: ") and "valve_tau" in err
+    assert "excitation" in err
+    assert not out.exists()
+
+
+@pytest.mark.slow
+def test_default_free_set_on_a_20_s_log(tmp_path):
+    """The default [identify] free set on 20 s at 1 kHz (the goal: within 30 s on 2 cores)."""
+    fit_log = read_log(simulated_log(tmp_path / "fit.csv", TRUE, 20.0, 21), NOMINAL)
+    check = read_log(simulated_log(tmp_path / "check.csv", TRUE, 5.0, 22), NOMINAL, "--validate")
+    began = time.monotonic()
+    ident = identify(NOMINAL, [fit_log], NOMINAL.identify.free, check)
+    seconds = time.monotonic() - began
+    assert seconds <= 30.0
+    for e in ident.estimates:
+        truth = getattr(TRUE, e.key)
+        assert e.low <= truth <= e.high, (e, truth)
+        tolerance = {"valve_tau": 0.002, "delay": 0.001}.get(e.key, 0.02 * abs(truth))
+        assert abs(e.value - truth) <= tolerance, (e, truth)
+    assert ident.validation is not None and ident.validation.fit >= 98.0
+    assert abs(ident.g0.value - TRUE.f1 / (TRUE.mass + TRUE.load)) <= 0.05 * TRUE.f1 / (TRUE.mass + TRUE.load)
