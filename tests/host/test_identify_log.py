@@ -226,5 +226,7 @@ def test_pil_log_holds_what_the_firmware_reported(capsys, cache_env, tmp_path, c
     plant, fw = cfg.plant, cfg.firmware
     # y: the firmware's reading of its ADC counts; u: the bar of the DAC code the valve was sent
     assert np.array_equal(log.y, plant.sensor_min + adc * (plant.sensor_range / 2 ** plant.sensor_bits))
-    bar_per_count = fw.valve_vref * fw.valve_amp_gain * fw.valve_bar_per_volt / (2 ** fw.valve_dac_bits - 1)
-    assert np.allclose(log.u, fw.valve_offset + bar_per_count * dac, rtol=1e-12, atol=0)
+    # (board_config.h holds the valve's constants as float literals: the valve gets their float32 values)
+    f32 = [float(np.float32(v)) for v in (fw.valve_bar_per_volt, fw.valve_amp_gain, fw.valve_vref, fw.valve_offset)]
+    bar_per_count = f32[0] * f32[1] * f32[2] / (2 ** fw.valve_dac_bits - 1)
+    assert np.allclose(log.u, f32[3] + bar_per_count * dac, rtol=1e-15, atol=0)
