@@ -225,12 +225,21 @@ def test_readme_and_docs_quote_benchmarks_results_as_it_is():
     assert not problems, "\n\n".join(problems) + "\n(run: python3 scripts/readme_outputs.py)"
 
 
-@pytest.mark.slow
-@pytest.mark.cc
-@pytest.mark.arm
-@pytest.mark.riscv
-@pytest.mark.unicorn
-@pytest.mark.cmake
+# the tools every quoted output runs: the C builds of each target and the emulated step cost
+QUOTE_TOOLS = [pytest.mark.slow, pytest.mark.cc, pytest.mark.arm, pytest.mark.riscv, pytest.mark.unicorn,
+               pytest.mark.cmake]
+
+
+def _with_marks(marks):
+    """Apply each of ``marks`` to a test function."""
+    def apply(fn):
+        for m in marks:
+            fn = m(fn)
+        return fn
+    return apply
+
+
+@_with_marks(QUOTE_TOOLS)
 def test_readme_and_docs_quote_what_the_tool_prints(cache_env):
     """The sample outputs, tables and figures (scripts/readme_outputs.py regenerates them) match their
     sources: the quick commands here, the firmware, PIL, studies and benchmarks in the test below."""
@@ -239,15 +248,7 @@ def test_readme_and_docs_quote_what_the_tool_prints(cache_env):
     assert not problems, "\n\n".join(problems) + "\n(run: python3 scripts/readme_outputs.py)"
 
 
-@pytest.mark.slow
-@pytest.mark.cc
-@pytest.mark.arm
-@pytest.mark.riscv
-@pytest.mark.unicorn
-@pytest.mark.cmake
-@pytest.mark.qemu
-@pytest.mark.cppcheck
-@pytest.mark.dask
+@_with_marks([*QUOTE_TOOLS, pytest.mark.qemu, pytest.mark.cppcheck, pytest.mark.dask])
 def test_readme_and_docs_quote_what_the_firmware_pil_studies_and_benchmarks_print(cache_env):
     sys.path.insert(0, str(ROOT / "benchmarks"))
     mod = _readme_outputs()

@@ -151,11 +151,10 @@ def _estimates(env, inputs, state):
     return np.vstack([inputs["y"] - env["e"], env["e2"] + inputs["r_dot"], inputs["r_ddot"] - state["v"] - env["w"]])
 
 
-@pytest.mark.parametrize("method", ["zoh", "euler", "tustin"])
-def test_emitted_estimates_are_Cd_xi_plus_Dd_w(method):
-    """The estimates the emitted steps use equal Cd xi + Dd [u, y] of the law's matrices."""
-    law = discretize(_cfg(discretization=method, sample_time=0.0005))
-    rng = np.random.default_rng(5)
+def _random_step(law, seed: int):
+    """One reference step of ``law`` from 200 random states and inputs: (state, inputs, next state,
+    the step's locals, X = the observer state, W = [u, y])."""
+    rng = np.random.default_rng(seed)
     n = 200
     state = {"x1_hat": rng.uniform(0, 0.2, n), "x2_hat": rng.uniform(-1, 1, n),
              "d_hat": rng.uniform(-500, 500, n), "v": rng.uniform(-100, 100, n)}
@@ -163,7 +162,14 @@ def test_emitted_estimates_are_Cd_xi_plus_Dd_w(method):
               "r_ddot": rng.uniform(-5, 5, n)}
     u, nxt, env = Float64Reference(law).step(state, inputs)
     X = np.vstack([state["x1_hat"], state["x2_hat"], state["d_hat"]])
-    W = np.vstack([u, inputs["y"]])
+    return state, inputs, nxt, env, X, np.vstack([u, inputs["y"]])
+
+
+@pytest.mark.parametrize("method", ["zoh", "euler", "tustin"])
+def test_emitted_estimates_are_Cd_xi_plus_Dd_w(method):
+    """The estimates the emitted steps use equal Cd xi + Dd [u, y] of the law's matrices."""
+    law = discretize(_cfg(discretization=method, sample_time=0.0005))
+    state, inputs, nxt, env, X, W = _random_step(law, 5)
     expected = np.array(law.Cd) @ X + np.array(law.Dd) @ W
     got = _estimates(env, inputs, state)
     for i in range(3):
@@ -264,15 +270,7 @@ def test_innovation_form_equals_plain_update(method):
     """The emitted observer update (innovation form) equals Ad x + Bu u + By y."""
     cfg = _cfg(discretization=method, sample_time=0.0005)
     law = discretize(cfg)
-    rng = np.random.default_rng(3)
-    n = 200
-    state = {"x1_hat": rng.uniform(0, 0.2, n), "x2_hat": rng.uniform(-1, 1, n),
-             "d_hat": rng.uniform(-500, 500, n), "v": rng.uniform(-100, 100, n)}
-    inputs = {"y": rng.uniform(0, 0.2, n), "r": rng.uniform(0, 0.2, n), "r_dot": rng.uniform(-.5, .5, n),
-              "r_ddot": rng.uniform(-5, 5, n)}
-    u, nxt, env = Float64Reference(law).step(state, inputs)
-    X = np.vstack([state["x1_hat"], state["x2_hat"], state["d_hat"]])
-    W = np.vstack([u, inputs["y"]])
+    state, inputs, nxt, env, X, W = _random_step(law, 3)
     plain = np.array(law.Ad) @ X + np.array(law.Bd) @ W
     for i, k in enumerate(("x1_hat", "x2_hat", "d_hat")):
         np.testing.assert_allclose(nxt[k], plain[i], rtol=1e-9, atol=1e-9 * np.abs(plain[i]).max())

@@ -47,32 +47,32 @@ def test_open_and_closed_loop_equivalence(paper_build):
     assert ea < 5e-4
 
 
-def test_perturbed_constant_is_caught(paper_build, tmp_path):
-    """Change one literal of the emitted C by 1e-4 relative: verify must fail."""
+def _verify_source(paper_build, tmp_path, source: str):
+    """verify's result for the paper build with its ``esostc.c`` replaced by ``source``."""
     cfg, r, out, _ = paper_build
-    src = (out / "esostc.c").read_text()
-    bad = src.replace("0.93318987f*x2_hat", "0.93328320f*x2_hat")
-    assert bad != src
     d = tmp_path / "bad"
     d.mkdir()
     (d / "esostc.h").write_text((out / "esostc.h").read_text())
-    (d / "esostc.c").write_text(bad)
-    res = verify(r, cfg, build_controller(d, r.law.prefix))
+    (d / "esostc.c").write_text(source)
+    return verify(r, cfg, build_controller(d, r.law.prefix))
+
+
+def test_perturbed_constant_is_caught(paper_build, tmp_path):
+    """Change one literal of the emitted C by 1e-4 relative: verify must fail."""
+    src = (paper_build[2] / "esostc.c").read_text()
+    bad = src.replace("0.93318987f*x2_hat", "0.93328320f*x2_hat")
+    assert bad != src
+    res = _verify_source(paper_build, tmp_path, bad)
     assert not res.passed
     failed = {c.name for c in res.checks if not c.ok}
     assert "open-loop x2_hat" in failed
 
 
 def test_wrong_sign_of_sgn_is_caught(paper_build, tmp_path):
-    cfg, r, out, _ = paper_build
-    src = (out / "esostc.c").read_text()
+    src = (paper_build[2] / "esostc.c").read_text()
     bad = src.replace("if (s > 0.0f) {", "if (s >= 0.0f) {")   # sgn(0) = 1: the integral moves at s = 0
     assert bad != src
-    d = tmp_path / "bad"
-    d.mkdir()
-    (d / "esostc.h").write_text((out / "esostc.h").read_text())
-    (d / "esostc.c").write_text(bad)
-    res = verify(r, cfg, build_controller(d, r.law.prefix))
+    res = _verify_source(paper_build, tmp_path, bad)
     assert not res.passed
 
 
