@@ -12,12 +12,14 @@ below the stroke limit, which the configured ESO-STC follows in the simulated cl
 
 Identifiability: the Fisher information ``F = S^T S / sigma^2`` of the position log, ``S`` the
 sensitivity of the nominal plant's simulated position to each free parameter (central finite
-differences; one-sided at a parameter's lower bound of 0), driven by the program's command (for
+differences; at a lower bound of 0, the secant from 0 to the key's scale), driven by the command (for
 the closed loop, the command the nominal loop computed: identification replays the logged command,
 so this is what the log tells). ``sigma`` is ``[plant] sensor_noise``, or one sensor quantum when
-that is 0. The simulation is the project's C plant (``host_sim/loop/csrc/pma_plant.c``) through
-cffi, stepped one period per call: the model identification fits, and about 50x faster than
-``PmaPlant`` (2 (keys) + 1 runs of the whole program per design).
+that is 0. Every perturbed run starts where the nominal one does (identification takes a run's start
+from its log). The simulation is identification's own model run, the project's C plant
+(``host_sim/loop/csrc/pma_plant.c``) run open loop through cffi (``host_sim.identify.response``): the
+model the log will be fitted with, and a 20 s program in milliseconds where ``PmaPlant`` (Python)
+takes about a second, for the 2 n + 1 runs of n keys.
 
 Randomness (the step levels, the binary sequence, the multi-sine phases) comes from
 ``codegen.sampling.SampleStream``: the files are byte-identical for a seed on any machine.
@@ -30,22 +32,22 @@ import json
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from functools import lru_cache
 from pathlib import Path
-from types import ModuleType
 
 import numpy as np
 
 from codegen import output
 from codegen.config import Config, PlantConfig
+from codegen.config.schema import IDENTIFY_FREE
 from codegen.config.write import config_table
 from codegen.errors import ConfigError, DivergedError
 from codegen.firmware import stroke_limit
 from codegen.operating_point import holding_pressure
 from codegen.sampling import SampleStream
-from host_sim.loop.plant import C_SOURCE, CSRC_DIR, c_cdef, params_to_c
+from host_sim.loop.plant import params_to_c, static_equilibrium
 from host_sim.loop.simulate import LoopModule
-from host_sim.toolchain.host_module import build_module
+
+from . import response
 
 KINDS = ("steps", "chirp", "prbs", "closed-loop")
 DEFAULT_KIND = "chirp"
@@ -53,7 +55,7 @@ DEFAULT_DURATION = 20.0          # s, the log identification is sized for (issue
 DEFAULT_SEED = 1
 DURATION_MIN = 2.0               # s, the shortest log identification takes (host_sim.identify.log)
 DURATION_MAX = 600.0             # s, ten minutes at 1 kHz is the longest log read (64 MiB)
-DEFAULT_FREE = ("f0", "f1", "k0", "k1", "b0i", "b0d", "valve_tau", "delay")
+DEFAULT_FREE = IDENTIFY_FREE     # [identify] free's default
 SENSOR_KEYS = ("sensor_noise", "sensor_bias")   # free keys the position response does not depend on
 SIGNED_KEYS = ("f0", "sensor_bias")   # keys without a lower bound of 0
 MAX_RELATIVE_STD = 0.5           # above: the experiment cannot identify the key
@@ -110,25 +112,13 @@ class Identifiability:
 
 # ----------------------------------------------------------------------------- simulation
 
-@lru_cache(maxsize=1)
-def _plant_module() -> ModuleType:
-    """The C plant alone as a cffi module (built once, cached by content)."""
-    return build_module("pma_plant", c_cdef(), [C_SOURCE], [CSRC_DIR], '#include "pma_plant.h"\n')
-
-
-def simulate_position(plant: PlantConfig, dt: float, u: np.ndarray, p0: float) -> np.ndarray:
+def simulate_position(plant: PlantConfig, dt: float, u: np.ndarray, p0: float,
+                      x0: float | None = None) -> np.ndarray:
     """The true position (no quantisation, no noise) at each period of the command ``u``, recorded
-    before the period's command is applied, from rest at the static equilibrium of ``p0``."""
-    mod = _plant_module()
-    ffi, lib = mod.ffi, mod.lib
-    params = ffi.new("pma_plant_params_t *", params_to_c(plant))
-    state = ffi.new("pma_plant_t *")
-    lib.pma_plant_init(state, params, float(dt), math.nan, float(p0))
-    x = np.empty(u.size)
-    step, position = lib.pma_plant_step, lib.pma_plant_x
-    for k, command in enumerate(u.tolist()):
-        x[k] = position(state)
-        step(state, command)
+    before the period's command is applied, from rest at ``x0`` (None: the static equilibrium of
+    ``p0`` on ``plant``): identification's own model run (``host_sim.identify.response``)."""
+    start = static_equilibrium(plant, p0) if x0 is None else x0
+    x = response.simulate(plant, dt, u, start)
     if not np.all(np.isfinite(x)):
         raise DivergedError("the nominal plant went non-finite on the experiment's program")
     return x
@@ -240,8 +230,8 @@ def _open_loop(cfg: Config, kind: str, t: np.ndarray, seed: int) -> Program:
     plant, dt = cfg.plant, cfg.controller.sample_time
     lo, hi = u_lo, u_hi
     try:      # the static balance first: the pressures that hold the muscle at the limits
-        hi = min(hi, max(lo, holding_pressure(plant, x_hi))) if _rest(plant, hi) > x_hi else hi
-        lo = max(lo, min(hi, holding_pressure(plant, x_lo))) if _rest(plant, lo) < x_lo else lo
+        hi = min(hi, max(lo, holding_pressure(plant, x_hi))) if static_equilibrium(plant, hi) > x_hi else hi
+        lo = max(lo, min(hi, holding_pressure(plant, x_lo))) if static_equilibrium(plant, lo) < x_lo else lo
     except ZeroDivisionError:
         pass
     for _ in range(SCALE_STEPS):
@@ -259,11 +249,6 @@ def _open_loop(cfg: Config, kind: str, t: np.ndarray, seed: int) -> Program:
                       f"{stroke_limit(cfg):g} m, {100 * POSITION_MARGIN:g} % margin) on any {kind} program spanning "
                       f"{100 * MIN_SPAN:g} % of the commands [{u_lo:g}, {u_hi:g}] bar: no safe open-loop experiment "
                       "(try --kind closed-loop)")
-
-
-def _rest(plant: PlantConfig, pressure: float) -> float:
-    m = plant.mass + plant.load
-    return ((plant.f0 + plant.f1 * pressure) - m * plant.gravity) / (plant.k0 + plant.k1 * pressure)
 
 
 def reference_range(cfg: Config) -> tuple[float, float]:
@@ -331,11 +316,9 @@ def design(cfg: Config, kind: str = DEFAULT_KIND, duration: float = DEFAULT_DURA
 # ----------------------------------------------------------------------------- Fisher information
 
 def free_keys(cfg: Config) -> tuple[str, ...]:
-    """The keys identification estimates: ``[identify] free`` when the config has it, else DEFAULT_FREE,
-    less the sensor's (the position response does not depend on them)."""
-    section = getattr(cfg, "identify", None)
-    keys = tuple(getattr(section, "free", None) or DEFAULT_FREE)
-    return tuple(k for k in keys if k not in SENSOR_KEYS)
+    """The keys identification estimates, ``[identify] free``, less the sensor's (the position
+    response does not depend on them)."""
+    return tuple(k for k in cfg.identify.free if k not in SENSOR_KEYS)
 
 
 def key_scale(cfg: Config, key: str) -> float:
@@ -368,16 +351,17 @@ def identifiability(cfg: Config, program: Program, keys: Sequence[str] | None = 
     plant, dt = cfg.plant, cfg.controller.sample_time
     scales = np.array([key_scale(cfg, k) for k in keys])
     sens = np.empty((program.t.size, len(keys)))
+    x0 = float(program.x[0])      # identification starts each run where its log starts
     for j, key in enumerate(keys):
         value = float(getattr(plant, key))
         if value - FD_STEP * scales[j] >= 0.0 or key in SIGNED_KEYS:
             h = FD_STEP * scales[j]
-            up = simulate_position(dataclasses.replace(plant, **{key: value + h}), dt, program.u, program.p0)
-            down = simulate_position(dataclasses.replace(plant, **{key: value - h}), dt, program.u, program.p0)
+            up = simulate_position(dataclasses.replace(plant, **{key: value + h}), dt, program.u, program.p0, x0)
+            down = simulate_position(dataclasses.replace(plant, **{key: value - h}), dt, program.u, program.p0, x0)
             sens[:, j] = (up - down) / (2.0 * h) * scales[j]
         else:        # at the bound 0 (an ideal valve, no delay): the secant from 0 to the key's scale
             up = simulate_position(dataclasses.replace(plant, **{key: value + scales[j]}), dt, program.u,
-                                   program.p0)
+                                   program.p0, x0)
             sens[:, j] = up - program.x
     sigma = noise_sigma(plant)
     fisher = sens.T @ sens / sigma ** 2        # of the scaled keys (key / scale)

@@ -13,6 +13,7 @@ from codegen.config import load_config
 from codegen.firmware import stroke_limit
 from esostc import cli
 from host_sim.identify import experiment as ex
+from host_sim.loop.plant import static_equilibrium
 
 from helpers import paper_text, run_cli, tree_digest, write_config
 
@@ -83,7 +84,7 @@ def test_program_keeps_the_stroke_and_covers_both_directions(cfg, programs, kind
 def test_paper_stroke_limit_narrows_the_span(cfg, programs):
     """The paper's muscle at 6 bar rests at 48 mm, above the 35 mm stroke limit: the span is cut."""
     lo, hi = ex.command_range(cfg)
-    rest_top = ex._rest(cfg.plant, hi)
+    rest_top = static_equilibrium(cfg.plant, hi)
     assert rest_top > stroke_limit(cfg)
     assert programs["chirp"].span[1] < hi
 
