@@ -12,7 +12,9 @@ import pytest
 from codegen.config import load_config
 from codegen.firmware import stroke_limit
 from esostc import cli
+from host_sim.identify import estimate, response
 from host_sim.identify import experiment as ex
+from host_sim.identify.log import BenchLog
 from host_sim.loop.plant import static_equilibrium
 
 from helpers import paper_text, run_cli, tree_digest, write_config
@@ -106,6 +108,21 @@ def test_fisher_std_shrinks_as_one_over_root_duration(cfg):
     long = ex.identifiability(cfg, ex.design(cfg, "prbs", 10.0, 11))
     ratio = np.array(long.std) / np.array(short.std)
     assert np.all((ratio > 0.55) & (ratio < 0.85)), dict(zip(short.keys, ratio))
+
+
+def test_fisher_std_matches_what_identify_finds_on_a_simulated_log(cfg):
+    """An independent estimate of the same spread: identify (least squares on the log, its covariance from
+    the Jacobian and the residual) on a noisy simulated log of the experiment. The residual also holds
+    the quantisation (q / sqrt(12) beside the 4 um noise) and identify fits the start position too: its
+    std is a few % above the Fisher std, and its estimates lie within a few std of the truth."""
+    prog = ex.design(cfg, "prbs", 6.0, 3)
+    fisher = ex.identifiability(cfg, prog)
+    _, y = response.simulate_measured(cfg.plant, cfg.controller.sample_time, prog.u, float(prog.x[0]))
+    found = estimate.identify(cfg, [BenchLog(prog.t, prog.u, y, None, None, "")], fisher.keys)
+    for key, std in zip(fisher.keys, fisher.std):
+        e = found.estimate(key)
+        assert 0.9 < e.std / std < 1.3, (key, e.std, std)
+        assert abs(e.value - getattr(cfg.plant, key)) < 4.0 * std, (key, e.value)
 
 
 def test_fisher_std_is_linear_in_the_noise(cfg):
