@@ -367,7 +367,7 @@ def _add_experiment(sub) -> None:
         "the nominal plant stays within [ranges] y and the [firmware] stroke limit, rising and falling; or a "
         "multi-sine reference t,r the configured ESO-STC follows (closed-loop). Deterministic from --seed. Computes "
         "the expected standard deviation of each free key from the Fisher information of the nominal C plant at the "
-        "sensor noise, and refuses an experiment that cannot identify one (relative std above 50 %%). Writes "
+        "sensor noise, and refuses an experiment that cannot identify one (relative std above 50 %). Writes "
         "experiment.csv, README.md (how to run it, what to log) and identifiability.md into DIR. Exit status: 0 "
         "written, 2 bad input or an experiment that cannot identify a key (nothing written).",
         parents=[CONFIG, OUT_DIR, FORCE_DIR, QUIET_STAGES])
