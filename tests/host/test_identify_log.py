@@ -9,6 +9,8 @@ import numpy as np
 import pytest
 
 from codegen.config import ConfigError, load_config
+from codegen.errors import PilError
+from esostc.commands import pil as pil_command
 from host_sim.identify import log as bench
 from host_sim.identify.log import BenchLog, read_log, write_log
 
@@ -230,3 +232,24 @@ def test_pil_log_holds_what_the_firmware_reported(capsys, cache_env, tmp_path, c
     f32 = [float(np.float32(v)) for v in (fw.valve_bar_per_volt, fw.valve_amp_gain, fw.valve_vref, fw.valve_offset)]
     bar_per_count = f32[0] * f32[1] * f32[2] / (2 ** fw.valve_dac_bits - 1)
     assert np.allclose(log.u, f32[3] + bar_per_count * dac, rtol=1e-15, atol=0)
+
+
+@pytest.mark.cc
+@pytest.mark.arm
+@pytest.mark.cmake
+@pytest.mark.qemu
+@pytest.mark.slow
+def test_pil_log_is_written_also_when_the_run_fails(capsys, cache_env, tmp_path, cfg, monkeypatch):
+    """A PIL session that fails after 300 periods still logs them (as --samples keeps them), exit 1."""
+    real_run_pil = pil_command.run_pil
+
+    def failing_run_pil(sim, elf, target, n, flags=None, timeout=10.0):
+        run = real_run_pil(sim, elf, target, 300, None if flags is None else flags[:300], timeout=timeout)
+        raise PilError(f"pil: qemu stopped answering; {run.n} samples received and kept", run)
+
+    monkeypatch.setattr(pil_command, "run_pil", failing_run_pil)
+    f = tmp_path / "pil.csv"
+    rc, out, err = run_cli(capsys, "pil", "--config", PAPER, "--duration", "2", "--log", f, "--quiet")
+    assert rc == 1 and f"(log written to {f})" in err, out + err
+    text = f.read_text(encoding="utf-8").splitlines()
+    assert text[-1].startswith(f"{299 * T!r},") and sum(not line.startswith("#") for line in text) == 301
