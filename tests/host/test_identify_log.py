@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import math
+import re
 
 import numpy as np
 import pytest
@@ -206,6 +207,26 @@ def test_simulate_log_holds_the_measured_run(capsys, cache_env, tmp_path, cfg):
                            "--quiet")
     assert rc == 0, out + err
     assert read_log(f, cfg).t.size == 2500
+
+
+@pytest.mark.cc
+def test_simulate_log_of_a_diverging_plant_ends_before_it(capsys, cache_env, tmp_path):
+    """A 5 g mass diverges (tests/host/test_divergence.py): the log holds the finite run up to then, exit 1."""
+    config = tmp_path / "cfg.toml"
+    text, n = re.subn(r"^mass = 2\.9 ", "mass = 0.005 ", PAPER.read_text(), count=1, flags=re.M)
+    assert n == 1
+    config.write_text(text)
+    f = tmp_path / "sim.csv"
+    rc, out, err = run_cli(capsys, "simulate", "--config", config, "--log", f, "--quiet")
+    assert rc == 1 and "the plant diverged at t = " in err and f"wrote {f}" in out, out + err
+    said = float(err.split("diverged at t = ")[1].split(" s")[0])
+    lines = f.read_text(encoding="utf-8").splitlines()
+    assert any(line.startswith(f"# the plant diverged at t = {said:g} s") for line in lines)
+    data = [line for line in lines if not line.startswith("#")]
+    assert data[0] == "t,u,y,p,r"
+    rows = [[float(v) for v in line.split(",")] for line in data[1:]]
+    assert rows and all(math.isfinite(v) for row in rows for v in row)
+    assert rows[-1][0] == pytest.approx(said - T, abs=1e-12)
 
 
 @pytest.mark.cc
