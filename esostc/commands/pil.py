@@ -102,7 +102,7 @@ def _write_log(args, path, pil: PilRun, sim: FirmwareSim, board: str) -> None:
                      y=values["offset"] + values["gain"] * np.asarray(pil.adc, dtype=float), p=None,
                      r=pil.arrays(cfg).r, source="")
     comments = [f"esostc pil --log: the {board} firmware in qemu in lock step with the simulated muscle "
-                f"({pil.n} periods{', fault ' + args.fault if args.fault else ''})",
+                f"({pil.n} periods{f', fault {args.fault} at {args.fault_at:g} s' if args.fault else ''})",
                 f"config: {args.config}; sample_time {cfg.controller.sample_time:g} s",
                 "t: s; u: bar, the valve command of the firmware's DAC code (valve_offset + bar per count * code); "
                 "y: m, the firmware's reading of its ADC counts (sensor_offset + counts / sensor_counts_per_m); "
