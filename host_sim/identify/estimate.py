@@ -43,6 +43,10 @@ WIDTH_MAX = 1.0                # a 95 % half-width above this times the value's 
 LOG_WIDTH_MAX = math.log(2.0)  # a key reported as its logarithm known to less than a factor 2: not identified
 CONDITION_MIN = 1e-10          # smallest singular value of J over its largest: numerically zero below
 MAX_EVALUATIONS = 200          # output-error runs of the residual (each Jacobian costs one run per coordinate more)
+# RK4 steps per period while searching: on the paper's muscle 4 instead of 20 moves the response by
+# 0.03 um (1 % of a 16-bit sensor's 3 um noise) and runs 4 times faster
+FAST_SUBSTEPS = 4
+POLISH_EVALUATIONS = 60        # runs of the last iterations, on the config's substeps
 PROGRESS_EVERY = 5.0           # s between two progress lines of the output-error fit
 
 Progress = Callable[[str], None]
@@ -141,14 +145,17 @@ def identify(cfg: Config, logs: Sequence[BenchLog], free: Sequence[str], validat
         raise ConfigError("--log", "no log given")
     dt = cfg.controller.sample_time
     base = cfg.plant
-    start, start_delay, start_lag = equation_error_start(base, dt, logs, free, progress)
+    # the search on a coarser integration (FAST_SUBSTEPS), the last iterations on the config's own
+    fast = dataclasses.replace(base, substeps=min(base.substeps, FAST_SUBSTEPS))
+    start, start_delay, start_lag = equation_error_start(fast, dt, logs, free, progress)
     coords = FitCoordinates(start, free, dt, [initial_position(log.y, base) for log in logs])
     lower, upper = coords.bounds()
     c0 = np.clip(coords.initial(), lower, upper)
     runs, last = [0], [time.monotonic()]
 
-    def residual(c: np.ndarray) -> np.ndarray:
+    def residual(c: np.ndarray, substeps: int) -> np.ndarray:
         plant, x0s = coords.plant(c)
+        plant = dataclasses.replace(plant, substeps=substeps)
         runs[0] += 1
         out = np.concatenate([log.y - measured(plant, dt, log.u, log.y, x0) for log, x0 in zip(logs, x0s)])
         if time.monotonic() - last[0] > PROGRESS_EVERY:
@@ -158,8 +165,13 @@ def identify(cfg: Config, logs: Sequence[BenchLog], free: Sequence[str], validat
 
     progress(f"output error: least squares over {', '.join(free)} and {len(logs)} start position(s)")
     res = least_squares(residual, c0, bounds=(lower, upper), x_scale="jac", method="trf",
-                        max_nfev=MAX_EVALUATIONS)
+                        max_nfev=MAX_EVALUATIONS, args=(fast.substeps,))
+    if fast.substeps != base.substeps:
+        progress(f"output error: the last iterations at [plant] substeps = {base.substeps}")
+        res = least_squares(residual, res.x, bounds=(lower, upper), x_scale="jac", method="trf",
+                            max_nfev=POLISH_EVALUATIONS, args=(base.substeps,))
     plant, x0s = coords.plant(res.x)
+    plant = dataclasses.replace(plant, substeps=base.substeps)
     n = res.fun.shape[0]
     sigma = math.sqrt(float(res.fun @ res.fun) / max(n - res.x.shape[0], 1))
     cov_fit = _covariance(res.jac, sigma, list(free) + [f"the start of {log.source or 'the log'}" for log in logs])
