@@ -15,6 +15,7 @@ import pytest
 
 from codegen.config import load_config
 from codegen.config.write import config_to_toml
+from host_sim.identify import experiment
 from host_sim.identify.estimate import identify
 from host_sim.identify.log import BenchLog, read_log, write_log
 from host_sim.identify.response import simulate_measured
@@ -72,9 +73,11 @@ FAST_FREE = ("f1", "k0", "b0i", "valve_tau", "delay")
 
 def test_identify_recovers_the_muscle_within_its_intervals(tmp_path, capsys, logs):
     out = tmp_path / "id.toml"
+    plot = tmp_path / "id.png"
     rc, stdout, err = run_cli(capsys, "identify", "--config", PAPER, "--log", logs["fit"], "--validate",
-                              logs["check"], "--out", out, "--free", ",".join(FAST_FREE), "--quiet")
+                              logs["check"], "--out", out, "--free", ",".join(FAST_FREE), "--plot", plot, "--quiet")
     assert rc == 0, err
+    assert plot.read_bytes().startswith(b"\x89PNG")
     found = table(stdout)
     assert set(found) == {*FAST_FREE, "g0"}
     m = TRUE.mass + TRUE.load
@@ -101,6 +104,14 @@ def test_identify_recovers_the_muscle_within_its_intervals(tmp_path, capsys, log
     text = out.read_text()
     assert text.startswith("# identified by esostc identify") and "fit.csv" in text
     assert "# Units: SI" in text                               # the user's comments are kept
+
+
+def test_the_config_itself_is_never_the_output(tmp_path, capsys, logs):
+    cfg = write_config(tmp_path, paper_text())
+    before = cfg.read_bytes()
+    rc, _, err = run_cli(capsys, "identify", "--config", cfg, "--log", logs["fit"], "--out", cfg, "--force")
+    assert rc == 2 and err.startswith("esostc: error: --out: ") and err.count("\n") == 1
+    assert cfg.read_bytes() == before
 
 
 @pytest.mark.parametrize("free, words", [("f1,gain", "'gain' is not a key identify estimates"),
@@ -159,3 +170,23 @@ def test_default_free_set_on_a_20_s_log(tmp_path):
         assert abs(e.value - truth) <= tolerance, (e, truth)
     assert ident.validation is not None and ident.validation.fit >= 98.0
     assert abs(ident.g0.value - TRUE.f1 / (TRUE.mass + TRUE.load)) <= 0.05 * TRUE.f1 / (TRUE.mass + TRUE.load)
+
+
+@pytest.mark.slow
+def test_an_experiment_s_program_identifies_the_config_s_own_muscle(tmp_path):
+    """esostc experiment's program (prbs) played on the simulated muscle of valve.toml (docs/identification.md:
+    a 15 ms, 1.5 ms valve, 4 um noise) and identified from the paper's config (an ideal valve)."""
+    true = dataclasses.replace(NOMINAL.plant, valve_tau=0.015, delay=0.0015, sensor_noise=4e-6)
+    designed = experiment.design(dataclasses.replace(NOMINAL, plant=true), "prbs", 20.0, 1)
+    checked = experiment.design(dataclasses.replace(NOMINAL, plant=true), "prbs", 5.0, 2)
+    played = []
+    for program, seed in ((designed, 1), (checked, 2)):
+        _, y = simulate_measured(dataclasses.replace(true, seed=seed), T, program.u,
+                                 static_equilibrium(true, program.p0))
+        played.append(BenchLog(program.t, program.u, y, None, None, f"prbs seed {seed}"))
+    ident = identify(NOMINAL, played[:1], NOMINAL.identify.free, played[1])
+    for e in ident.estimates:
+        truth = getattr(true, e.key)
+        assert e.low <= truth <= e.high, (e, truth)
+        assert abs(e.value - truth) <= 0.01 * abs(truth), (e, truth)
+    assert ident.validation is not None and ident.validation.fit >= 98.0
