@@ -92,6 +92,9 @@ def summary_lines(ident: Identification, min_fit: float) -> list[str]:
         name = f"{e.key} ({UNITS[e.key]})"
         lines.append(f"{name:<22} {e.value:>12.6g}   [{e.low:.6g}, {e.high:.6g}]")
     lines.append(f"sensor_noise: {ident.sensor_noise:.3g} m (residual {ident.sigma:.3g} m less the quantisation)")
+    for key in ident.at_bound:
+        lines.append(f"warning: {key} ended at its upper bound {getattr(ident.plant, key):g} {UNITS[key]}: the model "
+                     "strains to explain the log, and its interval there is not a confidence interval")
     for fit in ident.fits:
         lines.append(_fit_line("fit", fit))
     if ident.validation is not None:

@@ -96,6 +96,7 @@ class Identification:
     start_lag: float            # s, the valve lag it chose
     evaluations: int            # runs of the residual by least squares
     seconds: float
+    at_bound: tuple[str, ...] = ()   # keys the fit left at their upper bound (the model strains to explain the log)
 
     def estimate(self, key: str) -> Estimate:
         return next(e for e in self.estimates if e.key == key)
@@ -190,8 +191,10 @@ def identify(cfg: Config, logs: Sequence[BenchLog], free: Sequence[str], validat
     f1 = next((e for e in estimates if e.key == "f1"), None)
     g0 = (Estimate("g0", f1.value / m, f1.std / m, f1.low / m, f1.high / m, f1.start / m) if f1 is not None
           else Estimate("g0", base.f1 / m, 0.0, base.f1 / m, base.f1 / m, base.f1 / m))
+    at_bound = tuple(rep.key for rep in coords.reported
+                     if math.isfinite(rep.upper) and getattr(plant, rep.key) >= rep.upper * (1.0 - 1e-9))
     return Identification(plant, estimates, g0, m, sigma, noise, fits, checked, start_delay, start_lag,
-                          runs[0], time.monotonic() - began)
+                          runs[0], time.monotonic() - began, at_bound)
 
 
 def _covariance(jac: np.ndarray, sigma: float, names: list[str]) -> np.ndarray:
