@@ -88,9 +88,13 @@ def summary_lines(ident: Identification, min_fit: float) -> list[str]:
              f"the mass is the config's, mass + load = {ident.mass:g} kg (a position log gives only the "
              "parameters over it)",
              f"{'parameter':<22} {'estimate':>12}   95 % interval"]
-    for e in (*ident.estimates, ident.g0):
+    f1_estimated = any(e.key == "f1" for e in ident.estimates)
+    for e in (*ident.estimates, *((ident.g0,) if f1_estimated else ())):
         name = f"{e.key} ({UNITS[e.key]})"
         lines.append(f"{name:<22} {e.value:>12.6g}   [{e.low:.6g}, {e.high:.6g}]")
+    if not f1_estimated:
+        lines.append(f"g0 = f1 / m = {ident.g0.value:.6g} (m/s^2)/bar with the config's f1 (not estimated: "
+                     "[controller] g0 is kept)")
     lines.append(f"sensor_noise: {ident.sensor_noise:.3g} m (residual {ident.sigma:.3g} m less the quantisation)")
     for key in ident.at_bound:
         lines.append(f"warning: {key} ended at its upper bound {getattr(ident.plant, key):g} {UNITS[key]}: the model "

@@ -40,7 +40,9 @@ def identified_config(cfg: Config, ident: Identification, floor: float) -> Confi
     ranges = uncertainty_ranges(ident, floor)
     kept = tuple(r for r in cfg.uncertainty.ranges if r[0] not in ranges)
     unc = UncertaintyConfig(kept + tuple((k, lo, hi) for k, (lo, hi) in ranges.items()))
-    controller = dataclasses.replace(cfg.controller, g0=ident.g0.value)
+    estimated = {e.key for e in ident.estimates}
+    # g0 follows an identified f1 only (the config's own g0 stays when f1 is not estimated)
+    controller = dataclasses.replace(cfg.controller, g0=ident.g0.value) if "f1" in estimated else cfg.controller
     return dataclasses.replace(cfg, plant=ident.plant, controller=controller, uncertainty=unc)
 
 
@@ -56,7 +58,8 @@ def header_lines(ident: Identification, floor: float, config: str, validation: s
              "parameters over it",
              f"[plant] sensor_noise = {ident.sensor_noise:.3g} m: the residual's spread ({ident.sigma:.3g} m) less the "
              "sensor's quantisation",
-             f"[controller] g0 = f1 / m = {ident.g0.value:.6g} (m/s^2)/bar, the identified input gain",
+             (f"[controller] g0 = f1 / m = {ident.g0.value:.6g} (m/s^2)/bar, the identified input gain"
+              if any(e.key == "f1" for e in ident.estimates) else "[controller] g0: the config's (f1 not estimated)"),
              f"[uncertainty] {keys}: the 95 % intervals (+-{Z95:.2f} sigma, the covariance sigma^2 (J^T J)^-1),",
              f"  at least +-{100 * floor:g} % of the estimate; other keys as in the config",
              "NRMSE fit: " + "; ".join(f"{f.source} {f.fit:.2f} %" for f in ident.fits)

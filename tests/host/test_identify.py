@@ -106,6 +106,22 @@ def test_identify_recovers_the_muscle_within_its_intervals(tmp_path, capsys, log
     assert "# Units: SI" in text                               # the user's comments are kept
 
 
+def test_the_valve_alone_keeps_the_configs_g0(tmp_path, capsys, logs):
+    # the config knows the muscle but takes the valve for ideal: only valve_tau and delay are estimated
+    known = dataclasses.replace(TRUE, valve_tau=0.0, delay=0.0)
+    cfg = write_config(tmp_path, config_to_toml(dataclasses.replace(NOMINAL, plant=known), base_text=paper_text()))
+    out = tmp_path / "id.toml"
+    rc, stdout, err = run_cli(capsys, "identify", "--config", cfg, "--log", logs["fit"], "--out", out,
+                              "--free", "valve_tau", "--free", "delay", "--quiet")
+    assert rc == 0, err
+    found = table(stdout)
+    assert set(found) == {"valve_tau", "delay"}
+    for key in found:
+        assert found[key][1] <= getattr(TRUE, key) <= found[key][2], (key, found[key])
+    assert "with the config's f1 (not estimated: [controller] g0 is kept)" in stdout
+    assert load_config(out).controller.g0 == NOMINAL.controller.g0
+
+
 def test_the_config_itself_is_never_the_output(tmp_path, capsys, logs):
     cfg = write_config(tmp_path, paper_text())
     before = cfg.read_bytes()
