@@ -15,7 +15,8 @@ import importlib
 from codegen import __version__
 from codegen import errors as _errors
 
-_API = {"check_config", "generate", "load_config", "render", "run_robust", "simulate", "tune_config", "verify"}
+_API = {"check_config", "experiment", "generate", "identify", "load_config", "render", "run_robust", "simulate",
+        "tune_config", "verify"}
 # every public error class of codegen.errors (EsostcError and its subclasses)
 _ERRORS = sorted(name for name, obj in vars(_errors).items() if not name.startswith("_") and isinstance(obj, type)
                  and issubclass(obj, _errors.EsostcError))

@@ -23,6 +23,7 @@ import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from codegen import config as _config
 from codegen import pipeline
@@ -35,11 +36,17 @@ from codegen.pipeline import Rendered
 from codegen.targets import TARGETS
 from esostc import args as _args
 from host_sim.checks.verify import VerifyResult, verify_config
+from host_sim.identify import experiment as _experiment
+from host_sim.identify.log import read_log
 from host_sim.loop.simulate import ClosedLoopRanges, Run, rendered_for
 from host_sim.studies import comparison as experiments
 
-__all__ = ["Config", "Rendered", "Run", "Simulation", "StateRanges", "VerifyResult", "check_config", "generate",
-           "load_config", "number_format", "render", "run_robust", "simulate", "tune_config", "verify"]
+if TYPE_CHECKING:
+    from host_sim.identify.estimate import Identification
+
+__all__ = ["Config", "Experiment", "Rendered", "Run", "Simulation", "StateRanges", "VerifyResult",
+           "check_config", "experiment", "generate", "identify", "load_config", "number_format", "render", "run_robust",
+           "simulate", "tune_config", "verify"]
 
 
 def _path(name: str, value: object) -> Path:
@@ -202,3 +209,65 @@ def tune_config(cfg: Config, **options):
         if not (math.isfinite(rate) and rate > 0.0):
             raise ConfigError("max_command_rate", f"must be positive and finite, got {rate:g}")
     return tune.tune_config(cfg, **options)
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """A designed identification experiment: the program (``t``, ``u``, ``r``, the nominal position
+    ``x``) and the standard deviation each free key is expected to be identified to."""
+
+    program: _experiment.Program
+    identifiability: _experiment.Identifiability
+
+
+def experiment(cfg: Config, kind: str = _experiment.DEFAULT_KIND, duration: float = _experiment.DEFAULT_DURATION,
+               seed: int = _experiment.DEFAULT_SEED, out: str | Path | None = None, force: bool = False) -> Experiment:
+    """The experiment of ``esostc experiment``: ``kind`` (steps, chirp, prbs, closed-loop) over
+    ``duration`` s from ``seed``, refused (``ConfigError``) when a free key would be unidentifiable;
+    written as the folder ``out`` (experiment.csv, README.md, identifiability.md) when given."""
+    cfg = check_config(cfg)
+    if not isinstance(kind, str) or kind not in _experiment.KINDS:
+        raise ConfigError("kind", f"{shown(kind)} is not one of {', '.join(_experiment.KINDS)}")
+    duration = _number("duration", duration)
+    _args.real("duration", duration, _experiment.DURATION_MIN, _experiment.DURATION_MAX)
+    if isinstance(seed, bool) or not isinstance(seed, int):
+        raise ConfigError("seed", f"expected an integer, got {type(seed).__name__} {shown(seed)}")
+    _args.count("seed", seed, 0, _config.INT_MAX)
+    force = _flag("force", force)
+    out_dir = _args.output_dir("out", str(_path("out", out))) if out is not None else None
+    if out_dir is not None:    # the folder before any work, as the command does
+        _experiment.check_experiment_out(out_dir, force=force)
+    program = _experiment.design(cfg, kind, duration, seed)
+    ident = _experiment.identifiability(cfg, program)
+    _experiment.check_identifiable(ident, program)
+    if out_dir is not None:
+        _experiment.write_experiment(out_dir, cfg, program, ident, force=force)
+    return Experiment(program, ident)
+
+
+def identify(cfg: Config, logs: str | Path | list | tuple, free: str | list | tuple | None = None,
+             validate: str | Path | None = None, stage=None) -> Identification:
+    """The grey-box identification of ``esostc identify`` from the log file(s) ``logs`` (one path or a
+    sequence), each checked against ``cfg`` as ``--log``; ``free``: the keys to estimate (``"f1,k0"``
+    or a sequence; default ``[identify] free``); ``validate``: a log kept out of the fit.  Returns the
+    ``Identification`` (``.plant``, ``.estimates``, ``.fits``, ``.validation``); nothing is written."""
+    # scipy.optimize takes about a second to import: only identification loads it
+    estimate = importlib.import_module("host_sim.identify.estimate")
+    cfg = check_config(cfg)
+    paths = [logs] if isinstance(logs, (str, os.PathLike)) else logs
+    if not isinstance(paths, (list, tuple)) or not paths:
+        raise ConfigError("logs", f"expected a log path or a sequence of them, got {shown(logs)}")
+    bench = [read_log(_path("logs", p), cfg, "logs") for p in paths]
+    held_out = read_log(_path("validate", validate), cfg, "validate") if validate is not None else None
+    if free is None:
+        keys = estimate.check_free(cfg.identify.free, "identify.free")
+    elif isinstance(free, str):
+        keys = estimate.check_free([k.strip() for k in free.split(",") if k.strip()], "free")
+    elif isinstance(free, (list, tuple)) and all(isinstance(k, str) for k in free):
+        keys = estimate.check_free(free, "free")
+    else:
+        raise ConfigError("free", f"expected key names (a string 'f1,k0' or a sequence of names), got {shown(free)}")
+    if stage is not None and not callable(stage):
+        raise ConfigError("stage", f"expected a function of one message, got {type(stage).__name__}")
+    extra = {} if stage is None else {"progress": stage}
+    return estimate.identify(cfg, bench, keys, held_out, **extra)
