@@ -48,6 +48,7 @@ class Source:
     volatile: str = r"$^"           # regex of lines that vary between runs (timings): numbers masked
     slow: bool = False              # qemu / cross builds / studies: only the full check runs it
     file: str = ""                  # the output is this file ({tmp}/...) instead of stdout
+    check_argv: tuple[str, ...] = ()  # what --check runs instead, when every line is volatile (shape only)
 
 
 SOURCES = {
@@ -75,7 +76,8 @@ SOURCES = {
                            file="{tmp}/g/esostc.h",   # the step's parameters: one a line
                            keep=r"^(#define ESOSTC_\w+ |(void|int32_t|bool) esostc_| +int32_t \w+(,|\);))"),
     "step-cost": Source(("benchmarks/step_cost.py",), slow=True),
-    "startup": Source(("benchmarks/startup.py", "--runs", "10"), volatile=r".", slow=True),
+    "startup": Source(("benchmarks/startup.py", "--runs", "10"), volatile=r".", slow=True,
+                      check_argv=("benchmarks/startup.py", "--runs", "1")),
 }
 
 
@@ -84,10 +86,11 @@ def docs() -> list[Path]:
     return [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 
 
-def _run(source: Source) -> str:
-    """Everything the source produces (stdout, or the file it writes)."""
+def _run(source: Source, checking: bool = False) -> str:
+    """Everything the source produces (stdout, or the file it writes); ``checking``: its check_argv."""
     with tempfile.TemporaryDirectory(prefix="esostc-readme-") as tmp:
-        argv = [a.replace("{tmp}", tmp) for a in source.argv]
+        argv = [a.replace("{tmp}", tmp) for a in (source.check_argv if checking and source.check_argv
+                                                   else source.argv)]
         if argv[0].endswith(".py"):
             r = subprocess.run([sys.executable, *argv], cwd=ROOT, capture_output=True, text=True, check=False)
             rc, out, err = r.returncode, r.stdout, r.stderr
@@ -108,8 +111,9 @@ def _run(source: Source) -> str:
 class Outputs:
     """Each source's text, produced once per check or rewrite."""
 
-    def __init__(self) -> None:
+    def __init__(self, checking: bool = False) -> None:
         self._text: dict[str, str] = {}
+        self._checking = checking
 
     def text(self, name: str) -> str:
         if name not in self._text:
@@ -120,7 +124,7 @@ class Outputs:
                     raise SystemExit(f"readme_outputs: benchmarks/RESULTS.md has no section {name}")
                 self._text[name] = section + "\n"
             else:
-                self._text[name] = _run(SOURCES[name])
+                self._text[name] = _run(SOURCES[name], self._checking)
         return self._text[name]
 
     def block(self, name: str) -> str:
@@ -140,7 +144,8 @@ def is_slow(name: str) -> bool:
 
 def _stable(text: str, name: str) -> list[str]:
     vol = re.compile(SOURCES[name].volatile if name in SOURCES else r"$^")
-    return [NUMBER.sub("#", line) if vol.search(line) else line for line in text.splitlines()]
+    # a timing's sign is as volatile as its digits (a difference of two timings)
+    return [re.sub(r"[+-]#", "#", NUMBER.sub("#", line)) if vol.search(line) else line for line in text.splitlines()]
 
 
 def _wanted(names: list[str] | None, include_slow: bool, name: str) -> bool:
@@ -149,7 +154,7 @@ def _wanted(names: list[str] | None, include_slow: bool, name: str) -> bool:
 
 def check(names: list[str] | None = None, include_slow: bool = True) -> list[str]:
     """What in the pages disagrees with its source (empty: all agree)."""
-    outputs, problems = Outputs(), []
+    outputs, problems = Outputs(checking=True), []
     for page in docs():
         text, where = page.read_text(encoding="utf-8"), page.relative_to(ROOT)
         for m in OUTPUT.finditer(text):
