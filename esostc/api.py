@@ -257,8 +257,6 @@ def identify(cfg: Config, logs: str | Path | list | tuple, free: str | list | tu
     paths = [logs] if isinstance(logs, (str, os.PathLike)) else logs
     if not isinstance(paths, (list, tuple)) or not paths:
         raise ConfigError("logs", f"expected a log path or a sequence of them, got {shown(logs)}")
-    bench = [read_log(_path("logs", p), cfg, "logs") for p in paths]
-    held_out = read_log(_path("validate", validate), cfg, "validate") if validate is not None else None
     if free is None:
         keys = estimate.check_free(cfg.identify.free, "identify.free")
     elif isinstance(free, str):
@@ -269,5 +267,10 @@ def identify(cfg: Config, logs: str | Path | list | tuple, free: str | list | tu
         raise ConfigError("free", f"expected key names (a string 'f1,k0' or a sequence of names), got {shown(free)}")
     if stage is not None and not callable(stage):
         raise ConfigError("stage", f"expected a function of one message, got {type(stage).__name__}")
+    log_paths = [_path("logs", p) for p in paths]
+    validate_path = _path("validate", validate) if validate is not None else None
+    # the logs are read last, once every argument is checked
+    bench = [read_log(p, cfg, "logs") for p in log_paths]
+    held_out = read_log(validate_path, cfg, "validate") if validate_path is not None else None
     extra = {} if stage is None else {"progress": stage}
     return estimate.identify(cfg, bench, keys, held_out, **extra)

@@ -47,6 +47,15 @@ def _design(*extra: str) -> tuple[str, ...]:
     return ("design", "--out", "{tmp}/d.toml", *extra)
 
 
+def _experiment(*extra: str) -> tuple[str, ...]:
+    return ("experiment", "--config", "{config}", "--out", "{tmp}/exp", "--duration", "2", *extra)
+
+
+def _identify(*extra: str) -> tuple[str, ...]:
+    """identify of the config taken as its own log: every refusal of an argument comes before the log is read."""
+    return ("identify", "--config", "{config}", "--log", "{config}", *extra)
+
+
 CTL_PREFIX = r'^prefix = "esostc"'
 STC_PREFIX = r'^prefix = "esostc_stc"'
 PID_PREFIX = r'^prefix = "esostc_pid"'
@@ -234,6 +243,26 @@ ATTACKS: tuple[Attack, ...] = (
            "--scheduler: tcp://no-such-host.invalid:8786: unknown host"),
     Attack("tune-scheduler-no-port", ("tune", "--config", "{config}", "--budget", "1", "--out", "{tmp}/t.toml",
                                       "--scheduler", "tcp://127.0.0.1"), (), 2, "--scheduler: expected an address"),
+    # --- issue 22 follow-up: the identification commands and the logs, refused in one line before any work
+    Attack("experiment-duration-1e-9", _experiment("--duration", "1e-9"), (), 2, "--duration: must be in [2, 600]"),
+    Attack("experiment-duration-nan", _experiment("--duration", "nan"), (), 2, "--duration: must be finite"),
+    Attack("experiment-seed-2-70", _experiment("--seed", str(2 ** 70)), (), 2, f"--seed: must be in 0..{2 ** 64 - 1}"),
+    Attack("experiment-out-unwritable", ("experiment", "--config", "{config}", "--out", "/proc/esostc-exp"), (), 2,
+           "--out: cannot write into /proc"),
+    Attack("identify-log-missing", ("identify", "--config", "{config}", "--log", "{tmp}/nope.csv", "--out",
+                                    "{tmp}/id.toml"), (), 2, "nope.csv: no such file"),
+    Attack("identify-log-is-a-config", _identify("--out", "{tmp}/id.toml"), (), 2,
+           "cfg.toml: line 5: unknown column '[controller]' (a log has the columns t, u, y"),
+    Attack("identify-out-unwritable", _identify("--out", "/proc/id.toml"), (), 2, "--out: cannot write into /proc"),
+    Attack("identify-plot-not-png", _identify("--out", "{tmp}/id.toml", "--plot", "{tmp}/x.pdf"), (), 2,
+           "--plot: 'x.pdf' does not end in .png"),
+    Attack("identify-plot-without-matplotlib", _identify("--out", "{tmp}/id.toml", "--plot", "{tmp}/p.png"), (), 2,
+           "--plot needs matplotlib", setup="no-matplotlib"),
+    Attack("identify-free-unknown", _identify("--out", "{tmp}/id.toml", "--free", "gain"), (), 2,
+           "--free: 'gain' is not a key identify estimates"),
+    Attack("simulate-log-unwritable", _sim("--log", "/proc/esostc.csv"), (), 2, "--log: cannot write into /proc"),
+    Attack("simulate-log-missing-folder", _sim("--log", "{tmp}/nope/x.csv"), (), 2, "--log: folder"),
+    Attack("pil-log-unwritable", _pil("--log", "/proc/esostc.csv"), (), 2, "--log: cannot write into /proc"),
     Attack("robust-empty-uncertainty-says-so", ("robust", "--config", "{config}", "--samples", "2", "--workers", "1",
                                                 "--quiet"),
            ((r"^\[uncertainty\]\n(?:#.*\n)*(?:\w+ = \[.*\n)+", "[uncertainty]\n"),), 0,
@@ -283,5 +312,11 @@ API_ATTACKS: tuple[ApiAttack, ...] = (
               "UsageError"),
     ApiAttack("api-tune-budget-0", "esostc.tune_config(cfg, budget=0)", "--budget: must be an integer in",
               "UsageError"),
+    ApiAttack("api-experiment-duration-1", "esostc.experiment(cfg, duration=1.0)", "duration: must be in [2, 600]"),
+    ApiAttack("api-experiment-kind-unknown", "esostc.experiment(cfg, kind='sweep')",
+              "kind: 'sweep' is not one of steps, chirp, prbs, closed-loop"),
+    ApiAttack("api-identify-free-unknown", "esostc.identify(cfg, tmp / 'log.csv', free='gain')",
+              "free: 'gain' is not a key identify estimates"),
+    ApiAttack("api-identify-log-missing", "esostc.identify(cfg, tmp / 'log.csv', free='f1')", "log.csv: no such file"),
     ApiAttack("api-not-a-config", "esostc.verify({'controller': {}})", "cfg: expected an esostc Config"),
 )

@@ -37,8 +37,8 @@ def mutate(text: str, config) -> str:
 
 def _hide_matplotlib(monkeypatch) -> None:
     monkeypatch.setitem(sys.modules, "matplotlib", None)   # import matplotlib raises ImportError
-    for name in [m for m in sys.modules if m.startswith("matplotlib.") or m in ("host_sim.studies.plots",
-                                                                                 "host_sim.studies.reproduce_output")]:
+    figures = ("host_sim.studies.plots", "host_sim.studies.reproduce_output", "host_sim.identify.figure")
+    for name in [m for m in sys.modules if m.startswith("matplotlib.") or m in figures]:
         monkeypatch.delitem(sys.modules, name)
 
 
