@@ -468,6 +468,10 @@ def live_left_alone(t, before, err):
 
 GEN = ["generate", "--config", "{NEW}", "--out"]
 SIM = ["simulate", "--config", "{T}/cfg.toml", "--duration", "1"]
+EXPERIMENT = ["experiment", "--config", "{T}/cfg.toml", "--duration", "2", "--out"]
+# identify with the config as its log: every output is refused before the log is read
+IDENTIFY = ["identify", "--config", "{T}/cfg.toml", "--log", "{T}/cfg.toml"]
+PIL = ["pil", "--config", "{T}/cfg.toml"]
 
 ATTACKS = [
     # generate: the folder and what is beside it
@@ -519,6 +523,37 @@ ATTACKS = [
                                               "--force"], 2, unchanged("--samples:", "config file")),
     Attack("samples-exists", existing_file("s.csv"), ["pil", "--config", "{T}/cfg.toml", "--samples", "{T}/s.csv"],
            2, unchanged("--samples:", "exists")),
+    # the identification's outputs and the logs (issue 22): refused before the experiment, the fit or the run
+    Attack("experiment-into-symlink", symlink_to_output, EXPERIMENT + ["{T}/link"], 2,
+           unchanged("--out:", "symbolic link")),
+    Attack("experiment-into-generated-c", lambda t, mp: gen_old(t), EXPERIMENT + ["{T}/build"], 2,
+           unchanged("holds no .esostc-manifest.json of esostc experiment output")),
+    Attack("experiment-out-is-the-config", nothing, EXPERIMENT + ["{T}/cfg.toml", "--force"], 2,
+           unchanged("--out:", "not a directory")),
+    Attack("identify-out-exists", existing_file("id.toml"), IDENTIFY + ["--out", "{T}/id.toml"], 2,
+           unchanged("--out:", "exists")),
+    Attack("identify-out-is-the-config", nothing, IDENTIFY + ["--out", "{T}/cfg.toml", "--force"], 2,
+           unchanged("--out:", "refusing to overwrite")),
+    Attack("identify-out-is-the-log", existing_file("log.csv"), ["identify", "--config", "{T}/cfg.toml", "--log",
+                                                                 "{T}/log.csv", "--out", "{T}/log.csv", "--force"], 2,
+           unchanged("--out:", "refusing to overwrite")),
+    Attack("identify-out-hard-link-to-config", hardlink_to_config, IDENTIFY + ["--out", "{T}/r.csv", "--force"], 2,
+           unchanged("--out:", "config file")),
+    Attack("identify-out-is-a-symlink", symlink_file, IDENTIFY + ["--out", "{T}/r.csv", "--force"], 2,
+           unchanged("--out:", "symbolic link")),
+    Attack("identify-plot-exists", existing_file("p.png"), IDENTIFY + ["--out", "{T}/id.toml", "--plot", "{T}/p.png"],
+           2, unchanged("--plot:", "exists")),
+    Attack("identify-plot-is-the-out", nothing, IDENTIFY + ["--out", "{T}/p.png", "--plot", "{T}/p.png"], 2,
+           unchanged("--plot:", "--out file")),
+    Attack("simulate-log-exists", existing_file("l.csv"), SIM + ["--log", "{T}/l.csv"], 2,
+           unchanged("--log:", "exists")),
+    Attack("simulate-log-is-the-config", nothing, SIM + ["--log", "{T}/cfg.toml", "--force"], 2,
+           unchanged("--log:", "config file")),
+    Attack("simulate-log-is-a-symlink", symlink_file, SIM + ["--log", "{T}/r.csv", "--force"], 2,
+           unchanged("--log:", "symbolic link")),
+    Attack("pil-log-is-the-config", nothing, PIL + ["--log", "{T}/cfg.toml", "--force"], 2,
+           unchanged("--log:", "config file")),
+    Attack("pil-log-exists", existing_file("l.csv"), PIL + ["--log", "{T}/l.csv"], 2, unchanged("--log:", "exists")),
     Attack("design-out-is-the-base", nothing, ["design", "--base", "{T}/cfg.toml", "--out", "{T}/cfg.toml", "--force",
                                                "--w-o", "300"], 2, unchanged("--out:", "config file")),
     Attack("design-out-is-a-symlink", symlink_file, ["design", "--out", "{T}/r.csv", "--force", "--w-o", "300"], 2,
@@ -559,7 +594,8 @@ def test_attack(attack, attack_folder, capsys, monkeypatch, cache_env):
 
 def test_attack_table_covers_every_writer():
     commands = {a.argv[0] for a in ATTACKS}
-    assert commands >= {"generate", "firmware", "reproduce", "simulate", "pil", "design"}, commands
+    assert commands >= {"generate", "firmware", "reproduce", "simulate", "pil", "design", "experiment", "identify"}, \
+        commands
     assert len({a.name for a in ATTACKS}) == len(ATTACKS)
 
 
@@ -858,6 +894,8 @@ FORCE_COLLISIONS = (
     ("reproduce", "run_pid_regulator.csv", ("host_sim.studies.reproduce_output", "run_all"), ()),
     ("firmware", "esostc_fw.elf", ("host_sim.firmware.image", "firmware_sources"), ("--target", "cortex-m4f")),
     ("firmware", "board_config.h", ("host_sim.firmware.image", "firmware_sources"), ("--target", "cortex-m4f")),
+    ("experiment", "experiment.csv", ("host_sim.identify.experiment", "design"), ()),
+    ("experiment", "README.md", ("host_sim.identify.experiment", "design"), ()),
 )
 
 
