@@ -41,6 +41,17 @@ def test_verify_and_simulate_stage_lines_and_quiet(capsys, cache_env):
     assert rc == 0 and err == ""
 
 
+def test_experiment_stage_lines_and_quiet(tmp_path, capsys, cache_env):
+    argv = ("experiment", "--config", PAPER, "--kind", "steps", "--duration", "2")
+    rc, out, err = run_cli(capsys, *argv, "--out", tmp_path / "e")
+    assert rc == 0, err
+    lines = err.splitlines()
+    assert [line.split(" ")[1] for line in lines] == ["designing", "computing"], err
+    assert all(STAGE.match(line) for line in lines) and "esostc:" not in out
+    rc, out, err = run_cli(capsys, *argv, "--out", tmp_path / "q", "--quiet")
+    assert rc == 0 and err == "" and "expected std" in out
+
+
 def test_a_refused_input_prints_no_stage_line(tmp_path, capsys):
     cfg = write_config(tmp_path, paper_text().replace("stuck_time = 0.5", "stuck_time = -1.0"))
     rc, _, err = run_cli(capsys, "firmware", "--config", cfg, "--out", tmp_path / "o")
@@ -50,7 +61,8 @@ def test_a_refused_input_prints_no_stage_line(tmp_path, capsys):
 def test_every_long_command_takes_quiet():
     parser = cli.build_parser()
     sub = next(a for a in parser._actions if a.dest == "command")
-    for name in ("verify", "simulate", "reproduce", "design", "firmware", "pil", "misra", "robust", "report"):
+    for name in ("verify", "simulate", "reproduce", "design", "firmware", "pil", "misra", "robust", "report",
+                 "experiment", "identify"):
         assert "--quiet" in sub.choices[name].format_help(), name
 
 
