@@ -5,7 +5,8 @@ only its own (``write_section``) and keeps everything else of the file as it was
 scripts' sections and any text outside the markers. Sections: ``run`` (benchmarks/run.py: the
 step cost against the alternatives, the goals, the host figures; the file's head), ``cycle-model``
 (host_sim.cycles' documentation, written by run.py and fixed_cost.py), ``fixed-cost``
-(fixed_cost.py), ``robust-speed`` (robust_speed.py), ``tune-goal`` (tune_goal.py).
+(fixed_cost.py), ``robust-speed`` (robust_speed.py), ``tune-goal`` (tune_goal.py), ``identify-goal``
+(identify_goal.py).
 """
 from __future__ import annotations
 
@@ -24,6 +25,7 @@ WRITERS: dict[str, tuple[str, ...]] = {
     "fixed-cost": ("fixed_cost.py",),
     "robust-speed": ("robust_speed.py",),
     "tune-goal": ("tune_goal.py",),
+    "identify-goal": ("identify_goal.py",),
 }
 
 
