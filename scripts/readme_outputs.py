@@ -29,6 +29,7 @@ import re
 import subprocess
 import sys
 import tempfile
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -49,6 +50,7 @@ class Source:
     slow: bool = False              # qemu / cross builds / studies: only the full check runs it
     file: str = ""                  # the output is this file ({tmp}/...) instead of stdout
     check_argv: tuple[str, ...] = ()  # what --check runs instead, when every line is volatile (shape only)
+    prepare: Callable[[Path], None] | None = None   # writes the inputs into {tmp}, the command's current folder
 
 
 SOURCES = {
@@ -78,7 +80,34 @@ SOURCES = {
     "step-cost": Source(("benchmarks/step_cost.py",), slow=True),
     "startup": Source(("benchmarks/startup.py", "--runs", "10"), volatile=r".", slow=True,
                       check_argv=("benchmarks/startup.py", "--runs", "1")),
+    "identify-valve": Source(("identify", "--config", str(ROOT / PAPER), "--log", "cl.csv", "--out", "id.toml",
+                              "--quiet"), volatile=r"^identify:", prepare=lambda tmp: _valve_log(tmp)),
 }
+
+# docs/identification.md's example: the paper's muscle behind a 15 ms, 1.5 ms valve with 4 um noise
+VALVE_LINES = (("valve_tau = 0.0 ", "valve_tau = 0.015 "), ("delay = 0.0 ", "delay = 0.0015 "),
+               ("sensor_noise = 0.0 ", "sensor_noise = 4e-06 "))
+
+
+def _main(argv: list[str]) -> tuple[int, str, str]:
+    """``esostc ARGV`` in-process: its exit status, stdout and stderr."""
+    from esostc.cli import main  # noqa: PLC0415  (the tool is imported only when a source is run)
+    buf, errbuf = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(buf), contextlib.redirect_stderr(errbuf):
+        rc = main(argv)
+    return rc, buf.getvalue(), errbuf.getvalue()
+
+
+def _valve_log(tmp: Path) -> None:
+    """valve.toml (examples/paper.toml with VALVE_LINES) and cl.csv, its 20 s closed-loop simulate --log."""
+    text = (ROOT / PAPER).read_text(encoding="utf-8")
+    for old, new in VALVE_LINES:
+        assert old in text, old
+        text = text.replace(old, new, 1)
+    (tmp / "valve.toml").write_text(text, encoding="utf-8")
+    rc, _, err = _main(["simulate", "--config", "valve.toml", "--duration", "20", "--log", "cl.csv", "--quiet"])
+    if rc != 0:
+        raise SystemExit(f"readme_outputs: simulate --log of valve.toml exited with {rc}: {err}")
 
 
 def docs() -> list[Path]:
@@ -94,12 +123,12 @@ def _run(source: Source, checking: bool = False) -> str:
         if argv[0].endswith(".py"):
             r = subprocess.run([sys.executable, *argv], cwd=ROOT, capture_output=True, text=True, check=False)
             rc, out, err = r.returncode, r.stdout, r.stderr
+        elif source.prepare is not None:
+            with contextlib.chdir(tmp):    # the inputs and the outputs by the relative names the page shows
+                source.prepare(Path(tmp))
+                rc, out, err = _main(argv)
         else:
-            from esostc.cli import main  # noqa: PLC0415  (the tool is imported only when a source is run)
-            buf, errbuf = io.StringIO(), io.StringIO()
-            with contextlib.redirect_stdout(buf), contextlib.redirect_stderr(errbuf):
-                rc = main(argv)
-            out, err = buf.getvalue(), errbuf.getvalue()
+            rc, out, err = _main(argv)
         if rc != 0:
             tail = "\n".join(err.splitlines()[-5:])
             raise SystemExit(f"readme_outputs: {' '.join(source.argv)} exited with {rc}:\n{tail}")
