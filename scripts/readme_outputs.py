@@ -82,6 +82,8 @@ SOURCES = {
                       check_argv=("benchmarks/startup.py", "--runs", "1")),
     "identify-valve": Source(("identify", "--config", str(ROOT / PAPER), "--log", "cl.csv", "--out", "id.toml",
                               "--quiet"), volatile=r"^identify:", prepare=lambda tmp: _valve_log(tmp)),
+    "experiment-valve": Source(("experiment", "--config", "valve.toml", "--out", "exp", "--kind", "prbs", "--quiet"),
+                               prepare=lambda tmp: _valve_config(tmp)),
 }
 
 # docs/identification.md's example: the paper's muscle behind a 15 ms, 1.5 ms valve with 4 um noise
@@ -98,13 +100,18 @@ def _main(argv: list[str]) -> tuple[int, str, str]:
     return rc, buf.getvalue(), errbuf.getvalue()
 
 
-def _valve_log(tmp: Path) -> None:
-    """valve.toml (examples/paper.toml with VALVE_LINES) and cl.csv, its 20 s closed-loop simulate --log."""
+def _valve_config(tmp: Path) -> None:
+    """valve.toml: examples/paper.toml with VALVE_LINES."""
     text = (ROOT / PAPER).read_text(encoding="utf-8")
     for old, new in VALVE_LINES:
         assert old in text, old
         text = text.replace(old, new, 1)
     (tmp / "valve.toml").write_text(text, encoding="utf-8")
+
+
+def _valve_log(tmp: Path) -> None:
+    """valve.toml and cl.csv, its 20 s closed-loop simulate --log."""
+    _valve_config(tmp)
     rc, _, err = _main(["simulate", "--config", "valve.toml", "--duration", "20", "--log", "cl.csv", "--quiet"])
     if rc != 0:
         raise SystemExit(f"readme_outputs: simulate --log of valve.toml exited with {rc}: {err}")
