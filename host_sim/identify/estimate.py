@@ -27,7 +27,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import least_squares
+from scipy.optimize import OptimizeResult, least_squares
 
 from codegen.config import Config, PlantConfig
 from codegen.errors import ConfigError
@@ -36,7 +36,7 @@ from .coordinates import MECHANICAL_KEYS, VALVE_KEYS, X0_UNIT, FitCoordinates, S
 from .fit import Z95, Whiteness, nrmse_fit, whiteness
 from .log import BenchLog
 from .response import initial_position, measured
-from .start import equation_error_start
+from .start import equation_error_start, swapped_start
 
 ESTIMABLE_KEYS = MECHANICAL_KEYS + VALVE_KEYS
 WIDTH_MAX = 1.0                # a 95 % half-width above this times the value's magnitude: not identified
@@ -149,28 +149,23 @@ def identify(cfg: Config, logs: Sequence[BenchLog], free: Sequence[str], validat
     # the search on a coarser integration (FAST_SUBSTEPS), the last iterations on the config's own
     fast = dataclasses.replace(base, substeps=min(base.substeps, FAST_SUBSTEPS))
     start, start_delay, start_lag = equation_error_start(fast, dt, logs, free, progress)
-    coords = FitCoordinates(start, free, dt, [initial_position(log.y, base) for log in logs])
-    lower, upper = coords.bounds()
-    c0 = np.clip(coords.initial(), lower, upper)
-    runs, last = [0], [time.monotonic()]
-
-    def residual(c: np.ndarray, substeps: int) -> np.ndarray:
-        plant, x0s = coords.plant(c)
-        plant = dataclasses.replace(plant, substeps=substeps)
-        runs[0] += 1
-        out = np.concatenate([log.y - measured(plant, dt, log.u, log.y, x0) for log, x0 in zip(logs, x0s)])
-        if time.monotonic() - last[0] > PROGRESS_EVERY:
-            last[0] = time.monotonic()
-            progress(f"output error: {runs[0]} runs of the C plant, residual {math.sqrt(np.mean(out ** 2)):.3g} m")
-        return out
-
+    oe = _OutputError(logs, dt, progress)
     progress(f"output error: least squares over {', '.join(free)} and {len(logs)} start position(s)")
-    res = least_squares(residual, c0, bounds=(lower, upper), x_scale="jac", method="trf",
-                        max_nfev=MAX_EVALUATIONS, args=(fast.substeps,))
+    coords = FitCoordinates(start, free, dt, [initial_position(log.y, base) for log in logs])
+    res = oe.fit(coords, coords.initial(), fast.substeps, MAX_EVALUATIONS)
+    # the valve lag and the mechanical pole trade (host_sim.identify.start): the other basin too, the better kept
+    found, x0s = coords.plant(res.x)
+    other = swapped_start(found, dt, logs, free)
+    if other is not None:
+        progress(f"output error: again from the other basin, valve_tau {1e3 * other.valve_tau:.3g} ms "
+                 f"(the first ended at {1e3 * found.valve_tau:.3g} ms)")
+        other_coords = FitCoordinates(other, free, dt, x0s)
+        other_res = oe.fit(other_coords, other_coords.initial(), fast.substeps, MAX_EVALUATIONS)
+        if other_res.cost < res.cost:
+            start, coords, res = other, other_coords, other_res
     if fast.substeps != base.substeps:
         progress(f"output error: the last iterations at [plant] substeps = {base.substeps}")
-        res = least_squares(residual, res.x, bounds=(lower, upper), x_scale="jac", method="trf",
-                            max_nfev=POLISH_EVALUATIONS, args=(base.substeps,))
+        res = oe.fit(coords, res.x, base.substeps, POLISH_EVALUATIONS)
     plant, x0s = coords.plant(res.x)
     plant = dataclasses.replace(plant, substeps=base.substeps)
     n = res.fun.shape[0]
@@ -194,7 +189,33 @@ def identify(cfg: Config, logs: Sequence[BenchLog], free: Sequence[str], validat
     at_bound = tuple(rep.key for rep in coords.reported
                      if math.isfinite(rep.upper) and getattr(plant, rep.key) >= rep.upper * (1.0 - 1e-9))
     return Identification(plant, estimates, g0, m, sigma, noise, fits, checked, start_delay, start_lag,
-                          runs[0], time.monotonic() - began, at_bound)
+                          oe.runs, time.monotonic() - began, at_bound)
+
+
+class _OutputError:
+    """The output-error least squares on ``logs``: every run of the C plant counted, progress every
+    ``PROGRESS_EVERY`` seconds."""
+
+    def __init__(self, logs: Sequence[BenchLog], dt: float, progress: Progress):
+        self.logs, self.dt, self.progress = logs, dt, progress
+        self.runs, self.last = 0, time.monotonic()
+
+    def residual(self, c: np.ndarray, coords: FitCoordinates, substeps: int) -> np.ndarray:
+        plant, x0s = coords.plant(c)
+        plant = dataclasses.replace(plant, substeps=substeps)
+        self.runs += 1
+        out = np.concatenate([log.y - measured(plant, self.dt, log.u, log.y, x0) for log, x0 in zip(self.logs, x0s)])
+        if time.monotonic() - self.last > PROGRESS_EVERY:
+            self.last = time.monotonic()
+            self.progress(f"output error: {self.runs} runs of the C plant, residual "
+                          f"{math.sqrt(np.mean(out ** 2)):.3g} m")
+        return out
+
+    def fit(self, coords: FitCoordinates, c0: np.ndarray, substeps: int, max_nfev: int) -> OptimizeResult:
+        """``scipy.optimize.least_squares`` from ``c0`` (clipped to the bounds) in ``coords``."""
+        lower, upper = coords.bounds()
+        return least_squares(self.residual, np.clip(c0, lower, upper), bounds=(lower, upper), x_scale="jac",
+                             method="trf", max_nfev=max_nfev, args=(coords, substeps))
 
 
 def _covariance(jac: np.ndarray, sigma: float, names: list[str]) -> np.ndarray:

@@ -14,6 +14,12 @@ pole ``b / m`` is faster than the sample rate), so the derivatives fix the ratio
 parameters well but their common scale poorly, and that scale trades against the delay: the two
 are then searched in turn on the simulated response (``scipy.optimize.minimize_scalar`` over the
 scale, the whole periods over the delay).
+
+That trade has a second face: the valve's lag and the fast mechanical pole ``m / b`` both slow the
+muscle's fast response, and on a nearly linear muscle the two are almost interchangeable (a long
+valve lag behind a stiff, heavily damped muscle, or a short one behind forces several times too
+small). ``swapped_start`` is the start in the other basin: the two time constants exchanged, the
+common scale then searched again; the output-error fit runs from both and keeps the better.
 """
 from __future__ import annotations
 
@@ -26,6 +32,7 @@ from scipy.optimize import minimize_scalar
 from scipy.signal import lfilter, lfiltic, savgol_filter
 
 from codegen.config import PlantConfig
+from codegen.config.schema import VALVE_TAU_MAX
 
 from .coordinates import MECHANICAL_KEYS, key_sign
 from .log import BenchLog
@@ -37,6 +44,8 @@ SCALE_SEARCH = (0.1, 10.0)     # the common scale factors searched
 SMOOTH_WINDOW = 0.031          # s: the Savitzky-Golay window
 SMOOTH_ORDER = 3
 SCALE_PASSES = 2               # scale, then delay, searched in turn this many times
+SWAP_RATIO_MIN = 1.5           # valve lag and mechanical lag this close: one basin, no swapped start
+DAMPING_KEYS = ("b0i", "b0d")  # the damping the mechanical lag is read from (with b1i, b1d)
 
 Progress = Callable[[str], None]
 
@@ -169,3 +178,27 @@ def equation_error_start(plant: PlantConfig, dt: float, logs: Sequence[BenchLog]
         if "delay" in free:
             start = _best_delay(start, dt, logs, delays)
     return start, chosen[0], chosen[1]
+
+
+def mechanical_lag(plant: PlantConfig) -> float:
+    """``m / b``, s: the time constant of the fast mechanical pole at mid-range pressure, the
+    inflating and deflating damping averaged (inf without damping)."""
+    p = 0.5 * (plant.p_min + plant.p_max)
+    damping = 0.5 * (plant.b0i + plant.b1i * p + plant.b0d + plant.b1d * p)
+    return (plant.mass + plant.load) / damping if damping > 0.0 else math.inf
+
+
+def swapped_start(plant: PlantConfig, dt: float, logs: Sequence[BenchLog], free: tuple[str, ...]) -> PlantConfig | None:
+    """The start in the other basin of the valve-lag / mechanical-pole trade (module docstring):
+    ``valve_tau`` set to ``plant``'s mechanical lag and the free mechanical keys scaled so that the
+    mechanical lag becomes ``plant``'s valve lag, then the common scale searched at that lag. None
+    when the fit cannot move both (valve_tau, f1 and a damping key free) or the two lags are too
+    alike to be two basins."""
+    free_mech = tuple(k for k in free if k in MECHANICAL_KEYS)
+    if "valve_tau" not in free or "f1" not in free_mech or not any(k in free_mech for k in DAMPING_KEYS):
+        return None
+    lag, valve = mechanical_lag(plant), max(plant.valve_tau, dt)
+    if not (math.isfinite(lag) and lag <= VALVE_TAU_MAX) or max(lag / valve, valve / lag) < SWAP_RATIO_MIN:
+        return None
+    swapped = dataclasses.replace(_scaled(plant, free_mech, lag / valve), valve_tau=lag)
+    return _best_scale(swapped, dt, logs, free_mech)
