@@ -388,7 +388,8 @@ def _add_identify(sub) -> None:
         "fit of each log and of --validate, and a residual whiteness check. Writes OUT: the config with [plant] "
         "replaced by the estimates, [controller] g0 = f1 / m and [uncertainty] from the intervals (at least "
         "+-[identify] interval_floor), comments kept. Exit status: 0 written (the validation fit, or the fit, is at "
-        "least [identify] min_fit), 1 below it (the model does not explain the log: OUT not written), 2 bad input "
+        "least [identify] min_fit), 1 below it (the model does not explain the log) or a residual not white (the "
+        "model leaves structure; --allow-coloured-residual writes OUT anyway): OUT not written, 2 bad input "
         "or a key the logs do not excite (nothing written).",
         parents=[CONFIG, out_option("ID.toml", "config file to write (never F itself)"),
                  force_option("overwrite an existing OUT or --plot FILE"), QUIET_STAGES])
@@ -399,6 +400,9 @@ def _add_identify(sub) -> None:
                      help="the [plant] keys to estimate, comma-separated, of f0, f1, k0, k1, b0i, b1i, b0d, b1d, "
                      "valve_tau, delay (default [identify] free)")
     idf.add_argument("--plot", metavar="FILE", help="write a PNG of measured against model position and the residual")
+    idf.add_argument("--allow-coloured-residual", action="store_true",
+                     help="write OUT even when a residual is not white (more than half of its 20 lags outside the "
+                     "band: the model leaves structure; exit 1 without)")
 
 
 def _add_init_config(sub) -> None:

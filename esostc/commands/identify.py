@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import importlib
+import os
 from pathlib import Path
 
 from codegen import output
@@ -14,7 +15,7 @@ from host_sim.identify.estimate import Identification, LogFit, check_free, ident
 from host_sim.identify.id_config import id_text
 from host_sim.identify.log import read_log
 
-EXIT_OK, EXIT_POOR_FIT = 0, 1
+EXIT_OK, EXIT_POOR_FIT = 0, 1   # 1 too for a residual that is not white (the model leaves structure)
 UNITS = {"f0": "N", "f1": "N/bar", "k0": "N/m", "k1": "N/(m bar)", "b0i": "N s/m", "b1i": "N s/(m bar)",
          "b0d": "N s/m", "b1d": "N s/(m bar)", "valve_tau": "s", "delay": "s", "g0": "(m/s^2)/bar"}
 
@@ -35,16 +36,37 @@ def free_keys(values: list[str] | None, default: tuple[str, ...]) -> tuple[str, 
     return check_free([k.strip() for v in values for k in v.split(",") if k.strip()], "--free")
 
 
+def refuse_an_input(option: str, path, roles: list[tuple[str, str]]) -> None:
+    """Refuse ``path`` when it is one of the inputs (the same file: a hard link too), naming that
+    input's role (``roles``: (role, path), the config first); a symbolic link is left to the output
+    rules, which refuse it as a link."""
+    try:
+        st = os.lstat(path)
+    except OSError:
+        return
+    for role, p in roles:
+        try:
+            pst = os.stat(p)
+        except OSError:
+            continue
+        if (pst.st_dev, pst.st_ino) == (st.st_dev, st.st_ino):
+            raise ConfigError(option, f"{path} is the {role} {p}; refusing to overwrite it")
+
+
 def run(args) -> int:
     # every argument, before any work (exit 2, nothing written)
     config = existing_path("--config", args.config)
     logs = [existing_path("--log", p) for p in args.log]
     validate = existing_path("--validate", args.validate) if args.validate is not None else None
     inputs = (config, *logs, *([validate] if validate is not None else []))
+    roles = [("config file", config), *(("--log file", p) for p in logs),
+             *((("--validate file", validate),) if validate is not None else ())]
     out = new_file("--out", args.out)
+    refuse_an_input("--out", out, roles)
     output.check_file(out, force=args.force, option="--out", protect=inputs)
     plot = new_file("--plot", args.plot, (".png",)) if args.plot is not None else None
     if plot is not None:
+        refuse_an_input("--plot", plot, roles)
         output.check_file(plot, force=args.force, option="--plot", protect=inputs)
         if Path(plot).resolve() == Path(out).resolve():
             raise ConfigError("--plot", f"{plot} is also the --out file")
@@ -68,6 +90,14 @@ def run(args) -> int:
     if judged.fit < cfg.identify.min_fit:
         print(f"the model does not explain this log: {judged.source} fit {judged.fit:.2f} % < [identify] min_fit "
               f"{cfg.identify.min_fit:g} %; {out} not written")
+        return EXIT_POOR_FIT
+    judged_fits = (*ident.fits, *((ident.validation,) if ident.validation is not None else ()))
+    coloured = next((f for f in judged_fits if f.whiteness.coloured), None)
+    if coloured is not None and not args.allow_coloured_residual:
+        w = coloured.whiteness
+        print(f"the residual is not white, the model leaves structure: {coloured.source} has {w.outside} of "
+              f"{len(w.autocorrelation)} lags outside +-{w.band:.3g} (more than {w.coloured_limit:g}); {out} not "
+              "written (--allow-coloured-residual writes it)")
         return EXIT_POOR_FIT
     text = id_text(cfg, ident, base_text, cfg.identify.interval_floor, str(args.config),
                    str(args.validate) if args.validate is not None else None)

@@ -4,7 +4,9 @@ The fit is the one MATLAB's ``compare`` prints, ``100 (1 - |y - y_model| / |y - 
 (100: the model reproduces the log; 0: no better than the log's mean; negative: worse). The
 residual of a model that explains the log is the sensor's noise, white: its normalised
 autocorrelation at lags 1..``WHITENESS_LAGS`` then stays within ``+-1.96 / sqrt(N)`` (the 95 %
-band of a white sequence of N samples) but for about one lag in twenty.
+band of a white sequence of N samples) but for about one lag in twenty. A residual with more than
+half of them outside (``COLOURED_FRACTION``) is coloured: the model leaves structure in it (a wrong
+basin, a key wrongly held, an effect eq. (1)-(2) lack), whatever its fit.
 """
 from __future__ import annotations
 
@@ -15,6 +17,7 @@ import numpy as np
 
 WHITENESS_LAGS = 20
 Z95 = 1.959963984540054    # the standard normal's two-sided 95 % quantile
+COLOURED_FRACTION = 0.5    # lags outside the band, of those checked, above which a residual is not white
 
 
 def nrmse_fit(y: np.ndarray, y_model: np.ndarray) -> float:
@@ -43,6 +46,16 @@ class Whiteness:
     def expected_outside(self) -> float:
         """How many lags a white residual leaves it by chance (5 %)."""
         return 0.05 * len(self.autocorrelation)
+
+    @property
+    def coloured_limit(self) -> float:
+        """The count of lags outside the band above which the residual is not white."""
+        return COLOURED_FRACTION * len(self.autocorrelation)
+
+    @property
+    def coloured(self) -> bool:
+        """Whether the residual is plainly not white (module docstring)."""
+        return self.outside > self.coloured_limit
 
 
 def whiteness(residual: np.ndarray, lags: int = WHITENESS_LAGS) -> Whiteness:

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import re
+import shutil
 import time
 from pathlib import Path
 
@@ -130,6 +131,19 @@ def test_the_config_itself_is_never_the_output(tmp_path, capsys, logs):
     assert cfg.read_bytes() == before
 
 
+@pytest.mark.parametrize("role, option", [("--log", "--out"), ("--validate", "--plot")])
+def test_an_input_log_is_never_an_output_and_is_named_by_its_role(tmp_path, capsys, logs, role, option):
+    log = tmp_path / "log.png"
+    shutil.copy(logs["fit"], log)
+    before = log.read_bytes()
+    inputs = ["--log", logs["check"], "--validate", log] if role == "--validate" else ["--log", log]
+    target = ["--out", tmp_path / "id.toml", "--plot", log] if option == "--plot" else ["--out", log]
+    rc, _, err = run_cli(capsys, "identify", "--config", PAPER, *inputs, *target, "--force")
+    assert rc == 2 and err.count("\n") == 1, err
+    assert err.startswith(f"esostc: error: {option}: {log} is the {role} file {log}; refusing to overwrite it")
+    assert log.read_bytes() == before and not (tmp_path / "id.toml").exists()
+
+
 @pytest.mark.parametrize("free, words", [("f1,gain", "'gain' is not a key identify estimates"),
                                          ("mass", "mass is not separable from a position log"),
                                          ("f1,f1", "f1 is named twice")])
@@ -154,6 +168,50 @@ def test_a_log_the_model_does_not_explain_exits_1(tmp_path, capsys, logs):
     assert fit < 99.9
     assert f"the model does not explain this log: {logs['fit']} fit {fit:.2f} % < [identify] min_fit 99.9 %" in stdout
     assert not out.exists()
+
+
+def test_a_residual_that_is_not_white_is_refused_unless_allowed(tmp_path, capsys, logs):
+    # the delay held at the config's 0 while the log's muscle has 2 ms: the other keys bend to fit the log
+    # to 99.8 %, but the residual is the unmodelled delay's response, not the sensor's noise
+    out = tmp_path / "id.toml"
+    command = ("identify", "--config", PAPER, "--log", logs["fit"], "--out", out, "--free", "f1,k0,b0i,valve_tau",
+               "--quiet")
+    rc, stdout, err = run_cli(capsys, *command)
+    assert rc == 1, err
+    assert fits(stdout)[0] >= 99.0
+    refusal = [line for line in stdout.splitlines() if "not white" in line]
+    assert len(refusal) == 1 and refusal == stdout.splitlines()[-1:]
+    assert refusal[0].startswith(f"the residual is not white, the model leaves structure: {logs['fit']} has ")
+    assert refusal[0].endswith(f"{out} not written (--allow-coloured-residual writes it)")
+    assert int(re.search(r"has (\d+) of 20 lags outside", refusal[0]).group(1)) > 10
+    assert not out.exists()
+    rc, stdout, err = run_cli(capsys, *command, "--allow-coloured-residual")
+    assert rc == 0, err
+    assert "not white" not in stdout and load_config(out).plant.f1 == pytest.approx(table(stdout)["f1"][0], rel=1e-5)
+
+
+def test_a_long_valve_lag_is_not_taken_for_small_forces():
+    """Issue 22's muscle B (benchmarks/identify_goal.py) on a 4 s chirp: a 25 ms valve behind a 4 kg muscle
+    fits the log to 99 % as a 2.5 ms valve behind forces 14 times too small too (a coloured residual);
+    the second search, from the other basin, finds the muscle."""
+    p = NOMINAL.plant
+    true = dataclasses.replace(p, f1=0.8 * p.f1, k0=1.2 * p.k0, k1=0.9 * p.k1, b0d=1.2 * p.b0d, mass=4.0, load=0.0,
+                               valve_tau=0.025, delay=0.0005, sensor_noise=5e-6, sensor_bits=16)
+    played = []
+    for seed in (12, 112):
+        program = experiment.design(NOMINAL, "chirp", 4.0, seed)
+        _, y = simulate_measured(dataclasses.replace(true, seed=seed), T, program.u,
+                                 static_equilibrium(true, program.p0))
+        played.append(BenchLog(program.t, program.u, y, None, None, f"chirp seed {seed}"))
+    ident = identify(NOMINAL, played[:1], NOMINAL.identify.free, played[1])
+    m, mg = ident.mass, ident.mass * p.gravity
+    for e in ident.estimates:      # the truth as the config's mass sees it (eq. 1 over the mass)
+        truth = {"f0": mg + (true.f0 - true.mass * p.gravity) * m / true.mass,
+                 "valve_tau": true.valve_tau, "delay": true.delay}.get(e.key, getattr(true, e.key) * m / true.mass)
+        assert e.low <= truth <= e.high, (e, truth)
+    assert abs(ident.g0.value - true.f1 / true.mass) <= 0.02 * true.f1 / true.mass
+    assert ident.validation is not None and not ident.validation.whiteness.coloured
+    assert not any(f.whiteness.coloured for f in ident.fits)
 
 
 def test_a_key_the_log_does_not_excite_is_refused(tmp_path, capsys):
