@@ -13,9 +13,11 @@ another reference frequency and noise seed). Every log is read back through the 
 true forces, stiffnesses and dampings scaled to it are what a position log can tell) with the
 default [identify] free keys, and the written [uncertainty] (host_sim.identify.id_config) is
 checked against the scaled truth. Printed per muscle: validation NRMSE fit, g0 error, valve_tau
-and delay error, whether every true value is inside its written interval, identify's wall time
-(20 s fit log and the 5 s validation); then one verdict per goal. `--results` writes the figures
-into benchmarks/RESULTS.md (its "identify-goal" section; the other sections stay as they are).
+and delay error, whether every true value is inside its written interval, the residual whiteness
+(lags outside the band of the fit and the validation log: more than half, and identify refuses to
+write), identify's wall time (20 s fit log and the 5 s validation); then one verdict per goal.
+`--results` writes the figures into benchmarks/RESULTS.md (its "identify-goal" section; the other
+sections stay as they are).
 
 The issue's muscle whose stiffness is not linear in pressure is left out: [plant] has no key for
 it (the stiffness is k0 + k1 p, the damping b0 + b1 p), so the simulator cannot make that log.
@@ -44,6 +46,7 @@ from codegen.config.write import config_to_toml  # noqa: E402
 from esostc import cli  # noqa: E402
 from host_sim.identify import experiment  # noqa: E402
 from host_sim.identify.estimate import Identification, identify  # noqa: E402
+from host_sim.identify.fit import WHITENESS_LAGS  # noqa: E402
 from host_sim.identify.id_config import uncertainty_ranges  # noqa: E402
 from host_sim.identify.log import BenchLog, read_log, write_log  # noqa: E402
 from host_sim.identify.response import simulate_measured  # noqa: E402
@@ -140,9 +143,12 @@ def measure(cfg: Config, muscle: Muscle, tmp: Path) -> dict:
     g0_true = truth.f1 / (truth.mass + truth.load)
     tau_err = ident.plant.valve_tau - truth.valve_tau
     assert ident.validation is not None
+    judged = (*ident.fits, ident.validation)
     return {"muscle": muscle, "fit": ident.validation.fit, "g0": (ident.g0.value - g0_true) / g0_true,
             "tau_ms": 1e3 * tau_err, "tau_rel": tau_err / truth.valve_tau,
-            "delay_ms": 1e3 * (ident.plant.delay - truth.delay), "outside": outside, "seconds": seconds}
+            "delay_ms": 1e3 * (ident.plant.delay - truth.delay), "outside": outside, "seconds": seconds,
+            "lags_outside": [f.whiteness.outside for f in judged],
+            "coloured": any(f.whiteness.coloured for f in judged)}
 
 
 def describe(m: Muscle) -> str:
@@ -182,20 +188,28 @@ def results_section(rows: list[dict], cores: int, min_fit: float) -> str:
              f"examples/paper.toml (mass 2.9 kg: the true values are scaled to it) with the default free keys, "
              f"from a {FIT_SECONDS:g} s log at 1 kHz, validated on a {CHECK_SECONDS:g} s log.", "",
              "| muscle | log | validation fit % | g0 error % | valve_tau error ms (%) | delay error ms "
-             "| true values inside [uncertainty] | identify s |",
-             "|---|---|---|---|---|---|---|---|"]
+             f"| true values inside [uncertainty] | whiteness: lags outside, fit / validation (of {WHITENESS_LAGS}) "
+             "| identify s |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         m = r["muscle"]
         inside = "yes" if not r["outside"] else "no: " + ", ".join(r["outside"])
         lines.append(f"| {m.name} | {describe(m)} | {r['fit']:.2f} | {100 * r['g0']:+.2f} | {r['tau_ms']:+.3f} "
-                     f"({100 * r['tau_rel']:+.1f}) | {r['delay_ms']:+.3f} | {inside} | {r['seconds']:.1f} |")
+                     f"({100 * r['tau_rel']:+.1f}) | {r['delay_ms']:+.3f} | {inside} | "
+                     f"{' / '.join(str(n) for n in r['lags_outside'])}{' (refused)' if r['coloured'] else ''} "
+                     f"| {r['seconds']:.1f} |")
     lines += ["", "| goal | measured | verdict |", "|---|---|---|"]
     lines += [f"| {g} | {measured} | {'met' if ok else 'not met'} |" for g, measured, ok in goal_rows(rows)]
     for r in rows:
-        if r["outside"] and r["fit"] >= min_fit:
+        if r["outside"] and r["fit"] >= min_fit and not r["coloured"]:
             lines += ["", f"Muscle {r['muscle'].name}: a wrong plant (g0 {100 * r['g0']:+.1f} %, valve_tau "
                           f"{r['tau_ms']:+.1f} ms) explains the validation log to {r['fit']:.2f} %, above [identify] "
-                          f"min_fit {min_fit:g} %: identify writes it, its intervals missing the truth."]
+                          f"min_fit {min_fit:g} %, with a white residual: identify writes it, its intervals "
+                          "missing the truth."]
+        elif r["outside"] and r["coloured"]:
+            lines += ["", f"Muscle {r['muscle'].name}: a wrong plant (g0 {100 * r['g0']:+.1f} %, valve_tau "
+                          f"{r['tau_ms']:+.1f} ms) leaves a residual that is not white: identify exits 1 and "
+                          "writes nothing."]
     lines += ["", "The muscle whose stiffness is not linear in pressure is not in the table: [plant] has no key "
                   "for it (stiffness k0 + k1 p), so the simulator cannot produce its log."]
     return "\n".join(lines) + "\n"
