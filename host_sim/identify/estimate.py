@@ -10,7 +10,9 @@ Method: an equation-error start (``host_sim.identify.start``) refined by output 
 logged position and the response of the project's C plant (``host_sim.identify.response``) to the
 logged command, in the coordinates of ``host_sim.identify.coordinates`` (the delay continuous: the
 C plant places the valve's target switch inside a period, so a fractional delay is a delay). Each
-log's start position is a nuisance parameter (the log starts at rest there).
+log's start position is a nuisance parameter (the log starts at rest there). The valve's lag and
+the fast mechanical pole trade places on a nearly linear muscle (two basins of the cost): a second
+search runs from the other basin (``host_sim.identify.start.swapped_start``) and the lower cost wins.
 
 Uncertainty: the covariance ``sigma^2 (J^T J)^-1`` of the Jacobian at the optimum, ``sigma`` from
 the residual, carried to the reported coordinates, gives each key's 95 % interval (multiplicative
