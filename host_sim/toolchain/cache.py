@@ -1,4 +1,5 @@
-"""The build cache: compiled cffi modules (``cffi/``) and PIL images (``pil/``), bounded in size.
+"""The build cache: compiled cffi modules (``cffi/``), PIL images (``pil/``) and MISRA results
+(``misra/``: cppcheck's findings per analysis, ``host_sim.checks.misra``), bounded in size.
 
 Where: ``$ESOSTC_CACHE``, else ``$XDG_CACHE_HOME/esostc``, else ``~/.cache/esostc``.
 
@@ -7,12 +8,16 @@ successful build, and its sha256 recorded beside it (``<module>.sha256``); a mod
 do not match (a build killed while copying, a full disk, a truncated file) is deleted and built
 again instead of failing to import.
 
-Bounded: after each build the least recently used entries (a module with its checksum, or one
-PIL image folder) are deleted until the cache is at most ``ESOSTC_CACHE_MAX_MB`` MiB (default
-``DEFAULT_MAX_MB``); every use of an entry marks it used (its mtime). The entry just built is
-never evicted.
+A MISRA result is one JSON file named by its key (``<sha256>.json``) holding that key: a file
+that does not parse or holds another key (a truncated write) is a miss, and is written again.
 
-Clean after a kill: a build works in ``esostc-cffi-<pid>-<host>-*`` (or ``esostc-pil-...``),
+Bounded: after each build (or stored result) the least recently used entries (a module with its
+checksum, one PIL image folder, one MISRA result) are deleted until the cache is at most
+``ESOSTC_CACHE_MAX_MB`` MiB (default ``DEFAULT_MAX_MB``); every use of an entry marks it used (its
+mtime). The entry just built is never evicted.
+
+Clean after a kill: a build works in ``esostc-cffi-<pid>-<host>-*`` (or ``esostc-pil-...``,
+``esostc-misra-...`` for a result being written),
 removed when the build ends; a folder of a process that no longer runs (or older than a day)
 is removed by the next build. ``esostc cache`` shows the cache, ``esostc cache --clear`` empties it.
 Pure standard library (no cffi: ``esostc cache`` imports this only).
@@ -20,13 +25,16 @@ Pure standard library (no cffi: ``esostc cache`` imports this only).
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import re
 import shutil
 import socket
+import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from codegen.errors import ConfigError
 from codegen.output import sha256_file
@@ -36,9 +44,12 @@ MAX_ENV = "ESOSTC_CACHE_MAX_MB"
 STALE_AGE = 24 * 3600.0            # s: a build folder older than this is stale whoever made it
 CHECKSUM = ".sha256"
 _HOST = hashlib.sha256(socket.gethostname().encode()).hexdigest()[:8]
-_BUILD_RE = re.compile(r"\Aesostc-(cffi|pil)-(?:(?P<pid>[0-9]+)-(?P<host>[0-9a-f]{8})-)?")
+PARTS = ("cffi", "pil", "misra")   # the cache's sub-folders, one kind of entry each
+RESULT_PARTS = ("misra",)          # the parts holding JSON results (read_result, write_result)
+_BUILD_RE = re.compile(r"\Aesostc-(cffi|pil|misra)-(?:(?P<pid>[0-9]+)-(?P<host>[0-9a-f]{8})-)?")
 _MODULE_RE = re.compile(r"\A_[A-Za-z0-9_]+_[0-9a-f]{16}\.")     # build_module's names
 _PIL_RE = re.compile(r"\A[0-9a-f]{20}\Z")                         # host_sim.firmware.pil's keys
+_RESULT_RE = re.compile(r"\A[0-9a-f]{64}\.json\Z")                  # write_result's names
 
 
 def cache_root() -> Path:
@@ -65,7 +76,7 @@ def max_bytes() -> int:
 
 
 def build_prefix(kind: str) -> str:
-    """The name prefix of a build folder of this process (``kind``: cffi or pil)."""
+    """The name prefix of a build folder of this process (``kind``: cffi, pil or misra)."""
     return f"esostc-{kind}-{os.getpid()}-{_HOST}-"
 
 
@@ -115,6 +126,7 @@ class Entry:
     paths: tuple[Path, ...]       # deleted together
     size: int                     # bytes
     used: float                   # last use (mtime)
+    part: str                     # its sub-folder (PARTS)
 
 
 def _tree_size(path: Path) -> int:
@@ -155,12 +167,22 @@ def entries(root: Path | None = None) -> list[Entry]:
             size, used = size + sst.st_size, max(used, sst.st_mtime)
         except OSError:
             pass
-        found.append(Entry((p, side), size, used))
+        found.append(Entry((p, side), size, used, "cffi"))
     pil = root / "pil"
     for name in _names(pil):
         p = pil / name
         if _PIL_RE.match(name) and p.is_dir() and not p.is_symlink():
-            found.append(Entry((p,), _tree_size(p), p.stat().st_mtime))
+            found.append(Entry((p,), _tree_size(p), p.stat().st_mtime, "pil"))
+    for part in RESULT_PARTS:
+        folder = root / part
+        for name in _names(folder):
+            p = folder / name
+            try:
+                st = os.lstat(p)
+            except OSError:
+                continue
+            if _RESULT_RE.match(name) and os.path.isfile(p) and not os.path.islink(p):
+                found.append(Entry((p,), st.st_size, st.st_mtime, part))
     return found
 
 
@@ -194,6 +216,42 @@ def evict(keep: Path | None = None, limit: int | None = None) -> list[Entry]:
         total -= e.size
         gone.append(e)
     return gone
+
+
+# ------------------------------------------------------------------------------ results
+
+def _result_path(part: str, key: str) -> Path:
+    if part not in RESULT_PARTS or not re.fullmatch(r"[0-9a-f]{64}", key):
+        raise ValueError(f"not a result of the cache: {part}/{key}")
+    return cache_root() / part / f"{key}.json"
+
+
+def read_result(part: str, key: str) -> Any:
+    """The value stored under ``key`` (a sha256 hex digest) in ``part``, marked used; None when there
+    is none, or only a damaged one (it is replaced by the next write)."""
+    path = _result_path(part, key)
+    try:
+        held = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError):
+        return None
+    if not isinstance(held, dict) or held.get("key") != key or "value" not in held:
+        return None
+    touch(path)
+    return held["value"]
+
+
+def write_result(part: str, key: str, value: Any) -> Path:
+    """Store ``value`` (JSON data) under ``key`` in ``part`` (atomically: written in a build folder
+    of this process, then renamed into place), then bound the cache, keeping it."""
+    path = _result_path(part, key)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    prune_builds(path.parent)
+    with tempfile.TemporaryDirectory(prefix=build_prefix(part), dir=path.parent) as tmp:
+        staged = Path(tmp) / path.name
+        staged.write_text(json.dumps({"key": key, "value": value}, sort_keys=True), encoding="utf-8")
+        os.replace(staged, path)
+    evict(keep=path)
+    return path
 
 
 # ------------------------------------------------------------------------ build folders
@@ -242,6 +300,15 @@ def usage() -> tuple[int, int, int]:
     return len(found), sum(e.size for e in found), _tree_size(root) if root.is_dir() else 0
 
 
+def usage_by_part() -> dict[str, tuple[int, int]]:
+    """{part: (entries, bytes)} for every part of PARTS (empty ones too)."""
+    out = {part: (0, 0) for part in PARTS}
+    for e in entries():
+        n, size = out[e.part]
+        out[e.part] = (n + 1, size + e.size)
+    return out
+
+
 def clear() -> tuple[int, int]:
     """Delete every entry and every build folder not in use; (entries, bytes) deleted. Only what
     esostc puts there is touched (a cache folder pointed at a folder of other files keeps them)."""
@@ -249,6 +316,6 @@ def clear() -> tuple[int, int]:
     for e in found:
         _delete(e)
     root = cache_root()
-    for sub in ("cffi", "pil"):
+    for sub in PARTS:
         prune_builds(root / sub)
     return len(found), sum(e.size for e in found)

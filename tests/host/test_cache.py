@@ -1,6 +1,6 @@
 """The build cache (``host_sim.cache``, ``host_sim.toolchain.build_module``, ``esostc cache``): a bad
 module is built again, the size bound evicts the least recently used, ``--clear`` empties it, and
-build folders of killed builds are removed."""
+build folders of killed builds are removed; the MISRA results (``misra/``) are entries like the others."""
 from __future__ import annotations
 
 import importlib.machinery
@@ -110,6 +110,14 @@ def test_a_bad_size_bound_is_one_line(tmp_path, capsys, monkeypatch):
     assert rc == 2 and out == "" and err.count("\n") == 1 and "ESOSTC_CACHE_MAX_MB: must be a whole number" in err
 
 
+def _fake_result(n: int, size: int, age: float) -> Path:
+    key = f"{n:064x}"
+    path = cache.write_result("misra", key, {"findings": [], "padding": "x" * size})
+    t = time.time() - age
+    os.utime(path, (t, t))
+    return path
+
+
 def test_cache_shows_and_clears(tmp_path, capsys, monkeypatch):
     root = tmp_path / "c"
     monkeypatch.setenv("ESOSTC_CACHE", str(root))
@@ -118,17 +126,65 @@ def test_cache_shows_and_clears(tmp_path, capsys, monkeypatch):
     _fake_entry(folder, 2, 1 << 19, age=10)
     (root / "pil" / ("ab" * 10)).mkdir(parents=True)
     (root / "pil" / ("ab" * 10) / "image.elf").write_bytes(b"\0" * (1 << 19))
+    result = _fake_result(1, 1 << 19, age=10)
     (root / "notes.txt").write_text("not esostc's\n")           # a cache folder shared with other files
     (folder / "mine.so").write_text("not esostc's either\n")
+    (root / "misra" / "mine.json").write_text("{}\n")
     rc, out, err = run_cli(capsys, "cache")
     assert rc == 0 and err == ""
-    assert out.startswith(f"{root}: 3 entries, 2.0 MiB of at most 256.0 MiB"), out
+    assert out.startswith(f"{root}: 4 entries, 2.5 MiB of at most 256.0 MiB"), out
+    assert out.splitlines()[1:] == ["  cffi/: 2 entries, 1.5 MiB", "  pil/: 1 entry, 0.5 MiB",
+                                    "  misra/: 1 entry, 0.5 MiB"], out
     rc, out, err = run_cli(capsys, "cache", "--clear")
-    assert rc == 0 and out.strip() == f"cleared {root}: 3 entries, 2.0 MiB", out
-    assert cache.usage()[:2] == (0, 0)
+    assert rc == 0 and out.strip() == f"cleared {root}: 4 entries, 2.5 MiB", out
+    assert cache.usage()[:2] == (0, 0) and not result.exists()
     assert (root / "notes.txt").read_text() == "not esostc's\n" and (folder / "mine.so").exists()
+    assert (root / "misra" / "mine.json").exists()
     rc, out, _ = run_cli(capsys, "cache")
     assert out.startswith(f"{root}: 0 entries, 0.0 MiB"), out
+
+
+def test_a_result_is_read_back_and_a_damaged_one_is_a_miss(tmp_path, monkeypatch):
+    monkeypatch.setenv("ESOSTC_CACHE", str(tmp_path / "c"))
+    key = "ab" * 32
+    value = {"returncode": 1, "findings": [["\0cwd\0/a.c", 3, 1, "style", "misra-c2012-2.5", "x"]]}
+    assert cache.read_result("misra", key) is None
+    path = cache.write_result("misra", key, value)
+    assert path == tmp_path / "c" / "misra" / f"{key}.json"
+    t = time.time() - 100
+    os.utime(path, (t, t))
+    assert cache.read_result("misra", key) == value and path.stat().st_mtime > t + 50   # a use marks it used
+    other = "cd" * 32
+    os.replace(path, path.with_name(f"{other}.json"))            # a value stored under another key
+    assert cache.read_result("misra", other) is None
+    path = cache.write_result("misra", key, value)
+    with open(path, "r+b") as fh:                                # what a full disk leaves
+        fh.truncate(path.stat().st_size // 2)
+    assert cache.read_result("misra", key) is None
+    cache.write_result("misra", key, value)
+    assert cache.read_result("misra", key) == value
+    assert not [p for p in path.parent.iterdir() if p.name.startswith("esostc-misra-")]   # no build folder left
+    with pytest.raises(ValueError):
+        cache.read_result("misra", "../../etc/passwd")
+
+
+def test_results_are_bounded_with_the_modules(tmp_path, monkeypatch):
+    """The least recently used go first whatever their part; a result just stored is never evicted."""
+    monkeypatch.setenv("ESOSTC_CACHE", str(tmp_path / "c"))
+    old_module = _fake_entry(cache.cache_dir(), 1, 400_000, age=300)
+    old_result = _fake_result(2, 400_000, age=200)
+    new_module = _fake_entry(cache.cache_dir(), 3, 400_000, age=100)
+    monkeypatch.setenv("ESOSTC_CACHE_MAX_MB", "1")
+    kept = _fake_result(4, 400_000, age=0)                      # stores, then bounds the cache to 1 MiB
+    assert not old_module.exists() and not old_result.exists() and new_module.exists() and kept.exists()
+    assert cache.usage_by_part()["misra"] == (1, kept.stat().st_size)
+
+
+def test_results_go_to_the_users_cache_folder_by_default(tmp_path, monkeypatch):
+    monkeypatch.delenv("ESOSTC_CACHE", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    path = cache.write_result("misra", "ef" * 32, {"findings": []})
+    assert path == tmp_path / "xdg" / "esostc" / "misra" / f"{'ef' * 32}.json"
 
 
 @pytest.mark.slow
