@@ -11,8 +11,10 @@ logged position and the response of the project's C plant (``host_sim.identify.r
 logged command, in the coordinates of ``host_sim.identify.coordinates`` (the delay continuous: the
 C plant places the valve's target switch inside a period, so a fractional delay is a delay). Each
 log's start position is a nuisance parameter (the log starts at rest there). The valve's lag and
-the fast mechanical pole trade places on a nearly linear muscle (two basins of the cost): a second
-search runs from the other basin (``host_sim.identify.start.swapped_start``) and the lower cost wins.
+the fast mechanical pole trade places on a nearly linear muscle (two basins of the cost): when the
+first search leaves structure in the residual (more lags outside the whiteness band than noise
+would), a second runs from the other basin (``host_sim.identify.start.swapped_start``) and the
+lower cost wins.
 
 Uncertainty: the covariance ``sigma^2 (J^T J)^-1`` of the Jacobian at the optimum, ``sigma`` from
 the residual, carried to the reported coordinates, gives each key's 95 % interval (multiplicative
@@ -50,6 +52,7 @@ MAX_EVALUATIONS = 200          # output-error runs of the residual (each Jacobia
 FAST_SUBSTEPS = 4
 POLISH_EVALUATIONS = 60        # runs of the last iterations, on the config's substeps
 PROGRESS_EVERY = 5.0           # s between two progress lines of the output-error fit
+SECOND_BASIN_FRACTION = 0.15   # whiteness lags outside the band above which the other basin is searched too
 
 Progress = Callable[[str], None]
 
@@ -155,9 +158,10 @@ def identify(cfg: Config, logs: Sequence[BenchLog], free: Sequence[str], validat
     progress(f"output error: least squares over {', '.join(free)} and {len(logs)} start position(s)")
     coords = FitCoordinates(start, free, dt, [initial_position(log.y, base) for log in logs])
     res = oe.fit(coords, coords.initial(), fast.substeps, MAX_EVALUATIONS)
-    # the valve lag and the mechanical pole trade (host_sim.identify.start): the other basin too, the better kept
+    # the valve lag and the mechanical pole trade (host_sim.identify.start): when the first search leaves
+    # structure in the residual, the other basin too, the lower cost kept
     found, x0s = coords.plant(res.x)
-    other = swapped_start(found, dt, logs, free)
+    other = swapped_start(found, dt, logs, free) if _leaves_structure(res.fun, logs) else None
     if other is not None:
         progress(f"output error: again from the other basin, valve_tau {1e3 * other.valve_tau:.3g} ms "
                  f"(the first ended at {1e3 * found.valve_tau:.3g} ms)")
@@ -192,6 +196,14 @@ def identify(cfg: Config, logs: Sequence[BenchLog], free: Sequence[str], validat
                      if math.isfinite(rep.upper) and getattr(plant, rep.key) >= rep.upper * (1.0 - 1e-9))
     return Identification(plant, estimates, g0, m, sigma, noise, fits, checked, start_delay, start_lag,
                           oe.runs, time.monotonic() - began, at_bound)
+
+
+def _leaves_structure(residual: np.ndarray, logs: Sequence[BenchLog]) -> bool:
+    """Whether the residual of some log leaves more than ``SECOND_BASIN_FRACTION`` of its whiteness
+    lags outside the band (a white one: about 1 in 20, more than 3 in 1.6 % of logs)."""
+    ends = np.cumsum([log.y.shape[0] for log in logs])[:-1]
+    return any(w.outside > SECOND_BASIN_FRACTION * len(w.autocorrelation)
+               for w in (whiteness(part) for part in np.split(residual, ends)))
 
 
 class _OutputError:
