@@ -18,11 +18,20 @@ Cppcheck runs without a suppressions list; every finding is classified against t
 list of justified deviations ``misra/suppressions.txt`` (Cppcheck's own suppression syntax
 ``id:file-glob[:line]``; the reasons are in ``misra/deviations.md``).  Exit status 0 when
 every finding is justified, 1 otherwise, 2 on bad input (config, missing cppcheck).
+
+Each cppcheck run's findings are kept in the build cache (``misra/`` of
+``host_sim.toolchain.cache``), keyed by what decides them (``_cache_key``: the cppcheck version,
+the platform, the options, and the path relative to its root and the content of every file the
+run can read), never by a temporary folder's name: the paths of the findings are stored relative
+to placeholders for the analysis' folder and its include roots and restored to the current ones.
 """
 from __future__ import annotations
 
 import dataclasses
 import fnmatch
+import functools
+import hashlib
+import json
 import os
 import re
 import shutil
@@ -43,6 +52,7 @@ from codegen.firmware import render_controller_api
 from codegen.pipeline import with_target
 from codegen.targets import resolve_number_format
 from host_sim.loop.simulate import rendered_for
+from host_sim.toolchain import cache
 
 SUPPRESSIONS_NAME = "suppressions.txt"   # in misra/ (codegen.resources.misra_dir())
 DEVIATIONS_NAME = "deviations.md"
@@ -60,6 +70,11 @@ _SEP = "@@"
 _TEMPLATE = _SEP.join(["{file}", "{line}", "{column}", "{severity}", "{id}", "{message}"])
 _LINE_RE = re.compile(_SEP.join([r"(?P<file>.*?)", r"(?P<line>\d+)", r"(?P<column>\d+)", r"(?P<severity>\w+)",
                                  r"(?P<id>[\w.\-]+)", r"(?P<message>.*)"]) + r"$")
+ADDON = "misra"                  # cppcheck's --addon: its script ships with cppcheck (the version names it)
+CACHE_PART = "misra"             # the build cache's part (host_sim.toolchain.cache)
+CACHE_FORMAT = 1                 # of the key and the stored value: a change makes every entry a miss
+_INCLUDE_RE = re.compile(r"^[ \t]*#[ \t]*include\b[ \t]*(?P<arg>.*)$", re.M)
+_INCLUDE_NAME_RE = re.compile(r'"(?P<quoted>[^"\n]+)"|<(?P<angled>[^>\n]+)>')
 
 
 
@@ -153,13 +168,24 @@ def cppcheck() -> str:
 
 
 def cppcheck_version() -> str:
-    return subprocess.run([cppcheck(), "--version"], capture_output=True, text=True).stdout.strip()
+    return _version_of(cppcheck())
 
 
-def _run_one(a: Analysis, platform: str) -> list[Finding]:
-    cmd = [cppcheck(), "--addon=misra", "--std=c99", "--enable=style",
-           f"--platform={platform}", "--error-exitcode=1", "-q", f"--template={_TEMPLATE}"]
-    cmd += [f"-I{i}" for i in a.includes] + a.files
+@functools.lru_cache(maxsize=None)
+def _version_of(exe: str) -> str:
+    """``exe --version`` (asked once per executable: every cache key names it)."""
+    return subprocess.run([exe, "--version"], capture_output=True, text=True).stdout.strip()
+
+
+def _options(platform: str) -> list[str]:
+    """cppcheck's options, but the include folders, the files and the build folder."""
+    return [f"--addon={ADDON}", "--std=c99", "--enable=style", f"--platform={platform}", "--error-exitcode=1",
+            "-q", f"--template={_TEMPLATE}"]
+
+
+def _run_cppcheck(a: Analysis, platform: str) -> tuple[list[Finding], int]:
+    """A fresh cppcheck run: (findings in the order printed, exit status); MisraError when it failed."""
+    cmd = [cppcheck(), *_options(platform)] + [f"-I{i}" for i in a.includes] + a.files
     # the addon's .dump files go into a build folder of our own, never beside the sources
     with tempfile.TemporaryDirectory(prefix="esostc-cppcheck-") as build_dir:
         proc = subprocess.run(cmd + [f"--cppcheck-build-dir={build_dir}"], cwd=a.cwd, capture_output=True,
@@ -169,10 +195,156 @@ def _run_one(a: Analysis, platform: str) -> list[Finding]:
         m = _LINE_RE.match(line.strip())
         if m:
             out.append(Finding(m["file"], int(m["line"]), int(m["column"]), m["severity"], m["id"], m["message"]))
-    if proc.returncode not in (0, 1) or (proc.returncode == 1 and not out):
+    if not _succeeded(out, proc.returncode):
         tail = (proc.stderr or proc.stdout).strip().splitlines()[-3:]
         raise MisraError(f"cppcheck failed on {a.name} ({platform}), status {proc.returncode}: {' '.join(tail)}")
-    return out
+    return out, proc.returncode
+
+
+def _succeeded(findings: list[Finding], returncode: int) -> bool:
+    return returncode == 0 or (returncode == 1 and bool(findings))
+
+
+def _run_one(a: Analysis, platform: str) -> list[Finding]:
+    """cppcheck's findings for ``a`` on ``platform``: from the build cache when it holds this run's
+    inputs, else from a fresh run (then stored). A hit gives exactly what the fresh run gave."""
+    key = _cache_key(a, platform)
+    if key is not None:
+        held = _restored(cache.read_result(CACHE_PART, key), _roots(a))
+        if held is not None:
+            return held
+    findings, returncode = _run_cppcheck(a, platform)
+    if key is not None:
+        try:
+            cache.write_result(CACHE_PART, key, _stored(findings, returncode, _roots(a)))
+        except OSError:
+            pass                # a cache that cannot be written (full, read-only) only costs the next run
+    return findings
+
+
+# ------------------------------------------------------------------------- the result cache
+
+def _digest(path: Path) -> str | None:
+    """The content hash of ``path``; None when it is no readable file."""
+    try:
+        return hashlib.sha256(path.read_bytes()).hexdigest()
+    except OSError:
+        return None
+
+
+def _roots(a: Analysis) -> list[tuple[str, str]]:
+    """(placeholder, current spelling) of the analysis' folder and each include root, the longest
+    spelling first (a root inside another is matched before it). NUL never occurs in a path."""
+    roots = [(f"\0include{i}\0", inc) for i, inc in enumerate(a.includes)]
+    cwd = str(a.cwd)
+    roots += [("\0cwd\0", cwd)] + ([("\0cwd-real\0", os.path.realpath(cwd))]
+                                  if os.path.realpath(cwd) != cwd else [])
+    return sorted(roots, key=lambda r: -len(r[1]))
+
+
+def _placed(path: str, roots: list[tuple[str, str]]) -> str:
+    """``path`` with its root, if any, replaced by that root's placeholder."""
+    for placeholder, spelling in roots:
+        if path == spelling or path.startswith(spelling.rstrip("/") + "/"):
+            return placeholder + path[len(spelling):]
+    return path
+
+
+def _unplaced(text: str, roots: list[tuple[str, str]]) -> str:
+    for placeholder, spelling in roots:
+        text = text.replace(placeholder, spelling)
+    return text
+
+
+def _stored(findings: list[Finding], returncode: int, roots: list[tuple[str, str]]) -> dict:
+    """The value the cache keeps: the findings with placeholders for the roots (a message naming an
+    absolute root too) and the exit status."""
+    absolute = [r for r in roots if os.path.isabs(r[1])]
+
+    def message(text: str) -> str:
+        for placeholder, spelling in absolute:
+            text = text.replace(spelling, placeholder)
+        return text
+    return {"returncode": returncode,
+            "findings": [[_placed(f.file, roots), f.line, f.column, f.severity, f.id, message(f.message)]
+                         for f in findings]}
+
+
+def _restored(value, roots: list[tuple[str, str]]) -> list[Finding] | None:
+    """The findings of a stored value with the current roots; None when it is not one (a miss)."""
+    try:
+        findings = [Finding(_unplaced(file, roots), int(line), int(column), severity, rule, _unplaced(message, roots))
+                    for file, line, column, severity, rule, message in value["findings"]]
+        returncode = int(value["returncode"])
+    except (TypeError, KeyError, ValueError, AttributeError):
+        return None
+    return findings if _succeeded(findings, returncode) else None
+
+
+def _cache_key(a: Analysis, platform: str) -> str | None:
+    """The sha256 of everything that decides the run's findings, with paths relative to the analysis'
+    folder or to their include root (an absolute include root is named by its position only); None
+    when a file of the run cannot be hashed or names its header through a macro (never cached)."""
+    cwd = Path(a.cwd)
+    roots = [(f"include{i}", cwd / inc) for i, inc in enumerate(a.includes)] + [("cwd", cwd)]
+
+    def where(path: Path) -> str:
+        """``path`` relative to the first root holding it, else to the root fewest ``..`` away (a
+        header beside a temporary include folder is named alike in every run)."""
+        norm = os.path.normpath(path)
+        rels = [(name, os.path.relpath(norm, os.path.normpath(root))) for name, root in roots]
+        name, rel = min(rels, key=lambda r: Path(r[1]).parts.count(".."))
+        return f"{name}:{Path(rel).as_posix()}"
+
+    tree: dict[str, list] = {}
+    for i, inc in enumerate(a.includes):
+        root = cwd / inc
+        files = sorted(p for p in root.rglob("*") if p.is_file()) if root.is_dir() else []
+        spelling = inc if not os.path.isabs(inc) else "absolute"    # the findings name it by placeholder
+        tree[f"include{i}"] = [spelling] + [[p.relative_to(root).as_posix(), _digest(p)] for p in files]
+    # the headers a file reaches outside the include roots (``#include "../x.h"``, beside it)
+    reached = _reached(cwd, [cwd / f for f in a.files], [cwd / inc for inc in a.includes])
+    if reached is None:
+        return None
+    sources = [[f if not os.path.isabs(f) else f"absolute {where(Path(f))}", _digest(cwd / f)] for f in a.files]
+    headers = sorted([where(p), digest] for p, digest in reached.items())
+    if any(d is None for _, d in sources):
+        return None
+    key = {"format": CACHE_FORMAT, "cppcheck": cppcheck_version(), "platform": platform,
+           "options": _options(platform), "addon": ADDON, "files": sources, "include_dirs": tree,
+           "headers": headers}
+    return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()
+
+
+def _reached(cwd: Path, files: list[Path], include_dirs: list[Path]) -> dict[Path, str | None] | None:
+    """Every header the ``files`` can include, directly or through another header: each place an
+    ``#include`` may resolve to (beside the including file, then in each include folder) with its
+    content hash, or None where no such file is (one made there later changes the key). None when an
+    ``#include`` names no file (a macro: what it reads is not known here)."""
+    found: dict[Path, str | None] = {}
+    todo = list(files)
+    seen: set[Path] = set()
+    while todo:
+        path = Path(os.path.normpath(todo.pop()))
+        if path in seen:
+            continue
+        seen.add(path)
+        try:
+            text = path.read_text(encoding="utf-8", errors="replace")
+        except OSError:
+            continue
+        for m in _INCLUDE_RE.finditer(text):
+            name = _INCLUDE_NAME_RE.match(m["arg"])
+            if name is None:
+                return None
+            header = name["quoted"] or name["angled"]
+            for folder in [path.parent, *include_dirs]:
+                place = Path(os.path.normpath(folder / header))
+                if place not in found:
+                    found[place] = _digest(place)
+                    if found[place] is not None:
+                        todo.append(place)
+    return found
 
 
 def port_number_formats() -> dict[str, str]:

@@ -1,15 +1,20 @@
-"""`esostc misra`: cppcheck's MISRA C:2012 addon over the generated C (and firmware/ when present)."""
+"""`esostc misra`: cppcheck's MISRA C:2012 addon over the generated C (and firmware/ when present), and
+the cache of its findings (a hit gives what a fresh run gives, wherever the temporary folders are)."""
 from __future__ import annotations
 
 import re
+import shutil
 import subprocess
+from pathlib import Path
 
 import pytest
 
+from codegen import resources
 from codegen.config import KINDS, load_config
 from codegen.emit import write_output
 from host_sim.checks import misra
 from host_sim.loop.simulate import rendered_for
+from host_sim.toolchain import cache
 
 from helpers import PAPER, ROOT, run_cli
 
@@ -19,14 +24,101 @@ pytestmark = [pytest.mark.cc, pytest.mark.arm, pytest.mark.cppcheck, pytest.mark
 GEN_DIRS = ("generated", "generated-fixed")      # float32 and fixed point (host_sim.misra.GENERATED_DIRS)
 
 
+class FreshRuns:
+    """Counts the cppcheck runs the cache did not answer (misra._run_cppcheck wrapped)."""
+
+    def __init__(self, mp: pytest.MonkeyPatch):
+        self.count = 0
+        run = misra._run_cppcheck
+
+        def counted(*args):
+            self.count += 1
+            return run(*args)
+        mp.setattr(misra, "_run_cppcheck", counted)
+
+
+def _comparable(rep: misra.Report) -> tuple:
+    """Everything of a report but the temporary folders its analyses ran in."""
+    return ([(a.name, a.files, [i for i in a.includes if not Path(i).is_absolute()]) for a in rep.analyses],
+            rep.findings, rep.justified, rep.unjustified, rep.unused, rep.notes, rep.headers, misra.summary(rep))
+
+
 @pytest.fixture(scope="module")
-def report_and_sources(tmp_path_factory):
+def cold_and_warm(tmp_path_factory, cache_env):
+    """The check twice on the session's cache with its MISRA part emptied first (a fresh one for this
+    check; the later checks of the session then hit): (cold report, fresh runs; warm report, fresh runs)."""
+    shutil.rmtree(cache_env / misra.CACHE_PART, ignore_errors=True)
     cfg = load_config(PAPER)
-    rep = misra.check(cfg)
+    out = []
+    for _ in range(2):
+        with pytest.MonkeyPatch.context() as mp:
+            runs = FreshRuns(mp)
+            out += [misra.check(cfg), runs.count]
+    return tuple(out)
+
+
+@pytest.fixture(scope="module")
+def report_and_sources(tmp_path_factory, cold_and_warm):
+    cfg = load_config(PAPER)
+    rep = cold_and_warm[0]
     base = tmp_path_factory.mktemp("misra")                   # the same (deterministic) C, to read lines
     for fmt, c in misra.generation_configs(cfg).items():
         write_output([f for k in KINDS for f in rendered_for(c, k).files], base / misra.GENERATED_DIRS[fmt])
     return rep, base
+
+
+def test_a_cached_check_is_the_fresh_check(cold_and_warm, cache_env):
+    """The second check runs no cppcheck and reports byte for byte what the first did (findings, text, status)."""
+    cold, cold_runs, warm, warm_runs = cold_and_warm
+    assert cold_runs == len(cold.analyses) * len(misra.PLATFORMS) and warm_runs == 0
+    assert _comparable(warm) == _comparable(cold) and warm.ok == cold.ok
+    assert "\n".join(misra.summary(warm)) == "\n".join(misra.summary(cold))
+    assert cache.usage_by_part()["misra"][0] >= cold_runs
+    assert cache.cache_root() == cache_env and len(list((cache_env / "misra").glob("*.json"))) >= cold_runs
+
+
+def test_one_changed_byte_of_the_firmware_misses(cold_and_warm, cache_env, tmp_path, monkeypatch):
+    """A copy of the firmware elsewhere hits for every port; one byte changed in the host port's source
+    (a comment opened in a comment: rule 3.1) misses for that port only, and its finding is reported."""
+    cold = cold_and_warm[0]
+    firmware = tmp_path / "copy" / "firmware"
+    shutil.copytree(resources.firmware_dir(), firmware)
+    source = firmware / "ports" / "host" / "hal_host.c"
+    lines = source.read_bytes().split(b"\n")
+    assert lines[2].startswith(b" * @brief"), lines[:3]
+    lines[2] = b"/" + lines[2][1:]                          # " * @brief ..." -> "/* @brief ..."
+    source.write_bytes(b"\n".join(lines))
+    runs = FreshRuns(monkeypatch)
+    rep = misra.check(load_config(PAPER), firmware=firmware)
+    assert runs.count == len(misra.PLATFORMS)              # firmware (host) on each platform model
+    new = [f for f in rep.findings if f not in cold.findings]
+    assert [(f.file, f.rule) for f in new] == [("firmware/ports/host/hal_host.c", "3.1")], new
+    assert new == rep.unjustified and not rep.ok and cold.ok
+
+
+def test_a_header_in_a_temporary_include_folder_comes_back_with_its_new_path(tmp_path, monkeypatch):
+    """A finding in a header of an include folder outside the analysis' folder (the generated C included by
+    the firmware) is stored relative to that folder and restored with the folder of the run that hits."""
+    monkeypatch.setenv("ESOSTC_CACHE", str(tmp_path / "cache"))
+
+    def analysis(where: Path) -> misra.Analysis:
+        (where / "work").mkdir(parents=True)
+        (where / "inc").mkdir()
+        (where / "inc" / "unused.h").write_text("#ifndef UNUSED_H\n#define UNUSED_H\n#define UNUSED_ONE 1U\n#endif\n")
+        (where / "work" / "main.c").write_text('#include "unused.h"\nint answer(void);\n'
+                                               "int answer(void) { return 42; }\n")
+        return misra.Analysis("header test", where / "work", ["main.c"], [str(where / "inc")])
+
+    first, second = analysis(tmp_path / "a"), analysis(tmp_path / "b")
+    runs = FreshRuns(monkeypatch)
+    stored = misra._run_one(first, "native")
+    assert f"{tmp_path / 'a' / 'inc' / 'unused.h'}:2.5" in {f"{f.file}:{f.rule}" for f in stored}, stored
+    hit = misra._run_one(second, "native")
+    assert runs.count == 1
+    fresh, _ = misra._run_cppcheck(second, "native")
+    assert hit == fresh and f"{tmp_path / 'b' / 'inc' / 'unused.h'}:2.5" in {f"{f.file}:{f.rule}" for f in hit}
+    [entry] = (tmp_path / "cache" / "misra").glob("*.json")
+    assert str(tmp_path) not in entry.read_text()                # no temporary path in the value
 
 
 def test_both_number_formats_and_every_port_are_analysed(report_and_sources):
@@ -113,7 +205,7 @@ def test_cppcheck_itself_honours_the_suppressions_file(report_and_sources, gen_d
     assert left == want == set()
 
 
-def test_cli_summary_and_exit_status(capsys):
+def test_cli_summary_and_exit_status(capsys, cache_env):
     rc, out, err = run_cli(capsys, "misra", "--config", PAPER, "--no-firmware")
     assert rc in (0, 1), err
     assert re.search(r"^checked 6 C files", out, re.M), out
