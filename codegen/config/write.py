@@ -60,6 +60,18 @@ def _toml_item(name: str, v):
     raise TypeError(f"{name}: cannot write {type(v).__name__}")
 
 
+def without_header_block(text: str, title: str) -> str:
+    """``text`` without the leading comment block a writer put there under ``# title`` (so that a
+    file written by tune or identify can be the base of the next run without its block twice)."""
+    if not text.startswith(f"# {title}"):
+        return text
+    lines = text.splitlines(keepends=True)
+    for i, line in enumerate(lines):
+        if not line.startswith("#"):
+            return "".join(lines[i + 1 if not line.strip() else i:])
+    return ""
+
+
 def config_to_toml(cfg: Any, header: tuple[str, ...] = (), base_text: str | None = None) -> str:
     """TOML text of ``cfg``.
 

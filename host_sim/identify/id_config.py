@@ -14,7 +14,7 @@ import tomllib
 import tomlkit
 
 from codegen.config import Config, UncertaintyConfig, parse_config
-from codegen.config.write import config_to_toml
+from codegen.config.write import config_to_toml, without_header_block
 
 from .estimate import Identification
 from .fit import Z95
@@ -68,22 +68,12 @@ def header_lines(ident: Identification, floor: float, config: str, validation: s
     return tuple(lines)
 
 
-def _strip_identify_header(text: str) -> str:
-    """The base without the comment block of an earlier identify (identifying from an ID.toml)."""
-    if not text.startswith(f"# {HEADER_TITLE}"):
-        return text
-    lines = text.splitlines(keepends=True)
-    for i, line in enumerate(lines):
-        if not line.startswith("#"):
-            return "".join(lines[i + 1 if not line.strip() else i:])
-    return ""
-
-
 def id_text(cfg: Config, ident: Identification, base_text: str, floor: float, config: str,
             validation: str | None = None) -> str:
     """ID.toml's text, checked by parsing it back to the identified config."""
     new = identified_config(cfg, ident, floor)
-    text = config_to_toml(new, header_lines(ident, floor, config, validation), _strip_identify_header(base_text))
+    text = config_to_toml(new, header_lines(ident, floor, config, validation),
+                          without_header_block(base_text, HEADER_TITLE))
     doc = tomlkit.parse(text)
     if "uncertainty" not in doc:
         doc.add("uncertainty", tomlkit.table())

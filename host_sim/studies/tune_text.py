@@ -8,6 +8,7 @@ import tomllib
 from codegen.config import (
     config_to_toml,
     parse_config,
+    without_header_block,
 )
 from codegen.constants import OBSERVER_ARGS
 
@@ -74,24 +75,13 @@ def header_lines(result: TuneResult, source: str) -> tuple[str, ...]:
     return tuple(lines)
 
 
-def _strip_tune_header(text: str) -> str:
-    """The base without the comment block of an earlier tune (re-tuning a tuned file)."""
-    if not text.startswith(f"# {HEADER_TITLE}"):
-        return text
-    lines = text.splitlines(keepends=True)
-    for i, line in enumerate(lines):
-        if not line.startswith("#"):
-            return "".join(lines[i + 1 if not line.strip() else i:])
-    return ""
-
-
 def tuned_text(result: TuneResult, base_text: str, source: str = "") -> str:
     """TUNED.toml: ``base_text`` (the input config) with only the tuned gains changed, comments and
     layout kept, and the comment block of ``header_lines`` on top; checked by parsing it back."""
     if not result.feasible:
         raise ValueError("tuned_text: no feasible candidate to write")
     best = result.best
-    text = config_to_toml(best.cfg, header_lines(result, source), _strip_tune_header(base_text))
+    text = config_to_toml(best.cfg, header_lines(result, source), without_header_block(base_text, HEADER_TITLE))
     back = parse_config(tomllib.loads(text), source=best.cfg.source)
     if back != best.cfg:
         raise RuntimeError("tuned_text: the written config does not read back as the tuned gains")
