@@ -21,7 +21,7 @@ import tomllib
 import numpy as np
 import pytest
 
-from codegen.config import parse_config
+from codegen.config import parse_config, without_header_block
 from codegen.design import eq33_margin, eq33_max_L
 from codegen.errors import ConfigError, UsageError
 from esostc.cli import main
@@ -39,7 +39,7 @@ from host_sim.studies.tune import (
     search_space,
     tune_config,
 )
-from host_sim.studies.tune_text import HEADER_TITLE, _strip_tune_header
+from host_sim.studies.tune_text import HEADER_TITLE
 
 from helpers import PAPER, ROOT, paper_text, run_cli, write_config
 
@@ -164,8 +164,8 @@ def test_eq33_reports_the_largest_L():
 
 def test_an_earlier_tune_header_is_replaced():
     base = f"# {HEADER_TITLE} old\n# more\n\n# mine\n[controller]\n"
-    assert _strip_tune_header(base) == "# mine\n[controller]\n"
-    assert _strip_tune_header("# mine\n[controller]\n") == "# mine\n[controller]\n"
+    assert without_header_block(base, HEADER_TITLE) == "# mine\n[controller]\n"
+    assert without_header_block("# mine\n[controller]\n", HEADER_TITLE) == "# mine\n[controller]\n"
 
 
 # --------------------------------------------------------------------------------------------
