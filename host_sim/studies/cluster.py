@@ -13,7 +13,7 @@ import threading
 import time
 from collections.abc import Iterator
 from concurrent.futures import CancelledError
-from contextlib import contextmanager
+from contextlib import AbstractContextManager, contextmanager
 
 import dask
 from distributed import Client, LocalCluster, wait
@@ -136,36 +136,34 @@ def default_workers() -> int:
 
 
 @contextmanager
-def _children_ignore_sigint() -> Iterator[None]:
+def _signal_handled(signum: int, handler) -> Iterator[None]:
+    """``handler`` for ``signum`` inside, the old one restored after; a no-op outside the main
+    thread (only it may set a handler)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signum, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signum, old)
+
+
+def _children_ignore_sigint() -> AbstractContextManager[None]:
     """Processes started inside ignore SIGINT (inherited across exec): Ctrl-C, which a terminal
     sends to the whole process group, then reaches only this process, which closes the cluster,
     instead of every worker dying with a traceback.  (A Ctrl-C during the start is lost.)"""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, old)
+    return _signal_handled(signal.SIGINT, signal.SIG_IGN)
 
 
-@contextmanager
-def terminate_as_interrupt() -> Iterator[None]:
+def _raise_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+def terminate_as_interrupt() -> AbstractContextManager[None]:
     """SIGTERM (``kill``, a batch system's stop) raises KeyboardInterrupt, as Ctrl-C does, so a study
     or a tune stops the same way and keeps what finished (only in the main thread)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def interrupt(signum, frame):
-        raise KeyboardInterrupt
-
-    old = signal.signal(signal.SIGTERM, interrupt)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, old)
+    return _signal_handled(signal.SIGTERM, _raise_interrupt)
 
 
 @contextmanager
