@@ -49,6 +49,7 @@ from codegen.config import KINDS
 from codegen.emit import write_output
 from codegen.errors import MisraError
 from codegen.firmware import render_controller_api
+from codegen.output import sha256_file
 from codegen.pipeline import with_target
 from codegen.targets import resolve_number_format
 from host_sim.loop.simulate import rendered_for
@@ -227,7 +228,7 @@ def _run_one(a: Analysis, platform: str) -> list[Finding]:
 def _digest(path: Path) -> str | None:
     """The content hash of ``path``; None when it is no readable file."""
     try:
-        return hashlib.sha256(path.read_bytes()).hexdigest()
+        return sha256_file(path)
     except OSError:
         return None
 
