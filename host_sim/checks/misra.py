@@ -209,15 +209,15 @@ def _succeeded(findings: list[Finding], returncode: int) -> bool:
 def _run_one(a: Analysis, platform: str) -> list[Finding]:
     """cppcheck's findings for ``a`` on ``platform``: from the build cache when it holds this run's
     inputs, else from a fresh run (then stored). A hit gives exactly what the fresh run gave."""
-    key = _cache_key(a, platform)
+    key, roots = _cache_key(a, platform), _roots(a)
     if key is not None:
-        held = _restored(cache.read_result(CACHE_PART, key), _roots(a))
+        held = _restored(cache.read_result(CACHE_PART, key), roots)
         if held is not None:
             return held
     findings, returncode = _run_cppcheck(a, platform)
     if key is not None:
         try:
-            cache.write_result(CACHE_PART, key, _stored(findings, returncode, _roots(a)))
+            cache.write_result(CACHE_PART, key, _stored(findings, returncode, roots))
         except OSError:
             pass                # a cache that cannot be written (full, read-only) only costs the next run
     return findings
