@@ -107,6 +107,18 @@ def new_file(opt: str, value: str, suffixes: tuple[str, ...] = ()) -> Path:
     return path
 
 
+def output_files(outputs: tuple[tuple[str, Path | None], ...], force: bool, config: str) -> None:
+    """The output files of a command, (option, path or None) each: an existing one only with
+    ``force``, never the config itself, and each a file of its own (an OutputError naming the later)."""
+    for opt, path in outputs:
+        if path is not None:
+            output.check_file(path, force=force, option=opt, protect=(config,))
+    for i, (opt, path) in enumerate(outputs):
+        for other, earlier in outputs[:i]:
+            if path is not None and earlier is not None and os.path.abspath(path) == os.path.abspath(earlier):
+                raise OutputError(opt, f"{path} is also the {other} file")
+
+
 def _probe(opt: str, folder: Path) -> None:
     """Refuse a folder that takes no new file (root passes os.access everywhere: ask the file system;
     ``codegen.output.probe`` is kill-safe: what a killed probe leaves, the next write removes)."""

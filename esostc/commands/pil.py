@@ -1,8 +1,6 @@
 """``esostc pil``: the firmware on an emulated board in lock step with the simulated muscle."""
 from __future__ import annotations
 
-import os
-
 import numpy as np
 
 from codegen import output
@@ -22,11 +20,7 @@ TIMEOUT_MAX = 600.0   # s, longest wait for one reply of qemu
 def run(args) -> int:
     samples = check.new_file("--samples", args.samples) if args.samples else None
     log = check.new_file("--log", args.log) if args.log else None
-    for opt, path in (("--samples", samples), ("--log", log)):
-        if path is not None:   # an existing file only with --force, never the config itself
-            output.check_file(path, force=args.force, option=opt, protect=(args.config,))
-    if samples is not None and log is not None and os.path.abspath(samples) == os.path.abspath(log):
-        raise OutputError("--log", f"{log} is also the --samples file")
+    check.output_files((("--samples", samples), ("--log", log)), args.force, args.config)
     cfg = api.load_config(args.config)
     check.duration("--duration", args.duration, cfg)
     if not (0.0 < args.timeout <= TIMEOUT_MAX):   # also refuses nan

@@ -1,11 +1,9 @@
 """``esostc simulate``: one controller's generated C on the simulated muscle."""
 from __future__ import annotations
 
-import os
-
 from codegen import output
 from codegen.discretize import discretize
-from codegen.errors import DivergedError, OutputError
+from codegen.errors import DivergedError
 from esostc import api
 from esostc import args as check
 from esostc.progress import stages
@@ -19,14 +17,7 @@ def run(args) -> int:
     plot = check.new_file("--plot", args.plot, (".png",)) if args.plot is not None else None
     csv = check.new_file("--csv", args.csv) if args.csv is not None else None
     log = check.new_file("--log", args.log) if args.log is not None else None
-    outputs = (("--plot", plot), ("--csv", csv), ("--log", log))
-    for opt, path in outputs:
-        if path is not None:   # an existing file only with --force, never the config itself
-            output.check_file(path, force=args.force, option=opt, protect=(args.config,))
-    for i, (opt, path) in enumerate(outputs):   # each output a file of its own
-        for other, earlier in outputs[:i]:
-            if path is not None and earlier is not None and os.path.abspath(path) == os.path.abspath(earlier):
-                raise OutputError(opt, f"{path} is also the {other} file")
+    check.output_files((("--plot", plot), ("--csv", csv), ("--log", log)), args.force, args.config)
     plots = check.plots_module("--plot") if plot is not None else None
     cfg = api.load_config(args.config)
     check.real("--load", args.load, 0.0, LOAD_MAX)
