@@ -78,12 +78,3 @@ def table_markdown(table: list[Metrics]) -> str:
         lines.append(f"| {LABELS[m.controller]} | {fmt_metric(m.error_a)} | {fmt_metric(m.error_b)} | "
                      f"{fmt_metric(m.error_a_settled)} | {fmt_metric(m.error_b_settled)} | {pa:.3g} | {pb:.3g} |")
     return "\n".join(lines)
-
-
-def load_table_markdown(table: list[Metrics]) -> str:
-    lines = ["| load (kg) | Error_a (m) | Error_b (m) | Error_a after 1st period (m) | Error_b after 1st period (m) |",
-             "|---|---|---|---|---|"]
-    for m in table:
-        lines.append(f"| {m.load:g} | {fmt_metric(m.error_a)} | {fmt_metric(m.error_b)} | "
-                     f"{fmt_metric(m.error_a_settled)} | {fmt_metric(m.error_b_settled)} |")
-    return "\n".join(lines)
