@@ -30,6 +30,7 @@ import os
 import re
 import shutil
 import socket
+import stat
 import tempfile
 import time
 from dataclasses import dataclass
@@ -176,12 +177,14 @@ def entries(root: Path | None = None) -> list[Entry]:
     for part in RESULT_PARTS:
         folder = root / part
         for name in _names(folder):
+            if not _RESULT_RE.match(name):
+                continue
             p = folder / name
             try:
                 st = os.lstat(p)
             except OSError:
                 continue
-            if _RESULT_RE.match(name) and os.path.isfile(p) and not os.path.islink(p):
+            if stat.S_ISREG(st.st_mode):        # of the lstat: a regular file, no link
                 found.append(Entry((p,), st.st_size, st.st_mtime, part))
     return found
 
