@@ -260,7 +260,7 @@ def identify(cfg: Config, logs: str | Path | list | tuple, free: str | list | tu
     if free is None:
         keys = estimate.check_free(cfg.identify.free, "identify.free")
     elif isinstance(free, str):
-        keys = estimate.check_free([k.strip() for k in free.split(",") if k.strip()], "free")
+        keys = estimate.parse_free([free], "free")
     elif isinstance(free, (list, tuple)) and all(isinstance(k, str) for k in free):
         keys = estimate.check_free(free, "free")
     else:

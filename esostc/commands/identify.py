@@ -11,7 +11,7 @@ from codegen.errors import ConfigError, MissingPackageError
 from esostc import api
 from esostc.args import existing_path, new_file
 from esostc.progress import stages
-from host_sim.identify.estimate import Identification, LogFit, check_free, identify
+from host_sim.identify.estimate import Identification, LogFit, check_free, identify, parse_free
 from host_sim.identify.id_config import id_text
 from host_sim.identify.log import read_log
 
@@ -33,7 +33,7 @@ def free_keys(values: list[str] | None, default: tuple[str, ...]) -> tuple[str, 
     """The keys of ``--free`` (comma-separated, the option repeatable), else ``default``."""
     if not values:
         return check_free(default, "identify.free")
-    return check_free([k.strip() for v in values for k in v.split(",") if k.strip()], "--free")
+    return parse_free(values, "--free")
 
 
 def refuse_an_input(option: str, path, roles: list[tuple[str, str]]) -> None:

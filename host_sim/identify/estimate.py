@@ -124,6 +124,11 @@ def check_free(keys: Sequence[str], field: str = "--free") -> tuple[str, ...]:
     return tuple(free)
 
 
+def parse_free(values: Sequence[str], field: str = "--free") -> tuple[str, ...]:
+    """The keys named in ``values`` (each comma-separated, as ``--free`` is given), checked by ``check_free``."""
+    return check_free([k.strip() for v in values for k in v.split(",") if k.strip()], field)
+
+
 def fit_start_position(plant: PlantConfig, dt: float, log: BenchLog) -> float:
     """The start position that makes ``plant``'s response closest to ``log`` (what a validation log
     needs: where it starts is a fact of the experiment, not of the model)."""
