@@ -84,60 +84,24 @@ from .robust import (
 )
 
 KIND = "eso-stc"
-
-
 RATE = METRICS.index("command_rate_rms")
-
-
 FREE_CHOICES = ("beta", "beta1", "beta2", "beta3", "c1", "k1", "k2", "g0")
-
-
 DEFAULT_FREE = ("beta", "c1", "k1", "k2")
-
-
 GAIN_KEYS = ("beta1", "beta2", "beta3", "c1", "k1", "k2", "g0")
-
-
 UNITS = {"w_o": "rad/s", "beta1": "1/s", "beta2": "1/s^2", "beta3": "1/s^3", "c1": "1/s", "k1": "", "k2": "",
          "g0": "(m/s^2)/bar"}
-
-
 W_MIN = 10.0              # rad/s, slowest observer bandwidth
-
-
 W_T_MAX = 0.5             # fastest observer bandwidth times T
-
-
 C1_MIN = 10.0             # 1/s
-
-
 C1_T_MAX = 0.2            # largest c1 times T
-
-
 SPANS = {"k1": 10.0, "k2": 100.0, "g0": 4.0}   # factor either side of the starting gain
-
-
 DIGITS = 6                # significant digits of every candidate value
-
-
 SIGMA0 = 0.2              # CMA-ES initial step, in the unit box (a fifth of each log range)
-
-
 RATE_FACTOR = 1.5         # default max_command_rate: this times the starting gains' command rate
-
-
 PENALTY = 1.0             # objective of a simulated candidate that misses a constraint, plus how much
-
-
 INFEASIBLE = 1e3          # objective of a candidate not simulated (invalid, unstable observer, build refused)
-
-
 ERROR_PREFIX = "build or run failed:"   # a candidate's task raised (not a refusal of bad input)
-
-
 OPTIMISER_KEY = 2 ** 62   # spawn key of the optimiser's random stream (no sample index reaches it)
-
-
 OPTIMISER = f"CMA-ES (pycma {cma.__version__})"
 
 
