@@ -192,20 +192,9 @@ def check_output_dir(out: Path, force: bool = False, force_flag: str | None = No
     output.check_dir(out, generated_owner, force=force, option="--out", force_flag=force_flag, names=names)
 
 
-def check_parent_writable(out: Path) -> None:
-    """The nearest existing ancestor of ``out`` must be a writable directory."""
-    output.check_parent_writable(out, "--out")
-
-
 def write_output(files: list[GeneratedFile], out: Path, force: bool = False,
                  force_flag: str | None = None) -> None:
     """Write ``files`` as the folder ``out`` atomically (``codegen.output``): all of them appear,
     or nothing changes; an existing ``out`` is replaced only if it holds esostc's unedited output."""
     output.write_dir(out, [(f.name, f.text) for f in files], generated_owner, force=force, option="--out",
                      purpose="generate", force_flag=force_flag)
-
-
-def replace_dir(stage: Path, out: Path) -> None:
-    """Swap the finished sibling folder ``stage`` in as ``out`` (``codegen.output.install_dir``;
-    the caller has checked that ``out`` may be replaced). New code uses ``output.staged_dir``."""
-    output.install_dir(stage, out)

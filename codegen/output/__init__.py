@@ -64,7 +64,6 @@ from .fs import RENAME_NOREPLACE as RENAME_NOREPLACE
 from .guard import Owner as Owner
 from .guard import check_dir as check_dir
 from .guard import check_file as check_file
-from .guard import check_parent_writable as check_parent_writable
 from .guard import reading as reading
 from .manifest import MANIFEST as MANIFEST
 from .manifest import MANIFEST_FORMAT as MANIFEST_FORMAT
@@ -77,7 +76,6 @@ from .stage import MARKER as MARKER
 from .stage import PROBE as PROBE
 from .stage import probe as probe
 from .stage import recover as recover
-from .write import install_dir as install_dir
 from .write import staged_dir as staged_dir
 from .write import staged_file as staged_file
 from .write import write_dir as write_dir

@@ -73,11 +73,6 @@ def _check_parent_writable(out: Path, option: str) -> None:
         raise refuse(option, f"{probe} is not writable")
 
 
-def check_parent_writable(out: str | os.PathLike, option: str = "--out") -> None:
-    """The nearest existing ancestor of ``out`` must be a writable directory."""
-    _check_parent_writable(norm(Path(out)), option)
-
-
 def _names(names: Iterable[str], most: int = 4) -> str:
     names = sorted(names)
     return ", ".join(names[:most]) + (f" and {len(names) - most} more" if len(names) > most else "")

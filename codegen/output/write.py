@@ -87,28 +87,6 @@ def write_dir(out: str | os.PathLike, files: Iterable[tuple[str, str | bytes]], 
                     fh.write(data)
 
 
-def install_dir(stage: str | os.PathLike, out: str | os.PathLike, owner: Owner | None = None, *,
-                force: bool = False, option: str = "--out", purpose: str = "output") -> None:
-    """Swap an already built folder ``stage`` (a sibling of ``out``) in as ``out``.
-
-    For callers that build their own staging folder; new code uses ``staged_dir``. ``owner``
-    ``None`` means the caller has checked ownership itself (the swap still refuses a symlink).
-    """
-    shown, stage = Path(out), Path(stage)
-    out = norm(shown)
-    check_dir(shown, owner, force=force, option=option)
-    c = _open_container(out, shown, purpose, option)
-    try:
-        new = c / out.name
-        os.rename(stage, new)
-        fs.fsync_tree(new)
-        _swap(c, new, out, owner, force, option, "--force", shown)
-    except OSError as exc:
-        raise refuse(option, f"cannot write {shown}: {exc.strerror or exc}") from None
-    finally:
-        _discard_container(c)
-
-
 def _discard_container(c: Path) -> None:
     """Remove a stage container once the swap is done or has failed (what it cannot, the next run does)."""
     if os.path.lexists(c):
