@@ -280,7 +280,7 @@ def _closed_loop(cfg: Config, t: np.ndarray, seed: int) -> Program:
     loop = LoopModule.build(cfg, "eso-stc")
     ffi, lib = loop.ffi, loop.lib
     c, plant = cfg.controller, cfg.plant
-    p0 = min(max(holding_pressure(plant, float(r[0])), plant.p_min), plant.p_max)
+    p0 = response.rest_pressure(plant, float(r[0]))
     n = t.size
     x, xdot, pres, y, u = (np.empty(n) for _ in range(5))
 
