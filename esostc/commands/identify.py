@@ -58,9 +58,9 @@ def run(args) -> int:
     config = existing_path("--config", args.config)
     logs = [existing_path("--log", p) for p in args.log]
     validate = existing_path("--validate", args.validate) if args.validate is not None else None
-    inputs = (config, *logs, *([validate] if validate is not None else []))
     roles = [("config file", config), *(("--log file", p) for p in logs),
              *((("--validate file", validate),) if validate is not None else ())]
+    inputs = tuple(p for _, p in roles)
     out = new_file("--out", args.out)
     refuse_an_input("--out", out, roles)
     output.check_file(out, force=args.force, option="--out", protect=inputs)
