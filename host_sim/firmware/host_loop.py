@@ -32,6 +32,7 @@ from codegen.firmware import firmware_config as fw_config
 from host_sim.loop.plant import CSRC_DIR as PLANT_CSRC_DIR
 from host_sim.loop.plant import c_cdef, c_x0, params_to_c
 from host_sim.loop.simulate import _start, reference_signal, tracking_errors
+from host_sim.toolchain.cdef import marked_cdef
 from host_sim.toolchain.host_module import build_module
 
 from .image import firmware_sources
@@ -81,8 +82,7 @@ def fault_flags(n: int, kind: str | None = None, start: int = 0) -> np.ndarray:
 
 
 def loop_cdef() -> str:
-    text = (CSRC_DIR / "fw_loop.h").read_text(encoding="utf-8")
-    return text[text.index("/* CDEF-BEGIN */") + 16:text.index("/* CDEF-END */")]
+    return marked_cdef(CSRC_DIR / "fw_loop.h")
 
 
 FW_SOURCES = ["src/fw_float.c", "src/sensor.c", "src/valve.c", "src/trajectory.c", "src/plausibility.c",

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from types import ModuleType
 
+from host_sim.toolchain.cdef import marked_cdef
 from host_sim.toolchain.host_module import build_module, cdef_from_header, generated_pair
 
 from .plant import CSRC_DIR, c_cdef
@@ -18,9 +19,8 @@ def build_closed_loop(c_dir: Path, prefix: str, fixed: bool = False) -> ModuleTy
     """
     c_dir = Path(c_dir)
     header, source = generated_pair(c_dir, prefix)
-    loop_h = (CSRC_DIR / "closed_loop.h").read_text(encoding="utf-8")
-    loop_cdef = loop_h[loop_h.index("/* CDEF-BEGIN */") + 16:loop_h.index("/* CDEF-END */")]
-    cdef = "\n".join([cdef_from_header(header.read_text(encoding="utf-8")), c_cdef(), loop_cdef])
+    cdef = "\n".join([cdef_from_header(header.read_text(encoding="utf-8")), c_cdef(),
+                      marked_cdef(CSRC_DIR / "closed_loop.h")])
     flags = [f'-DCTRL_HEADER="{prefix}.h"', f"-DCTRL_PREFIX={prefix}", f"-DCTRL_PREFIX_UPPER={prefix.upper()}"]
     if fixed:
         flags.append("-DCTRL_FIXED")

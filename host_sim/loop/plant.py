@@ -53,6 +53,7 @@ from pathlib import Path
 from typing import Any
 
 from codegen.config import PlantConfig
+from host_sim.toolchain.cdef import marked_cdef
 
 __all__ = [
     "PmaPlant",
@@ -168,10 +169,7 @@ def c_x0(x0: float | None) -> float:
 
 def c_cdef() -> str:
     """The declarations of ``pma_plant.h`` between its CDEF markers, for ``FFI.cdef()``."""
-    text = C_HEADER.read_text(encoding="utf-8")
-    begin = text.index("/* CDEF-BEGIN */") + len("/* CDEF-BEGIN */")
-    end = text.index("/* CDEF-END */")
-    return text[begin:end]
+    return marked_cdef(C_HEADER)
 
 
 class PmaPlant:
