@@ -14,7 +14,7 @@ the format's bounds).
 host side computes it (``pipeline.RangeProvider``: ``host_sim.loop.simulate.ClosedLoopRanges``), so
 the generator stays pure.  ``Lowered`` is the product of the number-format stage: the law the reference evaluates, the
 format, and the format's plan bound to it, so that a caller passes one value and never asks which
-format it holds (``lowered.to_c(name, value)``, ``lowered.printer()``).
+format it holds (``lowered.to_c(name, value)``, ``lowered.from_c(name, raw)``).
 """
 from __future__ import annotations
 
@@ -115,14 +115,6 @@ class Lowered:
     def state_names(self) -> list[str]:
         """The members of ``<prefix>_state_t``, in order."""
         return [s.name for s in self.law.states]
-
-    def printer(self):
-        """The printer of the step's expressions."""
-        return self.fmt.printer(self.law, self.plan)
-
-    def context(self) -> dict:
-        """What the header and source templates are rendered with."""
-        return self.fmt.context(self.law, self.plan)
 
     def to_c(self, name: str, value: float):
         """The argument the C takes for the real ``value`` of ``name`` (host side)."""
