@@ -20,7 +20,6 @@ from .discretize import DiscreteLaw, discretize
 from .emit import CMAKE_LISTS, GeneratedFile, check_output_dir, render_cmake, render_controller, write_output
 from .formats import Lowered, number_format_for
 from .formats.base import StateRanges
-from .targets import resolve_number_format
 
 # What the host injects into ``render_full``: (config, kind) -> the closed-loop state ranges of
 # that controller; called only when the config's number format needs them.
@@ -40,7 +39,8 @@ class Rendered(Lowered):
 
 
 def number_format(cfg: Config) -> str:
-    return resolve_number_format(cfg.controller.number_format, cfg.target.name or None)
+    """The name of the format ``cfg`` emits (``formats.number_format_for``): float32 | fixed."""
+    return number_format_for(cfg).name
 
 
 def with_target(cfg: Config, target: str | None) -> Config:
