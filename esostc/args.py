@@ -137,11 +137,11 @@ def writing(opt: str, path: Path):
         raise OutputError(opt, f"cannot write {path}: {exc.strerror or exc}") from None
 
 
-def plots_module(opt: str):
-    """``host_sim.plots`` (matplotlib), imported only by what draws figures; refused in one line when
-    matplotlib is not installed, before any work."""
+def plots_module(opt: str, module: str = "host_sim.studies.plots"):
+    """``module``, one that draws with matplotlib, imported only by what draws figures; refused in one
+    line when matplotlib is not installed, before any work."""
     try:
-        return importlib.import_module("host_sim.studies.plots")
+        return importlib.import_module(module)
     except ImportError as exc:
         raise MissingPackageError(f"{opt} needs matplotlib, which is not installed ({exc}): "
                                   "pip install matplotlib (scripts/setup.sh installs it)") from None

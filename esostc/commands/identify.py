@@ -1,15 +1,14 @@
 """``esostc identify``: the user's muscle from logged experiments, written as a config (ID.toml)."""
 from __future__ import annotations
 
-import importlib
 import os
 from pathlib import Path
 
 from codegen import output
 from codegen.config import read_config_text
-from codegen.errors import ConfigError, MissingPackageError
+from codegen.errors import ConfigError
 from esostc import api
-from esostc.args import existing_path, new_file
+from esostc.args import existing_path, new_file, plots_module
 from esostc.progress import stages
 from host_sim.identify.estimate import Identification, LogFit, check_free, identify, parse_free
 from host_sim.identify.id_config import id_text
@@ -18,15 +17,6 @@ from host_sim.identify.log import read_log
 EXIT_OK, EXIT_POOR_FIT = 0, 1   # 1 too for a residual that is not white (the model leaves structure)
 UNITS = {"f0": "N", "f1": "N/bar", "k0": "N/m", "k1": "N/(m bar)", "b0i": "N s/m", "b1i": "N s/(m bar)",
          "b0d": "N s/m", "b1d": "N s/(m bar)", "valve_tau": "s", "delay": "s", "g0": "(m/s^2)/bar"}
-
-
-def _figure_module():
-    """``host_sim.identify.figure`` (matplotlib), refused in one line when matplotlib is missing."""
-    try:
-        return importlib.import_module("host_sim.identify.figure")
-    except ImportError as exc:
-        raise MissingPackageError(f"--plot needs matplotlib, which is not installed ({exc}): pip install "
-                                  "matplotlib (scripts/setup.sh installs it)") from None
 
 
 def free_keys(values: list[str] | None, default: tuple[str, ...]) -> tuple[str, ...]:
@@ -70,7 +60,7 @@ def run(args) -> int:
         output.check_file(plot, force=args.force, option="--plot", protect=inputs)
         if Path(plot).resolve() == Path(out).resolve():
             raise ConfigError("--plot", f"{plot} is also the --out file")
-    figure = _figure_module() if plot is not None else None
+    figure = plots_module("--plot", "host_sim.identify.figure") if plot is not None else None
     cfg = api.load_config(config)
     base_text = read_config_text(config)
     free = free_keys(args.free, cfg.identify.free)

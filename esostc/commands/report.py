@@ -1,28 +1,16 @@
 """``esostc report``: a static HTML code-generation report of the config's ESO-STC (offline, file://)."""
 from __future__ import annotations
 
-import importlib
 import sys
 import time
 
-from codegen.errors import MissingPackageError
 from esostc import api
 from esostc import args as check
 
 
-def _report_module():
-    """``host_sim.report`` (it draws its figures with matplotlib): refused in one line when
-    matplotlib is not installed, before any work."""
-    try:
-        return importlib.import_module("host_sim.report")
-    except ImportError as exc:
-        raise MissingPackageError(f"report needs matplotlib, which is not installed ({exc}): "
-                                  "pip install matplotlib (scripts/setup.sh installs it)") from None
-
-
 def run(args) -> int:
     out = check.output_dir("--out", args.out)     # a folder in a place that takes one, before any work
-    report = _report_module()
+    report = check.plots_module("report", "host_sim.report")   # matplotlib: said before any work
     cfg = api.load_config(args.config, target=args.target)
     report.check_report_dir(out, force=args.force, cfg=cfg)
 
