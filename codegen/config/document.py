@@ -39,6 +39,13 @@ from .validate import validate, validate_firmware, validate_identify, validate_r
 from .write import config_table, table_value
 
 
+def check_section_name(name: str) -> None:
+    """Refuse a section name that is none of the config's (a file's table or ``with_changes``' keyword)."""
+    if name not in SECTIONS and name not in TABLE_SECTIONS:
+        known = [*SECTIONS, *TABLE_SECTIONS]
+        raise ConfigError(name, f"unknown section{did_you_mean(name, known)} (known: {', '.join(known)})")
+
+
 @dataclass(frozen=True)
 class Config:
     controller: ControllerConfig = field(default_factory=ControllerConfig)
@@ -67,9 +74,7 @@ class Config:
         raises ``ConfigError`` naming ``section.key``, as loading the file would."""
         table = config_table(self)
         for section, changes in sections.items():
-            if section not in SECTIONS and section not in TABLE_SECTIONS:
-                raise ConfigError(section, f"unknown section{did_you_mean(section, [*SECTIONS, *TABLE_SECTIONS])} "
-                                           f"(known: {', '.join([*SECTIONS, *TABLE_SECTIONS])})")
+            check_section_name(section)
             if not isinstance(changes, dict):
                 raise ConfigError(section, f"expected a dict of keys to change, got {type(changes).__name__}")
             target = table.setdefault(section, {})
@@ -124,9 +129,7 @@ def check_config(cfg: Config) -> Config:
 def parse_config(data: dict, source: str = "") -> Config:
     """Build and validate a Config from a parsed TOML document."""
     for key in data:
-        if key not in SECTIONS and key not in TABLE_SECTIONS:
-            raise ConfigError(key, f"unknown section{did_you_mean(key, [*SECTIONS, *TABLE_SECTIONS])} "
-                                   f"(known: {', '.join([*SECTIONS, *TABLE_SECTIONS])})")
+        check_section_name(key)
     if "controller" not in data:
         raise ConfigError("controller", "missing section [controller] (gains and sample_time are required)")
     if isinstance(data["controller"], dict):
