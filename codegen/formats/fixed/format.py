@@ -17,7 +17,7 @@ from .isqrt import template_constants
 from .lower import build_plan
 from .ops import FixedPlan, stored_state
 from .printer import FixedPrinter
-from .qformat import RAW_MAX, int_literal, q_name
+from .qformat import int_literal, q_name, to_raw
 from .ranges import state_ranges_from
 
 NAME = "fixed"
@@ -109,8 +109,7 @@ class FixedFormat(NumberFormat):
         }
 
     def to_c(self, plan, name, value):
-        raw = int(np.rint(value * 2.0 ** plan.frac[name]))
-        return max(-RAW_MAX, min(RAW_MAX, raw))
+        return to_raw(value, plan.frac[name])
 
     def from_c(self, plan, name, value):
         return value * 2.0 ** -plan.frac[name]
