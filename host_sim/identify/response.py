@@ -21,6 +21,7 @@ import numpy as np
 from codegen.config import PlantConfig
 from codegen.operating_point import holding_pressure
 from host_sim.loop.plant import C_SOURCE, CSRC_DIR, c_cdef, params_to_c
+from host_sim.toolchain.cdef import marked_cdef
 from host_sim.toolchain.host_module import build_module
 
 OPEN_LOOP_HEADER = CSRC_DIR / "open_loop.h"
@@ -30,8 +31,7 @@ OPEN_LOOP_SOURCE = CSRC_DIR / "open_loop.c"
 @lru_cache(maxsize=1)
 def open_loop_module() -> ModuleType:
     """The cffi build of the C plant and its open-loop driver (built once per process, cached on disk)."""
-    text = OPEN_LOOP_HEADER.read_text(encoding="utf-8")
-    cdef = c_cdef() + text[text.index("/* CDEF-BEGIN */") + 16:text.index("/* CDEF-END */")]
+    cdef = c_cdef() + marked_cdef(OPEN_LOOP_HEADER)
     return build_module("open_loop", cdef, [C_SOURCE, OPEN_LOOP_SOURCE], [CSRC_DIR], '#include "open_loop.h"\n')
 
 
