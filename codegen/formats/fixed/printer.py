@@ -18,6 +18,11 @@ def _u32(v: int) -> str:
     return f"{v % 2 ** 32}U"
 
 
+def _times(x: str, k: int) -> str:
+    """``x`` times the constant ``k`` in uint32_t arithmetic (``x`` itself for 1)."""
+    return x if k == 1 else f"({x} * {_u32(k)})"
+
+
 def _wrapped_call(function: str, lines: list[str], tail: str) -> str:
     """``function(`` with ``lines`` one a line at CONTINUATION (the first argument), then ``tail``
     (the other arguments) on a line of its own."""
@@ -69,10 +74,6 @@ class FixedPrinter:
         return op.arith_err == 0.0   # a lowered sum always has its constant's rounding
 
     @staticmethod
-    def _times(x: str, k: int) -> str:
-        return x if k == 1 else f"({x} * {_u32(k)})"
-
-    @staticmethod
     def _offset_operand(t) -> str:
         """The term's factor minus the low end of its raw range, as uint32_t (never negative)."""
         xo = f"(uint32_t){t.factors[0]}"
@@ -91,8 +92,8 @@ class FixedPrinter:
         if t.form in HELPER_FORMS:
             return f"{self._helper_name(op, t)}({xo})"
         if t.pre:
-            return self._times(f"(({xo}) >> {t.pre}U)", t.k[0])
-        return self._times(f"({xo})" if t.offset else xo, t.k[0])
+            return _times(f"(({xo}) >> {t.pre}U)", t.k[0])
+        return _times(f"({xo})" if t.offset else xo, t.k[0])
 
     def product_helpers(self) -> list[dict]:
         """The ``static inline`` helper of each product of ``HELPER_FORMS`` the init and the step
@@ -113,27 +114,24 @@ class FixedPrinter:
     @staticmethod
     def _product_body(t) -> list[str]:
         """The statements of a product helper on ``x`` (the forms of ``ops.Term``, constants folded in)."""
-        def times(v: str, k: int) -> str:
-            return v if k == 1 else f"({v} * {_u32(k)})"
-
         def shifted(v: str, n: int) -> str:
             return f"({v} >> {n}U)" if n else v
 
         if t.form == "mul2":
             xr = "xr" if t.pre else "x"
             lines = [f"const uint32_t xr = x >> {t.pre}U;"] if t.pre else []
-            parts = [times(xr, t.k[0])] if t.k[0] else []
-            parts.append(shifted(times(xr, t.k[1]), t.k[2]))
+            parts = [_times(xr, t.k[0])] if t.k[0] else []
+            parts.append(shifted(_times(xr, t.k[1]), t.k[2]))
             return lines + [f"return {' + '.join(parts)};"]
         s = 16 - t.pre
         parts = []
         if t.k[0]:
             # times 2^pre, not << pre: gcc -Os then forms the sum exactly as from the products inline
-            parts += [times(times("x_hi", t.k[0]), 1 << t.pre), shifted(times("x_lo", t.k[0]), s)]
+            parts += [_times(_times("x_hi", t.k[0]), 1 << t.pre), shifted(_times("x_lo", t.k[0]), s)]
         if t.k[1]:
-            parts.append(shifted(times("x_hi", t.k[1]), s))
+            parts.append(shifted(_times("x_hi", t.k[1]), s))
             if t.form == "mul4":
-                parts.append(shifted(times("x_lo", t.k[1]), 32 - t.pre))
+                parts.append(shifted(_times("x_lo", t.k[1]), 32 - t.pre))
         text = " + ".join(parts)
         lines = [f"const uint32_t {v} = {e};" for v, e in (("x_hi", "x >> 16U"), ("x_lo", "x & 65535U")) if v in text]
         return lines + [f"return {text or '0U'};"]
@@ -155,7 +153,7 @@ class FixedPrinter:
             lo, hi = lo + a, hi + b
             if not (-RAW_LIMIT <= a and b <= RAW_LIMIT and -RAW_LIMIT <= lo and hi <= RAW_LIMIT):
                 return None
-            x = self._times(t.factors[0], t.k[0]) if t.k[0] == 1 else f"({t.factors[0]} * {t.k[0]})"
+            x = _times(t.factors[0], t.k[0]) if t.k[0] == 1 else f"({t.factors[0]} * {t.k[0]})"
             parts.append(("+" if t.sign > 0 else "-", x))
         c = int(round(const))
         if not -RAW_LIMIT <= lo + c <= hi + c <= RAW_LIMIT:
