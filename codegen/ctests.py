@@ -260,7 +260,4 @@ def render_tests(cfg: Config, lowered: Lowered) -> emit.GeneratedFile:
     name = f"{law.prefix}_test.c"
     env = emit.environment()
     body = env.get_template(fmt.templates.test).render(ctx)
-    prov = env.get_template("provenance.j2").render(
-        filename=name, title=f"{law.title}: {title}", generator=law.generator, config_hash=law.config_hash,
-        content_hash=emit.HASH_PLACEHOLDER, number_format=fmt.name, method_note=law.method_note)
-    return emit.GeneratedFile(name, emit.seal(prov + "\n" + body))
+    return emit.sealed_file(env, name, f"{law.title}: {title}", law, fmt.name, law.method_note, body)

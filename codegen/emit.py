@@ -108,15 +108,21 @@ def render_cmake(laws, number_format: str, tests: frozenset[str] | set[str] = fr
     return GeneratedFile(CMAKE_LISTS, seal(hash_comment(prov) + body))
 
 
+def sealed_file(env: jinja2.Environment, name: str, title: str, law: DiscreteLaw, number_format: str,
+                method_note: str, body: str) -> GeneratedFile:
+    """The C file ``name``: ``body`` under the provenance block of ``law`` (``provenance.j2``),
+    sealed with its content hash."""
+    prov = env.get_template("provenance.j2").render(
+        filename=name, title=title, generator=law.generator, config_hash=law.config_hash,
+        content_hash=HASH_PLACEHOLDER, number_format=number_format, method_note=method_note)
+    return GeneratedFile(name, seal(prov + "\n" + body))
+
+
 def _with_provenance(env, law, ctx, method_note, number_format, templates):
-    files = []
-    for (template, title), name in zip(templates, (f"{law.prefix}.h", f"{law.prefix}.c")):
-        body = env.get_template(template).render(ctx)
-        prov = env.get_template("provenance.j2").render(
-            filename=name, title=title, generator=law.generator, config_hash=law.config_hash,
-            content_hash=HASH_PLACEHOLDER, number_format=number_format, method_note=method_note)
-        files.append(GeneratedFile(name, seal(prov + "\n" + body)))
-    return files[0], files[1]
+    header, source = (sealed_file(env, name, title, law, number_format, method_note,
+                                  env.get_template(template).render(ctx))
+                      for (template, title), name in zip(templates, (f"{law.prefix}.h", f"{law.prefix}.c")))
+    return header, source
 
 
 _PROV_RE = re.compile(r"\A/\*\n \* (?P<name>\S+) -- .*?\n \* generator: .*?"

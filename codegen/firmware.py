@@ -171,11 +171,8 @@ def render_controller_api(rendered: Rendered) -> GeneratedFile:
     env = emit.environment()
     body = env.get_template("controller_api.h.j2").render(
         prefix=law.prefix, PREFIX=law.prefix.upper())
-    prov = env.get_template("provenance.j2").render(
-        filename=API_HEADER, title=f"{law.title}: the firmware's names for it", generator=law.generator,
-        config_hash=law.config_hash, content_hash=emit.HASH_PLACEHOLDER, number_format=rendered.number_format,
-        method_note=law.method_note + rendered.fmt.method_note)
-    return GeneratedFile(API_HEADER, emit.seal(prov + "\n" + body))
+    return emit.sealed_file(env, API_HEADER, f"{law.title}: the firmware's names for it", law,
+                            rendered.number_format, law.method_note + rendered.fmt.method_note, body)
 
 
 def render_sources(cfg: Config, board: Board,
