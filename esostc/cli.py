@@ -403,6 +403,10 @@ def _add_identify(sub) -> None:
     idf.add_argument("--allow-coloured-residual", action="store_true",
                      help="write OUT even when a residual is not white (more than half of its 20 lags outside the "
                      "band: the model leaves structure; exit 1 without)")
+    idf.add_argument("--resample", action="store_true",
+                     help="take a uniform log at another period than [controller] sample_time T, from T/50 to 4 T, "
+                     "resampled onto the controller's grid: u held (the command in force at each instant), y, p, r "
+                     "linearly interpolated (without: such a log is refused)")
 
 
 def _add_init_config(sub) -> None:

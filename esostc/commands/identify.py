@@ -64,11 +64,16 @@ def run(args) -> int:
     cfg = api.load_config(config)
     base_text = read_config_text(config)
     free = free_keys(args.free, cfg.identify.free)
-    bench = [read_log(p, cfg, "--log") for p in logs]
-    held_out = read_log(validate, cfg, "--validate") if validate is not None else None
+    bench = [read_log(p, cfg, "--log", args.resample) for p in logs]
+    held_out = read_log(validate, cfg, "--validate", args.resample) if validate is not None else None
 
     stage = stages(args)
     ident = identify(cfg, bench, free, held_out, progress=stage)
+    for log in (*bench, *((held_out,) if held_out is not None else ())):
+        if log.resampled_from is not None:
+            print(f"resampled {log.source} from its period {log.resampled_from:.6g} s to [controller] sample_time "
+                  f"{cfg.controller.sample_time:g} s (u held, y{', p' * (log.p is not None)}"
+                  f"{', r' * (log.r is not None)} interpolated)")
     for line in summary_lines(ident, cfg.identify.min_fit):
         print(line)
     if figure is not None:

@@ -8,6 +8,12 @@ holds the very same numbers. ``read_log`` refuses, in one ``ConfigError(field, "
 anything identification would misread: a missing or unknown column, a value that is not a finite
 number, a time column that is not uniform at the config's sample time, a log shorter than
 ``LOG_MIN_DURATION``, a command outside the valve's range, a position outside the sensor span.
+
+A uniform log at another period is refused too, unless the caller asks to resample it
+(``resample=True``, ``esostc identify --resample``): from ``RESAMPLE_FASTEST`` times faster to
+``RESAMPLE_SLOWEST`` times slower than the control period, onto the controller's grid ``t0 + k T``:
+``u`` as a zero-order hold (a command is held until the next one: the value in force at each new
+instant), ``y``, ``p``, ``r`` linearly interpolated.
 """
 from __future__ import annotations
 
@@ -32,6 +38,11 @@ LOG_MIN_DURATION = 2.0     # s, the shortest log identification takes
 PERIOD_RTOL = 1e-6         # the log's period may differ this much (relative) from [controller] sample_time
 RANGE_RTOL = 1e-9          # u and y may leave their range by this fraction of it (a conversion's last bits)
 MM_PER_M = 1e3
+# resampling bounds, as multiples of [controller] sample_time T: a log up to 50x faster (its u
+# column still a command held for T or longer, or the hold misreads it), or up to 4x slower (y
+# interpolated over 4 T still follows a valve lag of 5 ms and more; slower hides it and the delay)
+RESAMPLE_FASTEST = 50.0
+RESAMPLE_SLOWEST = 4.0
 
 
 @dataclass(frozen=True)
@@ -45,6 +56,7 @@ class BenchLog:
     r: np.ndarray | None
     source: str                  # the path it was read from ("" in memory)
     comments: tuple[str, ...] = ()   # its comment lines, without the leading "# "
+    resampled_from: float | None = None   # s, the period the file has when read_log resampled it
 
     @property
     def columns(self) -> tuple[str, ...]:
@@ -134,7 +146,10 @@ def _parse(text: str, refuse) -> tuple[list[str], np.ndarray, np.ndarray, tuple[
     return names, np.array(rows, dtype=np.float64), np.array(lines), tuple(comments)
 
 
-def _check_time(t: np.ndarray, lines: np.ndarray, cfg: Config, refuse) -> None:
+def _check_time(t: np.ndarray, lines: np.ndarray, cfg: Config, resample: bool, refuse) -> float | None:
+    """Refuse a ``t`` that is not increasing, not uniform, too short, or (unless ``resample``) at
+    another period than ``[controller] sample_time``; returns the log's period when it is to be
+    resampled, else None."""
     T = cfg.controller.sample_time
     dt = np.diff(t)
     if dt.size and not np.all(dt > 0.0):
@@ -143,6 +158,7 @@ def _check_time(t: np.ndarray, lines: np.ndarray, cfg: Config, refuse) -> None:
                      f"t = {t[i]:.9g} s)")
     # tolerance: the relative one, plus the rounding of t itself (t = k T printed as a decimal)
     tol = PERIOD_RTOL * T + 4.0 * float(np.spacing(np.max(np.abs(t))))
+    period = T
     if dt.size:
         period = (t[-1] - t[0]) / dt.size
         off = np.abs(dt - period)
@@ -151,11 +167,46 @@ def _check_time(t: np.ndarray, lines: np.ndarray, cfg: Config, refuse) -> None:
             raise refuse(f"line {lines[i + 1]}: t steps by {dt[i]:.6g} s, the log's mean period is "
                          f"{period:.6g} s: t is not uniform (a sample missing or doubled?)")
         if abs(period - T) > tol:
-            raise refuse(f"the log's period is {period:.6g} s, not [controller] sample_time {T:g} s "
-                         "(log at the control rate, or resample it)")
-    covered = t.size * T
+            if not resample:
+                raise refuse(f"the log's period is {period:.6g} s, not [controller] sample_time {T:g} s "
+                             "(log at the control rate, or resample it: esostc identify --resample)")
+            _check_resample_bounds(period, T, refuse)
+        else:
+            period = T
+    covered = t.size * period
     if covered < LOG_MIN_DURATION * (1.0 - PERIOD_RTOL):
         raise refuse(f"{t.size} samples cover {covered:g} s, fewer than the {LOG_MIN_DURATION:g} s a log needs")
+    return None if period == T else period
+
+
+def _check_resample_bounds(period: float, T: float, refuse) -> None:
+    if period < T / RESAMPLE_FASTEST:
+        raise refuse(f"the log's period {period:.6g} s is more than {RESAMPLE_FASTEST:g}x faster than "
+                     f"[controller] sample_time {T:g} s: too fast to resample (log at most {RESAMPLE_FASTEST:g}x "
+                     "the control rate)")
+    if period > RESAMPLE_SLOWEST * T:
+        raise refuse(f"the log's period {period:.6g} s is more than {RESAMPLE_SLOWEST:g}x [controller] "
+                     f"sample_time {T:g} s: too slow to resample (the valve lag and the delay fall between its "
+                     "samples; log at the control rate)")
+
+
+def _resampled(columns: dict[str, np.ndarray], period: float, T: float) -> dict[str, np.ndarray]:
+    """``columns`` (uniform at ``period``) on the grid ``t0 + k T`` up to the last logged instant:
+    ``u`` held (the command in force at each instant), the other columns linearly interpolated."""
+    t = columns["t"]
+    t0 = float(t[0])
+    span = float(t[-1]) - t0
+    n = int(math.floor(span / T * (1.0 + PERIOD_RTOL))) + 1     # the last instant may sit on the last row
+    grid = t0 + np.arange(n) * T
+    # the row in force at each instant: its index from the grid's position in the log's periods (an
+    # instant on a row, up to rounding, takes that row: the command sent then)
+    position = (grid - t0) / period
+    held = np.minimum(np.floor(position + PERIOD_RTOL).astype(np.int64), t.size - 1)
+    out = {"t": grid, "u": np.ascontiguousarray(columns["u"][held])}
+    for name, x in columns.items():
+        if name not in out:
+            out[name] = np.interp(grid, t, x)
+    return out
 
 
 def _check_range(name: str, x: np.ndarray, lo: float, hi: float, lines: np.ndarray, what: str, refuse) -> None:
@@ -174,8 +225,9 @@ def _check_range(name: str, x: np.ndarray, lo: float, hi: float, lines: np.ndarr
     raise refuse(f"line {lines[i]}: {name} = {x[i]:.6g} {unit} is outside {what} [{lo:g}, {hi:g}] {unit}{hint}")
 
 
-def read_log(path: Path, cfg: Config, field: str = "--log") -> BenchLog:
-    """The log at ``path``, checked against ``cfg`` (its sample time, valve range and sensor span).
+def read_log(path: Path, cfg: Config, field: str = "--log", resample: bool = False) -> BenchLog:
+    """The log at ``path``, checked against ``cfg`` (its sample time, valve range and sensor span);
+    with ``resample``, a uniform log at another period (within the bounds) on the controller's grid.
 
     Every refusal is one ``ConfigError(field, f"{path}: reason")``; ``field`` is the option the path
     came from (``--log``, ``--validate``)."""
@@ -191,14 +243,16 @@ def read_log(path: Path, cfg: Config, field: str = "--log") -> BenchLog:
         raise refuse(f"not UTF-8 text (byte {exc.start})") from None
     names, data, lines, comments = _parse(text.removeprefix("\ufeff"), refuse)   # a spreadsheet's BOM
     columns = {name: np.ascontiguousarray(data[:, i]) for i, name in enumerate(names)}
-    _check_time(columns["t"], lines, cfg, refuse)
+    period = _check_time(columns["t"], lines, cfg, resample, refuse)
     plant = cfg.plant
     _check_range("u", columns["u"], plant.p_min, plant.p_max, lines,
                  "the valve's range ([plant] p_min, p_max)", refuse)
     _check_range("y", columns["y"], plant.sensor_min, plant.sensor_min + plant.sensor_range, lines,
                  "the sensor span ([plant] sensor_min, sensor_range)", refuse)
+    if period is not None:    # after the range checks, which name the file's lines
+        columns = _resampled(columns, period, cfg.controller.sample_time)
     return BenchLog(t=columns["t"], u=columns["u"], y=columns["y"], p=columns.get("p"), r=columns.get("r"),
-                    source=str(path), comments=comments)
+                    source=str(path), comments=comments, resampled_from=period)
 
 
 def _comment_lines(comments: Sequence[str]) -> list[str]:

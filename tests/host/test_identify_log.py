@@ -107,7 +107,8 @@ REFUSED = {
     "t going back": (_with(_rows(), 11, f"{9 * T!r},1.5,0.01"), "line 12: t = 0.009 s does not increase"),
     "a sample missing": (_with(_rows(N + 1), 100, None), "line 101: t steps by 0.002 s"),
     "other period": (["t,u,y"] + [f"{k * 2 * T!r},1,0.01" for k in range(N)],
-                     "the log's period is 0.002 s, not [controller] sample_time 0.001 s"),
+                     "the log's period is 0.002 s, not [controller] sample_time 0.001 s (log at the control "
+                     "rate, or resample it: esostc identify --resample)"),
     "period off by 1e-5": (["t,u,y"] + [f"{k * T * (1 + 1e-5)!r},1,0.01" for k in range(N)],
                            "the log's period is 0.00100001 s, not [controller] sample_time"),
     "too short": (_rows(N - 1), "1999 samples cover 1.999 s, fewer than the 2 s a log needs"),
