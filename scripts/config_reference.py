@@ -20,7 +20,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))   # run from a checkout without installing
 
 from codegen.config import SECTIONS, Spec, spec_of  # noqa: E402
-from codegen.config.schema import UncertaintyConfig  # noqa: E402
+from codegen.config.schema import IdentificationRecord, IdentifiedKey, IdentifiedLog, UncertaintyConfig  # noqa: E402
 
 REFERENCE = ROOT / "docs" / "config.md"
 
@@ -73,6 +73,18 @@ def _cell(text: str) -> str:
     return text.replace("|", "\\|")
 
 
+def _key_rows(cls: type) -> list[str]:
+    """The table of a section's keys (those declared with ``setting``)."""
+    lines = ["| key | default | unit | allowed | meaning |", "|---|---|---|---|---|"]
+    for f in dataclasses.fields(cls):
+        if not f.metadata:
+            continue       # a field a record fills from its table's layout (IdentifiedKey.key, the nested tables)
+        s = spec_of(f)
+        default = "*required*" if s.required else f"`{toml_value(f.default)}`"
+        lines.append(f"| `{f.name}` | {default} | {_cell(s.unit) or '-'} | {_cell(allowed(s))} | {_cell(s.doc)} |")
+    return lines
+
+
 def render() -> str:
     """The text of docs/config.md."""
     lines = [
@@ -88,17 +100,13 @@ def render() -> str:
         "",
     ]
     for name, cls in SECTIONS.items():
-        lines += [f"## [{name}]", "", _intro(cls), "", "| key | default | unit | allowed | meaning |",
-                  "|---|---|---|---|---|"]
-        for f in dataclasses.fields(cls):
-            s = spec_of(f)
-            default = "*required*" if s.required else f"`{toml_value(f.default)}`"
-            lines.append(f"| `{f.name}` | {default} | {_cell(s.unit) or '-'} | {_cell(allowed(s))} | "
-                         f"{_cell(s.doc)} |")
-        lines.append("")
+        lines += [f"## [{name}]", "", _intro(cls), "", *_key_rows(cls), ""]
     lines += ["## [uncertainty]", "", _intro(UncertaintyConfig), "",
               "Each key is a real-valued [plant] key, its value `[low, high]` (low <= high); every corner of",
               "the box must be a valid [plant]. Example: `load = [0.0, 2.0]`.", ""]
+    lines += ["## [identification]", "", _intro(IdentificationRecord), "", *_key_rows(IdentificationRecord), "",
+              "### [identification.estimates]", "", _intro(IdentifiedKey), "", *_key_rows(IdentifiedKey), "",
+              "### [[identification.logs]]", "", _intro(IdentifiedLog), "", *_key_rows(IdentifiedLog), ""]
     return "\n".join(lines)
 
 

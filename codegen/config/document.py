@@ -16,6 +16,7 @@ from typing import Any
 
 from ..errors import ConfigError
 from ..targets import resolve_number_format
+from .identification import parse_identification
 from .parse import convert_section, did_you_mean, parse_toml, parse_uncertainty, plant_key_kinds, read_config_text
 from .schema import (
     REQUIRED_CONTROLLER_KEYS,
@@ -23,6 +24,7 @@ from .schema import (
     TABLE_SECTIONS,
     ControllerConfig,
     FirmwareConfig,
+    IdentificationRecord,
     IdentifyConfig,
     PidConfig,
     PlantConfig,
@@ -62,6 +64,7 @@ class Config:
     tune: TuneConfig = field(default_factory=TuneConfig)   # esostc tune (not in codegen_hash)
     firmware: FirmwareConfig = field(default_factory=FirmwareConfig)   # the board (not in codegen_hash)
     identify: IdentifyConfig = field(default_factory=IdentifyConfig)   # esostc identify (not in codegen_hash)
+    identification: IdentificationRecord | None = None   # what identify found, for report (not in codegen_hash)
     source: str = ""  # path the config was read from (not part of the hash)
 
     def with_changes(self, **sections: Any) -> Config:
@@ -141,7 +144,9 @@ def parse_config(data: dict, source: str = "") -> Config:
                 hint = f"; the unknown key {near[0]!r} looks like a misspelling of it" if near else ""
                 raise ConfigError(f"controller.{key}", f"missing (required: no default gain is assumed){hint}")
     parts = {name: convert_section(name, cls, data.get(name, {})) for name, cls in SECTIONS.items()}
-    cfg = Config(**parts, uncertainty=parse_uncertainty(data.get("uncertainty", {})), source=source)
+    found = parse_identification(data["identification"]) if "identification" in data else None
+    cfg = Config(**parts, uncertainty=parse_uncertainty(data.get("uncertainty", {})), identification=found,
+                 source=source)
     validate(cfg)
     validate_firmware(cfg)
     validate_robust(cfg)

@@ -299,6 +299,60 @@ class IdentifyConfig:
                                     note="a fraction of the estimate", fmt="g")
 
 
+@dataclass(frozen=True)
+class IdentifiedLog:
+    """One log of ``[[identification.logs]]``: what the identified model made of it."""
+
+    role: str = setting("fit", "", "fit: a log the plant was estimated from; validation: the --validate log",
+                        required=True, choices=("fit", "validation"))
+    path: str = setting("", "", "the log file, relative to the config's folder (absolute when it cannot be)",
+                        required=True)
+    sha256: str = setting("", "", "the log file's SHA-256 (64 hex digits): report redraws it only while it matches",
+                          required=True)
+    fit: float = setting(0.0, "%", "NRMSE fit of the identified model to the log", required=True, hi=100.0)
+    x0: float = setting(0.0, "m", "the start position fitted for the log (where its run starts at rest)",
+                        required=True)
+    lags_outside: int = setting(0, "", "residual autocorrelation lags outside the whiteness band", required=True,
+                                lo=0, hi=INT_MAX)
+    lags: int = setting(0, "", "lags checked", required=True, lo=0, hi=INT_MAX)
+    band: float = setting(0.0, "", "the whiteness band +-1.96 / sqrt(samples)", required=True, sign="positive")
+
+
+@dataclass(frozen=True)
+class IdentifiedKey:
+    """One estimate of ``[identification.estimates]`` (``key = {estimate = , low = , high = }``)."""
+
+    key: str = ""               # the table's key: a real-valued [plant] key, or g0
+    estimate: float = setting(0.0, "", "the estimate (the key's unit)", required=True)
+    low: float = setting(0.0, "", "its 95 % interval, low end", required=True)
+    high: float = setting(0.0, "", "its 95 % interval, high end", required=True)
+    at_bound: bool = setting(False, "", "the fit left it at its upper bound (the interval is no confidence interval)")
+
+
+@dataclass(frozen=True)
+class IdentificationRecord:
+    """[identification]: what ``esostc identify`` found, written into ID.toml for ``esostc report``.
+
+    A record, not a setting: no command but report reads it, and it is not part of
+    ``Config.codegen_hash``. It holds no date, so the same logs give the same file. Beside the keys
+    below: ``[identification.estimates]`` (one inline table per estimated key, and g0 when f1 is
+    estimated: ``f1 = {estimate = 380.1, low = 379.2, high = 381.0}``) and one ``[[identification.logs]]``
+    table per log."""
+
+    free: tuple[str, ...] = setting(IDENTIFY_FREE, "", "the [plant] keys estimated", required=True)
+    min_fit: float = setting(90.0, "%", "[identify] min_fit the fit was judged against", required=True,
+                             lo=0.0, hi=100.0, lo_open=True)
+    mass: float = setting(0.0, "kg", "mass + load the estimates are scaled to (the config's)", required=True,
+                          sign="positive")
+    residual_std: float = setting(0.0, "m", "the residual's standard deviation", required=True, sign="nonneg")
+    sensor_noise: float = setting(0.0, "m", "the residual's spread less the sensor's quantisation", required=True,
+                                  sign="nonneg")
+    residual: str = setting("white", "", "the whiteness verdict over every log (coloured: written with "
+                                         "--allow-coloured-residual)", required=True, choices=("white", "coloured"))
+    estimates: tuple[IdentifiedKey, ...] = ()
+    logs: tuple[IdentifiedLog, ...] = ()
+
+
 _OFF = {"sign": "nonneg", "note": "0: off", "fmt": "g"}
 
 
@@ -371,8 +425,9 @@ SECTIONS = {
     "firmware": FirmwareConfig,
     "identify": IdentifyConfig,
 }
-# Sections that are not one dataclass of fixed keys ([uncertainty] maps any [plant] key to a range).
-TABLE_SECTIONS = ("uncertainty",)
+# Sections that are not one dataclass of fixed keys ([uncertainty] maps any [plant] key to a range;
+# [identification] is a record of tables, codegen.config.identification).
+TABLE_SECTIONS = ("uncertainty", "identification")
 
 # Gains and period must be stated: a silently defaulted gain is a surprise on a real rig.
 REQUIRED_CONTROLLER_KEYS = tuple(f.name for f in dataclasses.fields(ControllerConfig) if spec_of(f).required)

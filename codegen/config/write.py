@@ -15,6 +15,7 @@ from typing import Any
 import tomlkit
 
 from ..errors import ConfigError
+from .identification import identification_table
 from .schema import SECTIONS, UncertaintyConfig
 
 
@@ -45,6 +46,8 @@ def config_table(cfg: Any) -> dict[str, Any]:
                                                 for r in ranges):
         raise ConfigError("uncertainty", "expected an UncertaintyConfig of (plant key, low, high) ranges")
     table["uncertainty"] = {key: table_value([lo, hi]) for key, lo, hi in ranges}
+    if cfg.identification is not None:
+        table["identification"] = identification_table(cfg.identification)
     return table
 
 
