@@ -11,7 +11,7 @@ from esostc import api
 from esostc.args import existing_path, new_file, plots_module
 from esostc.progress import stages
 from host_sim.identify.estimate import Identification, LogFit, check_free, identify, parse_free
-from host_sim.identify.id_config import id_text
+from host_sim.identify.id_config import id_text, identification_record
 from host_sim.identify.log import read_log
 
 EXIT_OK, EXIT_POOR_FIT = 0, 1   # 1 too for a residual that is not white (the model leaves structure)
@@ -94,8 +94,9 @@ def run(args) -> int:
               f"{len(w.autocorrelation)} lags outside +-{w.band:.3g} (more than {w.coloured_limit:g}); {out} not "
               "written (--allow-coloured-residual writes it)")
         return EXIT_POOR_FIT
+    record = identification_record(ident, logs, validate, out, cfg.identify.min_fit)   # for esostc report
     text = id_text(cfg, ident, base_text, cfg.identify.interval_floor, str(args.config),
-                   str(args.validate) if args.validate is not None else None)
+                   str(args.validate) if args.validate is not None else None, record)
     output.write_file(out, text, force=args.force, option="--out", protect=inputs, purpose="identify")
     print(f"wrote {out}")
     return EXIT_OK

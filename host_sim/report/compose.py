@@ -14,7 +14,9 @@ In the spirit of Embedded Coder's code-generation report, for viewing offline fr
 * the verify result (``verify_config``), the MISRA summary with its deviations
   (``host_sim.checks.misra.check``), object sizes per target and the firmware's worst-case stack;
 * traceability: every line of the generated C links to the step (or, for fixed point, the
-  integer operation) it implements, and every equation lists its steps and C lines.
+  integer operation) it implements, and every equation lists its steps and C lines;
+* for a config written by ``esostc identify``, the identification (``identification``): the
+  estimates with their intervals, the fits, the residual's verdict, measured against model response.
 
 Traceability is computed from the generator's own data, not from the templates: each step of the
 DiscreteLaw (float32: ``codegen.formats.float32.print_expr``; fixed point: each operation of the plan,
@@ -45,6 +47,7 @@ from host_sim.loop.simulate import rendered_for
 
 from .equations import METHOD_TEXT, equation_blocks, matrix_blocks
 from .figures import pole_data, report_figures
+from .identification import identification_info
 from .records import REPORT_KIND, ApiEntry, CodegenReport, MisraInfo, Stage
 from .tables import SIZE_TARGETS, firmware_row, misra_info, size_rows, verify_info
 from .tracing import back_links, trace_file
@@ -116,6 +119,9 @@ def gather(cfg: Config, *, run_misra: bool = True, run_firmware: bool = True,
                 fw_errors.append(f"{t}: {exc}")
     else:
         fw_note = "skipped (--no-firmware): run `esostc firmware --config F --target T --out DIR`"
+    if cfg.identification is not None:
+        clock.stage("identification", "the logs of [identification] against the identified plant")
+    found = identification_info(cfg)
     clock.stop()
     return CodegenReport(
         title=f"{law.title}: code-generation report", generator=law.generator, config_path=cfg.source or "",
@@ -126,4 +132,5 @@ def gather(cfg: Config, *, run_misra: bool = True, run_firmware: bool = True,
         continuous_matrices=cont, discrete_matrices=disc, equations=equations, steps=steps, files=files,
         variables=variables, constants=constants, api=list(api.values()), poles=poles, figures=figures,
         verify=ver, misra=mis, sizes=sizes, size_errors=size_errors, firmware=fw_rows, firmware_note=fw_note,
-        firmware_errors=fw_errors, bound_note=bound_note, untraced=untraced, stages=clock.stages)
+        firmware_errors=fw_errors, bound_note=bound_note, untraced=untraced, stages=clock.stages,
+        identification=found)

@@ -15,6 +15,7 @@ from codegen.config import Config
 from codegen.pipeline import controller_prefix
 
 from .figures import FIGURE_NAMES
+from .identification import FIGURE_NAME as IDENTIFICATION_FIGURE
 from .records import REPORT_KIND, CodegenReport
 from .tracing import REGIONS
 
@@ -62,6 +63,8 @@ def report_files(rep: CodegenReport) -> dict[str, bytes]:
     out = {INDEX: render_html(rep).encode("utf-8")}
     for fig in rep.figures:
         out[fig.file] = fig.data
+    if rep.identification is not None and rep.identification.figure is not None:
+        out[rep.identification.figure.file] = rep.identification.figure.data
     for f in rep.files:
         out[f.download] = ("\n".join(ln.text for ln in f.lines) + "\n").encode("utf-8")
     return out
@@ -69,9 +72,11 @@ def report_files(rep: CodegenReport) -> dict[str, bytes]:
 
 def report_names(cfg: Config) -> tuple[str, ...]:
     """Every file of the report folder of ``cfg``, known before any work: index.html, the figures
-    and the downloads of the controller's files (``<prefix>.h``, ``<prefix>.c``)."""
+    (the identification's too, for a config with an [identification] record, though it is not drawn
+    when its logs are gone) and the downloads of the controller's files (``<prefix>.h``, ``<prefix>.c``)."""
     prefix = controller_prefix(cfg, REPORT_KIND)
-    return (INDEX, *FIGURE_NAMES, f"{prefix}.h", f"{prefix}.c")
+    identified = (IDENTIFICATION_FIGURE,) if cfg.identification is not None else ()
+    return (INDEX, *FIGURE_NAMES, *identified, f"{prefix}.h", f"{prefix}.c")
 
 
 def check_report_dir(out: Path, force: bool = False, cfg: Config | None = None) -> None:

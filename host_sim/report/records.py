@@ -128,6 +128,48 @@ class Figure:
 
 
 @dataclass
+class EstimateRow:
+    """One row of the identification's table: as ``esostc identify`` prints it."""
+
+    key: str
+    unit: str
+    estimate: float
+    low: float
+    high: float
+    at_bound: bool
+
+
+@dataclass
+class IdentifiedLogRow:
+    """One log of the identification: its fit and the whiteness of its residual."""
+
+    role: str            # fit | validation
+    path: str            # as the record names it
+    fit: float
+    lags_outside: int
+    lags: int
+    band: float
+    expected_outside: float
+
+
+@dataclass
+class IdentificationInfo:
+    """The config's [identification] record (``esostc identify``), with the figure redrawn from its logs."""
+
+    estimates: list[EstimateRow]
+    logs: list[IdentifiedLogRow]
+    judged: IdentifiedLogRow      # the validation log, else the worst fit: what min_fit is held against
+    min_fit: float
+    mass: float
+    residual_std: float
+    sensor_noise: float
+    residual: str                 # white | coloured
+    g0_note: str                  # "" when g0 is a row of the table (f1 estimated)
+    notes: list[str]              # a log missing or changed, a [plant] key edited since
+    figure: Figure | None
+
+
+@dataclass
 class CheckRow:
     name: str
     value: float
@@ -235,6 +277,7 @@ class CodegenReport:
     bound_note: str
     untraced: list[str] = field(default_factory=list)
     stages: list[Stage] = field(default_factory=list)
+    identification: IdentificationInfo | None = None   # a config written by esostc identify
 
     @property
     def passed(self) -> bool:
