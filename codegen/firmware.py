@@ -17,6 +17,7 @@ from .boards import Board
 from .config import Config, ConfigError, FirmwareConfig
 from .discretize import discretize
 from .emit import GeneratedFile
+from .experiment_program import ExperimentProgram, render_program
 from .formats import StateRanges, float32
 from .operating_point import initial_command
 from .pipeline import RangeProvider, Rendered, cmake_lists, render_full, with_target
@@ -125,7 +126,8 @@ def _board_clock(key: str, given: int | None, board_hz: int, target: Board, what
     return board_hz
 
 
-def render_board_config(cfg: Config, target: Board) -> GeneratedFile:
+def render_board_config(cfg: Config, target: Board, experiment: str | None = None) -> GeneratedFile:
+    """board_config.h; ``experiment``: the program file's name (its table is in experiment_program.c)."""
     v = board_values(cfg, target)
     lits = {f"{k}_l": float32.literal(v[k]) for k in ("gain", "offset", "pos_lo", "pos_hi", "max_rate", "vref", "amp",
                                            "bar_per_volt", "valve_offset", "p_min", "p_max", "slew", "initial_bar",
@@ -135,7 +137,7 @@ def render_board_config(cfg: Config, target: Board) -> GeneratedFile:
     text = emit.environment().get_template("board_config.h.j2").render(
         source=Path(cfg.source).name if cfg.source else "the config", generator=GENERATOR, digest=digest,
         stuck_time=f"{v['stuck_time']:g} s" if v["stuck"] else "off", slew_note="off" if v["slew"] == 0 else
-        f"{v['slew']:g} bar/s", target=target.name, board=target.board, fw=cfg.firmware, v=v,
+        f"{v['slew']:g} bar/s", target=target.name, board=target.board, fw=cfg.firmware, v=v, experiment=experiment,
         dt=float32.literal(v["dt"]), disable="true" if v["disable"] else "false",
         renorm=v["renorm"], **{k: v[k] for k in ("rate", "core_hz", "budget", "adc_bits",
                                                               "min_counts", "max_counts", "stuck", "dac_bits",
@@ -176,13 +178,16 @@ def render_controller_api(rendered: Rendered) -> GeneratedFile:
 
 
 def render_sources(cfg: Config, board: Board,
-                   ranges: RangeProvider | StateRanges | None = None) -> list[GeneratedFile]:
+                   ranges: RangeProvider | StateRanges | None = None,
+                   program: ExperimentProgram | None = None) -> list[GeneratedFile]:
     """The controller files, ``controller_api.h``, the controller's ``CMakeLists.txt`` (as for
     ``generate``) and board_config.h (ConfigError on anything the firmware cannot take).
 
     ``cfg`` is the ``firmware_config``; ``ranges`` the host's range provider (or its ranges) that a
     fixed-point controller is lowered with (``pipeline.render_full``). The firmware's controller
-    adapter (firmware/src/controller.c) takes either API, of any prefix, through ``controller_api.h``."""
-    board_file = render_board_config(cfg, board)
+    adapter (firmware/src/controller.c) takes either API, of any prefix, through ``controller_api.h``.
+    ``program``: the identification experiment the firmware plays (``experiment_program.c``)."""
+    board_file = render_board_config(cfg, board, program.source if program is not None else None)
+    extra = [render_program(program, cfg, board_values(cfg, board), board)] if program is not None else []
     rendered = render_full(cfg, "eso-stc", ranges)
-    return list(rendered.files) + [render_controller_api(rendered), cmake_lists([rendered]), board_file]
+    return list(rendered.files) + [render_controller_api(rendered), cmake_lists([rendered]), board_file] + extra

@@ -213,14 +213,21 @@ def _add_design(sub) -> None:
     d.add_argument("--workers", type=int, metavar="K", help="worker processes for the robust check (default: cores)")
 
 
+EXPERIMENT_HELP = ("experiment mode: play the program FILE of esostc experiment (experiment.csv: t,u the valve "
+                   "follows, or t,r the controller follows), after a 2 s lead-in holding its first value, with "
+                   "every fault check and the plausibility monitor active")
+
+
 def _add_firmware(sub) -> None:
-    sub.add_parser(
+    p = sub.add_parser(
         "firmware", help="generate the controller and board_config.h, cross-build the firmware image",
         description="Generate the ESO-STC C and the firmware's board_config.h from the config, build the "
         "firmware with CMake and the target's toolchain, and write ELF, BIN, HEX, map, the sources and "
         "stack_usage.txt into DIR. Prints flash and RAM use and the worst-case stack of the control "
-        "interrupt. Exit status: 0 built, 1 build failed, 2 bad input.",
+        "interrupt. With --experiment, the firmware plays an identification program instead of the reference "
+        "(experiment mode). Exit status: 0 built, 1 build failed, 2 bad input.",
         parents=[CONFIG, board_option(sorted(BOARDS)), OUT_DIR, FORCE_DIR, QUIET_STAGES])
+    p.add_argument("--experiment", metavar="FILE", help=EXPERIMENT_HELP)
 
 
 def _add_pil(sub) -> None:
@@ -236,16 +243,20 @@ def _add_pil(sub) -> None:
         parents=[CONFIG, board_option(pil_targets, f"a target with an emulated board ({', '.join(pil_targets)}); "
                                                    "default cortex-m4f"),
                  force_option("overwrite an existing --samples or --log FILE"), QUIET_STAGES])
-    p.add_argument("--duration", type=float, default=PIL_DURATION, metavar="S",
-                   help=f"run length, s (default {PIL_DURATION:g}: two periods of the paper's reference)")
+    p.add_argument("--duration", type=float, default=None, metavar="S",
+                   help=f"run length, s (default {PIL_DURATION:g}: two periods of the paper's reference; with "
+                   "--experiment the lead-in and the program)")
     p.add_argument("--timeout", type=float, default=PIL_TIMEOUT, metavar="S",
                    help=f"longest wait for one reply of qemu, s (default {PIL_TIMEOUT:g})")
     p.add_argument("--fault", choices=FAULTS, help="inject a fault (both sides)")
     p.add_argument("--fault-at", type=float, default=2.0, metavar="S", help="when, s (default 2)")
     p.add_argument("--samples", metavar="FILE", help="write the PIL samples as CSV (also those received "
                    "before a failure)")
-    p.add_argument("--log", metavar="FILE", help="write the run as a bench log (t, u, y, r as the firmware "
-                   "reports them: the format esostc identify reads, docs/identification.md; also after a failure)")
+    p.add_argument("--log", metavar="FILE", help="write the run as a bench log, decoded from the firmware's "
+                   "telemetry frames (t, u, y, r: the format esostc identify reads, docs/identification.md; in "
+                   "experiment mode the program's periods; up to the first fault; also after a failure)")
+    p.add_argument("--experiment", metavar="FILE", help=EXPERIMENT_HELP + "; the run lasts the lead-in and the "
+                   "program unless --duration is given")
 
 
 def _add_misra(sub) -> None:

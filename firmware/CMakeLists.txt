@@ -56,6 +56,11 @@ if(BOARD_CONFIG_DIR)
     # searched before include/, so the generated board_config.h wins
     include_directories(BEFORE ${BOARD_CONFIG_DIR_ABS})
 endif()
+# an identification program (`esostc firmware --experiment`) comes with its board_config.h
+set(FW_EXPERIMENT_SOURCES "")
+if(BOARD_CONFIG_DIR AND EXISTS "${BOARD_CONFIG_DIR_ABS}/experiment_program.c")
+    set(FW_EXPERIMENT_SOURCES ${BOARD_CONFIG_DIR_ABS}/experiment_program.c)
+endif()
 if(FW_FAULT_INJECTION)
     # changes control_task_t: every translation unit must see it
     add_compile_definitions(FW_FAULT_INJECTION=1)
@@ -70,6 +75,8 @@ add_library(fw_modules STATIC
     ${FW_DIR}/src/valve.c
     ${FW_DIR}/src/trajectory.c
     ${FW_DIR}/src/plausibility.c
+    ${FW_DIR}/src/experiment.c
+    ${FW_DIR}/src/telemetry.c
 )
 target_include_directories(fw_modules PUBLIC ${FW_DIR}/include)
 target_compile_options(fw_modules PRIVATE ${FW_STRICT_C_FLAGS})
@@ -103,15 +110,17 @@ if(FIRMWARE_PORT STREQUAL "host")
     target_include_directories(fw_hal_host PUBLIC ${FW_DIR}/include ${FW_DIR}/ports/host)
     target_compile_options(fw_hal_host PRIVATE ${FW_STRICT_C_FLAGS})
     if(FW_HAVE_CONTROLLER)
-        add_library(fw_control STATIC ${FW_DIR}/src/control_task.c ${FW_DIR}/src/controller.c)
+        add_library(fw_control STATIC ${FW_DIR}/src/control_task.c ${FW_DIR}/src/controller.c
+                    ${FW_EXPERIMENT_SOURCES})
         target_compile_options(fw_control PRIVATE ${FW_STRICT_C_FLAGS})
         target_link_libraries(fw_control PUBLIC fw_modules esostc_generated fw_hal_host)
         if(FIRMWARE_HOST_SHARED)
             add_library(esostc_fw_host SHARED
                 ${FW_DIR}/src/fw_float.c ${FW_DIR}/src/sensor.c ${FW_DIR}/src/valve.c
-                ${FW_DIR}/src/trajectory.c ${FW_DIR}/src/plausibility.c ${FW_DIR}/src/control_task.c
+                ${FW_DIR}/src/trajectory.c ${FW_DIR}/src/plausibility.c ${FW_DIR}/src/experiment.c
+                ${FW_DIR}/src/telemetry.c ${FW_DIR}/src/control_task.c
                 ${FW_DIR}/src/controller.c
-                ${FW_DIR}/ports/host/hal_host.c ${ESOSTC_GENERATED_SOURCE})
+                ${FW_DIR}/ports/host/hal_host.c ${ESOSTC_GENERATED_SOURCE} ${FW_EXPERIMENT_SOURCES})
             target_include_directories(esostc_fw_host PUBLIC
                 ${FW_DIR}/include ${FW_DIR}/ports/host ${ESOSTC_GENERATED_DIR_ABS})
             target_compile_options(esostc_fw_host PRIVATE ${FW_STRICT_C_FLAGS})
@@ -173,6 +182,7 @@ else()
     add_executable(${FW_IMAGE}
         ${FW_DIR}/src/control_task.c
         ${FW_DIR}/src/controller.c
+        ${FW_EXPERIMENT_SOURCES}
         ${FW_STARTUP_SOURCES}
         ${FW_PORT_SOURCES}
     )

@@ -37,6 +37,9 @@
 #ifndef BOARD_CONFIG_H
 #define BOARD_CONFIG_H
 
+#include <stddef.h>
+
+#include "experiment.h"
 #include "plausibility.h"
 #include "sensor.h"
 #include "trajectory.h"
@@ -143,6 +146,9 @@ extern "C" {
     .command_bar = BOARD_PLAUS_COMMAND_BAR, \
     .stroke_limit_m = BOARD_STROKE_LIMIT_M }
 
+/* ---- identification experiment (experiment.h): none, normal operation ---- */
+#define BOARD_EXPERIMENT_PROGRAM (NULL)
+
 /** Initialiser for a control_task_config_t with the defaults (include control_task.h first). */
 #define BOARD_CONTROL_TASK_CONFIG_INIT { \
     .sensor = BOARD_SENSOR_CONFIG_INIT, \
@@ -150,7 +156,8 @@ extern "C" {
     .trajectory = BOARD_TRAJECTORY_CONFIG_INIT, \
     .plausibility = BOARD_PLAUSIBILITY_CONFIG_INIT, \
     .cycle_budget = BOARD_CYCLE_BUDGET, \
-    .disable_valve_on_fault = BOARD_DISABLE_VALVE_ON_FAULT }
+    .disable_valve_on_fault = BOARD_DISABLE_VALVE_ON_FAULT, \
+    .experiment = BOARD_EXPERIMENT_PROGRAM }
 
 #ifdef __cplusplus
 }

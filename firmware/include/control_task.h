@@ -21,9 +21,17 @@
  *  4. overrun check before the output: elapsed cycles since entry > cycle_budget (when
  *     cycle_budget != 0) or hal_tick_overrun_pending() latches CONTROL_FAULT_OVERRUN;
  *  5. output: the valve counts, or the safe (vent) counts if any fault is latched, so a fault
- *     reaches the DAC within the period in which it is detected.
+ *     reaches the DAC within the period in which it is detected;
+ *  6. telemetry: the period's frame (telemetry.h) to hal_telemetry_write(), after the output.
  * Faults stay latched until control_task_fault_clear(). Time per step is bounded (no loops
  * depend on data, no blocking; the ADC read has a bounded wait on hardware).
+ *
+ * Experiment mode (experiment.h; cfg->experiment != NULL, from `esostc firmware --experiment`):
+ * the program's point is taken every step after the trajectory's. EXPERIMENT_REFERENCE replaces
+ * the reference (x = value, x' = rate, x'' = 0) and the controller follows it; EXPERIMENT_VALVE
+ * replaces the controller: u = the program's command (the controller is not stepped), with the
+ * plausibility monitor, the stroke limit, the valve clamp and slew and every other check as in
+ * normal operation. The telemetry's experiment_phase says lead-in, program or done.
  *
  * Note: the generated controller clamps u to [u_min, u_max] and feeds that to its observer; the
  * valve slew limit is applied after it, so keep slew_bar_per_s fast enough (or 0) for the
@@ -36,6 +44,7 @@
 #include <stdint.h>
 
 #include "controller_api.h"
+#include "experiment.h"
 #include "plausibility.h"
 #include "sensor.h"
 #include "trajectory.h"
@@ -77,6 +86,11 @@ typedef struct {
     bool                disable_valve_on_fault; /**< also de-assert valve enable on a fault
                                                      (false: keep the valve powered so it actively
                                                      vents to 0 bar) */
+    const experiment_program_t *experiment; /**< identification program (experiment.h), NULL in
+                                                 normal operation; checked by control_task_init():
+                                                 a valve program within [p_min_bar, p_max_bar], a
+                                                 reference within the sensor's plausible band and
+                                                 below the stroke limit, dt_s the sample period */
 } control_task_config_t;
 
 /** Values of the last completed step, for telemetry/logging. */
@@ -89,6 +103,8 @@ typedef struct {
     float    applied_bar;/**< pressure actually commanded after clamp/slew (0 in safe state) */
     uint16_t adc_counts; /**< raw ADC counts */
     uint16_t dac_counts; /**< DAC counts written */
+    uint8_t  experiment_phase; /**< experiment_phase_t of the step (EXPERIMENT_PHASE_DONE without a
+                                    program) */
 } control_task_telemetry_t;
 
 /** Task instance (statically allocated; treat members as private, use the accessors). */
@@ -98,6 +114,7 @@ typedef struct {
     valve_t                  valve;        /**< valve instance */
     trajectory_t             traj;         /**< reference instance */
     plausibility_t           plaus;        /**< plausibility monitor instance */
+    experiment_t             exp;          /**< experiment player (uninitialised without a program) */
     controller_state_t       ctrl;         /**< generated controller state */
     control_task_telemetry_t tm;           /**< last step */
     uint32_t                 cycle_count;  /**< steps started (wraps) */
@@ -108,6 +125,7 @@ typedef struct {
     uint32_t                 overrun_count;/**< number of overruns detected (saturating) */
     uint32_t                 last_exec_cycles; /**< cycles from entry to output, last step */
     uint32_t                 max_exec_cycles;  /**< maximum of last_exec_cycles */
+    uint32_t                 telemetry_dropped; /**< frames the host link refused (saturating) */
     volatile bool            in_step;      /**< re-entrancy flag */
     bool                     ctrl_needs_init; /**< run controller_init() on the next good sample */
     bool                     initialised;  /**< true after a successful control_task_init() */
@@ -182,6 +200,13 @@ bool control_task_is_safe(const control_task_t *task);
  * @return telemetry.
  */
 control_task_telemetry_t control_task_telemetry(const control_task_t *task);
+
+/**
+ * @brief Telemetry frames the host link refused (hal_telemetry_write() false: still sending).
+ * @param[in] task instance (NULL: 0).
+ * @return count, saturating.
+ */
+uint32_t control_task_telemetry_dropped(const control_task_t *task);
 
 #if defined(FW_FAULT_INJECTION) && (FW_FAULT_INJECTION != 0)
 /**

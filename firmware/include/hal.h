@@ -49,6 +49,16 @@ void hal_dac_write(uint16_t counts);
 void hal_valve_enable(bool enable);
 
 /**
+ * @brief Hand one telemetry frame (telemetry.h) to the link to the host, without waiting: on the
+ *        boards a UART transfer by DMA, in PIL the reply frame, on the host a copy. A frame that
+ *        finds the previous one still in flight is dropped (the caller counts it).
+ * @param[in] frame the frame (not NULL), copied before return.
+ * @param[in] n     its length, TELEMETRY_FRAME_SIZE.
+ * @return true if taken, false if dropped.
+ */
+bool hal_telemetry_write(const uint8_t *frame, uint32_t n);
+
+/**
  * @brief Free-running cycle counter (wraps modulo 2^32; differences are valid across one
  *        wrap). On stm32f405 this is DWT_CYCCNT at the core clock (see hal_cycles_per_second()).
  * @return current count.

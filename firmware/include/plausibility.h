@@ -9,14 +9,16 @@
  *  - reading does not follow the command: the monitor keeps an anchor, the counts and the command
  *    of the last period in which the reading moved, i.e. differed from the anchor's counts by
  *    more than band_counts (the first update after init/reset sets it). While the reading stays
- *    within +/- band_counts of the anchor it counts the periods since the anchor (still); when
- *    still >= response_samples and |u - anchor u| > command_bar: PLAUSIBILITY_FAULT_STUCK.
+ *    within +/- band_counts of the anchor it counts the periods since the anchor (still) and the
+ *    periods in a row with |u - anchor u| > command_bar (away); when still >= response_samples
+ *    and away >= max(response_samples, 1): PLAUSIBILITY_FAULT_STUCK.
  *    A pressure change of command_bar moves the muscle (about 292 N/bar on the paper's muscle)
  *    by far more than band_counts within a few periods; a reading that stands still meanwhile
  *    is stuck (or the actuator is blocked), while the controller, seeing no progress, keeps
  *    moving the command. response_samples is the plant's shortest response time (transport
- *    delay and valve lag): a command that jumps in one period is not judged before the reading
- *    could have answered. Disabled when command_bar == 0.
+ *    delay and valve lag): a command that jumps, also after a long rest of the muscle (an
+ *    identification experiment's held level), is not judged before the reading could have
+ *    answered. Disabled when command_bar == 0.
  * Both are reported on every update, never latched here (control_task latches them as
  * CONTROL_FAULT_STUCK / CONTROL_FAULT_STROKE). Constant time, no loops.
  *
@@ -65,6 +67,8 @@ typedef struct {
     float                 anchor_u;      /**< command of the anchor period, bar */
     uint16_t              anchor_counts; /**< reading of the anchor period */
     uint16_t              still;         /**< periods since the anchor (saturating) */
+    uint16_t              away;          /**< periods in a row the command was more than command_bar
+                                              from the anchor's (saturating) */
     bool                  has_anchor;    /**< false until the first update after init/reset */
     bool                  initialised;   /**< true after a successful plausibility_init() */
 } plausibility_t;

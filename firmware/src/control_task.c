@@ -12,6 +12,7 @@
 #include "controller.h"
 #include "fw_float.h"
 #include "hal.h"
+#include "telemetry.h"
 
 /**
  * When the generated header publishes its sample period and output range, refuse a runtime
@@ -25,6 +26,32 @@ static bool control_task_matches_controller(const control_task_config_t *cfg)
     return (cfg != NULL) && controller_matches(cfg->sensor.dt_s, cfg->valve.p_min_bar, cfg->valve.p_max_bar) &&
            controller_matches(cfg->valve.dt_s, cfg->valve.p_min_bar, cfg->valve.p_max_bar) &&
            controller_matches(cfg->trajectory.dt_s, cfg->valve.p_min_bar, cfg->valve.p_max_bar);
+}
+
+/**
+ * An experiment program must fit the configuration it runs in: its period the sample period, a
+ * valve program inside the valve's range, a reference inside the sensor's plausible band and below
+ * the stroke limit (the controller must never be asked to push the muscle into a fault).
+ * Initialises the player; without a program it stays uninitialised (experiment_step: DONE).
+ */
+static bool control_task_experiment_ok(control_task_t *task, const control_task_config_t *cfg)
+{
+    bool ok = true;
+    const experiment_program_t *prog = cfg->experiment;
+    (void)experiment_init(&task->exp, NULL); /* uninitialised until the program is accepted */
+    if (prog != NULL) {
+        ok = (experiment_init(&task->exp, prog) == EXPERIMENT_OK) &&
+             (fw_float_abs(prog->dt_s - cfg->sensor.dt_s) <= (cfg->sensor.dt_s * 1.0e-6f));
+        if (ok && (prog->kind == EXPERIMENT_VALVE)) {
+            ok = (prog->value_min >= cfg->valve.p_min_bar) && (prog->value_max <= cfg->valve.p_max_bar);
+        } else if (ok) {
+            ok = (prog->value_min >= cfg->sensor.min_position_m) && (prog->value_max <= cfg->sensor.max_position_m) &&
+                 (prog->value_max < cfg->plausibility.stroke_limit_m);
+        } else {
+            /* refused by experiment_init() or by its period */
+        }
+    }
+    return ok;
 }
 
 static void control_task_latch(control_task_t *task, uint32_t bits)
@@ -64,12 +91,58 @@ static void control_task_output(control_task_t *task, uint16_t counts)
     task->tm.applied_bar = valve_applied_bar(&task->valve);
 }
 
+/** The period's telemetry frame to the host link (after the output: it never delays the valve). */
+static void control_task_send_telemetry(control_task_t *task)
+{
+    uint8_t frame[TELEMETRY_FRAME_SIZE] = { 0U };
+    const telemetry_values_t v = {
+        (uint16_t)(task->cycle_count & 0xFFFFU), task->tm.adc_counts, task->tm.dac_counts, task->tm.r_m,
+        (uint16_t)(task->faults & 0xFFFFU), task->tm.experiment_phase,
+        (task->faults == CONTROL_FAULT_NONE) || (!task->cfg.disable_valve_on_fault)
+    };
+    telemetry_encode(&v, frame);
+    if ((!hal_telemetry_write(frame, TELEMETRY_FRAME_SIZE)) && (task->telemetry_dropped < UINT32_MAX)) {
+        task->telemetry_dropped++;
+    }
+}
+
 /** Controller, plausibility monitor and valve for one good sample; returns the DAC counts to write. */
-static uint16_t control_task_control(control_task_t *task, uint16_t adc, float y, const trajectory_point_t *ref)
+/** The controller's command, or (valve experiment) the program's; false: a controller fault. */
+static bool control_task_command(control_task_t *task, float y, const trajectory_point_t *ref,
+                                 const experiment_point_t *ex, float *u)
+{
+    bool ok = true;
+    float y_in = y;
+    if ((task->cfg.experiment != NULL) && (task->cfg.experiment->kind == EXPERIMENT_VALVE)) {
+        *u = ex->value; /* identification: the valve follows the program, the controller rests */
+    } else {
+#if defined(FW_FAULT_INJECTION) && (FW_FAULT_INJECTION != 0)
+        if (task->inject_nan_input) {
+            y_in = NAN;
+            task->inject_nan_input = false;
+        }
+#endif
+        /* float32 controller: u is esostc_step()'s own result, and ok also covers the state (from a
+           non-finite state the generated step returns U_MIN, a valid command, so only the state
+           itself reveals the fault); fixed point: ok is false for a non-finite input (u = u_min) */
+        const controller_output_t out = controller_step(&task->ctrl, y_in, ref->x, ref->x_dot, ref->x_ddot);
+        *u = out.u;
+        ok = out.ok;
+    }
+#if defined(FW_FAULT_INJECTION) && (FW_FAULT_INJECTION != 0)
+    if (task->inject_nan) {
+        *u = NAN;
+        task->inject_nan = false;
+    }
+#endif
+    return ok && fw_float_is_finite(*u);
+}
+
+static uint16_t control_task_control(control_task_t *task, uint16_t adc, float y, const trajectory_point_t *ref,
+                                     const experiment_point_t *ex)
 {
     uint16_t counts = valve_safe_counts(&task->valve);
     float u = 0.0f;
-    float y_in = y;
 
     if (task->ctrl_needs_init) {
         /* bumpless start: u0 is the pressure the valve holds as the loop closes, the last command
@@ -79,25 +152,9 @@ static uint16_t control_task_control(control_task_t *task, uint16_t adc, float y
         plausibility_reset(&task->plaus); /* the monitor's anchor restarts with the controller */
         task->ctrl_needs_init = false;
     }
-#if defined(FW_FAULT_INJECTION) && (FW_FAULT_INJECTION != 0)
-    if (task->inject_nan_input) {
-        y_in = NAN;
-        task->inject_nan_input = false;
-    }
-#endif
-    /* float32 controller: u is esostc_step()'s own result, and ok also covers the state (from a
-       non-finite state the generated step returns U_MIN, a valid command, so only the state
-       itself reveals the fault); fixed point: ok is false for a non-finite input (u = u_min) */
-    const controller_output_t out = controller_step(&task->ctrl, y_in, ref->x, ref->x_dot, ref->x_ddot);
-    u = out.u;
-#if defined(FW_FAULT_INJECTION) && (FW_FAULT_INJECTION != 0)
-    if (task->inject_nan) {
-        u = NAN;
-        task->inject_nan = false;
-    }
-#endif
+    const bool ok = control_task_command(task, y, ref, ex, &u);
     task->tm.u_bar = u;
-    if ((!out.ok) || (!fw_float_is_finite(u))) {
+    if (!ok) {
         control_task_latch(task, CONTROL_FAULT_CONTROLLER);
     } else {
         /* the reading must follow the command, and stay below the stroke limit */
@@ -138,7 +195,15 @@ static void control_task_run(control_task_t *task, uint32_t t_entry)
     } else {
         control_task_latch(task, CONTROL_FAULT_ADC_READ);
     }
-    const trajectory_point_t ref = trajectory_step(&task->traj);
+    trajectory_point_t ref = trajectory_step(&task->traj);
+    const experiment_point_t ex = experiment_step(&task->exp); /* {0, 0, DONE} without a program */
+
+    if ((task->cfg.experiment != NULL) && (task->cfg.experiment->kind == EXPERIMENT_REFERENCE)) {
+        ref.x = ex.value;
+        ref.x_dot = ex.rate;
+        ref.x_ddot = 0.0f;
+    }
+    task->tm.experiment_phase = (uint8_t)ex.phase;
 
     task->tm.adc_counts = adc;
     task->tm.y_m = meas.position_m;
@@ -148,7 +213,7 @@ static void control_task_run(control_task_t *task, uint32_t t_entry)
     task->tm.u_bar = 0.0f;
 
     if (task->faults == CONTROL_FAULT_NONE) {
-        dac = control_task_control(task, adc, meas.position_m, &ref);
+        dac = control_task_control(task, adc, meas.position_m, &ref, &ex);
     }
 
     elapsed = hal_cycles_now() - t_entry; /* modulo 2^32: valid across one wrap */
@@ -165,6 +230,7 @@ static void control_task_run(control_task_t *task, uint32_t t_entry)
         control_task_latch(task, CONTROL_FAULT_OVERRUN);
     }
     control_task_output(task, dac);
+    control_task_send_telemetry(task);
 }
 
 void control_task_step(control_task_t *task)
@@ -200,7 +266,8 @@ control_task_status_t control_task_init(control_task_t *task, const control_task
     control_task_status_t st = CONTROL_TASK_ERR_NULL;
 
     if (task != NULL) {
-        const control_task_telemetry_t tm0 = { 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0U, 0U };
+        const control_task_telemetry_t tm0 = { 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0U, 0U,
+                                                (uint8_t)EXPERIMENT_PHASE_DONE };
         task->initialised = false;
         task->in_step = false;
         task->ctrl_needs_init = true;
@@ -217,6 +284,7 @@ control_task_status_t control_task_init(control_task_t *task, const control_task
         task->overrun_count = 0U;
         task->last_exec_cycles = 0U;
         task->max_exec_cycles = 0U;
+        task->telemetry_dropped = 0U;
         controller_init(&task->ctrl, 0.0f, 0.0f); /* placeholder; the first good sample re-initialises */
 
         if (cfg != NULL) {
@@ -224,8 +292,9 @@ control_task_status_t control_task_init(control_task_t *task, const control_task
             const valve_status_t v_st = valve_init(&task->valve, &cfg->valve);
             const trajectory_status_t t_st = trajectory_init(&task->traj, &cfg->trajectory);
             const plausibility_status_t p_st = plausibility_init(&task->plaus, &cfg->plausibility);
+            const bool e_ok = control_task_experiment_ok(task, cfg);
             if ((s_st == SENSOR_OK) && (v_st == VALVE_OK) && (t_st == TRAJECTORY_OK) &&
-                (p_st == PLAUSIBILITY_OK) && control_task_matches_controller(cfg)) {
+                (p_st == PLAUSIBILITY_OK) && e_ok && control_task_matches_controller(cfg)) {
                 task->cfg = *cfg;
                 task->faults = CONTROL_FAULT_NONE;
                 task->first_fault = CONTROL_FAULT_NONE;
@@ -319,7 +388,7 @@ bool control_task_is_safe(const control_task_t *task)
 
 control_task_telemetry_t control_task_telemetry(const control_task_t *task)
 {
-    control_task_telemetry_t tm = { 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0U, 0U };
+    control_task_telemetry_t tm = { 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0U, 0U, (uint8_t)EXPERIMENT_PHASE_DONE };
     if (task != NULL) {
         tm = task->tm;
     }
@@ -343,3 +412,8 @@ void control_task_inject_nan_input(control_task_t *task)
     }
 }
 #endif
+
+uint32_t control_task_telemetry_dropped(const control_task_t *task)
+{
+    return (task != NULL) ? task->telemetry_dropped : 0U;
+}

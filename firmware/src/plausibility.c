@@ -47,6 +47,7 @@ void plausibility_reset(plausibility_t *m)
         m->anchor_counts = 0U;
         m->anchor_u = 0.0f;
         m->still = 0U;
+        m->away = 0U;
     }
 }
 
@@ -76,13 +77,23 @@ uint32_t plausibility_update(plausibility_t *m, uint16_t counts, float position_
             m->anchor_counts = counts;
             m->anchor_u = u_bar;
             m->still = 0U;
+            m->away = 0U;
             m->has_anchor = true;
         } else {
             if (m->still < UINT16_MAX) {
                 m->still++;
             }
-            if ((m->cfg.command_bar > 0.0f) && (m->still >= m->cfg.response_samples) &&
-                (fw_float_abs(u_bar - m->anchor_u) > m->cfg.command_bar)) {
+            /* the command must have been away from the anchor's for the response time too: after a
+               long rest (an experiment's held level) a command that just jumped cannot be judged yet */
+            if (fw_float_abs(u_bar - m->anchor_u) > m->cfg.command_bar) {
+                if (m->away < UINT16_MAX) {
+                    m->away++;
+                }
+            } else {
+                m->away = 0U;
+            }
+            if ((m->cfg.command_bar > 0.0f) && (m->still >= m->cfg.response_samples) && (m->away > 0U) &&
+                (m->away >= m->cfg.response_samples)) {
                 faults |= PLAUSIBILITY_FAULT_STUCK;
             }
         }

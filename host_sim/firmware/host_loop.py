@@ -27,6 +27,7 @@ import numpy as np
 from codegen import resources
 from codegen.boards import BOARDS, FAULTS
 from codegen.config import Config
+from codegen.experiment_program import PROGRAM_FILE, ExperimentProgram, lead_in_periods
 from codegen.firmware import board_values
 from codegen.firmware import firmware_config as fw_config
 from host_sim.loop.plant import CSRC_DIR as PLANT_CSRC_DIR
@@ -37,6 +38,7 @@ from host_sim.toolchain.host_module import build_module
 
 from .image import firmware_sources
 
+FRAME_SIZE = 18     # TELEMETRY_FRAME_SIZE (firmware/include/telemetry.h)
 CSRC_DIR = Path(__file__).resolve().parent / "csrc"     # fw_loop.c: the firmware's loop with the C plant
 
 FLAGS = {"adc-fail": 1, "overrun": 2, "nan": 4, "clear": 8, "sensor-range": 16, "stuck": 32, "nan-input": 64}
@@ -61,6 +63,7 @@ class FwRun:
     pressure: np.ndarray   # valve pressure applied to the plant, bar
     faults: np.ndarray     # latched CONTROL_FAULT_* bits after each step
     flags: np.ndarray      # FW_SIM_* flags of each period
+    telemetry: np.ndarray | None = None   # (n, 18) uint8: the telemetry frame of each period (telemetry.h)
 
     def errors(self, start: float = 0.0) -> tuple[float, float]:
         """Error_a = mean |x1d - x1|, Error_b = max |x1d - x1| over t >= start (eq. 36, 37)."""
@@ -86,22 +89,24 @@ def loop_cdef() -> str:
 
 
 FW_SOURCES = ["src/fw_float.c", "src/sensor.c", "src/valve.c", "src/trajectory.c", "src/plausibility.c",
-              "src/control_task.c",
-              "src/controller.c", "ports/host/hal_host.c"]
+              "src/experiment.c", "src/telemetry.c", "src/control_task.c", "src/controller.c",
+              "ports/host/hal_host.c"]
 
 
 class FirmwareSim:
     """One cffi build of the firmware modules + host HAL + generated controller + plant."""
 
-    def __init__(self, module, cfg: Config, board: dict):
+    def __init__(self, module, cfg: Config, board: dict, program: ExperimentProgram | None = None):
         self.module, self.ffi, self.lib = module, module.ffi, module.lib
         self.cfg = cfg
         self.board = board
+        self.program = program
 
     @classmethod
-    def build(cls, cfg: Config, target: str = "cortex-m4f") -> "FirmwareSim":
+    def build(cls, cfg: Config, target: str = "cortex-m4f", program: ExperimentProgram | None = None) -> "FirmwareSim":
+        """``program``: the identification experiment the firmware plays (``esostc firmware --experiment``)."""
         tgt = BOARDS[target]
-        files = firmware_sources(cfg, tgt)
+        files = firmware_sources(cfg, tgt, program)
         with tempfile.TemporaryDirectory(prefix="esostc-fwsim-") as tmp:
             gen = Path(tmp) / "gen"
             gen.mkdir()
@@ -109,16 +114,31 @@ class FirmwareSim:
                 (gen / f.name).write_text(f.text, encoding="utf-8", newline="\n")
             fw = resources.firmware_dir()
             sources = [gen / f"{fw_config(cfg, tgt).controller.prefix}.c"] + [fw / s for s in FW_SOURCES] + \
+                      [gen / f.name for f in files if f.name == PROGRAM_FILE] + \
                       [PLANT_CSRC_DIR / "pma_plant.c", CSRC_DIR / "fw_loop.c"]
             module = build_module("fwsim", c_cdef() + loop_cdef(), sources,
                                   [gen, fw / "include", fw / "ports" / "host", CSRC_DIR, PLANT_CSRC_DIR],
                                   '#include "fw_loop.h"\n', extra_cflags=["-DFW_FAULT_INJECTION=1"])
-        return cls(module, cfg, board_values(cfg, tgt))
+        return cls(module, cfg, board_values(cfg, tgt), program)
 
     # the plant's start, shared with the PIL driver
     def start(self) -> tuple[float, float]:
         r0 = float(reference_signal(self.cfg, np.zeros(1))[0][0])
         return _start(self.cfg, self.cfg.plant, r0)
+
+    def lead_in(self) -> int:
+        """Periods before the experiment's program starts (0 without one)."""
+        return lead_in_periods(self.cfg.controller.sample_time) if self.program is not None else 0
+
+    def reference(self, n: int) -> np.ndarray:
+        """The reference of n periods: the config's (eq. 34), or a reference program's samples held at
+        both ends (the lead-in, after the end); NaN for a valve program (the controller rests)."""
+        if self.program is None:
+            return reference_signal(self.cfg, np.arange(n) * self.cfg.controller.sample_time)[0]
+        if self.program.column != "r":
+            return np.full(n, np.nan)
+        k = np.clip(np.arange(n) - self.lead_in(), 0, self.program.values.size - 1)
+        return self.program.values[k]
 
     def periods(self, duration: float) -> int:
         return int(round(duration / self.cfg.controller.sample_time))
@@ -129,23 +149,24 @@ class FirmwareSim:
         n = self.periods(duration) if flags is None else len(flags)
         flags = np.zeros(n, dtype=np.uint8) if flags is None else np.ascontiguousarray(flags, dtype=np.uint8)
         t = np.arange(n) * T
-        r = reference_signal(self.cfg, t)[0]
+        r = self.reference(n)
         x0, p0 = self.start()
         params = ffi.new("pma_plant_params_t *", params_to_c(self.cfg.plant))
         x, p = np.empty(n), np.empty(n)
         adc, dac = np.empty(n, dtype=np.uint16), np.empty(n, dtype=np.uint16)
         u = np.empty(n, dtype=np.float32)
         faults = np.empty(n, dtype=np.uint32)
+        frames = np.zeros((n, FRAME_SIZE), dtype=np.uint8)
 
         def ptr(a, ctype):
             return ffi.cast(ctype, ffi.from_buffer(a))
 
         lib.fw_loop_run(params, T, c_x0(x0), p0, n, ptr(flags, "uint8_t *"), ptr(x, "double *"),
                         ptr(adc, "uint16_t *"), ptr(dac, "uint16_t *"), ptr(u, "float *"), ptr(p, "double *"),
-                        ptr(faults, "uint32_t *"))
+                        ptr(faults, "uint32_t *"), ptr(frames, "uint8_t *"))
         if lib.fw_loop_init_status() != 0:
             raise RuntimeError(f"control_task_init() refused board_config.h (status {lib.fw_loop_init_status()})")
-        return FwRun(t, r, x, adc, dac, u, p, faults, flags)
+        return FwRun(t, r, x, adc, dac, u, p, faults, flags, frames)
 
     def new_plant(self):
         """A fresh plant side (fw_plant_t) at the run's start, for the PIL driver."""

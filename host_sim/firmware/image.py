@@ -37,7 +37,8 @@ from codegen.boards import BOARDS, IMAGE_NAMES, Board
 from codegen.config import Config, ConfigError
 from codegen.emit import CMAKE_LISTS, GeneratedFile
 from codegen.errors import BuildError
-from codegen.firmware import API_HEADER, check_firmware, firmware_config, render_sources
+from codegen.experiment_program import PROGRAM_FILE, ExperimentProgram, knot_table
+from codegen.firmware import API_HEADER, board_values, check_firmware, firmware_config, render_sources
 from codegen.pipeline import number_format
 from codegen.targets import TARGETS as PROFILES
 from host_sim.loop.simulate import closed_loop_state_ranges
@@ -244,13 +245,14 @@ def _firmware_claims(folder: Path) -> set[str]:
 firmware_owner = output.Owner(_firmware_check, _firmware_claims)
 
 
-def firmware_names(cfg: Config, board: Board) -> tuple[str, ...]:
+def firmware_names(cfg: Config, board: Board, program: ExperimentProgram | None = None) -> tuple[str, ...]:
     """Every file ``build`` writes into DIR, known from the config before any work: the controller's
     (``<prefix>.h``, ``<prefix>.c``), controller_api.h, CMakeLists.txt, board_config.h, the images,
     stack_usage.txt and firmware.json (codegen.output adds its manifest)."""
     prefix = cfg.controller.prefix      # firmware_config changes the target profile, never the prefix
     base = IMAGE_NAMES[board.port]
-    return (f"{prefix}.h", f"{prefix}.c", API_HEADER, CMAKE_LISTS, "board_config.h",
+    extra = (PROGRAM_FILE,) if program is not None else ()
+    return (f"{prefix}.h", f"{prefix}.c", API_HEADER, CMAKE_LISTS, "board_config.h", *extra,
             *(f"{base}{ext}" for ext in IMAGE_EXTS), "stack_usage.txt", MANIFEST)
 
 
@@ -270,9 +272,10 @@ class FirmwareResult:
     files: list
 
 
-def firmware_sources(cfg: Config, board: Board) -> list[GeneratedFile]:
-    """``codegen.firmware.render_sources`` with the closed-loop ranges a fixed-point controller needs."""
-    return render_sources(firmware_config(cfg, board), board, closed_loop_state_ranges)
+def firmware_sources(cfg: Config, board: Board, program: ExperimentProgram | None = None) -> list[GeneratedFile]:
+    """``codegen.firmware.render_sources`` with the closed-loop ranges a fixed-point controller needs
+    (``program``: the identification experiment it plays, ``experiment_program.c``)."""
+    return render_sources(firmware_config(cfg, board), board, closed_loop_state_ranges, program)
 
 
 def _no_stage(message: str) -> None:
@@ -280,19 +283,21 @@ def _no_stage(message: str) -> None:
 
 
 def build(cfg: Config, target_name: str, out: Path, force: bool = False,
-          stage: Callable[[str], None] = _no_stage) -> FirmwareResult:
+          stage: Callable[[str], None] = _no_stage, program: ExperimentProgram | None = None) -> FirmwareResult:
     """Generate, build, measure and write the firmware of ``target_name`` into ``out``;
     ``stage(message)`` is called before each stage (once the config is known to fit the board)."""
     if target_name not in BOARDS:
         raise ConfigError("--target", f"unknown target {target_name!r}; known: {', '.join(BOARDS)}")
     target = BOARDS[target_name]
     out = Path(out)
-    check_firmware_out(out, force, firmware_names(cfg, target))
+    check_firmware_out(out, force, firmware_names(cfg, target, program))
     fw_cfg = firmware_config(cfg, target)
     check_firmware(cfg, target)   # a config the board cannot take is refused before any stage line
+    if program is not None:       # and so is a program it cannot play
+        knot_table(program, fw_cfg, board_values(fw_cfg, target), target)
     stage(f"generating the controller ({fw_cfg.controller.prefix}, {number_format(fw_cfg)}), controller_api.h and "
           f"board_config.h for {target.name}")
-    files = firmware_sources(cfg, target)
+    files = firmware_sources(cfg, target, program)
     with tempfile.TemporaryDirectory(prefix="esostc-fw-") as tmp:
         tmp = Path(tmp)
         src = tmp / "src"

@@ -42,6 +42,7 @@ from codegen import output, resources
 from codegen.boards import IMAGE_NAMES, Board
 from codegen.config import Config
 from codegen.errors import BuildError, PilError
+from codegen.experiment_program import ExperimentProgram
 from host_sim.loop.simulate import reference_signal
 from host_sim.toolchain import cache
 from host_sim.toolchain.cache import cache_dir
@@ -51,7 +52,8 @@ from .image import cmake_build, firmware_sources
 
 HELLO = struct.Struct("<4sBBHII")
 CMD = struct.Struct("<BBBBHH")
-REPLY = struct.Struct("<BBHHBBIf")
+REPLY = struct.Struct("<BBHHBBIf18s")   # ... controller output, telemetry frame (telemetry.h)
+PIL_VERSION = 2
 CMD_MAGIC, REPLY_MAGIC = 0xA5, 0x5A
 CMD_STEP, CMD_EXIT, CMD_HANG = 0x53, 0x58, 0x48
 PIL_FLAGS_MASK = 0x0F   # the firmware-side flags; plant-side ones stay on the host
@@ -73,12 +75,15 @@ class PilRun:
     faults: list = field(default_factory=list)
     enable: list = field(default_factory=list)
     pressure: list = field(default_factory=list)
+    telemetry: list = field(default_factory=list)   # the firmware's telemetry frame of each period (bytes)
     elapsed: float = 0.0
     startup: float = 0.0
 
-    def arrays(self, cfg: Config) -> FwRun:
+    def arrays(self, cfg: Config, r: np.ndarray | None = None) -> FwRun:
+        """The run as the host simulation's arrays; ``r`` the reference (default the config's, eq. 34)."""
         t = np.asarray(self.t, dtype=float)
-        return FwRun(t, reference_signal(cfg, t)[0], np.asarray(self.x), np.asarray(self.adc, dtype=np.uint16),
+        ref = reference_signal(cfg, t)[0] if r is None else r[:t.size]
+        return FwRun(t, ref, np.asarray(self.x), np.asarray(self.adc, dtype=np.uint16),
                      np.asarray(self.dac, dtype=np.uint16), np.asarray(self.u, dtype=np.float32),
                      np.asarray(self.pressure), np.asarray(self.faults, dtype=np.uint32),
                      np.zeros(len(t), dtype=np.uint8))
@@ -107,11 +112,12 @@ def _digest(files, extra: str) -> str:
     return h.hexdigest()[:20]
 
 
-def build_image(cfg: Config, target: Board, port: str | None = None, fault_injection: bool = True) -> Path:
+def build_image(cfg: Config, target: Board, port: str | None = None, fault_injection: bool = True,
+                program: ExperimentProgram | None = None) -> Path:
     """Cross-build the PIL image (the board's ``pil_port`` unless ``port`` is given; cached by the
-    content of every input)."""
+    content of every input; ``program``: the identification experiment it plays)."""
     port = port or target.pil_port
-    files = firmware_sources(cfg, target)
+    files = firmware_sources(cfg, target, program)
     key = _digest(files, f"{target.name}:{port}:{fault_injection}")
     root = cache_dir().parent / "pil" / key
     elf = root / f"{IMAGE_NAMES[port]}.elf"
@@ -186,7 +192,7 @@ class PilSession:
 
     def hello(self) -> tuple:
         magic, version, inject, reply_size, rate, status = HELLO.unpack(self.read(HELLO.size, "the hello frame"))
-        if magic != b"EPIL" or version != 1 or reply_size != REPLY.size:
+        if magic != b"EPIL" or version != PIL_VERSION or reply_size != REPLY.size:
             raise ValueError(f"not a PIL image: hello frame {magic!r} version {version} reply size {reply_size}")
         return inject, rate, status
 
@@ -196,14 +202,14 @@ class PilSession:
         except (BrokenPipeError, OSError) as exc:
             raise EOFError(f"qemu stopped reading ({exc.strerror or exc}){self._stderr()}") from None
 
-    def step(self, adc: int, flags: int) -> tuple[int, int, int, float, int]:
+    def step(self, adc: int, flags: int) -> tuple[int, int, int, float, int, bytes]:
         self.send(CMD_STEP, flags, adc)
         raw = self.read(REPLY.size, f"the reply of period {self.seq}")
-        magic, status, seq, dac, enable, _, faults, u = REPLY.unpack(raw)
+        magic, status, seq, dac, enable, _, faults, u, frame = REPLY.unpack(raw)
         if magic != REPLY_MAGIC or status != ord("s") or seq != (self.seq & 0xFFFF):
             raise ValueError(f"bad reply frame in period {self.seq}: {raw.hex()}")
         self.seq += 1
-        return dac, enable, faults, u, struct.unpack("<I", raw[12:16])[0]
+        return dac, enable, faults, u, struct.unpack("<I", raw[12:16])[0], frame
 
     def close(self, polite: bool = True) -> None:
         if polite and self.proc.poll() is None:
@@ -252,7 +258,7 @@ def run_pil(sim: FirmwareSim, elf: Path, target: Board, n: int, flags: np.ndarra
                 f = int(flags[k])
                 adc = lib.fw_plant_adc(fp, f)
                 x = lib.fw_plant_x(fp)
-                dac, enable, faults, u, bits = sess.step(adc, f & PIL_FLAGS_MASK)
+                dac, enable, faults, u, bits, frame = sess.step(adc, f & PIL_FLAGS_MASK)
                 p = lib.fw_plant_apply(fp, dac)
                 run.t.append(k * T)
                 run.x.append(x)
@@ -263,6 +269,7 @@ def run_pil(sim: FirmwareSim, elf: Path, target: Board, n: int, flags: np.ndarra
                 run.faults.append(faults)
                 run.enable.append(enable)
                 run.pressure.append(p)
+                run.telemetry.append(frame)
                 run.n = k + 1
             run.elapsed = time.monotonic() - t1
             polite = True
@@ -282,6 +289,7 @@ class Comparison:
     max_du: float
     max_ddac: int
     first_mismatch: int | None
+    identical_frames: int = 0       # telemetry frames byte-identical
 
     @property
     def ok(self) -> bool:
@@ -297,10 +305,14 @@ def compare(host: FwRun, pil: PilRun) -> Comparison:
     hf, pf = host.faults[:n].astype(np.uint32), np.asarray(pil.faults, dtype=np.uint32)
     same_u = hb == pb
     same_d = hd == pd
-    same_all = same_u & same_d & (hf == pf) & (host.adc[:n] == np.asarray(pil.adc))
+    same_f = np.ones(n, dtype=bool)
+    if host.telemetry is not None:
+        pf_bytes = np.frombuffer(b"".join(pil.telemetry), dtype=np.uint8).reshape(n, -1) if n else host.telemetry[:0]
+        same_f = np.all(host.telemetry[:n] == pf_bytes, axis=1)
+    same_all = same_u & same_d & (hf == pf) & (host.adc[:n] == np.asarray(pil.adc)) & same_f
     bad = np.flatnonzero(~same_all)
     with np.errstate(invalid="ignore"):
         du = np.abs(hu.astype(float) - pu.astype(float))
     du = du[np.isfinite(du)]
     return Comparison(n, int(same_u.sum()), int(same_d.sum()), float(du.max()) if len(du) else 0.0,
-                      int(np.abs(hd - pd).max()) if n else 0, int(bad[0]) if len(bad) else None)
+                      int(np.abs(hd - pd).max()) if n else 0, int(bad[0]) if len(bad) else None, int(same_f.sum()))

@@ -64,7 +64,7 @@ class BenchLog:
         return LOG_COLUMNS + tuple(c for c in OPTIONAL_COLUMNS if getattr(self, c) is not None)
 
 
-def _read_bytes(path: Path, field: str) -> bytes:
+def read_log_bytes(path: Path, field: str) -> bytes:
     """The bytes of log ``path``: a regular file of at most ``LOG_MAX_BYTES`` (checked before it is
     opened and on the open file, as the config reader does)."""
     def refuse(reason: str) -> ConfigError:
@@ -236,7 +236,7 @@ def read_log(path: Path, cfg: Config, field: str = "--log", resample: bool = Fal
     def refuse(reason: str) -> ConfigError:
         return ConfigError(field, f"{path}: {reason}")
 
-    raw = _read_bytes(path, field)
+    raw = read_log_bytes(path, field)
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:

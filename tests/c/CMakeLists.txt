@@ -46,6 +46,12 @@ fw_add_test(test_sensor
 fw_add_test(test_valve
     SOURCES test_valve.c ${FW_DIR}/src/valve.c ${FW_DIR}/src/fw_float.c)
 
+fw_add_test(test_experiment
+    SOURCES test_experiment.c ${FW_DIR}/src/experiment.c ${FW_DIR}/src/fw_float.c)
+
+fw_add_test(test_telemetry
+    SOURCES test_telemetry.c ${FW_DIR}/src/telemetry.c)
+
 fw_add_test(test_plausibility
     SOURCES test_plausibility.c ${FW_DIR}/src/plausibility.c ${FW_DIR}/src/fw_float.c)
 
@@ -56,11 +62,15 @@ fw_add_test(test_trajectory
 
 set(FW_CONTROL_SOURCES
     ${FW_DIR}/src/control_task.c ${FW_DIR}/src/controller.c ${FW_DIR}/src/sensor.c ${FW_DIR}/src/valve.c
-    ${FW_DIR}/src/trajectory.c ${FW_DIR}/src/plausibility.c ${FW_DIR}/src/fw_float.c
-    ${FW_DIR}/ports/host/hal_host.c)
+    ${FW_DIR}/src/trajectory.c ${FW_DIR}/src/plausibility.c ${FW_DIR}/src/experiment.c ${FW_DIR}/src/telemetry.c
+    ${FW_DIR}/src/fw_float.c ${FW_DIR}/ports/host/hal_host.c)
 
 fw_add_test(test_control_task
     SOURCES test_control_task.c ${FW_CONTROL_SOURCES} doubles/esostc_fake.c
+    INCLUDES ${CMAKE_CURRENT_LIST_DIR}/doubles ${FW_DIR}/ports/host)
+
+fw_add_test(test_control_task_experiment
+    SOURCES test_control_task_experiment.c ${FW_CONTROL_SOURCES} doubles/esostc_fake.c
     INCLUDES ${CMAKE_CURRENT_LIST_DIR}/doubles ${FW_DIR}/ports/host)
 
 # the fault-injection hook of the host-simulator / PIL builds

@@ -292,16 +292,17 @@ static void test_stuck_reading_vents(void **state)
         step_at(0.010f + 0.0001f * (float)k, 0U);
         assert_int_equal(control_task_faults(&g_task), CONTROL_FAULT_NONE);
     }
-    /* frozen at the last reading (+/- 1 count) while the command keeps moving, 0.1 bar per period */
+    /* frozen at the last reading (+/- 1 count) while the command is 1 bar below the anchor's 3.9 bar:
+       judged once that lasted the response time (10 periods) */
     for (k = 1U; k < 10U; k++) {
-        esostc_fake_set_output(3.9f - 0.1f * (float)k);
+        esostc_fake_set_output(2.9f);
         step_at(0.0129f, k);
         assert_int_equal(control_task_faults(&g_task), CONTROL_FAULT_NONE);
-        assert_int_equal(hal_host_get_dac(), dac_of(3.9f - 0.1f * (float)k));
+        assert_int_equal(hal_host_get_dac(), dac_of(2.9f));
     }
     const uint32_t writes = hal_host_get_dac_writes();
     const uint32_t steps = esostc_fake_step_calls();
-    esostc_fake_set_output(2.9f); /* 10 periods still, 1.0 bar below the anchor's 3.9 bar */
+    esostc_fake_set_output(2.9f); /* 10 periods still and away */
     step_at(0.0129f, 10U);
     assert_int_equal(hal_host_get_dac_writes(), writes + 1U); /* vented in the same period */
     assert_safe_latched(CONTROL_FAULT_STUCK);

@@ -93,7 +93,7 @@ static void test_stroke_limit(void **state)
 }
 
 /* A still reading while the command ramps: the fault comes in the first update with at least
-   response_samples still periods and |u - anchor u| > command_bar. */
+   response_samples still periods and response_samples periods in a row of |u - anchor u| > command_bar. */
 static void test_stuck_reading_ramping_command(void **state)
 {
     (void)state;
@@ -103,8 +103,11 @@ static void test_stuck_reading_ramping_command(void **state)
     for (k = 1U; k <= 13U; k++) {
         assert_int_equal(upd(30000U, 1.0f - 0.045f * (float)k), PLAUSIBILITY_FAULT_NONE); /* <= 0.585 bar */
     }
-    /* 14th still period: |du| = 0.63 bar > 0.6 bar */
-    assert_int_equal(upd(30000U, 1.0f - 0.045f * 14.0f), PLAUSIBILITY_FAULT_STUCK);
+    /* from the 14th still period |du| > 0.6 bar: judged once it lasted the response time */
+    for (k = 14U; k < 23U; k++) {
+        assert_int_equal(upd(30000U, 1.0f - 0.045f * 14.0f), PLAUSIBILITY_FAULT_NONE);
+    }
+    assert_int_equal(upd(30000U, 1.0f - 0.045f * 14.0f), PLAUSIBILITY_FAULT_STUCK); /* 10th period away */
     /* reported again while it lasts */
     assert_int_equal(upd(30000U, 0.3f), PLAUSIBILITY_FAULT_STUCK);
     /* the reading moves: new anchor at this command, plausible again */
@@ -112,7 +115,8 @@ static void test_stuck_reading_ramping_command(void **state)
     assert_int_equal(upd(30010U, 0.3f), PLAUSIBILITY_FAULT_NONE);
 }
 
-/* Upwards as well, and only a change of more than command_bar counts. */
+/* Upwards as well, and only a change of more than command_bar counts; a return within the
+   threshold restarts the count of periods away. */
 static void test_stuck_threshold_and_direction(void **state)
 {
     (void)state;
@@ -122,9 +126,38 @@ static void test_stuck_threshold_and_direction(void **state)
         assert_int_equal(upd(20000U, 2.5f), PLAUSIBILITY_FAULT_NONE); /* 0.5 bar: plausible */
     }
     assert_int_equal(upd(20000U, 2.0f + 0.6f), PLAUSIBILITY_FAULT_NONE); /* 2.6f - 2.0f <= 0.6f */
+    for (k = 1U; k < 10U; k++) {
+        assert_int_equal(upd(20000U, 2.7f), PLAUSIBILITY_FAULT_NONE); /* away, not yet for 10 periods */
+    }
     assert_int_equal(upd(20000U, 2.7f), PLAUSIBILITY_FAULT_STUCK);
-    assert_int_equal(upd(20000U, 1.3f), PLAUSIBILITY_FAULT_STUCK);
+    assert_int_equal(upd(20000U, 1.3f), PLAUSIBILITY_FAULT_STUCK); /* away below as well */
     assert_int_equal(upd(20000U, 2.1f), PLAUSIBILITY_FAULT_NONE); /* back within the threshold */
+    assert_int_equal(upd(20000U, 2.7f), PLAUSIBILITY_FAULT_NONE); /* away again: counted from 1 */
+}
+
+/* An identification experiment holds a level until the muscle rests, then steps the command: the
+   reading, still for hundreds of periods, is not judged before it could have answered the step. */
+static void test_a_step_after_a_long_rest_waits_for_the_response_time(void **state)
+{
+    (void)state;
+    uint32_t k = 0U;
+    assert_int_equal(upd(25000U, 2.0f), PLAUSIBILITY_FAULT_NONE);
+    for (k = 0U; k < 2000U; k++) {
+        assert_int_equal(upd(25000U, 2.0f), PLAUSIBILITY_FAULT_NONE);
+    }
+    for (k = 1U; k < 10U; k++) {
+        assert_int_equal(upd(25000U, 0.5f), PLAUSIBILITY_FAULT_NONE);
+    }
+    assert_int_equal(upd(25000U, 0.5f), PLAUSIBILITY_FAULT_STUCK); /* 10 periods without an answer */
+    plausibility_reset(&g_mon);
+    assert_int_equal(upd(25000U, 2.0f), PLAUSIBILITY_FAULT_NONE);
+    for (k = 0U; k < 2000U; k++) {
+        assert_int_equal(upd(25000U, 2.0f), PLAUSIBILITY_FAULT_NONE);
+    }
+    for (k = 1U; k < 10U; k++) {
+        assert_int_equal(upd(25000U, 0.5f), PLAUSIBILITY_FAULT_NONE);
+    }
+    assert_int_equal(upd(24990U, 0.5f), PLAUSIBILITY_FAULT_NONE); /* the muscle answered in time */
 }
 
 /* A command that jumps is judged only after response_samples still periods: the reading cannot
@@ -142,6 +175,7 @@ static void test_stuck_waits_for_the_response_time(void **state)
     g_cfg.response_samples = 0U;
     assert_int_equal(plausibility_init(&g_mon, &g_cfg), PLAUSIBILITY_OK);
     assert_int_equal(upd(10000U, 0.0f), PLAUSIBILITY_FAULT_NONE); /* the anchor itself */
+    assert_int_equal(upd(10000U, 0.5f), PLAUSIBILITY_FAULT_NONE); /* still, but within the threshold */
     assert_int_equal(upd(10000U, 0.7f), PLAUSIBILITY_FAULT_STUCK);
 }
 
@@ -157,7 +191,10 @@ static void test_band(void **state)
         const uint16_t c = (uint16_t)(40000 + jitter[k % 4U]);
         assert_int_equal(upd(c, 1.0f + 0.01f * (float)k), PLAUSIBILITY_FAULT_NONE);
     }
-    assert_int_equal(upd(40002U, 1.7f), PLAUSIBILITY_FAULT_STUCK); /* still, 0.7 bar */
+    for (k = 1U; k < 10U; k++) {
+        assert_int_equal(upd((uint16_t)(40000 + jitter[k % 4U]), 1.7f), PLAUSIBILITY_FAULT_NONE); /* away < 10 */
+    }
+    assert_int_equal(upd(40002U, 1.7f), PLAUSIBILITY_FAULT_STUCK); /* still, 0.7 bar for 10 periods */
     /* 3 counts off the anchor: moved */
     assert_int_equal(upd(39997U, 1.7f), PLAUSIBILITY_FAULT_NONE);
     for (k = 0U; k < 20U; k++) {
@@ -191,6 +228,9 @@ static void test_reset_restarts_the_anchor(void **state)
     for (k = 0U; k < 15U; k++) {
         assert_int_equal(upd(25000U, 2.0f), PLAUSIBILITY_FAULT_NONE); /* 0.5 bar from it */
     }
+    for (k = 1U; k < 10U; k++) {
+        assert_int_equal(upd(25000U, 2.2f), PLAUSIBILITY_FAULT_NONE); /* 0.7 bar away, not yet 10 periods */
+    }
     assert_int_equal(upd(25000U, 2.2f), PLAUSIBILITY_FAULT_STUCK);
 }
 
@@ -217,6 +257,15 @@ static void test_still_counter_saturates(void **state)
     }
     assert_int_equal(g_mon.still, UINT16_MAX);
     assert_int_equal(upd(777U, 1.0f), PLAUSIBILITY_FAULT_NONE);
+    for (k = 1U; k < 10U; k++) {
+        assert_int_equal(upd(777U, 1.61f), PLAUSIBILITY_FAULT_NONE);
+    }
+    assert_int_equal(upd(777U, 1.61f), PLAUSIBILITY_FAULT_STUCK);
+    /* the away counter saturates too */
+    for (k = 0U; k < 70000U; k++) {
+        (void)upd(777U, 1.61f);
+    }
+    assert_int_equal(g_mon.away, UINT16_MAX);
     assert_int_equal(upd(777U, 1.61f), PLAUSIBILITY_FAULT_STUCK);
 }
 
@@ -244,6 +293,7 @@ int main(void)
         T(test_stroke_limit),
         T(test_stuck_reading_ramping_command),
         T(test_stuck_threshold_and_direction),
+        T(test_a_step_after_a_long_rest_waits_for_the_response_time),
         T(test_stuck_waits_for_the_response_time),
         T(test_band),
         T(test_reset_restarts_the_anchor),

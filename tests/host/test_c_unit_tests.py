@@ -13,10 +13,12 @@ from codegen.pipeline import render_full
 
 from helpers import PAPER, ROOT
 
-# test_sensor, test_valve, test_trajectory, test_control_task, test_control_task_inject, and with
+# test_sensor, test_valve, test_trajectory, test_plausibility, test_experiment, test_telemetry,
+# test_control_task, test_control_task_inject, and with
 # the generated controller test_control_task_generated
 EXPECTED = {"test_sensor", "test_valve", "test_trajectory", "test_control_task", "test_control_task_inject",
-            "test_control_task_generated", "test_plausibility"}
+            "test_control_task_generated", "test_plausibility", "test_experiment", "test_telemetry",
+            "test_control_task_experiment"}
 
 pytestmark = [pytest.mark.cc, pytest.mark.cmake, pytest.mark.slow]   # CMake and CTest
 

@@ -5,6 +5,7 @@
 #include "hal_host.h"
 
 #include <stddef.h>
+#include <string.h>
 
 static uint16_t      s_adc = 0U;
 static bool          s_adc_fail = false;
@@ -17,6 +18,9 @@ static bool          s_tick_overrun = false;
 static bool          s_irq_enabled = true;
 static uint32_t      s_timer_rate = 0U;
 static hal_tick_fn_t s_tick_fn = NULL;
+static uint8_t       s_frame[TELEMETRY_FRAME_SIZE] = { 0U };
+static uint32_t      s_frames = 0U;
+static bool          s_link_busy = false;
 
 void hal_host_reset(void)
 {
@@ -31,6 +35,9 @@ void hal_host_reset(void)
     s_irq_enabled = true;
     s_timer_rate = 0U;
     s_tick_fn = NULL;
+    s_frames = 0U;
+    s_link_busy = false;
+    (void)memset(s_frame, 0, sizeof s_frame);
 }
 
 void hal_init(void)
@@ -57,6 +64,32 @@ void hal_dac_write(uint16_t counts)
 {
     s_dac = counts;
     s_dac_writes++;
+}
+
+bool hal_telemetry_write(const uint8_t *frame, uint32_t n)
+{
+    bool taken = false;
+    if ((frame != NULL) && (n == TELEMETRY_FRAME_SIZE) && (!s_link_busy)) {
+        (void)memcpy(s_frame, frame, TELEMETRY_FRAME_SIZE);
+        s_frames++;
+        taken = true;
+    }
+    return taken;
+}
+
+const uint8_t *hal_host_get_telemetry(void)
+{
+    return s_frame;
+}
+
+uint32_t hal_host_get_telemetry_frames(void)
+{
+    return s_frames;
+}
+
+void hal_host_set_telemetry_busy(bool busy)
+{
+    s_link_busy = busy;
 }
 
 void hal_valve_enable(bool enable)

@@ -10,6 +10,7 @@
 #include <stdint.h>
 
 #include "hal.h"
+#include "telemetry.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -29,6 +30,15 @@ void hal_host_set_adc(uint16_t counts);
 
 /** @brief Make hal_adc_read() fail (return false) while fail is true. @param[in] fail flag. */
 void hal_host_set_adc_fail(bool fail);
+
+/** @brief The last frame hal_telemetry_write() took (TELEMETRY_FRAME_SIZE bytes). @return frame. */
+const uint8_t *hal_host_get_telemetry(void);
+
+/** @brief Number of frames hal_telemetry_write() took since reset. @return count. */
+uint32_t hal_host_get_telemetry_frames(void);
+
+/** @brief Make hal_telemetry_write() drop frames (a link still busy) or take them again. @param busy flag. */
+void hal_host_set_telemetry_busy(bool busy);
 
 /** @brief Last value passed to hal_dac_write(). @return counts. */
 uint16_t hal_host_get_dac(void);

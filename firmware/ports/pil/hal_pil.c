@@ -27,6 +27,7 @@ static bool          s_overrun = false;
 static uint16_t      s_dac = 0U;
 static bool          s_valve_enable = false;
 static hal_tick_fn_t s_tick_fn = NULL;
+static uint8_t       s_frame[TELEMETRY_FRAME_SIZE] = { 0U };
 
 /* Addresses of objects as the 32-bit words semihosting expects (the target has 32-bit pointers). */
 static uint32_t hal_pil_addr(const uint8_t *p)
@@ -146,6 +147,21 @@ bool hal_adc_read(uint16_t *counts)
 void hal_dac_write(uint16_t counts)
 {
     s_dac = counts;
+}
+
+bool hal_telemetry_write(const uint8_t *frame, uint32_t n)
+{
+    uint32_t i = 0U;
+    const bool ok = (frame != NULL) && (n == TELEMETRY_FRAME_SIZE);
+    for (i = 0U; ok && (i < TELEMETRY_FRAME_SIZE); ++i) {
+        s_frame[i] = frame[i]; /* the reply of this period carries it (main_pil.c) */
+    }
+    return ok;
+}
+
+const uint8_t *hal_pil_telemetry(void)
+{
+    return s_frame;
 }
 
 void hal_valve_enable(bool enable)

@@ -15,6 +15,7 @@
 #include <stdint.h>
 
 #include "hal.h"
+#include "telemetry.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -41,6 +42,9 @@ uint16_t hal_pil_dac(void);
 bool hal_pil_valve_enabled(void);
 /** @brief Call the registered tick callback once (the sample "interrupt"). @return true if called. */
 bool hal_pil_tick(void);
+
+/** @brief The last telemetry frame (telemetry.h) the control task handed over. @return TELEMETRY_FRAME_SIZE bytes. */
+const uint8_t *hal_pil_telemetry(void);
 
 #ifdef __cplusplus
 }

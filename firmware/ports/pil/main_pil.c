@@ -103,6 +103,7 @@ static bool main_serve(const uint8_t *cmd)
         reply[6] = hal_pil_valve_enabled() ? 1U : 0U;
         main_put_u32(&reply[8], control_task_faults(&s_task));
         main_put_f32(&reply[12], tm.u_bar);
+        (void)memcpy(&reply[PIL_TELEMETRY_AT], hal_pil_telemetry(), TELEMETRY_FRAME_SIZE);
         more = hal_pil_write(reply, PIL_REPLY_SIZE);
     }
     return more;

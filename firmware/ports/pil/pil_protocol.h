@@ -21,14 +21,16 @@
  *   [0] PIL_REPLY_MAGIC  [1] 's' (stepped) or 'e' (bad frame)  [2..3] sequence echo
  *   [4..5] DAC counts written  [6] valve enable  [7] 0
  *   [8..11] latched CONTROL_FAULT_* bits  [12..15] controller output u (float32 bits)
+ *   [16..33] the period's telemetry frame (telemetry.h), as a board's UART sends it
  */
 #ifndef PIL_PROTOCOL_H
 #define PIL_PROTOCOL_H
 
-#define PIL_VERSION      (1U)
+#define PIL_VERSION      (2U)
 #define PIL_HELLO_SIZE   (16U)
 #define PIL_CMD_SIZE     (8U)
-#define PIL_REPLY_SIZE   (16U)
+#define PIL_REPLY_SIZE   (34U)
+#define PIL_TELEMETRY_AT (16U) /**< offset of the telemetry frame in the reply */
 #define PIL_CMD_MAGIC    (0xA5U)
 #define PIL_REPLY_MAGIC  (0x5AU)
 

@@ -73,7 +73,7 @@ int fw_loop_init_status(void)
 
 size_t fw_loop_run(const pma_plant_params_t *params, double dt, double x0, double p0, size_t n,
                    const uint8_t *flags, double *x_out, uint16_t *adc_out, uint16_t *dac_out,
-                   float *u_out, double *p_out, uint32_t *faults_out)
+                   float *u_out, double *p_out, uint32_t *faults_out, uint8_t *frames_out)
 {
     const control_task_config_t cfg = BOARD_CONTROL_TASK_CONFIG_INIT;
     fw_plant_t fp;
@@ -110,6 +110,9 @@ size_t fw_loop_run(const pma_plant_params_t *params, double dt, double x0, doubl
         dac_out[k] = dac;
         u_out[k] = tm.u_bar;
         faults_out[k] = control_task_faults(&g_task);
+        if (frames_out != NULL) {
+            memcpy(&frames_out[k * TELEMETRY_FRAME_SIZE], hal_host_get_telemetry(), TELEMETRY_FRAME_SIZE);
+        }
         p_out[k] = fw_plant_apply(&fp, dac);
     }
     return n;

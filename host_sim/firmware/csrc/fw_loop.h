@@ -53,11 +53,12 @@ int fw_loop_init_status(void);
 
 /* Run n periods from reset (hal_host_reset, control_task_init, hal_timer_start). flags may be NULL.
  * Records per period: x (position at the sample), the ADC counts, DAC counts, the controller output
- * u (telemetry u_bar), the applied pressure command (bar) and the latched faults after the step.
+ * u (telemetry u_bar), the applied pressure command (bar), the latched faults after the step and
+ * (frames_out not NULL: n * 18 bytes) the telemetry frame the step handed to hal_telemetry_write().
  * Returns the number of periods run. */
 size_t fw_loop_run(const pma_plant_params_t *params, double dt, double x0, double p0, size_t n,
                    const uint8_t *flags, double *x_out, uint16_t *adc_out, uint16_t *dac_out,
-                   float *u_out, double *p_out, uint32_t *faults_out);
+                   float *u_out, double *p_out, uint32_t *faults_out, uint8_t *frames_out);
 /* CDEF-END */
 
 #endif /* FW_LOOP_H */
