@@ -16,6 +16,7 @@
 
 /* ---- base addresses (RM0090 memory map) ---- */
 #define STM32_TIM2_BASE   (0x40000000U) /**< APB1 */
+#define STM32_USART2_BASE (0x40004400U) /**< APB1 */
 #define STM32_PWR_BASE    (0x40007000U) /**< APB1 */
 #define STM32_DAC_BASE    (0x40007400U) /**< APB1 */
 #define STM32_ADC1_BASE   (0x40012000U) /**< APB2 */
@@ -23,6 +24,7 @@
 #define STM32_GPIOA_BASE  (0x40020000U) /**< AHB1 */
 #define STM32_RCC_BASE    (0x40023800U) /**< AHB1 */
 #define STM32_FLASH_BASE  (0x40023C00U) /**< AHB1, flash interface registers */
+#define STM32_DMA1_BASE   (0x40026000U) /**< AHB1 */
 
 /* ---- RCC (RM0090 section "Reset and clock control") ---- */
 #define RCC_CR         (STM32_RCC_BASE + 0x00U)
@@ -47,7 +49,9 @@
 #define RCC_CFGR_PPRE2_DIV2  ((uint32_t)4U << 13U) /**< APB2 = HCLK / 2 */
 #define RCC_CFGR_PRE_MASK    (((uint32_t)0xFU << 4U) | ((uint32_t)7U << 10U) | ((uint32_t)7U << 13U)) /**< HPRE, PPRE1, PPRE2 */
 #define RCC_AHB1ENR_GPIOAEN  ((uint32_t)1U << 0U)
+#define RCC_AHB1ENR_DMA1EN   ((uint32_t)1U << 21U)
 #define RCC_APB1ENR_TIM2EN   ((uint32_t)1U << 0U)
+#define RCC_APB1ENR_USART2EN ((uint32_t)1U << 17U)
 #define RCC_APB1ENR_PWREN    ((uint32_t)1U << 28U)
 #define RCC_APB1ENR_DACEN    ((uint32_t)1U << 29U)
 #define RCC_APB2ENR_ADC1EN   ((uint32_t)1U << 8U)
@@ -67,7 +71,12 @@
 #define GPIOA_MODER    (STM32_GPIOA_BASE + 0x00U)
 #define GPIOA_OTYPER   (STM32_GPIOA_BASE + 0x04U)
 #define GPIOA_BSRR     (STM32_GPIOA_BASE + 0x18U)
+#define GPIOA_AFRL     (STM32_GPIOA_BASE + 0x20U)
 #define GPIOA_MODER_PA0_ANALOG ((uint32_t)3U << 0U)   /**< PA0 = ADC123_IN0, position sensor */
+#define GPIOA_MODER_PA2_MASK   ((uint32_t)3U << 4U)
+#define GPIOA_MODER_PA2_AF     ((uint32_t)2U << 4U)   /**< PA2 = USART2_TX, telemetry */
+#define GPIOA_AFRL_PA2_MASK    ((uint32_t)0xFU << 8U)
+#define GPIOA_AFRL_PA2_AF7     ((uint32_t)7U << 8U)   /**< AF7 = USART1..3 */
 #define GPIOA_MODER_PA4_ANALOG ((uint32_t)3U << 8U)   /**< PA4 = DAC_OUT1, valve setpoint */
 #define GPIOA_MODER_PA8_MASK   ((uint32_t)3U << 16U)
 #define GPIOA_MODER_PA8_OUTPUT ((uint32_t)1U << 16U)  /**< PA8 = valve enable, push-pull output */
@@ -111,6 +120,33 @@
 #define DAC_DHR12R1    (STM32_DAC_BASE + 0x08U)
 #define DAC_CR_EN1     ((uint32_t)1U << 0U)
 #define DAC_DHR12_MASK (0x0FFFU)
+
+/* ---- USART2 (telemetry, transmit only) ---- */
+#define USART2_DR      (STM32_USART2_BASE + 0x04U)
+#define USART2_BRR     (STM32_USART2_BASE + 0x08U)
+#define USART2_CR1     (STM32_USART2_BASE + 0x0CU)
+#define USART2_CR2     (STM32_USART2_BASE + 0x10U)
+#define USART2_CR3     (STM32_USART2_BASE + 0x14U)
+#define USART_CR1_TE    ((uint32_t)1U << 3U)
+#define USART_CR1_UE    ((uint32_t)1U << 13U)
+#define USART_CR1_OVER8 ((uint32_t)1U << 15U)  /**< oversampling by 8 (M = 0: 8 data bits, PCE = 0: no parity) */
+#define USART_CR3_DMAT  ((uint32_t)1U << 7U)   /**< TXE requests a DMA transfer */
+#define USART_BRR_MANTISSA_POS (4U)            /**< DIV_Mantissa[15:4]; with OVER8 DIV_Fraction[2:0] in eighths */
+#define USART_BRR_FRACTION8_MASK ((uint32_t)7U)
+
+/* ---- DMA1 stream 6 (channel 4 = USART2_TX, RM0090 "DMA1 request mapping") ---- */
+#define DMA1_HIFCR     (STM32_DMA1_BASE + 0x0CU)
+#define DMA1_S6CR      (STM32_DMA1_BASE + 0x10U + (0x18U * 6U))
+#define DMA1_S6NDTR    (STM32_DMA1_BASE + 0x14U + (0x18U * 6U))
+#define DMA1_S6PAR     (STM32_DMA1_BASE + 0x18U + (0x18U * 6U))
+#define DMA1_S6M0AR    (STM32_DMA1_BASE + 0x1CU + (0x18U * 6U))
+#define DMA1_S6FCR     (STM32_DMA1_BASE + 0x24U + (0x18U * 6U))
+#define DMA_SXCR_EN        ((uint32_t)1U << 0U)  /**< cleared by hardware at the end of the transfer */
+#define DMA_SXCR_DIR_M2P   ((uint32_t)1U << 6U)  /**< DIR[7:6] = 01: memory to peripheral */
+#define DMA_SXCR_MINC      ((uint32_t)1U << 10U) /**< PSIZE = MSIZE = 00: bytes; PINC = 0 */
+#define DMA_SXCR_CHSEL_4   ((uint32_t)4U << 25U) /**< CHSEL[27:25] */
+#define DMA_SXFCR_DIRECT   ((uint32_t)0x21U)     /**< reset value: direct mode (DMDIS = 0), no FIFO */
+#define DMA_HIFCR_S6_ALL   (((uint32_t)1U << 16U) | ((uint32_t)0xFU << 18U)) /**< CFEIF6, CDMEIF6, CTEIF6, CHTIF6, CTCIF6 */
 
 /* ---- Cortex-M4 core ---- */
 #define SCB_CPACR      (0xE000ED88U) /**< coprocessor access control */

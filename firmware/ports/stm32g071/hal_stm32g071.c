@@ -9,14 +9,17 @@
  * ADC channel 0 (PA0) single software-started conversion, 12 bit left aligned (16-bit scaled
  * result), ADC clock PCLK/2, after the voltage regulator start-up and a calibration; DAC1
  * channel 1 (PA4) 12 bit right aligned, normal mode with the output buffer, no trigger; valve
- * enable on PA8 (push-pull, high = enabled). If the PLL does not lock the core stays on HSI16
- * and the clock values used for the timers and hal_cycles_per_second() follow.
+ * enable on PA8 (push-pull, high = enabled); telemetry on USART2 TX (PA2, AF1) at 500000 baud
+ * 8N1, one frame per call sent by DMA1 channel 1 (DMAMUX request USART2_TX) from a static
+ * buffer. If the PLL does not lock the core stays on HSI16 and the clock values used for the
+ * timers, the baud rate and hal_cycles_per_second() follow.
  */
 #include "hal.h"
 
 #include <stddef.h>
 
 #include "stm32g071_regs.h"
+#include "telemetry.h"
 
 #define HAL_HSI_HZ            (16000000U)
 #define HAL_PLL_CORE_HZ       (64000000U)
@@ -29,9 +32,15 @@
 #define HAL_ADC_VREG_LOOPS    (2000U)         /**< > 20 us regulator start-up (t_ADCVREG_STUP) */
 #define HAL_ADC_CAL_LOOPS     (20000U)        /**< bound on calibration polling */
 #define HAL_TIM3_IRQ_PRIORITY ((uint32_t)0x40U) /**< priority 1 of 0..3 (bits 7:6 used) */
+/* 500000 baud: a frame (18 bytes, 10 bits each) takes 360 us, 36 % of a 1 kHz period (up to 2777
+   frames/s before one is dropped), and both PCLK values divide it exactly (64 MHz / 128, HSI16
+   fallback 16 MHz / 32; 460800 would be 0.8 % off on the fallback) */
+#define HAL_TELEMETRY_BAUD    (500000U)
 
 static uint32_t      s_core_hz = HAL_HSI_HZ;
 static hal_tick_fn_t s_tick_fn = NULL;
+/* what the channel reads while the frame leaves; written only while the channel is idle */
+static volatile uint8_t s_telemetry_frame[TELEMETRY_FRAME_SIZE];
 
 static void hal_clock_init(void)
 {
@@ -100,6 +109,37 @@ static void hal_dac_init(void)
     stm32_reg_write(DAC_CR, DAC_CR_EN1);               /* no trigger: DHR -> DOR at once */
 }
 
+/** The frame buffer's address for the channel's memory address register. */
+static uint32_t hal_telemetry_buffer_addr(void)
+{
+    /* MISRA 11.4 deviation (misra/deviations.md): the DMA takes the buffer's address as a word */
+    const uintptr_t a = (uintptr_t)s_telemetry_frame;
+    return (uint32_t)a;
+}
+
+static void hal_telemetry_init(void)
+{
+    stm32_reg_modify(RCC_AHBENR, 0U, RCC_AHBENR_DMA1EN);
+    stm32_reg_modify(RCC_APBENR1, 0U, RCC_APBENR1_USART2EN);
+    (void)stm32_reg_read(RCC_APBENR1);
+    /* 8 data bits, no parity, 16x oversampling (CR1 defaults), 1 stop bit (CR2 STOP = 00), transmit
+       only; BRR = PCLK / baud (>= 16), PCLK = HCLK (APB prescaler 1) */
+    stm32_reg_write(USART2_CR1, 0U);
+    stm32_reg_write(USART2_CR2, 0U);
+    stm32_reg_write(USART2_CR3, USART_CR3_DMAT);
+    stm32_reg_write(USART2_BRR, (s_core_hz + (HAL_TELEMETRY_BAUD / 2U)) / HAL_TELEMETRY_BAUD);
+    stm32_reg_write(USART2_CR1, USART_CR1_UE | USART_CR1_TE); /* TE: idle line */
+    /* the pin follows the enabled transmitter, so the line goes straight to idle high */
+    stm32_reg_modify(GPIOA_AFRL, GPIOA_AFRL_PA2_MASK, GPIOA_AFRL_PA2_AF1);
+    stm32_reg_modify(GPIOA_MODER, GPIOA_MODER_PA2_MASK, GPIOA_MODER_PA2_AF);
+    /* the channel's fixed part (CPAR/CMAR take writes only while EN = 0); each frame sets CNDTR and EN */
+    stm32_reg_write(DMA1_CCR1, 0U);
+    stm32_reg_write(DMAMUX_C0CR, DMAMUX_REQ_USART2_TX);
+    stm32_reg_write(DMA1_CPAR1, USART2_TDR);
+    stm32_reg_write(DMA1_CMAR1, hal_telemetry_buffer_addr());
+    stm32_reg_write(DMA1_IFCR, DMA_IFCR_CGIF1);
+}
+
 static void hal_cycle_counter_init(void)
 {
     stm32_reg_modify(RCC_APBENR1, 0U, RCC_APBENR1_TIM2EN);
@@ -118,6 +158,7 @@ void hal_init(void)
     hal_gpio_init();
     hal_dac_init();
     hal_adc_init();
+    hal_telemetry_init();
     hal_cycle_counter_init();
 }
 
@@ -140,6 +181,28 @@ bool hal_adc_read(uint16_t *counts)
 void hal_dac_write(uint16_t counts)
 {
     stm32_reg_write(DAC_DHR12R1, (uint32_t)counts & DAC_DHR12_MASK);
+}
+
+bool hal_telemetry_write(const uint8_t *frame, uint32_t n)
+{
+    uint32_t i = 0U;
+    /* idle: never started (or stopped by a transfer error: EN = 0), or the previous frame's last
+       byte is in USART2_TDR (TCIF1; EN stays 1 on this DMA and must be cleared to reload CNDTR) */
+    const uint32_t ccr = stm32_reg_read(DMA1_CCR1);
+    const uint32_t isr = stm32_reg_read(DMA1_ISR);
+    const bool idle = ((ccr & DMA_CCR_EN) == 0U) || ((isr & DMA_ISR_TCIF1) != 0U);
+    const bool taken = (frame != NULL) && (n == TELEMETRY_FRAME_SIZE) && idle;
+    for (i = 0U; taken && (i < TELEMETRY_FRAME_SIZE); i++) {
+        s_telemetry_frame[i] = frame[i];
+    }
+    if (taken) {
+        stm32_reg_write(DMA1_CCR1, 0U);
+        stm32_reg_write(DMA1_IFCR, DMA_IFCR_CGIF1);
+        stm32_reg_write(DMA1_CNDTR1, TELEMETRY_FRAME_SIZE);
+        cortex_m_barrier(); /* the frame is in SRAM before the channel reads it */
+        stm32_reg_write(DMA1_CCR1, DMA_CCR_PSIZE_32 | DMA_CCR_MINC | DMA_CCR_DIR | DMA_CCR_EN); /* low priority */
+    }
+    return taken;
 }
 
 void hal_valve_enable(bool enable)

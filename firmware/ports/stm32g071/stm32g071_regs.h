@@ -3,7 +3,8 @@
  * @brief The few STM32G071 / Cortex-M0+ register addresses and bits this port uses.
  *
  * Addresses and bit positions from the STM32G0x1 reference manual RM0444 (register names as in
- * its memory map and register description chapters: RCC, FLASH, GPIO, TIM2/TIM3, ADC, DAC) and,
+ * its memory map and register description chapters: RCC, FLASH, GPIO, TIM2/TIM3, ADC, DAC,
+ * USART, DMA, DMAMUX) and,
  * for the core registers (NVIC), from the ARMv6-M architecture reference manual. No vendor
  * header is used. Access goes through stm32_reg_*() only (one place for the integer-to-pointer
  * cast). Not yet checked on silicon: see firmware/README.md.
@@ -18,8 +19,11 @@
 /* ---- base addresses (RM0444 memory map, "STM32G0x1 peripheral register boundary addresses") ---- */
 #define TIM2_BASE   (0x40000000U)
 #define TIM3_BASE   (0x40000400U)
+#define USART2_BASE (0x40004400U)
 #define DAC_BASE    (0x40007400U)
 #define ADC_BASE    (0x40012400U)
+#define DMA1_BASE   (0x40020000U) /* AHB */
+#define DMAMUX_BASE (0x40020800U)
 #define RCC_BASE    (0x40021000U)
 #define FLASH_BASE  (0x40022000U)
 #define GPIOA_BASE  (0x50000000U) /* IOPORT bus */
@@ -44,9 +48,12 @@
 #define RCC_PLLCFGR_PLLR_POS     (29U)               /* PLLR[31:29]: R = field + 1, 2..8 */
 #define RCC_IOPENR         (RCC_BASE + 0x34U)
 #define RCC_IOPENR_GPIOAEN ((uint32_t)1U << 0U)
+#define RCC_AHBENR         (RCC_BASE + 0x38U)
+#define RCC_AHBENR_DMA1EN  ((uint32_t)1U << 0U)      /* DMA1 and DMAMUX */
 #define RCC_APBENR1        (RCC_BASE + 0x3CU)
 #define RCC_APBENR1_TIM2EN ((uint32_t)1U << 0U)
 #define RCC_APBENR1_TIM3EN ((uint32_t)1U << 1U)
+#define RCC_APBENR1_USART2EN ((uint32_t)1U << 17U)
 #define RCC_APBENR1_DAC1EN ((uint32_t)1U << 29U)
 #define RCC_APBENR2        (RCC_BASE + 0x40U)
 #define RCC_APBENR2_ADCEN  ((uint32_t)1U << 20U)
@@ -62,7 +69,12 @@
 #define GPIOA_MODER            (GPIOA_BASE + 0x00U)
 #define GPIOA_OTYPER           (GPIOA_BASE + 0x04U)
 #define GPIOA_BSRR             (GPIOA_BASE + 0x18U)
+#define GPIOA_AFRL             (GPIOA_BASE + 0x20U)
 #define GPIOA_MODER_PA0_ANALOG ((uint32_t)3U << 0U)  /* PA0 = ADC_IN0 */
+#define GPIOA_MODER_PA2_MASK   ((uint32_t)3U << 4U)
+#define GPIOA_MODER_PA2_AF     ((uint32_t)2U << 4U)  /* PA2 = USART2_TX, telemetry */
+#define GPIOA_AFRL_PA2_MASK    ((uint32_t)0xFU << 8U)
+#define GPIOA_AFRL_PA2_AF1     ((uint32_t)1U << 8U)  /* AF1 on PA2 = USART2_TX */
 #define GPIOA_MODER_PA4_ANALOG ((uint32_t)3U << 8U)  /* PA4 = DAC1_OUT1 */
 #define GPIOA_MODER_PA8_MASK   ((uint32_t)3U << 16U)
 #define GPIOA_MODER_PA8_OUTPUT ((uint32_t)1U << 16U)
@@ -126,6 +138,32 @@
 #define DAC_CR_EN1        ((uint32_t)1U << 0U)
 #define DAC_MCR_MODE1_MASK ((uint32_t)7U)            /* 000: normal, buffer on, external pin */
 #define DAC_DHR12_MASK    (0xFFFU)
+
+/* ---- USART2 (telemetry, transmit only; kernel clock PCLK: RCC_CCIPR USART2SEL = 00 at reset) ---- */
+#define USART2_CR1        (USART2_BASE + 0x00U)
+#define USART2_CR2        (USART2_BASE + 0x04U)
+#define USART2_CR3        (USART2_BASE + 0x08U)
+#define USART2_BRR        (USART2_BASE + 0x0CU)
+#define USART2_TDR        (USART2_BASE + 0x28U)
+#define USART_CR1_UE      ((uint32_t)1U << 0U)
+#define USART_CR1_TE      ((uint32_t)1U << 3U)       /* M1:M0 = 00: 8 data bits, PCE = 0, OVER8 = 0, FIFOEN = 0 */
+#define USART_CR3_DMAT    ((uint32_t)1U << 7U)
+
+/* ---- DMA1 channel 1, its request from DMAMUX channel 0 ---- */
+#define DMA1_ISR          (DMA1_BASE + 0x00U)
+#define DMA1_IFCR         (DMA1_BASE + 0x04U)
+#define DMA1_CCR1         (DMA1_BASE + 0x08U)
+#define DMA1_CNDTR1       (DMA1_BASE + 0x0CU)
+#define DMA1_CPAR1        (DMA1_BASE + 0x10U)
+#define DMA1_CMAR1        (DMA1_BASE + 0x14U)
+#define DMA_ISR_TCIF1     ((uint32_t)1U << 1U)
+#define DMA_IFCR_CGIF1    ((uint32_t)1U << 0U)       /* clears GIF1, TCIF1, HTIF1, TEIF1 */
+#define DMA_CCR_EN        ((uint32_t)1U << 0U)       /* not cleared at the end of a transfer (only on an error) */
+#define DMA_CCR_DIR       ((uint32_t)1U << 4U)       /* read from memory */
+#define DMA_CCR_MINC      ((uint32_t)1U << 7U)
+#define DMA_CCR_PSIZE_32  ((uint32_t)2U << 8U)       /* MSIZE = 00: a byte read, written zero-extended to TDR */
+#define DMAMUX_C0CR       (DMAMUX_BASE + 0x00U)      /* DMAMUX channel 0 feeds DMA1 channel 1 */
+#define DMAMUX_REQ_USART2_TX ((uint32_t)53U)         /* DMAREQ_ID[5:0], RM0444 "DMAMUX: assignment of multiplexer inputs" */
 
 /* ---- Cortex-M0+ core (NVIC: cortex_m_nvic_enable(), ARMv6-M priority bits 7:6 used) ---- */
 #define TIM3_IRQN         (16U)
