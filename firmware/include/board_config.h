@@ -28,8 +28,8 @@
  *  - BOARD_DT_S must equal the sample period the controller was generated for.
  *  - Plausibility monitor (plausibility.h): BOARD_STROKE_LIMIT_M = the reference's maximum
  *    (30 mm) + 5 mm; a reading that stays within +/- BOARD_PLAUS_BAND_COUNTS for at least
- *    BOARD_PLAUS_RESPONSE_SAMPLES (10 ms) while the command moves by more than
- *    BOARD_PLAUS_COMMAND_BAR (10 % of 0..6 bar) is stuck (CONTROL_FAULT_STUCK, vent): about 23 ms
+ *    BOARD_PLAUS_RESPONSE_SAMPLES (10 ms) while the command is more than BOARD_PLAUS_COMMAND_BAR
+ *    (10 % of 0..6 bar) away for as long is stuck (CONTROL_FAULT_STUCK, vent): about 31 ms
  *    after the sensor freezes at the paper's operating point (t = 2 s), instead of the 0.5 s of
  *    BOARD_SENSOR_STUCK_SAMPLES. Nominal and [uncertainty] plants move the command by at most
  *    0.31 bar while the reading stands still.

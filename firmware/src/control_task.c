@@ -94,7 +94,7 @@ static void control_task_output(control_task_t *task, uint16_t counts)
 /** The period's telemetry frame to the host link (after the output: it never delays the valve). */
 static void control_task_send_telemetry(control_task_t *task)
 {
-    uint8_t frame[TELEMETRY_FRAME_SIZE] = { 0U };
+    uint8_t frame[TELEMETRY_FRAME_SIZE] = { 0 }; /* every byte: telemetry_encode() */
     const telemetry_values_t v = {
         (uint16_t)(task->cycle_count & 0xFFFFU), task->tm.adc_counts, task->tm.dac_counts, task->tm.r_m,
         (uint16_t)(task->faults & 0xFFFFU), task->tm.experiment_phase,

@@ -76,8 +76,10 @@ static experiment_point_t experiment_interpolate(experiment_t *e)
     if ((e->seg + 1U) < prog->n_knots) {
         const experiment_knot_t *a = &prog->knots[e->seg];
         const experiment_knot_t *b = &prog->knots[e->seg + 1U];
-        const float span = (float)(b->sample - a->sample);
-        const float frac = (float)(e->k - a->sample) / span;
+        const uint32_t span_samples = b->sample - a->sample;
+        const uint32_t into = e->k - a->sample;
+        const float span = (float)span_samples;
+        const float frac = (float)into / span;
         p.value = a->value + ((b->value - a->value) * frac);
         p.rate = (b->value - a->value) / (span * prog->dt_s);
     } else {

@@ -65,6 +65,6 @@ def read_program(path: str | Path, cfg: Config, field: str = FIELD) -> Experimen
     off = np.flatnonzero(np.abs(t - k * T) > PERIOD_RTOL * T * np.maximum(k, 1))
     if off.size:
         j = int(off[0])
-        raise refuse(f"row {j + 1}: t = {t[j]!r} s, but a program has one row per period {T:g} s from t = 0 "
+        raise refuse(f"row {j + 1}: t = {float(t[j])!r} s, but a program has one row per period {T:g} s from t = 0 "
                      f"(expected {j * T!r})")
     return ExperimentProgram(header[1], v, T, path.name, hashlib.sha256(raw).hexdigest())

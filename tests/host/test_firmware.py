@@ -178,7 +178,7 @@ def test_host_sim_fault_vents_within_one_period(sim, kind):
     k, safe = safe_within_one_period(run, start)
     assert np.all(run.faults[:k] == 0) and np.all(run.dac[start - 10:start] > 0)
     if kind == "stuck":
-        # the plausibility monitor: the reading stands still while the command moves (23 periods
+        # the plausibility monitor: the reading stands still while the command moves (31 periods
         # here), long before the run of identical counts reaches the sensor's window
         assert start < k <= start + STUCK_DEADLINE < start + sim.board["stuck"] - 2
     else:

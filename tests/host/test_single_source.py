@@ -117,6 +117,10 @@ def test_hand_written_board_config_defaults_equal_the_generated_ones(tmp_path):
 
     names = defined(generated)
     assert defined(hand) == names
+    # the experiment program is a pointer: none in either (normal operation), compared as text
+    pointer = re.compile(r"^#define BOARD_EXPERIMENT_PROGRAM[ \t]+(\S+)", re.M)
+    assert pointer.findall(generated) == pointer.findall(hand) == ["(NULL)"]
+    names.remove("BOARD_EXPERIMENT_PROGRAM")
     gen_dir = tmp_path / "generated"
     gen_dir.mkdir()
     (gen_dir / "board_config.h").write_text(generated, encoding="utf-8")

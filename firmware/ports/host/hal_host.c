@@ -18,7 +18,7 @@ static bool          s_tick_overrun = false;
 static bool          s_irq_enabled = true;
 static uint32_t      s_timer_rate = 0U;
 static hal_tick_fn_t s_tick_fn = NULL;
-static uint8_t       s_frame[TELEMETRY_FRAME_SIZE] = { 0U };
+static uint8_t       s_frame[TELEMETRY_FRAME_SIZE] = { 0 };
 static uint32_t      s_frames = 0U;
 static bool          s_link_busy = false;
 

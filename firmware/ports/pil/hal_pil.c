@@ -27,7 +27,7 @@ static bool          s_overrun = false;
 static uint16_t      s_dac = 0U;
 static bool          s_valve_enable = false;
 static hal_tick_fn_t s_tick_fn = NULL;
-static uint8_t       s_frame[TELEMETRY_FRAME_SIZE] = { 0U };
+static uint8_t       s_frame[TELEMETRY_FRAME_SIZE] = { 0 };
 
 /* Addresses of objects as the 32-bit words semihosting expects (the target has 32-bit pointers). */
 static uint32_t hal_pil_addr(const uint8_t *p)
