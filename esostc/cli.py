@@ -272,6 +272,23 @@ def _add_misra(sub) -> None:
     m.add_argument("--no-firmware", action="store_true", help="check only the generated C")
 
 
+def _add_telemetry(sub) -> None:
+    p = sub.add_parser(
+        "telemetry", help="decode a capture of the firmware's telemetry (its UART bytes) into a bench log",
+        description="Read FILE, the bytes a board's firmware streamed on its telemetry UART (one 18-byte frame "
+        "per control period, firmware/include/telemetry.h; e.g. captured with a USB-UART adapter, "
+        "firmware/README.md), find the frames by their sync bytes and CRC, and write the bench log esostc "
+        "identify reads: t from the frames' sequence, u and y through the board's calibration, r unless the "
+        "valve followed a program; in an experiment from the program's first period (the lead-in dropped), "
+        "and up to the first fault. A lost frame is refused (a log needs every period). Exit status: 0 "
+        "written, 2 bad input (nothing written).",
+        parents=[CONFIG, board_option(sorted(BOARDS), "the board whose firmware sent it (its calibration); "
+                                                      "default cortex-m4f"),
+                 force_option("overwrite an existing --log FILE")])
+    p.add_argument("--capture", required=True, metavar="FILE", help="the captured bytes")
+    p.add_argument("--log", required=True, metavar="FILE", help="the bench log to write (CSV)")
+
+
 def _add_simulate(sub) -> None:
     sm = sub.add_parser("simulate", help="run one controller's generated C on the simulated muscle",
                         description="Generate the chosen controller, build it with the C plant and "
@@ -454,6 +471,7 @@ COMMANDS = {
     "design": _add_design,
     "firmware": _add_firmware,
     "pil": _add_pil,
+    "telemetry": _add_telemetry,
     "misra": _add_misra,
     "simulate": _add_simulate,
     "reproduce": _add_reproduce,

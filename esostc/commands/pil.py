@@ -108,8 +108,7 @@ def _write_log(args, path, pil: PilRun, sim: FirmwareSim, board: str) -> str:
     would be (``host_sim.firmware.telemetry``); returns what was kept."""
     cfg, program = sim.cfg, sim.program
     frames = decode_frames(b"".join(pil.telemetry))
-    bench, kept = bench_log(frames, sim.board, cfg.controller.sample_time, experiment=program is not None,
-                            with_reference=program is None or program.column == "r", field="--log")
+    bench, kept = bench_log(frames, sim.board, cfg.controller.sample_time, field="--log")
     what = (f"playing {args.experiment} ({program.kind} program)" if program is not None else
             "following the configured reference")
     comments = [f"esostc pil --log: the {board} firmware in qemu in lock step with the simulated muscle, {what} "

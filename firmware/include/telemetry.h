@@ -10,7 +10,8 @@
  *   [6..7]   DAC counts written to the valve (u = the board's calibration of them; 0 = vent)
  *   [8..11]  reference r, m (float32 bits; the program's in a reference experiment)
  *   [12..13] latched CONTROL_FAULT_* bits (all fit in 16 bits)
- *   [14]     experiment phase (experiment_phase_t) | 0x80 when the valve is enabled
+ *   [14]     experiment phase (experiment_phase_t, bits 0..1) | 0x40 when the valve follows a
+ *            program (the controller rests: r is not followed) | 0x80 when the valve is enabled
  *   [15]     0 (reserved)
  *   [16..17] CRC-16/CCITT-FALSE (polynomial 0x1021, initial 0xFFFF) over [0..15]
  * On the boards it leaves by UART (ports: one DMA transfer per period); in PIL it rides in the
@@ -31,6 +32,8 @@ extern "C" {
 #define TELEMETRY_SYNC_0     (0xE5U)
 #define TELEMETRY_SYNC_1     (0x7EU)
 #define TELEMETRY_VALVE_ON   (0x80U) /**< byte 14: the valve is enabled */
+#define TELEMETRY_OPEN_LOOP  (0x40U) /**< byte 14: the valve follows a program */
+#define TELEMETRY_PHASE_MASK (0x03U) /**< byte 14: the experiment phase */
 
 /** The values of one frame. */
 typedef struct {
@@ -40,6 +43,7 @@ typedef struct {
     float    r_m;        /**< reference, m */
     uint16_t faults;     /**< latched fault bits */
     uint8_t  phase;      /**< experiment_phase_t */
+    bool     open_loop;  /**< the valve follows a program */
     bool     valve_on;   /**< valve enabled */
 } telemetry_values_t;
 

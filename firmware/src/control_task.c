@@ -98,6 +98,7 @@ static void control_task_send_telemetry(control_task_t *task)
     const telemetry_values_t v = {
         (uint16_t)(task->cycle_count & 0xFFFFU), task->tm.adc_counts, task->tm.dac_counts, task->tm.r_m,
         (uint16_t)(task->faults & 0xFFFFU), task->tm.experiment_phase,
+        (task->cfg.experiment != NULL) && (task->cfg.experiment->kind == EXPERIMENT_VALVE),
         (task->faults == CONTROL_FAULT_NONE) || (!task->cfg.disable_valve_on_fault)
     };
     telemetry_encode(&v, frame);

@@ -57,7 +57,9 @@ void telemetry_encode(const telemetry_values_t *v, uint8_t frame[TELEMETRY_FRAME
             frame[8U + i] = r_bytes[i];
         }
         telemetry_put_u16(&frame[12], v->faults);
-        frame[14] = (uint8_t)((uint8_t)(v->phase & 0x7FU) | (v->valve_on ? (uint8_t)TELEMETRY_VALVE_ON : 0U));
+        frame[14] = (uint8_t)((uint8_t)(v->phase & (uint8_t)TELEMETRY_PHASE_MASK) |
+                              (v->open_loop ? (uint8_t)TELEMETRY_OPEN_LOOP : 0U) |
+                              (v->valve_on ? (uint8_t)TELEMETRY_VALVE_ON : 0U));
         frame[15] = 0U;
         crc = telemetry_crc16(frame, TELEMETRY_CRC_AT);
         telemetry_put_u16(&frame[TELEMETRY_CRC_AT], crc);

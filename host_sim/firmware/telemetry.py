@@ -23,7 +23,7 @@ from host_sim.identify.log import BenchLog
 FRAME_SIZE = 18
 SYNC = bytes((0xE5, 0x7E))
 BODY = struct.Struct("<2sHHHfHBB")      # sync, sequence, adc, dac, r (float32), faults, phase | valve, reserved
-VALVE_ON = 0x80
+VALVE_ON, OPEN_LOOP, PHASE_MASK = 0x80, 0x40, 0x03
 PHASE_LEAD_IN, PHASE_PROGRAM, PHASE_DONE = 0, 1, 2
 
 
@@ -48,6 +48,7 @@ class Frames:
     r: np.ndarray
     faults: np.ndarray
     phase: np.ndarray
+    open_loop: np.ndarray  # the valve followed a program (the controller rested: r was not followed)
     valve_on: np.ndarray
     rejected: int          # bytes skipped: no sync, or a frame whose CRC did not match
 
@@ -83,7 +84,7 @@ def decode_frames(stream: bytes) -> Frames:
 
     flags = column(6, np.uint8)
     return Frames(period, column(2, np.uint16), column(3, np.uint16), column(4, np.float32), column(5, np.uint32),
-                  flags & 0x7F, (flags & VALVE_ON) != 0, rejected)
+                  flags & PHASE_MASK, (flags & OPEN_LOOP) != 0, (flags & VALVE_ON) != 0, rejected)
 
 
 def calibration(board: dict) -> tuple[float, float, float, float]:
@@ -94,10 +95,10 @@ def calibration(board: dict) -> tuple[float, float, float, float]:
     return float(board["offset"]), float(board["gain"]), f[0], f[1] * f[2] * f[3] / (2.0 ** board["dac_bits"] - 1.0)
 
 
-def bench_log(frames: Frames, board: dict, dt: float, experiment: bool, with_reference: bool,
-              field: str = "--log") -> tuple[BenchLog, str]:
-    """The log of ``frames`` and a sentence on what was kept: in an experiment from the first program
-    period (lead-in dropped), and in any run up to the period before the first fault."""
+def bench_log(frames: Frames, board: dict, dt: float, field: str = "--log") -> tuple[BenchLog, str]:
+    """The log of ``frames`` and a sentence on what was kept, all told by the frames themselves: in an
+    experiment (a phase other than done) from the first program period (lead-in dropped), in any run
+    up to the period before the first fault; an ``r`` column unless the valve followed a program."""
     if frames.period.size == 0:
         raise ConfigError(field, "no telemetry frame in the stream")
     if frames.gaps:
@@ -105,6 +106,8 @@ def bench_log(frames: Frames, board: dict, dt: float, experiment: bool, with_ref
                                  f"and {int(frames.period[-1])}; a log needs every period")
     keep = np.ones(frames.period.size, dtype=bool)
     notes = []
+    experiment = bool(np.any(frames.phase != PHASE_DONE))
+    with_reference = not bool(np.any(frames.open_loop))
     if experiment:
         keep &= frames.phase != PHASE_LEAD_IN
         notes.append(f"from the program's first period ({int(np.count_nonzero(~keep))} lead-in periods dropped)")

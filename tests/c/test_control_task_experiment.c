@@ -156,7 +156,7 @@ static void test_telemetry_frame_per_period(void **state)
     assert_int_equal(f[4] | (f[5] << 8), control_task_telemetry(&g_task).adc_counts);
     assert_int_equal(f[6] | (f[7] << 8), dac_of(3.0f));
     assert_int_equal(f[12] | (f[13] << 8), 0);                                /* no fault */
-    assert_int_equal(f[14], (uint8_t)(EXPERIMENT_PHASE_PROGRAM | TELEMETRY_VALVE_ON));
+    assert_int_equal(f[14], (uint8_t)(EXPERIMENT_PHASE_PROGRAM | TELEMETRY_OPEN_LOOP | TELEMETRY_VALVE_ON));
     assert_int_equal(f[16] | (f[17] << 8), telemetry_crc16(f, 16U));
     /* a busy link drops the frame; the step itself is unchanged, the drop counted */
     hal_host_set_telemetry_busy(true);

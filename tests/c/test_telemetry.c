@@ -21,7 +21,7 @@ static void test_crc_check_value(void **state)
 static void test_layout(void **state)
 {
     (void)state;
-    const telemetry_values_t v = { 0xBEEFU, 0x1234U, 0x0FEDU, 0.015f, 0x0180U, 1U, true };
+    const telemetry_values_t v = { 0xBEEFU, 0x1234U, 0x0FEDU, 0.015f, 0x0180U, 1U, false, true };
     uint8_t f[TELEMETRY_FRAME_SIZE];
     uint32_t bits = 0U;
     uint16_t crc = 0U;
@@ -35,7 +35,13 @@ static void test_layout(void **state)
     (void)memcpy(&bits, &v.r_m, sizeof bits);
     assert_int_equal((uint32_t)f[8] | ((uint32_t)f[9] << 8) | ((uint32_t)f[10] << 16) | ((uint32_t)f[11] << 24), bits);
     assert_int_equal(f[12] | (f[13] << 8), 0x0180);
-    assert_int_equal(f[14], 0x81U);   /* phase 1, valve on */
+    assert_int_equal(f[14], 0x81U);   /* phase 1, closed loop, valve on */
+    {
+        const telemetry_values_t w = { 1U, 2U, 3U, 0.0f, 0U, 2U, true, false };
+        uint8_t g[TELEMETRY_FRAME_SIZE];
+        telemetry_encode(&w, g);
+        assert_int_equal(g[14], 0x42U); /* phase 2 (done), open loop, valve off */
+    }
     assert_int_equal(f[15], 0U);
     crc = telemetry_crc16(f, 16U);
     assert_int_equal(f[16] | (f[17] << 8), crc);

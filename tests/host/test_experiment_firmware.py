@@ -85,10 +85,11 @@ def test_a_program_file_is_read_and_bad_ones_are_refused(tmp_path):
 
 # ------------------------------------------------------------------ telemetry decoding
 
-def frame(seq: int, adc: int, dac: int, r: float, faults: int = 0, phase: int = 1) -> bytes:
+def frame(seq: int, adc: int, dac: int, r: float, faults: int = 0, phase: int = 1, open_loop: bool = False) -> bytes:
     """A frame built here from telemetry.h's layout, independently of the decoder."""
+    flags = phase | 0x80 | (0x40 if open_loop else 0)
     body = (bytes((0xE5, 0x7E)) + seq.to_bytes(2, "little") + adc.to_bytes(2, "little") + dac.to_bytes(2, "little")
-            + np.float32(r).tobytes() + faults.to_bytes(2, "little") + bytes((phase | 0x80, 0)))
+            + np.float32(r).tobytes() + faults.to_bytes(2, "little") + bytes((flags, 0)))
     return body + crc16(body).to_bytes(2, "little")
 
 
@@ -107,14 +108,14 @@ def test_decode_resyncs_after_garbage_and_a_corrupt_frame_and_unwraps_the_sequen
     assert got.rejected == 3 + FRAME_SIZE + 1
     board = board_values(load_config(PAPER), BOARDS["cortex-m4f"])
     with pytest.raises(ConfigError, match=r"^--log: 1 telemetry frames are missing"):
-        bench_log(got, board, T, experiment=False, with_reference=True)
+        bench_log(got, board, T)
 
 
 def test_bench_log_drops_the_lead_in_and_stops_at_the_first_fault():
     board = board_values(load_config(PAPER), BOARDS["cortex-m4f"])
-    stream = b"".join(frame(k, 20000 + k, 1000, 0.015, faults=0x80 if k >= 8 else 0, phase=0 if k < 3 else 1)
-                      for k in range(10))
-    log, kept = bench_log(decode_frames(stream), board, T, experiment=True, with_reference=False)
+    stream = b"".join(frame(k, 20000 + k, 1000, 0.015, faults=0x80 if k >= 8 else 0, phase=0 if k < 3 else 1,
+                            open_loop=True) for k in range(10))
+    log, kept = bench_log(decode_frames(stream), board, T)
     assert log.t.tolist() == [0.0, T, 2 * T, 3 * T, 4 * T] and log.r is None
     assert "3 lead-in periods dropped" in kept and "first fault (0x80 in period 8)" in kept
     np.testing.assert_array_equal(log.y, board["offset"] + board["gain"] * (20003.0 + np.arange(5)))
@@ -150,7 +151,8 @@ def test_the_valve_follows_a_program_and_the_frames_say_so(tmp_path):
     want = np.clip(np.rint((u - b["valve_offset"]) / bar_per_code), 0, full)
     dac = run.dac[lead:].astype(float)
     assert np.max(np.abs(dac - want)) <= 1 and np.mean(dac == want) > 0.95
-    log, kept = bench_log(decode_frames(run.telemetry.tobytes()), b, T, experiment=True, with_reference=False)
+    log, kept = bench_log(decode_frames(run.telemetry.tobytes()), b, T)
+    assert log.r is None                                                # open loop: no reference followed
     assert log.t.size == u.size and f"{lead} lead-in periods dropped" in kept
     np.testing.assert_allclose(log.u, run.pressure[lead:], rtol=0, atol=1e-12)   # the valve's bar, per frame
     assert np.std(log.y) > 1e-3                                         # the muscle moved with the program
@@ -165,7 +167,7 @@ def test_the_controller_follows_a_reference_program(tmp_path):
     lead = lead_in_periods(T)
     run = sim.run((lead + r.size) * T)
     assert not run.faults.any()
-    log, _ = bench_log(decode_frames(run.telemetry.tobytes()), sim.board, T, experiment=True, with_reference=True)
+    log, _ = bench_log(decode_frames(run.telemetry.tobytes()), sim.board, T)
     tol = 0.25 * sim.board["gain"]
     assert np.max(np.abs(log.r - r)) <= tol + 1e-9                      # the firmware's reference is the program
     assert np.mean(np.abs(run.x[lead + 1000:] - r[1000:])) < 2e-4        # and the muscle follows it
@@ -262,3 +264,32 @@ def test_the_m0_firmware_plays_a_program_bit_identically(tmp_path, capsys, cache
     assert "6000 of 6000 telemetry frames byte-identical" in out and "PASS" in out
     assert read_log(tmp_path / "log.csv", load_config(cfg_path)).t.size == 4000
 
+
+
+@pytest.mark.cc
+def test_telemetry_command_decodes_a_capture(tmp_path, capsys):
+    """`esostc telemetry`: the bytes a board streamed (here the host simulation's frames, the capture
+    starting mid-frame) become the log of the program's periods; a lost frame is refused."""
+    cfg_path = noisy_config(tmp_path)
+    cfg = load_config(cfg_path)
+    u = np.repeat([1.2, 1.6, 1.0, 1.4], 500)
+    sim = FirmwareSim.build(cfg, "cortex-m4f", program("u", u))
+    lead = lead_in_periods(T)
+    run = sim.run((lead + u.size) * T)
+    capture = tmp_path / "capture.bin"
+    capture.write_bytes(run.telemetry.tobytes()[7:])
+    rc, out, err = run_cli(capsys, "telemetry", "--config", cfg_path, "--capture", capture, "--log", tmp_path / "l.csv")
+    assert rc == 0, err
+    assert f"{lead + u.size - 1} frames" in out and f"{lead - 1} lead-in periods dropped" in out
+    log = read_log(tmp_path / "l.csv", cfg)
+    assert log.columns == ("t", "u", "y") and log.t.size == u.size
+    np.testing.assert_allclose(log.u, run.pressure[lead:], rtol=0, atol=1e-12)
+    lost = bytearray(run.telemetry.tobytes())
+    del lost[FRAME_SIZE * 2500:FRAME_SIZE * 2501]
+    capture.write_bytes(bytes(lost))
+    before = tree_digest(tmp_path)
+    rc, out, err = run_cli(capsys, "telemetry", "--config", cfg_path, "--capture", capture, "--log", tmp_path / "m.csv")
+    assert rc == 2 and err.count("\n") == 1 and "--capture: 1 telemetry frames are missing" in err, err
+    rc, out, err = run_cli(capsys, "telemetry", "--config", cfg_path, "--capture", capture, "--log", capture, "--force")
+    assert rc == 2 and "--log" in err, err
+    assert tree_digest(tmp_path) == before
