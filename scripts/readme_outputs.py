@@ -84,6 +84,10 @@ SOURCES = {
                               "--quiet"), volatile=r"^identify:", prepare=lambda tmp: _valve_log(tmp)),
     "experiment-valve": Source(("experiment", "--config", "valve.toml", "--out", "exp", "--kind", "prbs", "--quiet"),
                                prepare=lambda tmp: _valve_config(tmp)),
+    # README's bench loop: identify on the log of the experiment the firmware played in qemu
+    "loop-identify": Source(("identify", "--config", "valve.toml", "--log", "bench.csv", "--out", "id.toml",
+                             "--quiet"), keep=r"^(valve_tau|delay|fit )", slow=True,
+                            prepare=lambda tmp: _loop_log(tmp)),
 }
 
 # docs/identification.md's example: the paper's muscle behind a 15 ms, 1.5 ms valve with 4 um noise
@@ -115,6 +119,23 @@ def _valve_log(tmp: Path) -> None:
     rc, _, err = _main(["simulate", "--config", "valve.toml", "--duration", "20", "--log", "cl.csv", "--quiet"])
     if rc != 0:
         raise SystemExit(f"readme_outputs: simulate --log of valve.toml exited with {rc}: {err}")
+
+
+def _loop_experiment(tmp: Path) -> None:
+    """valve.toml and exp/, its prbs experiment."""
+    _valve_config(tmp)
+    rc, _, err = _main(["experiment", "--config", "valve.toml", "--out", "exp", "--kind", "prbs", "--quiet"])
+    if rc != 0:
+        raise SystemExit(f"readme_outputs: experiment of valve.toml exited with {rc}: {err}")
+
+
+def _loop_log(tmp: Path) -> None:
+    """valve.toml, exp/ and bench.csv, the PIL firmware's log of the experiment."""
+    _loop_experiment(tmp)
+    rc, _, err = _main(["pil", "--config", "valve.toml", "--experiment", "exp/experiment.csv", "--log", "bench.csv",
+                        "--quiet"])
+    if rc != 0:
+        raise SystemExit(f"readme_outputs: pil --experiment of valve.toml exited with {rc}: {err}")
 
 
 def docs() -> list[Path]:
