@@ -183,7 +183,8 @@ def nonlinear_log(cfg: Config, truth: PlantConfig, seconds: float, seed: int, pa
     y = nonlinear_muscle.open_loop_log(dataclasses.replace(truth, seed=seed), K2, cfg.controller.sample_time,
                                        program.u, program.p0)
     write_log(path, BenchLog(program.t, program.u, y, None, None, ""),
-              [f"{NONLINEAR_LOG} seed {seed} on a simulated muscle of stiffness k0 + k1 P + {K2:g} P^2"])
+              [f"{NONLINEAR_LOG} seed {seed} on a simulated muscle of stiffness k0 + k1 P + k2 P^2, "
+               f"k2 = {K2:g} N/(m bar^2)"])
     return path
 
 
@@ -378,7 +379,8 @@ def main() -> int:
         for muscle in MUSCLES:
             print(f"muscle {muscle.name}: {describe(muscle)}", file=sys.stderr, flush=True)
             rows.append(measure(cfg, muscle, Path(tmp)))
-        print(f"muscle with stiffness k0 + k1 P + {K2:g} P^2: identify, tune, robust", file=sys.stderr, flush=True)
+        print(f"muscle of stiffness k0 + k1 P + k2 P^2, k2 = {K2:g} N/(m bar^2): identify, tune, robust",
+              file=sys.stderr, flush=True)
         nonlinear = measure_nonlinear(cfg, Path(tmp))
     text = results_section(rows, nonlinear, cfg, cores)
     print(text)
