@@ -56,6 +56,17 @@ def _identify(*extra: str) -> tuple[str, ...]:
     return ("identify", "--config", "{config}", "--log", "{config}", *extra)
 
 
+def _uniform_log(period: float, rows: int, skip: int = -1) -> Callable[[str], str]:
+    """The config file's text replaced by a log of ``rows`` constant rows every ``period`` s (row
+    ``skip`` left out)."""
+    return lambda _: "t,u,y\n" + "".join(f"{k * period!r},1.5,0.01\n" for k in range(rows) if k != skip)
+
+
+def _identify_on_log(*extra: str) -> tuple[str, ...]:
+    """identify of the paper's config on the log the mutated config file holds."""
+    return ("identify", "--config", "{paper}", "--log", "{config}", "--out", "{tmp}/id.toml", *extra)
+
+
 CTL_PREFIX = r'^prefix = "esostc"'
 STC_PREFIX = r'^prefix = "esostc_stc"'
 PID_PREFIX = r'^prefix = "esostc_pid"'
@@ -260,6 +271,15 @@ ATTACKS: tuple[Attack, ...] = (
            "--plot needs matplotlib", setup="no-matplotlib"),
     Attack("identify-free-unknown", _identify("--out", "{tmp}/id.toml", "--free", "gain"), (), 2,
            "--free: 'gain' is not a key identify estimates"),
+    # a log (the mutated config file) at another period: named with the option, or outside its bounds
+    Attack("identify-log-at-2-ms", _identify_on_log(), _uniform_log(2e-3, 1000), 2,
+           "sample_time 0.001 s (log at the control rate, or resample it: esostc identify --resample)"),
+    Attack("identify-resample-too-slow", _identify_on_log("--resample"), _uniform_log(5e-3, 500), 2,
+           "the log's period 0.005 s is more than 4x [controller] sample_time 0.001 s: too slow to resample"),
+    Attack("identify-resample-too-fast", _identify_on_log("--resample"), _uniform_log(1e-5, 200_000), 2,
+           "the log's period 1e-05 s is more than 50x faster than [controller] sample_time 0.001 s"),
+    Attack("identify-resample-not-uniform", _identify_on_log("--resample"), _uniform_log(2e-3, 1001, skip=300), 2,
+           "line 302: t steps by 0.004 s"),
     Attack("simulate-log-unwritable", _sim("--log", "/proc/esostc.csv"), (), 2, "--log: cannot write into /proc"),
     Attack("simulate-log-missing-folder", _sim("--log", "{tmp}/nope/x.csv"), (), 2, "--log: folder"),
     Attack("pil-log-unwritable", _pil("--log", "/proc/esostc.csv"), (), 2, "--log: cannot write into /proc"),
