@@ -8,7 +8,6 @@ import re
 import sympy as sp
 
 from ... import model
-from .binary32 import literal
 from .printer import Float32Printer
 
 # Locals of the printed sign and saturation block (``command_blocks``).
@@ -77,11 +76,11 @@ def command_blocks(law, pr) -> tuple[list, list]:
         "float dvh = z; /* the integral's increment where the upper limit allows it */",
         "float dvl = z; /* ... where the lower limit allows it */",
         f"if ({s} > 0.0f) {{",
-        f"    {up_name} = {literal(k)};",
+        f"    {up_name} = {pr.number(k)};",
         "}",
         f"if ({s} < 0.0f) {{",
         f"    {pat['ssq'].target} = -sq;",
-        f"    {down_name} = {literal(-k)};",
+        f"    {down_name} = {pr.number(-k)};",
         "}",
     ]
     tail = "((dvh + dvl) + nf)" if pat["poison"] else "(dvh + dvl)"

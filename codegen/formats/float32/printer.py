@@ -20,8 +20,13 @@ class Float32Printer(C99CodePrinter):
         # sympy 1.12 has no such setting (and this printer refuses those cases itself)
         super().__init__({"strict": True} if "strict" in C99CodePrinter._default_settings else {})
 
+    def number(self, value: float) -> str:
+        """How a number of the law prints: its binary32 literal (a tuning build prints a run-time
+        coefficient instead: ``host_sim.studies.tuning_build``)."""
+        return literal(value)
+
     def _print_Float(self, expr):
-        return literal(float(expr))
+        return self.number(float(expr))
 
     def _print_Add(self, expr, order=None):
         """A sum, evaluated left to right: its products first, then the plain terms (one
@@ -65,10 +70,10 @@ class Float32Printer(C99CodePrinter):
         return terms[0] if len(terms) == 1 else "(" + " + ".join(terms) + ")"
 
     def _print_Integer(self, expr):
-        return literal(float(expr))
+        return self.number(float(expr))
 
     def _print_Rational(self, expr):
-        return literal(float(expr))
+        return self.number(float(expr))
 
     # sympy's singletons, which some sympy releases print through methods of their own (1.12: a
     # plain "0"): every number is a float32 literal here
