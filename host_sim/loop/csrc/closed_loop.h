@@ -4,6 +4,11 @@
  * The controller is chosen at build time: CTRL_HEADER names its generated header and
  * CTRL_PREFIX its prefix (e.g. -DCTRL_HEADER="\"esostc.h\"" -DCTRL_PREFIX=esostc); the
  * generated files are linked unmodified. One call runs every period of a run.
+ *
+ * A tuning build (CTRL_TUNABLE) takes the law's coefficients per run: the coefficients argument
+ * of both runs, when not NULL, goes to CTRL_SET_COEFFICIENTS(&state, coefficients) right after
+ * CTRL_INIT (by default the tuning build's <prefix>_set_coefficients). Without CTRL_TUNABLE it
+ * is ignored (pass NULL).
  */
 #ifndef CLOSED_LOOP_H
 #define CLOSED_LOOP_H
@@ -28,7 +33,20 @@
 size_t closed_loop_run(const pma_plant_params_t *params, double dt, double x0, double p0,
                        const double *r, const double *r_dot, const double *r_ddot, size_t n,
                        double *x_out, double *xdot_out, double *p_out, double *y_out,
-                       double *u_out, void *state_out);
+                       double *u_out, void *state_out, const void *coefficients);
+
+/**
+ * The same run as closed_loop_run, reduced in the loop to the five metrics of a robust study,
+ * without traces. metrics_out receives: the mean and the max of |r[k] - x[k]| over all k, the
+ * same over k >= settled_from (NaN, NaN when none), and the RMS of (u[k] - u[k-1]) / dt (0 for
+ * n < 2); a NaN term makes its mean and max NaN. The means are numpy's pairwise sums (bit for
+ * bit np.mean of the traced errors); the RMS sums the squares in the same tree (np.dot's BLAS
+ * order may differ in the last bits). Returns the first k at which the plant's position,
+ * velocity or pressure is not finite (n when none is).
+ */
+size_t closed_loop_metrics(const pma_plant_params_t *params, double dt, double x0, double p0,
+                           const double *r, const double *r_dot, const double *r_ddot, size_t n,
+                           size_t settled_from, double *metrics_out, const void *coefficients);
 
 /** Number of 32-bit words in the controller's state struct. */
 size_t closed_loop_state_words(void);
