@@ -346,7 +346,9 @@ def _add_robust(sub) -> None:
         description="Draw [robust] samples plants from the config's [uncertainty] ranges (each sample from its "
         "own random stream: numpy SeedSequence(seed, spawn_key=(i,))), run each controller's generated C in "
         "the C closed loop on each, and check the settled Error_a and Error_b against [robust] error_a_max and "
-        "error_b_max. Runs on a local Dask cluster (one single-threaded worker process per core, or --workers "
+        "error_b_max. With --out, runs.csv grows row by row in sample order while the study runs (in the folder's "
+        "stage, swapped in at the end): a killed study is continued by the same command with --resume. Runs on a "
+        "local Dask cluster (one single-threaded worker process per core, or --workers "
         "K) or on a running cluster (--scheduler tcp://HOST:PORT, started with `dask scheduler` and `dask "
         "worker`). runs.csv is byte-identical for the same config and seed, whatever the workers. A run whose "
         "plant state goes non-finite fails, its row saying when it diverged. Ctrl-C or SIGTERM writes the runs "
@@ -359,6 +361,9 @@ def _add_robust(sub) -> None:
                  FORCE_DIR, QUIET_BAR])
     rb.add_argument("--samples", type=int, metavar="N", help="plants drawn (default: [robust] samples)")
     rb.add_argument("--seed", type=int, metavar="S", help="study seed, 0..2^64-1 (default: [robust] seed)")
+    rb.add_argument("--resume", action="store_true", help="continue the study a killed run left for --out DIR "
+                    "(the same config, controllers, seed and samples), writing the runs.csv an uninterrupted one "
+                    "writes")
 
 
 def _add_tune(sub) -> None:

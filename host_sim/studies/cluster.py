@@ -246,12 +246,13 @@ def _live_workers(client) -> int:
 
 
 def completed(client, futures, where: str = "the cluster", lost_wait: float | None = None) -> Iterator:
-    """``futures`` as they complete (their results), in any order; ClusterError when the cluster has
+    """``futures`` as they complete (their results), in any order (a set is used as is: what the caller
+    adds to it while iterating is waited for too); ClusterError when the cluster has
     had no worker for ``lost_wait`` s (default ``LOST_WAIT``: a lost worker's tasks go to the others,
     Dask's own retry) or a task killed the workers it ran on (``KilledWorker``)."""
     lost_wait = LOST_WAIT if lost_wait is None else lost_wait
     opt = "--scheduler: " if where.startswith("tcp://") else ""
-    pending = set(futures)
+    pending = futures if isinstance(futures, set) else set(futures)
     alone_since: float | None = None
     while pending:
         try:

@@ -9,7 +9,8 @@ depends only on (config, seed, i): not on the chunking, the worker count or the 
 
 Execution.  Runs are grouped into tasks of one controller and a contiguous chunk of samples
 (16-64 runs for any study of useful size); a task makes one cffi call per run
-(``LoopModule.run_c``, the whole closed loop in C).  Each worker process keeps its loaded
+(``LoopModule.run_metrics``: the whole closed loop in C, reduced to the metrics in the loop, no
+traces; the worst run a summary draws is rerun with ``run_c``).  Each worker process keeps its loaded
 modules in a per-process dict; the client builds every module first, so the content-addressed
 build cache (``host_sim/toolchain/host_module.py``, ``ESOSTC_CACHE``) is warm and workers on the same host only
 import.  By default the study runs on a ``distributed.LocalCluster`` of one single-threaded
@@ -40,7 +41,7 @@ import os
 import sys
 import threading
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 
@@ -171,10 +172,9 @@ def run_chunk(cfg: Config, kind: str, start: int, stop: int, seed: int, duration
     for j in range(n):
         values[j], noise_seed = sample_values(cfg, start + j, seed)
         c = _with_plant(cfg, values[j], noise_seed)
-        run = lm.run_c(c, duration)
-        metrics[j] = run_metrics(c, run)
-        if run.diverged_at is not None:
-            diverged[j] = run.diverged_at
+        metrics[j], diverged_at = lm.run_metrics(c, duration)    # no traces: the metrics in the C loop
+        if diverged_at is not None:
+            diverged[j] = diverged_at
     return start, values, metrics, diverged
 
 
@@ -273,6 +273,16 @@ def _resolve(cfg: Config, kinds, samples, seed, workers, scheduler) -> tuple[tup
     return kinds, samples, seed
 
 
+def check_study(cfg: Config, kinds, samples=None, seed=None, workers=None,
+                scheduler=None) -> tuple[tuple[str, ...], int, int]:
+    """The checks ``run_robust`` makes before any work, for a caller that must not start a study
+    that is refused (a resumed one): (kinds, samples, seed) resolved against [robust]."""
+    kinds, samples, seed = _resolve(cfg, kinds, samples, seed, workers, scheduler)
+    if scheduler is not None:
+        probe_scheduler(scheduler)
+    return kinds, samples, seed
+
+
 def chunk_size(runs: int, workers: int) -> int:
     """Runs per task for a study of ``runs`` runs: about four tasks per worker, 16-64 runs each
     (fewer only when the study is too small to give every worker 16)."""
@@ -288,13 +298,24 @@ class StudyInterrupted(KeyboardInterrupt):
         self.result = result
 
 
-class _Progress:
-    """A one-line progress bar on stderr (nothing when disabled); ``note`` is drawn after it."""
+def _clock(seconds: float) -> str:
+    seconds = int(round(seconds))
+    h, rest = divmod(seconds, 3600)
+    return f"{h}h{rest // 60:02d}m" if h else f"{rest // 60}m{rest % 60:02d}s"
 
-    def __init__(self, total: int, enabled: bool, stream=None, label: str = "robust", unit: str = "runs"):
+
+class _Progress:
+    """A one-line progress bar on stderr (nothing when disabled): the count, the rate of this session's
+    work and the time left at that rate; ``note`` is drawn after it. ``done``: work finished before
+    (a resumed study), counted but not in the rate."""
+
+    def __init__(self, total: int, enabled: bool, stream=None, label: str = "robust", unit: str = "runs",
+                 done: int = 0):
         self.total, self.enabled, self.stream = total, enabled, stream or sys.stderr
         self.label, self.unit, self.note = label, unit, ""
-        self.done, self.t0 = 0, time.perf_counter()
+        self.done, self.before, self.t0 = done, done, time.perf_counter()
+        # on a terminal, the rest of a longer previous line erased (the time left comes and goes)
+        self.erase = "\033[K" if getattr(self.stream, "isatty", lambda: False)() else ""
         self._draw()
 
     def _draw(self) -> None:
@@ -303,8 +324,15 @@ class _Progress:
         width = 30
         frac = self.done / self.total if self.total else 1.0
         bar = "#" * round(width * frac)
+        elapsed = time.perf_counter() - self.t0
+        fresh = self.done - self.before
+        pace = ""
+        if fresh > 0 and elapsed > 0:
+            rate = fresh / elapsed
+            pace = f", {rate:.3g} {self.unit}/s" + (f", {_clock((self.total - self.done) / rate)} left"
+                                                     if self.done < self.total else "")
         self.stream.write(f"\r{self.label} [{bar:<{width}}] {self.done}/{self.total} {self.unit} "
-                          f"{100.0 * frac:5.1f} %  {time.perf_counter() - self.t0:6.1f} s{self.note}")
+                          f"{100.0 * frac:5.1f} %  {elapsed:6.1f} s{pace}{self.note}{self.erase}")
         self.stream.flush()
 
     def add(self, n: int) -> None:
@@ -317,17 +345,31 @@ class _Progress:
             self.stream.flush()
 
 
+# a study's tasks in flight or done but not yet in sample order, per worker: bounds the client's
+# reorder buffer (and its futures) whatever the sample count
+WINDOW_PER_WORKER = 8
+
+
+Sink = Callable[["RobustResult", str, int, int], None]
+
+
 def run_robust(cfg: Config, kinds: str | Sequence[str] = ("eso-stc",), samples: int | None = None,
                seed: int | None = None, workers: int | None = None, scheduler: str | None = None,
-               progress: bool = True, chunk: int | None = None, client=None) -> RobustResult:
+               progress: bool = True, chunk: int | None = None, client=None, sink: Sink | None = None,
+               resumed: dict[str, tuple[np.ndarray, np.ndarray]] | None = None) -> RobustResult:
     """Run the Monte Carlo study of ``cfg`` for each controller in ``kinds``.
 
     ``samples``/``seed`` override [robust]; ``workers`` (default: the number of cores) sizes a
     local cluster, ``scheduler`` ("tcp://HOST:PORT") uses a running one instead, ``client`` (a
     ``distributed.Client``, not with either) an open one, which is left open; ``chunk`` forces
-    the runs per task.  Raises UsageError for a bad argument or scheduler, ConfigError for a bad
-    config (exit 2 of the command); ClusterError when the cluster lost every worker and
-    StudyInterrupted on Ctrl-C, each with ``.result`` the runs that finished (``partial`` set).
+    the runs per task.  Results are taken in the order of ``runs.csv`` (controller, then sample):
+    ``sink(result, kind, start, stop)`` is called for each chunk as soon as every run before it
+    is in (the result's arrays filled up to there), so a caller can stream the rows; a partial
+    result holds that prefix.  ``resumed`` (kind -> (metrics, diverged) of the first runs, as
+    ``run_chunk`` returns them) continues a study that finished those.  Raises UsageError for a
+    bad argument or scheduler, ConfigError for a bad config (exit 2 of the command); ClusterError
+    when the cluster lost every worker and StudyInterrupted on Ctrl-C, each with ``.result`` the
+    runs that finished (``partial`` set).
     """
     kinds, samples, seed = _resolve(cfg, kinds, samples, seed, workers, scheduler)
     check_client(client, workers, scheduler)
@@ -347,6 +389,13 @@ def run_robust(cfg: Config, kinds: str | Sequence[str] = ("eso-stc",), samples: 
     metrics = {kind: np.full((samples, len(METRICS)), np.nan) for kind in kinds}
     diverged = {kind: np.full(samples, np.nan) for kind in kinds}
     finished = {kind: np.zeros(samples, dtype=bool) for kind in kinds}
+    ok = {kind: np.zeros(samples, dtype=bool) for kind in kinds}
+    first = {kind: 0 for kind in kinds}          # the runs a resumed study had finished
+    for kind, (got_metrics, got_diverged) in (resumed or {}).items():
+        m = len(got_metrics)
+        metrics[kind][:m], diverged[kind][:m], finished[kind][:m] = got_metrics, got_diverged, True
+        ok[kind][:m] = meets_spec(cfg, got_metrics) if m else False
+        first[kind] = m
     where = scheduler or "the local cluster"
     with use_client(client, workers, scheduler, probe=False) as (client, n_workers):
         try:
@@ -356,42 +405,61 @@ def run_robust(cfg: Config, kinds: str | Sequence[str] = ("eso-stc",), samples: 
             raise ClusterError(f"{opt}a worker of {where} failed while loading the controllers "
                                f"({type(exc).__name__}: {exc})") from None
         t1 = time.perf_counter()
-        size = chunk or chunk_size(samples * len(kinds), n_workers)
-        futures, tasks = [], {}
-        for kind in kinds:
-            for start in range(0, samples, size):
-                stop = min(samples, start + size)
-                fut = client.submit(run_chunk, cfg, kind, start, stop, seed, duration, cache_root, pure=False)
-                futures.append(fut)
-                tasks[fut.key] = kind
-        bar = _Progress(samples * len(kinds), progress)
+        left = sum(samples - first[kind] for kind in kinds)
+        size = chunk or chunk_size(max(left, 1), n_workers)
+        tasks = [(kind, start, min(samples, start + size)) for kind in kinds
+                 for start in range(first[kind], samples, size)]
+        bar = _Progress(samples * len(kinds), progress, done=samples * len(kinds) - left)
+        live = RobustResult(cfg, kinds, cfg.uncertainty.keys, seed, duration, values, noise_seeds, metrics, ok,
+                            n_workers, scheduler, {}, diverged, finished)
 
         def result(partial: str = "") -> RobustResult:
             t2 = time.perf_counter()
-            ok = {kind: meets_spec(cfg, metrics[kind]) & finished[kind] for kind in kinds}
-            return RobustResult(cfg, kinds, cfg.uncertainty.keys, seed, duration, values, noise_seeds, metrics,
-                                ok, n_workers, scheduler, {"setup": t1 - t0, "runs": t2 - t1, "total": t2 - t0},
-                                diverged, finished if partial else {}, partial)
+            return dataclasses.replace(live, timing={"setup": t1 - t0, "runs": t2 - t1, "total": t2 - t0},
+                                       finished=finished if partial else {}, partial=partial)
+
+        window = WINDOW_PER_WORKER * max(1, n_workers)
+        pending: set = set()
+        index: dict = {}              # future key -> its task's place in ``tasks``
+        arrived: dict[int, tuple] = {}
+        submitted = released = 0
+
+        def submit_more() -> None:
+            nonlocal submitted
+            while submitted < len(tasks) and submitted - released < window:
+                kind, start, stop = tasks[submitted]
+                fut = client.submit(run_chunk, cfg, kind, start, stop, seed, duration, cache_root, pure=False)
+                pending.add(fut)
+                index[fut.key] = submitted
+                submitted += 1
 
         try:
-            for fut, (start, got_values, got_metrics, got_diverged) in completed(client, futures, where):
-                kind = tasks[fut.key]
-                stop = start + len(got_metrics)
-                if not np.array_equal(got_values, values[start:stop]):
-                    raise RuntimeError(f"a worker drew other values for samples {start}..{stop - 1} "
-                                       "(another numpy version?)")
-                metrics[kind][start:stop] = got_metrics
-                diverged[kind][start:stop] = got_diverged
-                finished[kind][start:stop] = True
-                bar.add(stop - start)
+            submit_more()
+            for fut, got in completed(client, pending, where):
+                arrived[index.pop(fut.key)] = got
+                bar.add(len(got[2]))
                 fut.release()
+                while released in arrived:        # in runs.csv's order: the next chunk is in
+                    kind, start, stop = tasks[released]
+                    _, got_values, got_metrics, got_diverged = arrived.pop(released)
+                    if not np.array_equal(got_values, values[start:stop]):
+                        raise RuntimeError(f"a worker drew other values for samples {start}..{stop - 1} "
+                                           "(another numpy version?)")
+                    metrics[kind][start:stop] = got_metrics
+                    diverged[kind][start:stop] = got_diverged
+                    ok[kind][start:stop] = meets_spec(cfg, got_metrics)
+                    finished[kind][start:stop] = True
+                    released += 1
+                    if sink is not None:
+                        sink(live, kind, start, stop)
+                submit_more()
         except KeyboardInterrupt:
             raise StudyInterrupted(result("interrupted")) from None
         except ClusterError as exc:
             raise ClusterError(str(exc), result(str(exc))) from None
         finally:
             bar.close()
-            for fut in futures:
+            for fut in pending:
                 fut.cancel()
     return result()
 

@@ -6,6 +6,7 @@ never load matplotlib. Written through the one output writer (``codegen.output``
 from __future__ import annotations
 
 import math
+import os
 import textwrap
 from pathlib import Path
 
@@ -91,14 +92,28 @@ def _figures(result: RobustResult) -> dict[str, object]:
     return figs
 
 
+def write_summary(stage: Path, result: RobustResult, figures: bool = True) -> list[str]:
+    """The figures (unless not ``figures``) and ``summary.md`` into a study's stage folder, whose
+    ``runs.csv`` is written (or streamed) apart; the names written, runs.csv first. Ctrl-C while the
+    figures are drawn or saved leaves none of them in the stage."""
+    names: list[str] = []
+    try:
+        for name, fig in (_figures(result) if figures else {}).items():
+            names.append(name)
+            plots.save(fig, stage / name)
+    except KeyboardInterrupt:
+        for name in names:
+            if (stage / name).exists():
+                os.remove(stage / name)
+        raise
+    (stage / "summary.md").write_text(summary_markdown(result, names), encoding="utf-8", newline="\n")
+    return ["runs.csv", "summary.md", *names]
+
+
 def write_robust(result: RobustResult, out_dir: str | Path, force: bool = False, figures: bool = True) -> list[str]:
     """``runs.csv``, ``summary.md`` and (unless not ``figures``) the figures into ``out_dir`` (all or
     nothing); the names written."""
-    figs = _figures(result) if figures else {}
     with output.staged_dir(out_dir, output.manifest_owner(MANIFEST_KIND), force=force, option="--out",
                            manifest=MANIFEST_KIND, purpose="robust") as stage:
-        for name, fig in figs.items():
-            plots.save(fig, stage / name)
         (stage / "runs.csv").write_text(runs_csv(result), encoding="utf-8", newline="\n")
-        (stage / "summary.md").write_text(summary_markdown(result, list(figs)), encoding="utf-8", newline="\n")
-    return ["runs.csv", "summary.md", *figs]
+        return write_summary(stage, result, figures)

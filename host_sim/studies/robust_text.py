@@ -57,17 +57,24 @@ def _fmt(x) -> str:
     return format(float(x), ".17g")
 
 
+def runs_head(keys: Sequence[str]) -> str:
+    """The first line of ``runs.csv`` (without its newline)."""
+    return ",".join(["controller", "sample", *keys, *METRICS, "ok", "reason"])
+
+
+def runs_row(result: RobustResult, kind: str, i: int) -> str:
+    """The line of ``runs.csv`` of run ``i`` of ``kind`` (without its newline)."""
+    m = result.metrics[kind][i]
+    return ",".join([kind, str(i), *(_fmt(v) for v in result.values[i]), *(_fmt(v) for v in m),
+                     "true" if result.ok[kind][i] else "false", result.reason(kind, i)])
+
+
 def runs_csv(result: RobustResult) -> str:
     """One row per controller and finished sample; floats exact (17 significant digits); ``reason``
     says why a run fails (``diverged at t = ... s``, or the settled metric over the spec)."""
-    head = ["controller", "sample", *result.keys, *METRICS, "ok", "reason"]
-    lines = [",".join(head)]
+    lines = [runs_head(result.keys)]
     for kind in result.kinds:
-        m, ok, done = result.metrics[kind], result.ok[kind], result.done(kind)
-        for i in np.flatnonzero(done):
-            row = [kind, str(i), *(_fmt(v) for v in result.values[i]), *(_fmt(v) for v in m[i]),
-                   "true" if ok[i] else "false", result.reason(kind, i)]
-            lines.append(",".join(row))
+        lines += [runs_row(result, kind, int(i)) for i in np.flatnonzero(result.done(kind))]
     return "\n".join(lines) + "\n"
 
 

@@ -1,0 +1,189 @@
+"""A robust study streamed into its output folder, and ``--resume`` of one that was killed.
+
+The folder is still written by one staged swap (``codegen.output.staged_dir``): the study runs inside
+the stage, whose ``runs.csv`` grows a complete row at a time (flushed as written, in sample order) and
+whose ``study.json`` says which study it is (config, controllers, seed, samples, the engine's C). At the
+end the figures and ``summary.md`` are added, ``study.json`` removed and the folder swapped in. A
+study killed meanwhile (SIGKILL, power) leaves the stage beside the target: ``find_leftover`` finds it
+(our marked container, its process gone), ``read_prefix`` takes its complete rows, and a resumed study
+copies them into its own stage, runs only the rest and writes the ``runs.csv`` an uninterrupted study
+writes. Any later write of the target without ``--resume`` removes the leftover (``output.recover``).
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import os
+import re
+import socket
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO
+
+import numpy as np
+
+from codegen import GENERATOR, output
+from codegen.config import Config
+from codegen.errors import UsageError
+from host_sim.loop.plant import CSRC_DIR
+
+from .robust import METRICS, RobustResult, sample_values
+from .robust_text import runs_head, runs_row
+
+STUDY = "study.json"           # in the stage only: which study the growing runs.csv belongs to
+RUNS = "runs.csv"
+PURPOSE = "robust"             # the stage marker's purpose (``output.staged_dir``)
+COPY_BLOCK = 1 << 20
+_DIVERGED = re.compile(r"\Adiverged at t = (\S+) s\Z")
+
+
+def study_identity(cfg: Config, kinds: Sequence[str], samples: int, seed: int) -> dict:
+    """What must match for a partial runs.csv to be continued: the whole config (but where it was
+    read from), the controllers in order, the seed, the sample count, the generator and the C of the
+    plant and loop that produced the rows."""
+    plain = dataclasses.replace(cfg, source="", identification=None)
+    engine = hashlib.sha256()
+    for name in sorted(os.listdir(CSRC_DIR)):
+        if name.endswith((".c", ".h")):
+            engine.update(name.encode() + b"\0" + (CSRC_DIR / name).read_bytes() + b"\0")
+    return {"config": hashlib.sha256(repr(plain).encode()).hexdigest(), "controllers": list(kinds),
+            "seed": int(seed), "samples": int(samples), "generator": GENERATOR, "engine": engine.hexdigest()}
+
+
+def find_leftover(out: Path) -> Path | None:
+    """The stage folder (``<container>/<name>``) a killed study of ``out`` left, the newest if several;
+    None when there is none. Only our marked containers, of this host, whose process is gone."""
+    out = Path(os.path.abspath(out))
+    pattern = re.compile(rf"\A\.{re.escape(out.name[:200])}\.esostc-stage-[0-9a-f]{{8}}\Z")
+    found: list[tuple[float, Path]] = []
+    try:
+        names = os.listdir(out.parent)
+    except OSError:
+        return None
+    for name in names:
+        c = out.parent / name
+        if not pattern.match(name) or not (c / out.name / STUDY).is_file():
+            continue
+        try:
+            info = json.loads((c / output.MARKER).read_text(encoding="utf-8"))
+        except (OSError, ValueError, UnicodeDecodeError):
+            continue
+        if not isinstance(info, dict) or info.get("purpose") != PURPOSE or info.get("target") != out.name:
+            continue
+        if info.get("host") != socket.gethostname() or _running(info.get("pid")):
+            continue
+        found.append((float(info.get("created") or 0.0), c / out.name))
+    return max(found)[1] if found else None
+
+
+def _running(pid) -> bool:
+    if not isinstance(pid, int) or pid <= 0:
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:
+        pass
+    return True
+
+
+@dataclass
+class Prefix:
+    """The complete rows of a partial runs.csv: ``resumed`` for ``run_robust``, ``size`` their bytes."""
+
+    resumed: dict[str, tuple[np.ndarray, np.ndarray]]
+    size: int
+    rows: int
+
+
+def read_prefix(stage: Path, cfg: Config, kinds: Sequence[str], samples: int, seed: int) -> Prefix:
+    """The rows a killed study wrote into ``stage``, checked against the study to resume (UsageError,
+    one line, otherwise); a last line without its newline is dropped (killed while writing it)."""
+    try:
+        got = json.loads((stage / STUDY).read_text(encoding="utf-8"))
+    except (OSError, ValueError, UnicodeDecodeError) as exc:
+        raise UsageError(f"--resume: the interrupted study's {STUDY} is unreadable ({exc})") from None
+    want = study_identity(cfg, kinds, samples, seed)
+    for key, what in (("config", "config"), ("controllers", "controllers"), ("seed", "seed"),
+                      ("samples", "sample count"), ("generator", "esostc version"), ("engine", "simulation C")):
+        if not isinstance(got, dict) or got.get(key) != want[key]:
+            theirs = got.get(key) if isinstance(got, dict) else None
+            shown = "" if key in ("config", "engine") else f" ({theirs!r}, now {want[key]!r})"
+            raise UsageError(f"--resume: the interrupted study in {stage.parent.parent / stage.name} has another "
+                             f"{what}{shown}; run without --resume to start it afresh")
+    order = [(kind, i) for kind in kinds for i in range(samples)]
+    metrics = {kind: np.empty((samples, len(METRICS))) for kind in kinds}
+    diverged = {kind: np.full(samples, np.nan) for kind in kinds}
+    count = {kind: 0 for kind in kinds}
+    head = (runs_head(cfg.uncertainty.keys) + "\n").encode()
+    nkeys = len(cfg.uncertainty.keys)
+    size = rows = 0
+    with open(stage / RUNS, "rb") as fh:
+        if fh.readline() != head:
+            raise UsageError(f"--resume: the interrupted study's {RUNS} has another header")
+        size = len(head)
+        for line in fh:
+            if not line.endswith(b"\n"):
+                break
+            cells = line.decode("utf-8").rstrip("\n").split(",")
+            kind, i = order[rows] if rows < len(order) else ("", -1)
+            if len(cells) != 4 + nkeys + len(METRICS) or cells[0] != kind or cells[1] != str(i) \
+                    or [float(v) for v in cells[2:2 + nkeys]] != sample_values(cfg, i, seed)[0].tolist():
+                raise UsageError(f"--resume: row {rows + 1} of the interrupted study's {RUNS} is not run {i} "
+                                 f"of {kind or 'the study'}")
+            metrics[kind][i] = [float(v) for v in cells[2 + nkeys:2 + nkeys + len(METRICS)]]
+            m = _DIVERGED.match(cells[-1])
+            if m:
+                diverged[kind][i] = float(m.group(1))
+            count[kind] = i + 1
+            size += len(line)
+            rows += 1
+    resumed = {kind: (metrics[kind][:count[kind]], diverged[kind][:count[kind]]) for kind in kinds}
+    return Prefix(resumed, size, rows)
+
+
+class StreamedRuns:
+    """The growing ``runs.csv`` of a study in its stage; ``sink`` is ``run_robust``'s."""
+
+    def __init__(self, stage: Path, fh: IO[str]):
+        self.stage, self.fh = stage, fh
+
+    def sink(self, result: RobustResult, kind: str, start: int, stop: int) -> None:
+        self.fh.write("".join(runs_row(result, kind, i) + "\n" for i in range(start, stop)))
+        self.fh.flush()       # a killed study leaves every row it has written
+
+
+@contextmanager
+def streamed_study(out: Path, owner: output.Owner, identity: dict, keys: Sequence[str], *, force: bool = False,
+                   adopt: tuple[Path, Prefix] | None = None) -> Iterator[StreamedRuns]:
+    """The stage of ``out`` with ``study.json`` and the head of ``runs.csv`` (or, adopting a killed
+    study's stage, its complete rows); on a clean exit ``study.json`` goes and the folder is swapped in
+    (``output.staged_dir``), on an exception nothing changes."""
+    old = None
+    if adopt is not None:      # opened before the new stage removes the leftover: its rows stay readable
+        old = open(adopt[0] / RUNS, "rb")
+    try:
+        with output.staged_dir(out, owner, force=force, option="--out", manifest="robust",
+                               purpose=PURPOSE) as stage:
+            (stage / STUDY).write_text(json.dumps(identity, sort_keys=True) + "\n", encoding="utf-8")
+            with open(stage / RUNS, "w", encoding="utf-8", newline="\n") as fh:
+                if old is not None and adopt is not None:
+                    left = adopt[1].size
+                    while left > 0:          # in blocks: the client's memory stays the same for any study
+                        block = old.read(min(left, COPY_BLOCK))
+                        if not block:
+                            raise UsageError(f"--resume: the interrupted study's {RUNS} changed while read")
+                        fh.write(block.decode("ascii"))
+                        left -= len(block)
+                else:
+                    fh.write(runs_head(keys) + "\n")
+                fh.flush()
+                yield StreamedRuns(stage, fh)
+            os.remove(stage / STUDY)
+    finally:
+        if old is not None:
+            old.close()
