@@ -1,21 +1,6 @@
 """Gain tuning of the ESO-STC (``esostc tune``): CMA-ES over the gains against the robust study.
 
-Decision variables (``free``; default ``beta, c1, k1, k2``; g0 is kept unless freed), each searched
-in log space, mapped onto [0, 1] between its bounds; every bound is widened to include the starting
-value, and every candidate value is rounded to 6 significant digits, so the config written is
-exactly the one evaluated:
-
-  beta       the observer by its bandwidth w_o (triple pole): beta1 = 3 w_o, beta2 = 3 w_o^2,
-             beta3 = w_o^3 (each rounded); w_o in [max(10 rad/s, w_lo), min(0.5 / T, w_hi)], where
-             [w_lo, w_hi] is where the config's discretisation of that triple pole has a spectral
-             radius <= 1 - stability_margin (found by bisection; zoh needs w_o T >= -ln(1 - margin),
-             about the margin); 0.5 / T keeps the observer below a tenth of the sample rate, where
-             the sensor noise and the hold's lag take over.  Start: w_o = cbrt(beta3) of the config.
-  beta1, beta2, beta3   free one by one instead (the others kept): [3 W, 3 W'], [3 W^2, 3 W'^2],
-             [W^3, W'^3] for those w_o bounds W, W'; a candidate that is not Hurwitz or not stable
-             with margin is penalised without simulation.
-  c1         [10 1/s, 0.2 / T]: the sliding surface's pole well inside the observer's band.
-  k1         [k1 / 10, 10 k1], k2 [k2 / 100, 100 k2], g0 [g0 / 4, 4 g0] around the starting gains.
+Decision variables: ``host_sim.studies.tune_space`` (each in log space, between bounds).
 
 Objective.  The p95 (order statistic, numpy ``inverted_cdf``) of the settled Error_b of the
 generated C in the C closed loop over ``samples`` plants of [uncertainty], drawn exactly as the
@@ -39,10 +24,16 @@ sigma0 = 0.2, population 4 + floor(3 ln n) rounded up to even, its normal draws 
 ``numpy.random.default_rng(SeedSequence(seed, spawn_key=(2**62,)))`` (no global random state), so
 a run depends only on (config, free, budget, samples, seed): not on the workers.  Each generation
 is one batch: every candidate is one Dask task (split into chunks when the workers outnumber the
-population) that builds the candidate's C on the worker and runs its samples
-(``host_sim.studies.robust.run_chunk``).  ``budget`` counts evaluated candidates, the starting gains
-first; CMA-ES's own stop (a flat or converged population) may end it earlier.  Ctrl-C ends the
-run with the best so far (``TuneResult.interrupted``).
+population) that runs its samples.  A float32 law runs in the TUNING BUILD
+(``host_sim.studies.tuning_build``): the generated C with its numbers as run-time coefficients,
+compiled once per study (each worker imports it from the build cache), the worker discretising the
+candidate and passing its coefficients (``run_tuning_candidate``); the folded build, the one that
+ships, runs the best candidate and ``CHECKED`` others drawn at random at the end, and their metrics
+must be bit-identical (else ``TuningMismatch``: a generator bug).  A fixed-point law builds each
+candidate's C on the worker (``run_candidate``, ``robust.run_chunk``): its Q formats follow the
+gains.  ``budget`` counts evaluated candidates, the starting gains first; CMA-ES's own stop (a
+flat or converged population) may end it earlier.  Ctrl-C ends the run with the best so far
+(``TuneResult.interrupted``; the folded check is then skipped: ``TuneResult.checked`` empty).
 """
 from __future__ import annotations
 
@@ -50,7 +41,7 @@ import dataclasses
 import math
 import os
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 import cma
@@ -65,9 +56,8 @@ from codegen.config import (
     check_robust_duration,
     parse_config,
 )
-from codegen.constants import OBSERVER_ARGS
-from codegen.design import eq33_max_L, observer_gains_from_bandwidth
-from codegen.discretize import discretize, observer_numeric, observer_realisation
+from codegen.design import eq33_max_L
+from codegen.discretize import discretize
 from codegen.errors import ClusterError, EsostcError, UsageError, one_line
 
 from .cluster import check_client, check_cluster_args, completed, probe_scheduler, use_client
@@ -82,169 +72,44 @@ from .robust import (
     run_robust,
     sample_values,
 )
+from .tune_space import (
+    Variable,
+    candidate_gains,
+    parse_free,
+    popsize,
+    search_space,
+    with_gains,
+)
+from .tuning_build import run_tuning_chunk, same_metrics, tunable, tuning_module, tuning_source
 
 KIND = "eso-stc"
 RATE = METRICS.index("command_rate_rms")
-FREE_CHOICES = ("beta", "beta1", "beta2", "beta3", "c1", "k1", "k2", "g0")
-DEFAULT_FREE = ("beta", "c1", "k1", "k2")
-GAIN_KEYS = ("beta1", "beta2", "beta3", "c1", "k1", "k2", "g0")
-UNITS = {"w_o": "rad/s", "beta1": "1/s", "beta2": "1/s^2", "beta3": "1/s^3", "c1": "1/s", "k1": "", "k2": "",
-         "g0": "(m/s^2)/bar"}
-W_MIN = 10.0              # rad/s, slowest observer bandwidth
-W_T_MAX = 0.5             # fastest observer bandwidth times T
-C1_MIN = 10.0             # 1/s
-C1_T_MAX = 0.2            # largest c1 times T
-SPANS = {"k1": 10.0, "k2": 100.0, "g0": 4.0}   # factor either side of the starting gain
-DIGITS = 6                # significant digits of every candidate value
 SIGMA0 = 0.2              # CMA-ES initial step, in the unit box (a fifth of each log range)
 RATE_FACTOR = 1.5         # default max_command_rate: this times the starting gains' command rate
 PENALTY = 1.0             # objective of a simulated candidate that misses a constraint, plus how much
 INFEASIBLE = 1e3          # objective of a candidate not simulated (invalid, unstable observer, build refused)
 ERROR_PREFIX = "build or run failed:"   # a candidate's task raised (not a refusal of bad input)
 OPTIMISER_KEY = 2 ** 62   # spawn key of the optimiser's random stream (no sample index reaches it)
+CHECK_KEY = 2 ** 62 + 1   # spawn key of the draw of the candidates the folded build re-runs
+CHECKED = 3               # candidates besides the best the folded build re-runs (tuning build only)
 OPTIMISER = f"CMA-ES (pycma {cma.__version__})"
 
 
-def _round(x: float) -> float:
-    return float(f"{x:.{DIGITS}g}")
+def revalidated(cfg: Config, corners: bool = True) -> Config:
+    """``cfg`` through ``parse_config`` again (as ``esostc design`` checks a changed config).
 
-
-@dataclass(frozen=True)
-class Variable:
-    """One decision variable, searched in log space between ``low`` and ``high``."""
-
-    name: str          # "w_o" (the observer bandwidth) or a [controller] key
-    low: float
-    high: float
-    start: float
-
-    def value(self, x: float) -> float:
-        """The (rounded) value at ``x`` in [0, 1]."""
-        lo, hi = math.log(self.low), math.log(self.high)
-        return _round(math.exp(lo + min(max(float(x), 0.0), 1.0) * (hi - lo)))
-
-    def position(self, v: float) -> float:
-        lo, hi = math.log(self.low), math.log(self.high)
-        return 0.5 if hi == lo else min(max((math.log(v) - lo) / (hi - lo), 0.0), 1.0)
-
-    def text(self) -> str:
-        unit = f" {UNITS[self.name]}" if UNITS[self.name] else ""
-        return f"{self.name} [{self.low:.4g}, {self.high:.4g}]{unit}"
-
-
-def parse_free(values: str | Iterable[str] | None) -> tuple[str, ...]:
-    """The free gains from ``--free`` (comma-separated, repeatable), in FREE_CHOICES order."""
-    if values is None:
-        return DEFAULT_FREE
-    if isinstance(values, str):
-        values = [values]
-    names = [n.strip() for v in values for n in str(v).split(",")]
-    if not names or any(not n for n in names):
-        raise ConfigError("--free", f"expected names separated by commas, from {', '.join(FREE_CHOICES)}")
-    for n in names:
-        if n not in FREE_CHOICES:
-            raise ConfigError("--free", f"{n[:40]!r} is not one of {', '.join(FREE_CHOICES)}")
-    if len(set(names)) != len(names):
-        raise ConfigError("--free", f"a gain is given twice: {', '.join(names)}")
-    if "beta" in names and any(n in names for n in OBSERVER_ARGS):
-        raise ConfigError("--free", "give either beta (the bandwidth w_o: beta1..3 together) or beta1, beta2, "
-                                    "beta3 one by one, not both")
-    return tuple(n for n in FREE_CHOICES if n in names)
-
-
-def _with_gains(cfg: Config, gains: dict[str, float]) -> Config:
-    return dataclasses.replace(cfg, controller=dataclasses.replace(cfg.controller, **gains))
-
-
-def _radius(cfg: Config, w: float) -> float:
-    """Spectral radius of the config's discretisation of the triple-pole observer at -w."""
-    c = _with_gains(cfg, dict(zip(OBSERVER_ARGS, observer_gains_from_bandwidth(w))))
-    A, B = observer_numeric(c)
-    Ad = observer_realisation(c.controller.discretization, A, B, c.controller.sample_time)[0]
-    return float(max(abs(np.linalg.eigvals(Ad))))
-
-
-def bandwidth_bounds(cfg: Config) -> tuple[float, float]:
-    """[max(W_MIN, w_lo), min(W_T_MAX / T, w_hi)]: the observer bandwidths of the search, all of
-    them stable with the config's margin (the stable set of a triple pole is an interval)."""
-    T, limit = cfg.controller.sample_time, 1.0 - cfg.controller.stability_margin
-    lo, hi = W_MIN, W_T_MAX / T
-
-    def stable(w):
-        return _radius(cfg, w) <= limit
-
-    if lo < hi and not stable(lo) and stable(hi):   # too slow (zoh, tustin, euler: a lower bound)
-        a, b = lo, hi
-        for _ in range(50):
-            m = math.sqrt(a * b)
-            a, b = (a, m) if stable(m) else (m, b)
-        lo = b
-    if lo < hi and stable(lo) and not stable(hi):   # too fast (euler only)
-        a, b = lo, hi
-        for _ in range(50):
-            m = math.sqrt(a * b)
-            a, b = (m, b) if stable(m) else (a, m)
-        hi = a
-    if not (lo < hi and stable(lo) and stable(hi)):
-        raise ConfigError("controller.stability_margin",
-                          f"no observer bandwidth in [{W_MIN:g}, {W_T_MAX / T:g}] rad/s is stable with margin "
-                          f"{cfg.controller.stability_margin:g} under {cfg.controller.discretization} at T = {T:g} s")
-    return _round(lo * (1 + 1e-5)), _round(hi * (1 - 1e-5))
-
-
-def search_space(cfg: Config, free: Sequence[str] = DEFAULT_FREE) -> tuple[Variable, ...]:
-    """The decision variables of ``free`` with their bounds (module docstring)."""
-    c, T = cfg.controller, cfg.controller.sample_time
-    out = []
-
-    def add(name, lo, hi, start):
-        out.append(Variable(name, _round(min(lo, start)), _round(max(hi, start)), start))
-
-    if "beta" in free or any(n in free for n in OBSERVER_ARGS):
-        w_lo, w_hi = bandwidth_bounds(cfg)
-        if "beta" in free:
-            add("w_o", w_lo, w_hi, _round(c.beta3 ** (1.0 / 3.0)))
-        for n, p, k in (("beta1", 1, 3.0), ("beta2", 2, 3.0), ("beta3", 3, 1.0)):
-            if n in free:
-                add(n, k * w_lo ** p, k * w_hi ** p, getattr(c, n))
-    if "c1" in free:
-        add("c1", C1_MIN, C1_T_MAX / T, c.c1)
-    for n in ("k1", "k2", "g0"):
-        if n in free:
-            v = getattr(c, n)
-            add(n, v / SPANS[n], v * SPANS[n], v)
-    return tuple(out)
-
-
-def candidate_gains(variables: Sequence[Variable], x: Sequence[float]) -> tuple[dict, dict]:
-    """(values of the variables, [controller] gains) at the point ``x`` of the unit box."""
-    values, gains = {}, {}
-    for var, xi in zip(variables, x):
-        v = var.value(xi)
-        values[var.name] = v
-        if var.name == "w_o":
-            gains.update(zip(OBSERVER_ARGS, (_round(b) for b in observer_gains_from_bandwidth(v))))
-        else:
-            gains[var.name] = v
-    return values, gains
-
-
-def popsize(n: int) -> int:
-    """CMA-ES's default population 4 + floor(3 ln n), rounded up to even (two workers kept busy)."""
-    lam = 4 + int(3 * math.log(n))
-    return lam + lam % 2
-
-
-def revalidated(cfg: Config) -> Config:
-    """``cfg`` through ``parse_config`` again (as ``esostc design`` checks a changed config)."""
+    ``corners=False`` for a candidate of the search, whose [uncertainty] and [plant] are the
+    checked starting config's: its box corners are not validated again (no plant rule involves a
+    gain), its [uncertainty] is the starting one's (the best is revalidated whole at the end)."""
     data = {}
     for s in SECTIONS:
         obj = getattr(cfg, s)
         data[s] = {f.name: list(v) if isinstance(v, tuple) else v
                    for f in dataclasses.fields(obj) if (v := getattr(obj, f.name)) is not None}
-    if cfg.uncertainty.ranges:
+    if corners and cfg.uncertainty.ranges:
         data["uncertainty"] = {k: [lo, hi] for k, lo, hi in cfg.uncertainty.ranges}
-    return parse_config(data, source=cfg.source)
+    parsed = parse_config(data, source=cfg.source)
+    return parsed if corners else dataclasses.replace(parsed, uncertainty=cfg.uncertainty)
 
 
 @dataclass
@@ -264,24 +129,42 @@ class Evaluation:
     max: float = math.nan
     rate: float = math.nan              # bar/s, RMS over the samples of each run's command_rate_rms
     failures: int = 0                   # samples outside the [robust] spec (or not finite)
+    build: str = ""                     # the tuning build that ran it (TuningSource.key); "": the folded one
 
     @property
     def done(self) -> bool:
         return self.status != "pending"
 
 
-def run_candidate(cfg: Config, start: int, stop: int, seed: int, duration: float,
-                  cache_root: str | None = None) -> tuple[int, np.ndarray | None, np.ndarray | None, str]:
-    """Worker task: samples ``start .. stop - 1`` of one candidate (its C built here, once per
-    process): (start, values, metrics, "") or (start, None, None, reason) when its build is refused
-    or fails (reason ``ERROR_PREFIX ...``: a generator bug must not end a long search; it is reported)."""
+TaskResult = tuple[int, np.ndarray | None, np.ndarray | None, str, str]
+
+
+def _task(start: int, run) -> TaskResult:
+    """(start, values, metrics, "", build) of ``run()``, or (start, None, None, reason, "") when it
+    is refused or fails (reason ``ERROR_PREFIX ...``: a generator bug must not end a long search;
+    it is reported)."""
     try:
-        start, values, metrics, _ = run_chunk(cfg, KIND, start, stop, seed, duration, cache_root)
+        values, metrics, build = run()
+    except ConfigError as exc:               # the candidate's observer, refused as ``_prepare`` says it
+        return start, None, None, exc.reason, ""
     except EsostcError as exc:
-        return start, None, None, one_line(str(exc))
+        return start, None, None, one_line(str(exc)), ""
     except Exception as exc:  # noqa: BLE001 (reported by summary_lines)
-        return start, None, None, one_line(f"{ERROR_PREFIX} {type(exc).__name__}: {exc}")
-    return start, values, metrics, ""
+        return start, None, None, one_line(f"{ERROR_PREFIX} {type(exc).__name__}: {exc}"), ""
+    return start, values, metrics, "", build
+
+
+def run_candidate(cfg: Config, start: int, stop: int, seed: int, duration: float,
+                  cache_root: str | None = None) -> TaskResult:
+    """Worker task: samples ``start .. stop - 1`` of one candidate in its folded build, built here
+    (once per process): ``_task``'s values."""
+    return _task(start, lambda: (*run_chunk(cfg, KIND, start, stop, seed, duration, cache_root)[1:3], ""))
+
+
+def run_tuning_candidate(cfg: Config, start: int, stop: int, seed: int, duration: float,
+                         cache_root: str | None = None) -> TaskResult:
+    """Worker task: ``run_candidate`` in the tuning build (``tuning_build.run_tuning_chunk``)."""
+    return _task(start, lambda: run_tuning_chunk(cfg, KIND, start, stop, seed, duration, cache_root))
 
 
 def _stats(ev: Evaluation, cfg: Config) -> None:
@@ -313,11 +196,13 @@ def score(ev: Evaluation, cfg: Config, rate_max: float) -> None:
         ev.status, ev.objective, ev.reason = "feasible", ev.p95, ""
 
 
-def _prepare(ev: Evaluation, base: Config) -> None:
-    """Validate the candidate's config and its discrete observer; penalise it if refused."""
+def _prepare(ev: Evaluation, base: Config, observer: bool = True) -> None:
+    """Validate the candidate's config and (``observer``; else the worker does) its discrete
+    observer; penalise it if refused."""
     try:
-        ev.cfg = revalidated(_with_gains(base, ev.gains))
-        discretize(ev.cfg, KIND)
+        ev.cfg = revalidated(with_gains(base, ev.gains), corners=False)
+        if observer:
+            discretize(ev.cfg, KIND)
     except ConfigError as exc:
         ev.cfg, ev.status, ev.objective, ev.reason = None, "infeasible", INFEASIBLE + 1.0, exc.reason
 
@@ -347,6 +232,9 @@ class TuneResult:
     best_L: float | None = None
     timing: dict[str, float] = field(default_factory=dict)
     cluster_error: str = ""              # the cluster lost every worker: the search stopped (interrupted)
+    tuning: bool = False                 # candidates ran in the tuning build (float32), else compiled each
+    builds: set[str] = field(default_factory=set)   # the tuning builds that ran candidates (TuningSource.key)
+    checked: tuple[int, ...] = ()        # candidates whose folded build gave bit-identical metrics
 
     @property
     def start(self) -> Evaluation | None:
@@ -388,9 +276,10 @@ def _resolve(cfg: Config, budget, samples, seed, max_command_rate, workers, sche
 class _Batch:
     """One generation on the cluster: each candidate as one or more tasks, results by index."""
 
-    def __init__(self, client, n_workers, evs, base, samples, seed, duration, values, on_done, where):
+    def __init__(self, client, n_workers, evs, base, samples, seed, duration, values, on_done, where,
+                 tuning: bool = False):
         self.client, self.samples, self.seed, self.duration = client, samples, seed, duration
-        self.where = where
+        self.where, self.tuning = where, tuning
         self.values, self.on_done = values, on_done
         self.cache_root = os.environ.get("ESOSTC_CACHE")
         live = max(1, len(evs))
@@ -401,7 +290,7 @@ class _Batch:
     def run(self) -> None:
         try:
             for ev in self.evs:
-                _prepare(ev, self.base)          # submitted one by one: workers start while the client checks
+                _prepare(ev, self.base, observer=not self.tuning)   # one by one: workers start meanwhile
                 if ev.status == "infeasible":
                     self.on_done(ev)
                     continue
@@ -409,13 +298,14 @@ class _Batch:
                 self.pending[ev.index] = 0
                 for start in range(0, self.samples, self.size):
                     stop = min(self.samples, start + self.size)
-                    fut = self.client.submit(run_candidate, ev.cfg, start, stop, self.seed, self.duration,
+                    task = run_tuning_candidate if self.tuning else run_candidate
+                    fut = self.client.submit(task, ev.cfg, start, stop, self.seed, self.duration,
                                              self.cache_root, pure=False)
                     self.futures.append(fut)
                     self.owner[fut.key] = ev
                     self.pending[ev.index] += 1
-            for fut, (start, got_values, got_metrics, reason) in completed(self.client, self.futures,
-                                                                            self.where):
+            for fut, (start, got_values, got_metrics, reason, build) in completed(self.client, self.futures,
+                                                                                   self.where):
                 ev = self.owner[fut.key]
                 fut.release()
                 if ev.done:
@@ -429,12 +319,33 @@ class _Batch:
                     raise RuntimeError(f"a worker drew other values for samples {start}..{stop - 1} "
                                        "(another numpy version?)")
                 ev.metrics[start:stop] = got_metrics
+                ev.build = build
                 self.pending[ev.index] -= 1
                 if self.pending[ev.index] == 0:
                     self.on_done(ev)
         finally:
             for fut in self.futures:
                 fut.cancel()
+
+
+def _check_folded(result: TuneResult, client, n_workers: int, values: np.ndarray, where: str) -> tuple[int, ...]:
+    """Re-run in the folded build (the C that ships) the best candidate and ``CHECKED`` others drawn
+    at random among those the tuning build ran; their metrics must be bit-identical (NaN where
+    NaN).  Returns their indices; raises TuningMismatch otherwise."""
+    ran = [e for e in result.evaluations if e.build and e.metrics is not None]
+    best = result.best
+    chosen = [e for e in ran if best is not None and e.index == best.index]
+    others = [e for e in ran if not chosen or e is not chosen[0]]
+    rng = np.random.default_rng(np.random.SeedSequence(result.seed, spawn_key=(CHECK_KEY,)))
+    chosen += [others[i] for i in sorted(rng.choice(len(others), min(CHECKED, len(others)), replace=False))]
+    if not chosen:
+        return ()
+    again = [Evaluation(e.index, e.values, e.gains) for e in chosen]
+    _Batch(client, n_workers, again, result.start_cfg, result.samples, result.seed, result.duration, values,
+           lambda ev: None, where).run()
+    for tuned, folded in zip(chosen, again):
+        same_metrics(tuned.index, tuned.gains, tuned.metrics, folded.metrics, folded.reason)
+    return tuple(e.index for e in chosen)
 
 
 def _study(cfg: Config, ev: Evaluation, values, noise_seeds, seed, duration, n_workers, scheduler) -> RobustResult:
@@ -469,7 +380,9 @@ def tune_config(cfg: Config, *, budget: int | None = None, samples: int | None =
     for i in range(samples):
         values[i], noise_seeds[i] = sample_values(cfg, i, seed)
     result = TuneResult(cfg, variables, free, budget, samples, seed, duration, lam, math.nan, rate_max is not None,
-                        [], False, "", 0, scheduler)
+                        [], False, "", 0, scheduler, tuning=tunable(cfg))
+    if result.tuning:       # compiled here once, so that every worker imports it from the build cache
+        tuning_module(tuning_source(discretize(cfg, KIND), cfg)[0], cfg, KIND)
     start = Evaluation(0, {v.name: v.start for v in variables}, {}, cfg)
     bar = _Progress(budget, progress, stream, label="tune", unit="evaluations")
 
@@ -518,13 +431,17 @@ def tune_config(cfg: Config, *, budget: int | None = None, samples: int | None =
                         evs.append(Evaluation(index, vals, gains))
                         index += 1
                     _Batch(cl, n_workers, evs, cfg, samples, seed, duration, values, finished,
-                           scheduler or "the local cluster").run()
+                           scheduler or "the local cluster", tuning=result.tuning).run()
                     if take < len(X):
                         break
                     es.tell(X, [ev.objective for ev in evs])
                 if not result.stop:
                     result.stop = f"budget of {budget} evaluations used"
                 result.timing["evaluations"] = time.perf_counter() - t1
+                if result.tuning:
+                    t2 = time.perf_counter()
+                    result.checked = _check_folded(result, cl, n_workers, values, scheduler or "the local cluster")
+                    result.timing["check"] = time.perf_counter() - t2
             except KeyboardInterrupt:
                 result.interrupted = True
                 result.stop = f"INTERRUPTED after {len(result.evaluations)} of {budget} evaluations"
@@ -538,7 +455,10 @@ def tune_config(cfg: Config, *, budget: int | None = None, samples: int | None =
     finally:
         bar.close()
     result.evaluations = [e for e in result.evaluations if e.done]
+    result.builds = {e.build for e in result.evaluations if e.build}
     best = result.best
+    if best is not None and best.cfg is not None and best.index > 0:
+        best.cfg = revalidated(best.cfg)         # whole, [uncertainty] corners included
     if best is not None and best.metrics is not None:
         result.best_study = (result.start_study if best.index == 0 else
                              _study(best.cfg, best, values, noise_seeds, seed, duration, result.workers, scheduler))

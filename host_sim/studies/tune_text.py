@@ -16,7 +16,8 @@ from .robust import (
     SETTLED_B,
 )
 from .robust_text import params_text
-from .tune import ERROR_PREFIX, GAIN_KEYS, KIND, OPTIMISER, RATE_FACTOR, SIGMA0, UNITS, Evaluation, TuneResult
+from .tune import ERROR_PREFIX, KIND, OPTIMISER, RATE_FACTOR, SIGMA0, Evaluation, TuneResult
+from .tune_space import GAIN_KEYS, UNITS
 
 HEADER_TITLE = "esostc tune:"
 
@@ -88,6 +89,19 @@ def tuned_text(result: TuneResult, base_text: str, source: str = "") -> str:
     return text
 
 
+def _builds_line(result: TuneResult) -> str:
+    """How the candidates were built: the tuning build (compiles, the folded check) or one each."""
+    if not result.tuning:
+        return "builds: each candidate's C compiled (fixed point: its Q formats follow the gains)"
+    n = len(result.builds)
+    ran = sum(1 for e in result.evaluations if e.build)
+    checked = (f"the folded build bit-identical on candidates {', '.join(map(str, result.checked))}" if result.checked
+               else "not checked against the folded build (interrupted)" if result.interrupted
+               else "not checked against the folded build (no candidate ran)")
+    return (f"builds: the tuning build (run-time coefficients), {n} build{'s' if n != 1 else ''} for {ran} "
+            f"candidate{'s' if ran != 1 else ''}; {checked}")
+
+
 def summary_lines(result: TuneResult) -> list[str]:
     """What ``esostc tune`` prints: the run, then a before/after table."""
     start, best = result.start, result.best
@@ -99,7 +113,7 @@ def summary_lines(result: TuneResult) -> list[str]:
              f"{result.timing.get('total', 0.0):.1f} s; {result.stop}",
              "free (log scale): " + ", ".join(v.text() for v in result.variables),
              f"constraints: observer stable with margin; command rate <= {_rate_rule(result)}; [robust] spec on "
-             "every sample"]
+             "every sample", _builds_line(result)]
     if start is None or best is None:
         return lines
     rows = [("", "start", "tuned" if result.feasible else "best (infeasible)", "tuned/start")]

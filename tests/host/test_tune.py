@@ -27,18 +27,8 @@ from codegen.errors import ConfigError, UsageError
 from esostc.cli import main
 from host_sim.studies.cluster import dask_client
 from host_sim.studies.robust import METRICS
-from host_sim.studies.tune import (
-    DEFAULT_FREE,
-    INFEASIBLE,
-    PENALTY,
-    Evaluation,
-    bandwidth_bounds,
-    parse_free,
-    popsize,
-    score,
-    search_space,
-    tune_config,
-)
+from host_sim.studies.tune import INFEASIBLE, PENALTY, Evaluation, score, tune_config
+from host_sim.studies.tune_space import DEFAULT_FREE, bandwidth_bounds, parse_free, popsize, search_space
 from host_sim.studies.tune_text import HEADER_TITLE
 
 from helpers import PAPER, ROOT, paper_text, run_cli, write_config

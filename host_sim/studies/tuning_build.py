@@ -1,0 +1,200 @@
+"""The tuning build of the ESO-STC: its numbers as run-time coefficients, one compile per study.
+
+``esostc tune`` evaluates hundreds of gain sets.  The C that ships folds each set's discretised
+numbers into literals, so each would be a compile.  The tuning build is the same generated C
+with every number of the step (each float32 literal the folded build prints, in the order it
+prints them) read from ``st->coefficients[i]`` instead: the float32 templates with their
+coefficient block, printed by ``CoefficientPrinter``.  Its text does not depend on the values
+(no provenance block, no constants table), so every candidate whose law prints the same shape
+shares one build (``TuningSource.key``), compiled once and then imported from the build cache;
+Python passes each candidate's coefficients, the binary32 values the folded build would print
+as literals, from codegen's own discretisation of that candidate (``tuning_source``).
+
+The initialisation keeps its literals (``<prefix>_init`` runs before the coefficients are set):
+they are part of the text, so a candidate whose init prints otherwise gets a build of its own.
+The same holds for anything else that would print differently (a coefficient's sign, a term
+sympy drops): a different shape is a different build, never a wrong one.
+
+Same values, same operations in the same order, compiled with the same flags (no contraction):
+the metrics are bit-identical to the folded build's, which ``esostc tune`` checks on a sample of
+candidates (``TuningMismatch`` otherwise).  Host-only: never written, shipped or verified.
+Float32 only: a fixed-point law's Q formats depend on the gains (``tunable``).
+"""
+from __future__ import annotations
+
+import hashlib
+import tempfile
+import threading
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+
+import jinja2
+import numpy as np
+
+from codegen.config import Config
+from codegen.discretize import DiscreteLaw, discretize
+from codegen.emit import environment
+from codegen.errors import BuildError
+from codegen.formats import Lowered, number_format_for
+from codegen.formats.float32 import Float32Format
+from codegen.formats.float32.binary32 import literal, to_float32
+from codegen.formats.float32.printer import Float32Printer
+from host_sim.loop.closed_loop_module import build_closed_loop
+from host_sim.loop.simulate import LoopModule
+
+from .robust import METRICS, _cache_env, sample_config, sample_values
+
+COEFFICIENTS = "coefficients"     # the state struct's member (templates/controller.h.j2)
+SUMMARY = ("Host tuning build (esostc tune): the law's numbers are run-time coefficients, set by",
+           "<prefix>_set_coefficients() after init. Never shipped: the folded build is the product.")
+
+
+class TuningMismatch(BuildError):
+    """The tuning build's metrics differ from the folded build's for the same gains (a generator
+    bug: exit 1, nothing written)."""
+
+
+_MODULES: dict[str, "TuningModule"] = {}
+_MODULES_LOCK = threading.Lock()
+_ENVIRONMENT_LOCK = threading.Lock()
+
+
+class CoefficientPrinter(Float32Printer):
+    """The float32 printer with every number printed as the next run-time coefficient; ``values``
+    collects the binary32 value each one stands for (what the folded build's literal reads as)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.values: list[float] = []
+
+    def number(self, value: float) -> str:
+        literal(value)                  # the folded build's refusal of a non-finite number
+        self.values.append(to_float32(value))
+        return f"st->{COEFFICIENTS}[{len(self.values) - 1}]"
+
+
+class _TuningFormat(Float32Format):
+    """Float32Format whose printer is one CoefficientPrinter per render (kept to read its values)."""
+
+    def __init__(self) -> None:
+        self.coefficient_printer = CoefficientPrinter()
+
+    def printer(self, law, plan):
+        return self.coefficient_printer
+
+
+@dataclass(frozen=True)
+class TuningSource:
+    """The C of a tuning build: the header and source text of ``prefix``."""
+
+    prefix: str
+    header: str
+    source: str
+
+    @cached_property
+    def key(self) -> str:
+        """What identifies the build: the sha256 of both files."""
+        digest = hashlib.sha256()
+        for part in (self.prefix, self.header, self.source):
+            digest.update(part.encode("utf-8") + b"\0")
+        return digest.hexdigest()
+
+
+def tunable(cfg: Config) -> bool:
+    """Whether ``cfg``'s law has a tuning build: float32 only (a fixed-point law's Q formats and
+    shifts are chosen for the gains' closed-loop ranges, so its shape changes with the gains)."""
+    return number_format_for(cfg).name == "float32"
+
+
+_ENVIRONMENTS: list[jinja2.Environment] = []
+
+
+def _environment() -> jinja2.Environment:
+    """One jinja2 environment per process (it keeps the compiled templates: compiling them again for
+    every candidate would cost more than the printing)."""
+    with _ENVIRONMENT_LOCK:
+        if not _ENVIRONMENTS:
+            _ENVIRONMENTS.append(environment())
+        return _ENVIRONMENTS[0]
+
+
+def tuning_source(law: DiscreteLaw, cfg: Config) -> tuple[TuningSource, np.ndarray]:
+    """The tuning build of ``law`` (``codegen.discretize.discretize(cfg, kind)`` of a float32
+    config) and its coefficients (float32, in the order ``st->coefficients`` holds them)."""
+    fmt = _TuningFormat()
+    lowered, plan = fmt.lower(law, cfg, None)
+    ctx = fmt.context(lowered, plan)
+    values = np.array(fmt.coefficient_printer.values, dtype=np.float32)
+    plain = Float32Printer()            # the init runs before the coefficients are set: literals
+    for state, st in zip(ctx["states"], lowered.states):
+        state["init"] = plain.doprint(st.init)
+    ctx.update({"constants": [], "summary": list(SUMMARY), COEFFICIENTS: len(values), "number_format": fmt.name,
+                "config_hash": "tuning build", "generator_version": lowered.generator.rsplit(" ", 1)[-1]})
+    env = _environment()
+    header, source = (env.get_template(name).render(ctx) for name in (fmt.templates.header, fmt.templates.source))
+    return TuningSource(lowered.prefix, header, source), values
+
+
+class TuningModule(LoopModule):
+    """The cffi build of a TuningSource with the C plant and loop; runs take coefficients."""
+
+    def coefficients(self, values: np.ndarray):
+        """The C array of ``values`` to pass as a run's ``coefficients`` (kept alive by the caller)."""
+        return self.ffi.new("float[]", [float(v) for v in values])
+
+
+def tuning_module(src: TuningSource, cfg: Config, kind: str) -> TuningModule:
+    """This process's build of ``src`` (compiled, or imported from the build cache, once); ``cfg``:
+    a config whose ``kind`` law has that shape (it says how values cross the C interface)."""
+    with _MODULES_LOCK:
+        got = _MODULES.get(src.key)
+        if got is None:
+            with tempfile.TemporaryDirectory(prefix="esostc-tune-") as tmp:
+                folder = Path(tmp)
+                (folder / f"{src.prefix}.h").write_text(src.header, encoding="utf-8")
+                (folder / f"{src.prefix}.c").write_text(src.source, encoding="utf-8")
+                module = build_closed_loop(folder, src.prefix, tunable=True)
+            fmt = _TuningFormat()
+            law, plan = fmt.lower(discretize(cfg, kind), cfg, None)
+            got = _MODULES[src.key] = TuningModule(module, Lowered(law, fmt, plan))
+        return got
+
+
+def run_samples(lm: LoopModule, cfg: Config, start: int, stop: int, seed: int, duration: float,
+                coefficients=None) -> tuple[np.ndarray, np.ndarray]:
+    """Samples ``start .. stop - 1`` of the robust study of ``cfg`` (``robust.sample_values``) through
+    ``lm``: (values, metrics), the metrics of ``LoopModule.run_metrics`` (``coefficients`` for a
+    tuning build, None for the folded one: the same loop for both, so they compare bit for bit)."""
+    n = stop - start
+    values = np.empty((n, len(cfg.uncertainty.ranges)))
+    metrics = np.empty((n, len(METRICS)))
+    for j in range(n):
+        values[j] = sample_values(cfg, start + j, seed)[0]
+        metrics[j] = lm.run_metrics(sample_config(cfg, start + j, seed), duration, coefficients)[0]
+    return values, metrics
+
+
+def run_tuning_chunk(cfg: Config, kind: str, start: int, stop: int, seed: int, duration: float,
+                     cache_root: str | None = None) -> tuple[np.ndarray, np.ndarray, str]:
+    """``run_samples`` of ``cfg`` in its tuning build (this process's, built or imported once), the
+    candidate discretised here (ConfigError: an observer refused): (values, metrics, build key)."""
+    src, coefficients = tuning_source(discretize(cfg, kind), cfg)
+    with _cache_env(cache_root):
+        lm = tuning_module(src, cfg, kind)
+    return (*run_samples(lm, cfg, start, stop, seed, duration, lm.coefficients(coefficients)), src.key)
+
+
+def same_metrics(index: int, gains: dict, tuned: np.ndarray, folded: np.ndarray | None, reason: str = "") -> None:
+    """Raise TuningMismatch unless candidate ``index``'s metrics in the folded build (None: it did
+    not run, ``reason``) are the tuning build's, bit for bit (NaN where NaN)."""
+    what = f"candidate {index} ({', '.join(f'{k} = {v:g}' for k, v in gains.items())})"
+    if folded is None:
+        raise TuningMismatch(f"the folded build of {what} did not run ({reason}) while its tuning build did: a "
+                             "generator bug; nothing written")
+    same = (tuned == folded) | (np.isnan(tuned) & np.isnan(folded))
+    if not same.all():
+        row, col = (int(i[0]) for i in np.nonzero(~same))
+        raise TuningMismatch(f"the tuning build's metrics differ from the folded build's for {what}: sample {row} "
+                             f"{METRICS[col]} {tuned[row, col]!r} != {folded[row, col]!r}, a generator bug "
+                             "(host_sim/studies/tuning_build.py); nothing written")
