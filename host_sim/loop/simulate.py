@@ -232,8 +232,8 @@ class LoopModule:
     def run_metrics(self, cfg: Config, duration: float, coefficients=None) -> tuple[np.ndarray, float | None]:
         """The run of ``run_c`` reduced in C to the five robust metrics, without traces: (metrics,
         diverged_at). The metrics are those of ``host_sim.studies.robust.run_metrics`` on the traced
-        run (the errors bit for bit, the command rate to the last bits: np.dot sums in BLAS's
-        order), ``diverged_at`` the time of the first non-finite plant state (None: finite)."""
+        run, bit for bit (numpy's pairwise sums, reproduced in the loop), ``diverged_at`` the time of
+        the first non-finite plant state (None: finite)."""
         ffi, lib = self.ffi, self.lib
         T = cfg.controller.sample_time
         r, rd, rdd, settled_from = self._reference(cfg, duration)

@@ -111,8 +111,10 @@ def run_metrics(cfg: Config, run: Run) -> np.ndarray:
     with np.errstate(all="ignore"):
         du = np.diff(run.u)
         du /= cfg.controller.sample_time
+        # np.mean: numpy's pairwise sum, the one the C loop's metrics reproduce bit for bit (np.dot
+        # would sum in BLAS's order)
         return np.array([error_a, error_b, settled_a, settled_b,
-                         math.sqrt(np.dot(du, du) / du.size) if du.size else 0.0])
+                         math.sqrt(float(np.mean(du * du))) if du.size else 0.0])
 
 
 def meets_spec(cfg: Config, m: np.ndarray) -> np.ndarray:

@@ -39,9 +39,8 @@ size_t closed_loop_run(const pma_plant_params_t *params, double dt, double x0, d
  * The same run as closed_loop_run, reduced in the loop to the five metrics of a robust study,
  * without traces. metrics_out receives: the mean and the max of |r[k] - x[k]| over all k, the
  * same over k >= settled_from (NaN, NaN when none), and the RMS of (u[k] - u[k-1]) / dt (0 for
- * n < 2); a NaN term makes its mean and max NaN. The means are numpy's pairwise sums (bit for
- * bit np.mean of the traced errors); the RMS sums the squares in the same tree (np.dot's BLAS
- * order may differ in the last bits). Returns the first k at which the plant's position,
+ * n < 2); a NaN term makes its mean and max NaN. The means (the RMS's too) are numpy's pairwise
+ * sums: bit for bit np.mean of the traced values. Returns the first k at which the plant's position,
  * velocity or pressure is not finite (n when none is).
  */
 size_t closed_loop_metrics(const pma_plant_params_t *params, double dt, double x0, double p0,
