@@ -30,11 +30,16 @@ piece):
 Across a target switch the pressure is continuous (the next piece starts from ``P(s_sw)``),
 except for the ideal valve. With ``R > 0``, ``|P(t2) - P(t1)| <= R |t2 - t1|``.
 
-Integration: classical RK4 with ``cfg.substeps`` equal steps per control period. At each RK
-stage the pressure is the exact valve pressure at the stage time, and the damping branch is
-chosen from the sign of that stage's velocity (so the inflate/deflate switch is evaluated per
-stage). The RK4 step that contains a target switch is split at the switch into two RK4 steps;
-a switch on a step boundary splits nothing.
+Integration (the algorithm of ``pma_plant.h``, "Mechanics"): the period is cut at the target
+switch and where a slew ramp ends. On a piece of constant pressure (ideal valve, a ramp's hold, a
+lag at its target) each damping branch is a linear oscillator with constant coefficients, solved
+exactly, and the velocity's zero is solved in closed form, where the other branch takes over. On a
+piece of varying pressure (lag, ramp): :func:`auto_steps` equal classical RK4 steps per period
+(``min(substeps, max(4, ceil(4 T / valve_tau)))``), the branch fixed per step; a step whose
+velocity reverses is restarted at the zero of its cubic Hermite interpolant (:func:`hermite_zero`)
+and finished on the other branch. Against DOP853 with events: rounding on an ideal valve, <= 1e-10
+m for a lag of 10 to 20 ms, <= 7e-10 m for 1 ms and more (tests/host/test_plant_accuracy.py).
+The stiffness is read through :meth:`PmaPlant.stiffness` (a subclass may change it).
 
 Sensor: span ``[sensor_min, sensor_min + sensor_range]``, ``q = sensor_range / 2**bits``,
 ``counts = clamp(floor((x - sensor_min) / q + 0.5), 0, 2**bits - 1)``;
@@ -67,6 +72,9 @@ __all__ = [
     "c_x0",
     "DELAY_HISTORY",
     "delay_split",
+    "auto_steps",
+    "piece_steps",
+    "hermite_zero",
 ]
 
 CSRC_DIR = Path(__file__).resolve().parent / "csrc"
@@ -78,6 +86,12 @@ _TWO_PI = 6.283185307179586  # == 2 * math.pi, the same literal as PMA_TWO_PI in
 _TWO_M53 = 1.0 / 9007199254740992.0  # 2**-53
 DELAY_HISTORY = PlantConfig.DELAY_HISTORY  # commands kept (== PMA_PLANT_HISTORY, pma_plant_t.u_hist)
 _DELAY_SNAP = 1e-9  # periods (PMA_DELAY_SNAP)
+_PI = 3.141592653589793  # == math.pi, PMA_PI in the C
+_STEP_SLACK = 1e-9  # steps: a count this close above a whole number is that number (PMA_STEP_SLACK)
+AUTO_STEPS = 4  # RK4 steps per period where the pressure varies (PMA_AUTO_STEPS)
+LAG_STEPS_PER_TAU = 4.0  # and at least this many per valve time constant (PMA_LAG_STEPS_PER_TAU)
+EVENTS_MAX = 8  # velocity reversals located per constant-pressure piece (PMA_EVENTS_MAX)
+HERMITE_ITERATIONS = 6  # Newton steps locating a reversal inside an RK4 step (PMA_HERMITE_ITERATIONS)
 
 
 class SplitMix64:
@@ -172,32 +186,70 @@ def c_cdef() -> str:
     return marked_cdef(C_HEADER)
 
 
+def auto_steps(cfg: PlantConfig, dt: float) -> int:
+    """RK4 steps per control period on a piece whose pressure varies: AUTO_STEPS, more when the
+    valve lag is shorter than LAG_STEPS_PER_TAU steps allow, at most ``cfg.substeps``."""
+    n = AUTO_STEPS
+    if cfg.valve_tau > 0.0:
+        n = max(n, int(math.ceil(dt / (cfg.valve_tau / LAG_STEPS_PER_TAU) - _STEP_SLACK)))
+    return max(1, min(n, int(cfg.substeps)))
+
+
+def piece_steps(steps: int, span: float, dt: float) -> int:
+    """Equal RK4 steps on ``span`` seconds of a period ``dt`` taking ``steps`` per period."""
+    n = int(math.ceil(float(steps) * span / dt - _STEP_SLACK))
+    return n if n > 1 else 1
+
+
+def hermite_zero(v0: float, v1: float, m0: float, m1: float, inflating: bool) -> float:
+    """Where in [0, 1] the cubic Hermite interpolant of the velocity over one step (values v0,
+    v1, slopes m0, m1 per unit of the step) is zero, v0 on the branch's side and v1 past it:
+    Newton from the secant, kept inside the bracket (bisection otherwise), HERMITE_ITERATIONS
+    times."""
+    c2 = (3.0 * (v1 - v0) - 2.0 * m0) - m1
+    c3 = (2.0 * (v0 - v1) + m0) + m1
+    lo = 0.0
+    hi = 1.0
+    th = v0 / (v0 - v1)
+    for _ in range(HERMITE_ITERATIONS):
+        f = v0 + th * (m0 + th * (c2 + th * c3))
+        if f == 0.0:
+            break
+        if (f > 0.0) == inflating:  # still on the branch's side
+            lo = th
+        else:
+            hi = th
+        fp = m0 + th * (2.0 * c2 + 3.0 * (th * c3))
+        nxt = th - f / fp if fp != 0.0 else lo
+        th = nxt if lo < nxt < hi else 0.5 * (lo + hi)
+    return th
+
+
 class PmaPlant:
     """PMA plant advanced one control period at a time (see the module docstring).
 
-    ``step(u)`` holds the command ``u`` (bar) for one period ``dt`` and integrates with RK4,
-    ``cfg.substeps`` steps per period, the valve (delay, lag, slew limit) solved exactly and the velocity-sign
-    damping switch evaluated at every RK stage. ``measure()`` returns one sensor sample.
+    ``step(u)`` holds the command ``u`` (bar) for one period ``dt``: the valve (delay, lag, slew
+    limit) solved exactly, the mechanics exactly where the pressure is constant and by RK4 where it
+    varies, the damping branch switched where the velocity reverses. ``measure()`` returns one
+    sensor sample.
     """
 
     def __init__(self, cfg: PlantConfig, dt: float):
         if not dt > 0.0:
             raise ValueError(f"dt must be positive, got {dt}")
         if cfg.substeps < 1:
-            raise ValueError(f"substeps must be >= 1, got {cfg.substeps}")
+            raise ValueError(f"substeps must be >= 1, got {cfg.substeps}")  # the cap of auto_steps
         if not 1 <= cfg.sensor_bits <= 32:
             raise ValueError(f"sensor_bits must be in 1..32, got {cfg.sensor_bits}")
         self.cfg = cfg
         self.dt = float(dt)
-        self._n = int(cfg.substeps)
+        self._steps = auto_steps(cfg, self.dt)
         self._m = cfg.mass + cfg.load
         self._mg = self._m * cfg.gravity
+        self._inv_m = 1.0 / self._m
         self._q = cfg.sensor_range / math.ldexp(1.0, cfg.sensor_bits)
         self._max_count = math.ldexp(1.0, cfg.sensor_bits) - 1.0
         self._delay_n, self._delay_s = delay_split(cfg.delay, self.dt)
-        two_n = 2 * self._n
-        # period times of the half-substep nodes j = 0..2n (the C computes them on the fly)
-        self._node = [self.dt if j == two_n else self.dt * float(j) / float(two_n) for j in range(two_n + 1)]
         self.rng = SplitMix64(cfg.seed)
         self._x = 0.0
         self._xdot = 0.0
@@ -248,11 +300,28 @@ class PmaPlant:
             u = self.cfg.p_max
         return u
 
+    def stiffness(self, p: float) -> float:
+        """k0 + k1 P (N/m); the one place the integrator reads the stiffness."""
+        return self.cfg.k0 + self.cfg.k1 * p
+
     def acceleration(self, x: float, v: float, p: float) -> float:
-        """x'' at position x, velocity v (selects the damping branch) and pressure p."""
+        """x'' at position x, velocity v (selects the damping branch: v >= 0 inflating) and pressure p."""
+        return self._accel(x, v, p, v >= 0.0)
+
+    def _accel(self, x: float, v: float, p: float, inflating: bool) -> float:
+        """x'' on the given damping branch."""
         c = self.cfg
-        b = (c.b0i + c.b1i * p) if v >= 0.0 else (c.b0d + c.b1d * p)
-        return ((((c.f0 + c.f1 * p) - self._mg) - b * v) - (c.k0 + c.k1 * p) * x) / self._m
+        b = (c.b0i + c.b1i * p) if inflating else (c.b0d + c.b1d * p)
+        return ((((c.f0 + c.f1 * p) - self._mg) - b * v) - self.stiffness(p) * x) * self._inv_m
+
+    def _inflating(self, x: float, v: float, p: float) -> bool:
+        """The damping branch of the motion from (x, v): the sign of v, at v = 0 that of the
+        acceleration (where the velocity is about to go)."""
+        if v > 0.0:
+            return True
+        if v < 0.0:
+            return False
+        return (((self.cfg.f0 + self.cfg.f1 * p) - self._mg) - self.stiffness(p) * x) >= 0.0
 
     # Valve pieces: (mode, t0, p0, c, sg, s1), see the module docstring; mode 0 ideal, 1 lag,
     # 2 ramp then lag, 3 ramp then hold (SEG_IDEAL .. SEG_RAMP in the C).
@@ -277,10 +346,6 @@ class PmaPlant:
             mode = 1 if tau > 0.0 else 0
         return (mode, t0, p0, c, sg, s1)
 
-    @staticmethod
-    def _seg_initial(seg: tuple) -> float:
-        return seg[3] if seg[0] == 0 else seg[2]
-
     def _seg_pressure(self, seg: tuple, t: float) -> float:
         """Exact valve pressure at period time ``t`` on the piece ``seg``."""
         mode, t0, p0, c, sg, s1 = seg
@@ -297,27 +362,143 @@ class PmaPlant:
             return c - sg * (rate * tau) * math.exp(-(s - s1) / tau)
         return c
 
-    def _rk4(self, x: float, v: float, h: float, pa: float, pb: float, pe: float) -> tuple[float, float]:
-        acc = self.acceleration
+    def _exact(self, x: float, v: float, p: float, span: float) -> tuple[float, float]:
+        """Advance ``span`` seconds at the constant pressure ``p``: the exact solution of the
+        linear oscillator of each damping branch, the velocity's zeros found in closed form and
+        the branch switched there (at most ``EVENTS_MAX`` per call)."""
+        c = self.cfg
+        k = self.stiffness(p)
+        xe = ((c.f0 + c.f1 * p) - self._mg) / k
+        w = k / self._m
+        y = x - xe
+        left = span
+        for i in range(EVENTS_MAX + 1):
+            inflating = v > 0.0 or (v == 0.0 and y <= 0.0)  # at v = 0 the acceleration is -w y
+            b = (c.b0i + c.b1i * p) if inflating else (c.b0d + c.b1d * p)
+            al = 0.5 * (b / self._m)
+            d2 = al * al - w
+            den = w * y + al * v
+            # v(s) = exp(-al s) (C(s) v - S(s) den): the zero where S / C = v / den
+            s = left
+            se = math.inf
+            if d2 > 0.0:
+                d = math.sqrt(d2)
+                if den != 0.0:
+                    r = d * (v / den)
+                    if 0.0 < r < 1.0:
+                        se = math.atanh(r) / d
+            elif d2 < 0.0:
+                d = math.sqrt(-d2)
+                if den != 0.0:
+                    q = v / den
+                    se = (math.atan(d * q) if q > 0.0 else _PI + math.atan(d * q)) / d
+                elif v != 0.0:
+                    se = (0.5 * _PI) / d
+            else:
+                d = 0.0
+                if den != 0.0 and v / den > 0.0:
+                    se = v / den
+            event = i < EVENTS_MAX and se < left
+            if event:
+                s = se
+            decay = math.exp(-al * s)
+            if d2 > 0.0:
+                ch = math.cosh(d * s)
+                sh = math.sinh(d * s) / d
+            elif d2 < 0.0:
+                ch = math.cos(d * s)
+                sh = math.sin(d * s) / d
+            else:
+                ch = 1.0
+                sh = s
+            y, v = decay * (ch * y + sh * (al * y + v)), decay * (ch * v - sh * den)
+            if not event:
+                break
+            v = 0.0  # the event: the velocity's zero, where the other branch takes over
+            left = left - s
+        return y + xe, v
+
+    def _rk4(self, x: float, v: float, h: float, pa: float, pb: float, pe: float,
+             inflating: bool) -> tuple[float, float, float]:
+        """One classical RK4 step on one damping branch; also returns the start's acceleration."""
+        acc = self._accel
         hh = 0.5 * h
         h6 = h / 6.0
         k1x = v
-        k1v = acc(x, v, pa)
+        k1v = acc(x, v, pa, inflating)
         k2x = v + hh * k1v
-        k2v = acc(x + hh * k1x, k2x, pb)
+        k2v = acc(x + hh * k1x, k2x, pb, inflating)
         k3x = v + hh * k2v
-        k3v = acc(x + hh * k2x, k3x, pb)
+        k3v = acc(x + hh * k2x, k3x, pb, inflating)
         k4x = v + h * k3v
-        k4v = acc(x + h * k3x, k4x, pe)
+        k4v = acc(x + h * k3x, k4x, pe, inflating)
         return (x + h6 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x),
-                v + h6 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v))
+                v + h6 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v), k1v)
+
+    def _varying(self, seg: tuple, ta: float, tb: float, x: float, v: float) -> tuple[float, float]:
+        """Advance from period time ``ta`` to ``tb`` on a piece whose pressure varies: equal RK4
+        steps, the branch fixed per step; a step whose velocity reverses is restarted at the
+        zero of its Hermite cubic and finished on the other branch."""
+        seg_p = self._seg_pressure
+        rk4 = self._rk4
+        span = tb - ta
+        n = piece_steps(self._steps, span, self.dt)
+        mode, t0, p0, c, sg, s1 = seg
+        tau = self.cfg.valve_tau
+        # on a lag the nodes' exp(-s / tau) follow each other by the factor of half a step
+        expo = mode == 1 or (mode == 2 and not ta - t0 < s1)
+        amp = e = q = 0.0
+        if expo:
+            s0 = ta - t0 if mode == 1 else (ta - t0) - s1
+            amp = p0 - c if mode == 1 else -(sg * (self.cfg.valve_rate * tau))
+            e = math.exp(-s0 / tau)
+            q = math.exp(-(0.5 * (span / float(n))) / tau)
+        t = ta
+        pa = c + amp * e if expo else seg_p(seg, ta)
+        for i in range(n):
+            t1 = tb if i + 1 == n else ta + span * float(i + 1) / float(n)
+            h = t1 - t
+            e_mid = e * q
+            pm = c + amp * e_mid if expo else seg_p(seg, t + 0.5 * h)
+            pe = c + amp * (e_mid * q) if expo else seg_p(seg, t1)
+            inflating = self._inflating(x, v, pa)
+            x1, v1, a0 = rk4(x, v, h, pa, pm, pe, inflating)
+            if (v1 < 0.0) if inflating else (v1 > 0.0):
+                a1 = self._accel(x1, v1, pe, inflating)
+                he = h * hermite_zero(v, v1, h * a0, h * a1, inflating)
+                te = t + he
+                pt = seg_p(seg, te)
+                x, v, _ = rk4(x, v, he, pa, seg_p(seg, t + 0.5 * he), pt, inflating)
+                hr = t1 - te
+                x, v, _ = rk4(x, 0.0, hr, pt, seg_p(seg, te + 0.5 * hr), pe, not inflating)
+            else:
+                x, v = x1, v1
+            t = t1
+            pa = pe
+            e = e_mid * q
+        return x, v
+
+    def _piece(self, seg: tuple, ta: float, tb: float, x: float, v: float) -> tuple[float, float]:
+        """Advance from ``ta`` to ``tb`` inside the valve piece ``seg`` (no ramp end inside)."""
+        mode, t0, p0, c, _, s1 = seg
+        constant = mode == 0 or (mode == 3 and not ta - t0 < s1) or (mode == 1 and p0 == c)
+        if constant and self.stiffness(c) > 0.0:
+            return self._exact(x, v, c, tb - ta)
+        return self._varying(seg, ta, tb, x, v)
+
+    def _advance(self, seg: tuple, ta: float, tb: float, x: float, v: float) -> tuple[float, float]:
+        """Advance from ``ta`` to ``tb`` on the valve piece ``seg``, split where its ramp ends."""
+        mode, t0, _, _, _, s1 = seg
+        if mode >= 2:
+            te = t0 + s1
+            if ta < te < tb:
+                x, v = self._piece(seg, ta, te, x, v)
+                ta = te
+        return self._piece(seg, ta, tb, x, v)
 
     def step(self, u_cmd: float) -> None:
         """Advance one control period with ``u_cmd`` (bar) held constant (the valve sees it
         after ``cfg.delay``)."""
-        n = self._n
-        h = self.dt / float(n)
-        node = self._node
         hist = self._hist
         length = DELAY_HISTORY
         s_sw = self._delay_s
@@ -326,40 +507,18 @@ class PmaPlant:
         hist[self._head] = self._clamp(float(u_cmd))
         c_b = hist[(self._head + length - self._delay_n) % length]
         c_a = hist[(self._head + length - self._delay_n - 1) % length] if pending else c_b
-        seg_p = self._seg_pressure
-        rk4 = self._rk4
         x = self._x
         v = self._xdot
         seg = self._seg(0.0, self._p, c_a)
-        pa = self._seg_initial(seg)
-        pe = pa
-        for i in range(n):
-            t0 = node[2 * i]
-            t1 = node[2 * i + 2]
-            if pending and s_sw <= t0:  # the switch falls on this step's start
-                seg = self._seg(s_sw, pa, c_b)
-                pa = self._seg_initial(seg)
-                pending = False
-            if pending and s_sw < t1:  # split this step at the switch
-                ha = s_sw - t0
-                hb = t1 - s_sw
-                pb = seg_p(seg, t0 + 0.5 * ha)
-                pe = seg_p(seg, s_sw)
-                x, v = rk4(x, v, ha, pa, pb, pe)
-                seg = self._seg(s_sw, pe, c_b)
-                pa = self._seg_initial(seg)
-                pb = seg_p(seg, s_sw + 0.5 * hb)
-                pe = seg_p(seg, t1)
-                x, v = rk4(x, v, hb, pa, pb, pe)
-                pending = False
-            else:
-                pb = seg_p(seg, node[2 * i + 1])
-                pe = seg_p(seg, t1)
-                x, v = rk4(x, v, h, pa, pb, pe)
-            pa = pe
+        ta = 0.0
+        if pending:  # the target switches at s_sw: the next piece starts from P(s_sw)
+            x, v = self._advance(seg, 0.0, s_sw, x, v)
+            seg = self._seg(s_sw, self._seg_pressure(seg, s_sw), c_b)
+            ta = s_sw
+        x, v = self._advance(seg, ta, self.dt, x, v)
         self._x = x
         self._xdot = v
-        self._p = pe
+        self._p = self._seg_pressure(seg, self.dt)
 
     # -- sensor --------------------------------------------------------------------------
     @property

@@ -135,7 +135,7 @@ def test_static_equilibrium_closed_form():
 def test_static_equilibrium_reached(load, pressure):
     """From rest 1 mm below and 1 mm above the equilibrium, hold the pressure: x settles on the
     closed form. The slowest pole is about (k0 + k1 P) / b >= 2.4 1/s, so the hold is 10 s
-    (dt = 10 ms, 20 RK4 substeps; the tail is then < 1e-13 m)."""
+    (dt = 10 ms, the held pressure solved exactly; the tail is then < 1e-13 m)."""
     cfg = cfg_with(load=load)
     x_eq = closed_form_eq(cfg, pressure)
     for offset in (-1e-3, 1e-3):  # below: inflating branch, above: deflating branch
@@ -269,8 +269,7 @@ def test_ideal_valve_is_instantaneous_and_clamped():
     plant.step(3.0)
     assert plant.pressure == 3.0
     # the mechanics saw P = 3 over the whole period (moving up: inflating damping); a valve lag
-    # of only 10 us would already put x off by 1.2e-6 m. Measured RK4 error of this 2-bar step with 20
-    # substeps: 3.3e-12 m, 3.3e-9 m/s (4th order: 2.0e-13 m with 40 substeps).
+    # of only 10 us would already put x off by 1.2e-6 m. Constant pressure is solved exactly.
     x_ref, v_ref = _lti_solution(cfg, 3.0, cfg.b0i + cfg.b1i * 3.0, x_start, 0.0, dt)
     assert abs(plant.x - x_ref) < 2e-11 and abs(plant.xdot - v_ref) < 2e-8
     assert abs(plant.x - x_start) > 5e-5  # it moved (6.2e-5 m)
@@ -338,8 +337,8 @@ def test_integration_accuracy_vs_dop853(tau):
           f"(stroke {span:.4f} m, {sign_changes} velocity sign change(s))")
     assert span > 0.01  # a real trajectory
     assert sign_changes >= 1  # the damping switch is exercised
-    # measured here: 4.0e-13 m (tau = 0) and 9.0e-13 m (tau = 20 ms); 1000 substeps agree with
-    # DOP853 to 1.2e-15 m, 5 substeps are off by ~1e-11 m
+    # measured here: 6.9e-17 m (tau = 0: solved exactly) and 1.5e-13 m (tau = 20 ms, 4 RK4 steps per
+    # period); tests/host/test_plant_accuracy.py has the [uncertainty] corners against an evented reference
     assert err < 1e-11
 
 
@@ -666,8 +665,8 @@ def _reference_delay_dop853(cfg: PlantConfig, dt: float, cmds, x0: float, p0: fl
 @pytest.mark.parametrize("delay_periods", [0.5, 1.3, 0.37])
 @pytest.mark.slow
 def test_fractional_delay_matches_fine_reference(tau, rate, delay_periods):
-    """0.5 T falls on an RK4 step boundary (20 substeps), 0.37 T inside a step (split), 1.3 T
-    1e-19 s after a boundary (split with a sliver)."""
+    """0.5 T falls on an RK4 step boundary (4 steps a period), 0.37 T inside a step, 1.3 T
+    1e-19 s after a period boundary (a sliver of a piece)."""
     n = 600
     cfg = cfg_with(delay=delay_periods * DT, valve_tau=tau, valve_rate=rate, b1i=50.0, b1d=20.0)
     cmds = [1.5 + 1.2 * math.sin(2.0 * math.pi * 2.0 * k * DT) + (2.5 if 200 <= k < 300 else 0.0)
@@ -697,11 +696,10 @@ def test_fractional_delay_matches_fine_reference(tau, rate, delay_periods):
     effect = float(np.max(np.abs(np.array(xs0) - x_ref)))
     print(f"delay {delay_periods} T, tau {tau}, rate {rate}: |x - ref| {err_x:.3e} m (without delay "
           f"{err0:.3e} m), |P - ref| {err_p:.3e} bar, delay effect {effect:.3e} m")
-    # measured: 2.7e-11 .. 1.1e-10 m (lag), 4.6e-11 .. 7.1e-11 m (lag + rate limit), 2.4e-9 ..
-    # 5.6e-9 m (ideal valve; 5.6e-9 m without the delay too). The error sits where the 2.5 bar
-    # drop reverses the velocity inside an RK4 step (the damping switch is not located); it
-    # shrinks with more substeps (0.37 T, lag: 1.1e-10 m with 20, 5.5e-12 m with 80).
-    assert err_x < (1e-8 if tau == 0.0 else 2e-10)
+    # measured: 6.1e-11 .. 1.2e-10 m (lag), 2.7e-11 .. 5.4e-11 m (lag + rate limit), 1.5e-16 ..
+    # 3.7e-15 m (ideal valve: solved exactly, the reversal where the 2.5 bar drop comes located in
+    # closed form; 5.6e-9 m with the RK4 of before, which did not locate it)
+    assert err_x < (1e-13 if tau == 0.0 else 2e-10)
     assert err_x <= 1.1 * err0 + 2e-10
     assert err_p < 1e-8  # the reference's own error (the plant's pressure is the closed form)
     assert effect > 1e3 * err_x

@@ -12,6 +12,12 @@
 #define PMA_TWO_M53 (1.0 / 9007199254740992.0) /* 2^-53 */
 #define PMA_HIST_LEN PMA_PLANT_HISTORY
 #define PMA_DELAY_SNAP 1e-9 /* periods: a delay this close to a whole number of periods is one */
+#define PMA_PI 3.141592653589793 /* the double nearest pi (== math.pi) */
+#define PMA_STEP_SLACK 1e-9 /* steps: a count this close above a whole number is that number */
+#define PMA_AUTO_STEPS 4.0 /* RK4 steps per period where the pressure varies ... */
+#define PMA_LAG_STEPS_PER_TAU 4.0 /* ... and at least this many per valve time constant */
+#define PMA_EVENTS_MAX 8 /* velocity reversals located per constant-pressure piece */
+#define PMA_HERMITE_ITERATIONS 6 /* Newton steps locating a reversal inside an RK4 step */
 
 /* The declared history length and the buffer of the struct must agree (C99 static assertion). */
 typedef char pma_hist_len_check[(sizeof(((pma_plant_t *)0)->u_hist) ==
@@ -82,6 +88,29 @@ static void split_delay(pma_plant_t *plant)
     plant->delay_s = plant->prm.delay - whole * plant->dt;
 }
 
+/* RK4 steps per period on a piece whose pressure varies (see pma_plant.h). */
+static uint32_t auto_steps(const pma_plant_params_t *prm, double dt)
+{
+    double n = PMA_AUTO_STEPS;
+    if (prm->valve_tau > 0.0) {
+        double lag = ceil(dt / (prm->valve_tau / PMA_LAG_STEPS_PER_TAU) - PMA_STEP_SLACK);
+        if (lag > n) {
+            n = lag;
+        }
+    }
+    if (n > (double)prm->substeps) {
+        n = (double)prm->substeps;
+    }
+    return (n < 1.0) ? 1u : (uint32_t)n;
+}
+
+/* Equal RK4 steps on span seconds of a period dt taking `steps` per period. */
+static uint32_t piece_steps(uint32_t steps, double span, double dt)
+{
+    double n = ceil((double)steps * span / dt - PMA_STEP_SLACK);
+    return (n > 1.0) ? (uint32_t)n : 1u;
+}
+
 void pma_plant_init(pma_plant_t *plant, const pma_plant_params_t *params, double dt, double x0,
                     double p0)
 {
@@ -91,8 +120,10 @@ void pma_plant_init(pma_plant_t *plant, const pma_plant_params_t *params, double
         plant->prm.substeps = 1u;
     }
     plant->dt = dt;
+    plant->steps = auto_steps(&plant->prm, dt);
     plant->m = params->mass + params->load;
     plant->mg = plant->m * params->gravity;
+    plant->inv_m = 1.0 / plant->m;
     plant->q = params->sensor_range / ldexp(1.0, (int)params->sensor_bits);
     plant->max_count = ldexp(1.0, (int)params->sensor_bits) - 1.0;
     plant->rng = params->seed;
@@ -111,14 +142,6 @@ void pma_plant_set_state(pma_plant_t *plant, double x, double xdot, double p)
     plant->x = x;
     plant->xdot = xdot;
     plant->p = p;
-}
-
-/* Acceleration; the damping branch follows the sign of the (stage) velocity v. */
-static double accel(const pma_plant_t *plant, double x, double v, double p)
-{
-    const pma_plant_params_t *k = &plant->prm;
-    double b = (v >= 0.0) ? (k->b0i + k->b1i * p) : (k->b0d + k->b1d * p);
-    return ((((k->f0 + k->f1 * p) - plant->mg) - b * v) - (k->k0 + k->k1 * p) * x) / plant->m;
 }
 
 /* One piece of constant valve target c, starting at period time t0 from pressure p0; see
@@ -191,21 +214,133 @@ static double seg_pressure(const valve_seg_t *seg, const pma_plant_params_t *prm
     return p;
 }
 
-/* Pressure at the start of the piece: p0, or the target for the ideal valve (which jumps). */
-static double seg_initial(const valve_seg_t *seg)
+/* Where in [0, 1] the cubic Hermite interpolant of the velocity over one step (values v0, v1,
+ * slopes m0, m1 per unit of the step) is zero, v0 on the branch's side and v1 past it: Newton
+ * from the secant, kept inside the bracket (bisection otherwise), PMA_HERMITE_ITERATIONS times. */
+static double hermite_zero(double v0, double v1, double m0, double m1, int inflating)
 {
-    return (seg->mode == SEG_IDEAL) ? seg->c : seg->p0;
+    const double c2 = (3.0 * (v1 - v0) - 2.0 * m0) - m1;
+    const double c3 = (2.0 * (v0 - v1) + m0) + m1;
+    double lo = 0.0;
+    double hi = 1.0;
+    double th = v0 / (v0 - v1);
+    int i;
+    for (i = 0; i < PMA_HERMITE_ITERATIONS; ++i) {
+        const double f = v0 + th * (m0 + th * (c2 + th * c3));
+        double fp, nxt;
+        if (f == 0.0) {
+            break;
+        }
+        if ((f > 0.0) == (inflating != 0)) { /* still on the branch's side */
+            lo = th;
+        } else {
+            hi = th;
+        }
+        fp = m0 + th * (2.0 * c2 + 3.0 * (th * c3));
+        nxt = (fp != 0.0) ? th - f / fp : lo;
+        th = (lo < nxt && nxt < hi) ? nxt : 0.5 * (lo + hi);
+    }
+    return th;
 }
 
-/* Period time of the half-substep node j (dt j / (2 n); exactly dt at j = 2 n). */
-static double node_time(const pma_plant_t *plant, uint32_t j, uint32_t n)
+/* Acceleration on the given damping branch. */
+static double accel(const pma_plant_t *plant, double x, double v, double p, int inflating)
 {
-    return (j == 2u * n) ? plant->dt : plant->dt * (double)j / (double)(2u * n);
+    const pma_plant_params_t *k = &plant->prm;
+    double b = inflating ? (k->b0i + k->b1i * p) : (k->b0d + k->b1d * p);
+    return ((((k->f0 + k->f1 * p) - plant->mg) - b * v) - (k->k0 + k->k1 * p) * x) * plant->inv_m;
 }
 
-/* One classical RK4 step of length h; pa, pb, pe: pressure at the start, middle and end. */
-static void rk4(const pma_plant_t *plant, double *xp, double *vp, double h, double pa, double pb,
-                double pe)
+/* The damping branch of the motion from (x, v): the sign of v, at v = 0 that of the
+ * acceleration (where the velocity is about to go). */
+static int inflating_at(const pma_plant_t *plant, double x, double v, double p)
+{
+    const pma_plant_params_t *k = &plant->prm;
+    if (v > 0.0) {
+        return 1;
+    }
+    if (v < 0.0) {
+        return 0;
+    }
+    return (((k->f0 + k->f1 * p) - plant->mg) - (k->k0 + k->k1 * p) * x) >= 0.0;
+}
+
+/* Advance span seconds at the constant pressure p: the exact solution of the linear oscillator
+ * of each damping branch, the velocity's zeros found in closed form and the branch switched
+ * there (at most PMA_EVENTS_MAX per call). */
+static void exact_piece(const pma_plant_t *plant, double *xp, double *vp, double p, double span)
+{
+    const pma_plant_params_t *k = &plant->prm;
+    const double stiff = k->k0 + k->k1 * p;
+    const double xe = ((k->f0 + k->f1 * p) - plant->mg) / stiff;
+    const double w = stiff / plant->m;
+    double y = *xp - xe;
+    double v = *vp;
+    double left = span;
+    int i;
+    for (i = 0; i <= PMA_EVENTS_MAX; ++i) {
+        const int inflating = (v > 0.0) || (v == 0.0 && y <= 0.0); /* at v = 0, x'' = -w y */
+        const double b = inflating ? (k->b0i + k->b1i * p) : (k->b0d + k->b1d * p);
+        const double al = 0.5 * (b / plant->m);
+        const double d2 = al * al - w;
+        const double den = w * y + al * v;
+        double s = left;
+        double se = INFINITY;
+        double d = 0.0;
+        double decay, ch, sh, y1;
+        int event;
+        /* v(s) = exp(-al s) (C(s) v - S(s) den): the zero where S / C = v / den */
+        if (d2 > 0.0) {
+            d = sqrt(d2);
+            if (den != 0.0) {
+                const double r = d * (v / den);
+                if (0.0 < r && r < 1.0) {
+                    se = atanh(r) / d;
+                }
+            }
+        } else if (d2 < 0.0) {
+            d = sqrt(-d2);
+            if (den != 0.0) {
+                const double q = v / den;
+                se = ((q > 0.0) ? atan(d * q) : PMA_PI + atan(d * q)) / d;
+            } else if (v != 0.0) {
+                se = (0.5 * PMA_PI) / d;
+            }
+        } else if (den != 0.0 && v / den > 0.0) {
+            se = v / den;
+        }
+        event = (i < PMA_EVENTS_MAX) && (se < left);
+        if (event) {
+            s = se;
+        }
+        decay = exp(-al * s);
+        if (d2 > 0.0) {
+            ch = cosh(d * s);
+            sh = sinh(d * s) / d;
+        } else if (d2 < 0.0) {
+            ch = cos(d * s);
+            sh = sin(d * s) / d;
+        } else {
+            ch = 1.0;
+            sh = s;
+        }
+        y1 = decay * (ch * y + sh * (al * y + v));
+        v = decay * (ch * v - sh * den);
+        y = y1;
+        if (!event) {
+            break;
+        }
+        v = 0.0; /* the event: the velocity's zero, where the other branch takes over */
+        left = left - s;
+    }
+    *xp = y + xe;
+    *vp = v;
+}
+
+/* One classical RK4 step of length h on one damping branch; pa, pb, pe: pressure at the start,
+ * middle and end. Returns the start's acceleration. */
+static double rk4(const pma_plant_t *plant, double *xp, double *vp, double h, double pa, double pb,
+                  double pe, int inflating)
 {
     const double hh = 0.5 * h;
     const double h6 = h / 6.0;
@@ -213,31 +348,114 @@ static void rk4(const pma_plant_t *plant, double *xp, double *vp, double h, doub
     const double v = *vp;
     double k1x, k1v, k2x, k2v, k3x, k3v, k4x, k4v;
     k1x = v;
-    k1v = accel(plant, x, v, pa);
+    k1v = accel(plant, x, v, pa, inflating);
     k2x = v + hh * k1v;
-    k2v = accel(plant, x + hh * k1x, k2x, pb);
+    k2v = accel(plant, x + hh * k1x, k2x, pb, inflating);
     k3x = v + hh * k2v;
-    k3v = accel(plant, x + hh * k2x, k3x, pb);
+    k3v = accel(plant, x + hh * k2x, k3x, pb, inflating);
     k4x = v + h * k3v;
-    k4v = accel(plant, x + h * k3x, k4x, pe);
+    k4v = accel(plant, x + h * k3x, k4x, pe, inflating);
     *xp = x + h6 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x);
     *vp = v + h6 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v);
+    return k1v;
+}
+
+/* Advance from period time ta to tb on a piece whose pressure varies: equal RK4 steps, the
+ * branch fixed per step; a step whose velocity reverses is restarted at the zero of its Hermite
+ * cubic and finished on the other branch. */
+static void varying_piece(const pma_plant_t *plant, const valve_seg_t *seg, double ta, double tb,
+                          double *xp, double *vp)
+{
+    const pma_plant_params_t *prm = &plant->prm;
+    const double span = tb - ta;
+    const uint32_t n = piece_steps(plant->steps, span, plant->dt);
+    /* on a lag the nodes' exp(-s / tau) follow each other by the factor of half a step */
+    const int expo = seg->mode == SEG_LAG || (seg->mode == SEG_RAMP_LAG && !(ta - seg->t0 < seg->s1));
+    double amp = 0.0;
+    double e = 0.0;
+    double q = 0.0;
+    double x = *xp;
+    double v = *vp;
+    double t = ta;
+    double pa;
+    uint32_t i;
+    if (expo) {
+        const double s0 = (seg->mode == SEG_LAG) ? ta - seg->t0 : (ta - seg->t0) - seg->s1;
+        amp = (seg->mode == SEG_LAG) ? seg->p0 - seg->c : -(seg->sg * (prm->valve_rate * prm->valve_tau));
+        e = exp(-s0 / prm->valve_tau);
+        q = exp(-(0.5 * (span / (double)n)) / prm->valve_tau);
+    }
+    pa = expo ? seg->c + amp * e : seg_pressure(seg, prm, ta);
+    for (i = 0u; i < n; ++i) {
+        const double t1 = (i + 1u == n) ? tb : ta + span * (double)(i + 1u) / (double)n;
+        const double h = t1 - t;
+        const double e_mid = e * q;
+        const double pm = expo ? seg->c + amp * e_mid : seg_pressure(seg, prm, t + 0.5 * h);
+        const double pe = expo ? seg->c + amp * (e_mid * q) : seg_pressure(seg, prm, t1);
+        const int inflating = inflating_at(plant, x, v, pa);
+        double x1 = x;
+        double v1 = v;
+        const double a0 = rk4(plant, &x1, &v1, h, pa, pm, pe, inflating);
+        if (inflating ? (v1 < 0.0) : (v1 > 0.0)) {
+            const double a1 = accel(plant, x1, v1, pe, inflating);
+            const double he = h * hermite_zero(v, v1, h * a0, h * a1, inflating);
+            const double te = t + he;
+            const double pt = seg_pressure(seg, prm, te);
+            const double hr = t1 - te;
+            (void)rk4(plant, &x, &v, he, pa, seg_pressure(seg, prm, t + 0.5 * he), pt, inflating);
+            v = 0.0;
+            (void)rk4(plant, &x, &v, hr, pt, seg_pressure(seg, prm, te + 0.5 * hr), pe, !inflating);
+        } else {
+            x = x1;
+            v = v1;
+        }
+        t = t1;
+        pa = pe;
+        e = e_mid * q;
+    }
+    *xp = x;
+    *vp = v;
+}
+
+/* Advance from ta to tb inside the valve piece seg (no ramp end inside). */
+static void piece(const pma_plant_t *plant, const valve_seg_t *seg, double ta, double tb, double *xp,
+                  double *vp)
+{
+    const pma_plant_params_t *k = &plant->prm;
+    const int constant = (seg->mode == SEG_IDEAL) || (seg->mode == SEG_RAMP && !(ta - seg->t0 < seg->s1)) ||
+                         (seg->mode == SEG_LAG && seg->p0 == seg->c);
+    if (constant && (k->k0 + k->k1 * seg->c) > 0.0) {
+        exact_piece(plant, xp, vp, seg->c, tb - ta);
+    } else {
+        varying_piece(plant, seg, ta, tb, xp, vp);
+    }
+}
+
+/* Advance from ta to tb on the valve piece seg, split where its ramp ends. */
+static void advance(const pma_plant_t *plant, const valve_seg_t *seg, double ta, double tb, double *xp,
+                    double *vp)
+{
+    if (seg->mode == SEG_RAMP_LAG || seg->mode == SEG_RAMP) {
+        const double te = seg->t0 + seg->s1;
+        if (ta < te && te < tb) {
+            piece(plant, seg, ta, te, xp, vp);
+            ta = te;
+        }
+    }
+    piece(plant, seg, ta, tb, xp, vp);
 }
 
 void pma_plant_step(pma_plant_t *plant, double u_cmd)
 {
     const pma_plant_params_t *prm = &plant->prm;
-    const uint32_t n = prm->substeps;
-    const double h = plant->dt / (double)n;
     const uint32_t len = PMA_HIST_LEN;
     const double s_sw = plant->delay_s;
-    int pending = s_sw > 0.0;
+    const int pending = s_sw > 0.0;
     double c_a, c_b;
     valve_seg_t seg;
     double x = plant->x;
     double v = plant->xdot;
-    double pa, pb, pe;
-    uint32_t i;
+    double ta = 0.0;
 
     plant->hist_head = (plant->hist_head + 1u) % len;
     plant->u_hist[plant->hist_head] = clamp_pressure(prm, u_cmd);
@@ -245,38 +463,15 @@ void pma_plant_step(pma_plant_t *plant, double u_cmd)
     c_a = pending ? plant->u_hist[(plant->hist_head + len - plant->delay_n - 1u) % len] : c_b;
 
     seg_start(&seg, prm, 0.0, plant->p, c_a);
-    pa = seg_initial(&seg);
-    pe = pa;
-    for (i = 0u; i < n; ++i) {
-        const double t0 = node_time(plant, 2u * i, n);
-        const double t1 = node_time(plant, 2u * i + 2u, n);
-        if (pending && s_sw <= t0) { /* the switch falls on this step's start */
-            seg_start(&seg, prm, s_sw, pa, c_b);
-            pa = seg_initial(&seg);
-            pending = 0;
-        }
-        if (pending && s_sw < t1) { /* split this step at the switch */
-            const double ha = s_sw - t0;
-            const double hb = t1 - s_sw;
-            pb = seg_pressure(&seg, prm, t0 + 0.5 * ha);
-            pe = seg_pressure(&seg, prm, s_sw);
-            rk4(plant, &x, &v, ha, pa, pb, pe);
-            seg_start(&seg, prm, s_sw, pe, c_b);
-            pa = seg_initial(&seg);
-            pb = seg_pressure(&seg, prm, s_sw + 0.5 * hb);
-            pe = seg_pressure(&seg, prm, t1);
-            rk4(plant, &x, &v, hb, pa, pb, pe);
-            pending = 0;
-        } else {
-            pb = seg_pressure(&seg, prm, node_time(plant, 2u * i + 1u, n));
-            pe = seg_pressure(&seg, prm, t1);
-            rk4(plant, &x, &v, h, pa, pb, pe);
-        }
-        pa = pe;
+    if (pending) { /* the target switches at s_sw: the next piece starts from P(s_sw) */
+        advance(plant, &seg, 0.0, s_sw, &x, &v);
+        seg_start(&seg, prm, s_sw, seg_pressure(&seg, prm, s_sw), c_b);
+        ta = s_sw;
     }
+    advance(plant, &seg, ta, plant->dt, &x, &v);
     plant->x = x;
     plant->xdot = v;
-    plant->p = pe;
+    plant->p = seg_pressure(&seg, prm, plant->dt);
 }
 
 uint32_t pma_plant_counts(const pma_plant_t *plant, double x)

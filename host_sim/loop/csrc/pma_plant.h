@@ -30,10 +30,29 @@
  * The pressure is continuous across a target switch (the new piece starts from P(s_sw)), except
  * for the ideal valve, which jumps to the new target. |P(t2) - P(t1)| <= R |t2 - t1| when R > 0.
  *
- * Mechanics: classical RK4 with `substeps` equal steps per control period; at every RK stage the
- * pressure is the exact valve pressure at the stage time and the damping branch is chosen from
- * the sign of the stage velocity. The RK4 step containing a target switch at s_sw is split into
- * two RK4 steps, [t_i, s_sw] and [s_sw, t_i+1]; a switch on a step boundary splits nothing.
+ * Mechanics. The period is cut at the target switch s_sw and where a slew ramp ends; on each
+ * piece the pressure is one of the closed forms above. The damping branch is that of the sign of
+ * the velocity (at v = 0: of the acceleration, where the velocity is about to go).
+ *   Constant pressure (ideal valve, a ramp's hold, a lag at its target; k0 + k1 P > 0): within a
+ *   branch the muscle is the linear oscillator x'' + 2 al x' + w x = w x_e (al = b / 2m,
+ *   w = (k0 + k1 P) / m), solved exactly: with y = x - x_e, d2 = al^2 - w,
+ *       y(s) = exp(-al s) (C y0 + S (al y0 + v0)),   v(s) = exp(-al s) (C v0 - S (w y0 + al v0)),
+ *   C = cosh(d s), S = sinh(d s) / d (cos, sin / d with d = sqrt(-d2) when d2 < 0; 1, s when 0).
+ *   The velocity's zero, S / C = v0 / (w y0 + al v0), is solved in closed form (atanh, atan); there
+ *   v is set to 0 and the other branch continues (at most PMA_EVENTS_MAX zeros per piece).
+ *   Varying pressure (a lag, a ramp): `steps` equal classical RK4 steps per period, steps =
+ *   min(substeps, max(4, ceil(4 T / valve_tau))) (a piece gets its share of them, at least one),
+ *   the stage pressures the closed form (on a lag successive exp(-s / valve_tau) by the factor of
+ *   half a step), the branch fixed for the step. A step ending with the velocity of the other
+ *   sign is restarted at the zero of the cubic Hermite interpolant of v over the step (v and x''
+ *   at both ends; Newton from the secant inside the bracket, PMA_HERMITE_ITERATIONS times), v set
+ *   to 0 there and the rest of the step taken on the other branch: every RK4 step sees a smooth
+ *   right-hand side, so the method keeps its fourth order across a reversal.
+ * Accuracy, against DOP853 (rtol 1e-12) with events at the velocity's zeros (tests/host/
+ * test_plant_accuracy.py, the corners of examples/paper.toml's [uncertainty]): rounding (< 1e-15 m)
+ * on an ideal valve; <= 1e-10 m for a lag of 10 to 20 ms; <= 7e-10 m for a lag of 1 ms or more.
+ * `substeps` only caps the steps: a lag shorter than 4 T / substeps gets fewer than the rule asks
+ * (and less accuracy); identification searches with a low cap (host_sim/identify/estimate.py).
  *
  * Sensor: span [sensor_min, sensor_min + sensor_range], q = sensor_range / 2^bits,
  * counts = clamp(floor((x - sensor_min) / q + 0.5), 0, 2^bits - 1);
@@ -82,7 +101,7 @@ typedef struct {
     double sensor_noise;  /* Gaussian noise standard deviation, m */
     double sensor_bias;   /* constant offset, m */
     uint64_t seed;        /* noise generator seed */
-    uint32_t substeps;    /* RK4 steps per control period (0 is treated as 1) */
+    uint32_t substeps;    /* at most this many RK4 steps per period (0 is treated as 1) */
 } pma_plant_params_t;
 
 typedef struct {
@@ -100,6 +119,8 @@ typedef struct {
     uint32_t hist_head;     /* index of the newest command in u_hist */
     uint32_t delay_n;       /* whole periods of the delay, nd */
     double delay_s;         /* switch instant inside the period, s (0: no switch) */
+    double inv_m;           /* 1 / m */
+    uint32_t steps;         /* RK4 steps per period where the pressure varies (see above) */
 } pma_plant_t;
 
 /* Initialise: copy the parameters, seed the noise generator, put the plant at rest
