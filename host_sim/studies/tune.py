@@ -357,14 +357,15 @@ def _study(cfg: Config, ev: Evaluation, values, noise_seeds, seed, duration, n_w
 def tune_config(cfg: Config, *, budget: int | None = None, samples: int | None = None, seed: int | None = None,
                 free: str | Iterable[str] | None = None, max_command_rate: float | None = None,
                 workers: int | None = None, scheduler: str | None = None, client=None,
-                progress: bool = False, stream=None) -> TuneResult:
+                progress: bool = False, stream=None, tuning_build: bool = True) -> TuneResult:
     """Tune the ESO-STC gains of ``cfg`` (module docstring); ``TuneResult.config`` is the tuned config.
 
     ``budget``, ``samples``, ``seed``, ``max_command_rate`` override [tune]; ``free`` names the free
     gains (``parse_free``); ``workers``/``scheduler``/``client`` choose the Dask cluster as for
     ``run_robust`` (one cluster for the whole run); ``progress`` draws a bar on ``stream``
-    (stderr).  Ctrl-C returns the best so far with ``interrupted`` set.  Raises UsageError or
-    ConfigError for bad input (before any work)."""
+    (stderr).  ``tuning_build=False`` compiles every candidate as a fixed-point law does (the same
+    result, slower: to measure the difference).  Ctrl-C returns the best so far with ``interrupted``
+    set.  Raises UsageError or ConfigError for bad input (before any work)."""
     budget, samples, seed, rate_max = _resolve(cfg, budget, samples, seed, max_command_rate, workers, scheduler)
     check_client(client, workers, scheduler)
     free = parse_free(free)
@@ -380,7 +381,7 @@ def tune_config(cfg: Config, *, budget: int | None = None, samples: int | None =
     for i in range(samples):
         values[i], noise_seeds[i] = sample_values(cfg, i, seed)
     result = TuneResult(cfg, variables, free, budget, samples, seed, duration, lam, math.nan, rate_max is not None,
-                        [], False, "", 0, scheduler, tuning=tunable(cfg))
+                        [], False, "", 0, scheduler, tuning=bool(tuning_build) and tunable(cfg))
     if result.tuning:       # compiled here once, so that every worker imports it from the build cache
         tuning_module(tuning_source(discretize(cfg, KIND), cfg)[0], cfg, KIND)
     start = Evaluation(0, {v.name: v.start for v in variables}, {}, cfg)
