@@ -89,7 +89,8 @@ _DELAY_SNAP = 1e-9  # periods (PMA_DELAY_SNAP)
 _PI = 3.141592653589793  # == math.pi, PMA_PI in the C
 _STEP_SLACK = 1e-9  # steps: a count this close above a whole number is that number (PMA_STEP_SLACK)
 AUTO_STEPS = 4  # RK4 steps per period where the pressure varies (PMA_AUTO_STEPS)
-LAG_STEPS_PER_TAU = 4.0  # and at least this many per valve time constant (PMA_LAG_STEPS_PER_TAU)
+LAG_STEPS_PER_TAU = 4.0  # at least this many per valve time constant (PMA_LAG_STEPS_PER_TAU)
+STIFF_STEP = 1.0  # and a step at most this over the fastest pole's rate (PMA_STIFF_STEP)
 EVENTS_MAX = 8  # velocity reversals located per constant-pressure piece (PMA_EVENTS_MAX)
 HERMITE_ITERATIONS = 6  # Newton steps locating a reversal inside an RK4 step (PMA_HERMITE_ITERATIONS)
 
@@ -187,12 +188,22 @@ def c_cdef() -> str:
 
 
 def auto_steps(cfg: PlantConfig, dt: float) -> int:
-    """RK4 steps per control period on a piece whose pressure varies: AUTO_STEPS, more when the
-    valve lag is shorter than LAG_STEPS_PER_TAU steps allow, at most ``cfg.substeps``."""
-    n = AUTO_STEPS
+    """RK4 steps per control period on a piece whose pressure varies: AUTO_STEPS, more for a valve
+    lag shorter than LAG_STEPS_PER_TAU steps or a pole faster than STIFF_STEP over a step (a light
+    mass), at most ``cfg.substeps``."""
+    m = cfg.mass + cfg.load
+    b_max = _larger(_larger(cfg.b0i + cfg.b1i * cfg.p_min, cfg.b0i + cfg.b1i * cfg.p_max),
+                    _larger(cfg.b0d + cfg.b1d * cfg.p_min, cfg.b0d + cfg.b1d * cfg.p_max))
+    k_max = _larger(cfg.k0 + cfg.k1 * cfg.p_min, cfg.k0 + cfg.k1 * cfg.p_max)
+    rate = _larger(b_max / m, math.sqrt(_larger(k_max, 0.0) / m))  # the fastest pole, 1/s
+    n = _larger(float(AUTO_STEPS), float(math.ceil(dt * rate / STIFF_STEP - _STEP_SLACK)))
     if cfg.valve_tau > 0.0:
-        n = max(n, int(math.ceil(dt / (cfg.valve_tau / LAG_STEPS_PER_TAU) - _STEP_SLACK)))
-    return max(1, min(n, int(cfg.substeps)))
+        n = _larger(n, float(math.ceil(dt / (cfg.valve_tau / LAG_STEPS_PER_TAU) - _STEP_SLACK)))
+    return max(1, min(int(n), int(cfg.substeps)))
+
+
+def _larger(a: float, b: float) -> float:
+    return b if b > a else a
 
 
 def piece_steps(steps: int, span: float, dt: float) -> int:

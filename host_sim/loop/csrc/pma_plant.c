@@ -15,7 +15,8 @@
 #define PMA_PI 3.141592653589793 /* the double nearest pi (== math.pi) */
 #define PMA_STEP_SLACK 1e-9 /* steps: a count this close above a whole number is that number */
 #define PMA_AUTO_STEPS 4.0 /* RK4 steps per period where the pressure varies ... */
-#define PMA_LAG_STEPS_PER_TAU 4.0 /* ... and at least this many per valve time constant */
+#define PMA_LAG_STEPS_PER_TAU 4.0 /* ... at least this many per valve time constant ... */
+#define PMA_STIFF_STEP 1.0 /* ... and a step at most this over the fastest pole's rate */
 #define PMA_EVENTS_MAX 8 /* velocity reversals located per constant-pressure piece */
 #define PMA_HERMITE_ITERATIONS 6 /* Newton steps locating a reversal inside an RK4 step */
 
@@ -89,14 +90,21 @@ static void split_delay(pma_plant_t *plant)
 }
 
 /* RK4 steps per period on a piece whose pressure varies (see pma_plant.h). */
+static double larger(double a, double b)
+{
+    return (b > a) ? b : a;
+}
+
 static uint32_t auto_steps(const pma_plant_params_t *prm, double dt)
 {
-    double n = PMA_AUTO_STEPS;
+    const double m = prm->mass + prm->load;
+    const double b_max = larger(larger(prm->b0i + prm->b1i * prm->p_min, prm->b0i + prm->b1i * prm->p_max),
+                                larger(prm->b0d + prm->b1d * prm->p_min, prm->b0d + prm->b1d * prm->p_max));
+    const double k_max = larger(prm->k0 + prm->k1 * prm->p_min, prm->k0 + prm->k1 * prm->p_max);
+    const double rate = larger(b_max / m, sqrt(larger(k_max, 0.0) / m)); /* the fastest pole, 1/s */
+    double n = larger(PMA_AUTO_STEPS, ceil(dt * rate / PMA_STIFF_STEP - PMA_STEP_SLACK));
     if (prm->valve_tau > 0.0) {
-        double lag = ceil(dt / (prm->valve_tau / PMA_LAG_STEPS_PER_TAU) - PMA_STEP_SLACK);
-        if (lag > n) {
-            n = lag;
-        }
+        n = larger(n, ceil(dt / (prm->valve_tau / PMA_LAG_STEPS_PER_TAU) - PMA_STEP_SLACK));
     }
     if (n > (double)prm->substeps) {
         n = (double)prm->substeps;
