@@ -39,6 +39,11 @@ def _sim(*extra: str) -> tuple[str, ...]:
     return ("simulate", "--config", "{config}", *extra)
 
 
+# a 10 ms valve lag: the plant integrates by RK4 there (an ideal valve is solved exactly: a 5 g mass
+# diverges only behind a lag)
+_LAG_10_MS = (r"^valve_tau = 0\.0 ", "valve_tau = 0.01 ")
+
+
 def _pil(*extra: str) -> tuple[str, ...]:
     return ("pil", "--config", "{config}", *extra)
 
@@ -237,10 +242,10 @@ ATTACKS: tuple[Attack, ...] = (
     # --- issue 20 items 2, 3 and 8 (a diverging plant, a broken --scheduler, the seed's range): one line,
     # before any work; a diverged run is exit 1 (a result). The services (a port of another service, one
     # that never answers, a cluster whose worker dies) are started by tests/host/test_scheduler.py
-    Attack("simulate-diverging-plant", _sim("--quiet"), ((r"^mass = 2\.9 ", "mass = 0.005 "),), 1,
+    Attack("simulate-diverging-plant", _sim("--quiet"), ((r"^mass = 2\.9 ", "mass = 0.005 "), _LAG_10_MS), 1,
            "simulate ESO-STC: the plant diverged at t = "),
     Attack("simulate-diverging-plant-pid", _sim("--quiet", "--controller", "pid"),
-           ((r"^mass = 2\.9 ", "mass = 0.005 "),), 1, "simulate PID: the plant diverged at t = "),
+           ((r"^mass = 2\.9 ", "mass = 0.005 "), _LAG_10_MS), 1, "simulate PID: the plant diverged at t = "),
     Attack("robust-seed-2-70", ("robust", "--config", "{config}", "--samples", "2", "--seed", str(2 ** 70)), (), 2,
            "--seed: must be an integer in 0..2^64-1"),
     Attack("tune-seed-2-70", ("tune", "--config", "{config}", "--budget", "1", "--out", "{tmp}/t.toml", "--seed",

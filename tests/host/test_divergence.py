@@ -1,10 +1,11 @@
 """A plant whose state goes non-finite (issue 20 item 2) is a result: recorded with when it diverged,
 drawn up to then, the study written, exit 1; never a matplotlib traceback or a silent ``nan``.
 
-A moving mass of 5 g on the paper's muscle (``mass = 0.005``, no load) is stiffer than the plant's
-integration step holds; 60 g is not.  Which samples diverge is checked against the runs themselves
-(re-run here, the first non-finite sample of the plant state found by numpy), not against the code
-under test.
+A moving mass of 5 g on the paper's muscle (``mass = 0.005``, no load) behind a 10 ms valve lag is
+stiffer than the plant's RK4 steps hold (at most ``substeps`` a period where the pressure varies; an
+ideal valve is solved exactly and cannot diverge); 60 g is not.  Which samples diverge is checked
+against the runs themselves (re-run here, the first non-finite sample of the plant state found by
+numpy), not against the code under test.
 """
 from __future__ import annotations
 
@@ -29,6 +30,7 @@ UNCERTAIN = re.compile(r"^\[uncertainty\]\n(?:#.*\n)*(?:\w+ = \[.*\n)+", re.M)
 
 def _text(mass: float | None = None, uncertainty: str | None = None, samples: int = 8) -> str:
     text = paper_text().replace("samples = 256 ", f"samples = {samples} ")
+    text = text.replace("valve_tau = 0.0 ", "valve_tau = 0.01 ")
     if mass is not None:
         text, n = re.subn(r"^mass = 2\.9 ", f"mass = {mass} ", text, count=1, flags=re.M)
         assert n == 1

@@ -212,9 +212,11 @@ def test_simulate_log_holds_the_measured_run(capsys, cache_env, tmp_path, cfg):
 
 @pytest.mark.cc
 def test_simulate_log_of_a_diverging_plant_ends_before_it(capsys, cache_env, tmp_path):
-    """A 5 g mass diverges (tests/host/test_divergence.py): the log holds the finite run up to then, exit 1."""
+    """A 5 g mass behind a 10 ms lag diverges (tests/host/test_divergence.py): the log holds the finite run
+    up to then, exit 1."""
     config = tmp_path / "cfg.toml"
-    text, n = re.subn(r"^mass = 2\.9 ", "mass = 0.005 ", PAPER.read_text(), count=1, flags=re.M)
+    lagged = PAPER.read_text().replace("valve_tau = 0.0 ", "valve_tau = 0.01 ")
+    text, n = re.subn(r"^mass = 2\.9 ", "mass = 0.005 ", lagged, count=1, flags=re.M)
     assert n == 1
     config.write_text(text)
     f = tmp_path / "sim.csv"
