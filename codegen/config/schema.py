@@ -210,8 +210,8 @@ class PlantConfig:
                                  f"{100 * SENSOR_BIAS_MAX:g} % of sensor_range)")
     seed: int = setting(1, "", "noise seed", lo=0, hi=INT_MAX)
     substeps: int = setting(20, "", "at most this many RK4 steps per control period where the valve pressure "
-                                    "varies (the plant takes max(4, 4 T / valve_tau)); constant pressure is "
-                                    "solved exactly", lo=1, hi=10000)
+                                    "varies (the plant takes max(4, 4 T / valve_tau, T / its fastest pole's "
+                                    "time constant)); constant pressure is solved exactly", lo=1, hi=10000)
     x0: float | None = setting(None, "m", "initial position (unset: static equilibrium at the first command), "
                                           "within the sensor span")
 

@@ -35,7 +35,8 @@ switch and where a slew ramp ends. On a piece of constant pressure (ideal valve,
 lag at its target) each damping branch is a linear oscillator with constant coefficients, solved
 exactly, and the velocity's zero is solved in closed form, where the other branch takes over. On a
 piece of varying pressure (lag, ramp): :func:`auto_steps` equal classical RK4 steps per period
-(``min(substeps, max(4, ceil(4 T / valve_tau)))``), the branch fixed per step; a step whose
+(``min(substeps, max(4, ceil(4 T / valve_tau), ceil(T max(b / m, sqrt(k / m)))))``), the branch
+fixed per step; a step whose
 velocity reverses is restarted at the zero of its cubic Hermite interpolant (:func:`hermite_zero`)
 and finished on the other branch. Against DOP853 with events: rounding on an ideal valve, <= 1e-10
 m for a lag of 10 to 20 ms, <= 7e-10 m for 1 ms and more (tests/host/test_plant_accuracy.py).

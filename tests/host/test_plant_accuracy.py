@@ -245,6 +245,11 @@ def test_reversal_inside_an_rk4_step_on_a_lag(clib):
     (1e-5, 20, 20), (0.01, 2, 2), (0.0005, 1, 1),
 ])
 def test_steps_per_period(tau, substeps, expected):
-    """max(4, ceil(4 T / valve_tau)) RK4 steps per period where the pressure varies, at most substeps."""
+    """max(4, ceil(4 T / valve_tau), ceil(T max(b / m, sqrt(k / m)))) RK4 steps per period where the
+    pressure varies, at most substeps."""
     cfg = dataclasses.replace(CFG.plant, valve_tau=tau, substeps=substeps)
     assert auto_steps(cfg, T) == expected
+    # a light mass: b0i / m = 2900 / 0.5 = 5800 1/s, 6 steps; 60 g: 49, cut to substeps
+    if substeps == 20:
+        assert auto_steps(dataclasses.replace(cfg, mass=0.5), T) == max(6, expected)
+    assert auto_steps(dataclasses.replace(cfg, mass=0.06), T) == substeps

@@ -41,7 +41,9 @@
  *   The velocity's zero, S / C = v0 / (w y0 + al v0), is solved in closed form (atanh, atan); there
  *   v is set to 0 and the other branch continues (at most PMA_EVENTS_MAX zeros per piece).
  *   Varying pressure (a lag, a ramp): `steps` equal classical RK4 steps per period, steps =
- *   min(substeps, max(4, ceil(4 T / valve_tau))) (a piece gets its share of them, at least one),
+ *   min(substeps, max(4, ceil(4 T / valve_tau), ceil(T r))), r the fastest pole's rate bound
+ *   max(b / m, sqrt(k / m)) over both branches and P in [p_min, p_max] (a piece of the period gets
+ *   its share of the steps, at least one),
  *   the stage pressures the closed form (on a lag successive exp(-s / valve_tau) by the factor of
  *   half a step), the branch fixed for the step. A step ending with the velocity of the other
  *   sign is restarted at the zero of the cubic Hermite interpolant of v over the step (v and x''
