@@ -47,9 +47,10 @@ WIDTH_MAX = 1.0                # a 95 % half-width above this times the value's 
 LOG_WIDTH_MAX = math.log(2.0)  # a key reported as its logarithm known to less than a factor 2: not identified
 CONDITION_MIN = 1e-10          # smallest singular value of J over its largest: numerically zero below
 MAX_EVALUATIONS = 200          # output-error runs of the residual (each Jacobian costs one run per coordinate more)
-# RK4 steps per period while searching: on the paper's muscle 4 instead of 20 moves the response by
-# 0.03 um (1 % of a 16-bit sensor's 3 um noise) and runs 4 times faster
-FAST_SUBSTEPS = 4
+# the cap on the plant's RK4 steps per period while searching (host_sim/loop/plant.py's auto_steps takes
+# 4 on a lag of T / 4 and more): 2 moves the paper's muscle's response by about 1e-9 m (0.03 % of a
+# 16-bit sensor's 3 um noise) for half the steps; an ideal valve's response is exact at any cap
+FAST_SUBSTEPS = 2
 POLISH_EVALUATIONS = 60        # runs of the last iterations, on the config's substeps
 PROGRESS_EVERY = 5.0           # s between two progress lines of the output-error fit
 SECOND_BASIN_FRACTION = 0.15   # whiteness lags outside the band above which the other basin is searched too
