@@ -68,6 +68,7 @@ from .robust import (
     RobustResult,
     _Progress,
     meets_spec,
+    loop_module,
     run_chunk,
     run_robust,
     sample_values,
@@ -108,7 +109,7 @@ def revalidated(cfg: Config, corners: bool = True) -> Config:
                    for f in dataclasses.fields(obj) if (v := getattr(obj, f.name)) is not None}
     if corners and cfg.uncertainty.ranges:
         data["uncertainty"] = {k: [lo, hi] for k, lo, hi in cfg.uncertainty.ranges}
-    parsed = parse_config(data, source=cfg.source)
+    parsed = dataclasses.replace(parse_config(data, source=cfg.source), identification=cfg.identification)
     return parsed if corners else dataclasses.replace(parsed, uncertainty=cfg.uncertainty)
 
 
@@ -136,29 +137,36 @@ class Evaluation:
         return self.status != "pending"
 
 
-TaskResult = tuple[int, np.ndarray | None, np.ndarray | None, str, str]
+TaskResult = tuple[int, np.ndarray | None, np.ndarray | None, str, str, float]
 
 
 def _task(start: int, run) -> TaskResult:
-    """(start, values, metrics, "", build) of ``run()``, or (start, None, None, reason, "") when it
-    is refused or fails (reason ``ERROR_PREFIX ...``: a generator bug must not end a long search;
-    it is reported)."""
+    """(start, values, metrics, "", build, seconds of its runs) of ``run()``, or (start, None, None,
+    reason, "", 0.0) when it is refused or fails (reason ``ERROR_PREFIX ...``: a generator bug must not
+    end a long search; it is reported)."""
     try:
-        values, metrics, build = run()
+        values, metrics, build, seconds = run()
     except ConfigError as exc:               # the candidate's observer, refused as ``_prepare`` says it
-        return start, None, None, exc.reason, ""
+        return start, None, None, exc.reason, "", 0.0
     except EsostcError as exc:
-        return start, None, None, one_line(str(exc)), ""
+        return start, None, None, one_line(str(exc)), "", 0.0
     except Exception as exc:  # noqa: BLE001 (reported by summary_lines)
-        return start, None, None, one_line(f"{ERROR_PREFIX} {type(exc).__name__}: {exc}"), ""
-    return start, values, metrics, "", build
+        return start, None, None, one_line(f"{ERROR_PREFIX} {type(exc).__name__}: {exc}"), "", 0.0
+    return start, values, metrics, "", build, seconds
+
+
+def _folded_chunk(cfg: Config, start: int, stop: int, seed: int, duration: float, cache_root: str | None):
+    loop_module(cfg, KIND, cache_root)       # built (or imported) first: the time below is the runs'
+    t0 = time.perf_counter()
+    _, values, metrics, _ = run_chunk(cfg, KIND, start, stop, seed, duration, cache_root)
+    return values, metrics, "", time.perf_counter() - t0
 
 
 def run_candidate(cfg: Config, start: int, stop: int, seed: int, duration: float,
                   cache_root: str | None = None) -> TaskResult:
     """Worker task: samples ``start .. stop - 1`` of one candidate in its folded build, built here
     (once per process): ``_task``'s values."""
-    return _task(start, lambda: (*run_chunk(cfg, KIND, start, stop, seed, duration, cache_root)[1:3], ""))
+    return _task(start, lambda: _folded_chunk(cfg, start, stop, seed, duration, cache_root))
 
 
 def run_tuning_candidate(cfg: Config, start: int, stop: int, seed: int, duration: float,
@@ -286,6 +294,7 @@ class _Batch:
         parts = max(1, min(math.ceil(n_workers / live), samples // CHUNK_MIN or 1))
         self.size = math.ceil(samples / parts)
         self.base, self.evs, self.futures, self.owner, self.pending = base, evs, [], {}, {}
+        self.run_seconds = 0.0      # the workers' time in the runs (the C loop), summed over the tasks
 
     def run(self) -> None:
         try:
@@ -304,8 +313,9 @@ class _Batch:
                     self.futures.append(fut)
                     self.owner[fut.key] = ev
                     self.pending[ev.index] += 1
-            for fut, (start, got_values, got_metrics, reason, build) in completed(self.client, self.futures,
-                                                                                   self.where):
+            for fut, (start, got_values, got_metrics, reason, build, seconds) in completed(
+                    self.client, self.futures, self.where):
+                self.run_seconds += seconds
                 ev = self.owner[fut.key]
                 fut.release()
                 if ev.done:
@@ -341,8 +351,10 @@ def _check_folded(result: TuneResult, client, n_workers: int, values: np.ndarray
     if not chosen:
         return ()
     again = [Evaluation(e.index, e.values, e.gains) for e in chosen]
-    _Batch(client, n_workers, again, result.start_cfg, result.samples, result.seed, result.duration, values,
-           lambda ev: None, where).run()
+    batch = _Batch(client, n_workers, again, result.start_cfg, result.samples, result.seed, result.duration, values,
+                   lambda ev: None, where)
+    batch.run()
+    result.timing["check_runs"] = batch.run_seconds
     for tuned, folded in zip(chosen, again):
         same_metrics(tuned.index, tuned.gains, tuned.metrics, folded.metrics, folded.reason)
     return tuple(e.index for e in chosen)
@@ -431,8 +443,10 @@ def tune_config(cfg: Config, *, budget: int | None = None, samples: int | None =
                         vals, gains = candidate_gains(variables, x)
                         evs.append(Evaluation(index, vals, gains))
                         index += 1
-                    _Batch(cl, n_workers, evs, cfg, samples, seed, duration, values, finished,
-                           scheduler or "the local cluster", tuning=result.tuning).run()
+                    batch = _Batch(cl, n_workers, evs, cfg, samples, seed, duration, values, finished,
+                                   scheduler or "the local cluster", tuning=result.tuning)
+                    batch.run()
+                    result.timing["runs"] = result.timing.get("runs", 0.0) + batch.run_seconds
                     if take < len(X):
                         break
                     es.tell(X, [ev.objective for ev in evs])

@@ -22,6 +22,7 @@ from codegen.config.schema import ROBUST_SETTLED_STEPS_MIN
 from host_sim.identify.log import BenchLog, write_log
 from host_sim.identify.response import simulate_measured
 from host_sim.loop.plant import static_equilibrium
+from host_sim.studies.tune import revalidated
 
 from helpers import paper_text, run_cli, write_config
 
@@ -70,6 +71,9 @@ def test_the_identified_plant_flows_into_robust_and_tune(tmp_path, capsys, cache
     rc, out, err = run_cli(capsys, "identify", "--config", cfg_path, "--log", log, "--out", id_path, "--quiet")
     assert rc == 0, out + err
     identified = load_config(id_path)
+    # tune revalidates each candidate's config: the [identification] record must survive it (a tuned
+    # config whose gains beat the start is written back through it and checked by parsing it back)
+    assert identified.identification is not None and revalidated(identified) == identified
     written = tomllib.loads(id_path.read_text(encoding="utf-8"))["uncertainty"]
     for key in ("f1", "k0", "b0i", "valve_tau", "delay"):
         low, high = written[key]
