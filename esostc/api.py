@@ -246,10 +246,11 @@ def experiment(cfg: Config, kind: str = _experiment.DEFAULT_KIND, duration: floa
 
 
 def identify(cfg: Config, logs: str | Path | list | tuple, free: str | list | tuple | None = None,
-             validate: str | Path | None = None, stage=None) -> Identification:
+             validate: str | Path | None = None, stage=None, resample: bool = False) -> Identification:
     """The grey-box identification of ``esostc identify`` from the log file(s) ``logs`` (one path or a
     sequence), each checked against ``cfg`` as ``--log``; ``free``: the keys to estimate (``"f1,k0"``
-    or a sequence; default ``[identify] free``); ``validate``: a log kept out of the fit.  Returns the
+    or a sequence; default ``[identify] free``); ``validate``: a log kept out of the fit; ``resample``: a
+    log at another uniform period is put on the controller's grid (``esostc identify --resample``).  Returns the
     ``Identification`` (``.plant``, ``.estimates``, ``.fits``, ``.validation``); nothing is written."""
     # scipy.optimize takes about a second to import: only identification loads it
     estimate = importlib.import_module("host_sim.identify.estimate")
@@ -267,10 +268,12 @@ def identify(cfg: Config, logs: str | Path | list | tuple, free: str | list | tu
         raise ConfigError("free", f"expected key names (a string 'f1,k0' or a sequence of names), got {shown(free)}")
     if stage is not None and not callable(stage):
         raise ConfigError("stage", f"expected a function of one message, got {type(stage).__name__}")
+    if not isinstance(resample, bool):
+        raise ConfigError("resample", f"expected True or False, got {shown(resample)}")
     log_paths = [_path("logs", p) for p in paths]
     validate_path = _path("validate", validate) if validate is not None else None
     # the logs are read last, once every argument is checked
-    bench = [read_log(p, cfg, "logs") for p in log_paths]
-    held_out = read_log(validate_path, cfg, "validate") if validate_path is not None else None
+    bench = [read_log(p, cfg, "logs", resample=resample) for p in log_paths]
+    held_out = read_log(validate_path, cfg, "validate", resample=resample) if validate_path is not None else None
     extra = {} if stage is None else {"progress": stage}
     return estimate.identify(cfg, bench, keys, held_out, **extra)

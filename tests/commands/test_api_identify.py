@@ -47,12 +47,26 @@ def test_identify_returns_the_estimates_and_the_fit(cfg, valve_log):
     assert messages                                     # the stages went to the callback, not to stderr
 
 
+def test_identify_resamples_a_log_at_another_period_on_request(cfg, valve_log, tmp_path):
+    """The staircase log thinned to 2 ms: refused as --log is, identified once resample=True."""
+    lines = valve_log.read_text(encoding="utf-8").splitlines()
+    rows = [ln for ln in lines if not ln.startswith("#")]
+    slow = tmp_path / "slow.csv"
+    slow.write_text("\n".join([rows[0], *rows[1::2]]) + "\n", encoding="utf-8")
+    with pytest.raises(esostc.ConfigError) as info:
+        esostc.identify(cfg, slow, free="valve_tau")
+    assert info.value.field == "logs" and "--resample" in str(info.value)
+    ident = esostc.identify(cfg, slow, free="valve_tau", resample=True)
+    assert ident.estimates[0].value == pytest.approx(0.012, rel=0.05) and ident.fits[0].fit >= 95.0
+
+
 @pytest.mark.parametrize("call, field", [
     (lambda c, log: esostc.identify(c, [], free="valve_tau"), "logs"),
     (lambda c, log: esostc.identify(c, 42), "logs"),
     (lambda c, log: esostc.identify(c, log, free="gain"), "free"),
     (lambda c, log: esostc.identify(c, log, free=3), "free"),
     (lambda c, log: esostc.identify(c, log, stage="loud"), "stage"),
+    (lambda c, log: esostc.identify(c, log, resample="yes"), "resample"),
     (lambda c, log: esostc.identify(c, log.with_name("missing.csv")), "logs"),
     (lambda c, log: esostc.experiment(c, kind="sweep"), "kind"),
     (lambda c, log: esostc.experiment(c, duration=1.0), "duration"),
