@@ -127,12 +127,14 @@ def static_equilibrium(cfg: PlantConfig, pressure: float) -> float:
     return ((cfg.f0 + cfg.f1 * pressure) - mg) / (cfg.k0 + cfg.k1 * pressure)
 
 
-def params_to_c(cfg: PlantConfig) -> dict[str, Any]:
+def params_to_c(cfg: PlantConfig, fixed_grid: bool = False) -> dict[str, Any]:
     """Field values of ``pma_plant_params_t`` for ``cfg``.
 
     Usable directly with cffi: ``ffi.new("pma_plant_params_t *", params_to_c(cfg))``.
     ``x0`` is not a parameter of the C struct: pass ``c_x0(cfg.x0)`` (NaN for None) to
-    ``pma_plant_init``.
+    ``pma_plant_init``. ``fixed_grid``: the C's former integrator (``substeps`` RK4 steps a
+    period), only to measure what the present one saves (benchmarks/plant_speed.py); this
+    module does not implement it.
     """
     return {
         "mass": float(cfg.mass),
@@ -158,6 +160,7 @@ def params_to_c(cfg: PlantConfig) -> dict[str, Any]:
         "sensor_bias": float(cfg.sensor_bias),
         "seed": int(cfg.seed) & _MASK64,
         "substeps": int(cfg.substeps),
+        "fixed_grid": 1 if fixed_grid else 0,
     }
 
 

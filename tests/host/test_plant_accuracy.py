@@ -253,3 +253,28 @@ def test_steps_per_period(tau, substeps, expected):
     if substeps == 20:
         assert auto_steps(dataclasses.replace(cfg, mass=0.5), T) == max(6, expected)
     assert auto_steps(dataclasses.replace(cfg, mass=0.06), T) == substeps
+
+
+def test_former_fixed_grid_is_kept_for_measuring(clib):
+    """params fixed_grid = 1 (benchmarks/plant_speed.py only): `substeps` RK4 steps a period; at 200
+    it agrees with the present integrator on the 10 ms lag to within the latter's error (1.8e-10 m
+    measured), at 1 step it is off by 1.7e-7 m."""
+    cfg = CORNERS["nominal-lag-10ms"]
+    cmds = commands(400)
+    x0 = equilibrium(cfg, P_START)
+    ffi, lib = clib.ffi, clib.lib
+
+    def positions(plant: PlantConfig, fixed_grid: bool) -> np.ndarray:
+        st = ffi.new("pma_plant_t *")
+        lib.pma_plant_init(st, ffi.new("pma_plant_params_t *", params_to_c(plant, fixed_grid)), T, x0, P_START)
+        out = []
+        for u in cmds:
+            lib.pma_plant_step(st, u)
+            out.append(lib.pma_plant_x(st))
+        return np.array(out)
+
+    now = positions(cfg, False)
+    fine = float(np.max(np.abs(positions(dataclasses.replace(cfg, substeps=200), True) - now)))
+    coarse = float(np.max(np.abs(positions(dataclasses.replace(cfg, substeps=1), True) - now)))
+    print(f"fixed grid: 200 steps {fine:.1e} m, 1 step {coarse:.1e} m from the present integrator")
+    assert fine < 5e-10 and coarse > 1e-8

@@ -453,6 +453,56 @@ static void advance(const pma_plant_t *plant, const valve_seg_t *seg, double ta,
     piece(plant, seg, ta, tb, xp, vp);
 }
 
+/* The integrator the scheme above replaced, kept only to measure the saving (params->fixed_grid
+ * != 0, benchmarks/plant_speed.py; no Python counterpart): `substeps` equal RK4 steps a period,
+ * each stage on the branch of its own velocity, the step holding the target switch split there. */
+static void rk4_stagewise(const pma_plant_t *plant, double *xp, double *vp, double h, double pa, double pb,
+                          double pe)
+{
+    const double hh = 0.5 * h;
+    const double h6 = h / 6.0;
+    const double x = *xp;
+    const double v = *vp;
+    const double k1v = accel(plant, x, v, pa, v >= 0.0);
+    const double k2x = v + hh * k1v;
+    const double k2v = accel(plant, x + hh * v, k2x, pb, k2x >= 0.0);
+    const double k3x = v + hh * k2v;
+    const double k3v = accel(plant, x + hh * k2x, k3x, pb, k3x >= 0.0);
+    const double k4x = v + h * k3v;
+    const double k4v = accel(plant, x + h * k3x, k4x, pe, k4x >= 0.0);
+    *xp = x + h6 * (v + 2.0 * k2x + 2.0 * k3x + k4x);
+    *vp = v + h6 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v);
+}
+
+static void fixed_grid(const pma_plant_t *plant, valve_seg_t *seg, double c_b, double *xp, double *vp)
+{
+    const pma_plant_params_t *prm = &plant->prm;
+    const uint32_t n = prm->substeps;
+    const double s_sw = plant->delay_s;
+    int pending = s_sw > 0.0;
+    double pa = (seg->mode == SEG_IDEAL) ? seg->c : seg->p0;
+    uint32_t i;
+    for (i = 0u; i < n; ++i) {
+        const double t0 = plant->dt * (double)i / (double)n;
+        const double t1 = (i + 1u == n) ? plant->dt : plant->dt * (double)(i + 1u) / (double)n;
+        double ta = t0;
+        double pe;
+        if (pending && s_sw < t1) {
+            if (s_sw > t0) {
+                rk4_stagewise(plant, xp, vp, s_sw - t0, pa, seg_pressure(seg, prm, 0.5 * (t0 + s_sw)),
+                              seg_pressure(seg, prm, s_sw));
+                ta = s_sw;
+            }
+            seg_start(seg, prm, s_sw, seg_pressure(seg, prm, s_sw), c_b);
+            pa = (seg->mode == SEG_IDEAL) ? seg->c : seg->p0;
+            pending = 0;
+        }
+        pe = seg_pressure(seg, prm, t1);
+        rk4_stagewise(plant, xp, vp, t1 - ta, pa, seg_pressure(seg, prm, 0.5 * (ta + t1)), pe);
+        pa = pe;
+    }
+}
+
 void pma_plant_step(pma_plant_t *plant, double u_cmd)
 {
     const pma_plant_params_t *prm = &plant->prm;
@@ -471,12 +521,16 @@ void pma_plant_step(pma_plant_t *plant, double u_cmd)
     c_a = pending ? plant->u_hist[(plant->hist_head + len - plant->delay_n - 1u) % len] : c_b;
 
     seg_start(&seg, prm, 0.0, plant->p, c_a);
-    if (pending) { /* the target switches at s_sw: the next piece starts from P(s_sw) */
-        advance(plant, &seg, 0.0, s_sw, &x, &v);
-        seg_start(&seg, prm, s_sw, seg_pressure(&seg, prm, s_sw), c_b);
-        ta = s_sw;
+    if (prm->fixed_grid != 0u) {
+        fixed_grid(plant, &seg, c_b, &x, &v);
+    } else {
+        if (pending) { /* the target switches at s_sw: the next piece starts from P(s_sw) */
+            advance(plant, &seg, 0.0, s_sw, &x, &v);
+            seg_start(&seg, prm, s_sw, seg_pressure(&seg, prm, s_sw), c_b);
+            ta = s_sw;
+        }
+        advance(plant, &seg, ta, plant->dt, &x, &v);
     }
-    advance(plant, &seg, ta, plant->dt, &x, &v);
     plant->x = x;
     plant->xdot = v;
     plant->p = seg_pressure(&seg, prm, plant->dt);

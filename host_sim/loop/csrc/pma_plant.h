@@ -104,6 +104,7 @@ typedef struct {
     double sensor_bias;   /* constant offset, m */
     uint64_t seed;        /* noise generator seed */
     uint32_t substeps;    /* at most this many RK4 steps per period (0 is treated as 1) */
+    uint32_t fixed_grid;  /* nonzero: the former integrator, for measuring only (pma_plant.c) */
 } pma_plant_params_t;
 
 typedef struct {
