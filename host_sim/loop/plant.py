@@ -36,10 +36,10 @@ lag at its target) each damping branch is a linear oscillator with constant coef
 exactly, and the velocity's zero is solved in closed form, where the other branch takes over. On a
 piece of varying pressure (lag, ramp): :func:`auto_steps` equal classical RK4 steps per period
 (``min(substeps, max(4, ceil(4 T / valve_tau), ceil(T max(b / m, sqrt(k / m)))))``), the branch
-fixed per step; a step whose
-velocity reverses is restarted at the zero of its cubic Hermite interpolant (:func:`hermite_zero`)
-and finished on the other branch. Against DOP853 with events: rounding on an ideal valve, <= 1e-10
-m for a lag of 10 to 20 ms, <= 7e-10 m for 1 ms and more (tests/host/test_plant_accuracy.py).
+fixed per step; a step whose velocity reverses is restarted at the zero of its cubic Hermite
+interpolant (:func:`hermite_zero`) and finished on the other branch. Against DOP853 with events:
+rounding on an ideal valve, <= 2e-10 m for a lag of 10 to 20 ms, below 1e-9 m (6.5e-10 m the
+worst measured) for 1 ms and more (tests/host/test_plant_accuracy.py).
 The stiffness is read through :meth:`PmaPlant.stiffness` (a subclass may change it).
 
 Sensor: span ``[sensor_min, sensor_min + sensor_range]``, ``q = sensor_range / 2**bits``,

@@ -52,7 +52,8 @@
  *   right-hand side, so the method keeps its fourth order across a reversal.
  * Accuracy, against DOP853 (rtol 1e-12) with events at the velocity's zeros (tests/host/
  * test_plant_accuracy.py, the corners of examples/paper.toml's [uncertainty]): rounding (< 1e-15 m)
- * on an ideal valve; <= 1e-10 m for a lag of 10 to 20 ms; <= 7e-10 m for a lag of 1 ms or more.
+ * on an ideal valve; <= 2e-10 m for a lag of 10 to 20 ms; below 1e-9 m (6.5e-10 m the worst
+ * measured) for a lag of 1 ms or more.
  * `substeps` only caps the steps: a lag shorter than 4 T / substeps gets fewer than the rule asks
  * (and less accuracy); identification searches with a low cap (host_sim/identify/estimate.py).
  *
