@@ -146,15 +146,21 @@ def read_prefix(stage: Path, cfg: Config, kinds: Sequence[str], samples: int, se
     return Prefix(resumed, size, rows)
 
 
-class StreamedRuns:
-    """The growing ``runs.csv`` of a study in its stage; ``sink`` is ``run_robust``'s."""
+def _write_all(fh: IO[bytes], data: bytes) -> None:
+    view = memoryview(data)
+    while view:
+        view = view[fh.write(view) or 0:]
 
-    def __init__(self, stage: Path, fh: IO[str]):
+
+class StreamedRuns:
+    """The growing ``runs.csv`` of a study in its stage (unbuffered: a chunk's rows go to the file in one
+    write, so a killed study leaves complete rows); ``sink`` is ``run_robust``'s."""
+
+    def __init__(self, stage: Path, fh: IO[bytes]):
         self.stage, self.fh = stage, fh
 
     def sink(self, result: RobustResult, kind: str, start: int, stop: int) -> None:
-        self.fh.write("".join(runs_row(result, kind, i) + "\n" for i in range(start, stop)))
-        self.fh.flush()       # a killed study leaves every row it has written
+        _write_all(self.fh, "".join(runs_row(result, kind, i) + "\n" for i in range(start, stop)).encode("utf-8"))
 
 
 @contextmanager
@@ -170,18 +176,17 @@ def streamed_study(out: Path, owner: output.Owner, identity: dict, keys: Sequenc
         with output.staged_dir(out, owner, force=force, option="--out", manifest="robust",
                                purpose=PURPOSE) as stage:
             (stage / STUDY).write_text(json.dumps(identity, sort_keys=True) + "\n", encoding="utf-8")
-            with open(stage / RUNS, "w", encoding="utf-8", newline="\n") as fh:
+            with open(stage / RUNS, "wb", buffering=0) as fh:
                 if old is not None and adopt is not None:
                     left = adopt[1].size
                     while left > 0:          # in blocks: the client's memory stays the same for any study
                         block = old.read(min(left, COPY_BLOCK))
                         if not block:
                             raise UsageError(f"--resume: the interrupted study's {RUNS} changed while read")
-                        fh.write(block.decode("ascii"))
+                        _write_all(fh, block)
                         left -= len(block)
                 else:
-                    fh.write(runs_head(keys) + "\n")
-                fh.flush()
+                    _write_all(fh, (runs_head(keys) + "\n").encode("utf-8"))
                 yield StreamedRuns(stage, fh)
             os.remove(stage / STUDY)
     finally:
