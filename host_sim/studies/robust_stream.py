@@ -37,6 +37,7 @@ STUDY = "study.json"           # in the stage only: which study the growing runs
 RUNS = "runs.csv"
 PURPOSE = "robust"             # the stage marker's purpose (``output.staged_dir``)
 COPY_BLOCK = 1 << 20
+ENGINE_SOURCES = ("pma_plant.h", "pma_plant.c", "closed_loop.h", "closed_loop.c")   # what computes a row
 _DIVERGED = re.compile(r"\Adiverged at t = (\S+) s\Z")
 
 
@@ -46,9 +47,8 @@ def study_identity(cfg: Config, kinds: Sequence[str], samples: int, seed: int) -
     plant and loop that produced the rows."""
     plain = dataclasses.replace(cfg, source="", identification=None)
     engine = hashlib.sha256()
-    for name in sorted(os.listdir(CSRC_DIR)):
-        if name.endswith((".c", ".h")):
-            engine.update(name.encode() + b"\0" + (CSRC_DIR / name).read_bytes() + b"\0")
+    for name in ENGINE_SOURCES:
+        engine.update(name.encode() + b"\0" + (CSRC_DIR / name).read_bytes() + b"\0")
     return {"config": hashlib.sha256(repr(plain).encode()).hexdigest(), "controllers": list(kinds),
             "seed": int(seed), "samples": int(samples), "generator": GENERATOR, "engine": engine.hexdigest()}
 
