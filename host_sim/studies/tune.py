@@ -42,6 +42,7 @@ import math
 import os
 import time
 from collections.abc import Iterable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import cma
@@ -56,6 +57,7 @@ from codegen.config import (
     check_robust_duration,
     parse_config,
 )
+from codegen.config.validate import validate
 from codegen.design import eq33_max_L
 from codegen.discretize import discretize
 from codegen.errors import ClusterError, EsostcError, UsageError, one_line
@@ -67,8 +69,8 @@ from .robust import (
     SETTLED_B,
     RobustResult,
     _Progress,
-    meets_spec,
     loop_module,
+    meets_spec,
     run_chunk,
     run_robust,
     sample_values,
@@ -96,21 +98,16 @@ CHECKED = 3               # candidates besides the best the folded build re-runs
 OPTIMISER = f"CMA-ES (pycma {cma.__version__})"
 
 
-def revalidated(cfg: Config, corners: bool = True) -> Config:
-    """``cfg`` through ``parse_config`` again (as ``esostc design`` checks a changed config).
-
-    ``corners=False`` for a candidate of the search, whose [uncertainty] and [plant] are the
-    checked starting config's: its box corners are not validated again (no plant rule involves a
-    gain), its [uncertainty] is the starting one's (the best is revalidated whole at the end)."""
+def revalidated(cfg: Config) -> Config:
+    """``cfg`` through ``parse_config`` again (as ``esostc design`` checks a changed config)."""
     data = {}
     for s in SECTIONS:
         obj = getattr(cfg, s)
         data[s] = {f.name: list(v) if isinstance(v, tuple) else v
                    for f in dataclasses.fields(obj) if (v := getattr(obj, f.name)) is not None}
-    if corners and cfg.uncertainty.ranges:
+    if cfg.uncertainty.ranges:
         data["uncertainty"] = {k: [lo, hi] for k, lo, hi in cfg.uncertainty.ranges}
-    parsed = dataclasses.replace(parse_config(data, source=cfg.source), identification=cfg.identification)
-    return parsed if corners else dataclasses.replace(parsed, uncertainty=cfg.uncertainty)
+    return dataclasses.replace(parse_config(data, source=cfg.source), identification=cfg.identification)
 
 
 @dataclass
@@ -206,9 +203,12 @@ def score(ev: Evaluation, cfg: Config, rate_max: float) -> None:
 
 def _prepare(ev: Evaluation, base: Config, observer: bool = True) -> None:
     """Validate the candidate's config and (``observer``; else the worker does) its discrete
-    observer; penalise it if refused."""
+    observer; penalise it if refused.  Only the gains differ from the checked starting config, so
+    ``validate`` (every rule of the sections the C depends on) decides; parsing the whole config
+    again would cost more than a run (the best is, before it is written: ``tune_config``)."""
     try:
-        ev.cfg = revalidated(with_gains(base, ev.gains), corners=False)
+        ev.cfg = with_gains(base, ev.gains)
+        validate(ev.cfg)
         if observer:
             discretize(ev.cfg, KIND)
     except ConfigError as exc:
@@ -382,7 +382,7 @@ def tune_config(cfg: Config, *, budget: int | None = None, samples: int | None =
     check_client(client, workers, scheduler)
     free = parse_free(free)
     duration = check_robust_duration(cfg)
-    discretize(cfg, KIND)                      # the starting config itself must be valid
+    law = discretize(cfg, KIND)                # the starting config itself must be valid
     if scheduler is not None:                  # a bad address or another service: before any work
         probe_scheduler(scheduler)
     variables = search_space(cfg, free)
@@ -394,8 +394,11 @@ def tune_config(cfg: Config, *, budget: int | None = None, samples: int | None =
         values[i], noise_seeds[i] = sample_values(cfg, i, seed)
     result = TuneResult(cfg, variables, free, budget, samples, seed, duration, lam, math.nan, rate_max is not None,
                         [], False, "", 0, scheduler, tuning=bool(tuning_build) and tunable(cfg))
-    if result.tuning:       # compiled here once, so that every worker imports it from the build cache
-        tuning_module(tuning_source(discretize(cfg, KIND), cfg)[0], cfg, KIND)
+    # the tuning build compiled here once (every worker imports it from the build cache), while the
+    # cluster starts and the starting gains' folded build compiles (a compiler is a process of its own;
+    # the discretisation stays in this thread: mpmath's working precision is not thread-safe)
+    warm_up = ThreadPoolExecutor(1, thread_name_prefix="esostc-tuning-build")
+    warmed = warm_up.submit(tuning_module, tuning_source(law, cfg)[0], law, cfg) if result.tuning else None
     start = Evaluation(0, {v.name: v.start for v in variables}, {}, cfg)
     bar = _Progress(budget, progress, stream, label="tune", unit="evaluations")
 
@@ -417,6 +420,8 @@ def tune_config(cfg: Config, *, budget: int | None = None, samples: int | None =
                 t1 = time.perf_counter()
                 study = run_robust(cfg, (KIND,), samples=samples, seed=seed, progress=False, client=cl)
                 start.metrics = study.metrics[KIND]
+                if warmed is not None:
+                    warmed.result()              # its build error, if any, here
                 result.max_command_rate = rate_max
                 if rate_max is None:
                     _stats(start, cfg)
@@ -469,11 +474,12 @@ def tune_config(cfg: Config, *, budget: int | None = None, samples: int | None =
         result.stop = f"INTERRUPTED after {len(result.evaluations)} of {budget} evaluations"
     finally:
         bar.close()
+        warm_up.shutdown(wait=False)
     result.evaluations = [e for e in result.evaluations if e.done]
     result.builds = {e.build for e in result.evaluations if e.build}
     best = result.best
     if best is not None and best.cfg is not None and best.index > 0:
-        best.cfg = revalidated(best.cfg)         # whole, [uncertainty] corners included
+        best.cfg = revalidated(best.cfg)         # parsed whole, [uncertainty] corners included
     if best is not None and best.metrics is not None:
         result.best_study = (result.start_study if best.index == 0 else
                              _study(best.cfg, best, values, noise_seeds, seed, duration, result.workers, scheduler))

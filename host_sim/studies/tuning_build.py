@@ -25,6 +25,7 @@ from __future__ import annotations
 import hashlib
 import tempfile
 import threading
+import time
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -144,9 +145,9 @@ class TuningModule(LoopModule):
         return self.ffi.new("float[]", [float(v) for v in values])
 
 
-def tuning_module(src: TuningSource, cfg: Config, kind: str) -> TuningModule:
-    """This process's build of ``src`` (compiled, or imported from the build cache, once); ``cfg``:
-    a config whose ``kind`` law has that shape (it says how values cross the C interface)."""
+def tuning_module(src: TuningSource, law: DiscreteLaw, cfg: Config) -> TuningModule:
+    """This process's build of ``src`` (compiled, or imported from the build cache, once); ``law``:
+    ``tuning_source``'s law of ``cfg`` (it says how values cross the C interface).  Thread-safe."""
     with _MODULES_LOCK:
         got = _MODULES.get(src.key)
         if got is None:
@@ -156,8 +157,8 @@ def tuning_module(src: TuningSource, cfg: Config, kind: str) -> TuningModule:
                 (folder / f"{src.prefix}.c").write_text(src.source, encoding="utf-8")
                 module = build_closed_loop(folder, src.prefix, tunable=True)
             fmt = _TuningFormat()
-            law, plan = fmt.lower(discretize(cfg, kind), cfg, None)
-            got = _MODULES[src.key] = TuningModule(module, Lowered(law, fmt, plan))
+            lowered, plan = fmt.lower(law, cfg, None)
+            got = _MODULES[src.key] = TuningModule(module, Lowered(lowered, fmt, plan))
         return got
 
 
@@ -176,13 +177,17 @@ def run_samples(lm: LoopModule, cfg: Config, start: int, stop: int, seed: int, d
 
 
 def run_tuning_chunk(cfg: Config, kind: str, start: int, stop: int, seed: int, duration: float,
-                     cache_root: str | None = None) -> tuple[np.ndarray, np.ndarray, str]:
+                     cache_root: str | None = None) -> tuple[np.ndarray, np.ndarray, str, float]:
     """``run_samples`` of ``cfg`` in its tuning build (this process's, built or imported once), the
-    candidate discretised here (ConfigError: an observer refused): (values, metrics, build key)."""
-    src, coefficients = tuning_source(discretize(cfg, kind), cfg)
+    candidate discretised here (ConfigError: an observer refused): (values, metrics, build key,
+    seconds of the runs)."""
+    law = discretize(cfg, kind)
+    src, coefficients = tuning_source(law, cfg)
     with _cache_env(cache_root):
-        lm = tuning_module(src, cfg, kind)
-    return (*run_samples(lm, cfg, start, stop, seed, duration, lm.coefficients(coefficients)), src.key)
+        lm = tuning_module(src, law, cfg)
+    t0 = time.perf_counter()
+    values, metrics = run_samples(lm, cfg, start, stop, seed, duration, lm.coefficients(coefficients))
+    return values, metrics, src.key, time.perf_counter() - t0
 
 
 def same_metrics(index: int, gains: dict, tuned: np.ndarray, folded: np.ndarray | None, reason: str = "") -> None:

@@ -97,9 +97,10 @@ def test_tuning_build_metrics_equal_the_folded_builds(cache_env):
     cfg = _config(_short(paper_text()))
     keys = set()
     for c in _gain_sets(cfg, 2, seed=11):
-        src, values = tuning_source(discretize(c, KIND), c)
+        law = discretize(c, KIND)
+        src, values = tuning_source(law, c)
         keys.add(src.key)
-        lm = tuning_module(src, c, KIND)
+        lm = tuning_module(src, law, c)
         got_values, tuned = run_samples(lm, c, 0, 4, 3, 4.5, lm.coefficients(values))
         _, folded_values, folded, _ = run_chunk(c, KIND, 0, 4, 3, 4.5)
         assert np.array_equal(got_values, folded_values)
