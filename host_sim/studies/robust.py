@@ -8,7 +8,7 @@ sample's sensor-noise seed ``plant.seed`` (uniform in ``0 .. 2**63 - 1``).  A sa
 depends only on (config, seed, i): not on the chunking, the worker count or the scheduler.
 
 Execution.  Runs are grouped into tasks of one controller and a contiguous chunk of samples
-(16-64 runs for any study of useful size); a task makes one cffi call per run
+(16-64 runs for any study of useful size, at most ``TASKS_MAX`` tasks); a task makes one cffi call per run
 (``LoopModule.run_metrics``: the whole closed loop in C, reduced to the metrics in the loop, no
 traces; the worst run a summary draws is rerun with ``run_c``).  Each worker process keeps its loaded
 modules in a per-process dict; the client builds every module first, so the content-addressed
@@ -68,6 +68,11 @@ LABELS = {"eso-stc": "ESO-STC", "stc": "STC", "pid": "PID"}
 
 
 CHUNK_MIN, CHUNK_MAX = 16, 64
+
+
+# tasks a study makes at most: Dask's scheduler (in the client's process on a local cluster) keeps
+# some kilobytes of bookkeeping per task, so beyond 512 x 64 runs the tasks grow instead
+TASKS_MAX = 512
 
 
 SEED_SPAN = 2 ** 63          # the noise seed of a sample is in 0 .. 2**63 - 1 (fits a TOML integer)
@@ -287,9 +292,11 @@ def check_study(cfg: Config, kinds, samples=None, seed=None, workers=None,
 
 def chunk_size(runs: int, workers: int) -> int:
     """Runs per task for a study of ``runs`` runs: about four tasks per worker, 16-64 runs each
-    (fewer only when the study is too small to give every worker 16)."""
+    (fewer only when the study is too small to give every worker 16, more when it would take more
+    than ``TASKS_MAX`` tasks)."""
     per_worker = math.ceil(runs / workers)
-    return max(1, min(CHUNK_MAX, max(min(CHUNK_MIN, per_worker), math.ceil(runs / (4 * workers)))))
+    size = max(1, min(CHUNK_MAX, max(min(CHUNK_MIN, per_worker), math.ceil(runs / (4 * workers)))))
+    return max(size, math.ceil(runs / TASKS_MAX))
 
 
 class StudyInterrupted(KeyboardInterrupt):
