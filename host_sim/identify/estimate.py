@@ -35,7 +35,6 @@ from scipy.optimize import OptimizeResult, least_squares
 
 from codegen.config import Config, PlantConfig
 from codegen.errors import ConfigError
-from host_sim.loop.plant import auto_steps
 
 from .coordinates import MECHANICAL_KEYS, VALVE_KEYS, X0_UNIT, FitCoordinates, Scale, magnitude
 from .fit import Z95, Whiteness, nrmse_fit, whiteness
@@ -48,10 +47,9 @@ WIDTH_MAX = 1.0                # a 95 % half-width above this times the value's 
 LOG_WIDTH_MAX = math.log(2.0)  # a key reported as its logarithm known to less than a factor 2: not identified
 CONDITION_MIN = 1e-10          # smallest singular value of J over its largest: numerically zero below
 MAX_EVALUATIONS = 200          # output-error runs of the residual (each Jacobian costs one run per coordinate more)
-# the cap on the plant's RK4 steps per period while searching: host_sim/loop/plant.py's auto_steps takes 4
-# on a lag of T / 4 and more, so the search integrates as [plant] substeps = 20 does there, and the last
-# iterations are skipped (a cap of 2 halves the steps but moves the optimum by some 1e-9 m: the last
-# iterations then cost more runs than the cap saved)
+# the cap on the plant's RK4 steps per period while searching; host_sim/loop/plant.py's auto_steps takes 4
+# where the valve lag is T / 4 or longer, so there the search integrates as the config does (the last
+# iterations are then just more iterations; without them the fit ends short on some logs)
 FAST_SUBSTEPS = 4
 POLISH_EVALUATIONS = 60        # runs of the last iterations, on the config's substeps
 PROGRESS_EVERY = 5.0           # s between two progress lines of the output-error fit
@@ -177,9 +175,7 @@ def identify(cfg: Config, logs: Sequence[BenchLog], free: Sequence[str], validat
         other_res = oe.fit(other_coords, other_coords.initial(), fast.substeps, MAX_EVALUATIONS)
         if other_res.cost < res.cost:
             start, coords, res = other, other_coords, other_res
-    found, _ = coords.plant(res.x)
-    steps = [auto_steps(dataclasses.replace(found, substeps=cap), dt) for cap in (fast.substeps, base.substeps)]
-    if steps[0] != steps[1]:  # the search's integration was not the config's
+    if fast.substeps != base.substeps:
         progress(f"output error: the last iterations at [plant] substeps = {base.substeps}")
         res = oe.fit(coords, res.x, base.substeps, POLISH_EVALUATIONS)
     plant, x0s = coords.plant(res.x)
