@@ -34,6 +34,18 @@ def check_robust_out(out: str | Path, force: bool = False) -> None:
     output.check_dir(out, output.manifest_owner(MANIFEST_KIND), force=force, option="--out", names=NAMES)
 
 
+# samples a scatter draws at most: beyond, every k-th (matplotlib holds every point of every panel
+# until the figure is saved, so a study of 10^5 samples would cost the client its memory here)
+SCATTER_MAX = 20000
+
+
+def _drawn(samples: int) -> np.ndarray:
+    """(samples,) bool: the samples a scatter draws, every k-th for at most SCATTER_MAX."""
+    drawn = np.zeros(samples, dtype=bool)
+    drawn[::-(-samples // SCATTER_MAX)] = True
+    return drawn
+
+
 def _figures(result: RobustResult) -> dict[str, object]:
     plt = plots.plt
     mm = plots.MM
@@ -65,6 +77,7 @@ def _figures(result: RobustResult) -> dict[str, object]:
             for c, kind in enumerate(result.kinds):
                 eb = result.metrics[kind][:, SETTLED_B]
                 sel = result.done(kind) & np.isfinite(eb)
+                sel &= _drawn(result.samples)
                 ax.scatter(result.values[sel, j], eb[sel] * mm, s=6, color=f"C{c}", label=LABELS[kind])
             ax.axhline(spec_b, color="C3", ls="--", lw=0.8)
             ax.set_xlabel(key)
@@ -72,7 +85,9 @@ def _figures(result: RobustResult) -> dict[str, object]:
         for j in range(len(result.keys), nrows * ncols):
             axes[j // ncols, j % ncols].set_axis_off()
         axes[0, 0].legend(loc="upper left", fontsize=8)
-        fig.suptitle("Settled Error_b against each sampled parameter")
+        step = -(-result.samples // SCATTER_MAX)
+        fig.suptitle("Settled Error_b against each sampled parameter"
+                     + (f" (every {step}th of {result.samples} samples drawn)" if step > 1 else ""))
         figs["error_b_vs_parameters.png"] = fig
 
     for kind in result.kinds:
