@@ -8,6 +8,7 @@ group (the command and its workers) once rows appeared in the stage's runs.csv.
 """
 from __future__ import annotations
 
+import json
 import os
 import re
 import signal
@@ -20,7 +21,18 @@ import numpy as np
 import pytest
 
 from codegen.config import parse_config
-from host_sim.studies.robust import METRICS, loop_module, run_metrics, sample_config
+from codegen.errors import UsageError
+from host_sim.studies.robust import (
+    METRICS,
+    TASKS_MAX,
+    chunk_size,
+    loop_module,
+    run_metrics,
+    run_robust,
+    sample_config,
+)
+from host_sim.studies.robust_stream import STUDY, read_prefix, study_identity
+from host_sim.studies.robust_text import runs_csv
 
 from helpers import ROOT, paper_text, run_cli, write_config
 
@@ -163,3 +175,38 @@ def test_resume_without_an_interrupted_study_is_refused(tmp_path, capsys):
 
 def test_metrics_columns_are_the_robust_metrics():
     assert METRICS == ("error_a", "error_b", "error_a_settled", "error_b_settled", "command_rate_rms")
+
+
+def _small_cfg():
+    data = tomllib.loads(paper_text())
+    data["reference"]["frequency"] = 2.0
+    data["robust"].update(samples=8, seed=7, duration=1.0)
+    return parse_config(data, source="small.toml")
+
+
+@pytest.mark.slow
+def test_a_row_cut_by_the_kill_is_dropped_and_a_foreign_row_refused(tmp_path):
+    cfg = _small_cfg()
+    result = run_robust(cfg, ("eso-stc", "pid"), workers=1, progress=False)
+    text = runs_csv(result).encode()
+    lines = text.splitlines(keepends=True)
+    stage = tmp_path / "stage"
+    stage.mkdir()
+    (stage / STUDY).write_text(json.dumps(study_identity(cfg, result.kinds, 8, 7)))
+    (stage / "runs.csv").write_bytes(b"".join(lines[:11]) + lines[11][:20])      # 8 eso-stc rows, 2 pid, a cut one
+    prefix = read_prefix(stage, cfg, result.kinds, 8, 7)
+    assert prefix.rows == 10 and prefix.size == len(b"".join(lines[:11]))
+    assert prefix.resumed["eso-stc"][0].tobytes() == result.metrics["eso-stc"].tobytes()
+    assert prefix.resumed["pid"][0].tobytes() == result.metrics["pid"][:2].tobytes()
+    (stage / "runs.csv").write_bytes(b"".join(lines[:3]) + lines[4])              # sample 2 missing
+    with pytest.raises(UsageError, match="row 3 .* is not run 2 of eso-stc"):
+        read_prefix(stage, cfg, result.kinds, 8, 7)
+    with pytest.raises(UsageError, match="another sample count"):
+        read_prefix(stage, cfg, result.kinds, 9, 7)
+
+
+def test_a_large_study_makes_at_most_tasks_max_tasks():
+    for runs, workers in ((10 ** 5, 2), (3 * 10 ** 5, 1), (4096, 1), (16, 2)):
+        size = chunk_size(runs, workers)
+        assert -(-runs // size) <= TASKS_MAX
+    assert chunk_size(4096, 1) == 64 and chunk_size(10 ** 5, 2) == -(-10 ** 5 // TASKS_MAX)
