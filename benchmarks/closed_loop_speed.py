@@ -39,7 +39,8 @@ def main() -> None:
     c = rate(lambda: lm.run_c(cfg, args.seconds), n_c, 5)
     py = rate(lambda: lm.run_python(cfg, 2.0), n_py, 3)
     ref = rate(lambda: run_reference(cfg, lm.law, 0.5), n_ref, 3)
-    print(f"plant: RK4 with {cfg.plant.substeps} substeps per period; controller: generated ESO-STC")
+    print("plant: exact at constant pressure, RK4 where it varies (at most [plant] substeps = "
+          f"{cfg.plant.substeps} steps a period); controller: generated ESO-STC")
     print(f"C loop (one cffi call per run)      {c:12,.0f} closed-loop steps/s")
     print(f"Python loop, per-step cffi calls    {py:12,.0f} closed-loop steps/s")
     print(f"Python loop, float64 numpy reference {ref:11,.0f} closed-loop steps/s")

@@ -2,7 +2,7 @@
 
 The three-element model of eq. (1) has the stiffness ``k0 + k1 P``; this muscle has
 ``k0 + k1 P + k2 P^2`` (``k2`` in N/(m bar^2)), which no [plant] key can express. It is the
-host's Python plant (host_sim.loop.plant.PmaPlant: the same valve, RK4, damping branches and
+host's Python plant (host_sim.loop.plant.PmaPlant: the same valve, integrator, damping branches and
 sensor) with only the stiffness changed, so with ``k2 = 0`` it is that plant to the bit. It lives
 here, beside the benchmark, and never in the shipped plant.
 
