@@ -16,7 +16,7 @@ from codegen.pipeline import render_full, with_target
 from host_sim.studies.robust import run_chunk
 from host_sim.studies.tune import revalidated, tune_config
 from host_sim.studies.tune_space import candidate_gains, search_space, with_gains
-from host_sim.studies.tune_text import tuned_text
+from host_sim.studies.tune_text import summary_lines, tuned_text
 from host_sim.studies.tuning_build import (
     TuningMismatch,
     run_samples,
@@ -127,3 +127,17 @@ def test_tune_writes_the_same_config_as_with_a_compile_per_candidate(cache_env):
         [(e.index, e.objective, e.status) for e in slow.evaluations]
     assert tuned_text(fast, text, "small.toml") == tuned_text(slow, text, "small.toml")
     assert dataclasses.replace(fast.config, source="") == dataclasses.replace(slow.config, source="")
+
+
+@pytest.mark.cc
+@pytest.mark.dask
+@pytest.mark.slow
+def test_fixed_point_tune_compiles_each_candidate(cache_env):
+    """A fixed-point law has no tuning build (its Q formats follow the gains): each candidate's C is
+    built as it ships, and the printout says so."""
+    head, _, _ = _short(paper_text()).partition("\n[tune]\n")
+    cfg = with_target(_config(head + "\n[tune]\nbudget = 3\nsamples = 2\nseed = 3\n"), "cortex-m0plus")
+    result = tune_config(cfg, workers=1)
+    assert not result.tuning and not result.builds and not result.checked
+    assert len(result.evaluations) == 3 and all(e.metrics is not None for e in result.evaluations)
+    assert "builds: each candidate's C compiled (fixed point" in "\n".join(summary_lines(result))
