@@ -44,7 +44,7 @@ from codegen.formats.float32.printer import Float32Printer
 from host_sim.loop.closed_loop_module import build_closed_loop
 from host_sim.loop.simulate import LoopModule
 
-from .robust import METRICS, _cache_env, sample_config, sample_values
+from .robust import METRICS, _cache_env, _with_plant, sample_values
 
 COEFFICIENTS = "coefficients"     # the state struct's member (templates/controller.h.j2)
 SUMMARY = ("Host tuning build (esostc tune): the law's numbers are run-time coefficients, set by",
@@ -85,21 +85,28 @@ class _TuningFormat(Float32Format):
         return self.coefficient_printer
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class TuningSource:
-    """The C of a tuning build: the header and source text of ``prefix``."""
+    """The C of a tuning build of ``prefix``: the templates' context, rendered only when it is built
+    (a candidate of a known shape needs its key alone)."""
 
     prefix: str
-    header: str
-    source: str
+    templates: tuple[str, str]          # header, source
+    context: dict
 
     @cached_property
     def key(self) -> str:
-        """What identifies the build: the sha256 of both files."""
-        digest = hashlib.sha256()
-        for part in (self.prefix, self.header, self.source):
-            digest.update(part.encode("utf-8") + b"\0")
-        return digest.hexdigest()
+        """What identifies the build: the sha256 of the templates' names and context (plain strings,
+        numbers and lists: what the files are rendered from)."""
+        return hashlib.sha256(repr((self.prefix, self.templates, self.context)).encode("utf-8")).hexdigest()
+
+    @cached_property
+    def header(self) -> str:
+        return _environment().get_template(self.templates[0]).render(self.context)
+
+    @cached_property
+    def source(self) -> str:
+        return _environment().get_template(self.templates[1]).render(self.context)
 
 
 def tunable(cfg: Config) -> bool:
@@ -132,9 +139,7 @@ def tuning_source(law: DiscreteLaw, cfg: Config) -> tuple[TuningSource, np.ndarr
         state["init"] = plain.doprint(st.init)
     ctx.update({"constants": [], "summary": list(SUMMARY), COEFFICIENTS: len(values), "number_format": fmt.name,
                 "config_hash": "tuning build", "generator_version": lowered.generator.rsplit(" ", 1)[-1]})
-    env = _environment()
-    header, source = (env.get_template(name).render(ctx) for name in (fmt.templates.header, fmt.templates.source))
-    return TuningSource(lowered.prefix, header, source), values
+    return TuningSource(lowered.prefix, (fmt.templates.header, fmt.templates.source), ctx), values
 
 
 class TuningModule(LoopModule):
@@ -170,9 +175,9 @@ def run_samples(lm: LoopModule, cfg: Config, start: int, stop: int, seed: int, d
     n = stop - start
     values = np.empty((n, len(cfg.uncertainty.ranges)))
     metrics = np.empty((n, len(METRICS)))
-    for j in range(n):
-        values[j] = sample_values(cfg, start + j, seed)[0]
-        metrics[j] = lm.run_metrics(sample_config(cfg, start + j, seed), duration, coefficients)[0]
+    for j in range(n):      # as robust.run_chunk draws and runs them
+        values[j], noise_seed = sample_values(cfg, start + j, seed)
+        metrics[j] = lm.run_metrics(_with_plant(cfg, values[j], noise_seed), duration, coefficients)[0]
     return values, metrics
 
 
