@@ -53,6 +53,7 @@ from codegen.emit import write_output  # noqa: E402
 from codegen.pipeline import render_full  # noqa: E402
 from host_sim.loop.plant import c_x0, params_to_c  # noqa: E402
 from host_sim.loop.simulate import _start, time_base  # noqa: E402
+from host_sim.studies.cluster import dask_client  # noqa: E402
 from host_sim.studies.robust import loop_module, run_metrics, run_robust, sample_config  # noqa: E402
 from host_sim.studies.tune import tune_config  # noqa: E402
 
@@ -157,10 +158,18 @@ def per_run(lm, configs: list[Config], duration: float, before: bool, repeats: i
     return best
 
 
-def engine_per_run(cfg: Config, samples: int, workers: int) -> float:
-    """run_robust's study phase per run on a local cluster of ``workers`` (its own, as a user's)."""
-    r = run_robust(cfg, KIND, samples=samples, workers=workers, progress=False)
-    return r.timing["runs"] / samples
+def engine_per_run(cfg: Config, samples: int, workers: int, repeats: int) -> tuple[float, float]:
+    """(the study phase per run, the set-up s) of run_robust on a local cluster of ``workers``: the
+    default path once (cluster start, modules loaded on the workers), then the fastest of ``repeats``
+    studies on that cluster kept (the engine's steady state)."""
+    first = run_robust(cfg, KIND, samples=samples, workers=workers, progress=False)
+    walls = [first.timing["runs"] / samples]
+    with dask_client(workers) as (client, _):
+        address = client.scheduler.address
+        for _ in range(repeats):
+            r = run_robust(cfg, KIND, samples=samples, scheduler=address, progress=False)
+            walls.append(r.timing["runs"] / samples)
+    return min(walls), first.timing["setup"]
 
 
 # ------------------------------------------------------------------------------------- (4)
@@ -229,15 +238,16 @@ def robust_cli(argv: list[str], env: dict, cwd: Path) -> tuple[int, float, float
     return p.returncode, usage.ru_maxrss / 1024.0, time.perf_counter() - t0
 
 
-def killed_and_resumed(argv: list[str], out: Path, env: dict, total: int) -> bytes:
-    """The study killed (SIGKILL) once half its rows are in its stage's runs.csv, then --resume: runs.csv."""
+def killed_and_resumed(argv: list[str], out: Path, env: dict, half_bytes: int) -> bytes:
+    """The study killed (SIGKILL) once its stage's runs.csv holds ``half_bytes`` (about half its rows:
+    the size is read, not the file), then --resume: the runs.csv it writes."""
     p = subprocess.Popen([sys.executable, "-m", "esostc", "robust", *argv, "--out", str(out), "--quiet"],
                          cwd=out.parent, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                          start_new_session=True)
     try:
         while p.poll() is None:
             stages = sorted(out.parent.glob(f".{out.name}.esostc-stage-*/{out.name}/runs.csv"))
-            if stages and stages[0].read_bytes().count(b"\n") > total // 2:
+            if stages and stages[0].stat().st_size > half_bytes:
                 break
             time.sleep(0.2)
     finally:
@@ -256,7 +266,7 @@ def memory_and_resume(cfg_path: Path, small: int, big: int) -> dict:
         _, peak_small, wall_small = robust_cli([*base, "--samples", str(small), "--out", str(tmp / "small")], env, tmp)
         _, peak_big, wall_big = robust_cli([*base, "--samples", str(big), "--out", str(tmp / "big")], env, tmp)
         whole = (tmp / "big" / "runs.csv").read_bytes()
-        resumed = killed_and_resumed([*base, "--samples", str(big)], tmp / "resumed", env, big)
+        resumed = killed_and_resumed([*base, "--samples", str(big)], tmp / "resumed", env, len(whole) // 2)
         return {"peak_small": peak_small, "peak_big": peak_big, "wall_small": wall_small, "wall_big": wall_big,
                 "same": resumed == whole, "rows": whole.count(b"\n") - 1}
 
@@ -311,10 +321,12 @@ def main() -> int:
     rows.append((f"robust per run ({args.samples} sampled plants, {dur:g} s), before / after",
                  f"{before * 1e3:.2f} ms / {after * 1e3:.2f} ms = {ratio:.1f}x", ">= 5x",
                  "met" if ratio >= 5 else "MISSED"))
-    one = engine_per_run(cfg, args.samples, 1)
-    two = engine_per_run(cfg, args.samples, 2)
-    print(f"    engine: 1 worker {one * 1e3:.2f} ms per run, 2 workers {two * 1e3:.2f} ms ({one / two:.2f}x)")
-    rows.append(("engine per run, 1 / 2 workers (local Dask cluster)", f"{one * 1e3:.2f} ms / {two * 1e3:.2f} ms "
+    one, setup = engine_per_run(cfg, args.samples, 1, args.repeats)
+    two, _ = engine_per_run(cfg, args.samples, 2, args.repeats)
+    print(f"    engine: 1 worker {one * 1e3:.2f} ms per run ({100 * (one / after - 1):+.0f} % over the bare loop), "
+          f"2 workers {two * 1e3:.2f} ms ({one / two:.2f}x); a study's set-up {setup:.1f} s")
+    rows.append(("engine per run, 1 / 2 workers (local Dask cluster, set-up apart)",
+                 f"{one * 1e3:.2f} ms ({100 * (one / after - 1):+.0f} % over the bare loop) / {two * 1e3:.2f} ms "
                  f"({one / two:.2f}x)", "-", "-"))
 
     budget = args.tune_budget if args.tune_budget is not None else cfg.tune.budget
