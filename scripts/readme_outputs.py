@@ -86,7 +86,7 @@ SOURCES = {
                                prepare=lambda tmp: _valve_config(tmp)),
     # README's bench loop: identify on the log of the experiment the firmware played in qemu
     "loop-identify": Source(("identify", "--config", "valve.toml", "--log", "bench.csv", "--out", "id.toml",
-                             "--quiet"), keep=r"^(valve_tau|delay|fit )", slow=True,
+                             "--quiet"), keep=r"^(delay|fit )", slow=True,
                             prepare=lambda tmp: _loop_log(tmp)),
 }
 
