@@ -69,6 +69,8 @@ def _streamed(args, cfg, kinds) -> int:
             if exc.result is None or not any(exc.result.runs_done(k) for k in exc.result.kinds):
                 raise
             result, stop = exc.result, exc
+        if stop is not None:
+            runs.flush_finished(result)
         result, names, cut = _finish(runs.stage, result)
         if cut:
             stop = stop or KeyboardInterrupt()

@@ -152,15 +152,31 @@ def _write_all(fh: IO[bytes], data: bytes) -> None:
         view = view[fh.write(view) or 0:]
 
 
+COPY_ROWS = 4096            # rows per write when the finished runs after a gap are flushed
+
+
 class StreamedRuns:
     """The growing ``runs.csv`` of a study in its stage (unbuffered: a chunk's rows go to the file in one
     write, so a killed study leaves complete rows); ``sink`` is ``run_robust``'s."""
 
     def __init__(self, stage: Path, fh: IO[bytes]):
         self.stage, self.fh = stage, fh
+        self.streamed: dict[str, int] = {}     # per controller: the runs before this index are in the file
 
     def sink(self, result: RobustResult, kind: str, start: int, stop: int) -> None:
         _write_all(self.fh, "".join(runs_row(result, kind, i) + "\n" for i in range(start, stop)).encode("utf-8"))
+        self.streamed[kind] = max(self.streamed.get(kind, 0), stop)
+
+    def flush_finished(self, result: RobustResult) -> None:
+        """A study that stopped early (Ctrl-C, every worker lost): the runs that finished after a gap
+        (not streamed: an earlier one was missing), in sample order after the streamed ones, so the
+        PARTIAL folder's runs.csv holds every finished run, as its summary counts them."""
+        for kind in result.kinds:
+            done = result.done(kind)
+            rest = [i for i in range(self.streamed.get(kind, 0), result.samples) if done[i]]
+            for at in range(0, len(rest), COPY_ROWS):
+                chunk = rest[at:at + COPY_ROWS]
+                _write_all(self.fh, "".join(runs_row(result, kind, i) + "\n" for i in chunk).encode("utf-8"))
 
 
 @contextmanager
