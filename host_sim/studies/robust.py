@@ -442,6 +442,22 @@ def run_robust(cfg: Config, kinds: str | Sequence[str] = ("eso-stc",), samples: 
                 index[fut.key] = submitted
                 submitted += 1
 
+        def keep(kind: str, start: int, stop: int, got) -> None:
+            _, got_values, got_metrics, got_diverged = got
+            if not np.array_equal(got_values, values[start:stop]):
+                raise RuntimeError(f"a worker drew other values for samples {start}..{stop - 1} "
+                                   "(another numpy version?)")
+            metrics[kind][start:stop] = got_metrics
+            diverged[kind][start:stop] = got_diverged
+            ok[kind][start:stop] = meets_spec(cfg, got_metrics)
+            finished[kind][start:stop] = True
+
+        def keep_arrived() -> None:
+            """A study stopped early keeps the chunks that arrived after a gap too (not streamed: the
+            command writes them after the streamed ones)."""
+            for i in sorted(arrived):
+                keep(*tasks[i], arrived.pop(i))
+
         try:
             submit_more()
             for fut, got in completed(client, pending, where):
@@ -450,21 +466,16 @@ def run_robust(cfg: Config, kinds: str | Sequence[str] = ("eso-stc",), samples: 
                 fut.release()
                 while released in arrived:        # in runs.csv's order: the next chunk is in
                     kind, start, stop = tasks[released]
-                    _, got_values, got_metrics, got_diverged = arrived.pop(released)
-                    if not np.array_equal(got_values, values[start:stop]):
-                        raise RuntimeError(f"a worker drew other values for samples {start}..{stop - 1} "
-                                           "(another numpy version?)")
-                    metrics[kind][start:stop] = got_metrics
-                    diverged[kind][start:stop] = got_diverged
-                    ok[kind][start:stop] = meets_spec(cfg, got_metrics)
-                    finished[kind][start:stop] = True
+                    keep(kind, start, stop, arrived.pop(released))
                     released += 1
                     if sink is not None:
                         sink(live, kind, start, stop)
                 submit_more()
         except KeyboardInterrupt:
+            keep_arrived()
             raise StudyInterrupted(result("interrupted")) from None
         except ClusterError as exc:
+            keep_arrived()
             raise ClusterError(str(exc), result(str(exc))) from None
         finally:
             bar.close()
