@@ -9,4 +9,5 @@ PY=${PYTHON:-python3}
 # scripts (esostc, cppcheck) first on PATH
 PATH="$("$PY" -c "import os, sys; print(os.path.dirname(sys.executable))"):$PATH"
 export PATH
-exec "$PY" -m pytest "$@"
+# on every core (pytest-xdist): the suite takes about 11 min on 2 cores instead of 17
+exec "$PY" -m pytest -n "${ESOSTC_TEST_JOBS:-auto}" "$@"
