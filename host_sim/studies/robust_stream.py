@@ -29,6 +29,7 @@ from codegen import GENERATOR, output
 from codegen.config import Config
 from codegen.errors import UsageError
 from host_sim.loop.plant import CSRC_DIR
+from host_sim.toolchain.cache import process_alive
 
 from .robust import METRICS, RobustResult, sample_values
 from .robust_text import runs_head, runs_row
@@ -80,15 +81,7 @@ def find_leftover(out: Path) -> Path | None:
 
 
 def _running(pid) -> bool:
-    if not isinstance(pid, int) or pid <= 0:
-        return False
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except OSError:
-        pass
-    return True
+    return isinstance(pid, int) and pid > 0 and process_alive(pid)
 
 
 @dataclass

@@ -259,7 +259,8 @@ def write_result(part: str, key: str, value: Any) -> Path:
 
 # ------------------------------------------------------------------------ build folders
 
-def _alive(pid: int) -> bool:
+def process_alive(pid: int) -> bool:
+    """Whether a process ``pid`` runs on this machine (one that exists but is not ours counts)."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
@@ -286,7 +287,7 @@ def prune_builds(folder: Path) -> list[Path]:
         if not os.path.isdir(p) or os.path.islink(p):
             continue
         dead = m.group("pid") is not None and m.group("host") == _HOST and int(m.group("pid")) != os.getpid() \
-            and not _alive(int(m.group("pid")))
+            and not process_alive(int(m.group("pid")))
         if dead or now - st.st_mtime > STALE_AGE:
             shutil.rmtree(p, ignore_errors=True)
             if not os.path.lexists(p):
