@@ -38,6 +38,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 import cffi
 import numpy as np
@@ -136,12 +137,7 @@ def run_before(lm, cfg: Config, duration: float) -> np.ndarray:
     lib.closed_loop_run(params, cfg.controller.sample_time, c_x0(x0), p0, *(ptr(a) for a in arrs), n, ptr(x),
                         ptr(xdot), ptr(pres), ptr(y), ptr(u), ffi.from_buffer(st), ffi.NULL)
 
-    class _Run:
-        pass
-
-    run = _Run()
-    run.t, run.r, run.x, run.u = t, r, x, u
-    return run_metrics(cfg, run)
+    return run_metrics(cfg, SimpleNamespace(t=t, r=r, x=x, u=u))
 
 
 def per_run(lm, configs: list[Config], duration: float, before: bool, repeats: int) -> float:

@@ -91,6 +91,12 @@ static void control_task_output(control_task_t *task, uint16_t counts)
     task->tm.applied_bar = valve_applied_bar(&task->valve);
 }
 
+/** Whether an experiment program of this kind is configured. */
+static bool control_task_experiment_is(const control_task_t *task, experiment_kind_t kind)
+{
+    return (task->cfg.experiment != NULL) && (task->cfg.experiment->kind == kind);
+}
+
 /** The period's telemetry frame to the host link (after the output: it never delays the valve). */
 static void control_task_send_telemetry(control_task_t *task)
 {
@@ -98,7 +104,7 @@ static void control_task_send_telemetry(control_task_t *task)
     const telemetry_values_t v = {
         (uint16_t)(task->cycle_count & 0xFFFFU), task->tm.adc_counts, task->tm.dac_counts, task->tm.r_m,
         (uint16_t)(task->faults & 0xFFFFU), task->tm.experiment_phase,
-        (task->cfg.experiment != NULL) && (task->cfg.experiment->kind == EXPERIMENT_VALVE),
+        control_task_experiment_is(task, EXPERIMENT_VALVE),
         (task->faults == CONTROL_FAULT_NONE) || (!task->cfg.disable_valve_on_fault)
     };
     telemetry_encode(&v, frame);
@@ -114,7 +120,7 @@ static bool control_task_command(control_task_t *task, float y, const trajectory
 {
     bool ok = true;
     float y_in = y;
-    if ((task->cfg.experiment != NULL) && (task->cfg.experiment->kind == EXPERIMENT_VALVE)) {
+    if (control_task_experiment_is(task, EXPERIMENT_VALVE)) {
         *u = ex->value; /* identification: the valve follows the program, the controller rests */
     } else {
 #if defined(FW_FAULT_INJECTION) && (FW_FAULT_INJECTION != 0)
@@ -199,7 +205,7 @@ static void control_task_run(control_task_t *task, uint32_t t_entry)
     trajectory_point_t ref = trajectory_step(&task->traj);
     const experiment_point_t ex = experiment_step(&task->exp); /* {0, 0, DONE} without a program */
 
-    if ((task->cfg.experiment != NULL) && (task->cfg.experiment->kind == EXPERIMENT_REFERENCE)) {
+    if (control_task_experiment_is(task, EXPERIMENT_REFERENCE)) {
         ref.x = ex.value;
         ref.x_dot = ex.rate;
         ref.x_ddot = 0.0f;

@@ -37,8 +37,8 @@ from host_sim.toolchain.cdef import marked_cdef
 from host_sim.toolchain.host_module import build_module
 
 from .image import firmware_sources
+from .telemetry import FRAME_SIZE
 
-FRAME_SIZE = 18     # TELEMETRY_FRAME_SIZE (firmware/include/telemetry.h)
 CSRC_DIR = Path(__file__).resolve().parent / "csrc"     # fw_loop.c: the firmware's loop with the C plant
 
 FLAGS = {"adc-fail": 1, "overrun": 2, "nan": 4, "clear": 8, "sensor-range": 16, "stuck": 32, "nan-input": 64}
