@@ -10,9 +10,11 @@ Prints, on the paper config with a 10 ms valve lag (the case issue 23 measured):
       robust took until issue 23 (the fixed RK4 grid of [plant] substeps, the C loop filling the trace
       arrays, the metrics in numpy), "after" the metrics-only C loop on the current integrator;
       "after" over (1) (goal: within 4x);
-  (3) the per-run cost of a robust study over the sampled [uncertainty] plants: before and after in
-      one process (goal: after <= 1/5 of before), and the engine (run_robust, local Dask cluster)
-      with one and two workers;
+  (3) the per-run cost of a robust study over the sampled [uncertainty] plants: "before" is robust's
+      own per-run path (run_chunk) in the tree the issue was filed against (ISSUE_TREE, taken from
+      this checkout's git history and run in a subprocess; without the history, its reconstruction
+      on today's code), "after" today's, on the same plants (goal: after <= 1/5 of before); and the
+      engine (run_robust, local Dask cluster) with one and two workers;
   (4) the tune overhead: `tune_config`'s wall time over the C time of its runs divided by the
       workers (the C time: what the workers measured around their runs; goal <= 1.3x);
   (5) the client's peak memory (its own process's maxrss, from wait4) of `esostc robust --scheduler`
@@ -60,6 +62,8 @@ from host_sim.studies.tune import tune_config  # noqa: E402
 
 MARKER = "robust-speed"                # its section of RESULTS.md (benchmarks/results_md.py)
 KIND = "eso-stc"
+# the tree issue 23 was filed against (the last commit before its work): "today's default path" of its goals
+ISSUE_TREE = "c60ffd5"
 VALVE_TAU = 0.01                       # s: issue 23 measured with a 10 ms valve lag
 
 _STEP_LOOP = """
@@ -138,6 +142,44 @@ def run_before(lm, cfg: Config, duration: float) -> np.ndarray:
                         ptr(xdot), ptr(pres), ptr(y), ptr(u), ffi.from_buffer(st), ffi.NULL)
 
     return run_metrics(cfg, SimpleNamespace(t=t, r=r, x=x, u=u))
+
+
+_OLD_TREE_RUNS = """
+import dataclasses, sys, time
+from codegen.config import load_config, robust_duration
+from host_sim.studies import robust
+cfg = load_config(sys.argv[1])
+cfg = dataclasses.replace(cfg, plant=dataclasses.replace(cfg.plant, valve_tau=float(sys.argv[2])))
+samples, repeats = int(sys.argv[3]), int(sys.argv[4])
+duration = robust_duration(cfg)
+robust.run_chunk(cfg, "eso-stc", 0, 1, cfg.robust.seed, duration)   # built (or imported) first
+best = float("inf")
+for _ in range(repeats):
+    t0 = time.perf_counter()
+    robust.run_chunk(cfg, "eso-stc", 0, samples, cfg.robust.seed, duration)
+    best = min(best, (time.perf_counter() - t0) / samples)
+print(best)
+"""
+
+
+def per_run_issue_tree(config: str, samples: int, repeats: int) -> float | None:
+    """The fastest mean seconds per run of robust's own per-run path (``run_chunk``) in the tree issue
+    23 was filed against (``ISSUE_TREE``, from this checkout's git history, run in a subprocess with its
+    own build cache) on the same sampled plants: "today's default path" of the goal, measured here.
+    None when the history is not at hand (a copy without .git)."""
+    with tempfile.TemporaryDirectory(prefix="robust_speed_tree_") as tmp:
+        tree = Path(tmp) / "tree"
+        tree.mkdir()
+        archive = subprocess.run(["git", "-C", str(ROOT), "archive", ISSUE_TREE], capture_output=True)
+        if archive.returncode != 0:
+            return None
+        subprocess.run(["tar", "-x", "-C", str(tree)], input=archive.stdout, check=True)
+        env = dict(os.environ, PYTHONPATH=str(tree), ESOSTC_CACHE=str(Path(tmp) / "cache"))
+        out = subprocess.run([sys.executable, "-c", _OLD_TREE_RUNS, str(Path(config).resolve()), repr(VALVE_TAU),
+                              str(samples), str(repeats)], cwd=tmp, env=env, capture_output=True, text=True)
+        if out.returncode != 0:
+            raise SystemExit(f"robust_speed: the issue's tree {ISSUE_TREE} did not run:\n{out.stderr}")
+        return float(out.stdout.split()[-1])
 
 
 def per_run(lm, configs: list[Config], duration: float, before: bool, repeats: int) -> float:
@@ -302,6 +344,7 @@ def main() -> int:
     step_ns = controller_step_ns(cfg, inputs, args.repeats)
     before = per_run(lm, configs, dur, True, args.repeats)
     after = per_run(lm, configs, dur, False, args.repeats)
+    issue_tree = per_run_issue_tree(args.config, args.samples, args.repeats)
     step_before, step_after = before / steps * 1e9, after / steps * 1e9
     print(f"(1) controller step alone          {step_ns:9.1f} ns")
     print(f"(2) closed-loop step before        {step_before:9.1f} ns  ({step_before / step_ns:.1f}x the step)")
@@ -311,11 +354,15 @@ def main() -> int:
     rows.append(("closed-loop step (controller + plant + metrics), after / the step alone",
                  f"{step_after:.0f} ns = {step_after / step_ns:.2f}x (before {step_before:.0f} ns)", "<= 4x",
                  "met" if step_after <= 4 * step_ns else "MISSED"))
-    ratio = before / after
-    print(f"(3) per run, one core: before {before * 1e3:.2f} ms, after {after * 1e3:.2f} ms: {ratio:.1f}x "
-          f"cheaper (goal >= 5x)")
-    rows.append((f"robust per run ({args.samples} sampled plants, {dur:g} s), before / after",
-                 f"{before * 1e3:.2f} ms / {after * 1e3:.2f} ms = {ratio:.1f}x", ">= 5x",
+    # the goal's "today": robust's per-run path in the tree the issue was filed against when the history
+    # is here; otherwise its reconstruction on today's code (the fixed grid, traces, numpy metrics)
+    today, what = (issue_tree, f"robust's run_chunk at {ISSUE_TREE}") if issue_tree else (before, "reconstructed")
+    ratio = today / after
+    print(f"(3) per run, one core: before {today * 1e3:.2f} ms ({what}; reconstructed on today's code "
+          f"{before * 1e3:.2f} ms), after {after * 1e3:.2f} ms: {ratio:.1f}x cheaper (goal >= 5x)")
+    rows.append((f"robust per run ({args.samples} sampled plants, {dur:g} s), before ({what}) / after",
+                 f"{today * 1e3:.2f} ms / {after * 1e3:.2f} ms = {ratio:.1f}x (before reconstructed on today's "
+                 f"code: {before * 1e3:.2f} ms, {before / after:.1f}x)", ">= 5x",
                  "met" if ratio >= 5 else "MISSED"))
     one, setup = engine_per_run(cfg, args.samples, 1, args.repeats)
     two, _ = engine_per_run(cfg, args.samples, 2, args.repeats)
