@@ -13,11 +13,13 @@ import os
 import re
 import subprocess
 import sys
+import sysconfig
 import tempfile
 from pathlib import Path
 from types import ModuleType
 
 import cffi
+import cffi.recompiler as cffi_recompiler
 
 from codegen.errors import BuildError
 from codegen.targets import STRICT_FLAGS
@@ -86,14 +88,22 @@ def _build(modname: str, name: str, cdef: str, sources: list[Path], include_dirs
             if proc.returncode != 0:
                 raise BuildError(f"host build of {src} failed:\n{proc.stderr.strip()}")
             objects.append(str(obj))
+        # cffi writes the wrapper; gcc compiles and links it here, by absolute paths: ffi.compile would
+        # chdir into the build folder for the process's every thread (a tune builds its tuning module in
+        # a thread while the main thread builds and writes: one's relative paths, or its folder gone
+        # under the other, failed the build)
         ffi = cffi.FFI()
         ffi.cdef(cdef)
-        ffi.set_source(modname, prelude, include_dirs=[str(Path(i).resolve()) for i in include_dirs],
-                       extra_objects=objects, extra_compile_args=["-O2"], libraries=["m"])
-        try:
-            built = Path(ffi.compile(tmpdir=tmp, verbose=False))
-        except Exception as exc:  # setuptools raises several types
-            raise BuildError(f"host build of {name} failed: {exc}") from None
+        wrapper = Path(tmp) / f"{modname}.c"
+        # what ffi.emit_c_code does, without its "generating ..." line on stdout
+        cffi_recompiler.recompile(ffi, modname, prelude, c_file=str(wrapper), call_c_compiler=False,
+                                  uses_ffiplatform=False, compiler_verbose=0)
+        built = Path(tmp) / so_path.name
+        cmd = [os.environ.get("CC", "gcc"), "-O2", "-fPIC", "-shared", f"-I{sysconfig.get_paths()['include']}",
+               *incs, str(wrapper), *objects, "-lm", "-o", str(built)]
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise BuildError(f"host build of {name} failed:\n{proc.stderr.strip()}")
         os.replace(built, so_path)      # atomic: a process loading the old file keeps it
         cache.record(so_path)
     cache.evict(keep=so_path)
