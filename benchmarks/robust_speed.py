@@ -139,7 +139,7 @@ def run_before(lm, cfg: Config, duration: float) -> np.ndarray:
         return ffi.cast("double *", ffi.from_buffer(a))
 
     lib.closed_loop_run(params, cfg.controller.sample_time, c_x0(x0), p0, *(ptr(a) for a in arrs), n, ptr(x),
-                        ptr(xdot), ptr(pres), ptr(y), ptr(u), ffi.from_buffer(st), ffi.NULL)
+                        ptr(xdot), ptr(pres), ptr(y), ptr(u), ffi.from_buffer(st), ffi.NULL, ffi.NULL)
 
     return run_metrics(cfg, SimpleNamespace(t=t, r=r, x=x, u=u))
 

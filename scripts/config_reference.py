@@ -20,7 +20,14 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))   # run from a checkout without installing
 
 from codegen.config import SECTIONS, Spec, spec_of  # noqa: E402
-from codegen.config.schema import IdentificationRecord, IdentifiedKey, IdentifiedLog, UncertaintyConfig  # noqa: E402
+from codegen.config.schema import (  # noqa: E402
+    EnvelopeCase,
+    EnvelopeConfig,
+    IdentificationRecord,
+    IdentifiedKey,
+    IdentifiedLog,
+    UncertaintyConfig,
+)
 
 REFERENCE = ROOT / "docs" / "config.md"
 
@@ -104,6 +111,11 @@ def render() -> str:
     lines += ["## [uncertainty]", "", _intro(UncertaintyConfig), "",
               "Each key is a real-valued [plant] key, its value `[low, high]` (low <= high); every corner of",
               "the box must be a valid [plant]. Example: `load = [0.0, 2.0]`.", ""]
+    lines += ["## [envelope]", "", _intro(EnvelopeConfig), "",
+              "### [[envelope.case]]", "", _intro(EnvelopeCase), "", *_key_rows(EnvelopeCase), "",
+              "A case's reference stays inside [ranges] r, r_dot and r_ddot (what the generated code is verified",
+              "on); its times inside the study's run. Example: `[[envelope.case]]` `name = \"load-step\"`",
+              "`force = \"step\"` `force_amplitude = -60.0`.", ""]
     lines += ["## [identification]", "", _intro(IdentificationRecord), "", *_key_rows(IdentificationRecord), "",
               "### [identification.estimates]", "", _intro(IdentifiedKey), "", *_key_rows(IdentifiedKey), "",
               "### [[identification.logs]]", "", _intro(IdentifiedLog), "", *_key_rows(IdentifiedLog), ""]

@@ -16,6 +16,7 @@ from typing import Any
 
 from ..errors import ConfigError
 from ..targets import resolve_number_format
+from .envelope import parse_envelope, validate_envelope
 from .identification import parse_identification
 from .parse import convert_section, did_you_mean, parse_toml, parse_uncertainty, plant_key_kinds, read_config_text
 from .schema import (
@@ -23,6 +24,7 @@ from .schema import (
     SECTIONS,
     TABLE_SECTIONS,
     ControllerConfig,
+    EnvelopeConfig,
     FirmwareConfig,
     IdentificationRecord,
     IdentifyConfig,
@@ -65,6 +67,7 @@ class Config:
     firmware: FirmwareConfig = field(default_factory=FirmwareConfig)   # the board (not in codegen_hash)
     identify: IdentifyConfig = field(default_factory=IdentifyConfig)   # esostc identify (not in codegen_hash)
     identification: IdentificationRecord | None = None   # what identify found, for report (not in codegen_hash)
+    envelope: EnvelopeConfig = field(default_factory=EnvelopeConfig)   # robust's cases (not in codegen_hash)
     source: str = ""  # path the config was read from (not part of the hash)
 
     def with_changes(self, **sections: Any) -> Config:
@@ -98,7 +101,11 @@ class Config:
         }
         if resolve_number_format(self.controller.number_format, self.target.name or None) == "fixed":
             # fixed-point ranges are widened by a closed-loop simulation of the plant
-            payload["plant"] = dataclasses.asdict(self.plant)
+            plant = dataclasses.asdict(self.plant)
+            for key, default in PLANT_KEYS_ADDED.items():   # at their default the model is the one before them
+                if plant[key] == default:
+                    del plant[key]
+            payload["plant"] = plant
             payload["verify_duration"] = self.verify.duration
         if kind == "stc":
             payload["stc"] = dataclasses.asdict(self.stc)
@@ -106,6 +113,11 @@ class Config:
             payload["pid"] = dataclasses.asdict(self.pid)
         text = json.dumps(payload, sort_keys=True, separators=(",", ":"), allow_nan=False)
         return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+# [plant] keys added after configs were hashed, with the value that leaves the plant as it was: left out
+# of the hash at that value, so an existing fixed-point config keeps its hash (and its files their header)
+PLANT_KEYS_ADDED = {"friction": 0.0, "friction_velocity": 0.001, "valve_gain": 1.0}
 
 
 # Configs parse_config accepted, by repr (which tells 1 from 1.0 and True, unlike ==): check_config of one of
@@ -146,10 +158,11 @@ def parse_config(data: dict, source: str = "") -> Config:
     parts = {name: convert_section(name, cls, data.get(name, {})) for name, cls in SECTIONS.items()}
     found = parse_identification(data["identification"]) if "identification" in data else None
     cfg = Config(**parts, uncertainty=parse_uncertainty(data.get("uncertainty", {})), identification=found,
-                 source=source)
+                 envelope=parse_envelope(data.get("envelope", {})), source=source)
     validate(cfg)
     validate_firmware(cfg)
     validate_robust(cfg)
+    validate_envelope(cfg)
     validate_tune(cfg)
     validate_identify(cfg, tuple(k for k, kind in plant_key_kinds().items() if kind == "real"))
     if len(_VALIDATED) >= _VALIDATED_MAX:

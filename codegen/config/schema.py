@@ -190,6 +190,12 @@ class PlantConfig:
     b0d: float = setting(1570.0, "N s/m", "damping while deflating", sign="nonneg")
     b1d: float = setting(0.0, "N s/(m bar)", "damping per pressure while deflating", sign="nonneg")
     gravity: float = setting(9.81, "m/s^2", "gravitational acceleration", sign="positive")
+    friction: float = setting(0.0, "N", "Coulomb friction of the muscle and its guide, smoothed (0: none)",
+                              sign="nonneg")
+    friction_velocity: float = setting(0.001, "m/s", "velocity over which the friction is smoothed: "
+                                                     "friction tanh(x' / friction_velocity)", sign="positive")
+    valve_gain: float = setting(1.0, "", "pressure the valve delivers per pressure commanded (a supply "
+                                         "pressure off its nominal)", sign="positive", hi=10.0)
     valve_tau: float = setting(0.0, "s", "valve first-order lag (0: ideal valve)", sign="nonneg", hi=VALVE_TAU_MAX,
                                too_high="{v:g} {unit} is longer than {hi:g} {unit}: a valve's lag is milliseconds "
                                         "(a lag of seconds is no valve of a muscle loop)")
@@ -355,6 +361,57 @@ class IdentificationRecord:
     logs: tuple[IdentifiedLog, ...] = ()
 
 
+ENVELOPE_CASES_MAX = 64   # cases of [envelope]: each is a run per sample and controller
+ENVELOPE_NAME = r"[a-z0-9][a-z0-9-]{0,31}"   # a case's name: a column of runs.csv (controller@name)
+REFERENCE_KINDS = ("sine", "step")
+FORCE_KINDS = ("none", "step", "sine")
+
+
+@dataclass(frozen=True)
+class EnvelopeCase:
+    """One ``[[envelope.case]]``: a motion the muscle is asked for and what it suffers meanwhile.
+
+    The reference: a sine (``amplitude``, ``offset``, ``frequency``; each unset key the [reference]'s),
+    or a step of ``amplitude`` from ``offset`` at ``step_at``, a quintic (zero velocity and acceleration
+    at both ends) over ``step_rise``.  The force on the muscle (N, + lifts the load): none, a step of
+    ``force_amplitude`` at ``force_at`` (a ramp over ``force_rise``), or a sine of ``force_amplitude``
+    at ``force_frequency`` from ``force_at`` on.  ``friction`` and ``sensor_noise`` replace the
+    plant's (unset: the plant's, sampled or not)."""
+
+    name: str = setting("", "", f"the case's name ({ENVELOPE_NAME}): runs.csv's columns are controller@name",
+                        required=True)
+    reference: str = setting("sine", "", "the reference: sine or step", choices=REFERENCE_KINDS)
+    amplitude: float | None = setting(None, "m", "sine amplitude, or the step's height (unset: [reference] "
+                                                 "amplitude)")
+    offset: float | None = setting(None, "m", "sine offset, or where the step starts (unset: [reference] offset)")
+    frequency: float | None = setting(None, "Hz", "sine frequency (unset: [reference] frequency)", sign="positive")
+    step_at: float = setting(1.0, "s", "when the step starts", sign="nonneg")
+    step_rise: float = setting(0.2, "s", "the step's transition time", sign="positive")
+    force: str = setting("none", "", "the external force: none, step or sine", choices=FORCE_KINDS)
+    force_amplitude: float = setting(0.0, "N", "the force step's height or the force sine's amplitude")
+    force_at: float = setting(5.0, "s", "when the force step (or sine) starts", sign="nonneg")
+    force_rise: float = setting(0.0, "s", "the force step's ramp time (0: a step)", sign="nonneg")
+    force_frequency: float = setting(1.0, "Hz", "the force sine's frequency", sign="positive")
+    friction: float | None = setting(None, "N", "Coulomb friction of this case (unset: plant.friction)",
+                                     sign="nonneg")
+    sensor_noise: float | None = setting(None, "m", "sensor noise of this case (unset: plant.sensor_noise)",
+                                         sign="nonneg")
+    settled_after: float | None = setting(None, "s", "the settled metrics from this time on (unset: one period of "
+                                                     "a sine; a step's start)", sign="nonneg")
+
+
+@dataclass(frozen=True)
+class EnvelopeConfig:
+    """[envelope]: what the muscle will be asked to do and suffer beside the [reference] (``esostc robust``
+    runs each sampled plant on the [reference] and on every case).  Not part of ``Config.codegen_hash``."""
+
+    cases: tuple[EnvelopeCase, ...] = ()
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(c.name for c in self.cases)
+
+
 _OFF = {"sign": "nonneg", "note": "0: off", "fmt": "g"}
 
 
@@ -429,7 +486,7 @@ SECTIONS = {
 }
 # Sections that are not one dataclass of fixed keys ([uncertainty] maps any [plant] key to a range;
 # [identification] is a record of tables, codegen.config.identification).
-TABLE_SECTIONS = ("uncertainty", "identification")
+TABLE_SECTIONS = ("uncertainty", "identification", "envelope")
 
 # Gains and period must be stated: a silently defaulted gain is a surprise on a real rig.
 REQUIRED_CONTROLLER_KEYS = tuple(f.name for f in dataclasses.fields(ControllerConfig) if spec_of(f).required)

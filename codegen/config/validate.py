@@ -109,7 +109,7 @@ def validate(cfg: Any) -> None:
 
     check_fields("ranges", cfg.ranges)
     _validate_reference(cfg)
-    _validate_plant(cfg)
+    validate_plant(cfg)
     check_fields("target", cfg.target)
     check_fields("verify", cfg.verify)
     check_duration("verify.duration", cfg.verify.duration, cfg)
@@ -137,7 +137,8 @@ def _validate_reference(cfg: Any) -> None:
                                     f"[{r_lo:g}, {r_hi:g}]: change [reference] or widen ranges.{key}")
 
 
-def _validate_plant(cfg: Any) -> None:
+def validate_plant(cfg: Any) -> None:
+    """[plant] on its own and against [controller] and [ranges]."""
     p, c = cfg.plant, cfg.controller
     check_fields("plant", p)
     if p.delay / c.sample_time > DELAY_HISTORY - 2:

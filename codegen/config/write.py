@@ -15,6 +15,7 @@ from typing import Any
 import tomlkit
 
 from ..errors import ConfigError
+from .envelope import envelope_table
 from .identification import identification_table
 from .schema import SECTIONS, UncertaintyConfig
 
@@ -48,6 +49,8 @@ def config_table(cfg: Any) -> dict[str, Any]:
     table["uncertainty"] = {key: table_value([lo, hi]) for key, lo, hi in ranges}
     if cfg.identification is not None:
         table["identification"] = identification_table(cfg.identification)
+    if cfg.envelope.cases:
+        table["envelope"] = envelope_table(cfg.envelope)
     return table
 
 
@@ -109,6 +112,12 @@ def config_to_toml(cfg: Any, header: tuple[str, ...] = (), base_text: str | None
                         new.trivia.comment_ws = " " * max(1, width - len(new.as_string()))
             elif base_text is None or v != f.default:
                 table[f.name] = _toml_item(name, v)
+    if base_text is None and cfg.envelope.cases:
+        cases = tomlkit.aot()
+        for case in envelope_table(cfg.envelope)["case"]:
+            cases.append(tomlkit.item({k: _toml_item(f"envelope.{k}", v) for k, v in case.items()}))
+        doc.add("envelope", tomlkit.table(is_super_table=True))
+        doc["envelope"].add("case", cases)
     text = tomlkit.dumps(doc)
     if header:
         text = "".join(f"# {h}\n" if h else "#\n" for h in header) + "\n" + text.lstrip("\n")

@@ -289,7 +289,7 @@ def _closed_loop(cfg: Config, t: np.ndarray, seed: int) -> Program:
 
     lib.closed_loop_run(ffi.new("pma_plant_params_t *", params_to_c(plant)), c.sample_time, float(r[0]), p0,
                         ptr(np.ascontiguousarray(r)), ptr(np.ascontiguousarray(rd)), ptr(np.ascontiguousarray(rdd)),
-                        n, ptr(x), ptr(xdot), ptr(pres), ptr(y), ptr(u), ffi.NULL, ffi.NULL)
+                        n, ptr(x), ptr(xdot), ptr(pres), ptr(y), ptr(u), ffi.NULL, ffi.NULL, ffi.NULL)
     if not np.all(np.isfinite(x)):
         raise DivergedError("the nominal closed loop went non-finite on the experiment's reference")
     x_lo, x_hi = position_limits(cfg)

@@ -2,13 +2,18 @@
 
 Plant (paper.md, eq. 1-2; SI units, pressure in bar)::
 
-    m x'' + b(P, dir) x' + (k0 + k1 P) x = f0 + f1 P - m g,      m = mass + load
+    m x'' + b(P, dir) x' + (k0 + k1 P) x = f0 + f1 P - m g + F_ext - F_c tanh(x' / v_c),   m = mass + load
     b = b0i + b1i P  while inflating  (x' >= 0)
     b = b0d + b1d P  while deflating  (x' <  0)
 
+``F_ext``: an external force held over each period (:meth:`PmaPlant.set_force`, 0 unless set);
+``F_c = cfg.friction``: Coulomb friction smoothed over ``v_c = cfg.friction_velocity`` (its slope
+``F_c / v_c`` at rest counts as a pole of the step rule below).
+
 Valve. The command is a zero-order-hold signal, ``u(t) = u[k]`` on ``[kT, (k+1)T)``, seen by the
-valve through the transport delay ``D = cfg.delay`` (not rounded to ``T``) and the clamp:
-``c(t) = clamp(u(t - D), p_min, p_max)``, with ``u(t) = p_init`` (the clamped pressure of the last
+valve through the transport delay ``D = cfg.delay`` (not rounded to ``T``), its gain ``G =
+cfg.valve_gain`` (pressure delivered per pressure commanded) and the clamp:
+``c(t) = clamp(G u(t - D), p_min, p_max)``, with ``u(t) = p_init`` (the clamped pressure of the last
 :meth:`PmaPlant.reset`) for ``t < 0``. With ``D = nd T + s_sw`` (``0 <= s_sw < T``) the target in
 period ``k`` is ``clamp(u[k-nd-1])`` on ``[0, s_sw)`` and ``clamp(u[k-nd])`` on ``[s_sw, T)``: at
 most one switch per period. A delay within ``1e-9 T`` of a whole number of periods is that whole
@@ -32,7 +37,7 @@ except for the ideal valve. With ``R > 0``, ``|P(t2) - P(t1)| <= R |t2 - t1|``.
 
 Integration (the algorithm of ``pma_plant.h``, "Mechanics"): the period is cut at the target
 switch and where a slew ramp ends. On a piece of constant pressure (ideal valve, a ramp's hold, a
-lag at its target) each damping branch is a linear oscillator with constant coefficients, solved
+lag at its target) without friction each damping branch is a linear oscillator with constant coefficients, solved
 exactly, and the velocity's zero is solved in closed form, where the other branch takes over. On a
 piece of varying pressure (lag, ramp): :func:`auto_steps` equal classical RK4 steps per period
 (``min(substeps, max(4, ceil(4 T / valve_tau), ceil(T max(b / m, sqrt(k / m)))))``), the branch
@@ -148,6 +153,9 @@ def params_to_c(cfg: PlantConfig, fixed_grid: bool = False) -> dict[str, Any]:
         "b0d": float(cfg.b0d),
         "b1d": float(cfg.b1d),
         "gravity": float(cfg.gravity),
+        "friction": float(cfg.friction),
+        "friction_velocity": float(cfg.friction_velocity),
+        "valve_gain": float(cfg.valve_gain),
         "valve_tau": float(cfg.valve_tau),
         "valve_rate": float(cfg.valve_rate),
         "delay": float(cfg.delay),
@@ -200,6 +208,8 @@ def auto_steps(cfg: PlantConfig, dt: float) -> int:
                     _larger(cfg.b0d + cfg.b1d * cfg.p_min, cfg.b0d + cfg.b1d * cfg.p_max))
     k_max = _larger(cfg.k0 + cfg.k1 * cfg.p_min, cfg.k0 + cfg.k1 * cfg.p_max)
     rate = _larger(b_max / m, math.sqrt(_larger(k_max, 0.0) / m))  # the fastest pole, 1/s
+    if cfg.friction > 0.0:  # the smoothed friction's slope at rest
+        rate = _larger(rate, cfg.friction / (m * cfg.friction_velocity))
     n = _larger(float(AUTO_STEPS), float(math.ceil(dt * rate / STIFF_STEP - _STEP_SLACK)))
     if cfg.valve_tau > 0.0:
         n = _larger(n, float(math.ceil(dt / (cfg.valve_tau / LAG_STEPS_PER_TAU) - _STEP_SLACK)))
@@ -262,6 +272,7 @@ class PmaPlant:
         self._m = cfg.mass + cfg.load
         self._mg = self._m * cfg.gravity
         self._inv_m = 1.0 / self._m
+        self._f_ext = 0.0
         self._q = cfg.sensor_range / math.ldexp(1.0, cfg.sensor_bits)
         self._max_count = math.ldexp(1.0, cfg.sensor_bits) - 1.0
         self._delay_n, self._delay_s = delay_split(cfg.delay, self.dt)
@@ -285,6 +296,10 @@ class PmaPlant:
         self._x = static_equilibrium(self.cfg, p) if x0 is None else float(x0)
         self._xdot = 0.0
         self.rng = SplitMix64(self.cfg.seed)
+
+    def set_force(self, force: float) -> None:
+        """The external force (N, + lifts the load) from the next step on, held until set again."""
+        self._f_ext = float(force)
 
     def set_state(self, x: float, xdot: float, pressure: float) -> None:
         """Overwrite position, velocity and pressure (not clamped); the generator and the
@@ -327,7 +342,12 @@ class PmaPlant:
         """x'' on the given damping branch."""
         c = self.cfg
         b = (c.b0i + c.b1i * p) if inflating else (c.b0d + c.b1d * p)
-        return ((((c.f0 + c.f1 * p) - self._mg) - b * v) - self.stiffness(p) * x) * self._inv_m
+        f = (((c.f0 + c.f1 * p) - self._mg) - b * v) - self.stiffness(p) * x
+        if self._f_ext != 0.0:  # skipped when off: the plain model's operations, bit for bit
+            f = f + self._f_ext
+        if c.friction > 0.0:
+            f = f - c.friction * math.tanh(v / c.friction_velocity)
+        return f * self._inv_m
 
     def _inflating(self, x: float, v: float, p: float) -> bool:
         """The damping branch of the motion from (x, v): the sign of v, at v = 0 that of the
@@ -336,7 +356,7 @@ class PmaPlant:
             return True
         if v < 0.0:
             return False
-        return (((self.cfg.f0 + self.cfg.f1 * p) - self._mg) - self.stiffness(p) * x) >= 0.0
+        return ((((self.cfg.f0 + self.cfg.f1 * p) - self._mg) - self.stiffness(p) * x) + self._f_ext) >= 0.0
 
     # Valve pieces: (mode, t0, p0, c, sg, s1), see the module docstring; mode 0 ideal, 1 lag,
     # 2 ramp then lag, 3 ramp then hold (SEG_IDEAL .. SEG_RAMP in the C).
@@ -383,7 +403,8 @@ class PmaPlant:
         the branch switched there (at most ``EVENTS_MAX`` per call)."""
         c = self.cfg
         k = self.stiffness(p)
-        xe = ((c.f0 + c.f1 * p) - self._mg) / k
+        force = ((c.f0 + c.f1 * p) - self._mg) + self._f_ext if self._f_ext != 0.0 else (c.f0 + c.f1 * p) - self._mg
+        xe = force / k
         w = k / self._m
         y = x - xe
         left = span
@@ -497,7 +518,7 @@ class PmaPlant:
         """Advance from ``ta`` to ``tb`` inside the valve piece ``seg`` (no ramp end inside)."""
         mode, t0, p0, c, _, s1 = seg
         constant = mode == 0 or (mode == 3 and not ta - t0 < s1) or (mode == 1 and p0 == c)
-        if constant and self.stiffness(c) > 0.0:
+        if constant and self.stiffness(c) > 0.0 and not self.cfg.friction > 0.0:
             return self._exact(x, v, c, tb - ta)
         return self._varying(seg, ta, tb, x, v)
 
@@ -519,7 +540,7 @@ class PmaPlant:
         s_sw = self._delay_s
         pending = s_sw > 0.0
         self._head = (self._head + 1) % length
-        hist[self._head] = self._clamp(float(u_cmd))
+        hist[self._head] = self._clamp(self.cfg.valve_gain * float(u_cmd))
         c_b = hist[(self._head + length - self._delay_n) % length]
         c_a = hist[(self._head + length - self._delay_n - 1) % length] if pending else c_b
         x = self._x

@@ -18,6 +18,7 @@ from typing import Callable, Protocol
 import numpy as np
 
 from codegen.config import Config, PlantConfig
+from codegen.config.schema import EnvelopeCase
 from codegen.constants import PAPER_LOADS
 from codegen.discretize import DiscreteLaw
 from codegen.emit import write_output
@@ -27,6 +28,7 @@ from codegen.pipeline import Rendered, as_float32, render_full
 from codegen.reference import Float64Reference
 
 from .closed_loop_module import build_closed_loop
+from .excitation import Excitation, case_config, excitation
 from .plant import PmaPlant, c_x0, params_to_c
 
 
@@ -167,7 +169,7 @@ class LoopModule:
         self.law = lowered.law
         # the reference of a run depends on the config's reference and the run's length only:
         # computed once per (reference, T, duration) for the many runs of a study
-        self._references: dict[tuple, tuple[np.ndarray, ...]] = {}
+        self._references: dict[tuple, Excitation] = {}
 
     @classmethod
     def build(cls, cfg: Config, kind: str = "eso-stc") -> "LoopModule":
@@ -189,12 +191,15 @@ class LoopModule:
         """The real value of what the C stores (or returns) for ``name``."""
         return self.lowered.from_c(name, raw)
 
-    def run_c(self, cfg: Config, duration: float, coefficients=None) -> Run:
+    def run_c(self, cfg: Config, duration: float, coefficients=None, case: EnvelopeCase | None = None) -> Run:
         """The whole run in C: one call. ``coefficients`` (a cffi pointer) is for a tuning build
-        (``closed_loop.h``: CTRL_TUNABLE); None for any other."""
+        (``closed_loop.h``: CTRL_TUNABLE); None for any other.  ``case``: an ``[[envelope.case]]`` to
+        run instead of the [reference] (its reference, force, friction and noise)."""
         ffi, lib = self.ffi, self.lib
         T = cfg.controller.sample_time
-        t, (r, rd, rdd) = time_base(cfg, duration)
+        cfg = case_config(cfg, case)
+        ex = self._excitation(cfg, duration, case)
+        t, r, rd, rdd = ex.t, ex.r, ex.r_dot, ex.r_ddot
         n = len(t)
         x0, p0 = _start(cfg, cfg.plant, float(r[0]))
         params = ffi.new("pma_plant_params_t *", params_to_c(cfg.plant))
@@ -209,44 +214,44 @@ class LoopModule:
         lib.closed_loop_run(params, T, c_x0(x0), p0, ptr(r_c, "double *"), ptr(rd_c, "double *"),
                             ptr(rdd_c, "double *"), n, ptr(x, "double *"), ptr(xdot, "double *"),
                             ptr(pres, "double *"), ptr(y, "double *"),
-                            ptr(u, "double *"), ffi.from_buffer(st), ffi.NULL if coefficients is None else coefficients)
+                            ptr(u, "double *"), ffi.from_buffer(st), ffi.NULL if coefficients is None else coefficients,
+                            ffi.NULL if ex.force is None else ptr(ex.force, "double *"))
         st = st.reshape(n, nst).astype(float)
         states = {s.name: self.state_value(s.name, st[:, i]) for i, s in enumerate(self.law.states)}
         inputs = {"y": y, "r": r, "r_dot": rd, "r_ddot": rdd}
         return Run(t, r, x, y, u, states, inputs, xdot, pres, self.law.scaled_states,
                    divergence_time(t, x, xdot, pres))
 
-    def _reference(self, cfg: Config, duration: float) -> tuple[np.ndarray, ...]:
-        """(r, r_dot, r_ddot, settled_from) of a run: ``time_base``'s reference as C arrays, and the
-        first sample at or after the end of the reference's first period (``tracking_errors``'s)."""
-        key = (cfg.reference, cfg.controller.sample_time, duration)
+    def _excitation(self, cfg: Config, duration: float, case: EnvelopeCase | None) -> Excitation:
+        """The run's inputs (``excitation``), kept per reference, period, length and case."""
+        key = (cfg.reference, cfg.controller.sample_time, duration, case)
         got = self._references.get(key)
         if got is None:
-            t, ref = time_base(cfg, duration)
-            sel = t >= 1.0 / cfg.reference.frequency - 1e-12
-            settled_from = np.array(int(np.argmax(sel)) if sel.any() else len(t))
-            got = (*(np.ascontiguousarray(a, dtype=float) for a in ref), settled_from)
-            self._references[key] = got
+            got = self._references[key] = excitation(cfg, duration, case)
         return got
 
-    def run_metrics(self, cfg: Config, duration: float, coefficients=None) -> tuple[np.ndarray, float | None]:
+    def run_metrics(self, cfg: Config, duration: float, coefficients=None,
+                    case: EnvelopeCase | None = None) -> tuple[np.ndarray, float | None]:
         """The run of ``run_c`` reduced in C to the five robust metrics, without traces: (metrics,
         diverged_at). The metrics are those of ``host_sim.studies.robust.run_metrics`` on the traced
         run, bit for bit (numpy's pairwise sums, reproduced in the loop), ``diverged_at`` the time of
         the first non-finite plant state (None: finite)."""
         ffi, lib = self.ffi, self.lib
         T = cfg.controller.sample_time
-        r, rd, rdd, settled_from = self._reference(cfg, duration)
-        n = len(r)
-        x0, p0 = _start(cfg, cfg.plant, float(r[0]))
+        cfg = case_config(cfg, case)
+        ex = self._excitation(cfg, duration, case)
+        n = len(ex.r)
+        x0, p0 = _start(cfg, cfg.plant, float(ex.r[0]))
         params = ffi.new("pma_plant_params_t *", params_to_c(cfg.plant))
         metrics = np.empty(5)
 
         def ptr(a):
             return ffi.cast("double *", ffi.from_buffer(a))
 
-        k = int(lib.closed_loop_metrics(params, T, c_x0(x0), p0, ptr(r), ptr(rd), ptr(rdd), n, int(settled_from),
-                                        ptr(metrics), ffi.NULL if coefficients is None else coefficients))
+        k = int(lib.closed_loop_metrics(params, T, c_x0(x0), p0, ptr(ex.r), ptr(ex.r_dot), ptr(ex.r_ddot), n,
+                                        ex.settled_from, ptr(metrics),
+                                        ffi.NULL if coefficients is None else coefficients,
+                                        ffi.NULL if ex.force is None else ptr(ex.force)))
         return metrics, (None if k == n else float(k * T))
 
     def run_python(self, cfg: Config, duration: float) -> Run:

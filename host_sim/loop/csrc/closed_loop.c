@@ -159,7 +159,8 @@ size_t closed_loop_state_words(void)
 static void cl_loop(const pma_plant_params_t *params, double dt, double x0, double p0, const double *r,
                     const double *r_dot, const double *r_ddot, size_t n, const void *coefficients,
                     double *x_out, double *xdot_out, double *p_out, double *y_out, double *u_out,
-                    unsigned char *state_bytes, cl_metrics_acc_t *acc, size_t settled_from, size_t *diverged)
+                    unsigned char *state_bytes, cl_metrics_acc_t *acc, size_t settled_from, size_t *diverged,
+                    const double *force)
 {
     pma_plant_t plant;
     CTRL_STATE_T st;
@@ -215,6 +216,9 @@ static void cl_loop(const pma_plant_params_t *params, double dt, double x0, doub
             }
             acc->u_prev = u;
         }
+        if (force != NULL) {
+            pma_plant_set_force(&plant, force[k]);
+        }
         pma_plant_step(&plant, u);
     }
 }
@@ -222,17 +226,18 @@ static void cl_loop(const pma_plant_params_t *params, double dt, double x0, doub
 size_t closed_loop_run(const pma_plant_params_t *params, double dt, double x0, double p0,
                        const double *r, const double *r_dot, const double *r_ddot, size_t n,
                        double *x_out, double *xdot_out, double *p_out, double *y_out,
-                       double *u_out, void *state_out, const void *coefficients)
+                       double *u_out, void *state_out, const void *coefficients, const double *force)
 {
     size_t diverged = n;
     cl_loop(params, dt, x0, p0, r, r_dot, r_ddot, n, coefficients, x_out, xdot_out, p_out, y_out, u_out,
-            (unsigned char *)state_out, NULL, n, &diverged);
+            (unsigned char *)state_out, NULL, n, &diverged, force);
     return n;
 }
 
 size_t closed_loop_metrics(const pma_plant_params_t *params, double dt, double x0, double p0,
                            const double *r, const double *r_dot, const double *r_ddot, size_t n,
-                           size_t settled_from, double *metrics_out, const void *coefficients)
+                           size_t settled_from, double *metrics_out, const void *coefficients,
+                           const double *force)
 {
     cl_metrics_acc_t acc;
     size_t diverged = n;
@@ -243,7 +248,7 @@ size_t closed_loop_metrics(const pma_plant_params_t *params, double dt, double x
     cl_pw_init(&acc.err_settled, settled);
     cl_pw_init(&acc.rate_sq, (n > 0U) ? n - 1U : 0U);
     cl_loop(params, dt, x0, p0, r, r_dot, r_ddot, n, coefficients, NULL, NULL, NULL, NULL, NULL, NULL, &acc,
-            settled_from, &diverged);
+            settled_from, &diverged, force);
     metrics_out[0] = cl_mean(&acc.err_all, n);
     metrics_out[1] = (n == 0U || acc.nan_all) ? CL_NAN : acc.max_all;
     metrics_out[2] = cl_mean(&acc.err_settled, settled);

@@ -28,12 +28,13 @@
  * x_out, xdot_out, p_out record the plant's position, velocity and muscle pressure at the
  * measurement. state_out may be NULL; otherwise it receives n * closed_loop_state_words() 32-bit
  * words, one state struct per period (float32 members, or int32 raw values with CTRL_FIXED).
- * x0 NaN starts the plant at the static equilibrium of p0.  Returns n.
+ * x0 NaN starts the plant at the static equilibrium of p0.  force: NULL, or the external force
+ * (N) on the muscle over each period k (pma_plant_set_force before the plant's step).  Returns n.
  */
 size_t closed_loop_run(const pma_plant_params_t *params, double dt, double x0, double p0,
                        const double *r, const double *r_dot, const double *r_ddot, size_t n,
                        double *x_out, double *xdot_out, double *p_out, double *y_out,
-                       double *u_out, void *state_out, const void *coefficients);
+                       double *u_out, void *state_out, const void *coefficients, const double *force);
 
 /**
  * The same run as closed_loop_run, reduced in the loop to the five metrics of a robust study,
@@ -45,7 +46,8 @@ size_t closed_loop_run(const pma_plant_params_t *params, double dt, double x0, d
  */
 size_t closed_loop_metrics(const pma_plant_params_t *params, double dt, double x0, double p0,
                            const double *r, const double *r_dot, const double *r_ddot, size_t n,
-                           size_t settled_from, double *metrics_out, const void *coefficients);
+                           size_t settled_from, double *metrics_out, const void *coefficients,
+                           const double *force);
 
 /** Number of 32-bit words in the controller's state struct. */
 size_t closed_loop_state_words(void);

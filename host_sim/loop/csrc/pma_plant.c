@@ -101,7 +101,10 @@ static uint32_t auto_steps(const pma_plant_params_t *prm, double dt)
     const double b_max = larger(larger(prm->b0i + prm->b1i * prm->p_min, prm->b0i + prm->b1i * prm->p_max),
                                 larger(prm->b0d + prm->b1d * prm->p_min, prm->b0d + prm->b1d * prm->p_max));
     const double k_max = larger(prm->k0 + prm->k1 * prm->p_min, prm->k0 + prm->k1 * prm->p_max);
-    const double rate = larger(b_max / m, sqrt(larger(k_max, 0.0) / m)); /* the fastest pole, 1/s */
+    double rate = larger(b_max / m, sqrt(larger(k_max, 0.0) / m)); /* the fastest pole, 1/s */
+    if (prm->friction > 0.0) { /* the smoothed friction's slope at rest */
+        rate = larger(rate, prm->friction / (m * prm->friction_velocity));
+    }
     double n = larger(PMA_AUTO_STEPS, ceil(dt * rate / PMA_STIFF_STEP - PMA_STEP_SLACK));
     if (prm->valve_tau > 0.0) {
         n = larger(n, ceil(dt / (prm->valve_tau / PMA_LAG_STEPS_PER_TAU) - PMA_STEP_SLACK));
@@ -132,6 +135,7 @@ void pma_plant_init(pma_plant_t *plant, const pma_plant_params_t *params, double
     plant->m = params->mass + params->load;
     plant->mg = plant->m * params->gravity;
     plant->inv_m = 1.0 / plant->m;
+    plant->f_ext = 0.0;
     plant->q = params->sensor_range / ldexp(1.0, (int)params->sensor_bits);
     plant->max_count = ldexp(1.0, (int)params->sensor_bits) - 1.0;
     plant->rng = params->seed;
@@ -143,6 +147,11 @@ void pma_plant_init(pma_plant_t *plant, const pma_plant_params_t *params, double
     }
     plant->hist_head = 0u;
     split_delay(plant);
+}
+
+void pma_plant_set_force(pma_plant_t *plant, double force)
+{
+    plant->f_ext = force;
 }
 
 void pma_plant_set_state(pma_plant_t *plant, double x, double xdot, double p)
@@ -256,7 +265,14 @@ static double accel(const pma_plant_t *plant, double x, double v, double p, int 
 {
     const pma_plant_params_t *k = &plant->prm;
     double b = inflating ? (k->b0i + k->b1i * p) : (k->b0d + k->b1d * p);
-    return ((((k->f0 + k->f1 * p) - plant->mg) - b * v) - (k->k0 + k->k1 * p) * x) * plant->inv_m;
+    double f = (((k->f0 + k->f1 * p) - plant->mg) - b * v) - (k->k0 + k->k1 * p) * x;
+    if (plant->f_ext != 0.0) { /* skipped when off: the plain model's operations, bit for bit */
+        f = f + plant->f_ext;
+    }
+    if (k->friction > 0.0) {
+        f = f - k->friction * tanh(v / k->friction_velocity);
+    }
+    return f * plant->inv_m;
 }
 
 /* The damping branch of the motion from (x, v): the sign of v, at v = 0 that of the
@@ -270,7 +286,7 @@ static int inflating_at(const pma_plant_t *plant, double x, double v, double p)
     if (v < 0.0) {
         return 0;
     }
-    return (((k->f0 + k->f1 * p) - plant->mg) - (k->k0 + k->k1 * p) * x) >= 0.0;
+    return ((((k->f0 + k->f1 * p) - plant->mg) - (k->k0 + k->k1 * p) * x) + plant->f_ext) >= 0.0;
 }
 
 /* Advance span seconds at the constant pressure p: the exact solution of the linear oscillator
@@ -280,7 +296,8 @@ static void exact_piece(const pma_plant_t *plant, double *xp, double *vp, double
 {
     const pma_plant_params_t *k = &plant->prm;
     const double stiff = k->k0 + k->k1 * p;
-    const double xe = ((k->f0 + k->f1 * p) - plant->mg) / stiff;
+    const double xe = ((plant->f_ext != 0.0) ? (((k->f0 + k->f1 * p) - plant->mg) + plant->f_ext)
+                                              : ((k->f0 + k->f1 * p) - plant->mg)) / stiff;
     const double w = stiff / plant->m;
     double y = *xp - xe;
     double v = *vp;
@@ -432,7 +449,7 @@ static void piece(const pma_plant_t *plant, const valve_seg_t *seg, double ta, d
     const pma_plant_params_t *k = &plant->prm;
     const int constant = (seg->mode == SEG_IDEAL) || (seg->mode == SEG_RAMP && !(ta - seg->t0 < seg->s1)) ||
                          (seg->mode == SEG_LAG && seg->p0 == seg->c);
-    if (constant && (k->k0 + k->k1 * seg->c) > 0.0) {
+    if (constant && (k->k0 + k->k1 * seg->c) > 0.0 && !(k->friction > 0.0)) {
         exact_piece(plant, xp, vp, seg->c, tb - ta);
     } else {
         varying_piece(plant, seg, ta, tb, xp, vp);
@@ -516,7 +533,7 @@ void pma_plant_step(pma_plant_t *plant, double u_cmd)
     double ta = 0.0;
 
     plant->hist_head = (plant->hist_head + 1u) % len;
-    plant->u_hist[plant->hist_head] = clamp_pressure(prm, u_cmd);
+    plant->u_hist[plant->hist_head] = clamp_pressure(prm, prm->valve_gain * u_cmd);
     c_b = plant->u_hist[(plant->hist_head + len - plant->delay_n) % len];
     c_a = pending ? plant->u_hist[(plant->hist_head + len - plant->delay_n - 1u) % len] : c_b;
 

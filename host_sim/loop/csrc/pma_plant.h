@@ -3,13 +3,18 @@
  *
  * Plant (SI units, pressure in bar), the three-element model of paper.md (eq. 1-2):
  *
- *     m x'' + b(P, dir) x' + (k0 + k1 P) x = f0 + f1 P - m g,      m = mass + load
+ *     m x'' + b(P, dir) x' + (k0 + k1 P) x = f0 + f1 P - m g + F_ext - F_c tanh(x' / v_c),  m = mass + load
  *     b = b0i + b1i P  while inflating  (x' >= 0)
  *     b = b0d + b1d P  while deflating  (x' <  0)
  *
+ * F_ext: an external force (N, + lifts the load), held over each period (pma_plant_set_force, 0
+ * unless set). F_c = `friction` (N, >= 0): Coulomb friction smoothed over the velocity v_c =
+ * `friction_velocity` (m/s); its slope F_c / v_c at rest counts as a pole for the step rule below.
+ *
  * Valve. The command is a zero-order-hold signal, u(t) = u[k] on [kT, (k+1)T). The valve sees
- * it through a transport delay D = `delay` (>= 0, not rounded to T) and the clamp:
- *     c(t) = clamp(u(t - D), p_min, p_max),   u(t) = p_init for t < 0,
+ * it through a transport delay D = `delay` (>= 0, not rounded to T), its gain G = `valve_gain`
+ * (the pressure delivered per pressure commanded: a supply pressure off its nominal) and the clamp:
+ *     c(t) = clamp(G u(t - D), p_min, p_max),   u(t) = p_init for t < 0,
  * p_init being the (clamped) pressure given to pma_plant_init. With D = nd T + s_sw (nd whole
  * periods, 0 <= s_sw < T) the target inside period k is c_a = clamp(u[k-nd-1]) on [0, s_sw) and
  * c_b = clamp(u[k-nd]) on [s_sw, T): one switch per period at most. A delay within 1e-9 T of a
@@ -33,9 +38,11 @@
  * Mechanics. The period is cut at the target switch s_sw and where a slew ramp ends; on each
  * piece the pressure is one of the closed forms above. The damping branch is that of the sign of
  * the velocity (at v = 0: of the acceleration, where the velocity is about to go).
- *   Constant pressure (ideal valve, a ramp's hold, a lag at its target; k0 + k1 P > 0): within a
+ *   Constant pressure (ideal valve, a ramp's hold, a lag at its target; k0 + k1 P > 0; no
+ *   friction, which is not linear: with friction the piece is a varying one, below): within a
  *   branch the muscle is the linear oscillator x'' + 2 al x' + w x = w x_e (al = b / 2m,
  *   w = (k0 + k1 P) / m), solved exactly: with y = x - x_e, d2 = al^2 - w,
+ *   (x_e = (f0 + f1 P - m g + F_ext) / (k0 + k1 P)),
  *       y(s) = exp(-al s) (C y0 + S (al y0 + v0)),   v(s) = exp(-al s) (C v0 - S (w y0 + al v0)),
  *   C = cosh(d s), S = sinh(d s) / d (cos, sin / d with d = sqrt(-d2) when d2 < 0; 1, s when 0).
  *   The velocity's zero, S / C = v0 / (w y0 + al v0), is solved in closed form (atanh, atan); there
@@ -93,6 +100,9 @@ typedef struct {
     double b0d;           /* damping while deflating (velocity < 0), N s/m */
     double b1d;           /* damping per pressure while deflating, N s/(m bar) */
     double gravity;       /* m/s^2 */
+    double friction;      /* Coulomb friction force, N (0: none) */
+    double friction_velocity; /* m/s over which the friction is smoothed (tanh), > 0 when friction > 0 */
+    double valve_gain;    /* delivered / commanded pressure, > 0 (1: nominal supply) */
     double valve_tau;     /* valve lag time constant, s (<= 0: ideal valve) */
     double valve_rate;    /* valve slew limit |P'| <= valve_rate, bar/s (<= 0: no limit) */
     double delay;         /* transport delay command -> valve, s (0 .. (PMA_PLANT_HISTORY-2) dt) */
@@ -124,6 +134,7 @@ typedef struct {
     uint32_t delay_n;       /* whole periods of the delay, nd */
     double delay_s;         /* switch instant inside the period, s (0: no switch) */
     double inv_m;           /* 1 / m */
+    double f_ext;           /* external force of the present period, N */
     uint32_t steps;         /* RK4 steps per period where the pressure varies (see above) */
 } pma_plant_t;
 
@@ -136,6 +147,8 @@ void pma_plant_init(pma_plant_t *plant, const pma_plant_params_t *params, double
 /* Overwrite the mechanical state and the pressure (pressure not clamped); the generator and the
  * command history are kept. */
 void pma_plant_set_state(pma_plant_t *plant, double x, double xdot, double p);
+/* The external force F_ext (N) from the next step on, held until set again (0 after init). */
+void pma_plant_set_force(pma_plant_t *plant, double force);
 /* Advance exactly one control period dt with the command u_cmd (bar) held constant; the valve
  * sees it after the transport delay. */
 void pma_plant_step(pma_plant_t *plant, double u_cmd);

@@ -1,0 +1,94 @@
+"""What a closed-loop run is driven by: the reference with its two derivatives and the external force,
+from the config's [reference] or from one ``[[envelope.case]]`` (``codegen.config.schema.EnvelopeCase``).
+
+One plain structure, ``Excitation``, handed to the C loop (``LoopModule.run_c``, ``run_metrics``); the
+force is held over each period, as the plant takes it (``pma_plant_set_force``).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from codegen.config import Config
+from codegen.config.schema import EnvelopeCase
+
+
+@dataclass(frozen=True, eq=False)
+class Excitation:
+    """The inputs of one run of ``n`` periods: C-contiguous float64 arrays."""
+
+    t: np.ndarray               # s, sample times k T
+    r: np.ndarray               # m
+    r_dot: np.ndarray           # m/s
+    r_ddot: np.ndarray          # m/s^2
+    force: np.ndarray | None    # N over each period; None: none
+    settled_from: int           # first sample of the settled metrics
+
+
+def _sine(t: np.ndarray, amplitude: float, offset: float, frequency: float):
+    wt = 2.0 * math.pi * frequency
+    return (amplitude * np.sin(wt * t) + offset, amplitude * wt * np.cos(wt * t),
+            -amplitude * wt * wt * np.sin(wt * t))
+
+
+def _quintic(t: np.ndarray, at: float, rise: float):
+    """0 -> 1 over [at, at + rise], zero slope and curvature at both ends: (s, s', s'')."""
+    z = np.clip((t - at) / rise, 0.0, 1.0)
+    inside = (t > at) & (t < at + rise)
+    s = z ** 3 * (10.0 - 15.0 * z + 6.0 * z * z)
+    ds = np.where(inside, 30.0 * z * z * (1.0 - z) ** 2 / rise, 0.0)
+    dds = np.where(inside, 60.0 * z * (1.0 - z) * (1.0 - 2.0 * z) / rise ** 2, 0.0)
+    return s, ds, dds
+
+
+def _first_at(t: np.ndarray, when: float) -> int:
+    sel = t >= when - 1e-12
+    return int(np.argmax(sel)) if sel.any() else len(t)
+
+
+def excitation(cfg: Config, duration: float, case: EnvelopeCase | None = None) -> Excitation:
+    """The run's inputs: the [reference] sine (``case`` None; settled after its first period, no force)
+    or ``case``'s reference and force."""
+    T = cfg.controller.sample_time
+    n = int(round(duration / T))
+    t = np.arange(n) * T
+    ref = cfg.reference
+    force = None
+    if case is None:
+        r, rd, rdd = _sine(t, ref.amplitude, ref.offset, ref.frequency)
+        settled = 1.0 / ref.frequency
+    else:
+        amp = ref.amplitude if case.amplitude is None else case.amplitude
+        off = ref.offset if case.offset is None else case.offset
+        if case.reference == "sine":
+            freq = ref.frequency if case.frequency is None else case.frequency
+            r, rd, rdd = _sine(t, amp, off, freq)
+            settled = 1.0 / freq
+        else:
+            s, ds, dds = _quintic(t, case.step_at, case.step_rise)
+            r, rd, rdd = off + amp * s, amp * ds, amp * dds
+            settled = case.step_at
+        if case.force == "step":
+            ramp = (np.clip((t - case.force_at) / case.force_rise, 0.0, 1.0) if case.force_rise > 0.0
+                    else (t >= case.force_at - 1e-12).astype(float))
+            force = case.force_amplitude * ramp
+        elif case.force == "sine":
+            force = np.where(t >= case.force_at - 1e-12,
+                             case.force_amplitude * np.sin(2.0 * math.pi * case.force_frequency * (t - case.force_at)),
+                             0.0)
+        if case.settled_after is not None:
+            settled = case.settled_after
+    arrays = (np.ascontiguousarray(a, dtype=float) for a in (r, rd, rdd))
+    return Excitation(t, *arrays, None if force is None else np.ascontiguousarray(force, dtype=float),
+                      _first_at(t, settled))
+
+
+def case_config(cfg: Config, case: EnvelopeCase | None) -> Config:
+    """``cfg`` with the plant keys ``case`` replaces (friction, sensor_noise); ``cfg`` itself for None."""
+    if case is None:
+        return cfg
+    changes = {k: getattr(case, k) for k in ("friction", "sensor_noise") if getattr(case, k) is not None}
+    return dataclasses.replace(cfg, plant=dataclasses.replace(cfg.plant, **changes)) if changes else cfg
