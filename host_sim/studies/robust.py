@@ -53,6 +53,7 @@ from codegen.config import (
     Config,
     check_robust_duration,
 )
+from codegen.config.schema import EnvelopeCase
 from codegen.errors import ClusterError, UsageError, shown
 from host_sim.loop.simulate import LoopModule, Run, tracking_errors
 
@@ -65,6 +66,29 @@ SETTLED_B = METRICS.index("error_b_settled")
 
 
 LABELS = {"eso-stc": "ESO-STC", "stc": "STC", "pid": "PID"}
+CASE_SEP = "@"      # a study's column: a controller alone (on the [reference]) or controller@case ([envelope])
+
+
+def study_columns(cfg: Config, kinds: Sequence[str]) -> tuple[str, ...]:
+    """Each controller on the [reference], then on every ``[[envelope.case]]``, in the config's order."""
+    return tuple(c for k in kinds for c in (k, *(f"{k}{CASE_SEP}{name}" for name in cfg.envelope.names)))
+
+
+def column_parts(cfg: Config, column: str) -> tuple[str, EnvelopeCase | None]:
+    """(controller kind, envelope case or None) of a study's column."""
+    kind, _, name = column.partition(CASE_SEP)
+    if not name:
+        return kind, None
+    for case in cfg.envelope.cases:
+        if case.name == name:
+            return kind, case
+    raise UsageError(f"--controller: {column!r}: the config's [envelope] has no case {name!r}")
+
+
+def column_label(column: str) -> str:
+    """``ESO-STC`` for a controller on the [reference], ``ESO-STC @ load-step`` on a case."""
+    kind, _, name = column.partition(CASE_SEP)
+    return LABELS[kind] + (f" @ {name}" if name else "")
 
 
 CHUNK_MIN, CHUNK_MAX = 16, 64
@@ -167,10 +191,12 @@ def _load_modules(cfg: Config, kinds: Sequence[str], cache_root: str | None) -> 
     return os.getpid()
 
 
-def run_chunk(cfg: Config, kind: str, start: int, stop: int, seed: int, duration: float,
+def run_chunk(cfg: Config, column: str, start: int, stop: int, seed: int, duration: float,
               cache_root: str | None = None) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
-    """Samples ``start .. stop - 1`` of one controller: (start, values, metrics, diverged), where
-    ``diverged`` is each run's time of the first non-finite plant state (NaN: it stayed finite)."""
+    """Samples ``start .. stop - 1`` of one column (a controller, on the [reference] or an envelope
+    case): (start, values, metrics, diverged), where ``diverged`` is each run's time of the first
+    non-finite plant state (NaN: it stayed finite)."""
+    kind, case = column_parts(cfg, column)
     lm = loop_module(cfg, kind, cache_root)
     n = stop - start
     values = np.empty((n, len(cfg.uncertainty.ranges)))
@@ -179,7 +205,7 @@ def run_chunk(cfg: Config, kind: str, start: int, stop: int, seed: int, duration
     for j in range(n):
         values[j], noise_seed = sample_values(cfg, start + j, seed)
         c = _with_plant(cfg, values[j], noise_seed)
-        metrics[j], diverged_at = lm.run_metrics(c, duration)    # no traces: the metrics in the C loop
+        metrics[j], diverged_at = lm.run_metrics(c, duration, case=case)   # no traces: the metrics in the C loop
         if diverged_at is not None:
             diverged[j] = diverged_at
     return start, values, metrics, diverged
@@ -261,14 +287,19 @@ class RobustResult:
 
 
 def _resolve(cfg: Config, kinds, samples, seed, workers, scheduler) -> tuple[tuple[str, ...], int, int]:
+    """(the study's columns, samples, seed): controllers are expanded over the [envelope] cases
+    (``study_columns``); columns already naming a case (``controller@case``) are taken as given."""
     kinds = (kinds,) if isinstance(kinds, str) else tuple(kinds)
     if not kinds:
         raise UsageError("--controller: no controller given")
     for k in kinds:
-        if k not in KINDS:
+        if k.partition(CASE_SEP)[0] not in KINDS:
             raise UsageError(f"--controller: {k!r} is not one of {', '.join(KINDS)}")
+        column_parts(cfg, k)
     if len(set(kinds)) != len(kinds):
         raise UsageError(f"--controller: a controller is given twice: {', '.join(kinds)}")
+    if not any(CASE_SEP in k for k in kinds):
+        kinds = study_columns(cfg, kinds)
     samples = cfg.robust.samples if samples is None else samples
     seed = cfg.robust.seed if seed is None else seed
     if isinstance(samples, bool) or not isinstance(samples, int) or not 1 <= samples <= ROBUST_SAMPLES_MAX:
@@ -388,7 +419,8 @@ def run_robust(cfg: Config, kinds: str | Sequence[str] = ("eso-stc",), samples: 
     if scheduler is not None:   # a bad address or another service is refused before any work
         probe_scheduler(scheduler)
     t0 = time.perf_counter()
-    for kind in kinds:          # fails early on a bad build, and warms the on-disk cache for the workers
+    builds = tuple(dict.fromkeys(column_parts(cfg, k)[0] for k in kinds))   # the controllers the columns run
+    for kind in builds:         # fails early on a bad build, and warms the on-disk cache for the workers
         loop_module(cfg, kind)
     values = np.empty((samples, len(cfg.uncertainty.ranges)))
     noise_seeds = np.empty(samples, dtype=np.uint64)
@@ -408,7 +440,7 @@ def run_robust(cfg: Config, kinds: str | Sequence[str] = ("eso-stc",), samples: 
     where = scheduler or "the local cluster"
     with use_client(client, workers, scheduler, probe=False) as (client, n_workers):
         try:
-            client.run(_load_modules, cfg, kinds, cache_root)
+            client.run(_load_modules, cfg, builds, cache_root)
         except (OSError, TimeoutError) as exc:
             opt = "--scheduler: " if scheduler else ""
             raise ClusterError(f"{opt}a worker of {where} failed while loading the controllers "

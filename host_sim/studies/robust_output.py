@@ -16,7 +16,7 @@ from codegen import output
 from codegen.constants import KINDS
 
 from . import plots
-from .robust import LABELS, SETTLED_B, RobustResult, loop_module
+from .robust import SETTLED_B, RobustResult, column_label, column_parts, loop_module
 from .robust_text import params_text, runs_csv, summary_markdown
 
 MANIFEST_KIND = "robust"
@@ -60,7 +60,7 @@ def _figures(result: RobustResult) -> dict[str, object]:
         ax.hist(fin, bins=min(60, max(10, int(math.sqrt(max(1, fin.size))))), color="C0")
         ax.axvline(spec_b, color="C3", ls="--", lw=1.0, label=f"spec {spec_b:g} mm")
         gone = eb.size - fin.size
-        ax.set_title(f"{LABELS[kind]}: settled Error_b over {eb.size} samples "
+        ax.set_title(f"{column_label(kind)}: settled Error_b over {eb.size} samples "
                      f"({result.failures(kind)} fail" + (f", {gone} non-finite, not drawn" if gone else "") + ")")
         ax.set_ylabel("samples")
         ax.legend(loc="upper right")
@@ -78,7 +78,7 @@ def _figures(result: RobustResult) -> dict[str, object]:
                 eb = result.metrics[kind][:, SETTLED_B]
                 sel = result.done(kind) & np.isfinite(eb)
                 sel &= _drawn(result.samples)
-                ax.scatter(result.values[sel, j], eb[sel] * mm, s=6, color=f"C{c}", label=LABELS[kind])
+                ax.scatter(result.values[sel, j], eb[sel] * mm, s=6, color=f"C{c}", label=column_label(kind))
             ax.axhline(spec_b, color="C3", ls="--", lw=0.8)
             ax.set_xlabel(key)
             ax.set_ylabel("settled Error_b (mm)")
@@ -96,12 +96,13 @@ def _figures(result: RobustResult) -> dict[str, object]:
             continue
         i = worst[0]
         c = result.sample_config(i)
-        run = loop_module(result.cfg, kind).run_c(c, result.duration)
+        base, case = column_parts(result.cfg, kind)
+        run = loop_module(result.cfg, base).run_c(c, result.duration, case=case)
         eb = result.metrics[kind][i, SETTLED_B]
         what = (f"diverged at t = {run.diverged_at:g} s" if run.diverged_at is not None else
                 f"settled Error_b {eb * mm:.3g} mm")
         fig = plots.single(c, run, "")
-        fig.axes[0].set_title(f"{LABELS[kind]}, worst sample {i} ({what})\n"
+        fig.axes[0].set_title(f"{column_label(kind)}, worst sample {i} ({what})\n"
                               + "\n".join(textwrap.wrap(params_text(result, i), 110)), fontsize=8)
         figs[f"worst_{kind}.png"] = fig
     return figs

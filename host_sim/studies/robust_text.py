@@ -6,7 +6,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .robust import LABELS, METRICS, SETTLED_B, WORST_LISTED, RobustResult
+from .robust import METRICS, SETTLED_B, WORST_LISTED, RobustResult, column_label
 
 SUMMARY_TITLE = "# esostc robust: Monte Carlo over the uncertain plant"
 
@@ -36,7 +36,7 @@ def summary_lines(result: RobustResult) -> list[str]:
                      "the figures below are over the finished runs only")
     for kind in result.kinds:
         fails, n = result.failures(kind), result.runs_done(kind)
-        head = f"{LABELS[kind]}: {fails} of {n} samples fail the spec ({100.0 * fails / max(n, 1):.1f} %)"
+        head = f"{column_label(kind)}: {fails} of {n} samples fail the spec ({100.0 * fails / max(n, 1):.1f} %)"
         div = result.divergences(kind)
         if div:
             head += f", {div} diverged (the plant state went non-finite)"
@@ -109,7 +109,7 @@ def summary_markdown(result: RobustResult, figures: Sequence[str]) -> str:
     for kind in result.kinds:
         done = result.done(kind)
         m, fails, n = result.metrics[kind], result.failures(kind), result.runs_done(kind)
-        out += ["", f"## {LABELS[kind]}", "",
+        out += ["", f"## {column_label(kind)}", "",
                 f"Failures: {fails} of {n} ({100.0 * fails / max(n, 1):.2f} %)"
                 + (f", {result.divergences(kind)} of them diverged (the plant state went non-finite)"
                    if result.divergences(kind) else "") + ".", ""]
