@@ -6,10 +6,8 @@ inside a period against the closed form, the step-count rule, and C == Python on
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
 import math
 
-import cffi
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -17,7 +15,7 @@ from scipy.linalg import expm
 from scipy.optimize import brentq
 
 from codegen.config import PlantConfig, load_config
-from host_sim.loop.plant import C_SOURCE, CSRC_DIR, PmaPlant, auto_steps, c_cdef, c_x0, params_to_c
+from host_sim.loop.plant import PmaPlant, auto_steps, c_x0, params_to_c
 
 from helpers import PAPER
 
@@ -125,21 +123,6 @@ def reference(cfg: PlantConfig, dt: float, cmds: list[float], x0: float, p0: flo
         if abs(b / dt - round(b / dt)) < 1e-9:
             xs.append(x)
     return np.array(xs)
-
-
-@pytest.fixture(scope="module")
-def clib(tmp_path_factory):
-    tmp = tmp_path_factory.mktemp("pma_plant_accuracy")
-    ffi = cffi.FFI()
-    ffi.cdef(c_cdef())
-    name = "_pma_plant_accuracy"
-    ffi.set_source(name, '#include "pma_plant.h"', sources=[str(C_SOURCE)], include_dirs=[str(CSRC_DIR)],
-                   extra_compile_args=["-std=c99", "-O2", "-ffp-contract=off"], libraries=["m"])
-    so = ffi.compile(tmpdir=str(tmp), verbose=False)
-    spec = importlib.util.spec_from_file_location(name, so)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 def run_both(clib, cfg: PlantConfig, cmds: list[float], x0: float, p0: float):

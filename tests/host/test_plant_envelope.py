@@ -7,12 +7,10 @@ from __future__ import annotations
 
 import csv
 import dataclasses
-import importlib.util
 import math
 import re
 import tomllib
 
-import cffi
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -20,7 +18,7 @@ from scipy.integrate import solve_ivp
 from codegen.config import ConfigError, load_config, parse_config, robust_duration
 from codegen.config.write import config_table, config_to_toml
 from host_sim.loop.excitation import excitation
-from host_sim.loop.plant import C_SOURCE, CSRC_DIR, PmaPlant, auto_steps, c_cdef, c_x0, params_to_c, static_equilibrium
+from host_sim.loop.plant import PmaPlant, auto_steps, c_x0, params_to_c, static_equilibrium
 from host_sim.studies.robust import column_parts, loop_module, sample_config
 
 from helpers import PAPER, paper_text, run_cli
@@ -29,21 +27,6 @@ pytestmark = [pytest.mark.cc]
 
 CFG = load_config(PAPER)
 T = CFG.controller.sample_time
-
-
-@pytest.fixture(scope="module")
-def clib(tmp_path_factory):
-    tmp = tmp_path_factory.mktemp("pma_plant_envelope")
-    ffi = cffi.FFI()
-    ffi.cdef(c_cdef())
-    name = "_pma_plant_envelope"
-    ffi.set_source(name, '#include "pma_plant.h"', sources=[str(C_SOURCE)], include_dirs=[str(CSRC_DIR)],
-                   extra_compile_args=["-std=c99", "-O2", "-ffp-contract=off"], libraries=["m"])
-    so = ffi.compile(tmpdir=str(tmp), verbose=False)
-    spec = importlib.util.spec_from_file_location(name, so)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 def both(clib, plant_cfg, cmds, forces, p0=1.6):
