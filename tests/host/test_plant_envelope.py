@@ -237,7 +237,7 @@ def test_a_bad_case_is_one_line_naming_the_field(extra, field, words):
 def test_plant_keys_of_the_richer_muscle_are_validated_and_sampleable():
     text = paper_text()
     with pytest.raises(ConfigError) as exc:
-        parse_config(tomllib.loads(text.replace("gravity = 9.81", "gravity = 9.81\nvalve_gain = 0.0")))
+        parse_config(tomllib.loads(re.sub(r"^valve_gain = 1\.0", "valve_gain = 0.0", text, count=1, flags=re.M)))
     assert exc.value.field == "plant.valve_gain"
     text = re.sub(r"^\[uncertainty\]$", "[uncertainty]\nfriction = [0.0, 30.0]\nvalve_gain = [0.9, 1.1]", text,
                   count=1, flags=re.M)
