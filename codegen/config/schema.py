@@ -285,6 +285,9 @@ class TuneConfig:
     budget: int = setting(240, "", "candidate evaluations", lo=1, hi=TUNE_BUDGET_MAX)
     samples: int = setting(48, "", "plants per candidate", lo=1, hi=TUNE_SAMPLES_MAX)
     seed: int = setting(1, "", "plants: SeedSequence(seed, spawn_key=(i,)); also seeds CMA-ES", sign="nonneg")
+    max_regression: float = setting(0.0, "", "no [envelope] case's p95 settled Error_b may exceed the starting "
+                                             "gains' by more than this fraction", sign="nonneg", hi=10.0,
+                                    note="a fraction", fmt="g")
 
 
 # the [plant] keys esostc identify estimates unless told otherwise: the three-element model, the valve

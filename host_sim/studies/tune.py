@@ -12,9 +12,13 @@ meeting every one ranks before any that misses one, which ranks by how much it m
   * the config is valid and the discrete observer stable with margin (``codegen.discretize``),
     else penalised without simulation: objective 1e3 + 1;
   * the command rate, the RMS over the samples of each run's RMS of (u[k] - u[k-1]) / T (bar/s, the
-    sensor noise of [uncertainty] included), at most [tune] max_command_rate (default 1.5x that of
-    the starting gains on the same samples); and every sample within the [robust] spec:
-    else objective 1 + (rate / max - 1)^+ + (fraction of samples outside the spec).
+    sensor noise of [uncertainty] and of the envelope's cases included), at most [tune]
+    max_command_rate (default 1.5x that of the starting gains on the same runs); every sample within
+    the [robust] spec on the [reference]; and on each ``[[envelope.case]]`` (every sample run on it
+    too) a p95 settled Error_b at most (1 + [tune] max_regression) times the starting gains' (the
+    tuner may not buy the reference's figure with a motion or load the user declared):
+    else objective 1 + (rate / max - 1)^+ + (fraction of samples outside the spec)
+    + sum over the cases of (p95 / limit - 1)^+.
 
 The eq. (33) condition is reported, not imposed: ``codegen.design.eq33_max_L`` gives the largest L
 for which the gains are an eq. (30)-(31) design that meets (33).
@@ -57,6 +61,7 @@ from codegen.config import (
     check_robust_duration,
     parse_config,
 )
+from codegen.config.envelope import envelope_table
 from codegen.config.validate import validate
 from codegen.design import eq33_max_L
 from codegen.discretize import discretize
@@ -74,6 +79,7 @@ from .robust import (
     run_chunk,
     run_robust,
     sample_values,
+    study_columns,
 )
 from .tune_space import (
     Variable,
@@ -83,7 +89,7 @@ from .tune_space import (
     search_space,
     with_gains,
 )
-from .tuning_build import run_tuning_chunk, same_metrics, tunable, tuning_module, tuning_source
+from .tuning_build import row_columns, run_tuning_chunk, same_metrics, tunable, tuning_module, tuning_source
 
 KIND = "eso-stc"
 RATE = METRICS.index("command_rate_rms")
@@ -107,6 +113,8 @@ def revalidated(cfg: Config) -> Config:
                    for f in dataclasses.fields(obj) if (v := getattr(obj, f.name)) is not None}
     if cfg.uncertainty.ranges:
         data["uncertainty"] = {k: [lo, hi] for k, lo, hi in cfg.uncertainty.ranges}
+    if cfg.envelope.cases:
+        data["envelope"] = envelope_table(cfg.envelope)
     return dataclasses.replace(parse_config(data, source=cfg.source), identification=cfg.identification)
 
 
@@ -127,6 +135,7 @@ class Evaluation:
     max: float = math.nan
     rate: float = math.nan              # bar/s, RMS over the samples of each run's command_rate_rms
     failures: int = 0                   # samples outside the [robust] spec (or not finite)
+    case_p95: tuple[float, ...] = ()    # per [[envelope.case]]: p95 settled Error_b over its block of rows
     build: str = ""                     # the tuning build that ran it (TuningSource.key); "": the folded one
 
     @property
@@ -152,43 +161,61 @@ def _task(start: int, run) -> TaskResult:
     return start, values, metrics, "", build, seconds
 
 
-def _folded_chunk(cfg: Config, start: int, stop: int, seed: int, duration: float, cache_root: str | None):
+def _folded_chunk(cfg: Config, start: int, stop: int, seed: int, duration: float, cache_root: str | None,
+                  per_case: int):
     loop_module(cfg, KIND, cache_root)       # built (or imported) first: the time below is the runs'
     t0 = time.perf_counter()
-    _, values, metrics, _ = run_chunk(cfg, KIND, start, stop, seed, duration, cache_root)
+    parts = [run_chunk(cfg, column, i0, i1, seed, duration, cache_root)
+             for column, i0, i1 in row_columns(cfg, start, stop, per_case)]
+    values = np.concatenate([p[1] for p in parts])
+    metrics = np.concatenate([p[2] for p in parts])
     return values, metrics, "", time.perf_counter() - t0
 
 
 def run_candidate(cfg: Config, start: int, stop: int, seed: int, duration: float,
-                  cache_root: str | None = None) -> TaskResult:
-    """Worker task: samples ``start .. stop - 1`` of one candidate in its folded build, built here
+                  cache_root: str | None = None, per_case: int | None = None) -> TaskResult:
+    """Worker task: rows ``start .. stop - 1`` (``tuning_build.row_columns``: samples of the [reference],
+    then of each envelope case, ``per_case`` each) of one candidate in its folded build, built here
     (once per process): ``_task``'s values."""
-    return _task(start, lambda: _folded_chunk(cfg, start, stop, seed, duration, cache_root))
+    return _task(start, lambda: _folded_chunk(cfg, start, stop, seed, duration, cache_root, per_case or stop))
 
 
 def run_tuning_candidate(cfg: Config, start: int, stop: int, seed: int, duration: float,
-                         cache_root: str | None = None) -> TaskResult:
+                         cache_root: str | None = None, per_case: int | None = None) -> TaskResult:
     """Worker task: ``run_candidate`` in the tuning build (``tuning_build.run_tuning_chunk``)."""
-    return _task(start, lambda: run_tuning_chunk(cfg, KIND, start, stop, seed, duration, cache_root))
+    return _task(start, lambda: run_tuning_chunk(cfg, KIND, start, stop, seed, duration, cache_root, per_case))
+
+
+def _p95(m: np.ndarray) -> float:
+    return float(np.percentile(np.nan_to_num(m[:, SETTLED_B], nan=np.inf), 95, method="inverted_cdf"))
 
 
 def _stats(ev: Evaluation, cfg: Config) -> None:
-    m = ev.metrics
+    """The figures of ``ev``'s runs: percentiles and spec failures of the [reference]'s block (the first
+    ``samples`` rows), the p95 of each envelope case's block, the command rate over every run."""
+    blocks = 1 + len(cfg.envelope.cases)
+    n = len(ev.metrics) // blocks
+    m = ev.metrics[:n]
     eb = np.nan_to_num(m[:, SETTLED_B], nan=np.inf)
     ev.p50, ev.p95 = (float(np.percentile(eb, q, method="inverted_cdf")) for q in (50, 95))
     ev.max = float(np.max(eb))
-    rates = m[:, RATE]
+    ev.case_p95 = tuple(_p95(ev.metrics[b * n:(b + 1) * n]) for b in range(1, blocks))
+    rates = ev.metrics[:, RATE]
     rates = rates[np.isfinite(rates)]
     ev.rate = math.sqrt(float(np.mean(rates * rates))) if rates.size else math.inf
     ev.failures = int(np.count_nonzero(~meets_spec(cfg, m)))
 
 
-def score(ev: Evaluation, cfg: Config, rate_max: float) -> None:
-    """Set ``ev``'s objective and status from its metrics (module docstring)."""
+def score(ev: Evaluation, cfg: Config, rate_max: float, case_max: tuple[float, ...] = ()) -> None:
+    """Set ``ev``'s objective and status from its metrics (module docstring); ``case_max``: the largest p95
+    settled Error_b each envelope case may have (the starting gains' times 1 + [tune] max_regression)."""
     _stats(ev, cfg)
-    n = len(ev.metrics)
+    n = len(ev.metrics) // (1 + len(cfg.envelope.cases))
     excess = min(ev.rate / rate_max - 1.0, 1e3) if math.isfinite(ev.rate) else 1e3
-    violation = max(0.0, excess) + ev.failures / n
+    worse = [(case.name, p, lim) for case, p, lim in zip(cfg.envelope.cases, ev.case_p95, case_max)
+             if not p <= lim]
+    regression = sum(min(p / lim - 1.0, 1e3) if math.isfinite(p) and lim > 0.0 else 1e3 for _, p, lim in worse)
+    violation = max(0.0, excess) + ev.failures / n + regression
     if violation > 0.0:
         ev.status, ev.objective = "constraint", PENALTY + violation
         why = []
@@ -196,6 +223,7 @@ def score(ev: Evaluation, cfg: Config, rate_max: float) -> None:
             why.append(f"command rate {ev.rate:.4g} bar/s > {rate_max:.4g}")
         if ev.failures:
             why.append(f"{ev.failures} of {n} samples outside the [robust] spec")
+        why += [f"envelope case {name}: p95 settled Error_b {p:.3e} m > {lim:.3e}" for name, p, lim in worse]
         ev.reason = "; ".join(why)
     else:
         ev.status, ev.objective, ev.reason = "feasible", ev.p95, ""
@@ -243,6 +271,7 @@ class TuneResult:
     tuning: bool = False                 # candidates ran in the tuning build (float32), else compiled each
     builds: set[str] = field(default_factory=set)   # the tuning builds that ran candidates (TuningSource.key)
     checked: tuple[int, ...] = ()        # candidates whose folded build gave bit-identical metrics
+    case_max: tuple[float, ...] = ()     # per envelope case: the p95 settled Error_b a candidate may have
 
     @property
     def start(self) -> Evaluation | None:
@@ -286,13 +315,16 @@ class _Batch:
 
     def __init__(self, client, n_workers, evs, base, samples, seed, duration, values, on_done, where,
                  tuning: bool = False):
-        self.client, self.samples, self.seed, self.duration = client, samples, seed, duration
+        # a candidate's rows: the samples on the [reference], then on each envelope case (row_columns)
+        blocks = 1 + len(base.envelope.cases)
+        self.client, self.per_case, self.seed, self.duration = client, samples, seed, duration
+        self.samples = samples * blocks
         self.where, self.tuning = where, tuning
-        self.values, self.on_done = values, on_done
+        self.values, self.on_done = np.tile(values, (blocks, 1)), on_done
         self.cache_root = os.environ.get("ESOSTC_CACHE")
         live = max(1, len(evs))
-        parts = max(1, min(math.ceil(n_workers / live), samples // CHUNK_MIN or 1))
-        self.size = math.ceil(samples / parts)
+        parts = max(1, min(math.ceil(n_workers / live), self.samples // CHUNK_MIN or 1))
+        self.size = math.ceil(self.samples / parts)
         self.base, self.evs, self.futures, self.owner, self.pending = base, evs, [], {}, {}
         self.run_seconds = 0.0      # the workers' time in the runs (the C loop), summed over the tasks
 
@@ -309,7 +341,7 @@ class _Batch:
                     stop = min(self.samples, start + self.size)
                     task = run_tuning_candidate if self.tuning else run_candidate
                     fut = self.client.submit(task, ev.cfg, start, stop, self.seed, self.duration,
-                                             self.cache_root, pure=False)
+                                             self.cache_root, self.per_case, pure=False)
                     self.futures.append(fut)
                     self.owner[fut.key] = ev
                     self.pending[ev.index] += 1
@@ -361,9 +393,12 @@ def _check_folded(result: TuneResult, client, n_workers: int, values: np.ndarray
 
 
 def _study(cfg: Config, ev: Evaluation, values, noise_seeds, seed, duration, n_workers, scheduler) -> RobustResult:
-    ok = meets_spec(cfg, ev.metrics)
-    return RobustResult(cfg, (KIND,), cfg.uncertainty.keys, seed, duration, values, noise_seeds,
-                        {KIND: ev.metrics}, {KIND: ok}, n_workers, scheduler)
+    """The robust study of ``ev``'s runs: a column per block of its rows (the [reference], each case)."""
+    columns = study_columns(cfg, (KIND,))
+    n = len(values)
+    metrics = {c: ev.metrics[b * n:(b + 1) * n] for b, c in enumerate(columns)}
+    return RobustResult(cfg, columns, cfg.uncertainty.keys, seed, duration, values, noise_seeds,
+                        metrics, {c: meets_spec(cfg, m) for c, m in metrics.items()}, n_workers, scheduler)
 
 
 def tune_config(cfg: Config, *, budget: int | None = None, samples: int | None = None, seed: int | None = None,
@@ -404,7 +439,7 @@ def tune_config(cfg: Config, *, budget: int | None = None, samples: int | None =
 
     def finished(ev: Evaluation) -> None:
         if ev.status == "pending":               # simulated: every sample is in
-            score(ev, cfg, result.max_command_rate)
+            score(ev, cfg, result.max_command_rate, result.case_max)
         result.evaluations.append(ev)
         result.evaluations.sort(key=lambda e: e.index)
         bar.add(1)
@@ -419,13 +454,14 @@ def tune_config(cfg: Config, *, budget: int | None = None, samples: int | None =
             try:
                 t1 = time.perf_counter()
                 study = run_robust(cfg, (KIND,), samples=samples, seed=seed, progress=False, client=cl)
-                start.metrics = study.metrics[KIND]
+                start.metrics = np.concatenate([study.metrics[c] for c in study.kinds])   # row_columns' order
                 if warmed is not None:
                     warmed.result()              # its build error, if any, here
                 result.max_command_rate = rate_max
+                _stats(start, cfg)
                 if rate_max is None:
-                    _stats(start, cfg)
                     result.max_command_rate = RATE_FACTOR * start.rate if math.isfinite(start.rate) else math.inf
+                result.case_max = tuple((1.0 + cfg.tune.max_regression) * p for p in start.case_p95)
                 result.start_study = study
                 finished(start)
                 rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(OPTIMISER_KEY,)))

@@ -46,6 +46,15 @@ def _rate_rule(result: TuneResult) -> str:
     return f"{result.max_command_rate:.4g} bar/s ({RATE_FACTOR:g}x the starting gains')"
 
 
+def _envelope_rule(result: TuneResult) -> str:
+    cases = result.start_cfg.envelope.cases
+    if not cases:
+        return ""
+    reg = result.start_cfg.tune.max_regression
+    return (f"; on each of the {len(cases)} [envelope] cases ({', '.join(c.name for c in cases)}) a p95 settled "
+            f"Error_b at most {1.0 + reg:g}x the starting gains'")
+
+
 def header_lines(result: TuneResult, source: str) -> tuple[str, ...]:
     """The comment block on top of TUNED.toml (deterministic: no times, no worker count)."""
     best, start, c = result.best, result.start, result.start_cfg.controller
@@ -65,7 +74,7 @@ def header_lines(result: TuneResult, source: str) -> tuple[str, ...]:
         f"objective: p95 of the settled Error_b over {result.samples} plants of [uncertainty] (seed {result.seed}, "
         f"the same plants for every candidate), {result.duration:g} s runs",
         f"constraints: discrete observer spectral radius <= {1.0 - c.stability_margin:g} (1 - stability_margin); "
-        f"command rate <= {_rate_rule(result)}; every sample within the [robust] spec",
+        f"command rate <= {_rate_rule(result)}; every sample within the [robust] spec{_envelope_rule(result)}",
         f"before (the starting gains): {_figures(start, result.samples)}",
         f"after: {_figures(best, result.samples)}; p95 {_ratio(best.p95, start.p95)}, command rate "
         f"{_ratio(best.rate, start.rate)} of before",
@@ -113,7 +122,7 @@ def summary_lines(result: TuneResult) -> list[str]:
              f"{result.timing.get('total', 0.0):.1f} s; {result.stop}",
              "free (log scale): " + ", ".join(v.text() for v in result.variables),
              f"constraints: observer stable with margin; command rate <= {_rate_rule(result)}; [robust] spec on "
-             "every sample", _builds_line(result)]
+             f"every sample{_envelope_rule(result)}", _builds_line(result)]
     if start is None or best is None:
         return lines
     rows = [("", "start", "tuned" if result.feasible else "best (infeasible)", "tuned/start")]
@@ -129,8 +138,10 @@ def summary_lines(result: TuneResult) -> list[str]:
     rows.append(("command rate RMS (bar/s)", f"{start.rate:.4g}", f"{best.rate:.4g}", _ratio(best.rate, start.rate)))
     rows.append(("outside the [robust] spec", f"{start.failures} of {result.samples}",
                  f"{best.failures} of {result.samples}", ""))
+    for case, a, b in zip(result.start_cfg.envelope.cases, start.case_p95, best.case_p95):
+        rows.append((f"p95 settled Error_b @ {case.name} (m)", f"{a:.3e}", f"{b:.3e}", _ratio(b, a)))
     studies = [result.start_study, result.best_study]
-    worst = [s.worst(KIND, 1)[0] if s is not None else None for s in studies]
+    worst = [s.worst(KIND, 1)[0] if s is not None and s.worst(KIND, 1) else None for s in studies]
     rows.append(("worst sample", *(str(i) if i is not None else "-" for i in worst), ""))
     if result.start_L is not None:
         rows.append(("eq. (33) holds for L up to", f"{result.start_L:.4g}",

@@ -44,7 +44,9 @@ from codegen.formats.float32.printer import Float32Printer
 from host_sim.loop.closed_loop_module import build_closed_loop
 from host_sim.loop.simulate import LoopModule
 
-from .robust import METRICS, _cache_env, _with_plant, sample_values
+from .robust import METRICS, _cache_env, _with_plant, column_parts, sample_values, study_columns
+
+KIND = "eso-stc"                  # the law tune searches (a tuning build exists of it only)
 
 COEFFICIENTS = "coefficients"     # the state struct's member (templates/controller.h.j2)
 SUMMARY = ("Host tuning build (esostc tune): the law's numbers are run-time coefficients, set by",
@@ -167,22 +169,43 @@ def tuning_module(src: TuningSource, law: DiscreteLaw, cfg: Config) -> TuningMod
         return got
 
 
+def row_columns(cfg: Config, start: int, stop: int, per_case: int) -> list[tuple[str, int, int]]:
+    """Rows ``start .. stop - 1`` of a tune's stacked runs as (robust column, first sample, end sample):
+    row r is sample ``r % per_case`` on the [reference] (r < per_case) or on envelope case
+    ``r // per_case - 1`` (``robust.study_columns``' order)."""
+    columns = study_columns(cfg, (KIND,))
+    out = []
+    r = start
+    while r < stop:
+        c, i = divmod(r, per_case)
+        end = min(stop - c * per_case, per_case)
+        out.append((columns[c], i, end))
+        r += end - i
+    return out
+
+
 def run_samples(lm: LoopModule, cfg: Config, start: int, stop: int, seed: int, duration: float,
-                coefficients=None) -> tuple[np.ndarray, np.ndarray]:
-    """Samples ``start .. stop - 1`` of the robust study of ``cfg`` (``robust.sample_values``) through
-    ``lm``: (values, metrics), the metrics of ``LoopModule.run_metrics`` (``coefficients`` for a
-    tuning build, None for the folded one: the same loop for both, so they compare bit for bit)."""
+                coefficients=None, per_case: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Rows ``start .. stop - 1`` (``row_columns``; ``per_case`` None: samples of the [reference]) of the
+    robust study of ``cfg`` (``robust.sample_values``) through ``lm``: (values, metrics), the metrics of
+    ``LoopModule.run_metrics`` (``coefficients`` for a tuning build, None for the folded one: the same
+    loop for both, so they compare bit for bit)."""
     n = stop - start
     values = np.empty((n, len(cfg.uncertainty.ranges)))
     metrics = np.empty((n, len(METRICS)))
-    for j in range(n):      # as robust.run_chunk draws and runs them
-        values[j], noise_seed = sample_values(cfg, start + j, seed)
-        metrics[j] = lm.run_metrics(_with_plant(cfg, values[j], noise_seed), duration, coefficients)[0]
+    j = 0
+    for column, i0, i1 in row_columns(cfg, start, stop, per_case or stop):
+        case = column_parts(cfg, column)[1]
+        for i in range(i0, i1):     # as robust.run_chunk draws and runs them
+            values[j], noise_seed = sample_values(cfg, i, seed)
+            metrics[j] = lm.run_metrics(_with_plant(cfg, values[j], noise_seed), duration, coefficients, case=case)[0]
+            j += 1
     return values, metrics
 
 
 def run_tuning_chunk(cfg: Config, kind: str, start: int, stop: int, seed: int, duration: float,
-                     cache_root: str | None = None) -> tuple[np.ndarray, np.ndarray, str, float]:
+                     cache_root: str | None = None, per_case: int | None = None
+                     ) -> tuple[np.ndarray, np.ndarray, str, float]:
     """``run_samples`` of ``cfg`` in its tuning build (this process's, built or imported once), the
     candidate discretised here (ConfigError: an observer refused): (values, metrics, build key,
     seconds of the runs)."""
@@ -191,7 +214,7 @@ def run_tuning_chunk(cfg: Config, kind: str, start: int, stop: int, seed: int, d
     with _cache_env(cache_root):
         lm = tuning_module(src, law, cfg)
     t0 = time.perf_counter()
-    values, metrics = run_samples(lm, cfg, start, stop, seed, duration, lm.coefficients(coefficients))
+    values, metrics = run_samples(lm, cfg, start, stop, seed, duration, lm.coefficients(coefficients), per_case)
     return values, metrics, src.key, time.perf_counter() - t0
 
 

@@ -247,6 +247,7 @@ def test_plant_keys_of_the_richer_muscle_are_validated_and_sampleable():
 
 # ------------------------------------------------------------------------------------- robust over the envelope
 
+@pytest.mark.dask
 def test_robust_runs_every_sample_on_the_reference_and_each_case(capsys, tmp_path, cache_env):
     """``esostc robust`` on a config with three cases: runs.csv has a column (controller@case) per case with
     every sample, each row's metrics those of the plant of that sample run on that case directly, and the
