@@ -26,6 +26,7 @@ WRITERS: dict[str, tuple[str, ...]] = {
     "robust-speed": ("robust_speed.py",),
     "tune-goal": ("tune_goal.py",),
     "identify-goal": ("identify_goal.py",),
+    "worst-case": ("worst_case_goal.py",),
 }
 
 

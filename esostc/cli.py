@@ -361,6 +361,10 @@ def _add_robust(sub) -> None:
                  FORCE_DIR, QUIET_BAR])
     rb.add_argument("--samples", type=int, metavar="N", help="plants drawn (default: [robust] samples)")
     rb.add_argument("--seed", type=int, metavar="S", help="study seed, 0..2^64-1 (default: [robust] seed)")
+    rb.add_argument("--worst-case", type=int, metavar="N", help="instead of sampling, search the worst plant of "
+                    "the [uncertainty] box with N runs per controller (and per [envelope] case): each key's ends, "
+                    "their corner, then CMA-ES; prints `worst case ...` lines, exit 1 when one exceeds [robust] "
+                    "error_b_max; with --out DIR writes each corner as a config")
     rb.add_argument("--resume", action="store_true", help="continue the study a killed run left for --out DIR "
                     "(the same config, controllers, seed and samples), writing the runs.csv an uninterrupted one "
                     "writes")
@@ -444,11 +448,12 @@ def _add_identify(sub) -> None:
 
 def _add_init_config(sub) -> None:
     ic = sub.add_parser(
-        "init-config", help="write an example config (the paper's, or its tuned gains) to start from",
+        "init-config", help="write an example config (the paper's, its tuned gains, or with an envelope) to start from",
         description="Write one of the example configs esostc ships, byte for byte, to FILE: paper "
         "(examples/paper.toml: the paper's ESO-STC at 1 kHz on the nominal muscle; every key spelled out "
-        "with its default, so the file documents the format) or tuned (examples/tuned.toml: the same with "
-        "the gains of `esostc tune`). Needs no source tree. Exit status: 0 written, 2 bad input (FILE "
+        "with its default, so the file documents the format), tuned (examples/tuned.toml: the same with "
+        "the gains of `esostc tune`) or envelope (examples/envelope.toml: the paper's with an operating "
+        "envelope of [[envelope.case]] tables). Needs no source tree. Exit status: 0 written, 2 bad input (FILE "
         "exists without --force, or cannot be written: nothing written).",
         parents=[out_option("FILE", "config file to write, e.g. esostc.toml"),
                  force_option("overwrite an existing FILE")])

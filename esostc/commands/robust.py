@@ -5,7 +5,7 @@ import dataclasses
 from pathlib import Path
 
 from codegen import output
-from codegen.config import KINDS
+from codegen.config import KINDS, config_to_toml, read_config_text
 from codegen.errors import ClusterError, UsageError
 from esostc import api
 from esostc import args as check
@@ -14,6 +14,7 @@ from host_sim.studies.robust import RobustResult, StudyInterrupted, check_study,
 from host_sim.studies.robust_output import MANIFEST_KIND, check_robust_out, write_robust, write_summary
 from host_sim.studies.robust_stream import find_leftover, read_prefix, streamed_study, study_identity
 from host_sim.studies.robust_text import summary_lines
+from host_sim.studies.worst_case import search_worst
 
 
 def _report(result, args) -> None:
@@ -80,6 +81,38 @@ def _streamed(args, cfg, kinds) -> int:
     return exit_status(result)
 
 
+WORST_MANIFEST = "robust-worst-case"
+
+
+def _worst_case(args, cfg, kinds) -> int:
+    """``--worst-case N``: the search of ``host_sim.studies.worst_case`` per column, a line each; with
+    --out DIR each corner as a config (the input's text with the corner's [plant] values) and a summary."""
+    if args.resume or args.samples is not None:
+        raise UsageError(f"--worst-case: searches instead of sampling; {'--resume' if args.resume else '--samples'} "
+                         "is for the Monte Carlo study")
+    base_text = read_config_text(args.config) if args.out is not None else ""
+    if args.out is not None:
+        output.check_dir(Path(args.out), output.manifest_owner(WORST_MANIFEST), force=args.force, option="--out")
+    found = search_worst(cfg, kinds, args.worst_case, args.seed)
+    limit = cfg.robust.error_b_max
+    for w in found:
+        print(w.line() + ("" if w.error_b <= limit else f" (above [robust] error_b_max {limit:g} m)"))
+    if args.out is not None:
+        names = []
+        with output.staged_dir(args.out, output.manifest_owner(WORST_MANIFEST), force=args.force, option="--out",
+                               manifest=WORST_MANIFEST, purpose="robust") as stage:
+            for w in found:
+                name = f"worst_case_{w.column.replace('@', '_at_')}.toml"
+                header = ("esostc robust --worst-case: the plant of the [uncertainty] box with the largest settled "
+                          "Error_b found", w.line())
+                (stage / name).write_text(config_to_toml(w.config, header, base_text), encoding="utf-8", newline="\n")
+                names.append(name)
+            (stage / "worst_case.md").write_text("# Worst cases\n\n" + "".join(f"- {w.line()}\n" for w in found),
+                                                 encoding="utf-8", newline="\n")
+        print(f"wrote {args.out}: {', '.join(names)}, worst_case.md")
+    return 0 if all(w.error_b <= limit for w in found) else 1
+
+
 def run(args) -> int:
     if args.out is not None:
         check.output_dir("--out", args.out)     # a place that takes the folder: refused before the study
@@ -87,6 +120,8 @@ def run(args) -> int:
         raise UsageError("--resume: continues a study written with --out DIR; give that --out")
     cfg = api.load_config(args.config)
     kinds = KINDS if args.controller == "all" else (args.controller,)
+    if args.worst_case is not None:
+        return _worst_case(args, cfg, kinds)
     if args.out is not None:
         check_robust_out(Path(args.out), force=args.force)
     with terminate_as_interrupt():

@@ -11,6 +11,7 @@ import pytest
 
 from codegen import resources
 from codegen.config import SECTIONS, Config, ConfigError, Spec, load_config, parse_config, spec_of
+from codegen.config.schema import EnvelopeCase
 from codegen.config.validate import refusal
 
 from helpers import PAPER, ROOT, paper_text, run_cli, tree_digest, write_config
@@ -291,7 +292,7 @@ def _commented_keys(text: str):
     """(section, key, comment) of every ``key = value  # comment`` line of a config text."""
     section = None
     for line in text.splitlines():
-        head = re.match(r"\[(\w+)\]", line)
+        head = re.match(r"\[(\w+)\]", line) or re.match(r"\[\[(\w+\.\w+)\]\]", line)
         if head:
             section = head.group(1)
             continue
@@ -313,7 +314,8 @@ def test_example_comments_state_the_schema_units_and_bounds(example):
     seen = set()
     for section, key, comment in _commented_keys(text):
         of = "plant" if section == "uncertainty" else section     # [uncertainty] ranges [plant] keys
-        fields_ = {f.name: f for f in dataclasses.fields(SECTIONS[of])} if of in SECTIONS else {}
+        tables = {**SECTIONS, "envelope.case": EnvelopeCase}     # [[envelope.case]]: one case's keys
+        fields_ = {f.name: f for f in dataclasses.fields(tables[of])} if of in tables else {}
         assert key in fields_, f"{example}: [{section}] {key} is no key of the schema"
         s, name = spec_of(fields_[key]), f"{section}.{key}"
         named = bool(s.unit) and re.search(rf"(^|[\s,(]){re.escape(s.unit)}($|[\s,;:)])", comment) is not None
