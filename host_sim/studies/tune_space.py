@@ -5,12 +5,15 @@ in log space, mapped onto [0, 1] between its bounds; every bound is widened to i
 value, and every candidate value is rounded to 6 significant digits, so the config written is
 exactly the one evaluated:
 
-  beta       the observer by its bandwidth w_o (triple pole): beta1 = 3 w_o, beta2 = 3 w_o^2,
-             beta3 = w_o^3 (each rounded); w_o in [max(10 rad/s, w_lo), min(0.5 / T, w_hi)], where
-             [w_lo, w_hi] is where the config's discretisation of that triple pole has a spectral
-             radius <= 1 - stability_margin (found by bisection; zoh needs w_o T >= -ln(1 - margin),
-             about the margin); 0.5 / T keeps the observer below a tenth of the sample rate, where
-             the sensor noise and the hold's lag take over.  Start: w_o = cbrt(beta3) of the config.
+  beta       the observer by its bandwidth w_o = cbrt(beta3), its poles' pattern kept: with the
+             config's gains b1, b2, b3 and w_0 = cbrt(b3), beta1 = b1 (w_o / w_0), beta2 = b2 (w_o / w_0)^2,
+             beta3 = w_o^3 (each rounded): every pole scaled by w_o / w_0, so the start is the config's
+             observer itself (for a triple pole, b = 3 w_0, 3 w_0^2, w_0^3, this is beta = 3 w_o, 3 w_o^2,
+             w_o^3); w_o in [max(10 rad/s, w_lo), min(0.5 / T, w_hi)], where [w_lo, w_hi] is where the
+             config's discretisation of that pattern has a spectral radius <= 1 - stability_margin (found
+             by bisection; zoh needs w_o T >= -ln(1 - margin), about the margin); 0.5 / T keeps the
+             observer below a tenth of the sample rate, where the sensor noise and the hold's lag take
+             over.
   beta1, beta2, beta3   free one by one instead (the others kept): [3 W, 3 W'], [3 W^2, 3 W'^2],
              [W^3, W'^3] for those w_o bounds W, W'; a candidate that is not Hurwitz or not stable
              with margin is penalised without simulation.
@@ -28,7 +31,6 @@ import numpy as np
 
 from codegen.config import Config, ConfigError
 from codegen.constants import OBSERVER_ARGS
-from codegen.design import observer_gains_from_bandwidth
 from codegen.discretize import observer_numeric, observer_realisation
 
 FREE_CHOICES = ("beta", "beta1", "beta2", "beta3", "c1", "k1", "k2", "g0")
@@ -56,6 +58,7 @@ class Variable:
     low: float
     high: float
     start: float
+    pattern: tuple[float, float, float] = (3.0, 3.0, 1.0)   # w_o: beta_i = pattern_i w_o^i
 
     def value(self, x: float) -> float:
         """The (rounded) value at ``x`` in [0, 1]."""
@@ -95,9 +98,21 @@ def with_gains(cfg: Config, gains: dict[str, float]) -> Config:
     return dataclasses.replace(cfg, controller=dataclasses.replace(cfg.controller, **gains))
 
 
+def observer_pattern(cfg: Config) -> tuple[float, float, float]:
+    """(b1 / w_0, b2 / w_0^2, b3 / w_0^3) of the config's observer gains, w_0 = cbrt(b3) to 6 digits (the
+    variable's start): beta_i = pattern_i w^i is the configured observer with every pole scaled by w / w_0."""
+    c = cfg.controller
+    w0 = _round(c.beta3 ** (1.0 / 3.0))
+    return (c.beta1 / w0, c.beta2 / (w0 * w0), c.beta3 / w0 ** 3)
+
+
+def pattern_gains(pattern: Sequence[float], w: float) -> tuple[float, float, float]:
+    return pattern[0] * w, pattern[1] * w * w, pattern[2] * w ** 3
+
+
 def _radius(cfg: Config, w: float) -> float:
-    """Spectral radius of the config's discretisation of the triple-pole observer at -w."""
-    c = with_gains(cfg, dict(zip(OBSERVER_ARGS, observer_gains_from_bandwidth(w))))
+    """Spectral radius of the config's discretisation of its observer scaled to the bandwidth w."""
+    c = with_gains(cfg, dict(zip(OBSERVER_ARGS, pattern_gains(observer_pattern(cfg), w))))
     A, B = observer_numeric(c)
     Ad = observer_realisation(c.controller.discretization, A, B, c.controller.sample_time)[0]
     return float(max(abs(np.linalg.eigvals(Ad))))
@@ -105,7 +120,7 @@ def _radius(cfg: Config, w: float) -> float:
 
 def bandwidth_bounds(cfg: Config) -> tuple[float, float]:
     """[max(W_MIN, w_lo), min(W_T_MAX / T, w_hi)]: the observer bandwidths of the search, all of
-    them stable with the config's margin (the stable set of a triple pole is an interval)."""
+    them stable with the config's margin (poles scaled together: the stable set is an interval)."""
     T, limit = cfg.controller.sample_time, 1.0 - cfg.controller.stability_margin
     lo, hi = W_MIN, W_T_MAX / T
 
@@ -142,7 +157,9 @@ def search_space(cfg: Config, free: Sequence[str] = DEFAULT_FREE) -> tuple[Varia
     if "beta" in free or any(n in free for n in OBSERVER_ARGS):
         w_lo, w_hi = bandwidth_bounds(cfg)
         if "beta" in free:
-            add("w_o", w_lo, w_hi, _round(c.beta3 ** (1.0 / 3.0)))
+            start = _round(c.beta3 ** (1.0 / 3.0))
+            out.append(Variable("w_o", _round(min(w_lo, start)), _round(max(w_hi, start)), start,
+                                observer_pattern(cfg)))
         for n, p, k in (("beta1", 1, 3.0), ("beta2", 2, 3.0), ("beta3", 3, 1.0)):
             if n in free:
                 add(n, k * w_lo ** p, k * w_hi ** p, getattr(c, n))
@@ -162,7 +179,7 @@ def candidate_gains(variables: Sequence[Variable], x: Sequence[float]) -> tuple[
         v = var.value(xi)
         values[var.name] = v
         if var.name == "w_o":
-            gains.update(zip(OBSERVER_ARGS, (_round(b) for b in observer_gains_from_bandwidth(v))))
+            gains.update(zip(OBSERVER_ARGS, (_round(b) for b in pattern_gains(var.pattern, v))))
         else:
             gains[var.name] = v
     return values, gains

@@ -30,7 +30,8 @@ def _values_text(ev: Evaluation) -> str:
     parts = []
     for k, v in ev.values.items():
         unit = f" {UNITS[k]}" if UNITS[k] else ""
-        note = " (beta1 = 3 w_o, beta2 = 3 w_o^2, beta3 = w_o^3, each to 6 digits)" if k == "w_o" else ""
+        note = (" (the starting observer's poles scaled by w_o / cbrt(beta3): beta_i times that ratio to the i, "
+                "each to 6 digits)") if k == "w_o" else ""
         parts.append(f"{k} = {v:.6g}{unit}{note}")
     return ", ".join(parts)
 

@@ -28,7 +28,14 @@ from esostc.cli import main
 from host_sim.studies.cluster import dask_client
 from host_sim.studies.robust import METRICS
 from host_sim.studies.tune import INFEASIBLE, PENALTY, Evaluation, score, tune_config
-from host_sim.studies.tune_space import DEFAULT_FREE, bandwidth_bounds, parse_free, popsize, search_space
+from host_sim.studies.tune_space import (
+    DEFAULT_FREE,
+    bandwidth_bounds,
+    candidate_gains,
+    parse_free,
+    popsize,
+    search_space,
+)
 from host_sim.studies.tune_text import HEADER_TITLE
 
 from helpers import PAPER, ROOT, paper_text, run_cli, write_config
@@ -38,7 +45,7 @@ pytestmark = [pytest.mark.cc, pytest.mark.dask, pytest.mark.slow]
 TUNED_KEYS = ("beta1", "beta2", "beta3", "c1", "k1", "k2")
 
 
-def small_text(tune: str = "budget = 10\nsamples = 4\nseed = 3\n") -> str:
+def small_text(tune: str = "budget = 10\nsamples = 4\nseed = 1\n") -> str:
     """examples/paper.toml with 4.5 s robust runs and the given [tune] section."""
     text = paper_text().replace("duration = 8.0             # s per run", "duration = 4.5             # s per run")
     assert "duration = 4.5" in text
@@ -84,8 +91,14 @@ def test_free_names():
 def test_bounds_follow_the_sample_time():
     cfg = parse_config(tomllib.loads(paper_text()))
     space = {v.name: v for v in search_space(cfg, ("beta", "c1", "k1", "k2", "g0"))}
-    assert (space["w_o"].low, space["w_o"].high) == pytest.approx((10.0, 500.0), rel=1e-4)   # 0.5 / T
+    # the paper's poles scaled together: the slowest (-7.18 rad/s at w_o = cbrt(beta3) = 100) must
+    # discretise (zoh) inside 1 - stability_margin: exp(-p w_o / 100 T) <= 1 - margin
+    slowest = min(abs(np.roots([1.0, cfg.controller.beta1, cfg.controller.beta2, cfg.controller.beta3]).real))
+    w_lo = -math.log(1.0 - cfg.controller.stability_margin) / (cfg.controller.sample_time * slowest / 100.0)
+    assert (space["w_o"].low, space["w_o"].high) == pytest.approx((w_lo, 500.0), rel=1e-4)   # 0.5 / T
     assert space["w_o"].start == pytest.approx(100.0)                                        # cbrt(beta3)
+    _, gains = candidate_gains((space["w_o"],), [space["w_o"].position(100.0)])
+    assert gains["beta1"] == pytest.approx(113.4) and gains["beta2"] == pytest.approx(1.4e5)   # the start itself
     assert (space["c1"].low, space["c1"].high) == (10.0, 200.0)                              # 0.2 / T
     assert (space["k1"].low, space["k1"].high) == pytest.approx((0.797, 79.7))
     assert (space["k2"].low, space["k2"].high) == pytest.approx((1.936, 19360.0))
@@ -94,7 +107,7 @@ def test_bounds_follow_the_sample_time():
     for v in space.values():
         assert v.value(0.0) == v.low and v.value(1.0) == v.high and v.value(v.position(v.start)) == v.start
     data = tomllib.loads(paper_text())
-    data["controller"].update(sample_time=0.01)
+    data["controller"].update(sample_time=0.01, beta1=300.0, beta2=3e4, beta3=1e6)   # a triple pole at -100
     slow = parse_config(data)
     lo, hi = bandwidth_bounds(slow)
     assert (lo, hi) == pytest.approx((10.0, 50.0), rel=1e-4)
@@ -174,7 +187,7 @@ def test_output_changes_only_the_tuned_gains_and_keeps_comments(tuned):
     head, _, body = text.partition("\n\n")
     assert head.startswith(f"# {HEADER_TITLE}") and all(ln.startswith("# ") for ln in head.splitlines())
     for words in ("optimiser: CMA-ES (pycma", "10 of a budget of 10 evaluations", "over 4 plants of [uncertainty] "
-                  "(seed 3", "before (the starting gains): p95", "after: p95", "eq. (33)", "1.5x the starting gains'"):
+                  "(seed 1", "before (the starting gains): p95", "after: p95", "eq. (33)", "1.5x the starting gains'"):
         assert words in head, words
     changed = [(x, y) for x, y in zip(src.splitlines(), body.splitlines()) if x != y]
     assert len(src.splitlines()) == len(body.splitlines())
@@ -187,8 +200,9 @@ def test_output_changes_only_the_tuned_gains_and_keeps_comments(tuned):
         assert getattr(old, section) == getattr(new, section), section
     assert old.controller.g0 == new.controller.g0 and old.controller.sample_time == new.controller.sample_time
     b = [getattr(new.controller, k) for k in ("beta1", "beta2", "beta3")]
-    w = b[2] ** (1 / 3)                                      # the bandwidth design: a triple pole
-    assert b[0] == pytest.approx(3 * w, rel=1e-5) and b[1] == pytest.approx(3 * w * w, rel=1e-5)
+    s = b[2] ** (1 / 3) / old.controller.beta3 ** (1 / 3)   # the bandwidth: the paper's poles scaled by s
+    assert b[0] == pytest.approx(old.controller.beta1 * s, rel=1e-5)
+    assert b[1] == pytest.approx(old.controller.beta2 * s * s, rel=1e-5)
 
 
 def test_generate_verify_and_robust_accept_the_output(tuned, tmp_path, capsys):

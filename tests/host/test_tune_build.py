@@ -116,7 +116,7 @@ def test_tune_writes_the_same_config_as_with_a_compile_per_candidate(cache_env):
     """The smallest tune, on one worker, in the tuning build and with a compile per candidate: the same
     evaluations and the same TUNED.toml; the folded build checked the best and three others."""
     head, _, _ = _short(paper_text()).partition("\n[tune]\n")
-    text = head + "\n[tune]\nbudget = 10\nsamples = 4\nseed = 3\n"
+    text = head + "\n[tune]\nbudget = 10\nsamples = 4\nseed = 1\n"
     cfg = _config(text)
     fast = tune_config(cfg, workers=1)
     slow = tune_config(cfg, workers=1, tuning_build=False)
