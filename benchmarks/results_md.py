@@ -27,6 +27,7 @@ WRITERS: dict[str, tuple[str, ...]] = {
     "tune-goal": ("tune_goal.py",),
     "identify-goal": ("identify_goal.py",),
     "worst-case": ("worst_case_goal.py",),
+    "envelope-goal": ("envelope_goal.py",),
 }
 
 

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from .errors import MissingPackageError
 
-EXAMPLES = ("paper", "tuned", "envelope")   # the example configs: examples/<name>.toml
+EXAMPLES = ("paper", "tuned")   # the example configs: examples/<name>.toml
 FIRMWARE_PACKAGE = "codegen.data.firmware"
 MISRA_PACKAGE = "codegen.data.misra"
 EXAMPLES_PACKAGE = "codegen.data.examples"

@@ -448,13 +448,13 @@ def _add_identify(sub) -> None:
 
 def _add_init_config(sub) -> None:
     ic = sub.add_parser(
-        "init-config", help="write an example config (the paper's, its tuned gains, or with an envelope) to start from",
+        "init-config", help="write an example config (the paper's, or its tuned gains) to start from",
         description="Write one of the example configs esostc ships, byte for byte, to FILE: paper "
         "(examples/paper.toml: the paper's ESO-STC at 1 kHz on the nominal muscle; every key spelled out "
-        "with its default, so the file documents the format), tuned (examples/tuned.toml: the same with "
-        "the gains of `esostc tune`) or envelope (examples/envelope.toml: the paper's with an operating "
-        "envelope of [[envelope.case]] tables). Needs no source tree. Exit status: 0 written, 2 bad input (FILE "
-        "exists without --force, or cannot be written: nothing written).",
+        "with its default, so the file documents the format, and an operating envelope of [[envelope.case]] "
+        "tables) or tuned (examples/tuned.toml: the same with the gains of `esostc tune`). Needs no source "
+        "tree. Exit status: 0 written, 2 bad input (FILE exists without --force, or cannot be written: nothing "
+        "written).",
         parents=[out_option("FILE", "config file to write, e.g. esostc.toml"),
                  force_option("overwrite an existing FILE")])
     ic.add_argument("--example", choices=EXAMPLES, default="paper", help="which example (default paper)")

@@ -43,6 +43,16 @@ def paper_text() -> str:
     return PAPER.read_text()
 
 
+ENVELOPE_HEAD = "# The operating envelope:"   # examples/paper.toml's [[envelope.case]] tables follow it
+
+
+def paper_text_without_envelope() -> str:
+    """examples/paper.toml without its [[envelope.case]] tables (a test that declares its own)."""
+    head, found, _ = paper_text().partition(ENVELOPE_HEAD)
+    assert found, "examples/paper.toml has no envelope block"
+    return head
+
+
 def write_config(tmp_path: Path, text: str, name: str = "cfg.toml") -> Path:
     p = tmp_path / name
     p.write_text(text)

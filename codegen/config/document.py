@@ -117,7 +117,8 @@ class Config:
 
 # [plant] keys added after configs were hashed, with the value that leaves the plant as it was: left out
 # of the hash at that value, so an existing fixed-point config keeps its hash (and its files their header)
-PLANT_KEYS_ADDED = {"friction": 0.0, "friction_velocity": 0.001, "valve_gain": 1.0}
+PLANT_KEYS_ADDED = {"friction": 0.0, "friction_velocity": 0.001, "valve_gain": 1.0, "valve_rate_exhaust": None,
+                    "valve_backlash": 0.0}
 
 
 # Configs parse_config accepted, by repr (which tells 1 from 1.0 and True, unlike ==): check_config of one of

@@ -199,7 +199,12 @@ class PlantConfig:
     valve_tau: float = setting(0.0, "s", "valve first-order lag (0: ideal valve)", sign="nonneg", hi=VALVE_TAU_MAX,
                                too_high="{v:g} {unit} is longer than {hi:g} {unit}: a valve's lag is milliseconds "
                                         "(a lag of seconds is no valve of a muscle loop)")
-    valve_rate: float = setting(0.0, "bar/s", "valve slew limit |P'| <= valve_rate (0: no limit)", sign="nonneg")
+    valve_rate: float = setting(0.0, "bar/s", "valve slew limit |P'| <= valve_rate (0: no limit); while filling",
+                                sign="nonneg")
+    valve_rate_exhaust: float | None = setting(None, "bar/s", "the slew limit while exhausting (unset: valve_rate; "
+                                                              "0: no limit)", sign="nonneg")
+    valve_backlash: float = setting(0.0, "bar", "the valve's hysteresis band: its target moves only once the "
+                                                "command leaves it (0: none)", sign="nonneg")
     delay: float = setting(0.0, "s", f"transport delay command -> valve (at most {DELAY_HISTORY - 2} control periods)",
                            sign="nonneg", hi=DELAY_MAX,
                            too_high="{v} {unit} exceeds the maximum transport delay of {hi} {unit}")
@@ -401,6 +406,10 @@ class EnvelopeCase:
                                          sign="nonneg")
     settled_after: float | None = setting(None, "s", "the settled metrics from this time on (unset: one period of "
                                                      "a sine; a step's start)", sign="nonneg")
+    error_a_max: float | None = setting(None, "m", "this case's spec on the settled Error_a (unset: [robust]'s)",
+                                        sign="positive")
+    error_b_max: float | None = setting(None, "m", "this case's spec on the settled Error_b (unset: [robust]'s)",
+                                        sign="positive")
 
 
 @dataclass(frozen=True)

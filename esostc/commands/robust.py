@@ -10,7 +10,7 @@ from codegen.errors import ClusterError, UsageError
 from esostc import api
 from esostc import args as check
 from host_sim.studies.cluster import terminate_as_interrupt
-from host_sim.studies.robust import RobustResult, StudyInterrupted, check_study, exit_status, run_robust
+from host_sim.studies.robust import RobustResult, StudyInterrupted, check_study, column_spec, exit_status, run_robust
 from host_sim.studies.robust_output import MANIFEST_KIND, check_robust_out, write_robust, write_summary
 from host_sim.studies.robust_stream import find_leftover, read_prefix, streamed_study, study_identity
 from host_sim.studies.robust_text import summary_lines
@@ -94,9 +94,9 @@ def _worst_case(args, cfg, kinds) -> int:
     if args.out is not None:
         output.check_dir(Path(args.out), output.manifest_owner(WORST_MANIFEST), force=args.force, option="--out")
     found = search_worst(cfg, kinds, args.worst_case, args.seed)
-    limit = cfg.robust.error_b_max
-    for w in found:
-        print(w.line() + ("" if w.error_b <= limit else f" (above [robust] error_b_max {limit:g} m)"))
+    limits = [column_spec(cfg, w.column)[1] for w in found]
+    for w, limit in zip(found, limits):
+        print(w.line() + ("" if w.error_b <= limit else f" (above the spec's error_b_max {limit:g} m)"))
     if args.out is not None:
         names = []
         with output.staged_dir(args.out, output.manifest_owner(WORST_MANIFEST), force=args.force, option="--out",
@@ -110,7 +110,7 @@ def _worst_case(args, cfg, kinds) -> int:
             (stage / "worst_case.md").write_text("# Worst cases\n\n" + "".join(f"- {w.line()}\n" for w in found),
                                                  encoding="utf-8", newline="\n")
         print(f"wrote {args.out}: {', '.join(names)}, worst_case.md")
-    return 0 if all(w.error_b <= limit for w in found) else 1
+    return 0 if all(w.error_b <= limit for w, limit in zip(found, limits)) else 1
 
 
 def run(args) -> int:

@@ -13,17 +13,19 @@ Plant (paper.md, eq. 1-2; SI units, pressure in bar)::
 Valve. The command is a zero-order-hold signal, ``u(t) = u[k]`` on ``[kT, (k+1)T)``, seen by the
 valve through the transport delay ``D = cfg.delay`` (not rounded to ``T``), its gain ``G =
 cfg.valve_gain`` (pressure delivered per pressure commanded) and the clamp:
-``c(t) = clamp(G u(t - D), p_min, p_max)``, with ``u(t) = p_init`` (the clamped pressure of the last
-:meth:`PmaPlant.reset`) for ``t < 0``. With ``D = nd T + s_sw`` (``0 <= s_sw < T``) the target in
-period ``k`` is ``clamp(u[k-nd-1])`` on ``[0, s_sw)`` and ``clamp(u[k-nd])`` on ``[s_sw, T)``: at
-most one switch per period. A delay within ``1e-9 T`` of a whole number of periods is that whole
-number (no switch). The plant keeps the last ``DELAY_HISTORY`` commands, so ``nd <=
-DELAY_HISTORY - 2`` (the constructor refuses more).
+``c(t) = clamp(G u(t - D), p_min, p_max)``, then, with a hysteresis band ``H = cfg.valve_backlash``,
+moved only once it leaves the band around the target (``c' = c - H/2`` above ``c' + H/2``, ``c +
+H/2`` below ``c' - H/2``, else kept; applied as each command enters the delay line), with ``u(t) =
+p_init`` (the clamped pressure of the last :meth:`PmaPlant.reset`) for ``t < 0``. With ``D = nd T +
+s_sw`` (``0 <= s_sw < T``) the target in period ``k`` is ``clamp(u[k-nd-1])`` on ``[0, s_sw)`` and
+``clamp(u[k-nd])`` on ``[s_sw, T)``: at most one switch per period. A delay within ``1e-9 T`` of a
+whole number of periods is that whole number (no switch). The plant keeps the last
+``DELAY_HISTORY`` commands, so ``nd <= DELAY_HISTORY - 2`` (the constructor refuses more).
 
 The pressure follows the target with the lag ``valve_tau`` and the slew limit ``R =
-valve_rate`` (0: none): ``P' = clamp((c - P) / valve_tau, -R, R)``, solved exactly on each piece
-of constant target ``c`` from ``P0`` (``e = c - P0``, ``sg = sign(e)``, ``s`` = time into the
-piece):
+valve_rate`` (0: none) while filling, ``valve_rate_exhaust`` while exhausting (None: the same):
+``P' = clamp((c - P) / valve_tau, -R, R)``, solved exactly on each piece of constant target ``c``
+from ``P0`` (``e = c - P0``, ``sg = sign(e)``, ``s`` = time into the piece):
 
 * ``R = 0``, ``valve_tau > 0``: ``P = c + (P0 - c) exp(-s / valve_tau)`` (the plain lag);
 * ``R = 0``, ``valve_tau = 0``: ``P = c`` (ideal valve, jumps to each new target);
@@ -158,6 +160,8 @@ def params_to_c(cfg: PlantConfig, fixed_grid: bool = False) -> dict[str, Any]:
         "valve_gain": float(cfg.valve_gain),
         "valve_tau": float(cfg.valve_tau),
         "valve_rate": float(cfg.valve_rate),
+        "valve_rate_exhaust": -1.0 if cfg.valve_rate_exhaust is None else float(cfg.valve_rate_exhaust),
+        "valve_backlash": float(cfg.valve_backlash),
         "delay": float(cfg.delay),
         "p_min": float(cfg.p_min),
         "p_max": float(cfg.p_max),
@@ -273,6 +277,7 @@ class PmaPlant:
         self._mg = self._m * cfg.gravity
         self._inv_m = 1.0 / self._m
         self._f_ext = 0.0
+        self._backlash = 0.0
         self._q = cfg.sensor_range / math.ldexp(1.0, cfg.sensor_bits)
         self._max_count = math.ldexp(1.0, cfg.sensor_bits) - 1.0
         self._delay_n, self._delay_s = delay_split(cfg.delay, self.dt)
@@ -291,6 +296,7 @@ class PmaPlant:
         command history with that pressure (the valve input before the first command)."""
         p = self._clamp(float(p0))
         self._p = p
+        self._backlash = p
         self._hist = [p] * DELAY_HISTORY
         self._head = 0
         self._x = static_equilibrium(self.cfg, p) if x0 is None else float(x0)
@@ -360,13 +366,19 @@ class PmaPlant:
 
     # Valve pieces: (mode, t0, p0, c, sg, s1), see the module docstring; mode 0 ideal, 1 lag,
     # 2 ramp then lag, 3 ramp then hold (SEG_IDEAL .. SEG_RAMP in the C).
+    def _rate(self, sg: float) -> float:
+        """The slew limit of a piece moving in direction ``sg``: valve_rate filling, valve_rate_exhaust
+        (unless None) exhausting."""
+        ex = self.cfg.valve_rate_exhaust
+        return ex if sg < 0.0 and ex is not None and ex >= 0.0 else self.cfg.valve_rate
+
     def _seg(self, t0: float, p0: float, c: float) -> tuple:
-        rate = self.cfg.valve_rate
         tau = self.cfg.valve_tau
         e = c - p0
         ae = abs(e)
         sg = -1.0 if e < 0.0 else 1.0
         s1 = 0.0
+        rate = self._rate(sg)
         if rate > 0.0:
             if tau > 0.0:
                 if ae > rate * tau:
@@ -390,7 +402,7 @@ class PmaPlant:
         tau = self.cfg.valve_tau
         if mode == 1:
             return c + (p0 - c) * math.exp(-s / tau)
-        rate = self.cfg.valve_rate
+        rate = self._rate(sg)
         if s < s1:
             return p0 + sg * (rate * s)
         if mode == 2:
@@ -486,7 +498,7 @@ class PmaPlant:
         amp = e = q = 0.0
         if expo:
             s0 = ta - t0 if mode == 1 else (ta - t0) - s1
-            amp = p0 - c if mode == 1 else -(sg * (self.cfg.valve_rate * tau))
+            amp = p0 - c if mode == 1 else -(sg * (self._rate(sg) * tau))
             e = math.exp(-s0 / tau)
             q = math.exp(-(0.5 * (span / float(n))) / tau)
         t = ta
@@ -540,7 +552,15 @@ class PmaPlant:
         s_sw = self._delay_s
         pending = s_sw > 0.0
         self._head = (self._head + 1) % length
-        hist[self._head] = self._clamp(self.cfg.valve_gain * float(u_cmd))
+        target = self._clamp(self.cfg.valve_gain * float(u_cmd))
+        if self.cfg.valve_backlash > 0.0:  # the valve moves its target only beyond half the band
+            half = 0.5 * self.cfg.valve_backlash
+            if target > self._backlash + half:
+                self._backlash = target - half
+            elif target < self._backlash - half:
+                self._backlash = target + half
+            target = self._backlash
+        hist[self._head] = target
         c_b = hist[(self._head + length - self._delay_n) % length]
         c_a = hist[(self._head + length - self._delay_n - 1) % length] if pending else c_b
         x = self._x

@@ -146,12 +146,21 @@ def run_metrics(cfg: Config, run: Run) -> np.ndarray:
                          math.sqrt(float(np.mean(du * du))) if du.size else 0.0])
 
 
-def meets_spec(cfg: Config, m: np.ndarray) -> np.ndarray:
-    """``ok`` for rows of METRICS: all finite, settled errors within [robust] spec."""
+def column_spec(cfg: Config, column: str | None = None) -> tuple[float, float]:
+    """(error_a_max, error_b_max) of a study column: its envelope case's, else [robust]'s."""
+    case = None if column is None else column_parts(cfg, column)[1]
+    a = cfg.robust.error_a_max if case is None or case.error_a_max is None else case.error_a_max
+    b = cfg.robust.error_b_max if case is None or case.error_b_max is None else case.error_b_max
+    return a, b
+
+
+def meets_spec(cfg: Config, m: np.ndarray, column: str | None = None) -> np.ndarray:
+    """``ok`` for rows of METRICS: all finite, settled errors within the column's spec (``column_spec``)."""
     m = np.atleast_2d(m)
+    a_max, b_max = column_spec(cfg, column)
     with np.errstate(invalid="ignore"):
-        return (np.isfinite(m).all(axis=1) & (m[:, METRICS.index("error_a_settled")] <= cfg.robust.error_a_max)
-                & (m[:, SETTLED_B] <= cfg.robust.error_b_max))
+        return (np.isfinite(m).all(axis=1) & (m[:, METRICS.index("error_a_settled")] <= a_max)
+                & (m[:, SETTLED_B] <= b_max))
 
 
 _MODULES: dict[tuple[str, str], LoopModule] = {}
@@ -267,11 +276,12 @@ class RobustResult:
             return f"diverged at t = {t:g} s"
         if self.ok[kind][i]:
             return ""
-        m, r = self.metrics[kind][i], self.cfg.robust
+        m = self.metrics[kind][i]
+        a_max, b_max = column_spec(self.cfg, kind)
         if not np.isfinite(m).all():
             return "non-finite metric"
         parts = [f"{name} {m[j]:.3e} > {limit:g}" for j, name, limit in
-                 ((SETTLED_B - 1, "error_a_settled", r.error_a_max), (SETTLED_B, "error_b_settled", r.error_b_max))
+                 ((SETTLED_B - 1, "error_a_settled", a_max), (SETTLED_B, "error_b_settled", b_max))
                  if m[j] > limit]
         return "; ".join(parts)
 
@@ -435,7 +445,7 @@ def run_robust(cfg: Config, kinds: str | Sequence[str] = ("eso-stc",), samples: 
     for kind, (got_metrics, got_diverged) in (resumed or {}).items():
         m = len(got_metrics)
         metrics[kind][:m], diverged[kind][:m], finished[kind][:m] = got_metrics, got_diverged, True
-        ok[kind][:m] = meets_spec(cfg, got_metrics) if m else False
+        ok[kind][:m] = meets_spec(cfg, got_metrics, kind) if m else False
         first[kind] = m
     where = scheduler or "the local cluster"
     with use_client(client, workers, scheduler, probe=False) as (client, n_workers):
@@ -481,7 +491,7 @@ def run_robust(cfg: Config, kinds: str | Sequence[str] = ("eso-stc",), samples: 
                                    "(another numpy version?)")
             metrics[kind][start:stop] = got_metrics
             diverged[kind][start:stop] = got_diverged
-            ok[kind][start:stop] = meets_spec(cfg, got_metrics)
+            ok[kind][start:stop] = meets_spec(cfg, got_metrics, kind)
             finished[kind][start:stop] = True
 
         def keep_arrived() -> None:

@@ -103,7 +103,7 @@ def _figures(result: RobustResult) -> dict[str, object]:
                 f"settled Error_b {eb * mm:.3g} mm")
         fig = plots.single(c, run, "")
         fig.axes[0].set_title(f"{column_label(kind)}, worst sample {i} ({what})\n"
-                              + "\n".join(textwrap.wrap(params_text(result, i), 110)), fontsize=8)
+                              + "\n".join(textwrap.wrap(params_text(result, i, kind), 110)), fontsize=8)
         figs[f"worst_{kind}.png"] = fig
     return figs
 

@@ -6,7 +6,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .robust import METRICS, SETTLED_B, WORST_LISTED, RobustResult, column_label
+from .robust import METRICS, SETTLED_B, WORST_LISTED, RobustResult, column_label, column_parts, column_spec
 
 SUMMARY_TITLE = "# esostc robust: Monte Carlo over the uncertain plant"
 
@@ -14,8 +14,15 @@ SUMMARY_TITLE = "# esostc robust: Monte Carlo over the uncertain plant"
 PERCENTILES = (50, 95, 99)
 
 
-def params_text(result: RobustResult, i: int) -> str:
-    return ", ".join(f"{k} = {v:.6g}" for k, v in zip(result.keys, result.values[i])) or "nominal plant"
+def params_text(result: RobustResult, i: int, column: str | None = None) -> str:
+    """The sampled plant of sample ``i``; on an envelope case's column, with the keys the case replaces."""
+    case = None if column is None else column_parts(result.cfg, column)[1]
+    own = {k: getattr(case, k) for k in ("friction", "sensor_noise")
+           if case is not None and getattr(case, k) is not None}
+    parts = [f"{k} = {v:.6g}" + (f" (the case: {own[k]:g})" if k in own else "")
+             for k, v in zip(result.keys, result.values[i])]
+    parts += [f"{k} = {v:g} (the case's)" for k, v in own.items() if k not in result.keys]
+    return ", ".join(parts) or "nominal plant"
 
 
 def summary_lines(result: RobustResult) -> list[str]:
@@ -36,7 +43,10 @@ def summary_lines(result: RobustResult) -> list[str]:
                      "the figures below are over the finished runs only")
     for kind in result.kinds:
         fails, n = result.failures(kind), result.runs_done(kind)
-        head = f"{column_label(kind)}: {fails} of {n} samples fail the spec ({100.0 * fails / max(n, 1):.1f} %)"
+        own = column_spec(result.cfg, kind)
+        spec = ("" if own == (r.error_a_max, r.error_b_max)
+                else f" (this case's: Error_a <= {own[0]:g} m, Error_b <= {own[1]:g} m)")
+        head = f"{column_label(kind)}: {fails} of {n} samples fail the spec{spec} ({100.0 * fails / max(n, 1):.1f} %)"
         div = result.divergences(kind)
         if div:
             head += f", {div} diverged (the plant state went non-finite)"
@@ -49,7 +59,7 @@ def summary_lines(result: RobustResult) -> list[str]:
         t = result.diverged_at(kind, w)
         what = (f"diverged at t = {t:g} s" if t is not None else
                 f"settled Error_b {m[SETTLED_B]:.3e} m, Error_a {m[SETTLED_B - 1]:.3e} m")
-        lines.append(f"{head}; worst sample {w}: {what} ({params_text(result, w)})")
+        lines.append(f"{head}; worst sample {w}: {what} ({params_text(result, w, kind)})")
     return lines
 
 

@@ -15,10 +15,12 @@ meeting every one ranks before any that misses one, which ranks by how much it m
     sensor noise of [uncertainty] and of the envelope's cases included), at most [tune]
     max_command_rate (default 1.5x that of the starting gains on the same runs); every sample within
     the [robust] spec on the [reference]; and on each ``[[envelope.case]]`` (every sample run on it
-    too) a p95 settled Error_b at most (1 + [tune] max_regression) times the starting gains' (the
-    tuner may not buy the reference's figure with a motion or load the user declared):
-    else objective 1 + (rate / max - 1)^+ + (fraction of samples outside the spec)
-    + sum over the cases of (p95 / limit - 1)^+.
+    too) the p10, p50 and p95 settled Error_b each at most (1 + [tune] max_regression) times the
+    starting gains', and a command rate (RMS over the case's runs) at most 1.5x the starting gains'
+    there (or [tune] max_command_rate, when set; a case with its own sensor noise measures the rate
+    at that noise): the tuner may not buy the reference's figure with a motion, a load or a noise the
+    user declared.  Else objective 1 + (rate / max - 1)^+
+    + (fraction of samples outside the spec) + sum over the cases' figures of (figure / limit - 1)^+.
 
 The eq. (33) condition is reported, not imposed: ``codegen.design.eq33_max_L`` gives the largest L
 for which the gains are an eq. (30)-(31) design that meets (33).
@@ -95,6 +97,10 @@ KIND = "eso-stc"
 RATE = METRICS.index("command_rate_rms")
 SIGMA0 = 0.2              # CMA-ES initial step, in the unit box (a fifth of each log range)
 RATE_FACTOR = 1.5         # default max_command_rate: this times the starting gains' command rate
+# an envelope case's settled Error_b is held, sample quantile by quantile, to the starting gains': its best
+# plants (p10: the tail a p95 alone lets a tuner trade away), its typical and its bad ones
+CASE_QUANTILES = (10, 50, 95)
+CASE_FIGURES = (*(f"p{q} settled Error_b" for q in CASE_QUANTILES), "command rate")
 PENALTY = 1.0             # objective of a simulated candidate that misses a constraint, plus how much
 INFEASIBLE = 1e3          # objective of a candidate not simulated (invalid, unstable observer, build refused)
 ERROR_PREFIX = "build or run failed:"   # a candidate's task raised (not a refusal of bad input)
@@ -135,7 +141,12 @@ class Evaluation:
     max: float = math.nan
     rate: float = math.nan              # bar/s, RMS over the samples of each run's command_rate_rms
     failures: int = 0                   # samples outside the [robust] spec (or not finite)
-    case_p95: tuple[float, ...] = ()    # per [[envelope.case]]: p95 settled Error_b over its block of rows
+    # per [[envelope.case]], over its block of rows: (p10, p50, p95 settled Error_b, command rate RMS)
+    case_stats: tuple[tuple[float, ...], ...] = ()
+
+    @property
+    def case_p95(self) -> tuple[float, ...]:
+        return tuple(c[CASE_QUANTILES.index(95)] for c in self.case_stats)
     build: str = ""                     # the tuning build that ran it (TuningSource.key); "": the folded one
 
     @property
@@ -186,8 +197,16 @@ def run_tuning_candidate(cfg: Config, start: int, stop: int, seed: int, duration
     return _task(start, lambda: run_tuning_chunk(cfg, KIND, start, stop, seed, duration, cache_root, per_case))
 
 
-def _p95(m: np.ndarray) -> float:
-    return float(np.percentile(np.nan_to_num(m[:, SETTLED_B], nan=np.inf), 95, method="inverted_cdf"))
+def _rms_rate(m: np.ndarray) -> float:
+    rates = m[:, RATE]
+    rates = rates[np.isfinite(rates)]
+    return math.sqrt(float(np.mean(rates * rates))) if rates.size else math.inf
+
+
+def _block_stats(m: np.ndarray) -> tuple[float, ...]:
+    """(the CASE_QUANTILES of the settled Error_b, command rate RMS) of one block of runs."""
+    eb = np.nan_to_num(m[:, SETTLED_B], nan=np.inf)
+    return (*(float(np.percentile(eb, q, method="inverted_cdf")) for q in CASE_QUANTILES), _rms_rate(m))
 
 
 def _stats(ev: Evaluation, cfg: Config) -> None:
@@ -199,21 +218,20 @@ def _stats(ev: Evaluation, cfg: Config) -> None:
     eb = np.nan_to_num(m[:, SETTLED_B], nan=np.inf)
     ev.p50, ev.p95 = (float(np.percentile(eb, q, method="inverted_cdf")) for q in (50, 95))
     ev.max = float(np.max(eb))
-    ev.case_p95 = tuple(_p95(ev.metrics[b * n:(b + 1) * n]) for b in range(1, blocks))
-    rates = ev.metrics[:, RATE]
-    rates = rates[np.isfinite(rates)]
-    ev.rate = math.sqrt(float(np.mean(rates * rates))) if rates.size else math.inf
+    ev.case_stats = tuple(_block_stats(ev.metrics[b * n:(b + 1) * n]) for b in range(1, blocks))
+    ev.rate = _rms_rate(ev.metrics)
     ev.failures = int(np.count_nonzero(~meets_spec(cfg, m)))
 
 
-def score(ev: Evaluation, cfg: Config, rate_max: float, case_max: tuple[float, ...] = ()) -> None:
-    """Set ``ev``'s objective and status from its metrics (module docstring); ``case_max``: the largest p95
-    settled Error_b each envelope case may have (the starting gains' times 1 + [tune] max_regression)."""
+def score(ev: Evaluation, cfg: Config, rate_max: float, case_max: tuple[tuple[float, ...], ...] = ()) -> None:
+    """Set ``ev``'s objective and status from its metrics (module docstring); ``case_max``: per envelope
+    case the largest (p10, p50, p95 settled Error_b, command rate RMS) it may have (the starting gains'
+    quantiles times 1 + [tune] max_regression, and the rate's limit)."""
     _stats(ev, cfg)
     n = len(ev.metrics) // (1 + len(cfg.envelope.cases))
     excess = min(ev.rate / rate_max - 1.0, 1e3) if math.isfinite(ev.rate) else 1e3
-    worse = [(case.name, p, lim) for case, p, lim in zip(cfg.envelope.cases, ev.case_p95, case_max)
-             if not p <= lim]
+    worse = [(f"{case.name}: {what}", p, lim) for case, got, lims in zip(cfg.envelope.cases, ev.case_stats, case_max)
+             for what, p, lim in zip(CASE_FIGURES, got, lims) if not p <= lim]
     regression = sum(min(p / lim - 1.0, 1e3) if math.isfinite(p) and lim > 0.0 else 1e3 for _, p, lim in worse)
     violation = max(0.0, excess) + ev.failures / n + regression
     if violation > 0.0:
@@ -223,7 +241,7 @@ def score(ev: Evaluation, cfg: Config, rate_max: float, case_max: tuple[float, .
             why.append(f"command rate {ev.rate:.4g} bar/s > {rate_max:.4g}")
         if ev.failures:
             why.append(f"{ev.failures} of {n} samples outside the [robust] spec")
-        why += [f"envelope case {name}: p95 settled Error_b {p:.3e} m > {lim:.3e}" for name, p, lim in worse]
+        why += [f"envelope case {name} {p:.4g} > {lim:.4g}" for name, p, lim in worse]
         ev.reason = "; ".join(why)
     else:
         ev.status, ev.objective, ev.reason = "feasible", ev.p95, ""
@@ -271,7 +289,8 @@ class TuneResult:
     tuning: bool = False                 # candidates ran in the tuning build (float32), else compiled each
     builds: set[str] = field(default_factory=set)   # the tuning builds that ran candidates (TuningSource.key)
     checked: tuple[int, ...] = ()        # candidates whose folded build gave bit-identical metrics
-    case_max: tuple[float, ...] = ()     # per envelope case: the p95 settled Error_b a candidate may have
+    # per envelope case: the (p10, p50, p95 settled Error_b, command rate RMS) a candidate may have
+    case_max: tuple[tuple[float, ...], ...] = ()
 
     @property
     def start(self) -> Evaluation | None:
@@ -398,7 +417,7 @@ def _study(cfg: Config, ev: Evaluation, values, noise_seeds, seed, duration, n_w
     n = len(values)
     metrics = {c: ev.metrics[b * n:(b + 1) * n] for b, c in enumerate(columns)}
     return RobustResult(cfg, columns, cfg.uncertainty.keys, seed, duration, values, noise_seeds,
-                        metrics, {c: meets_spec(cfg, m) for c, m in metrics.items()}, n_workers, scheduler)
+                        metrics, {c: meets_spec(cfg, m, c) for c, m in metrics.items()}, n_workers, scheduler)
 
 
 def tune_config(cfg: Config, *, budget: int | None = None, samples: int | None = None, seed: int | None = None,
@@ -461,7 +480,9 @@ def tune_config(cfg: Config, *, budget: int | None = None, samples: int | None =
                 _stats(start, cfg)
                 if rate_max is None:
                     result.max_command_rate = RATE_FACTOR * start.rate if math.isfinite(start.rate) else math.inf
-                result.case_max = tuple((1.0 + cfg.tune.max_regression) * p for p in start.case_p95)
+                keep = 1.0 + cfg.tune.max_regression
+                result.case_max = tuple((*(keep * q for q in c[:-1]), RATE_FACTOR * c[-1] if rate_max is None
+                                         else rate_max) for c in start.case_stats)
                 result.start_study = study
                 finished(start)
                 rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(OPTIMISER_KEY,)))

@@ -16,7 +16,7 @@ from .robust import (
     SETTLED_B,
 )
 from .robust_text import params_text
-from .tune import ERROR_PREFIX, KIND, OPTIMISER, RATE_FACTOR, SIGMA0, Evaluation, TuneResult
+from .tune import CASE_QUANTILES, ERROR_PREFIX, KIND, OPTIMISER, RATE_FACTOR, SIGMA0, Evaluation, TuneResult
 from .tune_space import GAIN_KEYS, UNITS
 
 HEADER_TITLE = "esostc tune:"
@@ -52,8 +52,9 @@ def _envelope_rule(result: TuneResult) -> str:
     if not cases:
         return ""
     reg = result.start_cfg.tune.max_regression
-    return (f"; on each of the {len(cases)} [envelope] cases ({', '.join(c.name for c in cases)}) a p95 settled "
-            f"Error_b at most {1.0 + reg:g}x the starting gains'")
+    qs = ", ".join(f"p{q}" for q in CASE_QUANTILES)
+    return (f"; on each of the {len(cases)} [envelope] cases ({', '.join(c.name for c in cases)}) the {qs} "
+            f"settled Error_b at most {1.0 + reg:g}x the starting gains' and the command rate within its limit")
 
 
 def header_lines(result: TuneResult, source: str) -> tuple[str, ...]:
@@ -139,8 +140,11 @@ def summary_lines(result: TuneResult) -> list[str]:
     rows.append(("command rate RMS (bar/s)", f"{start.rate:.4g}", f"{best.rate:.4g}", _ratio(best.rate, start.rate)))
     rows.append(("outside the [robust] spec", f"{start.failures} of {result.samples}",
                  f"{best.failures} of {result.samples}", ""))
-    for case, a, b in zip(result.start_cfg.envelope.cases, start.case_p95, best.case_p95):
-        rows.append((f"p95 settled Error_b @ {case.name} (m)", f"{a:.3e}", f"{b:.3e}", _ratio(b, a)))
+    qs = "/".join(f"p{q}" for q in CASE_QUANTILES)
+    for case, a, b in zip(result.start_cfg.envelope.cases, start.case_stats, best.case_stats):
+        rows.append((f"{qs} settled Error_b @ {case.name} (m)", " / ".join(f"{v:.3e}" for v in a[:-1]),
+                     " / ".join(f"{v:.3e}" for v in b[:-1]), " / ".join(_ratio(y, x) for x, y in zip(a[:-1], b[:-1]))))
+        rows.append((f"command rate @ {case.name} (bar/s)", f"{a[-1]:.4g}", f"{b[-1]:.4g}", _ratio(b[-1], a[-1])))
     studies = [result.start_study, result.best_study]
     worst = [s.worst(KIND, 1)[0] if s is not None and s.worst(KIND, 1) else None for s in studies]
     rows.append(("worst sample", *(str(i) if i is not None else "-" for i in worst), ""))

@@ -19,9 +19,10 @@ from codegen.config import ConfigError, load_config, parse_config, robust_durati
 from codegen.config.write import config_table, config_to_toml
 from host_sim.loop.excitation import excitation
 from host_sim.loop.plant import PmaPlant, auto_steps, c_x0, params_to_c, static_equilibrium
-from host_sim.studies.robust import column_parts, loop_module, sample_config
+from host_sim.studies.robust import column_parts, loop_module, run_robust, sample_config
+from host_sim.studies.robust_text import summary_lines
 
-from helpers import PAPER, paper_text, run_cli
+from helpers import PAPER, paper_text_without_envelope, run_cli
 
 pytestmark = [pytest.mark.cc]
 
@@ -163,7 +164,7 @@ sensor_noise = 5e-6
 
 
 def envelope_cfg(extra: str = ENVELOPE):
-    return parse_config(tomllib.loads(paper_text() + extra))
+    return parse_config(tomllib.loads(paper_text_without_envelope() + extra))
 
 
 def test_cases_give_their_reference_force_and_settled_window():
@@ -235,7 +236,7 @@ def test_a_bad_case_is_one_line_naming_the_field(extra, field, words):
 
 
 def test_plant_keys_of_the_richer_muscle_are_validated_and_sampleable():
-    text = paper_text()
+    text = paper_text_without_envelope()
     with pytest.raises(ConfigError) as exc:
         parse_config(tomllib.loads(re.sub(r"^valve_gain = 1\.0", "valve_gain = 0.0", text, count=1, flags=re.M)))
     assert exc.value.field == "plant.valve_gain"
@@ -253,7 +254,7 @@ def test_robust_runs_every_sample_on_the_reference_and_each_case(capsys, tmp_pat
     every sample, each row's metrics those of the plant of that sample run on that case directly, and the
     summary a line per case naming its worst sample."""
     cfg_path = tmp_path / "env.toml"
-    cfg_path.write_text(paper_text() + ENVELOPE)
+    cfg_path.write_text(paper_text_without_envelope() + ENVELOPE)
     out = tmp_path / "study"
     rc, stdout, err = run_cli(capsys, "robust", "--config", cfg_path, "--samples", "3", "--workers", "1",
                               "--out", out, "--quiet")
@@ -273,3 +274,56 @@ def test_robust_runs_every_sample_on_the_reference_and_each_case(capsys, tmp_pat
     for c in cfg.envelope.cases:
         assert f"ESO-STC @ {c.name}" in summary
     assert (out / "worst_eso-stc@force-step.png").is_file()
+
+
+@pytest.mark.dask
+def test_a_case_has_its_own_spec(cache_env):
+    """A case's error_b_max judges its column only: a spec no run meets fails every run of that case and none
+    of the [reference]'s, and the summary names the case's spec."""
+    cfg = envelope_cfg(ENVELOPE.replace('name = "force-step"\n', 'name = "force-step"\nerror_b_max = 1e-9\n'))
+    result = run_robust(cfg, ("eso-stc",), samples=3, workers=1, progress=False)
+    assert result.failures("eso-stc") == 0 and result.failures("eso-stc@force-step") == 3
+    assert "error_b_settled" in result.reason("eso-stc@force-step", 0) and "> 1e-09" in result.reason(
+        "eso-stc@force-step", 0)
+    text = "\n".join(summary_lines(result))
+    assert "ESO-STC @ force-step: 3 of 3 samples fail the spec (this case's: Error_a <= 0.001 m, Error_b <= 1e-09 m)" \
+        in text
+
+
+@pytest.mark.parametrize("changes", [
+    {"valve_backlash": 0.3, "valve_tau": 0.006, "delay": 0.0012},
+    {"valve_rate": 60.0, "valve_rate_exhaust": 15.0, "valve_tau": 0.004},
+    {"valve_rate": 40.0, "valve_rate_exhaust": 0.0, "valve_backlash": 0.1, "friction": 8.0},
+])
+def test_c_equals_python_with_the_valve_hysteresis_and_exhaust_slew(clib, changes):
+    cfg = dataclasses.replace(CFG.plant, **changes)
+    got = both(clib, cfg, chirp(500), [0.0] * 500)
+    assert np.array_equal(got[:, :2], got[:, 2:])
+
+
+def test_the_hysteresis_band_holds_the_target_until_the_command_leaves_it(clib):
+    """Ideal valve, band 0.5 bar from 2.0 bar: 2.2 keeps 2.0, 2.5 moves it to 2.25, 2.3 keeps that, 1.9
+    moves it to 2.15: each held long enough, the muscle rests at that pressure's equilibrium."""
+    cfg = dataclasses.replace(CFG.plant, valve_backlash=0.5)
+    py = PmaPlant(cfg, T)
+    py.reset(static_equilibrium(cfg, 2.0), 2.0)
+    for u, target in ((2.2, 2.0), (2.5, 2.25), (2.3, 2.25), (1.9, 2.15)):
+        for _ in range(3000):
+            py.step(u)
+        assert py.pressure == target
+        assert abs(py.x - static_equilibrium(cfg, target)) < 1e-8      # settled to the slow pole's e^-20
+
+
+def test_filling_and_exhausting_slew_at_their_own_rates(clib):
+    """No lag, fill 100 bar/s, exhaust 20 bar/s: 1 -> 3 bar takes 20 ms, 3 -> 1 bar takes 100 ms."""
+    cfg = dataclasses.replace(CFG.plant, valve_rate=100.0, valve_rate_exhaust=20.0)
+    py = PmaPlant(cfg, T)
+    py.reset(static_equilibrium(cfg, 1.0), 1.0)
+    ps = []
+    for k in range(150):
+        py.step(3.0 if k < 40 else 1.0)
+        ps.append(py.pressure)
+    ps = np.array(ps)
+    assert ps[9] == pytest.approx(2.0) and ps[19] == pytest.approx(3.0) and ps[39] == 3.0
+    assert ps[40 + 49] == pytest.approx(2.0) and ps[40 + 99] == pytest.approx(1.0)
+    assert np.all(np.diff(ps[40:140]) >= -20.0 * T - 1e-12)

@@ -38,7 +38,7 @@ from host_sim.studies.tune_space import (
 )
 from host_sim.studies.tune_text import HEADER_TITLE
 
-from helpers import PAPER, ROOT, paper_text, run_cli, write_config
+from helpers import PAPER, ROOT, paper_text, paper_text_without_envelope, run_cli, write_config
 
 pytestmark = [pytest.mark.cc, pytest.mark.dask, pytest.mark.slow]
 
@@ -142,7 +142,7 @@ def _evaluation(eb, rate, fail=()):
 
 
 def test_objective_ranks_feasible_before_missed_constraints():
-    cfg = parse_config(tomllib.loads(paper_text()))
+    cfg = parse_config(tomllib.loads(paper_text_without_envelope()))   # no case
     good = _evaluation(np.linspace(1e-4, 2e-4, 20), 8.0)
     score(good, cfg, 10.0)
     assert good.status == "feasible" and good.objective == good.p95 == pytest.approx(2e-4 - 1e-4 / 19)

@@ -57,14 +57,24 @@ def metrics_rows(blocks: list[list[float]]) -> np.ndarray:
 def test_a_case_worse_than_the_start_is_a_constraint_naming_the_case():
     cfg = parse_config(tomllib.loads(small_text()))
     ref = [1e-4, 1e-4, 1e-4, 1e-4]
+    limits = ((2e-3, 2e-3, 2e-3, 8.0), (5e-4, 5e-4, 5e-4, 8.0))      # (p10, p50, p95, command rate) per case
     ok = Evaluation(1, {}, {}, cfg, metrics_rows([ref, [2e-3] * 4, [4e-4] * 4]))
-    score(ok, cfg, rate_max=10.0, case_max=(2e-3, 5e-4))
+    score(ok, cfg, rate_max=10.0, case_max=limits)
     assert ok.status == "feasible" and ok.objective == pytest.approx(1e-4)
-    assert ok.case_p95 == (2e-3, 4e-4)
+    assert ok.case_p95 == (2e-3, 4e-4) and ok.case_stats[1] == (4e-4, 4e-4, 4e-4, 5.0)
     bad = Evaluation(2, {}, {}, cfg, metrics_rows([ref, [1e-3] * 4, [6e-4] * 4]))
-    score(bad, cfg, rate_max=10.0, case_max=(2e-3, 5e-4))
+    score(bad, cfg, rate_max=10.0, case_max=limits)
     assert bad.status == "constraint" and "load-step" in bad.reason and "sine-1hz" not in bad.reason
-    assert bad.objective == pytest.approx(1.0 + (6e-4 / 5e-4 - 1.0))
+    # p10, p50 and p95 of the case are all 6e-4 against 5e-4
+    assert bad.objective == pytest.approx(1.0 + 3 * (6e-4 / 5e-4 - 1.0))
+    # the median worse while the p95 is not (a few samples hide a regression from the p95): a miss too
+    median = Evaluation(3, {}, {}, cfg, metrics_rows([ref, [1e-3] * 4, [6e-4, 6e-4, 6e-4, 4e-4]]))
+    score(median, cfg, rate_max=10.0, case_max=((2e-3, 2e-3, 2e-3, 8.0), (5e-4, 5e-4, 7e-4, 8.0)))
+    assert median.status == "constraint" and "load-step: p50" in median.reason
+    # a case's own command rate over its limit
+    noisy = Evaluation(4, {}, {}, cfg, metrics_rows([ref, [1e-3] * 4, [4e-4] * 4]))
+    score(noisy, cfg, rate_max=10.0, case_max=((2e-3, 2e-3, 2e-3, 4.0), (5e-4, 5e-4, 5e-4, 8.0)))
+    assert noisy.status == "constraint" and "sine-1hz: command rate" in noisy.reason
 
 
 def test_tune_keeps_every_case_within_the_starting_gains(tmp_path, capsys):
@@ -72,15 +82,16 @@ def test_tune_keeps_every_case_within_the_starting_gains(tmp_path, capsys):
     cfg = load_config(path)
     result = tune_config(cfg, workers=2)
     start = result.start
-    assert len(start.case_p95) == 2 and len(start.metrics) == 3 * 4
-    assert result.case_max == start.case_p95            # max_regression 0
+    assert len(start.case_stats) == 2 and len(start.metrics) == 3 * 4
+    assert [m[:-1] for m in result.case_max] == [c[:-1] for c in start.case_stats]     # max_regression 0
+    assert [m[-1] for m in result.case_max] == pytest.approx([1.5 * c[-1] for c in start.case_stats])
     for ev in result.evaluations:
         if ev.status == "feasible":
-            assert all(p <= lim for p, lim in zip(ev.case_p95, result.case_max))
+            assert all(f <= lim for got, lims in zip(ev.case_stats, result.case_max) for f, lim in zip(got, lims))
     best = result.best
     assert best.status == "feasible"
     text = "\n".join(summary_lines(result))
-    assert "p95 settled Error_b @ load-step" in text and "[envelope] cases" in text
+    assert "p10/p50/p95 settled Error_b @ load-step" in text and "[envelope] cases" in text
     out = tmp_path / "tuned.toml"
     rc, _, err = run_cli(capsys, "tune", "--config", path, "--out", out, "--workers", "2", "--quiet")
     assert rc == 0, err

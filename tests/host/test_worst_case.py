@@ -14,7 +14,7 @@ from codegen.config import load_config, robust_duration
 from host_sim.studies.robust import SETTLED_B, loop_module, run_robust
 from host_sim.studies.worst_case import search_column
 
-from helpers import paper_text, run_cli, write_config
+from helpers import paper_text_without_envelope, run_cli, write_config
 
 pytestmark = [pytest.mark.cc, pytest.mark.dask, pytest.mark.slow]
 
@@ -26,7 +26,8 @@ def _cache(cache_env):
 
 def small_cfg_text() -> str:
     """The paper's config with 4.5 s runs and a box of four keys."""
-    text = paper_text().replace("duration = 8.0             # s per run", "duration = 4.5             # s per run")
+    text = paper_text_without_envelope().replace("duration = 8.0             # s per run",
+                                                 "duration = 4.5             # s per run")
     head, _, rest = text.partition("\n[uncertainty]\n")
     _, _, tail = rest.partition("\n[")
     return (head + "\n[uncertainty]\nload = [0.0, 2.5]\nvalve_tau = [0.0, 0.02]\ndelay = [0.0, 0.002]\n"

@@ -140,6 +140,7 @@ void pma_plant_init(pma_plant_t *plant, const pma_plant_params_t *params, double
     plant->max_count = ldexp(1.0, (int)params->sensor_bits) - 1.0;
     plant->rng = params->seed;
     plant->p = clamp_pressure(params, p0);
+    plant->backlash_out = plant->p;
     plant->x = isnan(x0) ? pma_plant_equilibrium(params, plant->p) : x0;
     plant->xdot = 0.0;
     for (i = 0u; i < PMA_HIST_LEN; ++i) {
@@ -174,18 +175,26 @@ typedef struct {
     double s1; /* end of the ramp, s after t0 */
 } valve_seg_t;
 
+/* The slew limit of a piece moving in direction sg: valve_rate while filling, valve_rate_exhaust
+ * (when >= 0) while exhausting. */
+static double seg_rate(const pma_plant_params_t *prm, double sg)
+{
+    return (sg < 0.0 && prm->valve_rate_exhaust >= 0.0) ? prm->valve_rate_exhaust : prm->valve_rate;
+}
+
 static void seg_start(valve_seg_t *seg, const pma_plant_params_t *prm, double t0, double p0,
                       double c)
 {
-    const double rate = prm->valve_rate;
     const double tau = prm->valve_tau;
     const double e = c - p0;
     const double ae = fabs(e);
+    double rate;
     seg->t0 = t0;
     seg->p0 = p0;
     seg->c = c;
     seg->sg = (e < 0.0) ? -1.0 : 1.0;
     seg->s1 = 0.0;
+    rate = seg_rate(prm, seg->sg);
     if (rate > 0.0) {
         if (tau > 0.0) {
             if (ae > rate * tau) {
@@ -214,15 +223,15 @@ static double seg_pressure(const valve_seg_t *seg, const pma_plant_params_t *prm
         break;
     case SEG_RAMP_LAG:
         if (s < seg->s1) {
-            p = seg->p0 + seg->sg * (prm->valve_rate * s);
+            p = seg->p0 + seg->sg * (seg_rate(prm, seg->sg) * s);
         } else {
-            p = seg->c - seg->sg * (prm->valve_rate * prm->valve_tau) *
+            p = seg->c - seg->sg * (seg_rate(prm, seg->sg) * prm->valve_tau) *
                              exp(-(s - seg->s1) / prm->valve_tau);
         }
         break;
     case SEG_RAMP:
         if (s < seg->s1) {
-            p = seg->p0 + seg->sg * (prm->valve_rate * s);
+            p = seg->p0 + seg->sg * (seg_rate(prm, seg->sg) * s);
         }
         break;
     default: /* SEG_IDEAL */
@@ -406,7 +415,7 @@ static void varying_piece(const pma_plant_t *plant, const valve_seg_t *seg, doub
     uint32_t i;
     if (expo) {
         const double s0 = (seg->mode == SEG_LAG) ? ta - seg->t0 : (ta - seg->t0) - seg->s1;
-        amp = (seg->mode == SEG_LAG) ? seg->p0 - seg->c : -(seg->sg * (prm->valve_rate * prm->valve_tau));
+        amp = (seg->mode == SEG_LAG) ? seg->p0 - seg->c : -(seg->sg * (seg_rate(prm, seg->sg) * prm->valve_tau));
         e = exp(-s0 / prm->valve_tau);
         q = exp(-(0.5 * (span / (double)n)) / prm->valve_tau);
     }
@@ -526,14 +535,24 @@ void pma_plant_step(pma_plant_t *plant, double u_cmd)
     const uint32_t len = PMA_HIST_LEN;
     const double s_sw = plant->delay_s;
     const int pending = s_sw > 0.0;
-    double c_a, c_b;
+    double c_a, c_b, target;
     valve_seg_t seg;
     double x = plant->x;
     double v = plant->xdot;
     double ta = 0.0;
 
     plant->hist_head = (plant->hist_head + 1u) % len;
-    plant->u_hist[plant->hist_head] = clamp_pressure(prm, prm->valve_gain * u_cmd);
+    target = clamp_pressure(prm, prm->valve_gain * u_cmd);
+    if (prm->valve_backlash > 0.0) { /* the valve moves its target only beyond half the band */
+        const double half = 0.5 * prm->valve_backlash;
+        if (target > plant->backlash_out + half) {
+            plant->backlash_out = target - half;
+        } else if (target < plant->backlash_out - half) {
+            plant->backlash_out = target + half;
+        }
+        target = plant->backlash_out;
+    }
+    plant->u_hist[plant->hist_head] = target;
     c_b = plant->u_hist[(plant->hist_head + len - plant->delay_n) % len];
     c_a = pending ? plant->u_hist[(plant->hist_head + len - plant->delay_n - 1u) % len] : c_b;
 

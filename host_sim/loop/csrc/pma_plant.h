@@ -15,6 +15,9 @@
  * it through a transport delay D = `delay` (>= 0, not rounded to T), its gain G = `valve_gain`
  * (the pressure delivered per pressure commanded: a supply pressure off its nominal) and the clamp:
  *     c(t) = clamp(G u(t - D), p_min, p_max),   u(t) = p_init for t < 0,
+ * then, with a hysteresis band H = `valve_backlash` > 0, the target moves only once the clamped
+ * command leaves the band around it: c' = c - H/2 above c' + H/2, c + H/2 below c' - H/2, else kept
+ * (c' = p_init at init; applied as each command enters the delay line, which a pure delay commutes with);
  * p_init being the (clamped) pressure given to pma_plant_init. With D = nd T + s_sw (nd whole
  * periods, 0 <= s_sw < T) the target inside period k is c_a = clamp(u[k-nd-1]) on [0, s_sw) and
  * c_b = clamp(u[k-nd]) on [s_sw, T): one switch per period at most. A delay within 1e-9 T of a
@@ -23,7 +26,8 @@
  * to that many periods (the configuration refuses it), a negative or NaN one is taken as 0.
  *
  * The pressure follows the target with the first-order lag valve_tau and the slew limit
- * R = valve_rate (bar/s, <= 0: none):  P' = clamp((c - P) / valve_tau, -R, R).  Solved exactly
+ * R = valve_rate (bar/s, <= 0: none) while filling, R = valve_rate_exhaust while exhausting (< 0: the
+ * same as filling): P' = clamp((c - P) / valve_tau, -R, R), R of the piece's direction sign(c - P0).  Solved exactly
  * on each piece of constant target c starting at s = 0 from P0 (e = c - P0, sg = sign(e)):
  *   R <= 0, valve_tau > 0:  P(s) = c + (P0 - c) exp(-s / valve_tau)       (the plain lag)
  *   R <= 0, valve_tau <= 0: P(s) = c                                      (ideal valve)
@@ -104,7 +108,9 @@ typedef struct {
     double friction_velocity; /* m/s over which the friction is smoothed (tanh), > 0 when friction > 0 */
     double valve_gain;    /* delivered / commanded pressure, > 0 (1: nominal supply) */
     double valve_tau;     /* valve lag time constant, s (<= 0: ideal valve) */
-    double valve_rate;    /* valve slew limit |P'| <= valve_rate, bar/s (<= 0: no limit) */
+    double valve_rate;    /* valve slew limit |P'| <= valve_rate, bar/s (<= 0: no limit); while filling */
+    double valve_rate_exhaust; /* the limit while exhausting, bar/s (< 0: valve_rate; 0: none) */
+    double valve_backlash; /* the valve's hysteresis band, bar (0: none) */
     double delay;         /* transport delay command -> valve, s (0 .. (PMA_PLANT_HISTORY-2) dt) */
     double p_min;         /* valve clamp, bar */
     double p_max;         /* valve clamp, bar */
@@ -135,6 +141,7 @@ typedef struct {
     double delay_s;         /* switch instant inside the period, s (0: no switch) */
     double inv_m;           /* 1 / m */
     double f_ext;           /* external force of the present period, N */
+    double backlash_out;    /* the target the valve holds inside its hysteresis band, bar */
     uint32_t steps;         /* RK4 steps per period where the pressure varies (see above) */
 } pma_plant_t;
 
