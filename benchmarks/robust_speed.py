@@ -145,10 +145,17 @@ def run_before(lm, cfg: Config, duration: float) -> np.ndarray:
 
 
 _OLD_TREE_RUNS = """
-import dataclasses, sys, time
-from codegen.config import load_config, robust_duration
+import dataclasses, sys, time, tomllib
+from codegen.config import parse_config, robust_duration
+from codegen.config.schema import SECTIONS
 from host_sim.studies import robust
-cfg = load_config(sys.argv[1])
+# the keys and sections the old tree knows (those added since, e.g. [envelope] or plant.friction, are
+# at values that leave its model as it was, or name what it cannot run: the [reference] is the study)
+data = tomllib.loads(open(sys.argv[1], encoding="utf-8").read())
+known = {name: {f for f in cls.__dataclass_fields__} for name, cls in SECTIONS.items()}
+data = {sec: ({k: v for k, v in table.items() if k in known[sec]} if sec in known else table)
+        for sec, table in data.items() if sec in known or sec == "uncertainty"}
+cfg = parse_config(data)
 cfg = dataclasses.replace(cfg, plant=dataclasses.replace(cfg.plant, valve_tau=float(sys.argv[2])))
 samples, repeats = int(sys.argv[3]), int(sys.argv[4])
 duration = robust_duration(cfg)
@@ -201,12 +208,12 @@ def engine_per_run(cfg: Config, samples: int, workers: int, repeats: int) -> tup
     default path once (cluster start, modules loaded on the workers), then the fastest of ``repeats``
     studies on that cluster kept (the engine's steady state)."""
     first = run_robust(cfg, KIND, samples=samples, workers=workers, progress=False)
-    walls = [first.timing["runs"] / samples]
+    walls = [first.timing["runs"] / (samples * len(first.kinds))]
     with dask_client(workers) as (client, _):
         address = client.scheduler.address
         for _ in range(repeats):
             r = run_robust(cfg, KIND, samples=samples, scheduler=address, progress=False)
-            walls.append(r.timing["runs"] / samples)
+            walls.append(r.timing["runs"] / (samples * len(r.kinds)))   # per run: every column of the study
     return min(walls), first.timing["setup"]
 
 
@@ -384,6 +391,8 @@ def main() -> int:
     if not args.skip_memory:
         with tempfile.TemporaryDirectory(prefix="robust_speed_cfg_") as tmp:
             text = Path(args.config).read_text(encoding="utf-8")
+            # the memory figure is about the sample count: the [reference] alone, no [[envelope.case]]
+            text = re.split(r"^\[\[envelope\.case\]\]", text, maxsplit=1, flags=re.M)[0]
             text, n = re.subn(r"^valve_tau = 0\.0 ", f"valve_tau = {VALVE_TAU!r} ", text, count=1, flags=re.M)
             # the memory figure is about the sample count, not the run's length: the shortest run [robust] allows
             shortest = 1.0 / cfg.reference.frequency + ROBUST_SETTLED_STEPS_MIN * T

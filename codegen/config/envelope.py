@@ -14,7 +14,7 @@ from typing import Any
 from ..errors import ConfigError, shown
 from .parse import convert_section
 from .schema import ENVELOPE_CASES_MAX, ENVELOPE_NAME, EnvelopeCase, EnvelopeConfig, spec_of
-from .validate import check_fields, robust_duration, validate_plant
+from .validate import check_fields, validate_plant
 
 SECTION = "envelope"
 _NAME = re.compile(ENVELOPE_NAME)
@@ -83,9 +83,9 @@ def case_motion(cfg: Any, c: EnvelopeCase) -> tuple[tuple[float, float], float, 
 
 def validate_envelope(cfg: Any) -> None:
     """The rules between a case and the other sections: its reference (position, velocity and
-    acceleration) inside [ranges] r, r_dot, r_ddot (what the generated code is verified on), its times
-    inside the study's run, its noise and friction valid [plant] values."""
-    dur = robust_duration(cfg)
+    acceleration) inside [ranges] r, r_dot, r_ddot (what the generated code is verified on), its noise
+    and friction valid [plant] values. Its times against the study's run: ``validate.check_robust_duration``
+    (at load when [robust] duration is set, else when a study starts, as the duration itself)."""
     rg = cfg.ranges
     for i, c in enumerate(cfg.envelope.cases):
         name = f"{SECTION}.case[{i}]"
@@ -101,16 +101,8 @@ def validate_envelope(cfg: Any) -> None:
             f = cfg.reference.frequency if c.frequency is None else c.frequency
             if not f <= 0.5 / cfg.controller.sample_time:
                 raise ConfigError(f"{name}.frequency", f"{f:g} Hz is above half the sample rate")
-        elif c.step_at + c.step_rise > dur:
-            raise ConfigError(f"{name}.step_at", f"the step ends at {c.step_at + c.step_rise:g} s, after the "
-                                                 f"study's {dur:g} s run")
-        if c.force != "none" and not c.force_at < dur:
-            raise ConfigError(f"{name}.force_at", f"{c.force_at:g} s is not inside the study's {dur:g} s run")
         if c.force == "none" and c.force_amplitude != 0.0:
             raise ConfigError(f"{name}.force_amplitude", "is set but force is \"none\" (say step or sine)")
-        if c.settled_after is not None and not c.settled_after < dur:
-            raise ConfigError(f"{name}.settled_after", f"{c.settled_after:g} s leaves nothing of the study's {dur:g} "
-                                                       "s run to settle on")
         for key in ("friction", "sensor_noise"):
             value = getattr(c, key)
             if value is not None:

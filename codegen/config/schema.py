@@ -383,8 +383,8 @@ class EnvelopeCase:
     or a step of ``amplitude`` from ``offset`` at ``step_at``, a quintic (zero velocity and acceleration
     at both ends) over ``step_rise``.  The force on the muscle (N, + lifts the load): none, a step of
     ``force_amplitude`` at ``force_at`` (a ramp over ``force_rise``), or a sine of ``force_amplitude``
-    at ``force_frequency`` from ``force_at`` on.  ``friction`` and ``sensor_noise`` replace the
-    plant's (unset: the plant's, sampled or not)."""
+    at ``force_frequency`` from ``force_at`` on (unset: the middle of the run, whatever its length).
+    ``friction`` and ``sensor_noise`` replace the plant's (unset: the plant's, sampled or not)."""
 
     name: str = setting("", "", f"the case's name ({ENVELOPE_NAME}): runs.csv's columns are controller@name",
                         required=True)
@@ -397,7 +397,8 @@ class EnvelopeCase:
     step_rise: float = setting(0.2, "s", "the step's transition time", sign="positive")
     force: str = setting("none", "", "the external force: none, step or sine", choices=FORCE_KINDS)
     force_amplitude: float = setting(0.0, "N", "the force step's height or the force sine's amplitude")
-    force_at: float = setting(5.0, "s", "when the force step (or sine) starts", sign="nonneg")
+    force_at: float | None = setting(None, "s", "when the force step (or sine) starts (unset: the middle of the "
+                                                "run)", sign="nonneg")
     force_rise: float = setting(0.0, "s", "the force step's ramp time (0: a step)", sign="nonneg")
     force_frequency: float = setting(1.0, "Hz", "the force sine's frequency", sign="positive")
     friction: float | None = setting(None, "N", "Coulomb friction of this case (unset: plant.friction)",

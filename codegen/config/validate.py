@@ -209,7 +209,8 @@ def robust_duration(cfg: Any) -> float:
 
 
 def check_robust_duration(cfg: Any) -> float:
-    """The study's run length, refused unless it covers a reference period and some settled steps."""
+    """The study's run length, refused unless it covers a reference period and some settled steps, and
+    every [[envelope.case]]'s events and settling (``check_envelope_times``)."""
     dur, period, T = robust_duration(cfg), 1.0 / cfg.reference.frequency, cfg.controller.sample_time
     shortest = period + ROBUST_SETTLED_STEPS_MIN * T
     if not shortest <= dur <= ROBUST_DURATION_MAX:
@@ -217,7 +218,41 @@ def check_robust_duration(cfg: Any) -> float:
         raise ConfigError("robust.duration", f"must be in [{shortest:g}, {ROBUST_DURATION_MAX:g}] s (one reference "
                                              f"period and {ROBUST_SETTLED_STEPS_MIN} sample periods to settle on), "
                                              f"got {dur:g}{origin}")
+    check_envelope_times(cfg, dur)
     return dur
+
+
+def force_start(case: Any, duration: float) -> float:
+    """When a case's force starts, s: its ``force_at``, else the middle of the run."""
+    return 0.5 * duration if case.force_at is None else case.force_at
+
+
+def settles_at(cfg: Any, case: Any) -> float:
+    """When a case's settled metrics start, s: ``settled_after``, else one period of its sine or its step's start."""
+    if case.settled_after is not None:
+        return case.settled_after
+    if case.reference == "step":
+        return case.step_at
+    return 1.0 / (cfg.reference.frequency if case.frequency is None else case.frequency)
+
+
+def check_envelope_times(cfg: Any, dur: float) -> None:
+    """Each [[envelope.case]]'s step, force and settling inside a ``dur`` s run."""
+    T = cfg.controller.sample_time
+    for i, c in enumerate(cfg.envelope.cases):
+        name = f"envelope.case[{i}]"
+        if c.reference == "step" and c.step_at + c.step_rise > dur:
+            raise ConfigError(f"{name}.step_at", f"the step ends at {c.step_at + c.step_rise:g} s, after the "
+                                                 f"study's {dur:g} s run")
+        if c.force != "none" and c.force_at is not None and not c.force_at < dur:
+            raise ConfigError(f"{name}.force_at", f"{c.force_at:g} s is not inside the study's {dur:g} s run")
+        settled = settles_at(cfg, c)
+        if not settled + ROBUST_SETTLED_STEPS_MIN * T <= dur:
+            key = "settled_after" if c.settled_after is not None else ("frequency" if c.reference == "sine"
+                                                                       else "step_at")
+            raise ConfigError(f"{name}.{key}", f"the case settles at {settled:g} s, which leaves less than "
+                                               f"{ROBUST_SETTLED_STEPS_MIN} sample periods of the study's {dur:g} s "
+                                               "run to judge (a longer [robust] duration, or settled_after)")
 
 
 def validate_robust(cfg: Any) -> None:

@@ -14,6 +14,7 @@ import numpy as np
 
 from codegen.config import Config
 from codegen.config.schema import EnvelopeCase
+from codegen.config.validate import force_start, settles_at
 
 
 @dataclass(frozen=True, eq=False)
@@ -66,21 +67,18 @@ def excitation(cfg: Config, duration: float, case: EnvelopeCase | None = None) -
         if case.reference == "sine":
             freq = ref.frequency if case.frequency is None else case.frequency
             r, rd, rdd = _sine(t, amp, off, freq)
-            settled = 1.0 / freq
         else:
             s, ds, dds = _quintic(t, case.step_at, case.step_rise)
             r, rd, rdd = off + amp * s, amp * ds, amp * dds
-            settled = case.step_at
+        at = force_start(case, n * T)
         if case.force == "step":
-            ramp = (np.clip((t - case.force_at) / case.force_rise, 0.0, 1.0) if case.force_rise > 0.0
-                    else (t >= case.force_at - 1e-12).astype(float))
+            ramp = (np.clip((t - at) / case.force_rise, 0.0, 1.0) if case.force_rise > 0.0
+                    else (t >= at - 1e-12).astype(float))
             force = case.force_amplitude * ramp
         elif case.force == "sine":
-            force = np.where(t >= case.force_at - 1e-12,
-                             case.force_amplitude * np.sin(2.0 * math.pi * case.force_frequency * (t - case.force_at)),
-                             0.0)
-        if case.settled_after is not None:
-            settled = case.settled_after
+            force = np.where(t >= at - 1e-12,
+                             case.force_amplitude * np.sin(2.0 * math.pi * case.force_frequency * (t - at)), 0.0)
+        settled = settles_at(cfg, case)
     arrays = (np.ascontiguousarray(a, dtype=float) for a in (r, rd, rdd))
     return Excitation(t, *arrays, None if force is None else np.ascontiguousarray(force, dtype=float),
                       _first_at(t, settled))

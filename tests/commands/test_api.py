@@ -148,7 +148,7 @@ def test_generate_takes_one_kind_as_a_string(cfg, tmp_path, cache_env):
 PLAIN_SCRIPT = """\
 import esostc
 print("body ran")
-cfg = esostc.load_config(esostc.PAPER_CONFIG).with_changes(robust={"duration": 4.1})
+cfg = esostc.load_config(esostc.PAPER_CONFIG).with_changes(robust={"duration": 5.5})   # the load steps at 5 s
 study = esostc.run_robust(cfg, samples=2, workers=1, progress=False)
 print("robust", study.samples, study.workers)
 tuned = esostc.tune_config(cfg, budget=1, samples=2, workers=1)

@@ -26,9 +26,9 @@ from hypothesis import strategies as st
 import esostc.api
 import esostc.commands.design
 
-from helpers import PAPER, paper_text, run_cli, tree_digest
+from helpers import PAPER, paper_text_without_envelope, run_cli, tree_digest
 
-PAPER_DATA = tomllib.loads(paper_text())
+PAPER_DATA = tomllib.loads(paper_text_without_envelope())
 SETTINGS = settings(max_examples=80, deadline=5000, database=None,
                     suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 
@@ -220,7 +220,7 @@ def test_any_command_line_is_checked_before_work(capsys, monkeypatch, cache_env,
         monkeypatch.setattr(esostc.api, name, _stop)
     monkeypatch.setattr(esostc.commands.design, "closed_loop_check", _stop)
     with tempfile.TemporaryDirectory() as tmp, contextlib.chdir(tmp):
-        Path("cfg.toml").write_text(paper_text(), encoding="utf-8")
+        Path("cfg.toml").write_text(paper_text_without_envelope(), encoding="utf-8")
         before = tree_digest(Path(tmp))
         try:
             with warnings.catch_warnings():
@@ -237,6 +237,6 @@ def test_any_command_line_is_checked_before_work(capsys, monkeypatch, cache_env,
 @pytest.mark.parametrize("depth", (10, 100_000))
 def test_deeply_nested_value_is_one_line(tmp_path, capsys, depth):
     cfg = tmp_path / "cfg.toml"
-    cfg.write_text(paper_text() + "\n[more]\nx = " + "[" * depth + "]" * depth + "\n")
+    cfg.write_text(paper_text_without_envelope() + "\n[more]\nx = " + "[" * depth + "]" * depth + "\n")
     rc, o, e = run_cli(capsys, "generate", "--config", cfg, "--out", tmp_path / "out")
     _assert_refused_in_one_line(rc, o, e)

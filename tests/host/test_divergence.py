@@ -21,7 +21,7 @@ from codegen.config import parse_config
 from host_sim.loop.simulate import divergence_time, first_nonfinite
 from host_sim.studies.robust import loop_module, sample_config
 
-from helpers import paper_text, run_cli, write_config
+from helpers import paper_text_without_envelope, run_cli, write_config
 
 pytestmark = [pytest.mark.cc, pytest.mark.dask]
 
@@ -29,7 +29,7 @@ UNCERTAIN = re.compile(r"^\[uncertainty\]\n(?:#.*\n)*(?:\w+ = \[.*\n)+", re.M)
 
 
 def _text(mass: float | None = None, uncertainty: str | None = None, samples: int = 8) -> str:
-    text = paper_text().replace("samples = 256 ", f"samples = {samples} ")
+    text = paper_text_without_envelope().replace("samples = 256 ", f"samples = {samples} ")
     text = text.replace("valve_tau = 0.0 ", "valve_tau = 0.01 ")
     if mass is not None:
         text, n = re.subn(r"^mass = 2\.9 ", f"mass = {mass} ", text, count=1, flags=re.M)

@@ -24,7 +24,7 @@ from host_sim.identify.response import simulate_measured
 from host_sim.loop.plant import static_equilibrium
 from host_sim.studies.tune import revalidated
 
-from helpers import paper_text, run_cli, write_config
+from helpers import paper_text_without_envelope, run_cli, write_config
 
 pytestmark = [pytest.mark.cc, pytest.mark.dask, pytest.mark.slow]
 
@@ -33,7 +33,7 @@ EXPERIMENT_SECONDS = 6.0     # the prbs program: short, still identifying every 
 
 def short_config(tmp_path: Path) -> Path:
     """examples/paper.toml with the shortest robust run it allows (tune runs its candidates as robust does)."""
-    text = paper_text()
+    text = paper_text_without_envelope()
     cfg = load_config(write_config(tmp_path, text, "paper.toml"))
     shortest = 1.0 / cfg.reference.frequency + ROBUST_SETTLED_STEPS_MIN * cfg.controller.sample_time
     old = "duration = 8.0             # s per run"

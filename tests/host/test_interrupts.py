@@ -23,7 +23,7 @@ from esostc.commands import robust as robust_command
 from host_sim.studies import robust_output
 from host_sim.studies.robust import METRICS, RobustResult, sample_values
 
-from helpers import ROOT, paper_text, write_config
+from helpers import ROOT, paper_text_without_envelope, write_config
 
 pytestmark = [pytest.mark.cc, pytest.mark.dask, pytest.mark.slow]   # real processes on a local Dask cluster
 
@@ -55,7 +55,7 @@ def _stop(p: subprocess.Popen) -> None:
 
 
 def test_ctrl_c_in_robust_writes_the_runs_that_finished(tmp_path, cache_env):
-    cfg = write_config(tmp_path, paper_text())
+    cfg = write_config(tmp_path, paper_text_without_envelope())
     out_dir = tmp_path / "study"
     p = _start(["robust", "--config", str(cfg), "--samples", "4096", "--workers", "1", "--out", str(out_dir)],
                tmp_path, cache_env)
@@ -79,7 +79,8 @@ def test_ctrl_c_in_robust_writes_the_runs_that_finished(tmp_path, cache_env):
 
 
 def test_sigterm_in_tune_writes_the_best_so_far_and_a_second_interrupt_still_exits_130(tmp_path, cache_env):
-    text = paper_text().replace("budget = 240 ", "budget = 400 ").replace("samples = 48 ", "samples = 3 ")
+    text = paper_text_without_envelope()
+    text = text.replace("budget = 240 ", "budget = 400 ").replace("samples = 48 ", "samples = 3 ")
     cfg = write_config(tmp_path, text)
     best = tmp_path / "best.toml"
     p = _start(["tune", "--config", str(cfg), "--out", str(best), "--workers", "1"], tmp_path, cache_env)
@@ -104,7 +105,7 @@ def test_sigterm_in_tune_writes_the_best_so_far_and_a_second_interrupt_still_exi
 def test_ctrl_c_while_the_figures_are_drawn_writes_the_runs_without_them(tmp_path, monkeypatch, capsys):
     """Every run finished, then Ctrl-C in the figures (seconds of matplotlib): runs.csv and summary.md,
     marked PARTIAL, are written all the same (once: nothing), and the interrupt goes on (exit 130)."""
-    cfg = parse_config(tomllib.loads(paper_text()), source="cfg.toml")
+    cfg = parse_config(tomllib.loads(paper_text_without_envelope()), source="cfg.toml")
     n, keys = 3, cfg.uncertainty.keys
     values = np.array([sample_values(cfg, i)[0] for i in range(n)])
     metrics = np.full((n, len(METRICS)), 1e-4)

@@ -327,3 +327,27 @@ def test_filling_and_exhausting_slew_at_their_own_rates(clib):
     assert ps[9] == pytest.approx(2.0) and ps[19] == pytest.approx(3.0) and ps[39] == 3.0
     assert ps[40 + 49] == pytest.approx(2.0) and ps[40 + 99] == pytest.approx(1.0)
     assert np.all(np.diff(ps[40:140]) >= -20.0 * T - 1e-12)
+
+
+def test_a_force_without_a_time_starts_in_the_middle_of_the_run():
+    cfg = envelope_cfg('[[envelope.case]]\nname = "mid"\nforce = "step"\nforce_amplitude = -30.0\n')
+    for duration in (6.0, 8.0):
+        ex = excitation(cfg, duration, cfg.envelope.cases[0])
+        first = ex.t[np.argmax(ex.force != 0.0)]
+        assert first == pytest.approx(duration / 2) and np.all(ex.force[ex.t >= duration / 2 - 1e-9] == -30.0)
+
+
+def test_case_times_are_checked_against_the_run_when_a_study_starts():
+    """With [robust] duration unset the run is [verify]'s: a case that cannot settle in it is refused when the
+    study starts (one line naming the case), as the duration itself; set explicitly, already at load."""
+    case = '[[envelope.case]]\nname = "slow"\nfrequency = 0.1\n'        # settles after 10 s
+    data = tomllib.loads(paper_text_without_envelope() + case)
+    del data["robust"]["duration"]
+    cfg = parse_config(data)                                              # verify's 8 s: not judged at load
+    with pytest.raises(ConfigError) as exc:
+        run_robust(cfg, ("eso-stc",), samples=2, workers=1, progress=False)
+    assert exc.value.field == "envelope.case[0].frequency" and "settles at 10 s" in exc.value.reason
+    data["robust"]["duration"] = 8.0
+    with pytest.raises(ConfigError) as exc:
+        parse_config(data)
+    assert exc.value.field == "envelope.case[0].frequency"

@@ -37,7 +37,7 @@ from host_sim.studies.robust import (
 from host_sim.studies.robust_output import write_robust
 from host_sim.studies.robust_text import runs_csv, summary_lines
 
-from helpers import PAPER, ROOT, paper_text, run_cli, write_config
+from helpers import PAPER, ROOT, paper_text_without_envelope, run_cli, write_config
 
 pytestmark = [pytest.mark.cc, pytest.mark.dask, pytest.mark.slow]
 
@@ -45,7 +45,7 @@ SMALL = {"samples": 8, "seed": 7, "duration": 1.0}
 
 
 def paper_data() -> dict:
-    return tomllib.loads(paper_text())
+    return tomllib.loads(paper_text_without_envelope())
 
 
 def small_data(**robust) -> dict:

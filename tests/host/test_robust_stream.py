@@ -34,7 +34,7 @@ from host_sim.studies.robust import (
 from host_sim.studies.robust_stream import STUDY, read_prefix, study_identity
 from host_sim.studies.robust_text import runs_csv
 
-from helpers import ROOT, paper_text, run_cli, write_config
+from helpers import ROOT, paper_text_without_envelope, run_cli, write_config
 
 pytestmark = [pytest.mark.cc, pytest.mark.dask]
 
@@ -51,7 +51,7 @@ def _cfg(text: str):
 @pytest.mark.parametrize("kind", ["eso-stc", "stc", "pid"])
 def test_metrics_only_loop_equals_the_traced_run(kind):
     """The five metrics bit for bit (numpy's pairwise sums reproduced in the loop), and when it diverged."""
-    cfg = _cfg(paper_text())
+    cfg = _cfg(paper_text_without_envelope())
     lm = loop_module(cfg, kind)
     for i in range(4):
         c = sample_config(cfg, i)
@@ -67,7 +67,7 @@ def test_metrics_only_loop_equals_the_traced_run(kind):
 def test_metrics_only_loop_of_a_diverging_plant():
     """A 5 g moving mass behind a 10 ms valve lag, one RK4 step a period: stiffer than the step holds. The
     time of the first non-finite state, NaN errors."""
-    data = tomllib.loads(paper_text())
+    data = tomllib.loads(paper_text_without_envelope())
     data["plant"].update(mass=0.005, load=0.0, valve_tau=0.01, substeps=1)
     cfg = parse_config(data, source="cfg.toml")
     lm = loop_module(cfg, "eso-stc")
@@ -122,7 +122,7 @@ def _kill_halfway(cfg_file, out, cache_env, *argv: str) -> bytes:
 
 @pytest.mark.slow
 def test_a_killed_study_resumed_writes_the_uninterrupted_runs_csv(tmp_path, cache_env):
-    cfg_file = write_config(tmp_path, paper_text())
+    cfg_file = write_config(tmp_path, paper_text_without_envelope())
     whole = tmp_path / "whole"
     r = _robust(tmp_path, cache_env, "--config", str(cfg_file), "--samples", str(SAMPLES), "--workers", "1",
                 "--out", str(whole), "--quiet")
@@ -144,7 +144,8 @@ def test_a_killed_study_resumed_writes_the_uninterrupted_runs_csv(tmp_path, cach
                     "--resume", *argv)
         assert r.returncode == 2 and len(r.stderr.splitlines()) == 1 and words in r.stderr, (argv, r.stderr)
         assert r.stdout == "" and not out.exists() and _stage_runs(out)[0].read_bytes() == partial
-    other_text, n = re.subn(r"^error_a_max = 0\.001 ", "error_a_max = 0.0011 ", paper_text(), count=1, flags=re.M)
+    other_text, n = re.subn(r"^error_a_max = 0\.001 ", "error_a_max = 0.0011 ", paper_text_without_envelope(), count=1,
+                            flags=re.M)
     assert n == 1
     other = write_config(tmp_path, other_text, "other.toml")
     r = _robust(tmp_path, cache_env, "--config", str(other), "--samples", str(SAMPLES), "--workers", "1",
@@ -163,7 +164,7 @@ def test_a_killed_study_resumed_writes_the_uninterrupted_runs_csv(tmp_path, cach
 
 
 def test_resume_without_an_interrupted_study_is_refused(tmp_path, capsys):
-    cfg_file = write_config(tmp_path, paper_text())
+    cfg_file = write_config(tmp_path, paper_text_without_envelope())
     out = tmp_path / "study"
     rc, stdout, err = run_cli(capsys, "robust", "--config", str(cfg_file), "--samples", "3", "--workers", "1",
                               "--out", str(out), "--quiet", "--resume")
@@ -178,7 +179,7 @@ def test_metrics_columns_are_the_robust_metrics():
 
 
 def _small_cfg():
-    data = tomllib.loads(paper_text())
+    data = tomllib.loads(paper_text_without_envelope())
     data["reference"]["frequency"] = 2.0
     data["robust"].update(samples=8, seed=7, duration=1.0)
     return parse_config(data, source="small.toml")

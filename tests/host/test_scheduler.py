@@ -23,7 +23,7 @@ from codegen.errors import UsageError
 from host_sim.studies import cluster as dask_cluster
 from host_sim.studies.cluster import probe_scheduler, scheduler_host_port
 
-from helpers import ROOT, paper_text, run_cli, write_config
+from helpers import ROOT, paper_text_without_envelope, run_cli, write_config
 
 pytestmark = [pytest.mark.cc, pytest.mark.dask, pytest.mark.slow]
 
@@ -85,7 +85,7 @@ def _closed_port() -> str:
 
 
 def _config(tmp_path, extra: str = ""):
-    return write_config(tmp_path, paper_text().replace("samples = 256 ", "samples = 4 ") + extra)
+    return write_config(tmp_path, paper_text_without_envelope().replace("samples = 256 ", "samples = 4 ") + extra)
 
 
 def _one_line(rc: int, out: str, err: str, fragment: str, status: int = 2) -> None:
