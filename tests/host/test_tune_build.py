@@ -26,7 +26,7 @@ from host_sim.studies.tuning_build import (
     tuning_source,
 )
 
-from helpers import PAPER, paper_text
+from helpers import PAPER, paper_text_without_envelope
 
 KIND = "eso-stc"
 
@@ -94,7 +94,7 @@ def test_same_metrics_is_bit_for_bit():
 def test_tuning_build_metrics_equal_the_folded_builds(cache_env):
     """Three gain sets, four plants each: the tuning build (one compile) and each folded build give
     the same metrics, bit for bit."""
-    cfg = _config(_short(paper_text()))
+    cfg = _config(_short(paper_text_without_envelope()))
     keys = set()
     for c in _gain_sets(cfg, 2, seed=11):
         law = discretize(c, KIND)
@@ -115,7 +115,7 @@ def test_tuning_build_metrics_equal_the_folded_builds(cache_env):
 def test_tune_writes_the_same_config_as_with_a_compile_per_candidate(cache_env):
     """The smallest tune, on one worker, in the tuning build and with a compile per candidate: the same
     evaluations and the same TUNED.toml; the folded build checked the best and three others."""
-    head, _, _ = _short(paper_text()).partition("\n[tune]\n")
+    head, _, _ = _short(paper_text_without_envelope()).partition("\n[tune]\n")
     text = head + "\n[tune]\nbudget = 10\nsamples = 4\nseed = 1\n"
     cfg = _config(text)
     fast = tune_config(cfg, workers=1)
@@ -135,7 +135,7 @@ def test_tune_writes_the_same_config_as_with_a_compile_per_candidate(cache_env):
 def test_fixed_point_tune_compiles_each_candidate(cache_env):
     """A fixed-point law has no tuning build (its Q formats follow the gains): each candidate's C is
     built as it ships, and the printout says so."""
-    head, _, _ = _short(paper_text()).partition("\n[tune]\n")
+    head, _, _ = _short(paper_text_without_envelope()).partition("\n[tune]\n")
     cfg = with_target(_config(head + "\n[tune]\nbudget = 3\nsamples = 2\nseed = 3\n"), "cortex-m0plus")
     result = tune_config(cfg, workers=1)
     assert not result.tuning and not result.builds and not result.checked
