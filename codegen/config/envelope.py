@@ -13,7 +13,7 @@ from typing import Any
 
 from ..errors import ConfigError, shown
 from .parse import convert_section
-from .schema import ENVELOPE_CASES_MAX, ENVELOPE_NAME, EnvelopeCase, EnvelopeConfig, spec_of
+from .schema import CASE_PLANT_KEYS, ENVELOPE_CASES_MAX, ENVELOPE_NAME, EnvelopeCase, EnvelopeConfig, spec_of
 from .validate import check_fields, validate_plant
 
 SECTION = "envelope"
@@ -71,11 +71,9 @@ QUINTIC_CURVATURE_MAX = 10.0 / 3.0 ** 0.5
 
 def case_motion(cfg: Any, c: EnvelopeCase) -> tuple[tuple[float, float], float, float]:
     """((lowest, highest) position, largest |velocity|, largest |acceleration|) of a case's reference."""
-    ref = cfg.reference
-    amp = ref.amplitude if c.amplitude is None else c.amplitude
-    off = ref.offset if c.offset is None else c.offset
+    amp, off, freq = c.motion(cfg.reference)
     if c.reference == "sine":
-        w = 2.0 * math.pi * (ref.frequency if c.frequency is None else c.frequency)
+        w = 2.0 * math.pi * freq
         return (off - abs(amp), off + abs(amp)), abs(amp) * w, abs(amp) * w * w
     lo, hi = sorted((off, off + amp))
     return (lo, hi), QUINTIC_SLOPE_MAX * abs(amp) / c.step_rise, QUINTIC_CURVATURE_MAX * abs(amp) / c.step_rise ** 2
@@ -98,12 +96,12 @@ def validate_envelope(cfg: Any) -> None:
             raise ConfigError(f"{name}.{what}", f"the case's reference reaches {vel:g} m/s and {acc:g} m/s^2, outside "
                                                 f"ranges.r_dot {list(rg.r_dot)} or ranges.r_ddot {list(rg.r_ddot)}")
         if c.reference == "sine":
-            f = cfg.reference.frequency if c.frequency is None else c.frequency
+            f = c.motion(cfg.reference)[2]
             if not f <= 0.5 / cfg.controller.sample_time:
                 raise ConfigError(f"{name}.frequency", f"{f:g} Hz is above half the sample rate")
         if c.force == "none" and c.force_amplitude != 0.0:
             raise ConfigError(f"{name}.force_amplitude", "is set but force is \"none\" (say step or sine)")
-        for key in ("friction", "sensor_noise"):
+        for key in CASE_PLANT_KEYS:
             value = getattr(c, key)
             if value is not None:
                 try:

@@ -412,6 +412,28 @@ class EnvelopeCase:
     error_b_max: float | None = setting(None, "m", "this case's spec on the settled Error_b (unset: [robust]'s)",
                                         sign="positive")
 
+    def motion(self, reference: ReferenceConfig) -> tuple[float, float, float]:
+        """(amplitude, offset, frequency) of the case's reference, each unset key ``reference``'s (a
+        step's frequency is [reference]'s too, and unused)."""
+        return (reference.amplitude if self.amplitude is None else self.amplitude,
+                reference.offset if self.offset is None else self.offset,
+                reference.frequency if self.frequency is None else self.frequency)
+
+    def force_start(self, duration: float) -> float:
+        """When the force starts in a ``duration`` s run: ``force_at``, else the middle of the run."""
+        return 0.5 * duration if self.force_at is None else self.force_at
+
+    def settles_at(self, reference: ReferenceConfig) -> float:
+        """When the settled metrics start, s: ``settled_after``, else one period of the sine or the step's
+        start."""
+        if self.settled_after is not None:
+            return self.settled_after
+        return self.step_at if self.reference == "step" else 1.0 / self.motion(reference)[2]
+
+
+# the [plant] keys a case replaces (EnvelopeCase fields of those names; unset: the plant's, sampled or not)
+CASE_PLANT_KEYS = ("friction", "sensor_noise")
+
 
 @dataclass(frozen=True)
 class EnvelopeConfig:

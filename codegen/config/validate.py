@@ -222,20 +222,6 @@ def check_robust_duration(cfg: Any) -> float:
     return dur
 
 
-def force_start(case: Any, duration: float) -> float:
-    """When a case's force starts, s: its ``force_at``, else the middle of the run."""
-    return 0.5 * duration if case.force_at is None else case.force_at
-
-
-def settles_at(cfg: Any, case: Any) -> float:
-    """When a case's settled metrics start, s: ``settled_after``, else one period of its sine or its step's start."""
-    if case.settled_after is not None:
-        return case.settled_after
-    if case.reference == "step":
-        return case.step_at
-    return 1.0 / (cfg.reference.frequency if case.frequency is None else case.frequency)
-
-
 def check_envelope_times(cfg: Any, dur: float) -> None:
     """Each [[envelope.case]]'s step, force and settling inside a ``dur`` s run."""
     T = cfg.controller.sample_time
@@ -246,7 +232,7 @@ def check_envelope_times(cfg: Any, dur: float) -> None:
                                                  f"study's {dur:g} s run")
         if c.force != "none" and c.force_at is not None and not c.force_at < dur:
             raise ConfigError(f"{name}.force_at", f"{c.force_at:g} s is not inside the study's {dur:g} s run")
-        settled = settles_at(cfg, c)
+        settled = c.settles_at(cfg.reference)
         if not settled + ROBUST_SETTLED_STEPS_MIN * T <= dur:
             key = "settled_after" if c.settled_after is not None else ("frequency" if c.reference == "sine"
                                                                        else "step_at")

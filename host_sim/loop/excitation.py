@@ -13,8 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from codegen.config import Config
-from codegen.config.schema import EnvelopeCase
-from codegen.config.validate import force_start, settles_at
+from codegen.config.schema import CASE_PLANT_KEYS, EnvelopeCase
 
 
 @dataclass(frozen=True, eq=False)
@@ -29,7 +28,8 @@ class Excitation:
     settled_from: int           # first sample of the settled metrics
 
 
-def _sine(t: np.ndarray, amplitude: float, offset: float, frequency: float):
+def sine(t: np.ndarray, amplitude: float, offset: float, frequency: float):
+    """Eq. (34): A sin(2 pi f t) + B and its first two derivatives."""
     wt = 2.0 * math.pi * frequency
     return (amplitude * np.sin(wt * t) + offset, amplitude * wt * np.cos(wt * t),
             -amplitude * wt * wt * np.sin(wt * t))
@@ -59,18 +59,16 @@ def excitation(cfg: Config, duration: float, case: EnvelopeCase | None = None) -
     ref = cfg.reference
     force = None
     if case is None:
-        r, rd, rdd = _sine(t, ref.amplitude, ref.offset, ref.frequency)
+        r, rd, rdd = sine(t, ref.amplitude, ref.offset, ref.frequency)
         settled = 1.0 / ref.frequency
     else:
-        amp = ref.amplitude if case.amplitude is None else case.amplitude
-        off = ref.offset if case.offset is None else case.offset
+        amp, off, freq = case.motion(ref)
         if case.reference == "sine":
-            freq = ref.frequency if case.frequency is None else case.frequency
-            r, rd, rdd = _sine(t, amp, off, freq)
+            r, rd, rdd = sine(t, amp, off, freq)
         else:
             s, ds, dds = _quintic(t, case.step_at, case.step_rise)
             r, rd, rdd = off + amp * s, amp * ds, amp * dds
-        at = force_start(case, n * T)
+        at = case.force_start(n * T)
         if case.force == "step":
             ramp = (np.clip((t - at) / case.force_rise, 0.0, 1.0) if case.force_rise > 0.0
                     else (t >= at - 1e-12).astype(float))
@@ -78,7 +76,7 @@ def excitation(cfg: Config, duration: float, case: EnvelopeCase | None = None) -
         elif case.force == "sine":
             force = np.where(t >= at - 1e-12,
                              case.force_amplitude * np.sin(2.0 * math.pi * case.force_frequency * (t - at)), 0.0)
-        settled = settles_at(cfg, case)
+        settled = case.settles_at(ref)
     arrays = (np.ascontiguousarray(a, dtype=float) for a in (r, rd, rdd))
     return Excitation(t, *arrays, None if force is None else np.ascontiguousarray(force, dtype=float),
                       _first_at(t, settled))
@@ -88,5 +86,5 @@ def case_config(cfg: Config, case: EnvelopeCase | None) -> Config:
     """``cfg`` with the plant keys ``case`` replaces (friction, sensor_noise); ``cfg`` itself for None."""
     if case is None:
         return cfg
-    changes = {k: getattr(case, k) for k in ("friction", "sensor_noise") if getattr(case, k) is not None}
+    changes = {k: getattr(case, k) for k in CASE_PLANT_KEYS if getattr(case, k) is not None}
     return dataclasses.replace(cfg, plant=dataclasses.replace(cfg.plant, **changes)) if changes else cfg

@@ -364,8 +364,8 @@ class PmaPlant:
             return False
         return ((((self.cfg.f0 + self.cfg.f1 * p) - self._mg) - self.stiffness(p) * x) + self._f_ext) >= 0.0
 
-    # Valve pieces: (mode, t0, p0, c, sg, s1), see the module docstring; mode 0 ideal, 1 lag,
-    # 2 ramp then lag, 3 ramp then hold (SEG_IDEAL .. SEG_RAMP in the C).
+    # Valve pieces: (mode, t0, p0, c, sg, s1, rate), see the module docstring; mode 0 ideal, 1 lag,
+    # 2 ramp then lag, 3 ramp then hold (SEG_IDEAL .. SEG_RAMP in the C); rate: the piece's slew limit.
     def _rate(self, sg: float) -> float:
         """The slew limit of a piece moving in direction ``sg``: valve_rate filling, valve_rate_exhaust
         (unless None) exhausting."""
@@ -391,18 +391,17 @@ class PmaPlant:
                 s1 = ae / rate
         else:
             mode = 1 if tau > 0.0 else 0
-        return (mode, t0, p0, c, sg, s1)
+        return (mode, t0, p0, c, sg, s1, rate)
 
     def _seg_pressure(self, seg: tuple, t: float) -> float:
         """Exact valve pressure at period time ``t`` on the piece ``seg``."""
-        mode, t0, p0, c, sg, s1 = seg
+        mode, t0, p0, c, sg, s1, rate = seg
         if mode == 0:
             return c
         s = t - t0
         tau = self.cfg.valve_tau
         if mode == 1:
             return c + (p0 - c) * math.exp(-s / tau)
-        rate = self._rate(sg)
         if s < s1:
             return p0 + sg * (rate * s)
         if mode == 2:
@@ -491,14 +490,14 @@ class PmaPlant:
         rk4 = self._rk4
         span = tb - ta
         n = piece_steps(self._steps, span, self.dt)
-        mode, t0, p0, c, sg, s1 = seg
+        mode, t0, p0, c, sg, s1, rate = seg
         tau = self.cfg.valve_tau
         # on a lag the nodes' exp(-s / tau) follow each other by the factor of half a step
         expo = mode == 1 or (mode == 2 and not ta - t0 < s1)
         amp = e = q = 0.0
         if expo:
             s0 = ta - t0 if mode == 1 else (ta - t0) - s1
-            amp = p0 - c if mode == 1 else -(sg * (self._rate(sg) * tau))
+            amp = p0 - c if mode == 1 else -(sg * (rate * tau))
             e = math.exp(-s0 / tau)
             q = math.exp(-(0.5 * (span / float(n))) / tau)
         t = ta
@@ -528,7 +527,7 @@ class PmaPlant:
 
     def _piece(self, seg: tuple, ta: float, tb: float, x: float, v: float) -> tuple[float, float]:
         """Advance from ``ta`` to ``tb`` inside the valve piece ``seg`` (no ramp end inside)."""
-        mode, t0, p0, c, _, s1 = seg
+        mode, t0, p0, c, _, s1, _ = seg
         constant = mode == 0 or (mode == 3 and not ta - t0 < s1) or (mode == 1 and p0 == c)
         if constant and self.stiffness(c) > 0.0 and not self.cfg.friction > 0.0:
             return self._exact(x, v, c, tb - ta)
@@ -536,7 +535,7 @@ class PmaPlant:
 
     def _advance(self, seg: tuple, ta: float, tb: float, x: float, v: float) -> tuple[float, float]:
         """Advance from ``ta`` to ``tb`` on the valve piece ``seg``, split where its ramp ends."""
-        mode, t0, _, _, _, s1 = seg
+        mode, t0, _, _, _, s1, _ = seg
         if mode >= 2:
             te = t0 + s1
             if ta < te < tb:

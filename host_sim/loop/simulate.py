@@ -28,7 +28,7 @@ from codegen.pipeline import Rendered, as_float32, render_full
 from codegen.reference import Float64Reference
 
 from .closed_loop_module import build_closed_loop
-from .excitation import Excitation, case_config, excitation
+from .excitation import Excitation, case_config, excitation, sine
 from .plant import PmaPlant, c_x0, params_to_c
 
 
@@ -84,9 +84,7 @@ def divergence_time(t: np.ndarray, *series) -> float | None:
 def reference_signal(cfg: Config, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Eq. (34): r = A sin(2 pi f t) + B and its first two derivatives."""
     ref = cfg.reference
-    wt = 2.0 * math.pi * ref.frequency
-    return (ref.amplitude * np.sin(wt * t) + ref.offset, ref.amplitude * wt * np.cos(wt * t),
-            -ref.amplitude * wt * wt * np.sin(wt * t))
+    return sine(t, ref.amplitude, ref.offset, ref.frequency)
 
 
 class TrackedRun(Protocol):
@@ -167,8 +165,8 @@ class LoopModule:
         self.ffi, self.lib = module.ffi, module.lib
         self.lowered = lowered
         self.law = lowered.law
-        # the reference of a run depends on the config's reference and the run's length only:
-        # computed once per (reference, T, duration) for the many runs of a study
+        # the inputs of a run depend on the config's reference, the run's length and the envelope case
+        # only: computed once per (reference, T, duration, case) for the many runs of a study
         self._references: dict[tuple, Excitation] = {}
 
     @classmethod

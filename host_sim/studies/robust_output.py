@@ -39,10 +39,15 @@ def check_robust_out(out: str | Path, force: bool = False) -> None:
 SCATTER_MAX = 20000
 
 
+def _scatter_step(samples: int) -> int:
+    """A scatter draws every k-th sample: at most SCATTER_MAX."""
+    return -(-samples // SCATTER_MAX)
+
+
 def _drawn(samples: int) -> np.ndarray:
-    """(samples,) bool: the samples a scatter draws, every k-th for at most SCATTER_MAX."""
+    """(samples,) bool: the samples a scatter draws."""
     drawn = np.zeros(samples, dtype=bool)
-    drawn[::-(-samples // SCATTER_MAX)] = True
+    drawn[::_scatter_step(samples)] = True
     return drawn
 
 
@@ -85,7 +90,7 @@ def _figures(result: RobustResult) -> dict[str, object]:
         for j in range(len(result.keys), nrows * ncols):
             axes[j // ncols, j % ncols].set_axis_off()
         axes[0, 0].legend(loc="upper left", fontsize=8)
-        step = -(-result.samples // SCATTER_MAX)
+        step = _scatter_step(result.samples)
         fig.suptitle("Settled Error_b against each sampled parameter"
                      + (f" (every {step}th of {result.samples} samples drawn)" if step > 1 else ""))
         figs["error_b_vs_parameters.png"] = fig

@@ -6,6 +6,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from codegen.config.schema import CASE_PLANT_KEYS
+
 from .robust import METRICS, SETTLED_B, WORST_LISTED, RobustResult, column_label, column_parts, column_spec
 
 SUMMARY_TITLE = "# esostc robust: Monte Carlo over the uncertain plant"
@@ -17,7 +19,7 @@ PERCENTILES = (50, 95, 99)
 def params_text(result: RobustResult, i: int, column: str | None = None) -> str:
     """The sampled plant of sample ``i``; on an envelope case's column, with the keys the case replaces."""
     case = None if column is None else column_parts(result.cfg, column)[1]
-    own = {k: getattr(case, k) for k in ("friction", "sensor_noise")
+    own = {k: getattr(case, k) for k in CASE_PLANT_KEYS
            if case is not None and getattr(case, k) is not None}
     parts = [f"{k} = {v:.6g}" + (f" (the case: {own[k]:g})" if k in own else "")
              for k, v in zip(result.keys, result.values[i])]

@@ -91,9 +91,8 @@ from .tune_space import (
     search_space,
     with_gains,
 )
-from .tuning_build import row_columns, run_tuning_chunk, same_metrics, tunable, tuning_module, tuning_source
+from .tuning_build import KIND, row_columns, run_tuning_chunk, same_metrics, tunable, tuning_module, tuning_source
 
-KIND = "eso-stc"
 RATE = METRICS.index("command_rate_rms")
 SIGMA0 = 0.2              # CMA-ES initial step, in the unit box (a fifth of each log range)
 RATE_FACTOR = 1.5         # default max_command_rate: this times the starting gains' command rate
@@ -143,11 +142,11 @@ class Evaluation:
     failures: int = 0                   # samples outside the [robust] spec (or not finite)
     # per [[envelope.case]], over its block of rows: (p10, p50, p95 settled Error_b, command rate RMS)
     case_stats: tuple[tuple[float, ...], ...] = ()
+    build: str = ""                     # the tuning build that ran it (TuningSource.key); "": the folded one
 
     @property
     def case_p95(self) -> tuple[float, ...]:
         return tuple(c[CASE_QUANTILES.index(95)] for c in self.case_stats)
-    build: str = ""                     # the tuning build that ran it (TuningSource.key); "": the folded one
 
     @property
     def done(self) -> bool:
@@ -209,16 +208,23 @@ def _block_stats(m: np.ndarray) -> tuple[float, ...]:
     return (*(float(np.percentile(eb, q, method="inverted_cdf")) for q in CASE_QUANTILES), _rms_rate(m))
 
 
+def row_blocks(cfg: Config, rows: np.ndarray) -> list[np.ndarray]:
+    """A candidate's stacked rows (``tuning_build.row_columns``) cut into its blocks: the [reference]'s
+    samples, then each envelope case's."""
+    blocks = 1 + len(cfg.envelope.cases)
+    n = len(rows) // blocks
+    return [rows[b * n:(b + 1) * n] for b in range(blocks)]
+
+
 def _stats(ev: Evaluation, cfg: Config) -> None:
     """The figures of ``ev``'s runs: percentiles and spec failures of the [reference]'s block (the first
-    ``samples`` rows), the p95 of each envelope case's block, the command rate over every run."""
-    blocks = 1 + len(cfg.envelope.cases)
-    n = len(ev.metrics) // blocks
-    m = ev.metrics[:n]
+    ``samples`` rows), each envelope case's block's figures (``_block_stats``), the command rate over
+    every run."""
+    m, *cases = row_blocks(cfg, ev.metrics)
     eb = np.nan_to_num(m[:, SETTLED_B], nan=np.inf)
     ev.p50, ev.p95 = (float(np.percentile(eb, q, method="inverted_cdf")) for q in (50, 95))
     ev.max = float(np.max(eb))
-    ev.case_stats = tuple(_block_stats(ev.metrics[b * n:(b + 1) * n]) for b in range(1, blocks))
+    ev.case_stats = tuple(_block_stats(block) for block in cases)
     ev.rate = _rms_rate(ev.metrics)
     ev.failures = int(np.count_nonzero(~meets_spec(cfg, m)))
 
@@ -228,7 +234,7 @@ def score(ev: Evaluation, cfg: Config, rate_max: float, case_max: tuple[tuple[fl
     case the largest (p10, p50, p95 settled Error_b, command rate RMS) it may have (the starting gains'
     quantiles times 1 + [tune] max_regression, and the rate's limit)."""
     _stats(ev, cfg)
-    n = len(ev.metrics) // (1 + len(cfg.envelope.cases))
+    n = len(row_blocks(cfg, ev.metrics)[0])
     excess = min(ev.rate / rate_max - 1.0, 1e3) if math.isfinite(ev.rate) else 1e3
     worse = [(f"{case.name}: {what}", p, lim) for case, got, lims in zip(cfg.envelope.cases, ev.case_stats, case_max)
              for what, p, lim in zip(CASE_FIGURES, got, lims) if not p <= lim]
@@ -413,10 +419,8 @@ def _check_folded(result: TuneResult, client, n_workers: int, values: np.ndarray
 
 def _study(cfg: Config, ev: Evaluation, values, noise_seeds, seed, duration, n_workers, scheduler) -> RobustResult:
     """The robust study of ``ev``'s runs: a column per block of its rows (the [reference], each case)."""
-    columns = study_columns(cfg, (KIND,))
-    n = len(values)
-    metrics = {c: ev.metrics[b * n:(b + 1) * n] for b, c in enumerate(columns)}
-    return RobustResult(cfg, columns, cfg.uncertainty.keys, seed, duration, values, noise_seeds,
+    metrics = dict(zip(study_columns(cfg, (KIND,)), row_blocks(cfg, ev.metrics)))
+    return RobustResult(cfg, tuple(metrics), cfg.uncertainty.keys, seed, duration, values, noise_seeds,
                         metrics, {c: meets_spec(cfg, m, c) for c, m in metrics.items()}, n_workers, scheduler)
 
 

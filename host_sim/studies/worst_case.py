@@ -20,7 +20,6 @@ and each depends on the last generation, so they run in this process (``robust.l
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -113,18 +112,16 @@ def search_column(cfg: Config, column: str, budget: int, seed: int | None = None
                 es.tell(X, [-f(np.asarray(x)) for x in X])
     except _Budget:
         pass
-    try:
-        best = max(seen, key=lambda s: s[0])[1]
-        for j in range(1, budget - len(seen) + 1):       # the reserve (and what CMA-ES left) on noise seeds
-            if max(seen, key=lambda s: s[0])[0] == math.inf:
-                break
-            f(best, budget, sample_values(cfg, j, seed)[1])
-    except _Budget:
-        pass
+    worst_eb, best, _ = max(seen, key=lambda s: s[0])
+    if worst_eb < math.inf:     # a diverged run is the worst already
+        try:
+            for j in range(1, budget - len(seen) + 1):   # the reserve (and what CMA-ES left) on noise seeds
+                f(best, budget, sample_values(cfg, j, seed)[1])
+        except _Budget:
+            pass
     eb, u, noise = max(seen, key=lambda s: s[0])
-    values = tuple(float(v) for v in lo + u * span)
-    corner = dataclasses.replace(cfg, plant=dataclasses.replace(cfg.plant, seed=noise, **dict(zip(keys, values))))
-    return WorstCase(column, keys, values, eb, len(seen), corner)
+    values = lo + u * span
+    return WorstCase(column, keys, tuple(float(v) for v in values), eb, len(seen), _with_plant(cfg, values, noise))
 
 
 def search_worst(cfg: Config, kinds, budget: int, seed: int | None = None) -> list[WorstCase]:

@@ -173,6 +173,7 @@ typedef struct {
     double c;  /* target, bar */
     double sg; /* +1 / -1: direction of the ramp */
     double s1; /* end of the ramp, s after t0 */
+    double rate; /* the slew limit in the piece's direction, bar/s (seg_rate) */
 } valve_seg_t;
 
 /* The slew limit of a piece moving in direction sg: valve_rate while filling, valve_rate_exhaust
@@ -188,13 +189,14 @@ static void seg_start(valve_seg_t *seg, const pma_plant_params_t *prm, double t0
     const double tau = prm->valve_tau;
     const double e = c - p0;
     const double ae = fabs(e);
-    double rate;
+    double rate = 0.0;
     seg->t0 = t0;
     seg->p0 = p0;
     seg->c = c;
     seg->sg = (e < 0.0) ? -1.0 : 1.0;
     seg->s1 = 0.0;
     rate = seg_rate(prm, seg->sg);
+    seg->rate = rate;
     if (rate > 0.0) {
         if (tau > 0.0) {
             if (ae > rate * tau) {
@@ -223,15 +225,15 @@ static double seg_pressure(const valve_seg_t *seg, const pma_plant_params_t *prm
         break;
     case SEG_RAMP_LAG:
         if (s < seg->s1) {
-            p = seg->p0 + seg->sg * (seg_rate(prm, seg->sg) * s);
+            p = seg->p0 + seg->sg * (seg->rate * s);
         } else {
-            p = seg->c - seg->sg * (seg_rate(prm, seg->sg) * prm->valve_tau) *
+            p = seg->c - seg->sg * (seg->rate * prm->valve_tau) *
                              exp(-(s - seg->s1) / prm->valve_tau);
         }
         break;
     case SEG_RAMP:
         if (s < seg->s1) {
-            p = seg->p0 + seg->sg * (seg_rate(prm, seg->sg) * s);
+            p = seg->p0 + seg->sg * (seg->rate * s);
         }
         break;
     default: /* SEG_IDEAL */
@@ -415,7 +417,7 @@ static void varying_piece(const pma_plant_t *plant, const valve_seg_t *seg, doub
     uint32_t i;
     if (expo) {
         const double s0 = (seg->mode == SEG_LAG) ? ta - seg->t0 : (ta - seg->t0) - seg->s1;
-        amp = (seg->mode == SEG_LAG) ? seg->p0 - seg->c : -(seg->sg * (seg_rate(prm, seg->sg) * prm->valve_tau));
+        amp = (seg->mode == SEG_LAG) ? seg->p0 - seg->c : -(seg->sg * (seg->rate * prm->valve_tau));
         e = exp(-s0 / prm->valve_tau);
         q = exp(-(0.5 * (span / (double)n)) / prm->valve_tau);
     }
