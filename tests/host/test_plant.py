@@ -7,14 +7,12 @@ under test.
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
 import itertools
 import math
 import shutil
 import subprocess
 from fractions import Fraction
 
-import cffi
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -24,7 +22,6 @@ from codegen.config import Config, ConfigError, PlantConfig, load_config, parse_
 from host_sim.loop.plant import (
     C_HEADER,
     C_SOURCE,
-    CSRC_DIR,
     DELAY_HISTORY,
     PmaPlant,
     SplitMix64,
@@ -52,27 +49,8 @@ def closed_form_eq(cfg: PlantConfig, p: float) -> float:
 
 
 # --------------------------------------------------------------------------------------
-# C build (own small cffi module, in a pytest temporary directory)
+# C build: the ``clib`` fixture of tests/host/conftest.py (the C plant alone, built once per module)
 # --------------------------------------------------------------------------------------
-@pytest.fixture(scope="module")
-def clib(tmp_path_factory):
-    tmp = tmp_path_factory.mktemp("pma_plant_cffi")
-    ffi = cffi.FFI()
-    ffi.cdef(c_cdef())
-    name = "_pma_plant_test"
-    ffi.set_source(
-        name,
-        '#include "pma_plant.h"',
-        sources=[str(C_SOURCE)],
-        include_dirs=[str(CSRC_DIR)],
-        extra_compile_args=["-std=c99", "-O2", "-ffp-contract=off"],
-        libraries=["m"],
-    )
-    so = ffi.compile(tmpdir=str(tmp), verbose=False)
-    spec = importlib.util.spec_from_file_location(name, so)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 class CPlant:
