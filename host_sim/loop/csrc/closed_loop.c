@@ -103,7 +103,7 @@ static void cl_pw_leaf_done(cl_pairwise_t *pw, double s)
     pw->done = 1;
 }
 
-static void cl_pw_add(cl_pairwise_t *pw, double v)
+static inline void cl_pw_add(cl_pairwise_t *pw, double v)
 {
     const size_t n = pw->leaf_len;
     const size_t i = pw->leaf_i;
@@ -132,7 +132,7 @@ typedef struct {
     int nan_all, nan_settled;
 } cl_metrics_acc_t;
 
-static void cl_track(cl_pairwise_t *sum, double *max, int *nan_seen, double err)
+static inline void cl_track(cl_pairwise_t *sum, double *max, int *nan_seen, double err)
 {
     cl_pw_add(sum, err);
     if (isnan(err)) {

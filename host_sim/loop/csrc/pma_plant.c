@@ -20,7 +20,10 @@
 #define PMA_EVENTS_MAX 8 /* velocity reversals located per constant-pressure piece */
 #define PMA_HERMITE_ITERATIONS 6 /* Newton steps locating a reversal inside an RK4 step */
 
+#define PMA_LAG_CACHE 6u /* the spans of lag_decay's cache: T, s_sw, T - s_sw and their half RK4 steps */
+
 /* The declared history length and the buffer of the struct must agree (C99 static assertion). */
+typedef char pma_lag_cache_check[(sizeof(((pma_plant_t *)0)->lag_s) == PMA_LAG_CACHE * sizeof(double)) ? 1 : -1];
 typedef char pma_hist_len_check[(sizeof(((pma_plant_t *)0)->u_hist) ==
                                  PMA_PLANT_HISTORY * sizeof(double)) ? 1 : -1];
 
@@ -122,6 +125,45 @@ static uint32_t piece_steps(uint32_t steps, double span, double dt)
     return (n > 1.0) ? (uint32_t)n : 1u;
 }
 
+/* exp(-s / valve_tau): from the cache when s is one of the spans every period meets (the same
+ * expression evaluated once at init, so the same value bit for bit), else computed. */
+static inline double lag_decay(const pma_plant_t *plant, double s)
+{
+    uint32_t i;
+    for (i = 0u; i < PMA_LAG_CACHE; ++i) {
+        if (plant->lag_s[i] == s) {
+            return plant->lag_e[i];
+        }
+    }
+    return exp(-s / plant->prm.valve_tau);
+}
+
+/* Fill lag_decay's cache: the whole period, the pieces either side of the delay's switch, and
+ * the half RK4 step of each (as varying_piece takes them). */
+static void lag_cache_init(pma_plant_t *plant)
+{
+    const double dt = plant->dt;
+    const double spans[3] = {dt, plant->delay_s, dt - plant->delay_s};
+    uint32_t i;
+    for (i = 0u; i < PMA_LAG_CACHE; ++i) {
+        plant->lag_s[i] = -1.0;
+        plant->lag_e[i] = 0.0;
+    }
+    if (!(plant->prm.valve_tau > 0.0)) {
+        return;
+    }
+    for (i = 0u; i < 3u; ++i) {
+        const double span = spans[i];
+        if (span > 0.0) {
+            const double half = 0.5 * (span / (double)piece_steps(plant->steps, span, dt));
+            plant->lag_s[2u * i] = span;
+            plant->lag_e[2u * i] = exp(-span / plant->prm.valve_tau);
+            plant->lag_s[2u * i + 1u] = half;
+            plant->lag_e[2u * i + 1u] = exp(-half / plant->prm.valve_tau);
+        }
+    }
+}
+
 void pma_plant_init(pma_plant_t *plant, const pma_plant_params_t *params, double dt, double x0,
                     double p0)
 {
@@ -148,6 +190,7 @@ void pma_plant_init(pma_plant_t *plant, const pma_plant_params_t *params, double
     }
     plant->hist_head = 0u;
     split_delay(plant);
+    lag_cache_init(plant);
 }
 
 void pma_plant_set_force(pma_plant_t *plant, double force)
@@ -215,13 +258,14 @@ static void seg_start(valve_seg_t *seg, const pma_plant_params_t *prm, double t0
 }
 
 /* Exact valve pressure at period time t (t >= seg->t0). */
-static double seg_pressure(const valve_seg_t *seg, const pma_plant_params_t *prm, double t)
+static inline double seg_pressure(const valve_seg_t *seg, const pma_plant_t *plant, double t)
 {
+    const pma_plant_params_t *prm = &plant->prm;
     const double s = t - seg->t0;
     double p = seg->c;
     switch (seg->mode) {
     case SEG_LAG:
-        p = seg->c + (seg->p0 - seg->c) * exp(-s / prm->valve_tau);
+        p = seg->c + (seg->p0 - seg->c) * lag_decay(plant, s);
         break;
     case SEG_RAMP_LAG:
         if (s < seg->s1) {
@@ -245,7 +289,7 @@ static double seg_pressure(const valve_seg_t *seg, const pma_plant_params_t *prm
 /* Where in [0, 1] the cubic Hermite interpolant of the velocity over one step (values v0, v1,
  * slopes m0, m1 per unit of the step) is zero, v0 on the branch's side and v1 past it: Newton
  * from the secant, kept inside the bracket (bisection otherwise), PMA_HERMITE_ITERATIONS times. */
-static double hermite_zero(double v0, double v1, double m0, double m1, int inflating)
+static inline double hermite_zero(double v0, double v1, double m0, double m1, int inflating)
 {
     const double c2 = (3.0 * (v1 - v0) - 2.0 * m0) - m1;
     const double c3 = (2.0 * (v0 - v1) + m0) + m1;
@@ -272,7 +316,7 @@ static double hermite_zero(double v0, double v1, double m0, double m1, int infla
 }
 
 /* Acceleration on the given damping branch. */
-static double accel(const pma_plant_t *plant, double x, double v, double p, int inflating)
+static inline double accel(const pma_plant_t *plant, double x, double v, double p, int inflating)
 {
     const pma_plant_params_t *k = &plant->prm;
     double b = inflating ? (k->b0i + k->b1i * p) : (k->b0d + k->b1d * p);
@@ -288,7 +332,7 @@ static double accel(const pma_plant_t *plant, double x, double v, double p, int 
 
 /* The damping branch of the motion from (x, v): the sign of v, at v = 0 that of the
  * acceleration (where the velocity is about to go). */
-static int inflating_at(const pma_plant_t *plant, double x, double v, double p)
+static inline int inflating_at(const pma_plant_t *plant, double x, double v, double p)
 {
     const pma_plant_params_t *k = &plant->prm;
     if (v > 0.0) {
@@ -375,7 +419,7 @@ static void exact_piece(const pma_plant_t *plant, double *xp, double *vp, double
 
 /* One classical RK4 step of length h on one damping branch; pa, pb, pe: pressure at the start,
  * middle and end. Returns the start's acceleration. */
-static double rk4(const pma_plant_t *plant, double *xp, double *vp, double h, double pa, double pb,
+static inline double rk4(const pma_plant_t *plant, double *xp, double *vp, double h, double pa, double pb,
                   double pe, int inflating)
 {
     const double hh = 0.5 * h;
@@ -418,16 +462,16 @@ static void varying_piece(const pma_plant_t *plant, const valve_seg_t *seg, doub
     if (expo) {
         const double s0 = (seg->mode == SEG_LAG) ? ta - seg->t0 : (ta - seg->t0) - seg->s1;
         amp = (seg->mode == SEG_LAG) ? seg->p0 - seg->c : -(seg->sg * (seg->rate * prm->valve_tau));
-        e = exp(-s0 / prm->valve_tau);
-        q = exp(-(0.5 * (span / (double)n)) / prm->valve_tau);
+        e = (s0 == 0.0) ? 1.0 : exp(-s0 / prm->valve_tau); /* exp(-0) is 1 exactly */
+        q = lag_decay(plant, 0.5 * (span / (double)n));
     }
-    pa = expo ? seg->c + amp * e : seg_pressure(seg, prm, ta);
+    pa = expo ? seg->c + amp * e : seg_pressure(seg, plant, ta);
     for (i = 0u; i < n; ++i) {
         const double t1 = (i + 1u == n) ? tb : ta + span * (double)(i + 1u) / (double)n;
         const double h = t1 - t;
         const double e_mid = e * q;
-        const double pm = expo ? seg->c + amp * e_mid : seg_pressure(seg, prm, t + 0.5 * h);
-        const double pe = expo ? seg->c + amp * (e_mid * q) : seg_pressure(seg, prm, t1);
+        const double pm = expo ? seg->c + amp * e_mid : seg_pressure(seg, plant, t + 0.5 * h);
+        const double pe = expo ? seg->c + amp * (e_mid * q) : seg_pressure(seg, plant, t1);
         const int inflating = inflating_at(plant, x, v, pa);
         double x1 = x;
         double v1 = v;
@@ -436,11 +480,11 @@ static void varying_piece(const pma_plant_t *plant, const valve_seg_t *seg, doub
             const double a1 = accel(plant, x1, v1, pe, inflating);
             const double he = h * hermite_zero(v, v1, h * a0, h * a1, inflating);
             const double te = t + he;
-            const double pt = seg_pressure(seg, prm, te);
+            const double pt = seg_pressure(seg, plant, te);
             const double hr = t1 - te;
-            (void)rk4(plant, &x, &v, he, pa, seg_pressure(seg, prm, t + 0.5 * he), pt, inflating);
+            (void)rk4(plant, &x, &v, he, pa, seg_pressure(seg, plant, t + 0.5 * he), pt, inflating);
             v = 0.0;
-            (void)rk4(plant, &x, &v, hr, pt, seg_pressure(seg, prm, te + 0.5 * hr), pe, !inflating);
+            (void)rk4(plant, &x, &v, hr, pt, seg_pressure(seg, plant, te + 0.5 * hr), pe, !inflating);
         } else {
             x = x1;
             v = v1;
@@ -517,16 +561,16 @@ static void fixed_grid(const pma_plant_t *plant, valve_seg_t *seg, double c_b, d
         double pe;
         if (pending && s_sw < t1) {
             if (s_sw > t0) {
-                rk4_stagewise(plant, xp, vp, s_sw - t0, pa, seg_pressure(seg, prm, 0.5 * (t0 + s_sw)),
-                              seg_pressure(seg, prm, s_sw));
+                rk4_stagewise(plant, xp, vp, s_sw - t0, pa, seg_pressure(seg, plant, 0.5 * (t0 + s_sw)),
+                              seg_pressure(seg, plant, s_sw));
                 ta = s_sw;
             }
-            seg_start(seg, prm, s_sw, seg_pressure(seg, prm, s_sw), c_b);
+            seg_start(seg, prm, s_sw, seg_pressure(seg, plant, s_sw), c_b);
             pa = (seg->mode == SEG_IDEAL) ? seg->c : seg->p0;
             pending = 0;
         }
-        pe = seg_pressure(seg, prm, t1);
-        rk4_stagewise(plant, xp, vp, t1 - ta, pa, seg_pressure(seg, prm, 0.5 * (ta + t1)), pe);
+        pe = seg_pressure(seg, plant, t1);
+        rk4_stagewise(plant, xp, vp, t1 - ta, pa, seg_pressure(seg, plant, 0.5 * (ta + t1)), pe);
         pa = pe;
     }
 }
@@ -564,14 +608,14 @@ void pma_plant_step(pma_plant_t *plant, double u_cmd)
     } else {
         if (pending) { /* the target switches at s_sw: the next piece starts from P(s_sw) */
             advance(plant, &seg, 0.0, s_sw, &x, &v);
-            seg_start(&seg, prm, s_sw, seg_pressure(&seg, prm, s_sw), c_b);
+            seg_start(&seg, prm, s_sw, seg_pressure(&seg, plant, s_sw), c_b);
             ta = s_sw;
         }
         advance(plant, &seg, ta, plant->dt, &x, &v);
     }
     plant->x = x;
     plant->xdot = v;
-    plant->p = seg_pressure(&seg, prm, plant->dt);
+    plant->p = seg_pressure(&seg, plant, plant->dt);
 }
 
 uint32_t pma_plant_counts(const pma_plant_t *plant, double x)

@@ -143,6 +143,8 @@ typedef struct {
     double f_ext;           /* external force of the present period, N */
     double backlash_out;    /* the target the valve holds inside its hysteresis band, bar */
     uint32_t steps;         /* RK4 steps per period where the pressure varies (see above) */
+    double lag_s[6];        /* spans s every period meets on a lag (PMA_LAG_CACHE, pma_plant.c) ... */
+    double lag_e[6];        /* ... and their exp(-s / valve_tau), computed once at init */
 } pma_plant_t;
 
 /* Initialise: copy the parameters, seed the noise generator, put the plant at rest
