@@ -54,6 +54,12 @@ MAX_EVALUATIONS = 200          # output-error runs of the residual (each Jacobia
 # config's, left muscle D's g0 3 % off instead of 0.02 %)
 FAST_SUBSTEPS = 2
 POLISH_EVALUATIONS = 60        # runs of the last iterations, on the config's substeps
+# the covariance's Jacobian: central differences at the estimate, this step relative to max(1, |coordinate|).
+# least_squares' own (forward differences at sqrt(eps), kept from its last accepted step) moves the response
+# by about 1e-10 m, the scale of the integrator's own error, which is not smooth in the parameters (a
+# reversal located inside an RK4 step, the branch taken at rest): its std came out 2.3x too small on a
+# 15 ms lag (tests/host/test_experiment.py, identify against the Fisher information)
+JACOBIAN_STEP = 1e-6
 PROGRESS_EVERY = 5.0           # s between two progress lines of the output-error fit
 SECOND_BASIN_FRACTION = 0.15   # whiteness lags outside the band above which the other basin is searched too
 
@@ -184,7 +190,9 @@ def identify(cfg: Config, logs: Sequence[BenchLog], free: Sequence[str], validat
     plant = dataclasses.replace(plant, substeps=base.substeps)
     n = res.fun.shape[0]
     sigma = math.sqrt(float(res.fun @ res.fun) / max(n - res.x.shape[0], 1))
-    cov_fit = _covariance(res.jac, sigma, list(free) + [f"the start of {log.source or 'the log'}" for log in logs])
+    names = list(free) + [f"the start of {log.source or 'the log'}" for log in logs]
+    _check_excited(res.jac, names)          # a direction the fit itself found flat is refused
+    cov_fit = _covariance(oe.jacobian(coords, res.x, base.substeps), sigma, names)
     g = coords.reporting_jacobian(res.x)
     cov = g @ cov_fit @ g.T
     reported = coords.reported_coordinates(res.x)
@@ -233,6 +241,22 @@ class _OutputError:
                           f"{math.sqrt(np.mean(out ** 2)):.3g} m")
         return out
 
+    def jacobian(self, coords: FitCoordinates, c: np.ndarray, substeps: int) -> np.ndarray:
+        """d residual / d coordinate at ``c``: central differences of step ``JACOBIAN_STEP`` max(1, |c_i|),
+        one-sided (inward) at a bound."""
+        lower, upper = coords.bounds()
+        base = self.residual(c, coords, substeps)
+        cols = []
+        for i in range(c.shape[0]):
+            h = JACOBIAN_STEP * max(1.0, abs(float(c[i])))
+            up, down = c.copy(), c.copy()
+            up[i] = min(c[i] + h, upper[i])
+            down[i] = max(c[i] - h, lower[i])
+            f_up = self.residual(up, coords, substeps) if up[i] > c[i] else base
+            f_down = self.residual(down, coords, substeps) if down[i] < c[i] else base
+            cols.append((f_up - f_down) / (up[i] - down[i]))
+        return np.stack(cols, axis=1)
+
     def fit(self, coords: FitCoordinates, c0: np.ndarray, substeps: int, max_nfev: int) -> OptimizeResult:
         """``scipy.optimize.least_squares`` from ``c0`` (clipped to the bounds) in ``coords``."""
         lower, upper = coords.bounds()
@@ -240,9 +264,9 @@ class _OutputError:
                              method="trf", max_nfev=max_nfev, args=(coords, substeps))
 
 
-def _covariance(jac: np.ndarray, sigma: float, names: list[str]) -> np.ndarray:
-    """``sigma^2 (J^T J)^-1`` by the SVD of J; a direction of J that is numerically zero is refused,
-    naming the parameter that carries it most."""
+def _check_excited(jac: np.ndarray, names: list[str]) -> None:
+    """ConfigError when a direction of ``jac`` is numerically zero, naming the parameter that carries it
+    most: the logs do not excite it."""
     _, s, vt = np.linalg.svd(np.asarray(jac, dtype=float), full_matrices=False)
     if s.size == 0 or not s[0] > 0.0:
         raise ConfigError("--log", f"the logs do not excite {names[0]}: the response does not depend on it")
@@ -251,6 +275,12 @@ def _covariance(jac: np.ndarray, sigma: float, names: list[str]) -> np.ndarray:
         raise ConfigError("--log", f"too little excitation to identify {worst}: the response barely changes with "
                                    "it (or with a combination of it and the others); drop it from --free or log a "
                                    "richer experiment (esostc experiment)")
+
+
+def _covariance(jac: np.ndarray, sigma: float, names: list[str]) -> np.ndarray:
+    """``sigma^2 (J^T J)^-1`` by the SVD of J (``_check_excited`` first)."""
+    _check_excited(jac, names)
+    _, s, vt = np.linalg.svd(np.asarray(jac, dtype=float), full_matrices=False)
     return (vt.T / s ** 2) @ vt * sigma ** 2
 
 

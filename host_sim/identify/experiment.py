@@ -274,31 +274,48 @@ def _multisine(cfg: Config, t: np.ndarray, seed: int) -> tuple[np.ndarray, np.nd
     return 0.5 * (lo + hi) + scale * centred, scale * d1, scale * d2
 
 
+CLOSED_LOOP_FITS = 4        # closed-loop runs at most, the reference shrunk about its centre after each overshoot
+CLOSED_LOOP_SHRINK = 0.95   # ... to this fraction of what would just have fitted
+
+
 def _closed_loop(cfg: Config, t: np.ndarray, seed: int) -> Program:
-    """The configured ESO-STC's generated C on the nominal plant, following the multi-sine."""
-    r, rd, rdd = _multisine(cfg, t, seed)
+    """The configured ESO-STC's generated C on the nominal plant, following the multi-sine; where the
+    muscle overshoots the positions it may take, the multi-sine is shrunk about its centre and run again
+    (``CLOSED_LOOP_FITS`` runs at most), so the tracking error has room."""
+    r_full, rd_full, rdd_full = _multisine(cfg, t, seed)
     loop = LoopModule.build(cfg, "eso-stc")
     ffi, lib = loop.ffi, loop.lib
     c, plant = cfg.controller, cfg.plant
-    p0 = response.rest_pressure(plant, float(r[0]))
     n = t.size
-    x, xdot, pres, y, u = (np.empty(n) for _ in range(5))
+    x_lo, x_hi = position_limits(cfg)
+    centre = 0.5 * (float(r_full.max()) + float(r_full.min()))
 
     def ptr(a: np.ndarray):
         return ffi.cast("double *", ffi.from_buffer(a))
 
-    lib.closed_loop_run(ffi.new("pma_plant_params_t *", params_to_c(plant)), c.sample_time, float(r[0]), p0,
-                        ptr(np.ascontiguousarray(r)), ptr(np.ascontiguousarray(rd)), ptr(np.ascontiguousarray(rdd)),
-                        n, ptr(x), ptr(xdot), ptr(pres), ptr(y), ptr(u), ffi.NULL, ffi.NULL, ffi.NULL)
-    if not np.all(np.isfinite(x)):
-        raise DivergedError("the nominal closed loop went non-finite on the experiment's reference")
-    x_lo, x_hi = position_limits(cfg)
+    scale = 1.0
+    for _ in range(CLOSED_LOOP_FITS):
+        r = np.ascontiguousarray(centre + scale * (r_full - centre))
+        rd, rdd = np.ascontiguousarray(scale * rd_full), np.ascontiguousarray(scale * rdd_full)
+        p0 = response.rest_pressure(plant, float(r[0]))
+        x, xdot, pres, y, u = (np.empty(n) for _ in range(5))
+        lib.closed_loop_run(ffi.new("pma_plant_params_t *", params_to_c(plant)), c.sample_time, float(r[0]), p0,
+                            ptr(r), ptr(rd), ptr(rdd), n, ptr(x), ptr(xdot), ptr(pres), ptr(y), ptr(u), ffi.NULL,
+                            ffi.NULL, ffi.NULL)
+        if not np.all(np.isfinite(x)):
+            raise DivergedError("the nominal closed loop went non-finite on the experiment's reference")
+        if x.max() <= x_hi and x.min() >= x_lo:
+            break
+        if not x_lo < centre < x_hi:
+            break
+        over = max((float(x.max()) - centre) / (x_hi - centre), (centre - float(x.min())) / (centre - x_lo))
+        scale *= CLOSED_LOOP_SHRINK / over
     if x.max() > x_hi or x.min() < x_lo:
         raise ConfigError("ranges.r", f"the nominal closed loop reaches [{x.min():.4g}, {x.max():.4g}] m on the "
                                       f"reference, outside the positions [{x_lo:g}, {x_hi:g}] m it may take")
     # what identification replays: the logged command on the model, from rest at the first pressure
     replay = simulate_position(plant, c.sample_time, u, p0)
-    return Program("closed-loop", seed, t, u, r, replay, p0, reference_range(cfg))
+    return Program("closed-loop", seed, t, u, r, replay, p0, (float(r.min()), float(r.max())))
 
 
 def design(cfg: Config, kind: str = DEFAULT_KIND, duration: float = DEFAULT_DURATION,

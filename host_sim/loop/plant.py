@@ -42,7 +42,8 @@ switch and where a slew ramp ends. On a piece of constant pressure (ideal valve,
 lag at its target) without friction each damping branch is a linear oscillator with constant coefficients, solved
 exactly, and the velocity's zero is solved in closed form, where the other branch takes over. On a
 piece of varying pressure (lag, ramp): :func:`auto_steps` equal classical RK4 steps per period
-(``min(substeps, max(4, ceil(4 T / valve_tau), ceil(T max(b / m, sqrt(k / m)))))``), the branch
+(``min(substeps, max(n0, ceil(4 T / valve_tau), ceil(T max(b / m, sqrt(k / m)))))``, n0 = 3 on a lag
+of ten periods or more, else 4), the branch
 fixed per step; a step whose velocity reverses is restarted at the zero of its cubic Hermite
 interpolant (:func:`hermite_zero`) and finished on the other branch. Against DOP853 with events:
 rounding on an ideal valve, <= 2e-10 m for a lag of 10 to 20 ms, below 1e-9 m (6.5e-10 m the
@@ -53,7 +54,7 @@ Sensor: span ``[sensor_min, sensor_min + sensor_range]``, ``q = sensor_range / 2
 ``counts = clamp(floor((x - sensor_min) / q + 0.5), 0, 2**bits - 1)``;
 ``y = (sensor_min + counts * q) + sensor_bias + sensor_noise * n`` with ``n ~ N(0, 1)`` drawn
 (only when ``sensor_noise > 0``) from :class:`SplitMix64` - splitmix64 -> uniform in (0, 1] ->
-Box-Muller (cosine branch, two uniforms per normal).
+Box-Muller (two uniforms per pair: the cosine branch, then the sine branch at the next draw).
 
 This module and ``host_sim/loop/csrc/pma_plant.c`` implement the same algorithm with the same
 floating-point operation order and the same libm calls (``math``, not numpy), so on one host
@@ -97,6 +98,8 @@ _DELAY_SNAP = 1e-9  # periods (PMA_DELAY_SNAP)
 _PI = 3.141592653589793  # == math.pi, PMA_PI in the C
 _STEP_SLACK = 1e-9  # steps: a count this close above a whole number is that number (PMA_STEP_SLACK)
 AUTO_STEPS = 4  # RK4 steps per period where the pressure varies (PMA_AUTO_STEPS)
+LONG_LAG_STEPS = 3  # ... or this many on a lag of LONG_LAG periods or more (PMA_LONG_LAG_STEPS)
+LONG_LAG = 10.0  # (PMA_LONG_LAG)
 LAG_STEPS_PER_TAU = 4.0  # at least this many per valve time constant (PMA_LAG_STEPS_PER_TAU)
 STIFF_STEP = 1.0  # and a step at most this over the fastest pole's rate (PMA_STIFF_STEP)
 EVENTS_MAX = 8  # velocity reversals located per constant-pressure piece (PMA_EVENTS_MAX)
@@ -125,6 +128,14 @@ class SplitMix64:
         u1 = self.uniform()
         u2 = self.uniform()
         return math.sqrt(-2.0 * math.log(u1)) * math.cos(_TWO_PI * u2)
+
+    def normal_pair(self) -> tuple[float, float]:
+        """Both Box-Muller branches of one draw: (r cos a, r sin a), r = sqrt(-2 log u1), a = 2 pi u2."""
+        u1 = self.uniform()
+        u2 = self.uniform()
+        r = math.sqrt(-2.0 * math.log(u1))
+        a = _TWO_PI * u2
+        return r * math.cos(a), r * math.sin(a)
 
 
 def static_equilibrium(cfg: PlantConfig, pressure: float) -> float:
@@ -204,7 +215,8 @@ def c_cdef() -> str:
 
 
 def auto_steps(cfg: PlantConfig, dt: float) -> int:
-    """RK4 steps per control period on a piece whose pressure varies: AUTO_STEPS, more for a valve
+    """RK4 steps per control period on a piece whose pressure varies: AUTO_STEPS (LONG_LAG_STEPS on a
+    lag of LONG_LAG periods or more), more for a valve
     lag shorter than LAG_STEPS_PER_TAU steps or a pole faster than STIFF_STEP over a step (a light
     mass), at most ``cfg.substeps``."""
     m = cfg.mass + cfg.load
@@ -214,7 +226,8 @@ def auto_steps(cfg: PlantConfig, dt: float) -> int:
     rate = _larger(b_max / m, math.sqrt(_larger(k_max, 0.0) / m))  # the fastest pole, 1/s
     if cfg.friction > 0.0:  # the smoothed friction's slope at rest
         rate = _larger(rate, cfg.friction / (m * cfg.friction_velocity))
-    n = _larger(float(AUTO_STEPS), float(math.ceil(dt * rate / STIFF_STEP - _STEP_SLACK)))
+    base = float(LONG_LAG_STEPS) if cfg.valve_tau >= LONG_LAG * dt else float(AUTO_STEPS)
+    n = _larger(base, float(math.ceil(dt * rate / STIFF_STEP - _STEP_SLACK)))
     if cfg.valve_tau > 0.0:
         n = _larger(n, float(math.ceil(dt / (cfg.valve_tau / LAG_STEPS_PER_TAU) - _STEP_SLACK)))
     return max(1, min(int(n), int(cfg.substeps)))
@@ -282,6 +295,7 @@ class PmaPlant:
         self._max_count = math.ldexp(1.0, cfg.sensor_bits) - 1.0
         self._delay_n, self._delay_s = delay_split(cfg.delay, self.dt)
         self.rng = SplitMix64(cfg.seed)
+        self._spare: float | None = None   # the sine branch of the last Box-Muller pair, not drawn yet
         self._x = 0.0
         self._xdot = 0.0
         self._p = 0.0
@@ -302,6 +316,7 @@ class PmaPlant:
         self._x = static_equilibrium(self.cfg, p) if x0 is None else float(x0)
         self._xdot = 0.0
         self.rng = SplitMix64(self.cfg.seed)
+        self._spare = None
 
     def set_force(self, force: float) -> None:
         """The external force (N, + lifts the load) from the next step on, held until set again."""
@@ -594,9 +609,17 @@ class PmaPlant:
             r = self._max_count
         return int(r)
 
+    def _normal(self) -> float:
+        """The sensor's next standard normal: Box-Muller's cosine branch, then the pair's sine branch."""
+        if self._spare is not None:
+            n, self._spare = self._spare, None
+            return n
+        n, self._spare = self.rng.normal_pair()
+        return n
+
     def measure(self) -> float:
         """One measurement: quantised position + bias + noise (advances the generator)."""
         y = (self.cfg.sensor_min + float(self.counts()) * self._q) + self.cfg.sensor_bias
         if self.cfg.sensor_noise > 0.0:
-            y = y + self.cfg.sensor_noise * self.rng.normal()
+            y = y + self.cfg.sensor_noise * self._normal()
         return y

@@ -29,7 +29,7 @@ from .cache import cache_dir
 
 # The strict flags of the project's C standard (codegen.targets.STRICT_FLAGS), plus no FMA
 # contraction so the host build rounds like the target profiles (which also pass -ffp-contract=off).
-HOST_CFLAGS = ["-O2", "-ffp-contract=off", "-fno-math-errno"]
+HOST_CFLAGS = ["-O2", "-ffp-contract=off", "-fno-math-errno", "-fvisibility=hidden"]
 
 
 

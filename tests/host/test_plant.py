@@ -674,10 +674,11 @@ def test_fractional_delay_matches_fine_reference(tau, rate, delay_periods):
     effect = float(np.max(np.abs(np.array(xs0) - x_ref)))
     print(f"delay {delay_periods} T, tau {tau}, rate {rate}: |x - ref| {err_x:.3e} m (without delay "
           f"{err0:.3e} m), |P - ref| {err_p:.3e} bar, delay effect {effect:.3e} m")
-    # measured: 6.1e-11 .. 1.2e-10 m (lag), 2.7e-11 .. 5.4e-11 m (lag + rate limit), 1.5e-16 ..
+    # measured: 1.0e-10 .. 3.4e-10 m (lag; its 15 ms take 3 RK4 steps a period), 4.9e-11 .. 1.5e-10 m
+    # (lag + rate limit), 1.5e-16 ..
     # 3.7e-15 m (ideal valve: solved exactly, the reversal where the 2.5 bar drop comes located in
     # closed form; 5.6e-9 m with the RK4 of before, which did not locate it)
-    assert err_x < (1e-13 if tau == 0.0 else 2e-10)
+    assert err_x < (1e-13 if tau == 0.0 else 5e-10)
     assert err_x <= 1.1 * err0 + 2e-10
     assert err_p < 1e-8  # the reference's own error (the plant's pressure is the closed form)
     assert effect > 1e3 * err_x

@@ -156,8 +156,8 @@ def test_position_within_1e9_m_of_dop853_on_the_corners(clib, name):
           f"{auto_steps(cfg, T)} RK4 steps per varying period: max |x - x_DOP853| = {err:.2e} m, "
           f"{reversals} reversals, stroke {np.ptp(ref) * 1e3:.1f} mm")
     assert reversals >= 10 and np.ptp(ref) > 0.01  # the damping switch and a real stroke are exercised
-    # measured: 4e-11 m (heavy, 20 ms lag), 2e-16 m (ideal valve), 8e-11 m (light, 20 ms lag),
-    # 1e-10 m (10 ms lag)
+    # measured: 1.2e-10 m (heavy, 20 ms lag), 2e-16 m (ideal valve), 2.5e-10 m (light, 20 ms lag),
+    # 6.0e-10 m (10 ms lag; each on 3 RK4 steps a period, the long-lag rule)
     assert err <= 1e-9
 
 
@@ -224,12 +224,12 @@ def test_reversal_inside_an_rk4_step_on_a_lag(clib):
 
 
 @pytest.mark.parametrize("tau,substeps,expected", [
-    (0.0, 20, 4), (0.02, 20, 4), (0.01, 20, 4), (0.001, 20, 4), (0.0005, 20, 8), (0.0003, 20, 14),
-    (1e-5, 20, 20), (0.01, 2, 2), (0.0005, 1, 1),
+    (0.0, 20, 4), (0.02, 20, 3), (0.01, 20, 3), (0.0099, 20, 4), (0.001, 20, 4), (0.0005, 20, 8),
+    (0.0003, 20, 14), (1e-5, 20, 20), (0.01, 2, 2), (0.0005, 1, 1),
 ])
 def test_steps_per_period(tau, substeps, expected):
-    """max(4, ceil(4 T / valve_tau), ceil(T max(b / m, sqrt(k / m)))) RK4 steps per period where the
-    pressure varies, at most substeps."""
+    """max(n0, ceil(4 T / valve_tau), ceil(T max(b / m, sqrt(k / m)))) RK4 steps per period where the
+    pressure varies (n0 = 3 on a lag of 10 T or more, else 4), at most substeps."""
     cfg = dataclasses.replace(CFG.plant, valve_tau=tau, substeps=substeps)
     assert auto_steps(cfg, T) == expected
     # a light mass: b0i / m = 2900 / 0.5 = 5800 1/s, 6 steps; 60 g: 49, cut to substeps
@@ -240,8 +240,9 @@ def test_steps_per_period(tau, substeps, expected):
 
 def test_former_fixed_grid_is_kept_for_measuring(clib):
     """params fixed_grid = 1 (benchmarks/plant_speed.py only): `substeps` RK4 steps a period; at 200
-    it agrees with the present integrator on the 10 ms lag to within the latter's error (1.8e-10 m
-    measured), at 1 step it is off by 1.7e-7 m."""
+    it agrees with the present integrator on the 10 ms lag to within the latter's error against DOP853
+    (6.0e-10 m on its 3 steps a period, test_position_within_1e9_m_of_dop853_on_the_corners), at 1 step
+    it is off by 1.7e-7 m."""
     cfg = CORNERS["nominal-lag-10ms"]
     cmds = commands(400)
     x0 = equilibrium(cfg, P_START)
@@ -260,4 +261,4 @@ def test_former_fixed_grid_is_kept_for_measuring(clib):
     fine = float(np.max(np.abs(positions(dataclasses.replace(cfg, substeps=200), True) - now)))
     coarse = float(np.max(np.abs(positions(dataclasses.replace(cfg, substeps=1), True) - now)))
     print(f"fixed grid: 200 steps {fine:.1e} m, 1 step {coarse:.1e} m from the present integrator")
-    assert fine < 5e-10 and coarse > 1e-8
+    assert fine < 1e-9 and coarse > 1e-8

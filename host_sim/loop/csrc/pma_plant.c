@@ -15,6 +15,8 @@
 #define PMA_PI 3.141592653589793 /* the double nearest pi (== math.pi) */
 #define PMA_STEP_SLACK 1e-9 /* steps: a count this close above a whole number is that number */
 #define PMA_AUTO_STEPS 4.0 /* RK4 steps per period where the pressure varies ... */
+#define PMA_LONG_LAG_STEPS 3.0 /* ... or this many on a lag of PMA_LONG_LAG periods or more ... */
+#define PMA_LONG_LAG 10.0
 #define PMA_LAG_STEPS_PER_TAU 4.0 /* ... at least this many per valve time constant ... */
 #define PMA_STIFF_STEP 1.0 /* ... and a step at most this over the fastest pole's rate */
 #define PMA_EVENTS_MAX 8 /* velocity reversals located per constant-pressure piece */
@@ -108,7 +110,8 @@ static uint32_t auto_steps(const pma_plant_params_t *prm, double dt)
     if (prm->friction > 0.0) { /* the smoothed friction's slope at rest */
         rate = larger(rate, prm->friction / (m * prm->friction_velocity));
     }
-    double n = larger(PMA_AUTO_STEPS, ceil(dt * rate / PMA_STIFF_STEP - PMA_STEP_SLACK));
+    const double base = (prm->valve_tau >= PMA_LONG_LAG * dt) ? PMA_LONG_LAG_STEPS : PMA_AUTO_STEPS;
+    double n = larger(base, ceil(dt * rate / PMA_STIFF_STEP - PMA_STEP_SLACK));
     if (prm->valve_tau > 0.0) {
         n = larger(n, ceil(dt / (prm->valve_tau / PMA_LAG_STEPS_PER_TAU) - PMA_STEP_SLACK));
     }
@@ -181,6 +184,8 @@ void pma_plant_init(pma_plant_t *plant, const pma_plant_params_t *params, double
     plant->q = params->sensor_range / ldexp(1.0, (int)params->sensor_bits);
     plant->max_count = ldexp(1.0, (int)params->sensor_bits) - 1.0;
     plant->rng = params->seed;
+    plant->noise_spare = 0.0;
+    plant->noise_held = 0u;
     plant->p = clamp_pressure(params, p0);
     plant->backlash_out = plant->p;
     plant->x = isnan(x0) ? pma_plant_equilibrium(params, plant->p) : x0;
@@ -618,24 +623,49 @@ void pma_plant_step(pma_plant_t *plant, double u_cmd)
     plant->p = seg_pressure(&seg, plant, plant->dt);
 }
 
-uint32_t pma_plant_counts(const pma_plant_t *plant, double x)
+/* clamp(floor((x - sensor_min) / q + 0.5), 0, max_count), the floor by truncation (the same
+ * integer for every argument in range: truncation is the floor of a non-negative value). */
+static inline uint32_t sensor_counts(const pma_plant_t *plant, double x)
 {
-    double r = floor((x - plant->prm.sensor_min) / plant->q + 0.5);
+    const double r = (x - plant->prm.sensor_min) / plant->q + 0.5;
     if (!(r >= 0.0)) { /* negative or NaN */
-        r = 0.0;
+        return 0u;
     }
-    if (r > plant->max_count) {
-        r = plant->max_count;
+    if (r >= plant->max_count + 1.0) { /* floor(r) > max_count */
+        return (uint32_t)plant->max_count;
     }
     return (uint32_t)r;
 }
 
+uint32_t pma_plant_counts(const pma_plant_t *plant, double x)
+{
+    return sensor_counts(plant, x);
+}
+
+/* A standard normal draw of the sensor noise: Box-Muller's pair, the cosine branch first, the sine
+ * branch held for the next draw (see pma_plant.h). */
+static double plant_normal(pma_plant_t *plant)
+{
+    double u1, u2, r, a;
+    if (plant->noise_held != 0u) {
+        plant->noise_held = 0u;
+        return plant->noise_spare;
+    }
+    u1 = pma_rng_uniform(&plant->rng);
+    u2 = pma_rng_uniform(&plant->rng);
+    r = sqrt(-2.0 * log(u1));
+    a = PMA_TWO_PI * u2;
+    plant->noise_spare = r * sin(a);
+    plant->noise_held = 1u;
+    return r * cos(a);
+}
+
 double pma_plant_measure(pma_plant_t *plant)
 {
-    double y = (plant->prm.sensor_min + (double)pma_plant_counts(plant, plant->x) * plant->q) +
+    double y = (plant->prm.sensor_min + (double)sensor_counts(plant, plant->x) * plant->q) +
                plant->prm.sensor_bias;
     if (plant->prm.sensor_noise > 0.0) {
-        y = y + plant->prm.sensor_noise * pma_rng_normal(&plant->rng);
+        y = y + plant->prm.sensor_noise * plant_normal(plant);
     }
     return y;
 }

@@ -52,9 +52,10 @@
  *   The velocity's zero, S / C = v0 / (w y0 + al v0), is solved in closed form (atanh, atan); there
  *   v is set to 0 and the other branch continues (at most PMA_EVENTS_MAX zeros per piece).
  *   Varying pressure (a lag, a ramp): `steps` equal classical RK4 steps per period, steps =
- *   min(substeps, max(4, ceil(4 T / valve_tau), ceil(T r))), r the fastest pole's rate bound
- *   max(b / m, sqrt(k / m)) over both branches and P in [p_min, p_max] (a piece of the period gets
- *   its share of the steps, at least one),
+ *   min(substeps, max(n0, ceil(4 T / valve_tau), ceil(T r))), r the fastest pole's rate bound
+ *   max(b / m, sqrt(k / m)) over both branches and P in [p_min, p_max], n0 = 3 on a lag of ten
+ *   periods or more (valve_tau >= 10 T: the pressure barely bends over a period), else 4 (a piece
+ *   of the period gets its share of the steps, at least one),
  *   the stage pressures the closed form (on a lag successive exp(-s / valve_tau) by the factor of
  *   half a step), the branch fixed for the step. A step ending with the velocity of the other
  *   sign is restarted at the zero of the cubic Hermite interpolant of v over the step (v and x''
@@ -78,7 +79,8 @@
  *               z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9; z = (z ^ (z >> 27)) * 0x94D049BB133111EB;
  *               return z ^ (z >> 31)                       (initial state = seed)
  *   uniform:    u = ((z >> 11) + 1) * 2^-53, in (0, 1]
- *   normal:     Box-Muller, cosine branch only: n = sqrt(-2 log(u1)) * cos(2 pi u2), u1 drawn first.
+ *   normal:     Box-Muller, u1 drawn first: r = sqrt(-2 log(u1)), a = 2 pi u2; the sensor takes
+ *               r cos(a), then r sin(a) at its next draw (pma_rng_normal: the cosine alone).
  *
  * C99, double precision, no dynamic memory. For results bit-identical to the Python model, build
  * without floating-point contraction (-ffp-contract=off; -std=c99 implies it with gcc).
@@ -145,6 +147,8 @@ typedef struct {
     uint32_t steps;         /* RK4 steps per period where the pressure varies (see above) */
     double lag_s[6];        /* spans s every period meets on a lag (PMA_LAG_CACHE, pma_plant.c) ... */
     double lag_e[6];        /* ... and their exp(-s / valve_tau), computed once at init */
+    double noise_spare;     /* the sine branch of the last Box-Muller pair ... */
+    uint32_t noise_held;    /* ... nonzero: not drawn yet (the sensor's next noise) */
 } pma_plant_t;
 
 /* Initialise: copy the parameters, seed the noise generator, put the plant at rest
@@ -170,7 +174,7 @@ double pma_plant_measure(pma_plant_t *plant);
 double pma_plant_x(const pma_plant_t *plant);
 double pma_plant_xdot(const pma_plant_t *plant);
 double pma_plant_pressure(const pma_plant_t *plant);
-/* The noise generator, exposed for tests. */
+/* The noise generator, exposed for tests (pma_rng_normal: Box-Muller's cosine branch alone). */
 uint64_t pma_rng_next(uint64_t *state);
 double pma_rng_uniform(uint64_t *state);
 double pma_rng_normal(uint64_t *state);
