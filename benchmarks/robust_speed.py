@@ -14,7 +14,7 @@ Prints, on the paper config with a 10 ms valve lag (the case issue 23 measured):
       own per-run path (run_chunk) in the tree the issue was filed against (ISSUE_TREE, taken from
       this checkout's git history and run in a subprocess; without the history, its reconstruction
       on today's code), "after" today's, on the same plants (goal: after <= 1/5 of before); and the
-      engine (run_robust, local Dask cluster) with one and two workers;
+      engine (run_robust, local Dask cluster, on the [reference] alone) with one and two workers;
   (4) the tune overhead: `tune_config`'s wall time over the C time of its runs divided by the
       workers (the C time: what the workers measured around their runs; goal <= 1.3x);
   (5) the client's peak memory (its own process's maxrss, from wait4) of `esostc robust --scheduler`
@@ -51,7 +51,7 @@ sys.path.insert(0, str(ROOT))          # the checkout's packages first (also whe
 import results_md  # noqa: E402
 
 from codegen.config import Config, load_config, robust_duration  # noqa: E402
-from codegen.config.schema import ROBUST_SETTLED_STEPS_MIN  # noqa: E402
+from codegen.config.schema import ROBUST_SETTLED_STEPS_MIN, EnvelopeConfig  # noqa: E402
 from codegen.emit import write_output  # noqa: E402
 from codegen.pipeline import render_full  # noqa: E402
 from host_sim.loop.plant import c_x0, params_to_c  # noqa: E402
@@ -206,7 +206,10 @@ def per_run(lm, configs: list[Config], duration: float, before: bool, repeats: i
 def engine_per_run(cfg: Config, samples: int, workers: int, repeats: int) -> tuple[float, float]:
     """(the study phase per run, the set-up s) of run_robust on a local cluster of ``workers``: the
     default path once (cluster start, modules loaded on the workers), then the fastest of ``repeats``
-    studies on that cluster kept (the engine's steady state)."""
+    studies on that cluster kept (the engine's steady state). On the [reference] alone (no
+    [[envelope.case]]), so that a run is the bare loop's run (a case's run costs more: friction's
+    stiff smoothing takes 11 RK4 steps a period)."""
+    cfg = dataclasses.replace(cfg, envelope=EnvelopeConfig())
     first = run_robust(cfg, KIND, samples=samples, workers=workers, progress=False)
     walls = [first.timing["runs"] / (samples * len(first.kinds))]
     with dask_client(workers) as (client, _):

@@ -41,6 +41,10 @@ def run(args) -> int:
         holds = ", ".join(f"{p.title} {reproduce.holds_word(c.findings[p.name])}" for p in PLANTS)
         print(f"  {c.number}. {c.title}: {c.verdict} ({holds}; holds on {reproduce.holds_count(c)} regulators "
               f"of the class, {reproduce.class_range()})")
+        print(f"     whole-run metrics: {c.whole_verdict}; with {reproduce.NOISE * 1e6:g} um of sensor noise: "
+              f"{reproduce.noise_words(c)}")
+        for caveat in c.caveats():
+            print(f"     the verdict {caveat}")
     print(reproduce.sweep_summary(res))
     print(f"wrote {out / 'report.md'} and its figures")
     div = res.divergences()

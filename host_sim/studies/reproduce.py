@@ -14,7 +14,10 @@ Two plants, both the config's ``[plant]`` with only the valve replaced (its ``va
 
 On each plant: Table 1 (ESO-STC, STC, PID at the config's load), every controller at the
 paper's loads (Fig. 4 and 5), and the paper's four claims judged from those numbers
-(``claims``: each verdict computed, never written by hand). Then the settled Error_b of every
+(``claims``: each verdict computed, never written by hand), on the settled metrics, again on the
+whole-run ones (start-up included, as the paper's eq. 36-37) and, settled, with ``NOISE`` of sensor
+noise on ``NOISE_SEEDS`` seeds: a verdict that differs between the metrics, or with the noise, or
+from seed to seed (a margin below the run-to-run scatter) is reported as such. Then the settled Error_b of every
 controller against the valve lag ``LAG_SWEEP`` at the regulator's delay, with the controllers of
 a tuned config (``tuned.toml`` beside the config, or ``tuned=``) beside the config's.
 
@@ -26,6 +29,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -94,6 +98,12 @@ CLOSE = 1.25
 DISTURBANCE_AVERAGE = 0.02   # s: moving average of the lumped disturbance before its rate is taken
 
 
+# the noisy judgement: the sensor noise (m; the top of examples/paper.toml's [uncertainty]) and the seeds
+# (plant.seed + 0 .. NOISE_SEEDS - 1) whose spread is the run-to-run scatter a verdict is held against
+NOISE = 5e-6
+NOISE_SEEDS = 5
+
+
 TUNED_NAME = "tuned.toml"
 
 
@@ -112,15 +122,61 @@ class Claim:
     criterion: str
     findings: dict          # plant name -> Finding
     regulators: dict = field(default_factory=dict)   # (valve_tau, delay) of REGULATOR_CLASS -> holds
+    whole: dict = field(default_factory=dict)        # plant name -> Finding on the whole-run metrics
+    noisy: dict = field(default_factory=dict)        # plant name -> holds per noise seed (settled)
 
     @property
     def verdict(self) -> str:
         return verdict(self.findings[IDEAL.name].holds, self.findings[REGULATOR.name].holds)
 
+    @property
+    def whole_verdict(self) -> str:
+        """The verdict on the whole-run metrics (the start-up included)."""
+        return verdict(self.whole[IDEAL.name].holds, self.whole[REGULATOR.name].holds)
+
+    def seeds_holding(self, plant: str) -> tuple[int, int]:
+        """(seeds on which the claim holds with the noise, seeds deciding it) on ``plant``."""
+        decided = [h for h in self.noisy.get(plant, ()) if h is not None]
+        return sum(1 for h in decided if h), len(decided)
+
+    @property
+    def noisy_verdict(self) -> str:
+        """The verdict with the noise: that of every seed when they agree on each plant, else
+        ``SCATTER``."""
+        held = []
+        for p in PLANTS:
+            k, n = self.seeds_holding(p.name)
+            if n == 0 or n < len(self.noisy.get(p.name, ())):
+                held.append(None)
+            elif 0 < k < n:
+                return SCATTER
+            else:
+                held.append(k == n)
+        return verdict(*held)
+
+    def caveats(self) -> list[str]:
+        """What the verdict rests on, where another judgement differs (empty: it stands on all three)."""
+        out = []
+        if self.whole and self.whole_verdict != self.verdict:
+            out.append(f"flips with the metric: {self.whole_verdict} on the whole-run one")
+        if self.noisy:
+            nv = self.noisy_verdict
+            if nv == SCATTER:
+                split = ", ".join(f"{p.title} {k} of {n}" for p in PLANTS
+                                  for k, n in [self.seeds_holding(p.name)] if 0 < k < n)
+                out.append(f"rests on a margin below the run-to-run scatter: with {NOISE * 1e6:g} um of noise it "
+                           f"holds on some seeds only ({split})")
+            elif nv != self.verdict:
+                out.append(f"flips with sensor noise: {nv} with {NOISE * 1e6:g} um")
+        return out
+
 
 VERDICTS = ("supported", "not supported", "supported only with the valve lag",
             "supported only with the ideal valve",
             "undecided (a run shorter than one reference period, or one whose plant diverged)")
+
+
+SCATTER = "within the run-to-run scatter"
 
 
 def verdict(ideal: bool | None, regulator: bool | None) -> str:
@@ -141,51 +197,60 @@ def settled_errors(m: Metrics) -> tuple[float, float]:
     return m.error_a_settled, m.error_b_settled
 
 
+def whole_errors(m: Metrics) -> tuple[float, float]:
+    """Error_a and Error_b over the whole run (the start-up included)."""
+    return m.error_a, m.error_b
+
+
+Errors = Callable[[Metrics], tuple[float, float]]
+
+
 def all_finite(*xs: float) -> bool:
     return all(math.isfinite(x) for x in xs)
 
 
-def _pair(m: Metrics) -> str:
-    a, b = settled_errors(m)
+def _pair(m: Metrics, errors: Errors = settled_errors) -> str:
+    a, b = errors(m)
     return f"{fmt_metric(a)} / {fmt_metric(b)}"
 
 
-def pid_worst(table: Table, load: float) -> Finding:
+def pid_worst(table: Table, load: float, errors: Errors = settled_errors) -> Finding:
     """Claim 1: PID's settled Error_a and Error_b each above both the ESO-STC's and the STC's."""
     row = table[load]
-    pid, eso, stc = (settled_errors(row[k]) for k in ("pid", "eso-stc", "stc"))
-    text = ", ".join(f"{LABELS[k]} {_pair(row[k])}" for k in KINDS) + " m"
+    pid, eso, stc = (errors(row[k]) for k in ("pid", "eso-stc", "stc"))
+    text = ", ".join(f"{LABELS[k]} {_pair(row[k], errors)}" for k in KINDS) + " m"
     if not all_finite(*pid, *eso, *stc):
         return Finding(None, text)
     return Finding(all(pid[i] > max(eso[i], stc[i]) for i in (0, 1)), text)
 
 
-def stc_close(table: Table, load: float = 0.0) -> Finding:
+def stc_close(table: Table, load: float = 0.0, errors: Errors = settled_errors) -> Finding:
     """Claim 2: at ``load``, the STC's settled Error_a and Error_b each within CLOSE of the ESO-STC's."""
-    eso, stc = settled_errors(table[load]["eso-stc"]), settled_errors(table[load]["stc"])
+    eso, stc = errors(table[load]["eso-stc"]), errors(table[load]["stc"])
+    pair = f"ESO-STC {_pair(table[load]['eso-stc'], errors)}, STC {_pair(table[load]['stc'], errors)} m"
     if not all_finite(*eso, *stc) or min(*eso, *stc) <= 0.0:
-        return Finding(None, f"ESO-STC {_pair(table[load]['eso-stc'])}, STC {_pair(table[load]['stc'])} m")
+        return Finding(None, pair)
     ratios = [stc[i] / eso[i] for i in (0, 1)]
-    text = (f"ESO-STC {_pair(table[load]['eso-stc'])}, STC {_pair(table[load]['stc'])} m: "
+    text = (f"{pair}: "
             f"STC / ESO-STC = {ratios[0]:.3g} (Error_a), {ratios[1]:.3g} (Error_b)")
     return Finding(all(max(r, 1.0 / r) <= CLOSE for r in ratios), text)
 
 
-def worst_errors(table: Table, kind: str, loads) -> tuple[float, float]:
-    vals = [settled_errors(table[ld][kind]) for ld in loads]
+def worst_errors(table: Table, kind: str, loads, errors: Errors = settled_errors) -> tuple[float, float]:
+    vals = [errors(table[ld][kind]) for ld in loads]
     return (max(v[0] for v in vals), max(v[1] for v in vals)) if all_finite(*(x for v in vals for x in v)) \
         else (math.nan, math.nan)
 
 
-def eso_most_robust(table: Table, loads=PAPER_LOADS) -> Finding:
+def eso_most_robust(table: Table, loads=PAPER_LOADS, errors: Errors = settled_errors) -> Finding:
     """Claim 3: the ESO-STC's worst settled Error_a and worst Error_b over the loads each below the
     STC's and the PID's (robust performance over the load range)."""
-    worst = {k: worst_errors(table, k, loads) for k in KINDS}
+    worst = {k: worst_errors(table, k, loads, errors) for k in KINDS}
     text = "worst over the loads: " + ", ".join(
         f"{LABELS[k]} {fmt_metric(worst[k][0])} / {fmt_metric(worst[k][1])}" for k in KINDS) + " m"
     growth = []
     for k in KINDS:
-        b0, b1 = table[loads[0]][k].error_b_settled, table[loads[-1]][k].error_b_settled
+        b0, b1 = errors(table[loads[0]][k])[1], errors(table[loads[-1]][k])[1]
         if all_finite(b0, b1) and b0 > 0.0:
             growth.append(f"{LABELS[k]} {100.0 * (b1 / b0 - 1.0):+.1f} %")
     if growth:
@@ -196,9 +261,9 @@ def eso_most_robust(table: Table, loads=PAPER_LOADS) -> Finding:
     return Finding(all(eso[i] < min(worst["stc"][i], worst["pid"][i]) for i in (0, 1)), text)
 
 
-def error_grows(table: Table, loads=PAPER_LOADS) -> Finding:
+def error_grows(table: Table, loads=PAPER_LOADS, errors: Errors = settled_errors) -> Finding:
     """Claim 4: the ESO-STC's settled Error_a and Error_b each increase from each load to the next."""
-    vals = [settled_errors(table[ld]["eso-stc"]) for ld in loads]
+    vals = [errors(table[ld]["eso-stc"]) for ld in loads]
     text = "ESO-STC " + ", ".join(f"{ld:g} kg {fmt_metric(a)} / {fmt_metric(b)}"
                                   for ld, (a, b) in zip(loads, vals)) + " m"
     if not all_finite(*(x for v in vals for x in v)):
@@ -212,9 +277,10 @@ def _paper_gap() -> float:
                if k1 < k2 and p1 != p2 for a, b in zip(p1, p2))
 
 
-def claims(tables: dict, load: float, regulators: dict | None = None) -> list[Claim]:
-    """The paper's four claims judged on ``tables`` (plant name -> Table); ``load`` is Table 1's;
-    ``regulators``: (valve_tau, delay) -> Table of the regulator class, judged alike."""
+def claims(tables: dict, load: float, regulators: dict | None = None, noisy: dict | None = None) -> list[Claim]:
+    """The paper's four claims judged on ``tables`` (plant name -> Table; also on their whole-run metrics);
+    ``load`` is Table 1's; ``regulators``: (valve_tau, delay) -> Table of the regulator class, judged
+    alike; ``noisy``: plant name -> one Table per noise seed, judged on each."""
     def on_each(f, *a):
         return {p.name: f(tables[p.name], *a) for p in PLANTS}
     found = [
@@ -233,6 +299,8 @@ def claims(tables: dict, load: float, regulators: dict | None = None) -> list[Cl
     judges = ((pid_worst, (load,)), (stc_close, (0.0,)), (eso_most_robust, ()), (error_grows, ()))
     for c, (judge, a) in zip(found, judges):
         c.regulators.update({key: judge(t, *a).holds for key, t in (regulators or {}).items()})
+        c.whole.update({p.name: judge(tables[p.name], *a, errors=whole_errors) for p in PLANTS})
+        c.noisy.update({name: tuple(judge(t, *a).holds for t in seeds) for name, seeds in (noisy or {}).items()})
     return found
 
 
@@ -312,6 +380,7 @@ class Results:
     tuned: str | None = None                # the tuned config's path, when its controllers ran
     tuned_same: tuple = ()                  # kinds of the tuned config equal to the config's
     regulators: dict = field(default_factory=dict)   # (valve_tau, delay) of REGULATOR_CLASS -> Table
+    noisy: dict = field(default_factory=dict)        # plant name -> one Table per noise seed (NOISE)
     claims: list = field(default_factory=list)
     observer: ObserverLimit | None = None
 
@@ -376,6 +445,8 @@ def run_all(cfg: Config, duration: float | None = None, tuned: Config | None = N
         pc = dataclasses.replace(REGULATOR, delay=delay).apply(cfg, tau)
         regulators[(tau, delay)] = {ld: {k: metrics(c, k, ld, sim.module(k).run_c(c, dur)) for k in KINDS}
                                     for ld, c in ((ld, loaded(pc, ld)) for ld in loads)}
+    noisy = {plant.name: [noisy_table(sim, noisy_plant(plant.apply(cfg), i), loads, dur) for i in range(NOISE_SEEDS)]
+             for plant in PLANTS}
     sweep = {LABELS[k]: (v, False) for k, v in _sweep(sim, cfg, KINDS, dur).items()}
     same: tuple = ()
     if tuned is not None:
@@ -386,12 +457,24 @@ def run_all(cfg: Config, duration: float | None = None, tuned: Config | None = N
         tuned_sweep = _sweep(Simulator(hybrid), hybrid, differ, dur)
         sweep.update({f"{LABELS[k]} (tuned)": (v, True) for k, v in tuned_sweep.items()})
     res = Results(cfg, dur, load, tables, runs, sweep, tuned_path if tuned is not None else None, same,
-                  regulators=regulators)
-    res.claims = claims(tables, load, regulators)
+                  regulators=regulators, noisy=noisy)
+    res.claims = claims(tables, load, regulators, noisy)
     ideal = IDEAL.apply(cfg)
     res.observer = ObserverLimit.of(loaded(ideal, load), runs[IDEAL.name][load]["eso-stc"],
                                     tables[IDEAL.name][load]["eso-stc"], tables[IDEAL.name][load]["stc"])
     return res
+
+
+def noisy_plant(cfg: Config, i: int) -> Config:
+    """``cfg`` with ``NOISE`` of sensor noise from the seed plant.seed + ``i``."""
+    return dataclasses.replace(cfg, plant=dataclasses.replace(cfg.plant, sensor_noise=NOISE,
+                                                              seed=cfg.plant.seed + i))
+
+
+def noisy_table(sim: Simulator, cfg: Config, loads, duration: float) -> Table:
+    """The Table of every controller at ``loads`` on ``cfg`` (its noise and seed)."""
+    return {ld: {k: metrics(c, k, ld, sim.module(k).run_c(c, duration)) for k in KINDS}
+            for ld, c in ((ld, loaded(cfg, ld)) for ld in loads)}
 
 
 def loaded(cfg: Config, load: float) -> Config:

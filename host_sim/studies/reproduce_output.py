@@ -25,6 +25,8 @@ from .comparison import (
 from .reproduce import (
     IDEAL,
     LAG_SWEEP,
+    NOISE,
+    NOISE_SEEDS,
     PLANTS,
     REGULATOR,
     REGULATOR_CLASS,
@@ -219,12 +221,21 @@ def holds_count(c: Claim) -> str:
     return f"{sum(decided)} of {len(c.regulators)}" if decided else "n/a"
 
 
+def noise_words(c: Claim) -> str:
+    """The noisy judgement of claim ``c``: its verdict and on how many seeds it holds per plant."""
+    seeds = ", ".join(f"{p.title} {k} of {n}" for p in PLANTS for k, n in [c.seeds_holding(p.name)])
+    return f"{c.noisy_verdict} (holds on {seeds} seeds)"
+
+
 def claims_markdown(res: Results) -> str:
     head = (f"| claim | criterion (settled metrics, after the 1st period) | {IDEAL.title} | "
-            f"{REGULATOR.title} | verdict | holds on the regulators of the class ({class_range()}) |\n"
-            "|---|---|---|---|---|---|")
+            f"{REGULATOR.title} | verdict | holds on the regulators of the class ({class_range()}) | "
+            f"verdict on the whole-run metrics | verdict with {NOISE * 1e6:g} um of sensor noise "
+            f"({NOISE_SEEDS} seeds) |\n"
+            "|---|---|---|---|---|---|---|---|")
     rows = [f"| {c.number}. {c.title} | {c.criterion} | {holds_word(c.findings[IDEAL.name])} | "
-            f"{holds_word(c.findings[REGULATOR.name])} | **{c.verdict}** | {holds_count(c)} |" for c in res.claims]
+            f"{holds_word(c.findings[REGULATOR.name])} | **{c.verdict}** | {holds_count(c)} | {c.whole_verdict} | "
+            f"{noise_words(c)} |" for c in res.claims]
     detail = []
     for c in res.claims:
         lines = [f"**{c.number}. {_cap(c.title)}: {c.verdict}.**"]
@@ -235,6 +246,10 @@ def claims_markdown(res: Results) -> str:
         if held and any(held) and not all(held):
             lines.append(f"- Not settled by the regulator class: it holds on {sum(1 for h in held if h)} of its "
                          f"{len(c.regulators)} regulators (table below).")
+        for p in PLANTS:
+            w = c.whole[p.name]
+            lines.append(f"- On the whole-run metrics, {p.title}: {holds_word(w)}; {w.numbers}.")
+        lines += [f"- **The verdict {caveat}.**" for caveat in c.caveats()]
         detail.append("\n".join(lines))
     return "\n".join([head, *rows]) + "\n\n" + "\n\n".join(detail)
 
@@ -330,7 +345,11 @@ k2 = {c.k2:g}, g0 = {c.g0:g}; discretisation {c.discretization}.
 ## The paper's claims
 
 Judged on the settled metrics (after the first period of the reference, leaving out the
-start-up, where the observer and the integrals settle) of the tables below.
+start-up, where the observer and the integrals settle) of the tables below; judged again on the
+whole-run metrics (the paper's eq. 36-37 over the whole run, start-up included) and, settled, with
+{NOISE * 1e6:g} um of sensor noise on each of {NOISE_SEEDS} noise seeds. A verdict that differs between
+the metrics, or with the noise, is said to flip; one that differs from seed to seed rests on a
+margin below the run-to-run scatter.
 
 {claims_markdown(res)}
 

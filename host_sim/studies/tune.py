@@ -13,7 +13,9 @@ meeting every one ranks before any that misses one, which ranks by how much it m
     else penalised without simulation: objective 1e3 + 1;
   * the command rate, the RMS over the samples of each run's RMS of (u[k] - u[k-1]) / T (bar/s, the
     sensor noise of [uncertainty] and of the envelope's cases included), at most [tune]
-    max_command_rate (default 1.5x that of the starting gains on the same runs); every sample within
+    max_command_rate (default 1.5x that of the starting gains on the same runs, and then each run's
+    too at most 1.5x the starting gains' on the same plant and motion: no plant pays for the
+    others' average); every sample within
     the [robust] spec on the [reference]; and on each ``[[envelope.case]]`` (every sample run on it
     too) the p10, p50 and p95 settled Error_b each at most (1 + [tune] max_regression) times the
     starting gains', and a command rate (RMS over the case's runs) at most 1.5x the starting gains'
@@ -229,22 +231,40 @@ def _stats(ev: Evaluation, cfg: Config) -> None:
     ev.failures = int(np.count_nonzero(~meets_spec(cfg, m)))
 
 
-def score(ev: Evaluation, cfg: Config, rate_max: float, case_max: tuple[tuple[float, ...], ...] = ()) -> None:
+def row_rate_limits(start: Evaluation) -> np.ndarray:
+    """Each run's command-rate limit: RATE_FACTOR times the starting gains' rate on that plant and motion
+    (inf where the start's is not finite: nothing to hold the candidate to)."""
+    rates = start.metrics[:, RATE]
+    return np.where(np.isfinite(rates), RATE_FACTOR * rates, np.inf)
+
+
+def score(ev: Evaluation, cfg: Config, rate_max: float, case_max: tuple[tuple[float, ...], ...] = (),
+          row_rate_max: np.ndarray | None = None) -> None:
     """Set ``ev``'s objective and status from its metrics (module docstring); ``case_max``: per envelope
     case the largest (p10, p50, p95 settled Error_b, command rate RMS) it may have (the starting gains'
-    quantiles times 1 + [tune] max_regression, and the rate's limit)."""
+    quantiles times 1 + [tune] max_regression, and the rate's limit); ``row_rate_max``: each run's
+    command-rate limit (``row_rate_limits``; None: none)."""
     _stats(ev, cfg)
     n = len(row_blocks(cfg, ev.metrics)[0])
     excess = min(ev.rate / rate_max - 1.0, 1e3) if math.isfinite(ev.rate) else 1e3
+    row_excess, worst_row = 0.0, 0.0
+    if row_rate_max is not None:
+        rates = np.nan_to_num(ev.metrics[:, RATE], nan=np.inf)
+        over = np.where(np.isfinite(row_rate_max), rates / row_rate_max, 0.0)
+        worst_row = float(np.max(over)) if over.size else 0.0
+        row_excess = min(worst_row - 1.0, 1e3) if worst_row > 1.0 else 0.0
     worse = [(f"{case.name}: {what}", p, lim) for case, got, lims in zip(cfg.envelope.cases, ev.case_stats, case_max)
              for what, p, lim in zip(CASE_FIGURES, got, lims) if not p <= lim]
     regression = sum(min(p / lim - 1.0, 1e3) if math.isfinite(p) and lim > 0.0 else 1e3 for _, p, lim in worse)
-    violation = max(0.0, excess) + ev.failures / n + regression
+    violation = max(0.0, excess) + row_excess + ev.failures / n + regression
     if violation > 0.0:
         ev.status, ev.objective = "constraint", PENALTY + violation
         why = []
         if excess > 0.0:
             why.append(f"command rate {ev.rate:.4g} bar/s > {rate_max:.4g}")
+        if row_excess > 0.0:
+            why.append(f"command rate on one run {worst_row * RATE_FACTOR:.3g}x the starting gains' there "
+                       f"(> {RATE_FACTOR:g}x)")
         if ev.failures:
             why.append(f"{ev.failures} of {n} samples outside the [robust] spec")
         why += [f"envelope case {name} {p:.4g} > {lim:.4g}" for name, p, lim in worse]
@@ -297,6 +317,8 @@ class TuneResult:
     checked: tuple[int, ...] = ()        # candidates whose folded build gave bit-identical metrics
     # per envelope case: the (p10, p50, p95 settled Error_b, command rate RMS) a candidate may have
     case_max: tuple[tuple[float, ...], ...] = ()
+    # each run's command-rate limit (row_rate_limits; None when [tune] max_command_rate is given)
+    row_rate_max: np.ndarray | None = None
 
     @property
     def start(self) -> Evaluation | None:
@@ -462,7 +484,7 @@ def tune_config(cfg: Config, *, budget: int | None = None, samples: int | None =
 
     def finished(ev: Evaluation) -> None:
         if ev.status == "pending":               # simulated: every sample is in
-            score(ev, cfg, result.max_command_rate, result.case_max)
+            score(ev, cfg, result.max_command_rate, result.case_max, result.row_rate_max)
         result.evaluations.append(ev)
         result.evaluations.sort(key=lambda e: e.index)
         bar.add(1)
@@ -484,6 +506,7 @@ def tune_config(cfg: Config, *, budget: int | None = None, samples: int | None =
                 _stats(start, cfg)
                 if rate_max is None:
                     result.max_command_rate = RATE_FACTOR * start.rate if math.isfinite(start.rate) else math.inf
+                    result.row_rate_max = row_rate_limits(start)
                 keep = 1.0 + cfg.tune.max_regression
                 result.case_max = tuple((*(keep * q for q in c[:-1]), RATE_FACTOR * c[-1] if rate_max is None
                                          else rate_max) for c in start.case_stats)

@@ -784,6 +784,12 @@ def test_sensor_span_reads_negative_positions_and_clamps(clib, lo, span, bits):
         plant.reset(x0=float(x))
         c.lib.pma_plant_set_state(c.st, float(x), 0.0, 0.0)
         assert plant.measure() == c.measure()
+    # and count the same at the half-count boundaries and a double either side (the C multiplies by 1 / q
+    # when q is a power of two, as for the 0.25 m span, and divides otherwise)
+    for k in range(0, top, max(1, top // 97)):
+        mid = lo + (k + 0.5) * q
+        for x in (math.nextafter(mid, -math.inf), mid, math.nextafter(mid, math.inf)):
+            assert plant.counts(x) == c.counts(x), (k, x)
 
 
 def test_default_sensor_span_covers_the_default_ranges():

@@ -161,6 +161,29 @@ def test_position_within_1e9_m_of_dop853_on_the_corners(clib, name):
     assert err <= 1e-9
 
 
+
+@pytest.mark.parametrize("draw", range(6))
+def test_long_lag_rule_within_1e9_m_on_drawn_plants(clib, draw):
+    """At the long-lag threshold (valve_tau = 10 T, the shortest lag that takes 3 RK4 steps a period)
+    on plants drawn from [uncertainty] (two draws each, every other with a fractional delay): within
+    1e-9 m of DOP853 (measured: 6.6e-10 m the worst of 60 draws, a light muscle; 1.8e-10 m on 4 steps)."""
+    rng = np.random.default_rng(draw)
+    worst = 0.0
+    for j in range(2):
+        values = {key: float(rng.uniform(lo, hi)) for key, (lo, hi) in RANGES.items()
+                  if key in ("load", "f0", "f1", "k0", "k1", "b0i", "b0d", "delay")}
+        if j == 0:
+            values["delay"] = 0.0
+        cfg = dataclasses.replace(CFG.plant, valve_tau=10.0 * T, **values)
+        assert auto_steps(cfg, T) == 3
+        cmds = commands(800)
+        x0 = equilibrium(cfg, P_START)
+        got = run_both(clib, cfg, cmds, x0, P_START)
+        assert np.array_equal(got[:, :2], got[:, 2:])
+        worst = max(worst, float(np.max(np.abs(got[:, 0] - reference(cfg, T, cmds, x0, P_START)))))
+    print(f"draw {draw}: max |x - x_DOP853| = {worst:.2e} m")
+    assert worst <= 1e-9
+
 def _lti(cfg: PlantConfig, p: float, b: float, y0: float, v0: float, s: float) -> np.ndarray:
     """Closed form (matrix exponential) of y = x - x_eq, v at constant pressure on one branch."""
     m = cfg.mass + cfg.load

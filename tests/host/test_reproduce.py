@@ -134,8 +134,13 @@ def test_report_lists_the_four_claims_with_verdicts_of_its_own_tables(run):
     tables, load = _parsed_tables(report)
     judged = rp.claims(tables, load)
     for row, claim in zip(rows, judged):
-        _, _, ideal, regulator, verdict, _ = row
+        _, _, ideal, regulator, verdict, _, whole, noisy = row
         assert verdict == f"**{claim.verdict}**", (row, claim)
+        assert whole == claim.whole_verdict, (row, claim)       # from the whole-run columns of its tables
+        m = re.fullmatch(r"(.+) \(holds on ideal valve (\d+) of (\d+), pressure regulator (\d+) of (\d+) seeds\)",
+                         noisy)
+        assert m and m.group(1) in (*rp.VERDICTS, rp.SCATTER), noisy
+        assert int(m.group(3)) == int(m.group(5)) == rp.NOISE_SEEDS
         assert claim.verdict in rp.VERDICTS[:4]
         assert (ideal, regulator) == (rp_out.holds_word(claim.findings["ideal"]),
                                       rp_out.holds_word(claim.findings["regulator"]))
@@ -344,6 +349,40 @@ def test_claims_combine_both_plants():
     assert [rp_out.holds_count(c) for c in found] == ["1 of 2"] * 4
     assert rp_out.holds_count(rp.claims({"ideal": nan, "regulator": nan}, 0.0, {(0.01, 0.001): nan})[0]) == "n/a"
 
+
+
+def _whole(table, factor: float):
+    """``table`` with its whole-run metrics ``factor`` times the settled ones (the start-up added)."""
+    return {ld: {k: Metrics(m.controller, m.load, factor * m.error_a_settled, factor * m.error_b_settled,
+                            m.error_a_settled, m.error_b_settled) for k, m in row.items()} for ld, row in table.items()}
+
+
+def test_claims_judged_on_the_whole_run_and_with_noise():
+    good = _with()
+    # the same start-up on every controller: the whole-run verdict is the settled one, no caveat
+    same = rp.claims({"ideal": _whole(good, 2.0), "regulator": _whole(good, 2.0)}, 0.0,
+                     noisy={"ideal": [good] * 3, "regulator": [good] * 3})
+    assert [c.whole_verdict for c in same] == [c.verdict for c in same] == ["supported"] * 4
+    assert [c.noisy_verdict for c in same] == ["supported"] * 4 and all(not c.caveats() for c in same)
+    # PID settles best but starts worst: claim 1 holds on the settled metrics only
+    pid_starts_worse = {ld: {k: (Metrics(m.controller, m.load, 9e-3, 9e-3, m.error_a_settled, m.error_b_settled)
+                                 if k == "pid" else m) for k, m in row.items()}
+                        for ld, row in _whole(_with(pid=(0, (2.0e-4, 3.2e-4))), 1.0).items()}
+    c1 = rp.claims({"ideal": pid_starts_worse, "regulator": pid_starts_worse}, 0.0)[0]
+    assert (c1.verdict, c1.whole_verdict) == ("not supported", "supported")
+    assert c1.caveats() == ["flips with the metric: supported on the whole-run one"]
+    # with the noise, claim 1 holds on two of three seeds on the ideal valve: within the scatter
+    bad = _with(pid=(0, (2.0e-4, 3.2e-4)))
+    c1 = rp.claims({"ideal": good, "regulator": good}, 0.0, noisy={"ideal": [good, bad, good],
+                                                                   "regulator": [good] * 3})[0]
+    assert c1.seeds_holding("ideal") == (2, 3) and c1.seeds_holding("regulator") == (3, 3)
+    assert c1.noisy_verdict == rp.SCATTER
+    assert c1.caveats()[-1].startswith("rests on a margin below the run-to-run scatter")
+    assert "2 of 3" in c1.caveats()[-1]
+    # every seed against it on the regulator: the noise flips the verdict
+    c1 = rp.claims({"ideal": good, "regulator": good}, 0.0, noisy={"ideal": [good] * 3, "regulator": [bad] * 3})[0]
+    assert c1.noisy_verdict == "supported only with the ideal valve"
+    assert c1.caveats() == [f"flips with sensor noise: supported only with the ideal valve with {rp.NOISE * 1e6:g} um"]
 
 # ------------------------------------------------------------------------------ the output folder
 

@@ -11,7 +11,7 @@ import pytest
 
 from codegen.config import load_config, parse_config
 from host_sim.studies.robust import METRICS, SETTLED_B
-from host_sim.studies.tune import Evaluation, score, tune_config
+from host_sim.studies.tune import Evaluation, row_rate_limits, score, tune_config
 from host_sim.studies.tune_text import summary_lines
 
 from helpers import paper_text, run_cli, write_config
@@ -76,6 +76,31 @@ def test_a_case_worse_than_the_start_is_a_constraint_naming_the_case():
     score(noisy, cfg, rate_max=10.0, case_max=((2e-3, 2e-3, 2e-3, 4.0), (5e-4, 5e-4, 5e-4, 8.0)))
     assert noisy.status == "constraint" and "sine-1hz: command rate" in noisy.reason
 
+
+
+def test_no_run_may_pay_for_the_others_command_rate():
+    """The default rate limit holds on every run too: 1.5x the starting gains' rate on that plant and motion,
+    however low the RMS over the runs."""
+    cfg = parse_config(tomllib.loads(small_text()))
+    start = Evaluation(0, {}, {}, cfg, metrics_rows([[1e-4] * 4, [4e-4] * 4, [4e-4] * 4]))
+    limits = row_rate_limits(start)
+    assert np.array_equal(limits, np.full(12, 1.5 * 5.0))
+    rate = METRICS.index("command_rate_rms")
+    even = Evaluation(1, {}, {}, cfg, metrics_rows([[1e-4] * 4, [4e-4] * 4, [4e-4] * 4]))
+    even.metrics[:, rate] = 7.4                        # every run 1.48x its start's
+    score(even, cfg, rate_max=10.0, row_rate_max=limits)
+    assert even.status == "feasible"
+    one = Evaluation(2, {}, {}, cfg, metrics_rows([[1e-4] * 4, [4e-4] * 4, [4e-4] * 4]))
+    one.metrics[:, rate] = 1.0
+    one.metrics[9, rate] = 8.0                         # one run 1.6x its start's: the RMS is far below 10
+    score(one, cfg, rate_max=10.0, row_rate_max=limits)
+    assert one.rate < 10.0 and one.status == "constraint"
+    assert "command rate on one run 1.6x the starting gains' there (> 1.5x)" in one.reason
+    assert one.objective == pytest.approx(1.0 + (8.0 / 7.5 - 1.0))
+    # a run the start did not finish (no rate) holds the candidate to nothing there
+    start.metrics[9, rate] = np.nan
+    score(one, cfg, rate_max=10.0, row_rate_max=row_rate_limits(start))
+    assert one.status == "feasible"
 
 def test_tune_keeps_every_case_within_the_starting_gains(tmp_path, capsys):
     path = write_config(tmp_path, small_text(), "env.toml")

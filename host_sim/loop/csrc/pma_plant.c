@@ -182,6 +182,11 @@ void pma_plant_init(pma_plant_t *plant, const pma_plant_params_t *params, double
     plant->inv_m = 1.0 / plant->m;
     plant->f_ext = 0.0;
     plant->q = params->sensor_range / ldexp(1.0, (int)params->sensor_bits);
+    {
+        int e = 0;
+        const double mant = frexp(plant->q, &e);
+        plant->inv_q = (mant == 0.5) ? ldexp(1.0, 1 - e) : 0.0; /* q = 2^(e-1): 1/q exact */
+    }
     plant->max_count = ldexp(1.0, (int)params->sensor_bits) - 1.0;
     plant->rng = params->seed;
     plant->noise_spare = 0.0;
@@ -627,7 +632,9 @@ void pma_plant_step(pma_plant_t *plant, double u_cmd)
  * integer for every argument in range: truncation is the floor of a non-negative value). */
 static inline uint32_t sensor_counts(const pma_plant_t *plant, double x)
 {
-    const double r = (x - plant->prm.sensor_min) / plant->q + 0.5;
+    const double d = x - plant->prm.sensor_min;
+    /* by a power of two, multiplying by the inverse is the division itself (bit for bit) */
+    const double r = ((plant->inv_q != 0.0) ? d * plant->inv_q : d / plant->q) + 0.5;
     if (!(r >= 0.0)) { /* negative or NaN */
         return 0u;
     }

@@ -64,8 +64,8 @@
  *   right-hand side, so the method keeps its fourth order across a reversal.
  * Accuracy, against DOP853 (rtol 1e-12) with events at the velocity's zeros (tests/host/
  * test_plant_accuracy.py, the corners of examples/paper.toml's [uncertainty]): rounding (< 1e-15 m)
- * on an ideal valve; <= 2e-10 m for a lag of 10 to 20 ms; below 1e-9 m (6.5e-10 m the worst
- * measured) for a lag of 1 ms or more.
+ * on an ideal valve; below 1e-9 m for a lag of 1 ms or more (6.5e-10 m the worst measured on 4
+ * steps; 6.6e-10 m on the 3 steps of a lag of ten periods, over plants drawn from [uncertainty]).
  * `substeps` only caps the steps: a lag shorter than 4 T / substeps gets fewer than the rule asks
  * (and less accuracy); identification searches with a low cap (host_sim/identify/estimate.py).
  *
@@ -132,6 +132,7 @@ typedef struct {
     double m;               /* mass + load */
     double mg;              /* m * gravity */
     double q;               /* quantisation step, sensor_range / 2^bits */
+    double inv_q;           /* 1 / q when q is a power of two (the division exact as a product), else 0 */
     double max_count;       /* 2^bits - 1 */
     double x;               /* position (contraction), m */
     double xdot;            /* velocity, m/s */
