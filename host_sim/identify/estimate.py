@@ -40,7 +40,7 @@ from .coordinates import MECHANICAL_KEYS, VALVE_KEYS, X0_UNIT, FitCoordinates, S
 from .fit import Z95, Whiteness, nrmse_fit, whiteness
 from .log import BenchLog
 from .response import initial_position, measured
-from .start import equation_error_start, swapped_start
+from .start import equation_error_start, mechanical_lag, scaled_mechanics, swapped_start
 
 ESTIMABLE_KEYS = MECHANICAL_KEYS + VALVE_KEYS
 WIDTH_MAX = 1.0                # a 95 % half-width above this times the value's magnitude: not identified
@@ -62,6 +62,7 @@ POLISH_EVALUATIONS = 60        # runs of the last iterations, on the config's su
 JACOBIAN_STEP = 1e-6
 PROGRESS_EVERY = 5.0           # s between two progress lines of the output-error fit
 SECOND_BASIN_FRACTION = 0.15   # whiteness lags outside the band above which the other basin is searched too
+SCALE_DRIFT_MAX = 4.0          # a common scale moved more than this factor from its start: searched again
 
 Progress = Callable[[str], None]
 
@@ -168,6 +169,7 @@ def identify(cfg: Config, logs: Sequence[BenchLog], free: Sequence[str], validat
     # the search on a coarser integration (FAST_SUBSTEPS), the last iterations on the config's own
     fast = dataclasses.replace(base, substeps=min(base.substeps, FAST_SUBSTEPS))
     start, start_delay, start_lag = equation_error_start(fast, dt, logs, free, progress)
+    origin = start
     oe = _OutputError(logs, dt, progress)
     progress(f"output error: least squares over {', '.join(free)} and {len(logs)} start position(s)")
     coords = FitCoordinates(start, free, dt, [initial_position(log.y, base) for log in logs])
@@ -183,6 +185,20 @@ def identify(cfg: Config, logs: Sequence[BenchLog], free: Sequence[str], validat
         other_res = oe.fit(other_coords, other_coords.initial(), fast.substeps, MAX_EVALUATIONS)
         if other_res.cost < res.cost:
             start, coords, res = other, other_coords, other_res
+    # the common scale slides along the delay (its fast pole b / m trades against it, coordinates.py): a
+    # search that still leaves structure and ran the scale far from the equation-error start is run once
+    # more with that start's mechanical lag and delay, the valve lag it found kept
+    found, x0s = coords.plant(res.x)
+    drift = mechanical_lag(found) / mechanical_lag(origin)
+    if _leaves_structure(res.fun, logs) and max(drift, 1.0 / drift) > SCALE_DRIFT_MAX:
+        third = dataclasses.replace(scaled_mechanics(found, tuple(k for k in free if k in MECHANICAL_KEYS), drift),
+                                    delay=origin.delay)
+        progress(f"output error: again at the start's mechanical lag and delay (the search ended at "
+                 f"{drift:.3g}x that lag)")
+        third_coords = FitCoordinates(third, free, dt, x0s)
+        third_res = oe.fit(third_coords, third_coords.initial(), fast.substeps, MAX_EVALUATIONS)
+        if third_res.cost < res.cost:
+            start, coords, res = third, third_coords, third_res
     if fast.substeps != base.substeps:
         progress(f"output error: the last iterations at [plant] substeps = {base.substeps}")
         res = oe.fit(coords, res.x, base.substeps, POLISH_EVALUATIONS)

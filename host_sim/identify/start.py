@@ -127,7 +127,7 @@ def output_cost(plant: PlantConfig, dt: float, logs: Sequence[BenchLog]) -> floa
                for log in logs)
 
 
-def _scaled(plant: PlantConfig, free_mech: tuple[str, ...], factor: float) -> PlantConfig:
+def scaled_mechanics(plant: PlantConfig, free_mech: tuple[str, ...], factor: float) -> PlantConfig:
     """The free mechanical keys times ``factor`` (f0 as ``f0 - m g``): with all of them free, the same
     static balance and slow response, and a fast mechanical pole ``b / m`` ``factor`` times faster."""
     mg = (plant.mass + plant.load) * plant.gravity
@@ -136,13 +136,13 @@ def _scaled(plant: PlantConfig, free_mech: tuple[str, ...], factor: float) -> Pl
 
 
 def _best_scale(plant: PlantConfig, dt: float, logs: Sequence[BenchLog], free_mech: tuple[str, ...]) -> PlantConfig:
-    """``plant`` scaled (``_scaled``) by the factor, within ``SCALE_SEARCH``, whose response is closest."""
+    """``plant`` scaled (``scaled_mechanics``) by the factor, within ``SCALE_SEARCH``, whose response is closest."""
     if not free_mech:
         return plant
-    found = minimize_scalar(lambda s: output_cost(_scaled(plant, free_mech, math.exp(s)), dt, logs),
+    found = minimize_scalar(lambda s: output_cost(scaled_mechanics(plant, free_mech, math.exp(s)), dt, logs),
                             bounds=(math.log(SCALE_SEARCH[0]), math.log(SCALE_SEARCH[1])), method="bounded",
                             options={"xatol": 0.01})
-    candidate = _scaled(plant, free_mech, math.exp(float(found.x)))
+    candidate = scaled_mechanics(plant, free_mech, math.exp(float(found.x)))
     return candidate if output_cost(candidate, dt, logs) < output_cost(plant, dt, logs) else plant
 
 
@@ -200,5 +200,5 @@ def swapped_start(plant: PlantConfig, dt: float, logs: Sequence[BenchLog], free:
     lag, valve = mechanical_lag(plant), max(plant.valve_tau, dt)
     if not (math.isfinite(lag) and lag <= VALVE_TAU_MAX) or max(lag / valve, valve / lag) < SWAP_RATIO_MIN:
         return None
-    swapped = dataclasses.replace(_scaled(plant, free_mech, lag / valve), valve_tau=lag)
+    swapped = dataclasses.replace(scaled_mechanics(plant, free_mech, lag / valve), valve_tau=lag)
     return _best_scale(swapped, dt, logs, free_mech)

@@ -264,3 +264,24 @@ def test_an_experiment_s_program_identifies_the_config_s_own_muscle(tmp_path):
         assert e.low <= truth <= e.high, (e, truth)
         assert abs(e.value - truth) <= 0.01 * abs(truth), (e, truth)
     assert ident.validation is not None and ident.validation.fit >= 98.0
+
+
+def test_a_closed_loop_log_whose_search_slides_along_the_common_scale(tmp_path, capsys, cache_env):
+    """Muscle D of benchmarks/identify_goal.py (f1 x1.15, k0 x0.9, b0i x1.2, 2.5 kg, 15 ms lag, 1 ms delay,
+    4 um noise), 20 s of the paper's ESO-STC on it, noise seed 14: both searches ran the common scale 74x
+    from the equation-error start (the fast pole b / m traded against a 3.4 ms delay; g0 off 42x, the
+    residual coloured). The third search, from the start's mechanical lag and delay, finds the muscle."""
+    base = load_config(PAPER)
+    p = base.plant
+    truth = dataclasses.replace(p, f1=1.15 * p.f1, k0=0.9 * p.k0, b0i=1.2 * p.b0i, mass=2.5, load=0.0,
+                                valve_tau=0.015, delay=0.001, sensor_noise=4e-6, seed=14)
+    muscle = tmp_path / "muscle.toml"
+    muscle.write_text(config_to_toml(dataclasses.replace(base, plant=truth)), encoding="utf-8")
+    log = tmp_path / "closed-loop.csv"
+    rc, _, err = run_cli(capsys, "simulate", "--config", muscle, "--duration", "20", "--log", log, "--quiet")
+    assert rc == 0, err
+    ident = identify(base, [read_log(log, base)], base.identify.free)
+    g0_true = truth.f1 / truth.mass
+    assert abs(ident.g0.value / g0_true - 1.0) < 0.05
+    assert abs(ident.plant.valve_tau - truth.valve_tau) < 0.002 and abs(ident.plant.delay - truth.delay) < 0.5e-3
+    assert not ident.fits[0].whiteness.coloured
