@@ -24,7 +24,7 @@ import numpy as np
 from codegen.config import PlantConfig, spec_of
 from codegen.config.schema import DELAY_HISTORY, DELAY_MAX, VALVE_TAU_MAX
 
-MECHANICAL_KEYS = ("f0", "f1", "k0", "k1", "b0i", "b1i", "b0d", "b1d")
+MECHANICAL_KEYS = ("f0", "f1", "k0", "k1", "b0i", "b1i", "b0d", "b1d", "friction")   # forces: one common scale
 VALVE_KEYS = ("valve_tau", "delay")
 SCALE_KEYS = ("f1", "k0", "b0i", "b0d")   # the reference of the common scale: the first free one, positive
 X0_UNIT = 1e-3                            # m, a start position's coordinate unit
@@ -41,7 +41,8 @@ def magnitude(key: str, plant: PlantConfig, dt: float) -> float:
     if key in VALVE_KEYS:
         return dt
     span = max(plant.p_max - plant.p_min, 1e-9)
-    weight = {"f0": plant.f1 * span, "k1": plant.k0 / span, "b1i": plant.b0i / span,
+    # f0 and the friction are forces (a config without friction gives no scale of its own)
+    weight = {"f0": plant.f1 * span, "friction": plant.f1 * span, "k1": plant.k0 / span, "b1i": plant.b0i / span,
               "b1d": plant.b0d / span}.get(key, abs(getattr(plant, key)))
     return max(0.05 * abs(weight), 1e-9)
 

@@ -91,9 +91,9 @@ def _regression(plant: PlantConfig, dt: float, logs: Sequence[_Derivatives], fre
     for d in logs:
         p = valve_pressure(plant, dt, d.u, delay_periods, lag, rest_pressure(plant, float(d.x[0])))
         p = savgol_filter(p, window, SMOOTH_ORDER)   # filtered as the position is
-        # eq. (1): m x'' + m g = f0 + f1 P - (b0 + b1 P) x' - (k0 + k1 P) x, each term's column
+        # eq. (1): m x'' + m g = f0 + f1 P - (b0 + b1 P) x' - (k0 + k1 P) x - F_c tanh(x' / v_c), each term's column
         columns = {"f0": np.ones_like(d.x), "f1": p, "k0": -d.x, "k1": -p * d.x, "b0i": -d.up, "b1i": -p * d.up,
-                   "b0d": -d.down, "b1d": -p * d.down}
+                   "b0d": -d.down, "b1d": -p * d.down, "friction": -np.tanh(d.v / plant.friction_velocity)}
         target = m * (d.acc + plant.gravity)
         for key in MECHANICAL_KEYS:
             if key not in free_mech:

@@ -285,3 +285,28 @@ def test_a_closed_loop_log_whose_search_slides_along_the_common_scale(tmp_path, 
     assert abs(ident.g0.value / g0_true - 1.0) < 0.05
     assert abs(ident.plant.valve_tau - truth.valve_tau) < 0.002 and abs(ident.plant.delay - truth.delay) < 0.5e-3
     assert not ident.fits[0].whiteness.coloured
+
+
+@pytest.mark.parametrize("friction", [20.0, 0.0])
+def test_coulomb_friction_is_estimated_beside_the_default_keys(friction):
+    """A muscle with 20 N of Coulomb friction (and one without), 20 s of a chirp experiment behind a 10 ms
+    valve, 3 um of noise: identify with the default free keys and plant.friction finds the friction (0.3 %
+    off and +-0.07 N measured; 5e-4 N without), and the rest as well as without it."""
+    cfg = NOMINAL
+    truth = dataclasses.replace(cfg.plant, friction=friction, f1=1.1 * cfg.plant.f1, valve_tau=0.01, delay=0.001,
+                                sensor_noise=3e-6)
+
+    def log(seconds: float, seed: int) -> BenchLog:
+        prog = experiment.design(cfg, "chirp", seconds, seed)
+        _, y = simulate_measured(dataclasses.replace(truth, seed=seed), T, prog.u, static_equilibrium(truth, prog.p0))
+        return BenchLog(prog.t, prog.u, y, None, None, "")
+
+    ident = identify(cfg, [log(20.0, 3)], (*cfg.identify.free, "friction"), log(5.0, 4))
+    found = ident.estimate("friction")
+    if friction > 0.0:
+        assert abs(found.value / friction - 1.0) < 0.02
+        assert abs(found.value - friction) < 1.5 * (found.high - found.low)   # within three half-widths
+    else:
+        assert found.value < 0.05
+    assert abs(ident.g0.value / (truth.f1 / truth.mass) - 1.0) < 0.01
+    assert abs(ident.plant.valve_tau - truth.valve_tau) < 1e-4 and ident.validation.fit > 99.0
