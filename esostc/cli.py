@@ -435,7 +435,7 @@ def _add_identify(sub) -> None:
     idf.add_argument("--validate", metavar="LOG.csv", help="a log kept out of the fit, on which the model is judged")
     idf.add_argument("--free", action="append", metavar="KEYS",
                      help="the [plant] keys to estimate, comma-separated, of f0, f1, k0, k1, b0i, b1i, b0d, b1d, "
-                     "valve_tau, delay (default [identify] free)")
+                     "friction, valve_tau, delay (default [identify] free)")
     idf.add_argument("--plot", metavar="FILE", help="write a PNG of measured against model position and the residual")
     idf.add_argument("--allow-coloured-residual", action="store_true",
                      help="write OUT even when a residual is not white (more than half of its 20 lags outside the "

@@ -310,3 +310,12 @@ def test_coulomb_friction_is_estimated_beside_the_default_keys(friction):
         assert found.value < 0.05
     assert abs(ident.g0.value / (truth.f1 / truth.mass) - 1.0) < 0.01
     assert abs(ident.plant.valve_tau - truth.valve_tau) < 1e-4 and ident.validation.fit > 99.0
+
+
+def test_identify_help_names_every_key_it_estimates(capsys):
+    from host_sim.identify.estimate import ESTIMABLE_KEYS
+    with pytest.raises(SystemExit):
+        run_cli(capsys, "identify", "--help")
+    text = " ".join(capsys.readouterr().out.split())
+    listed = re.search(r"comma-separated, of (.*?) \(default", text)
+    assert listed and tuple(k.strip() for k in listed.group(1).split(",")) == ESTIMABLE_KEYS
