@@ -178,13 +178,19 @@ def identify(cfg: Config, logs: Sequence[BenchLog], free: Sequence[str], validat
     # structure in the residual, the other basin too, the lower cost kept
     found, x0s = coords.plant(res.x)
     other = swapped_start(found, dt, logs, free) if _leaves_structure(res.fun, logs) else None
+
+    def again(restart: PlantConfig, why: str) -> None:
+        """One more search from ``restart`` (the start positions found kept), the lower cost kept."""
+        nonlocal start, coords, res
+        progress(f"output error: again {why}")
+        again_coords = FitCoordinates(restart, free, dt, x0s)
+        again_res = oe.fit(again_coords, again_coords.initial(), fast.substeps, MAX_EVALUATIONS)
+        if again_res.cost < res.cost:
+            start, coords, res = restart, again_coords, again_res
+
     if other is not None:
-        progress(f"output error: again from the other basin, valve_tau {1e3 * other.valve_tau:.3g} ms "
-                 f"(the first ended at {1e3 * found.valve_tau:.3g} ms)")
-        other_coords = FitCoordinates(other, free, dt, x0s)
-        other_res = oe.fit(other_coords, other_coords.initial(), fast.substeps, MAX_EVALUATIONS)
-        if other_res.cost < res.cost:
-            start, coords, res = other, other_coords, other_res
+        again(other, f"from the other basin, valve_tau {1e3 * other.valve_tau:.3g} ms (the first ended at "
+                     f"{1e3 * found.valve_tau:.3g} ms)")
     # the common scale slides along the delay (its fast pole b / m trades against it, coordinates.py): a
     # search that still leaves structure and ran the scale far from the equation-error start is run once
     # more with that start's mechanical lag and delay, the valve lag it found kept
@@ -193,12 +199,7 @@ def identify(cfg: Config, logs: Sequence[BenchLog], free: Sequence[str], validat
     if _leaves_structure(res.fun, logs) and max(drift, 1.0 / drift) > SCALE_DRIFT_MAX:
         third = dataclasses.replace(scaled_mechanics(found, tuple(k for k in free if k in MECHANICAL_KEYS), drift),
                                     delay=origin.delay)
-        progress(f"output error: again at the start's mechanical lag and delay (the search ended at "
-                 f"{drift:.3g}x that lag)")
-        third_coords = FitCoordinates(third, free, dt, x0s)
-        third_res = oe.fit(third_coords, third_coords.initial(), fast.substeps, MAX_EVALUATIONS)
-        if third_res.cost < res.cost:
-            start, coords, res = third, third_coords, third_res
+        again(third, f"at the start's mechanical lag and delay (the search ended at {drift:.3g}x that lag)")
     if fast.substeps != base.substeps:
         progress(f"output error: the last iterations at [plant] substeps = {base.substeps}")
         res = oe.fit(coords, res.x, base.substeps, POLISH_EVALUATIONS)
