@@ -17,7 +17,7 @@ import pytest
 from codegen.config import load_config
 from codegen.config.write import config_to_toml
 from host_sim.identify import experiment
-from host_sim.identify.estimate import identify
+from host_sim.identify.estimate import ESTIMABLE_KEYS, identify
 from host_sim.identify.log import BenchLog, read_log, write_log
 from host_sim.identify.response import simulate_measured
 from host_sim.loop.plant import static_equilibrium
@@ -313,7 +313,6 @@ def test_coulomb_friction_is_estimated_beside_the_default_keys(friction):
 
 
 def test_identify_help_names_every_key_it_estimates(capsys):
-    from host_sim.identify.estimate import ESTIMABLE_KEYS
     with pytest.raises(SystemExit):
         run_cli(capsys, "identify", "--help")
     text = " ".join(capsys.readouterr().out.split())
