@@ -1,19 +1,30 @@
 """[envelope], the operating envelope beside the [reference]: raw table <-> ``EnvelopeConfig``.
 
-Each ``[[envelope.case]]`` is one motion and disturbance (``schema.EnvelopeCase``); the robust study
-runs every sampled plant on the [reference] and on each case.  A malformed case is refused as any
-section is: one ``ConfigError`` naming the field (``envelope.case[1].force_at``).
+Each ``[[envelope.case]]`` is one motion and disturbance (``schema.EnvelopeCase``), or, with keys given as
+``[low, high]`` and ``points``, the grid of its points, each a case of its own (``name-1``, ...); the
+robust study runs every sampled plant on the [reference] and on each case.  A malformed case is refused
+as any section is: one ``ConfigError`` naming the field (``envelope.case[1].force_at``, a grid's point
+``envelope.case[0][2].frequency``).
 """
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 import re
 from typing import Any
 
 from ..errors import ConfigError, shown
 from .parse import convert_section
-from .schema import CASE_PLANT_KEYS, ENVELOPE_CASES_MAX, ENVELOPE_NAME, EnvelopeCase, EnvelopeConfig, spec_of
+from .schema import (
+    CASE_PLANT_KEYS,
+    CASE_RANGE_KEYS,
+    ENVELOPE_CASES_MAX,
+    ENVELOPE_NAME,
+    EnvelopeCase,
+    EnvelopeConfig,
+    spec_of,
+)
 from .validate import check_fields, validate_plant
 
 SECTION = "envelope"
@@ -35,8 +46,58 @@ def _case(name: str, raw: Any) -> EnvelopeCase:
     return case
 
 
+def _range(name: str, key: str, value: Any) -> tuple[float, float]:
+    """A key's ``[low, high]`` (two numbers, low below high)."""
+    if (len(value) != 2 or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in value)
+            or not all(math.isfinite(v) for v in value)):
+        raise ConfigError(f"{name}.{key}", f"a range is [low, high], two finite numbers; got {shown(value)}")
+    lo, hi = float(value[0]), float(value[1])
+    if not lo < hi:
+        raise ConfigError(f"{name}.{key}", f"the range [{lo:g}, {hi:g}] is empty: low must be below high")
+    return lo, hi
+
+
+def _points(lo: float, hi: float, n: int) -> list[float]:
+    """``n`` values evenly over [lo, hi], both ends included (exactly)."""
+    return [lo + (hi - lo) * j / (n - 1) if 0 < j < n - 1 else (lo if j == 0 else hi) for j in range(n)]
+
+
+def _cases(name: str, raw: Any) -> list[EnvelopeCase]:
+    """One table's cases: itself, or the grid over its ranged keys (``EnvelopeCase.points``)."""
+    if not isinstance(raw, dict):
+        return [_case(name, raw)]
+    ranged = {k: v for k, v in raw.items() if k in CASE_RANGE_KEYS and isinstance(v, list)}
+    for k, v in raw.items():
+        if isinstance(v, list) and k not in CASE_RANGE_KEYS:
+            raise ConfigError(f"{name}.{k}", f"cannot be a range (those that can: {', '.join(CASE_RANGE_KEYS)})")
+    if not ranged:
+        case = _case(name, raw)
+        if case.points != 1:
+            raise ConfigError(f"{name}.points", f"{case.points} points, but no key is a range [low, high] to "
+                                                "spread them over")
+        return [case]
+    spans = {k: _range(name, k, v) for k, v in ranged.items()}
+    plain = _case(name, {**raw, **{k: lo for k, (lo, _) in spans.items()}})   # every other key checked once
+    if plain.points < 2:
+        raise ConfigError(f"{name}.points", f"{', '.join(spans)} given as a range: say how many points of it to "
+                                            "run (points = 2 or more)")
+    grid = list(itertools.product(*(_points(lo, hi, plain.points) for lo, hi in spans.values())))
+    if len(grid) > ENVELOPE_CASES_MAX:
+        raise ConfigError(f"{name}.points", f"{plain.points} points over {len(spans)} ranges make {len(grid)} cases: "
+                                            f"at most {ENVELOPE_CASES_MAX}")
+    out = []
+    for j, values in enumerate(grid, start=1):
+        label = f"{plain.name}-{j}"
+        if not _NAME.fullmatch(label):
+            raise ConfigError(f"{name}.name", f"{shown(plain.name)} is too long to number its {len(grid)} points "
+                                              f"({label!r}: at most 32 characters)")
+        out.append(_case(name, {**raw, **dict(zip(spans, values)), "name": label, "points": 1}))
+    return out
+
+
 def parse_envelope(raw: Any) -> EnvelopeConfig:
-    """The [envelope] of a parsed TOML document (``ConfigError`` naming the field)."""
+    """The [envelope] of a parsed TOML document (``ConfigError`` naming the field); a table with ranges
+    becomes its grid's cases."""
     if not isinstance(raw, dict):
         raise ConfigError(SECTION, f"expected a table [envelope], got {type(raw).__name__}")
     for key in raw:
@@ -45,22 +106,33 @@ def parse_envelope(raw: Any) -> EnvelopeConfig:
     cases_raw = raw.get("case", [])
     if not isinstance(cases_raw, list):
         raise ConfigError(f"{SECTION}.case", f"expected [[envelope.case]] tables, got {type(cases_raw).__name__}")
-    if len(cases_raw) > ENVELOPE_CASES_MAX:
-        raise ConfigError(f"{SECTION}.case", f"{len(cases_raw)} cases: at most {ENVELOPE_CASES_MAX} (each is a run "
-                                             "per sample and controller)")
-    cases = tuple(_case(f"{SECTION}.case[{i}]", v) for i, v in enumerate(cases_raw))
+    cases: list[EnvelopeCase] = []
+    sources: list[tuple[int, int]] = []
+    for i, table in enumerate(cases_raw):
+        got = _cases(f"{SECTION}.case[{i}]", table)
+        cases += got
+        sources += [(i, j) for j in range(1, len(got) + 1)] if _has_range(table) else [(i, 0)]
+        if len(cases) > ENVELOPE_CASES_MAX:
+            raise ConfigError(f"{SECTION}.case", f"{len(cases)} cases: at most {ENVELOPE_CASES_MAX} (each is a run "
+                                                 "per sample and controller)")
     names = [c.name for c in cases]
     for i, n in enumerate(names):
         if n in names[:i]:
-            raise ConfigError(f"{SECTION}.case[{i}].name", f"{shown(n)} names two cases")
-    return EnvelopeConfig(cases)
+            raise ConfigError(f"{SECTION}.case[{sources[i][0]}].name", f"{shown(n)} names two cases")
+    return EnvelopeConfig(tuple(cases), tuple(sources))
+
+
+def _has_range(table: Any) -> bool:
+    return isinstance(table, dict) and any(isinstance(table.get(k), list) for k in CASE_RANGE_KEYS)
 
 
 def envelope_table(env: EnvelopeConfig) -> dict[str, Any]:
-    """``env`` as the raw table it is read from (``parse_envelope`` gives it back); keys at None left out."""
+    """``env`` as the raw table it is read from (``parse_envelope`` gives it back); keys at None left out, a
+    grid written as its cases."""
     if not isinstance(env, EnvelopeConfig):
         raise ConfigError(SECTION, f"expected an EnvelopeConfig, got {type(env).__name__}")
-    return {"case": [{f.name: getattr(c, f.name) for f in dataclasses.fields(c) if getattr(c, f.name) is not None}
+    return {"case": [{f.name: getattr(c, f.name) for f in dataclasses.fields(c)
+                      if getattr(c, f.name) is not None and not (f.name == "points" and c.points == 1)}
                      for c in env.cases]}
 
 
@@ -86,7 +158,7 @@ def validate_envelope(cfg: Any) -> None:
     (at load when [robust] duration is set, else when a study starts, as the duration itself)."""
     rg = cfg.ranges
     for i, c in enumerate(cfg.envelope.cases):
-        name = f"{SECTION}.case[{i}]"
+        name = cfg.envelope.source_field(i)
         (lo, hi), vel, acc = case_motion(cfg, c)
         if lo < rg.r[0] or hi > rg.r[1]:
             raise ConfigError(f"{name}.amplitude", f"the case's reference moves over [{lo:g}, {hi:g}] m, outside "

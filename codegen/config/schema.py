@@ -371,6 +371,9 @@ class IdentificationRecord:
 
 ENVELOPE_CASES_MAX = 64   # cases of [envelope]: each is a run per sample and controller
 ENVELOPE_NAME = r"[a-z0-9][a-z0-9-]{0,31}"   # a case's name: a column of runs.csv (controller@name)
+# the [[envelope.case]] keys that may be given as a range [low, high] (EnvelopeCase.points)
+CASE_RANGE_KEYS = ("amplitude", "offset", "frequency", "force_amplitude", "force_frequency", "friction",
+                   "sensor_noise")
 REFERENCE_KINDS = ("sine", "step")
 FORCE_KINDS = ("none", "step", "sine")
 
@@ -411,6 +414,10 @@ class EnvelopeCase:
                                         sign="positive")
     error_b_max: float | None = setting(None, "m", "this case's spec on the settled Error_b (unset: [robust]'s)",
                                         sign="positive")
+    points: int = setting(1, "", "a grid: each of the keys given as [low, high] ("
+                          + ", ".join(CASE_RANGE_KEYS) + ") takes this many values evenly over its range, "
+                          "every combination a case of its own, named name-1, name-2, ... (1: no range)",
+                          lo=1, hi=ENVELOPE_CASES_MAX)
 
     def motion(self, reference: ReferenceConfig) -> tuple[float, float, float]:
         """(amplitude, offset, frequency) of the case's reference, each unset key ``reference``'s (a
@@ -441,10 +448,19 @@ class EnvelopeConfig:
     runs each sampled plant on the [reference] and on every case).  Not part of ``Config.codegen_hash``."""
 
     cases: tuple[EnvelopeCase, ...] = ()
+    # per case, the [[envelope.case]] table it comes from (its index) and its point of that table's grid
+    # (0: a table without a range); empty: each case its own table
+    sources: tuple[tuple[int, int], ...] = field(default=(), compare=False)
 
     @property
     def names(self) -> tuple[str, ...]:
         return tuple(c.name for c in self.cases)
+
+    def source_field(self, i: int) -> str:
+        """The config field of case ``i`` for an error: its table, and its point of a grid (``[j]``: the
+        case named name-j)."""
+        table, point = self.sources[i] if i < len(self.sources) else (i, 0)
+        return f"envelope.case[{table}]" + (f"[{point}]" if point else "")
 
 
 _OFF = {"sign": "nonneg", "note": "0: off", "fmt": "g"}

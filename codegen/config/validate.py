@@ -226,7 +226,7 @@ def check_envelope_times(cfg: Any, dur: float) -> None:
     """Each [[envelope.case]]'s step, force and settling inside a ``dur`` s run."""
     T = cfg.controller.sample_time
     for i, c in enumerate(cfg.envelope.cases):
-        name = f"envelope.case[{i}]"
+        name = cfg.envelope.source_field(i)
         if c.reference == "step" and c.step_at + c.step_rise > dur:
             raise ConfigError(f"{name}.step_at", f"the step ends at {c.step_at + c.step_rise:g} s, after the "
                                                  f"study's {dur:g} s run")

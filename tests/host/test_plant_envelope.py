@@ -351,3 +351,46 @@ def test_case_times_are_checked_against_the_run_when_a_study_starts():
     with pytest.raises(ConfigError) as exc:
         parse_config(data)
     assert exc.value.field == "envelope.case[0].frequency"
+
+
+GRID = ('[[envelope.case]]\nname = "sweep"\nfrequency = [0.25, 1.0]\npoints = 4\n'
+        '[[envelope.case]]\nname = "load"\nforce = "step"\nforce_amplitude = [-60.0, 30.0]\nfriction = [0.0, 30.0]\n'
+        'points = 2\nforce_at = 5.0\n')
+
+
+def test_a_case_over_ranges_is_the_grid_of_its_points():
+    cfg = envelope_cfg(GRID)
+    cases = {c.name: c for c in cfg.envelope.cases}
+    assert [c.name for c in cfg.envelope.cases] == ["sweep-1", "sweep-2", "sweep-3", "sweep-4",
+                                                    "load-1", "load-2", "load-3", "load-4"]
+    assert [cases[f"sweep-{j}"].frequency for j in range(1, 5)] == [0.25, 0.5, 0.75, 1.0]
+    # two ranges: every combination, the first key the slower
+    assert [(cases[f"load-{j}"].force_amplitude, cases[f"load-{j}"].friction) for j in range(1, 5)] == \
+        [(-60.0, 0.0), (-60.0, 30.0), (30.0, 0.0), (30.0, 30.0)]
+    assert all(c.points == 1 and c.force_at == 5.0 for c in cases.values() if c.name.startswith("load"))
+    # each point a column of the study, like any case
+    assert [column_parts(cfg, f"eso-stc@sweep-{j}")[1].frequency for j in (1, 4)] == [0.25, 1.0]
+    # a grid is written as its cases, and reads back the same
+    assert parse_config(tomllib.loads(config_to_toml(cfg))).envelope == cfg.envelope
+
+
+@pytest.mark.parametrize("extra, field, words", [
+    ('[[envelope.case]]\nname = "a"\nfrequency = [0.25, 1.0]\n', "envelope.case[0].points", "points = 2 or more"),
+    ('[[envelope.case]]\nname = "a"\npoints = 3\n', "envelope.case[0].points", "no key is a range"),
+    ('[[envelope.case]]\nname = "a"\nfrequency = [0.25]\npoints = 2\n', "envelope.case[0].frequency", "two"),
+    ('[[envelope.case]]\nname = "a"\nfrequency = [1.0, 0.25]\npoints = 2\n', "envelope.case[0].frequency", "empty"),
+    ('[[envelope.case]]\nname = "a"\nforce_at = [1.0, 2.0]\npoints = 2\n', "envelope.case[0].force_at",
+     "cannot be a range"),
+    ('[[envelope.case]]\nname = "a"\nfrequency = [0.25, 1.0]\namplitude = [0.001, 0.01]\npoints = 9\n',
+     "envelope.case[0].points", "at most 64"),
+    # the point that breaks a rule is named: sweep-2 (20.1 Hz) leaves [ranges] r_dot
+    ('[[envelope.case]]\nname = "sweep"\nfrequency = [0.25, 40.0]\npoints = 3\n', "envelope.case[0][2].frequency",
+     "ranges.r_dot"),
+    ('[[envelope.case]]\nname = "' + "a" * 31 + '"\nfrequency = [0.25, 1.0]\npoints = 2\n', "envelope.case[0].name",
+     "too long"),
+])
+def test_a_bad_grid_is_one_line_naming_the_field(extra, field, words):
+    with pytest.raises(ConfigError) as exc:
+        envelope_cfg(extra)
+    assert exc.value.field == field, str(exc.value)
+    assert words in exc.value.reason and "\n" not in str(exc.value)
