@@ -48,10 +48,10 @@ LOG_WIDTH_MAX = math.log(2.0)  # a key reported as its logarithm known to less t
 CONDITION_MIN = 1e-10          # smallest singular value of J over its largest: numerically zero below
 MAX_EVALUATIONS = 200          # output-error runs of the residual (each Jacobian costs one run per coordinate more)
 # the cap on the plant's RK4 steps per period while searching (host_sim/loop/plant.py's auto_steps takes 4
-# where the valve lag is T / 4 or longer): 2 moves the response by about 1e-9 m (0.03 % of a 16-bit
-# sensor's 3 um noise), and the last iterations on the config's integration then refine the fit as they
-# did before the plant's integrator changed (benchmarks/identify_goal.py: a cap of 4, the same as the
-# config's, left muscle D's g0 3 % off instead of 0.02 %)
+# where the valve lag is a period or longer, 3 from ten periods on): 2 moves the response by about 1e-9 m
+# (0.03 % of a 16-bit sensor's 3 um noise), and the last iterations on the config's integration then
+# refine the fit as they did before the plant's integrator changed (benchmarks/identify_goal.py: a cap
+# of 4, the same as the config's, left muscle D's g0 3 % off instead of 0.02 %)
 FAST_SUBSTEPS = 2
 POLISH_EVALUATIONS = 60        # runs of the last iterations, on the config's substeps
 # the covariance's Jacobian: central differences at the estimate, this step relative to max(1, |coordinate|).

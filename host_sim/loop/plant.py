@@ -46,8 +46,9 @@ piece of varying pressure (lag, ramp): :func:`auto_steps` equal classical RK4 st
 of ten periods or more, else 4), the branch
 fixed per step; a step whose velocity reverses is restarted at the zero of its cubic Hermite
 interpolant (:func:`hermite_zero`) and finished on the other branch. Against DOP853 with events:
-rounding on an ideal valve, below 1e-9 m for a lag of 1 ms and more (6.5e-10 m the worst measured on
-4 steps, 6.6e-10 m on the 3 steps of a lag of ten periods or more; tests/host/test_plant_accuracy.py).
+rounding on an ideal valve, below 1e-9 m for a lag of 1 ms and more (9.5e-10 m the worst measured, the
+nominal muscle behind a 1 ms lag on 4 steps; 6.6e-10 m on the 3 steps of a lag of ten periods or more;
+tests/host/test_plant_accuracy.py).
 The stiffness is read through :meth:`PmaPlant.stiffness` (a subclass may change it).
 
 Sensor: span ``[sensor_min, sensor_min + sensor_range]``, ``q = sensor_range / 2**bits``,

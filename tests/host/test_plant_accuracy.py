@@ -45,6 +45,8 @@ CORNERS = {
     "light-stiff-lag": dataclasses.replace(
         corner(load="lo", valve_tau="hi", k0="hi", k1="hi", b0i="hi", b0d="hi"), delay=0.37 * T),
     "nominal-lag-10ms": dataclasses.replace(CFG.plant, valve_tau=0.01),
+    # the shortest lag the 4 steps a period cover (a shorter one takes ceil(4 T / valve_tau)): the tightest
+    "nominal-lag-1ms": dataclasses.replace(CFG.plant, valve_tau=0.001),
 }
 
 
@@ -157,7 +159,7 @@ def test_position_within_1e9_m_of_dop853_on_the_corners(clib, name):
           f"{reversals} reversals, stroke {np.ptp(ref) * 1e3:.1f} mm")
     assert reversals >= 10 and np.ptp(ref) > 0.01  # the damping switch and a real stroke are exercised
     # measured: 1.2e-10 m (heavy, 20 ms lag), 2e-16 m (ideal valve), 2.5e-10 m (light, 20 ms lag),
-    # 6.0e-10 m (10 ms lag; each on 3 RK4 steps a period, the long-lag rule)
+    # 6.0e-10 m (10 ms lag; each on 3 RK4 steps a period, the long-lag rule), 9.5e-10 m (1 ms lag, 4 steps)
     assert err <= 1e-9
 
 

@@ -64,8 +64,9 @@
  *   right-hand side, so the method keeps its fourth order across a reversal.
  * Accuracy, against DOP853 (rtol 1e-12) with events at the velocity's zeros (tests/host/
  * test_plant_accuracy.py, the corners of examples/paper.toml's [uncertainty]): rounding (< 1e-15 m)
- * on an ideal valve; below 1e-9 m for a lag of 1 ms or more (6.5e-10 m the worst measured on 4
- * steps; 6.6e-10 m on the 3 steps of a lag of ten periods, over plants drawn from [uncertainty]).
+ * on an ideal valve; below 1e-9 m for a lag of 1 ms or more (9.5e-10 m the worst measured, the
+ * nominal muscle behind a 1 ms lag on 4 steps; 6.6e-10 m on the 3 steps of a lag of ten periods, over
+ * plants drawn from [uncertainty]).
  * `substeps` only caps the steps: a lag shorter than 4 T / substeps gets fewer than the rule asks
  * (and less accuracy); identification searches with a low cap (host_sim/identify/estimate.py).
  *
