@@ -16,7 +16,7 @@
 #define PMA_STEP_SLACK 1e-9 /* steps: a count this close above a whole number is that number */
 #define PMA_AUTO_STEPS 4.0 /* RK4 steps per period where the pressure varies ... */
 #define PMA_LONG_LAG_STEPS 3.0 /* ... or this many on a lag of PMA_LONG_LAG periods or more ... */
-#define PMA_LONG_LAG 10.0
+#define PMA_LONG_LAG 10.0 /* periods */
 #define PMA_LAG_STEPS_PER_TAU 4.0 /* ... at least this many per valve time constant ... */
 #define PMA_STIFF_STEP 1.0 /* ... and a step at most this over the fastest pole's rate */
 #define PMA_EVENTS_MAX 8 /* velocity reversals located per constant-pressure piece */
@@ -24,7 +24,7 @@
 
 #define PMA_LAG_CACHE 6u /* the spans of lag_decay's cache: T, s_sw, T - s_sw and their half RK4 steps */
 
-/* The declared history length and the buffer of the struct must agree (C99 static assertion). */
+/* The declared lengths and the buffers of the struct must agree (C99 static assertions). */
 typedef char pma_lag_cache_check[(sizeof(((pma_plant_t *)0)->lag_s) == PMA_LAG_CACHE * sizeof(double)) ? 1 : -1];
 typedef char pma_hist_len_check[(sizeof(((pma_plant_t *)0)->u_hist) ==
                                  PMA_PLANT_HISTORY * sizeof(double)) ? 1 : -1];
