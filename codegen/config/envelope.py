@@ -139,6 +139,9 @@ def envelope_table(env: EnvelopeConfig) -> dict[str, Any]:
 # the quintic step 10 s^3 - 15 s^4 + 6 s^5 over s in [0, 1]: its largest slope and curvature
 QUINTIC_SLOPE_MAX = 1.875
 QUINTIC_CURVATURE_MAX = 10.0 / 3.0 ** 0.5
+# the ramp: constant velocity between two blends of RAMP_BLEND of its time each, the velocity following
+# the quintic over each blend; over a move of height A in time T its velocity is A / ((1 - RAMP_BLEND) T)
+RAMP_BLEND = 0.25
 
 
 def case_motion(cfg: Any, c: EnvelopeCase) -> tuple[tuple[float, float], float, float]:
@@ -148,6 +151,9 @@ def case_motion(cfg: Any, c: EnvelopeCase) -> tuple[tuple[float, float], float, 
         w = 2.0 * math.pi * freq
         return (off - abs(amp), off + abs(amp)), abs(amp) * w, abs(amp) * w * w
     lo, hi = sorted((off, off + amp))
+    if c.reference == "ramp":
+        speed = abs(amp) / ((1.0 - RAMP_BLEND) * c.step_rise)
+        return (lo, hi), speed, QUINTIC_SLOPE_MAX * speed / (RAMP_BLEND * c.step_rise)
     return (lo, hi), QUINTIC_SLOPE_MAX * abs(amp) / c.step_rise, QUINTIC_CURVATURE_MAX * abs(amp) / c.step_rise ** 2
 
 

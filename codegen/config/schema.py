@@ -374,7 +374,7 @@ ENVELOPE_NAME = r"[a-z0-9][a-z0-9-]{0,31}"   # a case's name: a column of runs.c
 # the [[envelope.case]] keys that may be given as a range [low, high] (EnvelopeCase.points)
 CASE_RANGE_KEYS = ("amplitude", "offset", "frequency", "force_amplitude", "force_frequency", "friction",
                    "sensor_noise")
-REFERENCE_KINDS = ("sine", "step")
+REFERENCE_KINDS = ("sine", "step", "ramp")
 FORCE_KINDS = ("none", "step", "sine")
 
 
@@ -384,20 +384,23 @@ class EnvelopeCase:
 
     The reference: a sine (``amplitude``, ``offset``, ``frequency``; each unset key the [reference]'s),
     or a step of ``amplitude`` from ``offset`` at ``step_at``, a quintic (zero velocity and acceleration
-    at both ends) over ``step_rise``.  The force on the muscle (N, + lifts the load): none, a step of
-    ``force_amplitude`` at ``force_at`` (a ramp over ``force_rise``), or a sine of ``force_amplitude``
+    at both ends) over ``step_rise``, or a ramp of the same: constant speed between two blends of a
+    quarter of ``step_rise`` each (the speed a quintic over each blend).  The force on the muscle (N, +
+    lifts the load): none, a step of ``force_amplitude`` at ``force_at`` (a ramp over ``force_rise``), or
+    a sine of ``force_amplitude``
     at ``force_frequency`` from ``force_at`` on (unset: the middle of the run, whatever its length).
     ``friction`` and ``sensor_noise`` replace the plant's (unset: the plant's, sampled or not)."""
 
     name: str = setting("", "", f"the case's name ({ENVELOPE_NAME}): runs.csv's columns are controller@name",
                         required=True)
-    reference: str = setting("sine", "", "the reference: sine or step", choices=REFERENCE_KINDS)
-    amplitude: float | None = setting(None, "m", "sine amplitude, or the step's height (unset: [reference] "
+    reference: str = setting("sine", "", "the reference: sine, step or ramp", choices=REFERENCE_KINDS)
+    amplitude: float | None = setting(None, "m", "sine amplitude, or the step's (ramp's) height (unset: [reference] "
                                                  "amplitude)")
-    offset: float | None = setting(None, "m", "sine offset, or where the step starts (unset: [reference] offset)")
+    offset: float | None = setting(None, "m", "sine offset, or where the step (ramp) starts (unset: [reference] "
+                                              "offset)")
     frequency: float | None = setting(None, "Hz", "sine frequency (unset: [reference] frequency)", sign="positive")
-    step_at: float = setting(1.0, "s", "when the step starts", sign="nonneg")
-    step_rise: float = setting(0.2, "s", "the step's transition time", sign="positive")
+    step_at: float = setting(1.0, "s", "when the step (ramp) starts", sign="nonneg")
+    step_rise: float = setting(0.2, "s", "the step's (ramp's) transition time", sign="positive")
     force: str = setting("none", "", "the external force: none, step or sine", choices=FORCE_KINDS)
     force_amplitude: float = setting(0.0, "N", "the force step's height or the force sine's amplitude")
     force_at: float | None = setting(None, "s", "when the force step (or sine) starts (unset: the middle of the "
@@ -435,7 +438,7 @@ class EnvelopeCase:
         start."""
         if self.settled_after is not None:
             return self.settled_after
-        return self.step_at if self.reference == "step" else 1.0 / self.motion(reference)[2]
+        return 1.0 / self.motion(reference)[2] if self.reference == "sine" else self.step_at
 
 
 # the [plant] keys a case replaces (EnvelopeCase fields of those names; unset: the plant's, sampled or not)

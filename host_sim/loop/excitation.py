@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from codegen.config import Config
+from codegen.config.envelope import RAMP_BLEND
 from codegen.config.schema import CASE_PLANT_KEYS, EnvelopeCase
 
 
@@ -45,6 +46,31 @@ def _quintic(t: np.ndarray, at: float, rise: float):
     return s, ds, dds
 
 
+def _ramp(t: np.ndarray, at: float, duration: float):
+    """0 -> 1 over [at, at + duration] at constant speed between two blends of RAMP_BLEND of the time, the
+    speed following the quintic over each (zero speed and acceleration at both ends): (s, s', s'')."""
+    tb = RAMP_BLEND * duration
+    speed = 1.0 / (duration - tb)            # the blends cover half their time's distance at full speed
+    u = np.clip(t - at, 0.0, duration)
+    z1 = np.clip(u / tb, 0.0, 1.0)
+    z2 = np.clip((u - (duration - tb)) / tb, 0.0, 1.0)
+    quintic = z1 ** 3 * (10.0 - 15.0 * z1 + 6.0 * z1 * z1)
+    # position: the accelerating blend's integral, the cruise, and the decelerating blend's (mirrored)
+    rise = speed * tb * (2.5 * z1 ** 4 - 3.0 * z1 ** 5 + z1 ** 6)
+    cruise = speed * np.clip(u - tb, 0.0, duration - 2.0 * tb)
+    g = 1.0 - z2
+    fall = speed * tb * (0.5 - (2.5 * g ** 4 - 3.0 * g ** 5 + g ** 6))
+    s = rise + cruise + np.where(u > duration - tb, fall, 0.0)
+    inside = (t > at) & (t < at + duration)
+    ds = np.where(inside, speed * np.where(u < tb, quintic, np.where(u > duration - tb,
+                                                                     g ** 3 * (10.0 - 15.0 * g + 6.0 * g * g), 1.0)),
+                  0.0)
+    dds = np.where(inside, speed / tb * np.where(u < tb, 30.0 * z1 * z1 * (1.0 - z1) ** 2,
+                                                 np.where(u > duration - tb, -30.0 * g * g * (1.0 - g) ** 2, 0.0)),
+                   0.0)
+    return s, ds, dds
+
+
 def _first_at(t: np.ndarray, when: float) -> int:
     sel = t >= when - 1e-12
     return int(np.argmax(sel)) if sel.any() else len(t)
@@ -66,7 +92,8 @@ def excitation(cfg: Config, duration: float, case: EnvelopeCase | None = None) -
         if case.reference == "sine":
             r, rd, rdd = sine(t, amp, off, freq)
         else:
-            s, ds, dds = _quintic(t, case.step_at, case.step_rise)
+            shape = _ramp if case.reference == "ramp" else _quintic
+            s, ds, dds = shape(t, case.step_at, case.step_rise)
             r, rd, rdd = off + amp * s, amp * ds, amp * dds
         at = case.force_start(n * T)
         if case.force == "step":

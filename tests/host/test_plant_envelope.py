@@ -218,7 +218,7 @@ def test_the_envelope_round_trips_through_the_writers():
     ('[[envelope.case]]\nname = "Fast"\n', "envelope.case[0].name", "not a case name"),
     ('[[envelope.case]]\nname = "a"\n[[envelope.case]]\nname = "a"\n', "envelope.case[1].name", "two cases"),
     ('[[envelope.case]]\nname = "a"\nfrequncy = 1.0\n', "envelope.case[0].frequncy", "did you mean 'frequency'"),
-    ('[[envelope.case]]\nname = "a"\nreference = "ramp"\n', "envelope.case[0].reference", "sine"),
+    ('[[envelope.case]]\nname = "a"\nreference = "trapezoid"\n', "envelope.case[0].reference", "ramp"),
     ('[[envelope.case]]\nname = "a"\namplitude = 0.5\n', "envelope.case[0].amplitude", "ranges.r"),
     ('[[envelope.case]]\nname = "a"\nfrequency = 20.0\n', "envelope.case[0].frequency", "ranges.r_dot"),
     ('[[envelope.case]]\nname = "a"\nreference = "step"\nstep_at = 7.9\n', "envelope.case[0].step_at", "after"),
@@ -394,3 +394,28 @@ def test_a_bad_grid_is_one_line_naming_the_field(extra, field, words):
         envelope_cfg(extra)
     assert exc.value.field == field, str(exc.value)
     assert words in exc.value.reason and "\n" not in str(exc.value)
+
+
+def test_a_ramp_moves_at_constant_speed_between_two_smooth_blends():
+    """reference = "ramp": 20 mm in 2 s from 1 s on, the blends a quarter of the time each: the cruise at
+    20 mm / 1.5 s, the acceleration at most 1.875 x that speed over the 0.5 s blend, zero speed and
+    acceleration at both ends; each derivative the slope of the one above it."""
+    cfg = envelope_cfg('[[envelope.case]]\nname = "move"\nreference = "ramp"\namplitude = 0.02\noffset = 0.0\n'
+                       'step_at = 1.0\nstep_rise = 2.0\n')
+    case = cfg.envelope.cases[0]
+    ex = excitation(cfg, 6.0, case)
+    speed = 0.02 / 1.5
+    assert ex.r[0] == 0.0 and ex.r[-1] == pytest.approx(0.02, abs=1e-15)
+    cruise = (ex.t > 1.6) & (ex.t < 2.4)
+    assert np.allclose(ex.r_dot[cruise], speed, rtol=0, atol=1e-15) and np.all(ex.r_ddot[cruise] == 0.0)
+    assert ex.r_ddot.max() == pytest.approx(1.875 * speed / 0.5, rel=1e-6)
+    assert np.all(ex.r_dot[ex.t <= 1.0] == 0.0) and np.all(ex.r_dot[ex.t >= 3.0] == 0.0)
+    T = cfg.controller.sample_time
+    assert np.max(np.abs(np.gradient(ex.r, T) - ex.r_dot)) < 1e-5 * speed
+    assert np.max(np.abs(np.gradient(ex.r_dot, T) - ex.r_ddot)) < 2e-3 * ex.r_ddot.max()
+    assert case.settles_at(cfg.reference) == 1.0          # the settled metrics from the ramp's start
+    # a ramp too fast for [ranges] r_dot is refused naming its time
+    with pytest.raises(ConfigError) as exc:
+        envelope_cfg('[[envelope.case]]\nname = "move"\nreference = "ramp"\namplitude = 0.02\noffset = 0.0\n'
+                     'step_rise = 0.001\n')
+    assert exc.value.field == "envelope.case[0].step_rise" and "ranges.r_dot" in exc.value.reason
