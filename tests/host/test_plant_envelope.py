@@ -227,6 +227,20 @@ def test_the_envelope_round_trips_through_the_writers():
     ('[[envelope.case]]\nname = "a"\nsensor_noise = 0.5\n', "envelope.case[0].sensor_noise", "sensor span"),
     ('[[envelope.case]]\nname = "a"\nfriction = -1.0\n', "envelope.case[0].friction", "negative"),
     ('[envelope]\ncases = 3\n', "envelope.cases", "unknown key"),
+    # a case over ranges (the grid of its points)
+    ('[[envelope.case]]\nname = "a"\nfrequency = [0.25, 1.0]\n', "envelope.case[0].points", "points = 2 or more"),
+    ('[[envelope.case]]\nname = "a"\npoints = 3\n', "envelope.case[0].points", "no key is a range"),
+    ('[[envelope.case]]\nname = "a"\nfrequency = [0.25]\npoints = 2\n', "envelope.case[0].frequency", "two"),
+    ('[[envelope.case]]\nname = "a"\nfrequency = [1.0, 0.25]\npoints = 2\n', "envelope.case[0].frequency", "empty"),
+    ('[[envelope.case]]\nname = "a"\nforce_at = [1.0, 2.0]\npoints = 2\n', "envelope.case[0].force_at",
+     "cannot be a range"),
+    ('[[envelope.case]]\nname = "a"\nfrequency = [0.25, 1.0]\namplitude = [0.001, 0.01]\npoints = 9\n',
+     "envelope.case[0].points", "at most 64"),
+    # the point that breaks a rule is named: sweep-2 (20.1 Hz) leaves [ranges] r_dot
+    ('[[envelope.case]]\nname = "sweep"\nfrequency = [0.25, 40.0]\npoints = 3\n', "envelope.case[0][2].frequency",
+     "ranges.r_dot"),
+    ('[[envelope.case]]\nname = "' + "a" * 31 + '"\nfrequency = [0.25, 1.0]\npoints = 2\n', "envelope.case[0].name",
+     "too long"),
 ])
 def test_a_bad_case_is_one_line_naming_the_field(extra, field, words):
     with pytest.raises(ConfigError) as exc:
@@ -372,28 +386,6 @@ def test_a_case_over_ranges_is_the_grid_of_its_points():
     assert [column_parts(cfg, f"eso-stc@sweep-{j}")[1].frequency for j in (1, 4)] == [0.25, 1.0]
     # a grid is written as its cases, and reads back the same
     assert parse_config(tomllib.loads(config_to_toml(cfg))).envelope == cfg.envelope
-
-
-@pytest.mark.parametrize("extra, field, words", [
-    ('[[envelope.case]]\nname = "a"\nfrequency = [0.25, 1.0]\n', "envelope.case[0].points", "points = 2 or more"),
-    ('[[envelope.case]]\nname = "a"\npoints = 3\n', "envelope.case[0].points", "no key is a range"),
-    ('[[envelope.case]]\nname = "a"\nfrequency = [0.25]\npoints = 2\n', "envelope.case[0].frequency", "two"),
-    ('[[envelope.case]]\nname = "a"\nfrequency = [1.0, 0.25]\npoints = 2\n', "envelope.case[0].frequency", "empty"),
-    ('[[envelope.case]]\nname = "a"\nforce_at = [1.0, 2.0]\npoints = 2\n', "envelope.case[0].force_at",
-     "cannot be a range"),
-    ('[[envelope.case]]\nname = "a"\nfrequency = [0.25, 1.0]\namplitude = [0.001, 0.01]\npoints = 9\n',
-     "envelope.case[0].points", "at most 64"),
-    # the point that breaks a rule is named: sweep-2 (20.1 Hz) leaves [ranges] r_dot
-    ('[[envelope.case]]\nname = "sweep"\nfrequency = [0.25, 40.0]\npoints = 3\n', "envelope.case[0][2].frequency",
-     "ranges.r_dot"),
-    ('[[envelope.case]]\nname = "' + "a" * 31 + '"\nfrequency = [0.25, 1.0]\npoints = 2\n', "envelope.case[0].name",
-     "too long"),
-])
-def test_a_bad_grid_is_one_line_naming_the_field(extra, field, words):
-    with pytest.raises(ConfigError) as exc:
-        envelope_cfg(extra)
-    assert exc.value.field == field, str(exc.value)
-    assert words in exc.value.reason and "\n" not in str(exc.value)
 
 
 def test_a_ramp_moves_at_constant_speed_between_two_smooth_blends():
