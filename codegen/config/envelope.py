@@ -111,7 +111,7 @@ def parse_envelope(raw: Any) -> EnvelopeConfig:
     for i, table in enumerate(cases_raw):
         got = _cases(f"{SECTION}.case[{i}]", table)
         cases += got
-        sources += [(i, j) for j in range(1, len(got) + 1)] if _has_range(table) else [(i, 0)]
+        sources += [(i, j) for j in range(1, len(got) + 1)] if len(got) > 1 else [(i, 0)]   # a grid: 2 or more
         if len(cases) > ENVELOPE_CASES_MAX:
             raise ConfigError(f"{SECTION}.case", f"{len(cases)} cases: at most {ENVELOPE_CASES_MAX} (each is a run "
                                                  "per sample and controller)")
@@ -120,10 +120,6 @@ def parse_envelope(raw: Any) -> EnvelopeConfig:
         if n in names[:i]:
             raise ConfigError(f"{SECTION}.case[{sources[i][0]}].name", f"{shown(n)} names two cases")
     return EnvelopeConfig(tuple(cases), tuple(sources))
-
-
-def _has_range(table: Any) -> bool:
-    return isinstance(table, dict) and any(isinstance(table.get(k), list) for k in CASE_RANGE_KEYS)
 
 
 def envelope_table(env: EnvelopeConfig) -> dict[str, Any]:

@@ -387,8 +387,8 @@ class EnvelopeCase:
     at both ends) over ``step_rise``, or a ramp of the same: constant speed between two blends of a
     quarter of ``step_rise`` each (the speed a quintic over each blend).  The force on the muscle (N, +
     lifts the load): none, a step of ``force_amplitude`` at ``force_at`` (a ramp over ``force_rise``), or
-    a sine of ``force_amplitude``
-    at ``force_frequency`` from ``force_at`` on (unset: the middle of the run, whatever its length).
+    a sine of ``force_amplitude`` at ``force_frequency`` from ``force_at`` on (unset: the middle of the
+    run, whatever its length).
     ``friction`` and ``sensor_noise`` replace the plant's (unset: the plant's, sampled or not)."""
 
     name: str = setting("", "", f"the case's name ({ENVELOPE_NAME}): runs.csv's columns are controller@name",

@@ -281,9 +281,9 @@ class _OutputError:
                              method="trf", max_nfev=max_nfev, args=(coords, substeps))
 
 
-def _check_excited(jac: np.ndarray, names: list[str]) -> None:
+def _check_excited(jac: np.ndarray, names: list[str]) -> tuple[np.ndarray, np.ndarray]:
     """ConfigError when a direction of ``jac`` is numerically zero, naming the parameter that carries it
-    most: the logs do not excite it."""
+    most: the logs do not excite it. Else ``jac``'s singular values and right singular vectors."""
     _, s, vt = np.linalg.svd(np.asarray(jac, dtype=float), full_matrices=False)
     if s.size == 0 or not s[0] > 0.0:
         raise ConfigError("--log", f"the logs do not excite {names[0]}: the response does not depend on it")
@@ -292,12 +292,12 @@ def _check_excited(jac: np.ndarray, names: list[str]) -> None:
         raise ConfigError("--log", f"too little excitation to identify {worst}: the response barely changes with "
                                    "it (or with a combination of it and the others); drop it from --free or log a "
                                    "richer experiment (esostc experiment)")
+    return s, vt
 
 
 def _covariance(jac: np.ndarray, sigma: float, names: list[str]) -> np.ndarray:
-    """``sigma^2 (J^T J)^-1`` by the SVD of J (``_check_excited`` first)."""
-    _check_excited(jac, names)
-    _, s, vt = np.linalg.svd(np.asarray(jac, dtype=float), full_matrices=False)
+    """``sigma^2 (J^T J)^-1`` by the SVD of J (refused by ``_check_excited`` when J is flat)."""
+    s, vt = _check_excited(jac, names)
     return (vt.T / s ** 2) @ vt * sigma ** 2
 
 

@@ -46,29 +46,23 @@ def _quintic(t: np.ndarray, at: float, rise: float):
     return s, ds, dds
 
 
+def _quintic_area(t: np.ndarray, at: float, rise: float) -> np.ndarray:
+    """The integral of ``_quintic``'s step from ``at`` to ``t``: rise (2.5 z^4 - 3 z^5 + z^6), then 1 a second."""
+    z = np.clip((t - at) / rise, 0.0, 1.0)
+    return rise * z ** 4 * (2.5 - 3.0 * z + z * z) + np.maximum(t - at - rise, 0.0)
+
+
 def _ramp(t: np.ndarray, at: float, duration: float):
-    """0 -> 1 over [at, at + duration] at constant speed between two blends of RAMP_BLEND of the time, the
-    speed following the quintic over each (zero speed and acceleration at both ends): (s, s', s'')."""
+    """0 -> 1 over [at, at + duration] at constant speed between two blends of RAMP_BLEND of the time: the
+    speed is ``speed`` times a quintic step up minus one down (zero speed and acceleration at both ends),
+    the position its integral: (s, s', s'')."""
     tb = RAMP_BLEND * duration
     speed = 1.0 / (duration - tb)            # the blends cover half their time's distance at full speed
-    u = np.clip(t - at, 0.0, duration)
-    z1 = np.clip(u / tb, 0.0, 1.0)
-    z2 = np.clip((u - (duration - tb)) / tb, 0.0, 1.0)
-    quintic = z1 ** 3 * (10.0 - 15.0 * z1 + 6.0 * z1 * z1)
-    # position: the accelerating blend's integral, the cruise, and the decelerating blend's (mirrored)
-    rise = speed * tb * (2.5 * z1 ** 4 - 3.0 * z1 ** 5 + z1 ** 6)
-    cruise = speed * np.clip(u - tb, 0.0, duration - 2.0 * tb)
-    g = 1.0 - z2
-    fall = speed * tb * (0.5 - (2.5 * g ** 4 - 3.0 * g ** 5 + g ** 6))
-    s = rise + cruise + np.where(u > duration - tb, fall, 0.0)
-    inside = (t > at) & (t < at + duration)
-    ds = np.where(inside, speed * np.where(u < tb, quintic, np.where(u > duration - tb,
-                                                                     g ** 3 * (10.0 - 15.0 * g + 6.0 * g * g), 1.0)),
-                  0.0)
-    dds = np.where(inside, speed / tb * np.where(u < tb, 30.0 * z1 * z1 * (1.0 - z1) ** 2,
-                                                 np.where(u > duration - tb, -30.0 * g * g * (1.0 - g) ** 2, 0.0)),
-                   0.0)
-    return s, ds, dds
+    down = at + duration - tb
+    up_s, up_ds, _ = _quintic(t, at, tb)
+    down_s, down_ds, _ = _quintic(t, down, tb)
+    return (speed * (_quintic_area(t, at, tb) - _quintic_area(t, down, tb)), speed * (up_s - down_s),
+            speed * (up_ds - down_ds))
 
 
 def _first_at(t: np.ndarray, when: float) -> int:

@@ -124,18 +124,20 @@ class SplitMix64:
         """Uniform in (0, 1]: ((z >> 11) + 1) * 2**-53."""
         return float((self.next_u64() >> 11) + 1) * _TWO_M53
 
+    def _polar(self) -> tuple[float, float]:
+        """Box-Muller's polar form of one draw: (r, a) = (sqrt(-2 log u1), 2 pi u2), u1 drawn first."""
+        u1 = self.uniform()
+        u2 = self.uniform()
+        return math.sqrt(-2.0 * math.log(u1)), _TWO_PI * u2
+
     def normal(self) -> float:
         """Standard normal, Box-Muller cosine branch: sqrt(-2 log u1) cos(2 pi u2)."""
-        u1 = self.uniform()
-        u2 = self.uniform()
-        return math.sqrt(-2.0 * math.log(u1)) * math.cos(_TWO_PI * u2)
+        r, a = self._polar()
+        return r * math.cos(a)
 
     def normal_pair(self) -> tuple[float, float]:
-        """Both Box-Muller branches of one draw: (r cos a, r sin a), r = sqrt(-2 log u1), a = 2 pi u2."""
-        u1 = self.uniform()
-        u2 = self.uniform()
-        r = math.sqrt(-2.0 * math.log(u1))
-        a = _TWO_PI * u2
+        """Both Box-Muller branches of one draw: (r cos a, r sin a)."""
+        r, a = self._polar()
         return r * math.cos(a), r * math.sin(a)
 
 

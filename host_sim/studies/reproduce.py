@@ -443,10 +443,9 @@ def run_all(cfg: Config, duration: float | None = None, tuned: Config | None = N
             regulators[(tau, delay)] = tables[REGULATOR.name]
             continue
         pc = dataclasses.replace(REGULATOR, delay=delay).apply(cfg, tau)
-        regulators[(tau, delay)] = {ld: {k: metrics(c, k, ld, sim.module(k).run_c(c, dur)) for k in KINDS}
-                                    for ld, c in ((ld, loaded(pc, ld)) for ld in loads)}
-    noisy = {plant.name: [noisy_table(sim, noisy_plant(plant.apply(cfg), i), loads, dur) for i in range(NOISE_SEEDS)]
-             for plant in PLANTS}
+        regulators[(tau, delay)] = table_at_loads(sim, pc, loads, dur)
+    noisy = {plant.name: [table_at_loads(sim, noisy_plant(plant.apply(cfg), i), loads, dur)
+                          for i in range(NOISE_SEEDS)] for plant in PLANTS}
     sweep = {LABELS[k]: (v, False) for k, v in _sweep(sim, cfg, KINDS, dur).items()}
     same: tuple = ()
     if tuned is not None:
@@ -471,8 +470,8 @@ def noisy_plant(cfg: Config, i: int) -> Config:
                                                               seed=cfg.plant.seed + i))
 
 
-def noisy_table(sim: Simulator, cfg: Config, loads, duration: float) -> Table:
-    """The Table of every controller at ``loads`` on ``cfg`` (its noise and seed)."""
+def table_at_loads(sim: Simulator, cfg: Config, loads, duration: float) -> Table:
+    """The Table of every controller at ``loads`` on ``cfg``'s plant (its valve, noise and seed)."""
     return {ld: {k: metrics(c, k, ld, sim.module(k).run_c(c, duration)) for k in KINDS}
             for ld, c in ((ld, loaded(cfg, ld)) for ld in loads)}
 

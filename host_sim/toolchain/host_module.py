@@ -28,7 +28,9 @@ from . import cache
 from .cache import cache_dir
 
 # The strict flags of the project's C standard (codegen.targets.STRICT_FLAGS), plus no FMA
-# contraction so the host build rounds like the target profiles (which also pass -ffp-contract=off).
+# contraction so the host build rounds like the target profiles (which also pass -ffp-contract=off),
+# and hidden symbols: a module's own calls between its sources (the closed loop into the plant) go
+# direct, not through the PLT (the cffi wrapper, linked in, still reaches them).
 HOST_CFLAGS = ["-O2", "-ffp-contract=off", "-fno-math-errno", "-fvisibility=hidden"]
 
 

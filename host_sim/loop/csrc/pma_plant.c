@@ -44,11 +44,20 @@ double pma_rng_uniform(uint64_t *state)
     return (double)((pma_rng_next(state) >> 11) + 1u) * PMA_TWO_M53;
 }
 
+/* Box-Muller's polar form of one draw: the radius sqrt(-2 log u1), the angle 2 pi u2 in *angle. */
+static double rng_polar(uint64_t *state, double *angle)
+{
+    const double u1 = pma_rng_uniform(state);
+    const double u2 = pma_rng_uniform(state);
+    *angle = PMA_TWO_PI * u2;
+    return sqrt(-2.0 * log(u1));
+}
+
 double pma_rng_normal(uint64_t *state)
 {
-    double u1 = pma_rng_uniform(state);
-    double u2 = pma_rng_uniform(state);
-    return sqrt(-2.0 * log(u1)) * cos(PMA_TWO_PI * u2);
+    double a = 0.0;
+    const double r = rng_polar(state, &a);
+    return r * cos(a);
 }
 
 static double clamp_pressure(const pma_plant_params_t *prm, double u)
@@ -653,15 +662,13 @@ uint32_t pma_plant_counts(const pma_plant_t *plant, double x)
  * branch held for the next draw (see pma_plant.h). */
 static double plant_normal(pma_plant_t *plant)
 {
-    double u1, u2, r, a;
+    double a = 0.0;
+    double r;
     if (plant->noise_held != 0u) {
         plant->noise_held = 0u;
         return plant->noise_spare;
     }
-    u1 = pma_rng_uniform(&plant->rng);
-    u2 = pma_rng_uniform(&plant->rng);
-    r = sqrt(-2.0 * log(u1));
-    a = PMA_TWO_PI * u2;
+    r = rng_polar(&plant->rng, &a);
     plant->noise_spare = r * sin(a);
     plant->noise_held = 1u;
     return r * cos(a);
