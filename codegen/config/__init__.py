@@ -72,4 +72,5 @@ from .validate import default_duration as default_duration
 from .validate import robust_duration as robust_duration
 from .write import config_table as config_table
 from .write import config_to_toml as config_to_toml
+from .write import moved_config as moved_config
 from .write import without_header_block as without_header_block

@@ -159,7 +159,7 @@ def parse_config(data: dict, source: str = "") -> Config:
     parts = {name: convert_section(name, cls, data.get(name, {})) for name, cls in SECTIONS.items()}
     found = parse_identification(data["identification"]) if "identification" in data else None
     cfg = Config(**parts, uncertainty=parse_uncertainty(data.get("uncertainty", {})), identification=found,
-                 envelope=parse_envelope(data.get("envelope", {})), source=source)
+                 envelope=parse_envelope(data.get("envelope", {}), source), source=source)
     validate(cfg)
     validate_firmware(cfg)
     validate_robust(cfg)

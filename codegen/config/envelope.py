@@ -14,6 +14,8 @@ import math
 import re
 from typing import Any
 
+import numpy as np
+
 from ..errors import ConfigError, shown
 from .parse import convert_section
 from .schema import (
@@ -25,6 +27,7 @@ from .schema import (
     EnvelopeConfig,
     spec_of,
 )
+from .trajectory import read_trajectory
 from .validate import check_fields, validate_plant
 
 SECTION = "envelope"
@@ -95,9 +98,10 @@ def _cases(name: str, raw: Any) -> list[EnvelopeCase]:
     return out
 
 
-def parse_envelope(raw: Any) -> EnvelopeConfig:
+def parse_envelope(raw: Any, source: str = "") -> EnvelopeConfig:
     """The [envelope] of a parsed TOML document (``ConfigError`` naming the field); a table with ranges
-    becomes its grid's cases."""
+    becomes its grid's cases; each trajectory file is read (relative to the folder of ``source``, the
+    config's path)."""
     if not isinstance(raw, dict):
         raise ConfigError(SECTION, f"expected a table [envelope], got {type(raw).__name__}")
     for key in raw:
@@ -119,7 +123,20 @@ def parse_envelope(raw: Any) -> EnvelopeConfig:
     for i, n in enumerate(names):
         if n in names[:i]:
             raise ConfigError(f"{SECTION}.case[{sources[i][0]}].name", f"{shown(n)} names two cases")
-    return EnvelopeConfig(tuple(cases), tuple(sources))
+    trajectories: dict[str, Any] = {}
+    for i, c in enumerate(cases):
+        name = f"{SECTION}.case[{sources[i][0]}]"
+        if (c.reference == "trajectory") != bool(c.trajectory):
+            raise ConfigError(f"{name}.trajectory", "is the file of reference = \"trajectory\": give both or neither"
+                              if c.trajectory else "missing: reference = \"trajectory\" follows the CSV file it names")
+        if c.reference == "trajectory":
+            for key in ("amplitude", "offset", "frequency"):
+                if getattr(c, key) is not None:
+                    raise ConfigError(f"{name}.{key}", "is not used by reference = \"trajectory\" (the file "
+                                                       "gives the motion)")
+        if c.trajectory and c.trajectory not in trajectories:
+            trajectories[c.trajectory] = read_trajectory(name, c.trajectory, source)
+    return EnvelopeConfig(tuple(cases), tuple(sources), tuple(trajectories.values()))
 
 
 def envelope_table(env: EnvelopeConfig) -> dict[str, Any]:
@@ -128,7 +145,8 @@ def envelope_table(env: EnvelopeConfig) -> dict[str, Any]:
     if not isinstance(env, EnvelopeConfig):
         raise ConfigError(SECTION, f"expected an EnvelopeConfig, got {type(env).__name__}")
     return {"case": [{f.name: getattr(c, f.name) for f in dataclasses.fields(c)
-                      if getattr(c, f.name) is not None and not (f.name == "points" and c.points == 1)}
+                      if getattr(c, f.name) is not None and not (f.name == "points" and c.points == 1)
+                      and not (f.name == "trajectory" and not c.trajectory)}
                      for c in env.cases]}
 
 
@@ -142,6 +160,12 @@ RAMP_BLEND = 0.25
 
 def case_motion(cfg: Any, c: EnvelopeCase) -> tuple[tuple[float, float], float, float]:
     """((lowest, highest) position, largest |velocity|, largest |acceleration|) of a case's reference."""
+    if c.reference == "trajectory":
+        tr = cfg.envelope.trajectory(c)
+        T = cfg.controller.sample_time
+        times = np.concatenate([np.arange(int(tr.end / T) + 1) * T, np.asarray(tr.t)])
+        r, rd, rdd = tr.evaluate(np.clip(times, 0.0, tr.end))
+        return (float(r.min()), float(r.max())), float(np.abs(rd).max()), float(np.abs(rdd).max())
     amp, off, freq = c.motion(cfg.reference)
     if c.reference == "sine":
         w = 2.0 * math.pi * freq
@@ -163,9 +187,10 @@ def validate_envelope(cfg: Any) -> None:
         name = cfg.envelope.source_field(i)
         (lo, hi), vel, acc = case_motion(cfg, c)
         if lo < rg.r[0] or hi > rg.r[1]:
-            raise ConfigError(f"{name}.amplitude", f"the case's reference moves over [{lo:g}, {hi:g}] m, outside "
-                                                   f"ranges.r [{rg.r[0]:g}, {rg.r[1]:g}] m")
-        what = "frequency" if c.reference == "sine" else "step_rise"
+            key = "trajectory" if c.reference == "trajectory" else "amplitude"
+            raise ConfigError(f"{name}.{key}", f"the case's reference moves over [{lo:g}, {hi:g}] m, outside "
+                                               f"ranges.r [{rg.r[0]:g}, {rg.r[1]:g}] m")
+        what = {"sine": "frequency", "trajectory": "trajectory"}.get(c.reference, "step_rise")
         if vel > max(-rg.r_dot[0], rg.r_dot[1]) or acc > max(-rg.r_ddot[0], rg.r_ddot[1]):
             raise ConfigError(f"{name}.{what}", f"the case's reference reaches {vel:g} m/s and {acc:g} m/s^2, outside "
                                                 f"ranges.r_dot {list(rg.r_dot)} or ranges.r_ddot {list(rg.r_ddot)}")

@@ -13,6 +13,7 @@ from typing import Any
 
 from ..targets import TARGETS
 from .prefix import PREFIX_MAX_LEN
+from .trajectory import Trajectory
 
 DISCRETIZATIONS = ("zoh", "euler", "tustin")
 NUMBER_FORMATS = ("auto", "float32", "fixed")
@@ -374,7 +375,7 @@ ENVELOPE_NAME = r"[a-z0-9][a-z0-9-]{0,31}"   # a case's name: a column of runs.c
 # the [[envelope.case]] keys that may be given as a range [low, high] (EnvelopeCase.points)
 CASE_RANGE_KEYS = ("amplitude", "offset", "frequency", "force_amplitude", "force_frequency", "friction",
                    "sensor_noise")
-REFERENCE_KINDS = ("sine", "step", "ramp")
+REFERENCE_KINDS = ("sine", "step", "ramp", "trajectory")
 FORCE_KINDS = ("none", "step", "sine")
 
 
@@ -389,11 +390,17 @@ class EnvelopeCase:
     lifts the load): none, a step of ``force_amplitude`` at ``force_at`` (a ramp over ``force_rise``), or
     a sine of ``force_amplitude`` at ``force_frequency`` from ``force_at`` on (unset: the middle of the
     run, whatever its length).
+    Or the user's own trajectory: ``trajectory``, a CSV file of (time, position) points, the natural
+    cubic spline through them (``codegen.config.trajectory``), which must cover the study's run.
     ``friction`` and ``sensor_noise`` replace the plant's (unset: the plant's, sampled or not)."""
 
     name: str = setting("", "", f"the case's name ({ENVELOPE_NAME}): runs.csv's columns are controller@name",
                         required=True)
-    reference: str = setting("sine", "", "the reference: sine, step or ramp", choices=REFERENCE_KINDS)
+    reference: str = setting("sine", "", "the reference: sine, step, ramp or trajectory (a file)",
+                             choices=REFERENCE_KINDS)
+    trajectory: str = setting("", "", "the reference's CSV file (reference = \"trajectory\"): header "
+                                      "time,position (s, m), times from 0 increasing, through a natural cubic "
+                                      "spline; relative to the config's folder")
     amplitude: float | None = setting(None, "m", "sine amplitude, or the step's (ramp's) height (unset: [reference] "
                                                  "amplitude)")
     offset: float | None = setting(None, "m", "sine offset, or where the step (ramp) starts (unset: [reference] "
@@ -434,10 +441,12 @@ class EnvelopeCase:
         return 0.5 * duration if self.force_at is None else self.force_at
 
     def settles_at(self, reference: ReferenceConfig) -> float:
-        """When the settled metrics start, s: ``settled_after``, else one period of the sine or the step's
-        start."""
+        """When the settled metrics start, s: ``settled_after``, else one period of the sine, the step's
+        start, or a trajectory's start (0)."""
         if self.settled_after is not None:
             return self.settled_after
+        if self.reference == "trajectory":
+            return 0.0
         return 1.0 / self.motion(reference)[2] if self.reference == "sine" else self.step_at
 
 
@@ -454,6 +463,9 @@ class EnvelopeConfig:
     # per case, the [[envelope.case]] table it comes from (its index) and its point of that table's grid
     # (0: a table without a range); empty: each case its own table
     sources: tuple[tuple[int, int], ...] = field(default=(), compare=False)
+    # the cases' trajectory files, read (``codegen.config.trajectory``), one per path: part of the config
+    # (their points are what the runs follow), carried to the workers with it
+    trajectories: tuple[Trajectory, ...] = ()
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -464,6 +476,13 @@ class EnvelopeConfig:
         case named name-j)."""
         table, point = self.sources[i] if i < len(self.sources) else (i, 0)
         return f"envelope.case[{table}]" + (f"[{point}]" if point else "")
+
+    def trajectory(self, case: EnvelopeCase) -> Trajectory:
+        """The points of ``case``'s trajectory file."""
+        for tr in self.trajectories:
+            if tr.path == case.trajectory:
+                return tr
+        raise KeyError(case.trajectory)
 
 
 _OFF = {"sign": "nonneg", "note": "0: off", "fmt": "g"}

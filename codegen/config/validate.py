@@ -227,7 +227,12 @@ def check_envelope_times(cfg: Any, dur: float) -> None:
     T = cfg.controller.sample_time
     for i, c in enumerate(cfg.envelope.cases):
         name = cfg.envelope.source_field(i)
-        if c.reference != "sine" and c.step_at + c.step_rise > dur:
+        if c.reference == "trajectory":
+            end = cfg.envelope.trajectory(c).end
+            if end < (int(round(dur / T)) - 1) * T - 1e-12:
+                raise ConfigError(f"{name}.trajectory", f"{c.trajectory} ends at {end:g} s, before the end of the "
+                                                        f"study's {dur:g} s run")
+        elif c.reference != "sine" and c.step_at + c.step_rise > dur:
             raise ConfigError(f"{name}.step_at", f"the step ends at {c.step_at + c.step_rise:g} s, after the "
                                                  f"study's {dur:g} s run")
         if c.force != "none" and c.force_at is not None and not c.force_at < dur:

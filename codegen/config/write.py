@@ -18,6 +18,7 @@ from ..errors import ConfigError
 from .envelope import envelope_table
 from .identification import identification_table
 from .schema import SECTIONS, UncertaintyConfig
+from .trajectory import rebased
 
 
 def table_value(v: Any) -> Any:
@@ -78,13 +79,31 @@ def without_header_block(text: str, title: str) -> str:
     return ""
 
 
-def config_to_toml(cfg: Any, header: tuple[str, ...] = (), base_text: str | None = None) -> str:
+def moved_config(cfg: Any, out: str) -> Any:
+    """``cfg`` as it reads back from a file written to ``out`` (``config_to_toml(..., out=out)``): its
+    trajectory paths relative to ``out``'s folder, and ``out`` its source."""
+    def move(path: str) -> str:
+        return rebased(path, cfg.source, out) if path else path
+    env = cfg.envelope
+    env = dataclasses.replace(env, cases=tuple(dataclasses.replace(c, trajectory=move(c.trajectory))
+                                               for c in env.cases),
+                              trajectories=tuple(dataclasses.replace(t, path=move(t.path)) for t in env.trajectories))
+    return dataclasses.replace(cfg, envelope=env, source=out)
+
+
+def config_to_toml(cfg: Any, header: tuple[str, ...] = (), base_text: str | None = None,
+                   out: str | None = None) -> str:
     """TOML text of ``cfg``.
 
     Without ``base_text``: every section with every key spelled out (``None`` keys as comments).
     With ``base_text`` (the TOML ``cfg`` was derived from): that text with only the values that
     differ replaced, comments and layout kept. ``header`` lines become a comment block on top.
+    ``out``: where the text will be written; the [[envelope.case]] trajectory files, relative to the
+    folder of ``cfg.source``, are written relative to ``out``'s folder (the file it reads them from).
     """
+    def moved(path: str) -> str:
+        return rebased(path, cfg.source, out) if out is not None else path
+
     doc = tomlkit.parse(base_text) if base_text is not None else tomlkit.document()
     for section in SECTIONS:
         obj = getattr(cfg, section)
@@ -112,12 +131,19 @@ def config_to_toml(cfg: Any, header: tuple[str, ...] = (), base_text: str | None
                         new.trivia.comment_ws = " " * max(1, width - len(new.as_string()))
             elif base_text is None or v != f.default:
                 table[f.name] = _toml_item(name, v)
+    if base_text is None and cfg.uncertainty.ranges:
+        doc.add("uncertainty", tomlkit.item({key: [lo, hi] for key, lo, hi in cfg.uncertainty.ranges}))
     if base_text is None and cfg.envelope.cases:
         cases = tomlkit.aot()
         for case in envelope_table(cfg.envelope)["case"]:
+            case = {**case, "trajectory": moved(case["trajectory"])} if "trajectory" in case else case
             cases.append(tomlkit.item({k: _toml_item(f"envelope.{k}", v) for k, v in case.items()}))
         doc.add("envelope", tomlkit.table(is_super_table=True))
         doc["envelope"].add("case", cases)
+    elif out is not None and isinstance(doc.get("envelope"), dict):
+        for table in doc["envelope"].get("case", []):
+            if isinstance(table, dict) and isinstance(table.get("trajectory"), str):
+                table["trajectory"] = moved(str(table["trajectory"]))
     text = tomlkit.dumps(doc)
     if header:
         text = "".join(f"# {h}\n" if h else "#\n" for h in header) + "\n" + text.lstrip("\n")

@@ -181,7 +181,7 @@ def run(args) -> int:
               + ("settles" if check.settles else "DOES NOT SETTLE: " + check.reason),
               _robust_header(robust, args.robust_samples, cfg))
     base_text = Path(args.base).read_text(encoding="utf-8") if args.base is not None else None
-    text = config_to_toml(cfg, header, base_text)
+    text = config_to_toml(cfg, header, base_text, out=str(out))
     output.write_file(out, text, force=args.force, option="--out", protect=(args.base,), purpose="design")
 
     # 4. summary

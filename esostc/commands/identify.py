@@ -96,7 +96,7 @@ def run(args) -> int:
         return EXIT_POOR_FIT
     record = identification_record(ident, logs, validate, out, cfg.identify.min_fit)   # for esostc report
     text = id_text(cfg, ident, base_text, cfg.identify.interval_floor, str(args.config),
-                   str(args.validate) if args.validate is not None else None, record)
+                   str(args.validate) if args.validate is not None else None, record, out=str(out))
     output.write_file(out, text, force=args.force, option="--out", protect=inputs, purpose="identify")
     print(f"wrote {out}")
     return EXIT_OK

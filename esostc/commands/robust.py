@@ -105,7 +105,8 @@ def _worst_case(args, cfg, kinds) -> int:
                 name = f"worst_case_{w.column.replace('@', '_at_')}.toml"
                 header = ("esostc robust --worst-case: the plant of the [uncertainty] box with the largest settled "
                           "Error_b found", w.line())
-                (stage / name).write_text(config_to_toml(w.config, header, base_text), encoding="utf-8", newline="\n")
+                text = config_to_toml(w.config, header, base_text, out=str(Path(args.out) / name))
+                (stage / name).write_text(text, encoding="utf-8", newline="\n")
                 names.append(name)
             (stage / "worst_case.md").write_text("# Worst cases\n\n" + "".join(f"- {w.line()}\n" for w in found),
                                                  encoding="utf-8", newline="\n")

@@ -56,7 +56,7 @@ def _write(tune_text, result, args, out, config, base_text) -> int:
         print(f"nothing written: no candidate meets the constraints (command rate <= "
               f"{result.max_command_rate:.4g} bar/s, every sample within the [robust] spec)")
         return EXIT_INTERRUPTED if result.interrupted else EXIT_INFEASIBLE
-    text = tune_text.tuned_text(result, base_text, source=str(args.config))
+    text = tune_text.tuned_text(result, base_text, source=str(args.config), out=str(out))
     output.write_file(out, text, force=args.force, option="--out", protect=(config,), purpose="tune")
     if result.interrupted:
         print(f"wrote {out}: the best so far ({result.stop})")

@@ -131,12 +131,12 @@ def _record_table(record: IdentificationRecord) -> tomlkit.items.Table:
 
 
 def id_text(cfg: Config, ident: Identification, base_text: str, floor: float, config: str,
-            validation: str | None = None, record: IdentificationRecord | None = None) -> str:
+            validation: str | None = None, record: IdentificationRecord | None = None, out: str | None = None) -> str:
     """ID.toml's text, checked by parsing it back to the identified config (with ``record``, its
-    [identification], replacing the base's)."""
+    [identification], replacing the base's), read from ``out`` (where it is written)."""
     new = identified_config(cfg, ident, floor)
     text = config_to_toml(new, header_lines(ident, floor, config, validation),
-                          without_header_block(base_text, HEADER_TITLE))
+                          without_header_block(base_text, HEADER_TITLE), out=out)
     doc = tomlkit.parse(text)
     if "uncertainty" not in doc:
         doc.add("uncertainty", tomlkit.table())
@@ -151,7 +151,7 @@ def id_text(cfg: Config, ident: Identification, base_text: str, floor: float, co
     if record is not None:
         doc.add(SECTION, _record_table(record))
     text = tomlkit.dumps(doc)
-    back = parse_config(tomllib.loads(text), source=cfg.source)
+    back = parse_config(tomllib.loads(text), source=cfg.source if out is None else out)
     if back.plant != new.plant or back.controller != new.controller or back.identification != record or \
             set(back.uncertainty.ranges) != set(new.uncertainty.ranges):
         raise RuntimeError("id_text: the written config does not read back as the identified one")

@@ -85,6 +85,8 @@ def excitation(cfg: Config, duration: float, case: EnvelopeCase | None = None) -
         amp, off, freq = case.motion(ref)
         if case.reference == "sine":
             r, rd, rdd = sine(t, amp, off, freq)
+        elif case.reference == "trajectory":
+            r, rd, rdd = cfg.envelope.trajectory(case).evaluate(t)
         else:
             shape = _ramp if case.reference == "ramp" else _quintic
             s, ds, dds = shape(t, case.step_at, case.step_rise)

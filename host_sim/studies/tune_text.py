@@ -7,6 +7,7 @@ import tomllib
 
 from codegen.config import (
     config_to_toml,
+    moved_config,
     parse_config,
     without_header_block,
 )
@@ -87,15 +88,17 @@ def header_lines(result: TuneResult, source: str) -> tuple[str, ...]:
     return tuple(lines)
 
 
-def tuned_text(result: TuneResult, base_text: str, source: str = "") -> str:
+def tuned_text(result: TuneResult, base_text: str, source: str = "", out: str | None = None) -> str:
     """TUNED.toml: ``base_text`` (the input config) with only the tuned gains changed, comments and
-    layout kept, and the comment block of ``header_lines`` on top; checked by parsing it back."""
+    layout kept, and the comment block of ``header_lines`` on top; checked by parsing it back (from
+    ``out``, where it is written: trajectory files are relative to its folder)."""
     if not result.feasible:
         raise ValueError("tuned_text: no feasible candidate to write")
     best = result.best
-    text = config_to_toml(best.cfg, header_lines(result, source), without_header_block(base_text, HEADER_TITLE))
-    back = parse_config(tomllib.loads(text), source=best.cfg.source)
-    if back != best.cfg:
+    text = config_to_toml(best.cfg, header_lines(result, source), without_header_block(base_text, HEADER_TITLE),
+                          out=out)
+    back = parse_config(tomllib.loads(text), source=best.cfg.source if out is None else out)
+    if back != (best.cfg if out is None else moved_config(best.cfg, out)):
         raise RuntimeError("tuned_text: the written config does not read back as the tuned gains")
     return text
 
