@@ -15,6 +15,9 @@ saw):
       4-8 s: reference sines of 0.25 to 1 Hz, force steps of -60 to +30 N at 5 s, force sines of 10 N at
       1 to 5 Hz and 20 N at 3 Hz, Coulomb friction of 10 to 30 N; tuned over paper at every point
       (goal <= 1.0).
+Beside the goals, the super-twisting condition k2 > |rho'| of each (host_sim.studies.super_twisting) on
+the points of (3): k2 over the largest |rho'| measured there (informational: no goal; a force step's
+|rho'| is about c1 F / m, beyond any usable k2).
 ``--results`` writes the table into benchmarks/RESULTS.md (its "envelope-goal" section).
 """
 from __future__ import annotations
@@ -36,6 +39,7 @@ from codegen.config.schema import EnvelopeCase  # noqa: E402
 from codegen.constants import PAPER_LOADS  # noqa: E402
 from host_sim.studies.reproduce import REGULATOR_CLASS  # noqa: E402
 from host_sim.studies.robust import SETTLED_B, loop_module  # noqa: E402
+from host_sim.studies.super_twisting import perturbation_rate  # noqa: E402
 
 MARKER = "envelope-goal"
 RATE = 4
@@ -68,7 +72,9 @@ def figures(cfg) -> dict:
             grid.append(float(m[SETTLED_B]))
     noisy, _ = lm.run_metrics(_plant(nominal, sensor_noise=5e-6), DURATION)
     env = {name: float(lm.run_metrics(nominal, DURATION, case=case)[0][SETTLED_B]) for name, case in envelope_points()}
-    return {"second_worst": sorted(grid)[-2], "worst": max(grid), "rate": float(noisy[RATE]), "envelope": env}
+    rho = {name: perturbation_rate(lm, nominal, DURATION, case=case) for name, case in envelope_points()}
+    return {"second_worst": sorted(grid)[-2], "worst": max(grid), "rate": float(noisy[RATE]), "envelope": env,
+            "rho": rho, "k2": cfg.controller.k2}
 
 
 def main() -> int:
@@ -91,13 +97,24 @@ def main() -> int:
         out.append((what, f"{a:.3e}", f"{b:.3e}", f"{ratio:.3f}", f"<= {goal:g}", "met" if ok else "MISSED"))
         print(f"{what:52s} paper {a:.3e}  tuned {b:.3e}  {ratio:7.3f}  (goal <= {goal:g}) {'met' if ok else 'MISSED'}")
     print("goals: " + ("all met" if not missed else f"{missed} missed"))
+    twist = []
+    for name in p["rho"]:
+        a, b = p["rho"][name], t["rho"][name]
+        twist.append((name, f"{a:.4g}", f"{p['k2'] / a:.3g}", f"{b:.4g}", f"{t['k2'] / b:.3g}"))
+        print(f"super-twisting {name:28s} |rho'| paper {a:9.4g} (k2/|rho'| {p['k2'] / a:6.3g})  tuned {b:9.4g} "
+              f"(k2/|rho'| {t['k2'] / b:6.3g})")
     if args.results:
         lines = ["## Tuned gains over the envelope (issue 24)", "",
                  f"`python3 benchmarks/envelope_goal.py --results`: the ESO-STC of {Path(args.paper).name} and of "
                  f"{Path(args.tuned).name}, {DURATION:g} s runs; (3) on the nominal muscle, ideal valve, from rest, "
                  "settled over 4-8 s, none of them a case of the configs.", "",
                  "| figure | paper | tuned | tuned / paper | goal | verdict |", "|---|---|---|---|---|---|",
-                 *(f"| {' | '.join(r)} |" for r in out)]
+                 *(f"| {' | '.join(r)} |" for r in out), "",
+                 f"The super-twisting condition k2 > |rho'| on the points of (3) (k2: paper {p['k2']:.4g}, tuned "
+                 f"{t['k2']:.4g} m/s^3; |rho'| the largest of c1 (x2 - x2_hat)' over 4-8 s; no goal):", "",
+                 "| point | paper \\|rho'\\| (m/s^3) | paper k2 / \\|rho'\\| | tuned \\|rho'\\| (m/s^3) | "
+                 "tuned k2 / \\|rho'\\| |", "|---|---|---|---|---|",
+                 *(f"| {' | '.join(r)} |" for r in twist)]
         results_md.write_section(ROOT / "benchmarks" / "RESULTS.md", MARKER, "\n".join(lines))
         print("wrote benchmarks/RESULTS.md")
     return 1 if missed else 0

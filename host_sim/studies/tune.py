@@ -24,6 +24,13 @@ meeting every one ranks before any that misses one, which ranks by how much it m
     user declared.  Else objective 1 + (rate / max - 1)^+
     + (fraction of samples outside the spec) + sum over the cases' figures of (figure / limit - 1)^+.
 
+The super-twisting condition k2 >= [tune] rho_margin x the largest |rho'| (``super_twisting``: measured on
+the nominal plant over the [reference] and each case, with the candidate's gains) is imposed when
+rho_margin > 0 (a miss adds (rho_margin |rho'| / k2 - 1) to the violation); at 0 (the default) it is
+measured for the starting and the tuned gains and reported: no gains of a useful command rate meet it
+over a force step (rho' jumps by about c1 F / m: some 2800 m/s^3 for the 60 N step of
+examples/paper.toml against the paper's k2 = 193.6), and the no-harm constraints on each case guard the
+outcome the condition is meant to secure.
 The eq. (33) condition is reported, not imposed: ``codegen.design.eq33_max_L`` gives the largest L
 for which the gains are an eq. (30)-(31) design that meets (33).
 
@@ -85,6 +92,7 @@ from .robust import (
     sample_values,
     study_columns,
 )
+from .super_twisting import PerturbationRates, perturbation_rates
 from .tune_space import (
     Variable,
     candidate_gains,
@@ -145,6 +153,7 @@ class Evaluation:
     # per [[envelope.case]], over its block of rows: (p10, p50, p95 settled Error_b, command rate RMS)
     case_stats: tuple[tuple[float, ...], ...] = ()
     build: str = ""                     # the tuning build that ran it (TuningSource.key); "": the folded one
+    rho: PerturbationRates | None = None   # the largest |rho'| per column on the nominal plant (super_twisting)
 
     @property
     def case_p95(self) -> tuple[float, ...]:
@@ -256,7 +265,11 @@ def score(ev: Evaluation, cfg: Config, rate_max: float, case_max: tuple[tuple[fl
     worse = [(f"{case.name}: {what}", p, lim) for case, got, lims in zip(cfg.envelope.cases, ev.case_stats, case_max)
              for what, p, lim in zip(CASE_FIGURES, got, lims) if not p <= lim]
     regression = sum(min(p / lim - 1.0, 1e3) if math.isfinite(p) and lim > 0.0 else 1e3 for _, p, lim in worse)
-    violation = max(0.0, excess) + row_excess + ev.failures / n + regression
+    margin, k2 = cfg.tune.rho_margin, (ev.cfg.controller.k2 if ev.cfg is not None else math.nan)
+    rho_name, rho = ev.rho.largest if ev.rho is not None else ("", 0.0)
+    twisting = (min(margin * rho / k2 - 1.0, 1e3) if math.isfinite(rho) else 1e3) if margin > 0.0 else 0.0
+    twisting = max(0.0, twisting)
+    violation = max(0.0, excess) + row_excess + ev.failures / n + regression + twisting
     if violation > 0.0:
         ev.status, ev.objective = "constraint", PENALTY + violation
         why = []
@@ -268,6 +281,8 @@ def score(ev: Evaluation, cfg: Config, rate_max: float, case_max: tuple[tuple[fl
         if ev.failures:
             why.append(f"{ev.failures} of {n} samples outside the [robust] spec")
         why += [f"envelope case {name} {p:.4g} > {lim:.4g}" for name, p, lim in worse]
+        if twisting > 0.0:
+            why.append(f"k2 {k2:.4g} < {margin:g} x |rho'| {rho:.4g} m/s^3 ({rho_name})")
         ev.reason = "; ".join(why)
     else:
         ev.status, ev.objective, ev.reason = "feasible", ev.p95, ""
@@ -439,6 +454,18 @@ def _check_folded(result: TuneResult, client, n_workers: int, values: np.ndarray
     return tuple(e.index for e in chosen)
 
 
+def measure_rho(ev: Evaluation, result: TuneResult, duration: float) -> None:
+    """``ev.rho``: ``super_twisting.perturbation_rates`` of its gains, in the client (the tuning build, imported
+    once, or the folded one of a fixed-point law)."""
+    if result.tuning:
+        law = discretize(ev.cfg, KIND)
+        src, coefficients = tuning_source(law, ev.cfg)
+        lm = tuning_module(src, law, ev.cfg)
+        ev.rho = perturbation_rates(lm, ev.cfg, duration, lm.coefficients(coefficients))
+    else:
+        ev.rho = perturbation_rates(loop_module(ev.cfg, KIND), ev.cfg, duration)
+
+
 def _study(cfg: Config, ev: Evaluation, values, noise_seeds, seed, duration, n_workers, scheduler) -> RobustResult:
     """The robust study of ``ev``'s runs: a column per block of its rows (the [reference], each case)."""
     metrics = dict(zip(study_columns(cfg, (KIND,)), row_blocks(cfg, ev.metrics)))
@@ -484,6 +511,8 @@ def tune_config(cfg: Config, *, budget: int | None = None, samples: int | None =
 
     def finished(ev: Evaluation) -> None:
         if ev.status == "pending":               # simulated: every sample is in
+            if cfg.tune.rho_margin > 0.0:
+                measure_rho(ev, result, duration)
             score(ev, cfg, result.max_command_rate, result.case_max, result.row_rate_max)
         result.evaluations.append(ev)
         result.evaluations.sort(key=lambda e: e.index)
@@ -567,6 +596,9 @@ def tune_config(cfg: Config, *, budget: int | None = None, samples: int | None =
     if best is not None and best.metrics is not None:
         result.best_study = (result.start_study if best.index == 0 else
                              _study(best.cfg, best, values, noise_seeds, seed, duration, result.workers, scheduler))
+    for ev in (result.start, best):
+        if ev is not None and ev.cfg is not None and ev.metrics is not None and ev.rho is None:
+            measure_rho(ev, result, duration)    # reported for both
     if result.start is not None:
         result.start_L = eq33_max_L(cfg.controller.k1, cfg.controller.k2)
     if result.feasible:

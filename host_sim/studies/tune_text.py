@@ -58,6 +58,24 @@ def _envelope_rule(result: TuneResult) -> str:
             f"settled Error_b at most {1.0 + reg:g}x the starting gains' and the command rate within its limit")
 
 
+def _rho_text(ev: Evaluation) -> str:
+    name, rho = ev.rho.largest
+    k2 = ev.cfg.controller.k2
+    return f"k2 {k2:.4g} against |rho'| {rho:.4g} m/s^3 ({name}): {_ratio(k2, rho)}"
+
+
+def twisting_line(result: TuneResult) -> str:
+    """The super-twisting condition of the starting and the tuned gains (``super_twisting``), or ""."""
+    start, best = result.start, result.best
+    if start is None or best is None or start.rho is None or best.rho is None:
+        return ""
+    margin = result.start_cfg.tune.rho_margin
+    rule = (f"imposed, k2 >= {margin:g} x |rho'|" if margin > 0.0 else
+            "reported, not imposed: [tune] rho_margin 0")
+    return (f"super-twisting condition k2 > |rho'| ({rule}), the largest |rho'| on the nominal plant over the "
+            f"[reference] and each case: tuned {_rho_text(best)}; the starting gains {_rho_text(start)}")
+
+
 def header_lines(result: TuneResult, source: str) -> tuple[str, ...]:
     """The comment block on top of TUNED.toml (deterministic: no times, no worker count)."""
     best, start, c = result.best, result.start, result.start_cfg.controller
@@ -85,6 +103,8 @@ def header_lines(result: TuneResult, source: str) -> tuple[str, ...]:
     if result.best_L is not None:
         lines.append(f"eq. (33), reported, not imposed: these k1, k2 are an eq. (30)-(31) design meeting (33) for L "
                      f"up to {result.best_L:.4g} (the starting gains: up to {result.start_L:.4g})")
+    if twisting_line(result):
+        lines.append(twisting_line(result))
     return tuple(lines)
 
 
@@ -151,6 +171,9 @@ def summary_lines(result: TuneResult) -> list[str]:
     studies = [result.start_study, result.best_study]
     worst = [s.worst(KIND, 1)[0] if s is not None and s.worst(KIND, 1) else None for s in studies]
     rows.append(("worst sample", *(str(i) if i is not None else "-" for i in worst), ""))
+    if start.rho is not None and best.rho is not None:
+        for name, a, b in zip(start.rho.columns, start.rho.rates, best.rho.rates):
+            rows.append((f"|rho'| @ {name} (m/s^3)", f"{a:.4g}", f"{b:.4g}", _ratio(b, a)))
     if result.start_L is not None:
         rows.append(("eq. (33) holds for L up to", f"{result.start_L:.4g}",
                      f"{result.best_L:.4g}" if result.best_L is not None else "-", ""))
@@ -161,6 +184,8 @@ def summary_lines(result: TuneResult) -> list[str]:
         if s is not None and i is not None:
             lines.append(f"worst sample, {label}: {i}, settled Error_b {s.metrics[KIND][i, SETTLED_B]:.3e} m "
                          f"({params_text(s, i)})")
+    if twisting_line(result):
+        lines.append(twisting_line(result))
     errors = [e for e in result.evaluations if e.reason.startswith(ERROR_PREFIX)]
     if errors:
         lines.append(f"warning: {len(errors)} candidate{'s' if len(errors) != 1 else ''} could not be evaluated "

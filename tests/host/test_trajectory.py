@@ -29,7 +29,8 @@ def curve(t):
 
 
 def write_points(path, t, x, header="time,position"):
-    path.write_text("# bench moves, logged\n" + header + "\n" + "".join(f"{float(a)!r},{float(b)!r}\n" for a, b in zip(t, x)))
+    rows = "".join(f"{float(a)!r},{float(b)!r}\n" for a, b in zip(t, x))
+    path.write_text("# bench moves, logged\n" + header + "\n" + rows)
     return path
 
 
