@@ -8,6 +8,7 @@ This module imports nothing: the argument specifications (``esostc.cli``) take t
 from __future__ import annotations
 
 KINDS = ("eso-stc", "stc", "pid")   # the controller laws: ESO-STC and the two baselines
+KIND_LABELS = {"eso-stc": "ESO-STC", "stc": "STC", "pid": "PID"}   # how reports name them
 
 # The paper's payloads (kg): the loads ``esostc reproduce`` compares the controllers at, and those the
 # fixed-point range simulation covers besides the configured one (codegen.pipeline, host_sim.loop.simulate).

@@ -30,7 +30,8 @@ from codegen.discretize import discretize
 from esostc.args import count, existing_path
 from esostc.progress import stages
 from host_sim.loop.design_check import closed_loop_check
-from host_sim.studies.robust import SETTLED_B, run_robust
+from host_sim.loop.margins import controller_margins
+from host_sim.studies.robust import SETTLED_B, loop_module, run_robust
 from host_sim.studies.robust_text import summary_lines
 
 
@@ -163,6 +164,7 @@ def run(args) -> int:
     stage = stages(args)
     stage(f"simulating the designed ESO-STC in closed loop ({duration:g} s on [plant])")
     check = closed_loop_check(cfg, duration)
+    margins = controller_margins(loop_module(cfg, "eso-stc"), cfg, "eso-stc", duration)
     robust = None
     if args.robust_samples and cfg.uncertainty.ranges:
         stage(f"checking it on {args.robust_samples} plants of [uncertainty] (a local Dask cluster)")
@@ -179,6 +181,7 @@ def run(args) -> int:
               f"closed loop ({duration:g} s on [plant]): Error_a {check.error_a:.3e} m, "
               f"Error_b {check.error_b:.3e} m after the first period; "
               + ("settles" if check.settles else "DOES NOT SETTLE: " + check.reason),
+              f"linearised loop on [plant]: {margins.text()}",
               _robust_header(robust, args.robust_samples, cfg))
     base_text = Path(args.base).read_text(encoding="utf-8") if args.base is not None else None
     text = config_to_toml(cfg, header, base_text, out=str(out))
@@ -195,6 +198,7 @@ def run(args) -> int:
     print(f"  Error_a {check.error_a:.4e} m   Error_b {check.error_b:.4e} m")
     print(f"  last period: Error_b {check.last_error_b:.4e} m, command at a limit "
           f"{100 * check.sat_fraction:.1f} % of samples")
+    print(f"linearised loop on the configured plant: {margins.text()}")
     if check.settles:
         print(f"verdict: settles (Error_b <= {SETTLE_ERROR_B:g} m and < {100 * SETTLE_SAT_FRACTION:g} % "
               "at the limits over the last period)")

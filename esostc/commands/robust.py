@@ -10,7 +10,15 @@ from codegen.errors import ClusterError, UsageError
 from esostc import api
 from esostc import args as check
 from host_sim.studies.cluster import terminate_as_interrupt
-from host_sim.studies.robust import RobustResult, StudyInterrupted, check_study, column_spec, exit_status, run_robust
+from host_sim.studies.robust import (
+    RobustResult,
+    StudyInterrupted,
+    check_study,
+    column_spec,
+    exit_status,
+    run_robust,
+    with_margins,
+)
 from host_sim.studies.robust_output import MANIFEST_KIND, check_robust_out, write_robust, write_summary
 from host_sim.studies.robust_stream import find_leftover, read_prefix, streamed_study, study_identity
 from host_sim.studies.robust_text import summary_lines
@@ -19,6 +27,7 @@ from host_sim.studies.worst_case import search_worst
 
 def _report(result, args) -> None:
     """The summary on stdout and, with --out, the study's folder (a partial one says so in both)."""
+    result = result if result.partial else with_margins(result)
     for line in summary_lines(result):
         print(line)
     if args.out is None or not any(result.runs_done(k) for k in result.kinds):
@@ -36,6 +45,7 @@ def _report(result, args) -> None:
 def _finish(stage: Path, result: RobustResult) -> tuple[RobustResult, list[str], bool]:
     """The summary printed and written beside the streamed runs.csv: (result, names, interrupted
     while the figures were drawn)."""
+    result = result if result.partial else with_margins(result)
     for line in summary_lines(result):
         print(line)
     try:

@@ -35,20 +35,23 @@ every file with its hash).
 """
 from __future__ import annotations
 
+import math
 import time
 from typing import Callable
 
 from codegen.boards import BOARDS
-from codegen.config import Config
+from codegen.config import Config, robust_duration
+from codegen.constants import KIND_LABELS, KINDS
 from codegen.errors import EsostcError
 from codegen.pipeline import number_format
 from host_sim.formats import host_format
-from host_sim.loop.simulate import rendered_for
+from host_sim.loop.margins import controller_margins
+from host_sim.loop.simulate import LoopModule, rendered_for
 
 from .equations import METHOD_TEXT, equation_blocks, matrix_blocks
 from .figures import pole_data, report_figures
 from .identification import identification_info
-from .records import REPORT_KIND, ApiEntry, CodegenReport, MisraInfo, Stage
+from .records import REPORT_KIND, ApiEntry, CodegenReport, MarginRow, MisraInfo, Stage
 from .tables import SIZE_TARGETS, firmware_row, misra_info, size_rows, verify_info
 from .tracing import back_links, trace_file
 from .variables import constant_rows, format_rows
@@ -99,6 +102,9 @@ def gather(cfg: Config, *, run_misra: bool = True, run_firmware: bool = True,
     figures = report_figures(cfg, law, poles)
     cont, disc = matrix_blocks(cfg, law)
 
+    clock.stage("loop margins", "each controller's linearised loop on [plant]")
+    margins = margin_rows(cfg)
+
     clock.stage("verify", "host build of the generated C against the float64 reference")
     ver = verify_info(cfg)
     if run_misra:
@@ -133,4 +139,27 @@ def gather(cfg: Config, *, run_misra: bool = True, run_firmware: bool = True,
         variables=variables, constants=constants, api=list(api.values()), poles=poles, figures=figures,
         verify=ver, misra=mis, sizes=sizes, size_errors=size_errors, firmware=fw_rows, firmware_note=fw_note,
         firmware_errors=fw_errors, bound_note=bound_note, untraced=untraced, stages=clock.stages,
-        identification=found)
+        identification=found, margins=margins, margins_note=MARGINS_NOTE)
+
+
+MARGINS_NOTE = ("Each controller's emitted law linearised (its super-twisting terms by their describing functions at "
+                "the amplitude of s on the nominal run) around [plant] linearised at the operating pressure, "
+                "sampled as the loop samples it; the delay margin is the extra valve delay at which that loop loses "
+                "stability (host_sim.loop.margins).")
+
+
+def margin_rows(cfg: Config) -> list[MarginRow]:
+    """The margins of every controller's linearised loop on the config's plant."""
+    rows = []
+    for kind in KINDS:
+        m = controller_margins(LoopModule.build(cfg, kind), cfg, kind, robust_duration(cfg))
+        rows.append(MarginRow(KIND_LABELS[kind], m.stable, _shown(m.gain_margin_db, ".3g"),
+                              _shown(m.phase_margin, ".3g"), _shown(m.crossover, ".4g"),
+                              _shown(1e3 * m.delay_margin, ".3g"),
+                              "-" if m.amplitude is None else f"{m.amplitude:.3g}"))
+    return rows
+
+
+def _shown(x: float, spec: str) -> str:
+    """A margin for the page: "-" where it is not defined (an unstable loop)."""
+    return "-" if math.isnan(x) else format(x, spec)

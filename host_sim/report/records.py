@@ -209,6 +209,19 @@ class MisraInfo:
 
 
 @dataclass
+class MarginRow:
+    """One controller's linearised-loop margins (``host_sim.loop.margins``), as the page shows them."""
+
+    controller: str
+    stable: bool
+    gain_margin: str             # dB
+    phase_margin: str            # deg
+    crossover: str               # rad/s
+    delay_margin: str            # ms
+    amplitude: str               # the s amplitude of the describing functions, or "-"
+
+
+@dataclass
 class SizeRow:
     target: str
     source: str
@@ -278,6 +291,8 @@ class CodegenReport:
     untraced: list[str] = field(default_factory=list)
     stages: list[Stage] = field(default_factory=list)
     identification: IdentificationInfo | None = None   # a config written by esostc identify
+    margins: list[MarginRow] = field(default_factory=list)   # each controller's linearised loop
+    margins_note: str = ""
 
     @property
     def passed(self) -> bool:

@@ -13,9 +13,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from codegen.config import Config, default_duration
+from codegen.constants import KIND_LABELS
 from host_sim.loop.simulate import LoopModule, Run, tracking_errors, with_load
 
-LABELS = {"eso-stc": "ESO-STC", "stc": "STC", "pid": "PID"}
+LABELS = KIND_LABELS
 PAPER_TABLE1 = {"eso-stc": (4.63e-4, 1.6e-3), "stc": (4.63e-4, 1.6e-3), "pid": (1.3e-3, 2.6e-3)}
 
 

@@ -54,7 +54,9 @@ from codegen.config import (
     check_robust_duration,
 )
 from codegen.config.schema import EnvelopeCase
+from codegen.constants import KIND_LABELS
 from codegen.errors import ClusterError, UsageError, shown
+from host_sim.loop.margins import LoopMargins, controller_margins
 from host_sim.loop.simulate import LoopModule, Run, tracking_errors
 
 from .cluster import check_client, check_cluster_args, completed, probe_scheduler, use_client
@@ -65,7 +67,7 @@ METRICS = ("error_a", "error_b", "error_a_settled", "error_b_settled", "command_
 SETTLED_B = METRICS.index("error_b_settled")
 
 
-LABELS = {"eso-stc": "ESO-STC", "stc": "STC", "pid": "PID"}
+LABELS = KIND_LABELS
 CASE_SEP = "@"      # a study's column: a controller alone (on the [reference]) or controller@case ([envelope])
 
 
@@ -242,6 +244,8 @@ class RobustResult:
     # interrupted, or its cluster lost every worker; ``partial`` says why)
     finished: dict[str, np.ndarray] = field(default_factory=dict)
     partial: str = ""
+    # controller -> the margins of its linearised loop on the nominal plant (``with_margins``; empty: not asked)
+    margins: dict[str, LoopMargins] = field(default_factory=dict)
 
     @property
     def samples(self) -> int:
@@ -529,3 +533,12 @@ def run_robust(cfg: Config, kinds: str | Sequence[str] = ("eso-stc",), samples: 
 def exit_status(result: RobustResult) -> int:
     """0 when every sample of every controller meets the spec, 1 otherwise."""
     return 0 if all(result.failures(k) == 0 for k in result.kinds) else 1
+
+
+def with_margins(result: RobustResult) -> RobustResult:
+    """``result`` with the margins of each controller's linearised loop on the nominal plant
+    (``host_sim.loop.margins``), as ``esostc robust`` reports them."""
+    cfg = result.cfg
+    kinds = [k for k in result.kinds if CASE_SEP not in k]
+    return dataclasses.replace(result, margins={k: controller_margins(loop_module(cfg, k), cfg, k, result.duration)
+                                                for k in kinds})

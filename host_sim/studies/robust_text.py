@@ -62,6 +62,8 @@ def summary_lines(result: RobustResult) -> list[str]:
         what = (f"diverged at t = {t:g} s" if t is not None else
                 f"settled Error_b {m[SETTLED_B]:.3e} m, Error_a {m[SETTLED_B - 1]:.3e} m")
         lines.append(f"{head}; worst sample {w}: {what} ({params_text(result, w, kind)})")
+    for kind, m in result.margins.items():
+        lines.append(f"{column_label(kind)} linearised loop on the nominal plant: {m.text()}")
     return lines
 
 
@@ -140,8 +142,19 @@ def summary_markdown(result: RobustResult, figures: Sequence[str]) -> str:
             out.append(f"| {i} | {m[i, SETTLED_B - 1]:.3e} | {m[i, SETTLED_B]:.3e} | "
                        f"{'yes' if result.ok[kind][i] else 'no'} | {result.reason(kind, i)} | "
                        + " | ".join(f"{v:.6g}" for v in result.values[i]) + (" |" if result.keys else "|"))
-    out += ["", "Quantiles are order statistics (numpy `inverted_cdf`); a non-finite run counts as +inf.", "",
-            "## Figures", ""]
+    out += ["", "Quantiles are order statistics (numpy `inverted_cdf`); a non-finite run counts as +inf."]
+    if result.margins:
+        out += ["", "## Linearised loop on the nominal plant", "",
+                "The emitted law linearised (its super-twisting terms by their describing functions at the amplitude "
+                "of s on the nominal run) around the plant linearised at the operating pressure, sampled as the "
+                "loop samples it; the delay margin is the extra valve delay at which that loop loses stability.", "",
+                "| controller | stable | gain margin (dB) | phase margin (deg) | crossover (rad/s) | delay margin (ms) "
+                "| s amplitude |", "|---|---|---|---|---|---|---|"]
+        for kind, mg in result.margins.items():
+            out.append(f"| {column_label(kind)} | {'yes' if mg.stable else 'NO'} | {mg.gain_margin_db:.3g} | "
+                       f"{mg.phase_margin:.3g} | {mg.crossover:.4g} | {1e3 * mg.delay_margin:.3g} | "
+                       + ("-" if mg.amplitude is None else f"{mg.amplitude:.3g}") + " |")
+    out += ["", "## Figures", ""]
     out += [f"- ![{name}]({name})" for name in figures]
     out += ["", "All runs: `runs.csv`.", ""]
     return "\n".join(out)
