@@ -294,9 +294,10 @@ class TuneConfig:
     max_regression: float = setting(0.0, "", "no [envelope] case's p95 settled Error_b may exceed the starting "
                                              "gains' by more than this fraction", sign="nonneg", hi=10.0,
                                     note="a fraction", fmt="g")
-    rho_margin: float = setting(0.0, "", "impose the super-twisting condition k2 >= rho_margin x the largest "
-                                         "|rho'| measured on the nominal plant over the [reference] and every "
-                                         "[envelope] case (0: measured and reported, not imposed)",
+    rho_margin: float = setting(1.0, "", "the super-twisting condition k2 >= rho_margin x |rho'| (|rho'| measured "
+                                         "on the nominal plant with the candidate's gains) is imposed on the "
+                                         "[reference] and each [envelope] case where the starting gains meet it "
+                                         "(0: measured and reported, not imposed)",
                                 sign="nonneg", hi=100.0, fmt="g")
 
 

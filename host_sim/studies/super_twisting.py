@@ -59,8 +59,12 @@ def perturbation_rate(lm: LoopModule, cfg: Config, duration: float, coefficients
     return float(np.max(rate)) if np.all(np.isfinite(rate)) else math.inf
 
 
-def perturbation_rates(lm: LoopModule, cfg: Config, duration: float, coefficients=None) -> PerturbationRates:
-    """``perturbation_rate`` on the nominal plant of ``cfg``, on the [reference] and on each envelope case."""
+def perturbation_rates(lm: LoopModule, cfg: Config, duration: float, coefficients=None,
+                       columns: tuple[int, ...] | None = None) -> PerturbationRates:
+    """``perturbation_rate`` on the nominal plant of ``cfg``, on the [reference] and on each envelope case
+    (``columns``: only those, indices into that order)."""
     cases = (None, *cfg.envelope.cases)
-    return PerturbationRates(("reference", *cfg.envelope.names),
-                             tuple(perturbation_rate(lm, cfg, duration, coefficients, case) for case in cases))
+    names = ("reference", *cfg.envelope.names)
+    pick = range(len(cases)) if columns is None else columns
+    return PerturbationRates(tuple(names[i] for i in pick),
+                             tuple(perturbation_rate(lm, cfg, duration, coefficients, cases[i]) for i in pick))

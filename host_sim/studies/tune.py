@@ -24,13 +24,13 @@ meeting every one ranks before any that misses one, which ranks by how much it m
     user declared.  Else objective 1 + (rate / max - 1)^+
     + (fraction of samples outside the spec) + sum over the cases' figures of (figure / limit - 1)^+.
 
-The super-twisting condition k2 >= [tune] rho_margin x the largest |rho'| (``super_twisting``: measured on
-the nominal plant over the [reference] and each case, with the candidate's gains) is imposed when
-rho_margin > 0 (a miss adds (rho_margin |rho'| / k2 - 1) to the violation); at 0 (the default) it is
-measured for the starting and the tuned gains and reported: no gains of a useful command rate meet it
-over a force step (rho' jumps by about c1 F / m: some 2800 m/s^3 for the 60 N step of
-examples/paper.toml against the paper's k2 = 193.6), and the no-harm constraints on each case guard the
-outcome the condition is meant to secure.
+The super-twisting condition k2 >= [tune] rho_margin x |rho'| (``super_twisting``: |rho'| measured on the
+nominal plant with the candidate's gains, on the workers beside its runs) is imposed, as no harm, on the
+columns (the [reference], each case) where the starting gains meet it: a miss adds (rho_margin |rho'| /
+k2 - 1) per column to the violation.  Where the starting gains do not meet it either, it is reported, not
+imposed: over a force step rho' jumps by about c1 F / m (some 2800 m/s^3 for the 60 N step of
+examples/paper.toml against the paper's k2 = 193.6), beyond any gains of a usable command rate.  At
+rho_margin 0 it is only measured (the start and the tuned gains) and reported.
 The eq. (33) condition is reported, not imposed: ``codegen.design.eq33_max_L`` gives the largest L
 for which the gains are an eq. (30)-(31) design that meets (33).
 
@@ -164,47 +164,53 @@ class Evaluation:
         return self.status != "pending"
 
 
-TaskResult = tuple[int, np.ndarray | None, np.ndarray | None, str, str, float]
+TaskResult = tuple[int, np.ndarray | None, np.ndarray | None, str, str, float, PerturbationRates | None]
 
 
 def _task(start: int, run) -> TaskResult:
-    """(start, values, metrics, "", build, seconds of its runs) of ``run()``, or (start, None, None,
-    reason, "", 0.0) when it is refused or fails (reason ``ERROR_PREFIX ...``: a generator bug must not
-    end a long search; it is reported)."""
+    """(start, values, metrics, "", build, seconds of its runs, perturbation rates) of ``run()``, or (start,
+    None, None, reason, "", 0.0, None) when it is refused or fails (reason ``ERROR_PREFIX ...``: a generator
+    bug must not end a long search; it is reported)."""
     try:
-        values, metrics, build, seconds = run()
+        values, metrics, build, seconds, rho = run()
     except ConfigError as exc:               # the candidate's observer, refused as ``_prepare`` says it
-        return start, None, None, exc.reason, "", 0.0
+        return start, None, None, exc.reason, "", 0.0, None
     except EsostcError as exc:
-        return start, None, None, one_line(str(exc)), "", 0.0
+        return start, None, None, one_line(str(exc)), "", 0.0, None
     except Exception as exc:  # noqa: BLE001 (reported by summary_lines)
-        return start, None, None, one_line(f"{ERROR_PREFIX} {type(exc).__name__}: {exc}"), "", 0.0
-    return start, values, metrics, "", build, seconds
+        return start, None, None, one_line(f"{ERROR_PREFIX} {type(exc).__name__}: {exc}"), "", 0.0, None
+    return start, values, metrics, "", build, seconds, rho
 
 
 def _folded_chunk(cfg: Config, start: int, stop: int, seed: int, duration: float, cache_root: str | None,
-                  per_case: int):
-    loop_module(cfg, KIND, cache_root)       # built (or imported) first: the time below is the runs'
+                  per_case: int, rho_columns: tuple[int, ...]):
+    lm = loop_module(cfg, KIND, cache_root)  # built (or imported) first: the time below is the runs'
     t0 = time.perf_counter()
     parts = [run_chunk(cfg, column, i0, i1, seed, duration, cache_root)
              for column, i0, i1 in row_columns(cfg, start, stop, per_case)]
     values = np.concatenate([p[1] for p in parts])
     metrics = np.concatenate([p[2] for p in parts])
-    return values, metrics, "", time.perf_counter() - t0
+    rho = perturbation_rates(lm, cfg, duration, None, rho_columns) if rho_columns else None
+    return values, metrics, "", time.perf_counter() - t0, rho
 
 
 def run_candidate(cfg: Config, start: int, stop: int, seed: int, duration: float,
-                  cache_root: str | None = None, per_case: int | None = None) -> TaskResult:
+                  cache_root: str | None = None, per_case: int | None = None,
+                  rho_columns: tuple[int, ...] = ()) -> TaskResult:
     """Worker task: rows ``start .. stop - 1`` (``tuning_build.row_columns``: samples of the [reference],
     then of each envelope case, ``per_case`` each) of one candidate in its folded build, built here
-    (once per process): ``_task``'s values."""
-    return _task(start, lambda: _folded_chunk(cfg, start, stop, seed, duration, cache_root, per_case or stop))
+    (once per process), and the perturbation rates of ``rho_columns`` (``super_twisting``): ``_task``'s
+    values."""
+    return _task(start, lambda: _folded_chunk(cfg, start, stop, seed, duration, cache_root, per_case or stop,
+                                              rho_columns))
 
 
 def run_tuning_candidate(cfg: Config, start: int, stop: int, seed: int, duration: float,
-                         cache_root: str | None = None, per_case: int | None = None) -> TaskResult:
+                         cache_root: str | None = None, per_case: int | None = None,
+                         rho_columns: tuple[int, ...] = ()) -> TaskResult:
     """Worker task: ``run_candidate`` in the tuning build (``tuning_build.run_tuning_chunk``)."""
-    return _task(start, lambda: run_tuning_chunk(cfg, KIND, start, stop, seed, duration, cache_root, per_case))
+    return _task(start, lambda: run_tuning_chunk(cfg, KIND, start, stop, seed, duration, cache_root, per_case,
+                                                 rho_columns))
 
 
 def _rms_rate(m: np.ndarray) -> float:
@@ -248,11 +254,12 @@ def row_rate_limits(start: Evaluation) -> np.ndarray:
 
 
 def score(ev: Evaluation, cfg: Config, rate_max: float, case_max: tuple[tuple[float, ...], ...] = (),
-          row_rate_max: np.ndarray | None = None) -> None:
+          row_rate_max: np.ndarray | None = None, rho_held: tuple[str, ...] = ()) -> None:
     """Set ``ev``'s objective and status from its metrics (module docstring); ``case_max``: per envelope
     case the largest (p10, p50, p95 settled Error_b, command rate RMS) it may have (the starting gains'
     quantiles times 1 + [tune] max_regression, and the rate's limit); ``row_rate_max``: each run's
-    command-rate limit (``row_rate_limits``; None: none)."""
+    command-rate limit (``row_rate_limits``; None: none); ``rho_held``: the columns on which k2 >= [tune]
+    rho_margin x |rho'| is imposed (``ev.rho`` has their figures)."""
     _stats(ev, cfg)
     n = len(row_blocks(cfg, ev.metrics)[0])
     excess = min(ev.rate / rate_max - 1.0, 1e3) if math.isfinite(ev.rate) else 1e3
@@ -266,9 +273,10 @@ def score(ev: Evaluation, cfg: Config, rate_max: float, case_max: tuple[tuple[fl
              for what, p, lim in zip(CASE_FIGURES, got, lims) if not p <= lim]
     regression = sum(min(p / lim - 1.0, 1e3) if math.isfinite(p) and lim > 0.0 else 1e3 for _, p, lim in worse)
     margin, k2 = cfg.tune.rho_margin, (ev.cfg.controller.k2 if ev.cfg is not None else math.nan)
-    rho_name, rho = ev.rho.largest if ev.rho is not None else ("", 0.0)
-    twisting = (min(margin * rho / k2 - 1.0, 1e3) if math.isfinite(rho) else 1e3) if margin > 0.0 else 0.0
-    twisting = max(0.0, twisting)
+    held = [(name, r) for name, r in zip(ev.rho.columns, ev.rho.rates) if name in rho_held] if ev.rho else []
+    short = [(name, r, min(margin * r / k2 - 1.0, 1e3) if math.isfinite(r) else 1e3) for name, r in held
+             if not k2 >= margin * r]
+    twisting = sum(x for _, _, x in short)
     violation = max(0.0, excess) + row_excess + ev.failures / n + regression + twisting
     if violation > 0.0:
         ev.status, ev.objective = "constraint", PENALTY + violation
@@ -281,8 +289,7 @@ def score(ev: Evaluation, cfg: Config, rate_max: float, case_max: tuple[tuple[fl
         if ev.failures:
             why.append(f"{ev.failures} of {n} samples outside the [robust] spec")
         why += [f"envelope case {name} {p:.4g} > {lim:.4g}" for name, p, lim in worse]
-        if twisting > 0.0:
-            why.append(f"k2 {k2:.4g} < {margin:g} x |rho'| {rho:.4g} m/s^3 ({rho_name})")
+        why += [f"k2 {k2:.4g} < {margin:g} x |rho'| {r:.4g} m/s^3 ({name})" for name, r, _ in short]
         ev.reason = "; ".join(why)
     else:
         ev.status, ev.objective, ev.reason = "feasible", ev.p95, ""
@@ -334,6 +341,14 @@ class TuneResult:
     case_max: tuple[tuple[float, ...], ...] = ()
     # each run's command-rate limit (row_rate_limits; None when [tune] max_command_rate is given)
     row_rate_max: np.ndarray | None = None
+    # the columns (indices into the [reference] and the cases) where the starting gains meet k2 >= [tune]
+    # rho_margin x |rho'|: the condition is imposed there (empty: rho_margin 0, or met nowhere)
+    rho_held: tuple[int, ...] = ()
+
+    @property
+    def rho_held_names(self) -> tuple[str, ...]:
+        names = ("reference", *self.start_cfg.envelope.names)
+        return tuple(names[i] for i in self.rho_held)
 
     @property
     def start(self) -> Evaluation | None:
@@ -376,12 +391,12 @@ class _Batch:
     """One generation on the cluster: each candidate as one or more tasks, results by index."""
 
     def __init__(self, client, n_workers, evs, base, samples, seed, duration, values, on_done, where,
-                 tuning: bool = False):
+                 tuning: bool = False, rho_columns: tuple[int, ...] = ()):
         # a candidate's rows: the samples on the [reference], then on each envelope case (row_columns)
         blocks = 1 + len(base.envelope.cases)
         self.client, self.per_case, self.seed, self.duration = client, samples, seed, duration
         self.samples = samples * blocks
-        self.where, self.tuning = where, tuning
+        self.where, self.tuning, self.rho_columns = where, tuning, rho_columns
         self.values, self.on_done = np.tile(values, (blocks, 1)), on_done
         self.cache_root = os.environ.get("ESOSTC_CACHE")
         live = max(1, len(evs))
@@ -403,11 +418,12 @@ class _Batch:
                     stop = min(self.samples, start + self.size)
                     task = run_tuning_candidate if self.tuning else run_candidate
                     fut = self.client.submit(task, ev.cfg, start, stop, self.seed, self.duration,
-                                             self.cache_root, self.per_case, pure=False)
+                                             self.cache_root, self.per_case,
+                                             self.rho_columns if start == 0 else (), pure=False)
                     self.futures.append(fut)
                     self.owner[fut.key] = ev
                     self.pending[ev.index] += 1
-            for fut, (start, got_values, got_metrics, reason, build, seconds) in completed(
+            for fut, (start, got_values, got_metrics, reason, build, seconds, rho) in completed(
                     self.client, self.futures, self.where):
                 self.run_seconds += seconds
                 ev = self.owner[fut.key]
@@ -424,6 +440,8 @@ class _Batch:
                                        "(another numpy version?)")
                 ev.metrics[start:stop] = got_metrics
                 ev.build = build
+                if rho is not None:
+                    ev.rho = rho
                 self.pending[ev.index] -= 1
                 if self.pending[ev.index] == 0:
                     self.on_done(ev)
@@ -511,9 +529,7 @@ def tune_config(cfg: Config, *, budget: int | None = None, samples: int | None =
 
     def finished(ev: Evaluation) -> None:
         if ev.status == "pending":               # simulated: every sample is in
-            if cfg.tune.rho_margin > 0.0:
-                measure_rho(ev, result, duration)
-            score(ev, cfg, result.max_command_rate, result.case_max, result.row_rate_max)
+            score(ev, cfg, result.max_command_rate, result.case_max, result.row_rate_max, result.rho_held_names)
         result.evaluations.append(ev)
         result.evaluations.sort(key=lambda e: e.index)
         bar.add(1)
@@ -540,6 +556,11 @@ def tune_config(cfg: Config, *, budget: int | None = None, samples: int | None =
                 result.case_max = tuple((*(keep * q for q in c[:-1]), RATE_FACTOR * c[-1] if rate_max is None
                                          else rate_max) for c in start.case_stats)
                 result.start_study = study
+                measure_rho(start, result, duration)
+                margin = cfg.tune.rho_margin
+                if margin > 0.0:
+                    result.rho_held = tuple(i for i, r in enumerate(start.rho.rates)
+                                            if cfg.controller.k2 >= margin * r)
                 finished(start)
                 rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(OPTIMISER_KEY,)))
                 es = cma.CMAEvolutionStrategy(
@@ -562,7 +583,8 @@ def tune_config(cfg: Config, *, budget: int | None = None, samples: int | None =
                         evs.append(Evaluation(index, vals, gains))
                         index += 1
                     batch = _Batch(cl, n_workers, evs, cfg, samples, seed, duration, values, finished,
-                                   scheduler or "the local cluster", tuning=result.tuning)
+                                   scheduler or "the local cluster", tuning=result.tuning,
+                                   rho_columns=result.rho_held)
                     batch.run()
                     result.timing["runs"] = result.timing.get("runs", 0.0) + batch.run_seconds
                     if take < len(X):
@@ -596,9 +618,8 @@ def tune_config(cfg: Config, *, budget: int | None = None, samples: int | None =
     if best is not None and best.metrics is not None:
         result.best_study = (result.start_study if best.index == 0 else
                              _study(best.cfg, best, values, noise_seeds, seed, duration, result.workers, scheduler))
-    for ev in (result.start, best):
-        if ev is not None and ev.cfg is not None and ev.metrics is not None and ev.rho is None:
-            measure_rho(ev, result, duration)    # reported for both
+    if best is not None and best.index > 0 and best.cfg is not None and best.metrics is not None:
+        measure_rho(best, result, duration)      # every column, for the report (the search measured the held ones)
     if result.start is not None:
         result.start_L = eq33_max_L(cfg.controller.k1, cfg.controller.k2)
     if result.feasible:

@@ -70,16 +70,22 @@ def twisting_line(result: TuneResult) -> str:
     if start is None or best is None or start.rho is None or best.rho is None:
         return ""
     margin = result.start_cfg.tune.rho_margin
-    rule = (f"imposed, k2 >= {margin:g} x |rho'|" if margin > 0.0 else
-            "reported, not imposed: [tune] rho_margin 0")
-    return (f"super-twisting condition k2 > |rho'| ({rule}), the largest |rho'| on the nominal plant over the "
-            f"[reference] and each case: tuned {_rho_text(best)}; the starting gains {_rho_text(start)}")
+    held = result.rho_held_names
+    free = [n for n in start.rho.columns if n not in held]
+    if margin <= 0.0:
+        rule = "reported, not imposed: [tune] rho_margin 0"
+    else:
+        rule = (f"k2 >= {margin:g} x |rho'| imposed on {', '.join(held) or 'no column'}, where the starting gains "
+                "meet it" + (f"; not on {', '.join(free)}, where they do not" if free else ""))
+    return (f"super-twisting condition ({rule}); the largest |rho'| on the nominal plant over the [reference] and "
+            f"each case: tuned {_rho_text(best)}; the starting gains {_rho_text(start)}")
 
 
 def header_lines(result: TuneResult, source: str) -> tuple[str, ...]:
     """The comment block on top of TUNED.toml (deterministic: no times, no worker count)."""
     best, start, c = result.best, result.start, result.start_cfg.controller
-    kept = [k for k in GAIN_KEYS if k not in best.gains and not (k in OBSERVER_ARGS and "w_o" in best.values)]
+    free = {v.name for v in result.variables}
+    kept = [k for k in GAIN_KEYS if k not in free and not (k in OBSERVER_ARGS and "w_o" in free)]
     done = len(result.evaluations)
     run = (f"{result.stop}: the best so far" if result.interrupted
            else f"{done} of a budget of {result.budget} evaluations"

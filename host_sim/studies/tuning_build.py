@@ -45,6 +45,7 @@ from host_sim.loop.closed_loop_module import build_closed_loop
 from host_sim.loop.simulate import LoopModule
 
 from .robust import METRICS, _cache_env, _with_plant, column_parts, sample_values, study_columns
+from .super_twisting import PerturbationRates, perturbation_rates
 
 KIND = "eso-stc"                  # the law tune searches (a tuning build exists of it only)
 
@@ -204,18 +205,20 @@ def run_samples(lm: LoopModule, cfg: Config, start: int, stop: int, seed: int, d
 
 
 def run_tuning_chunk(cfg: Config, kind: str, start: int, stop: int, seed: int, duration: float,
-                     cache_root: str | None = None, per_case: int | None = None
-                     ) -> tuple[np.ndarray, np.ndarray, str, float]:
+                     cache_root: str | None = None, per_case: int | None = None, rho_columns: tuple[int, ...] = ()
+                     ) -> tuple[np.ndarray, np.ndarray, str, float, PerturbationRates | None]:
     """``run_samples`` of ``cfg`` in its tuning build (this process's, built or imported once), the
     candidate discretised here (ConfigError: an observer refused): (values, metrics, build key,
-    seconds of the runs)."""
+    seconds of the runs, the perturbation rates of ``rho_columns`` (``super_twisting``; None: none asked))."""
     law = discretize(cfg, kind)
     src, coefficients = tuning_source(law, cfg)
     with _cache_env(cache_root):
         lm = tuning_module(src, law, cfg)
     t0 = time.perf_counter()
-    values, metrics = run_samples(lm, cfg, start, stop, seed, duration, lm.coefficients(coefficients), per_case)
-    return values, metrics, src.key, time.perf_counter() - t0
+    c = lm.coefficients(coefficients)
+    values, metrics = run_samples(lm, cfg, start, stop, seed, duration, c, per_case)
+    rho = perturbation_rates(lm, cfg, duration, c, rho_columns) if rho_columns else None
+    return values, metrics, src.key, time.perf_counter() - t0, rho
 
 
 def same_metrics(index: int, gains: dict, tuned: np.ndarray, folded: np.ndarray | None, reason: str = "") -> None:

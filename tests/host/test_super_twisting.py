@@ -83,53 +83,62 @@ def test_the_measurement_runs_without_sensor_noise():
     assert perturbation_rate(lm, noisy, 8.0) == perturbation_rate(lm, cfg, 8.0)
 
 
-def test_rho_margin_makes_a_low_k2_a_constraint_naming_the_case():
-    text = paper_text_without_envelope().replace("rho_margin = 0.0 ", "rho_margin = 1.5 ")
+def test_rho_margin_makes_a_low_k2_a_constraint_naming_the_column():
+    text = paper_text_without_envelope().replace("rho_margin = 1.0 ", "rho_margin = 1.5 ")
     cfg = parse_config(tomllib.loads(text))
     assert cfg.tune.rho_margin == 1.5 and cfg.controller.k2 == 193.6
     rows = np.full((4, len(METRICS)), 1e-5)
     low = Evaluation(1, {}, {}, cfg, rows.copy())
     low.rho = PerturbationRates(("reference",), (150.0,))           # 1.5 x 150 = 225 > 193.6
-    score(low, cfg, rate_max=10.0)
+    score(low, cfg, rate_max=10.0, rho_held=("reference",))
     assert low.status == "constraint" and "k2 193.6 < 1.5 x |rho'| 150 m/s^3 (reference)" in low.reason
     assert low.objective == pytest.approx(1.0 + (225.0 / 193.6 - 1.0))
     high = Evaluation(2, {}, {}, cfg, rows.copy())
     high.rho = PerturbationRates(("reference",), (100.0,))          # 150 <= 193.6
-    score(high, cfg, rate_max=10.0)
+    score(high, cfg, rate_max=10.0, rho_held=("reference",))
     assert high.status == "feasible"
-    # rho_margin 0 (the default): reported, never a constraint
-    plain = parse_config(tomllib.loads(paper_text_without_envelope()))
-    score(low, plain, rate_max=10.0)
+    # a column the starting gains do not hold is not imposed
+    score(low, cfg, rate_max=10.0, rho_held=())
     assert low.status == "feasible"
+    assert parse_config(tomllib.loads(paper_text())).tune.rho_margin == 1.0          # the default
     with pytest.raises(ConfigError) as exc:
-        parse_config(tomllib.loads(paper_text().replace("rho_margin = 0.0 ", "rho_margin = -1.0 ")))
+        parse_config(tomllib.loads(paper_text().replace("rho_margin = 1.0 ", "rho_margin = -1.0 ")))
     assert exc.value.field == "tune.rho_margin"
 
 
 @pytest.mark.dask
 @pytest.mark.slow
-def test_tune_reports_and_imposes_the_condition(tmp_path):
-    """A small tune: the starting gains' figures are those of the folded build run directly (the tuning build's
-    traced runs equal it bit for bit), the summary and the header state the condition; with rho_margin 1 every
-    feasible candidate's k2 is at least its own largest |rho'|."""
+def test_tune_imposes_the_condition_where_the_start_meets_it(tmp_path):
+    """A small tune over the [reference], a 1 Hz sine and a 60 N force step: the starting gains' figures are
+    those of the folded build run directly (the tuning build's traced runs equal it bit for bit); the
+    condition is imposed on the sines, where the paper's gains meet it, and not on the step; every feasible
+    candidate meets it there, by its own measured |rho'|; at rho_margin 0 it is only reported."""
     base = paper_text_without_envelope().replace("duration = 8.0             # s per run",
                                                  "duration = 4.5             # s per run")
     head, _, _ = base.partition("\n[tune]\n")
-    cfg = load_config(write_config(tmp_path, head + "\n[tune]\nbudget = 12\nsamples = 3\nseed = 3\n"
-                                   + '[[envelope.case]]\nname = "sine-1hz"\nfrequency = 1.0\n'))
+    cases = ('[[envelope.case]]\nname = "sine-1hz"\nfrequency = 1.0\n'
+             '[[envelope.case]]\nname = "step-60"\nforce = "step"\nforce_amplitude = -60.0\nforce_at = 4.2\n')
+    cfg = load_config(write_config(tmp_path, head + "\n[tune]\nbudget = 12\nsamples = 3\nseed = 3\n" + cases))
+    assert cfg.tune.rho_margin == 1.0
     result = tune_config(cfg, workers=1)
     direct = perturbation_rates(loop_module(cfg, "eso-stc"), cfg, 4.5)
-    assert result.start.rho == direct and result.best.rho is not None
+    assert result.start.rho == direct
+    assert result.rho_held_names == ("reference", "sine-1hz")
+    assert direct.rates[2] > cfg.controller.k2 >= max(direct.rates[:2])
     line = twisting_line(result)
-    assert "reported, not imposed" in line and f"{direct.largest[1]:.4g} m/s^3 (sine-1hz)" in line
+    assert "imposed on reference, sine-1hz, where the starting gains meet it; not on step-60" in line
     assert line in summary_lines(result) and line in header_lines(result, "cfg.toml")
-    assert all(ev.rho is None for ev in result.evaluations if ev.index not in (0, result.best.index))
-    imposed = dataclasses.replace(cfg, tune=dataclasses.replace(cfg.tune, rho_margin=1.0))
-    result = tune_config(imposed, workers=1)
-    measured = [ev for ev in result.evaluations if ev.rho is not None]
-    assert len(measured) == len([ev for ev in result.evaluations if ev.metrics is not None])
-    for ev in measured:
-        if ev.status == "feasible":
-            assert ev.cfg.controller.k2 >= ev.rho.largest[1]
-        elif ev.cfg.controller.k2 < ev.rho.largest[1]:
+    simulated = [ev for ev in result.evaluations if ev.metrics is not None and ev.index > 0]
+    assert simulated and all(ev.rho is not None for ev in simulated)
+    for ev in simulated:
+        held = dict(zip(ev.rho.columns, ev.rho.rates))
+        assert set(held) >= {"reference", "sine-1hz"}
+        meets = all(ev.cfg.controller.k2 >= held[c] for c in ("reference", "sine-1hz"))
+        assert meets or ev.status != "feasible"
+        if not meets:
             assert "|rho'|" in ev.reason
+    assert result.best.rho.columns == ("reference", "sine-1hz", "step-60")      # the report's: every column
+    quiet = dataclasses.replace(cfg, tune=dataclasses.replace(cfg.tune, rho_margin=0.0))
+    result = tune_config(quiet, workers=1)
+    assert result.rho_held == () and "reported, not imposed" in twisting_line(result)
+    assert all(ev.rho is None for ev in result.evaluations if ev.index not in (0, result.best.index))

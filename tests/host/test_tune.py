@@ -218,7 +218,8 @@ def test_generate_verify_and_robust_accept_the_output(tuned, tmp_path, capsys):
 
 
 def test_only_the_freed_gains_change(tmp_path, capsys):
-    cfg = write_config(tmp_path, small_text("budget = 5\nsamples = 3\n"), "small.toml")
+    # rho_margin 0: in 4 candidates this seed's search finds better k1, k2 only without the k2 > |rho'| rule
+    cfg = write_config(tmp_path, small_text("budget = 5\nsamples = 3\nrho_margin = 0.0\n"), "small.toml")
     rc, out, err = run_cli(capsys, "tune", "--config", cfg, "--out", tmp_path / "k.toml", "--free", "k1",
                            "--free", "k2", "--workers", "2")
     assert rc == 0, err
