@@ -97,7 +97,8 @@ class FixedFormat(NumberFormat):
         helpers = pr.helpers()
         return {
             "prefix": law.prefix, "PREFIX": law.prefix.upper(), "guard": f"{law.prefix.upper()}_H",
-            "header": f"{law.prefix}.h", "summary": law.summary, "sample_time_text": f"{law.sample_time:g}",
+            "header": f"{law.prefix}.h", "source": f"{law.prefix}.c", "summary": law.summary,
+            "sample_time_text": f"{law.sample_time:g}",
             "sample_time_ns": int_literal(int(round(law.sample_time * 1e9))), "io_formats": io,
             "u_min_raw": int_literal(u_clamp.args[1]), "u_max_raw": int_literal(u_clamp.args[2]),
             "states": states, "inputs": inputs,

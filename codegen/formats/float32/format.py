@@ -51,6 +51,7 @@ class Float32Format(NumberFormat):
             "PREFIX": law.prefix.upper(),
             "guard": f"{law.prefix.upper()}_H",
             "header": f"{law.prefix}.h",
+            "source": f"{law.prefix}.c",
             "c_type": C_TYPE,
             "sample_time": literal(law.sample_time),
             "sample_time_text": f"{law.sample_time:g}",

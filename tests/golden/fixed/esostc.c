@@ -2,9 +2,9 @@
  * esostc.c -- ESO-STC controller: step
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.3.0
+ * generator:     esostc 0.4.0
  * config hash:   sha256:fa9a127b07c176ff341118ee72cb2be4e0a6677224e01d1a022355e92f5c1c64
- * content hash:  sha256:ecc2b7b07a1ac92d687661c497989e1f4c176336b49269d85e76e2fdcce203c7
+ * content hash:  sha256:0e9e0bb161de5b76414d8777e3780a8e59d882ec114b742e284117fee29adb18
  * number format: fixed
  * method:        observer zoh at T = 0.001 s, spectral radius 0.992844 (limit 0.999000); STC integral forward Euler;
  *                Q-format int32, 32-bit partial products
@@ -13,6 +13,19 @@
  */
 
 #include "esostc.h"
+
+#include <limits.h>
+
+/* The integer semantics this file needs, checked: the exact-width int32_t and uint32_t of <stdint.h> (two's
+ * complement, no padding: C99 7.18.1.1), and an unsigned int of at most 32 bits, so that uint32_t operands
+ * are never promoted to a signed int (their sums and products wrap modulo 2^32). It shifts no negative
+ * value right and converts no out-of-range value to a signed type: no arithmetic right shift is assumed. */
+#if !defined(INT32_MAX) || !defined(UINT32_MAX)
+#error "esostc.c needs the exact-width int32_t and uint32_t of <stdint.h>"
+#endif
+#if (UINT_MAX > UINT32_MAX)
+#error "esostc.c needs an unsigned int of at most 32 bits (uint32_t arithmetic must not promote to int)"
+#endif
 
 /*
  * Number format: every value is an int32_t raw integer in a Q format (fraction bits listed

@@ -2,9 +2,9 @@
  * esostc_pid.c -- PID baseline: step
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.3.0
+ * generator:     esostc 0.4.0
  * config hash:   sha256:4e6a6ea6ba437a8d3737dd56360ebda44b06ef831511adafc173cb5b6cd66a3f
- * content hash:  sha256:6fccb18da580b0ce88418802eb3e93cc17204a7df8d9777e712bdcae43876c8d
+ * content hash:  sha256:e02da5c3ebada560af07628acf0cb08984b60df926563cafebe497c6dfebbac5
  * number format: fixed
  * method:        filtered difference, forward Euler at T = 0.001 s; Q-format int32, 32-bit partial products
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -12,6 +12,19 @@
  */
 
 #include "esostc_pid.h"
+
+#include <limits.h>
+
+/* The integer semantics this file needs, checked: the exact-width int32_t and uint32_t of <stdint.h> (two's
+ * complement, no padding: C99 7.18.1.1), and an unsigned int of at most 32 bits, so that uint32_t operands
+ * are never promoted to a signed int (their sums and products wrap modulo 2^32). It shifts no negative
+ * value right and converts no out-of-range value to a signed type: no arithmetic right shift is assumed. */
+#if !defined(INT32_MAX) || !defined(UINT32_MAX)
+#error "esostc_pid.c needs the exact-width int32_t and uint32_t of <stdint.h>"
+#endif
+#if (UINT_MAX > UINT32_MAX)
+#error "esostc_pid.c needs an unsigned int of at most 32 bits (uint32_t arithmetic must not promote to int)"
+#endif
 
 /*
  * Number format: every value is an int32_t raw integer in a Q format (fraction bits listed

@@ -2,9 +2,9 @@
  * esostc_stc.c -- STC baseline (no observer): step
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.3.0
+ * generator:     esostc 0.4.0
  * config hash:   sha256:e0add47287acfb960ff6fbb11907308a4ffa6320c240e104c785d471ddb805ed
- * content hash:  sha256:2fa5bcb0ae1307ccef84181ee01f0f36504a3aa1c1de78a1053b0a2e575fcd8b
+ * content hash:  sha256:3b44207e26963c1b41f37bb8c74a02d2d7b11cc7cc72475ad7472c212b7708e7
  * number format: fixed
  * method:        filtered difference, forward Euler at T = 0.001 s; Q-format int32, 32-bit partial products
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -12,6 +12,19 @@
  */
 
 #include "esostc_stc.h"
+
+#include <limits.h>
+
+/* The integer semantics this file needs, checked: the exact-width int32_t and uint32_t of <stdint.h> (two's
+ * complement, no padding: C99 7.18.1.1), and an unsigned int of at most 32 bits, so that uint32_t operands
+ * are never promoted to a signed int (their sums and products wrap modulo 2^32). It shifts no negative
+ * value right and converts no out-of-range value to a signed type: no arithmetic right shift is assumed. */
+#if !defined(INT32_MAX) || !defined(UINT32_MAX)
+#error "esostc_stc.c needs the exact-width int32_t and uint32_t of <stdint.h>"
+#endif
+#if (UINT_MAX > UINT32_MAX)
+#error "esostc_stc.c needs an unsigned int of at most 32 bits (uint32_t arithmetic must not promote to int)"
+#endif
 
 /*
  * Number format: every value is an int32_t raw integer in a Q format (fraction bits listed

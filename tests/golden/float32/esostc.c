@@ -2,9 +2,9 @@
  * esostc.c -- ESO-STC controller: step
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.3.0
+ * generator:     esostc 0.4.0
  * config hash:   sha256:1d443e8f0a29c058e2290dae155f6562268970183e85db6d41c41be5aa2bb848
- * content hash:  sha256:090083ca40f10d02e1dbb6ffa3025e40ef968ba5b3deaefc208f8c3804ce45e0
+ * content hash:  sha256:5d1cb470b061b69e4ac524aa4ba489510c26000a54d60f15e31eb83aac76b976
  * number format: float32
  * method:        observer zoh at T = 0.001 s, spectral radius 0.992844 (limit 0.999000); STC integral forward Euler
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -14,6 +14,17 @@
 #include "esostc.h"
 
 #include <math.h>
+
+/* The non-finite handling below (x - x is NaN for a NaN or an infinity, every comparison with a NaN is
+ * false, isfinite) needs IEEE-754 arithmetic; a value-unsafe optimisation mode would fold it away. */
+#if defined(__FAST_MATH__)
+#error "esostc.c needs IEEE-754 semantics: do not build it with -ffast-math"
+#endif
+#if defined(__FINITE_MATH_ONLY__)
+#if (__FINITE_MATH_ONLY__ != 0)
+#error "esostc.c needs IEEE-754 semantics: do not build it with -ffinite-math-only"
+#endif
+#endif
 
 /*
  * Constants folded into the code below (float64 value -> binary32 literal):

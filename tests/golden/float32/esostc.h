@@ -2,9 +2,9 @@
  * esostc.h -- ESO-STC controller: interface
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.3.0
+ * generator:     esostc 0.4.0
  * config hash:   sha256:1d443e8f0a29c058e2290dae155f6562268970183e85db6d41c41be5aa2bb848
- * content hash:  sha256:98d60ab08d729e0f215903cc3922f7f849d41c21bf7e7a8775cf8fcf9ad17580
+ * content hash:  sha256:d4590b334b40a13feb2e3cc0583665a9386bf4a3cfa375985a59f3f8bed377af
  * number format: float32
  * method:        observer zoh at T = 0.001 s, spectral radius 0.992844 (limit 0.999000); STC integral forward Euler
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -35,7 +35,7 @@ extern "C" {
 #define ESOSTC_NUMBER_FORMAT_FIXED (2)
 #define ESOSTC_NUMBER_FORMAT (ESOSTC_NUMBER_FORMAT_FLOAT32)
 /** Version of the generator that wrote this file, and sha256 of the config it was generated from. */
-#define ESOSTC_GENERATOR_VERSION "0.3.0"
+#define ESOSTC_GENERATOR_VERSION "0.4.0"
 #define ESOSTC_CONFIG_HASH "sha256:1d443e8f0a29c058e2290dae155f6562268970183e85db6d41c41be5aa2bb848"
 
 /** Sample period the controller was discretised for, s. */

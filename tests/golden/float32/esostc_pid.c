@@ -2,9 +2,9 @@
  * esostc_pid.c -- PID baseline: step
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.3.0
+ * generator:     esostc 0.4.0
  * config hash:   sha256:f7eb793859554987560693288e5138b158d9691d0b56da862880c413d9714b38
- * content hash:  sha256:5dcb18f24cd2ac8a21c348d62078b05f8f236b8231bdcd759fab7526c42c3063
+ * content hash:  sha256:93d74a266bb03be31070ad85672d1ae5362aff34a4a0ad5be589099f5721ae34
  * number format: float32
  * method:        filtered difference, forward Euler at T = 0.001 s
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -14,6 +14,17 @@
 #include "esostc_pid.h"
 
 #include <math.h>
+
+/* The non-finite handling below (x - x is NaN for a NaN or an infinity, every comparison with a NaN is
+ * false, isfinite) needs IEEE-754 arithmetic; a value-unsafe optimisation mode would fold it away. */
+#if defined(__FAST_MATH__)
+#error "esostc_pid.c needs IEEE-754 semantics: do not build it with -ffast-math"
+#endif
+#if defined(__FINITE_MATH_ONLY__)
+#if (__FINITE_MATH_ONLY__ != 0)
+#error "esostc_pid.c needs IEEE-754 semantics: do not build it with -ffinite-math-only"
+#endif
+#endif
 
 /*
  * Constants folded into the code below (float64 value -> binary32 literal):

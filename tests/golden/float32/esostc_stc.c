@@ -2,9 +2,9 @@
  * esostc_stc.c -- STC baseline (no observer): step
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.3.0
+ * generator:     esostc 0.4.0
  * config hash:   sha256:92bd04845bd41a5b9c3bbcb6cbc7a50332225021f00bd4a99af9cced2de8a83e
- * content hash:  sha256:5ef765d2593bff87a64e0073a978f64d9069d406857fb72c7acdb1772311976d
+ * content hash:  sha256:4e8a0feb9117fd0296327908af78eda21264be2a3288fcb29c7bce221dc0c7a8
  * number format: float32
  * method:        filtered difference, forward Euler at T = 0.001 s
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -14,6 +14,17 @@
 #include "esostc_stc.h"
 
 #include <math.h>
+
+/* The non-finite handling below (x - x is NaN for a NaN or an infinity, every comparison with a NaN is
+ * false, isfinite) needs IEEE-754 arithmetic; a value-unsafe optimisation mode would fold it away. */
+#if defined(__FAST_MATH__)
+#error "esostc_stc.c needs IEEE-754 semantics: do not build it with -ffast-math"
+#endif
+#if defined(__FINITE_MATH_ONLY__)
+#if (__FINITE_MATH_ONLY__ != 0)
+#error "esostc_stc.c needs IEEE-754 semantics: do not build it with -ffinite-math-only"
+#endif
+#endif
 
 /*
  * Constants folded into the code below (float64 value -> binary32 literal):
