@@ -272,6 +272,23 @@ def _add_misra(sub) -> None:
     m.add_argument("--no-firmware", action="store_true", help="check only the generated C")
 
 
+def _add_prove(sub) -> None:
+    sub.add_parser("prove", help="prove the generated step free of run-time errors for all inputs (Frama-C Eva)",
+                   description="Generate each controller in both number formats into a temporary folder, "
+                   "write an analysis harness from the config and run Frama-C's Eva abstract interpreter "
+                   "on one step: fixed point with every raw input and state field any int32; float32 with "
+                   "the inputs in [ranges] and the state in the verification ranges, and again with every "
+                   "input and state any float, NaN and infinities included. Prints per controller, format "
+                   "and harness the alarms (file:line and kind), the proved range of the command against "
+                   "[u_min, u_max] and each state's proved range after the step against its entry range. "
+                   "Exit status: 0 everything proved, 1 an alarm or a command outside its limits, 2 bad "
+                   "input or no frama-c (apt-get install --no-install-recommends frama-c-base).",
+                   parents=[CONFIG, controller_option(True, "which law to prove (default eso-stc; all: the "
+                                                            "three)"),
+                            target_option("target profile: the analysis takes its 32-bit integer and "
+                                          "pointer sizes (Frama-C machdep x86_32)"), QUIET_STAGES])
+
+
 def _add_telemetry(sub) -> None:
     p = sub.add_parser(
         "telemetry", help="decode a capture of the firmware's telemetry (its UART bytes) into a bench log",
@@ -483,6 +500,7 @@ COMMANDS = {
     "pil": _add_pil,
     "telemetry": _add_telemetry,
     "misra": _add_misra,
+    "prove": _add_prove,
     "simulate": _add_simulate,
     "reproduce": _add_reproduce,
     "report": _add_report,

@@ -5,7 +5,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 APT_PACKAGES=(gcc gcc-arm-none-eabi libnewlib-arm-none-eabi gcc-riscv64-unknown-elf picolibc-riscv64-unknown-elf
-              libcmocka-dev qemu-system-arm cmake chromium)   # chromium: tests/host/test_report.py views the HTML report
+              libcmocka-dev qemu-system-arm cmake chromium   # chromium: tests/host/test_report.py views the HTML report
+              frama-c-base)                                  # esostc prove: Frama-C with the Eva analyser
 missing=()
 for p in "${APT_PACKAGES[@]}"; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -22,6 +22,7 @@ TOOLS_BY_MARKER = {
     "qemu": ("qemu-system-arm",),
     "cppcheck": ("cppcheck",),
     "cmake": ("cmake", "ctest"),
+    "frama_c": ("frama-c",),                    # with "cc": Frama-C preprocesses with gcc
 }
 REAL_PATH = os.environ.get("PATH", "")          # the tools' own places, before any stand-in
 STAND_IN_ROOT = pytest.StashKey[Path]()        # the session's folder of stand-in folders

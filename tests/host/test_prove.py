@@ -1,0 +1,107 @@
+"""esostc prove (issue 25 item 1): Frama-C Eva over one step of every controller in both formats, for every
+input the contract allows; an alarm in C that has one is found and named by file and line; the command's
+proved range is the header's limits; bad input and a missing Frama-C are one line, exit 2.
+"""
+from __future__ import annotations
+
+import dataclasses
+import re
+
+import pytest
+
+from codegen.config import load_config
+from codegen.emit import GeneratedFile
+from host_sim.checks.prove import frama_c, parse_value, prove, run_harness
+from host_sim.loop.simulate import rendered_for
+
+from helpers import PAPER, paper_text, run_cli, write_config
+
+pytestmark = [pytest.mark.cc, pytest.mark.frama_c]
+
+
+def header_limits(r) -> tuple[int, int]:
+    h = next(f.text for f in r.files if f.name.endswith(".h"))
+    lo = int(re.search(r"#define \w+_U_MIN_RAW \((-?\d+)\)", h).group(1))
+    hi = int(re.search(r"#define \w+_U_MAX_RAW \((-?\d+)\)", h).group(1))
+    return lo, hi
+
+
+def test_every_controller_is_proved_in_both_formats():
+    cfg = load_config(PAPER)
+    results = prove(cfg, ("eso-stc", "stc", "pid"))
+    assert [(r.kind, r.number_format, r.harness) for r in results] == [
+        (k, "float32", h) for k in ("eso-stc", "stc", "pid") for h in ("declared", "any-float")] + [
+        (k, "fixed", "any-int32") for k in ("eso-stc", "stc", "pid")]
+    for r in results:
+        assert r.proved and r.alarms == [] and r.problems == [], r.line()
+        assert set(r.states) == set(r.state_limits)
+    fixed = load_config(PAPER).with_changes(controller={"number_format": "fixed"})
+    for r in results:
+        if r.number_format == "fixed":
+            lo, hi = header_limits(rendered_for(fixed, r.kind))
+            assert (r.command.lo, r.command.hi) == (lo, hi) and not r.command.nan     # the saturation's ends
+        elif r.harness == "declared":
+            assert (r.command.lo, r.command.hi) == (cfg.controller.u_min, cfg.controller.u_max)
+
+
+@pytest.mark.parametrize("changes", [
+    {"controller": {"sample_time": 0.0005}},
+    {"controller": {"sample_time": 0.002, "k1": 15.0, "k2": 400.0, "c1": 90.0}},
+    {"controller": {"beta1": 60.0, "beta2": 1.2e3, "beta3": 8e3, "u_max": 4.0},
+     "ranges": {"y": [-0.02, 0.15], "r": [0.0, 0.15], "r_dot": [-0.2, 0.2]}},
+])
+def test_configs_written_for_no_test_are_proved(changes):
+    cfg = load_config(PAPER).with_changes(**changes)
+    for r in prove(cfg, ("eso-stc", "stc", "pid")):
+        assert r.proved, r.line()
+
+
+def test_an_overflow_is_an_alarm_naming_its_line():
+    """The fixed-point step with y doubled instead of limited on entry: 2 y_raw overflows for some int32 y."""
+    cfg = load_config(PAPER).with_changes(controller={"number_format": "fixed"})
+    r = rendered_for(cfg, "eso-stc")
+    src = next(f for f in r.files if f.name == "esostc.c")
+    text, n = re.subn(r"esostc_q_clamp\(y_raw, -?\d+, -?\d+\)", "(y_raw * 2)", src.text)
+    assert n == 1
+    broken = dataclasses.replace(r, files=tuple(GeneratedFile(f.name, text) if f is src else f for f in r.files))
+    got = run_harness(broken, cfg, "eso-stc", "any-int32", frama_c())
+    assert not got.proved and got.alarms
+    line = next(i for i, ln in enumerate(text.splitlines(), start=1) if "(y_raw * 2)" in ln)
+    # the doubling overflows both ways, and the sums y feeds unlimited downstream
+    assert [(a.line, a.kind) for a in got.alarms[:2]] == [(line, "signed overflow")] * 2
+    assert all(a.file.endswith("/esostc.c") and a.kind == "signed overflow" and a.line >= line for a in got.alarms)
+    assert "NOT PROVED" in got.line() and f"esostc.c:{got.alarms[0].line}: {got.alarms[0].kind}" in got.line()
+
+
+@pytest.mark.parametrize("text, want", [
+    ("[0..201326592]", (0, 201326592, False)),
+    ("[-414969881..658772006]", (-414969881, 658772006, False)),
+    ("{-1; 0; 1}", (-1, 1, False)),
+    ("[0. .. 6.] ∪ {NaN}", (0.0, 6.0, True)),
+    ("[--..--]", (float("-inf"), float("inf"), False)),
+    ("[-805306368..805306368],0%2", (-805306368, 805306368, False)),
+    ("{6.}", (6.0, 6.0, False)),
+    ("[1.40129846432e-45 .. inf] ∪ {NaN}", (1.40129846432e-45, float("inf"), True)),
+])
+def test_evas_values_are_read(text, want):
+    v = parse_value(text)
+    assert (v.lo, v.hi, v.nan) == want
+
+
+def test_the_command_prints_a_line_per_harness_and_exits_0(capsys):
+    rc, out, err = run_cli(capsys, "prove", "--config", PAPER, "--controller", "pid", "--quiet")
+    assert rc == 0, err
+    lines = out.splitlines()
+    assert [ln.split(":")[0] for ln in lines[:3]] == ["pid float32 declared", "pid float32 any-float",
+                                                      "pid fixed any-int32"]
+    assert lines[-1].startswith("prove: 3 of 3 harnesses proved, 0 alarms")
+
+
+def test_bad_input_and_a_missing_frama_c_are_one_line_exit_2(tmp_path, capsys, monkeypatch):
+    bad = write_config(tmp_path, paper_text().replace("k1 = 7.97", "k1 = -7.97", 1))
+    rc, out, err = run_cli(capsys, "prove", "--config", bad)
+    assert rc == 2 and out == "" and "controller.k1" in err and len(err.strip().splitlines()) == 1
+    monkeypatch.setenv("PATH", str(tmp_path))          # no frama-c there
+    rc, out, err = run_cli(capsys, "prove", "--config", PAPER)
+    assert rc == 2 and "frama-c not found: install it with apt-get install --no-install-recommends frama-c-base" \
+        in err and len(err.strip().splitlines()) == 1
