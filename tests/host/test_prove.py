@@ -105,3 +105,20 @@ def test_bad_input_and_a_missing_frama_c_are_one_line_exit_2(tmp_path, capsys, m
     rc, out, err = run_cli(capsys, "prove", "--config", PAPER)
     assert rc == 2 and "frama-c not found: install it with apt-get install --no-install-recommends frama-c-base" \
         in err and len(err.strip().splitlines()) == 1
+
+
+def test_the_headers_contracts_are_checked():
+    """The step's ACSL postcondition is evaluated (Eva counts it valid); a contract the code does not meet (the
+    command at most u_min) is reported with its header line and fails the proof."""
+    cfg = load_config(PAPER).with_changes(controller={"number_format": "fixed"})
+    r = rendered_for(cfg, "eso-stc")
+    head = next(f for f in r.files if f.name == "esostc.h")
+    assert "@ ensures ESOSTC_U_MIN_RAW <= \\result <= ESOSTC_U_MAX_RAW;" in head.text
+    assert run_harness(r, cfg, "eso-stc", "any-int32", frama_c()).proved
+    wrong = head.text.replace("\\result <= ESOSTC_U_MAX_RAW;", "\\result <= ESOSTC_U_MIN_RAW;")
+    broken = dataclasses.replace(r, files=tuple(GeneratedFile(f.name, wrong) if f is head else f for f in r.files))
+    got = run_harness(broken, cfg, "eso-stc", "any-int32", frama_c())
+    line = next(i for i, ln in enumerate(wrong.splitlines(), start=1) if "<= ESOSTC_U_MIN_RAW;" in ln)
+    assert not got.proved and got.alarms == []
+    assert got.properties in ([f"post-condition unknown (esostc.h:{line})"],
+                              [f"post-condition invalid (esostc.h:{line})"]), got.properties

@@ -1,9 +1,9 @@
 # CMakeLists.txt -- CMake library targets of esostc, esostc_stc, esostc_pid
 # Generated code: do not edit. Change the config and regenerate instead.
 #
-# generator:     esostc 0.4.0
+# generator:     esostc 0.5.0
 # config hash:   sha256:c33ff3c58f8f73372002ec372d8f20dedc9d065f84814ad86068f7331c9018c3
-# content hash:  sha256:9c7889d73653cbd4a68a713186eccbd27650e6e2119b62d2498757df3d945896
+# content hash:  sha256:2677d28425e4df35b2f614306b4d56e4f27f0684908ee0751fc3962da2518869
 # number format: fixed
 # method:        one static library per controller, named after its prefix
 # source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic

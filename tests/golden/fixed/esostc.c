@@ -2,9 +2,9 @@
  * esostc.c -- ESO-STC controller: step
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.4.0
+ * generator:     esostc 0.5.0
  * config hash:   sha256:fa9a127b07c176ff341118ee72cb2be4e0a6677224e01d1a022355e92f5c1c64
- * content hash:  sha256:0e9e0bb161de5b76414d8777e3780a8e59d882ec114b742e284117fee29adb18
+ * content hash:  sha256:2d826c4ef6b9ad400fecc1890c0452c2dbdc24229fbec5f82fdb44805c917708
  * number format: fixed
  * method:        observer zoh at T = 0.001 s, spectral radius 0.992844 (limit 0.999000); STC integral forward Euler;
  *                Q-format int32, 32-bit partial products

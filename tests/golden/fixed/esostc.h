@@ -2,9 +2,9 @@
  * esostc.h -- ESO-STC controller: interface
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.4.0
+ * generator:     esostc 0.5.0
  * config hash:   sha256:fa9a127b07c176ff341118ee72cb2be4e0a6677224e01d1a022355e92f5c1c64
- * content hash:  sha256:cc7d869e91125bab748cdb1f111b8ba38dd5e2a467757bbfd951509000169978
+ * content hash:  sha256:a4da5ca122d4df65ad32ea144e779b960a7997cb5cec1c1022e1c76a41b6d89e
  * number format: fixed
  * method:        observer zoh at T = 0.001 s, spectral radius 0.992844 (limit 0.999000); STC integral forward Euler;
  *                Q-format int32, 32-bit partial products
@@ -29,7 +29,8 @@ extern "C" {
  * Integer-only build: Q-format fixed point on int32_t (32-bit partial products, no 64-bit type).
  * A value v travels as the raw integer round(v * 2^FRAC_BITS) of its format below.
  * Call esostc_init() once, then esostc_step() every 0.001 s.
- * Only <stdint.h> is needed; no dynamic memory, no global state, no floating point.
+ * Only <stdint.h> is needed; no dynamic memory, no global state, no floating point. The comments
+ * opening with an @ are ACSL contracts, ignored by compilers and checked by Frama-C (esostc prove).
  */
 
 /** Number format of this controller, one of the two values below: float values (FLOAT32) or raw
@@ -38,7 +39,7 @@ extern "C" {
 #define ESOSTC_NUMBER_FORMAT_FIXED (2)
 #define ESOSTC_NUMBER_FORMAT (ESOSTC_NUMBER_FORMAT_FIXED)
 /** Version of the generator that wrote this file, and sha256 of the config it was generated from. */
-#define ESOSTC_GENERATOR_VERSION "0.4.0"
+#define ESOSTC_GENERATOR_VERSION "0.5.0"
 #define ESOSTC_CONFIG_HASH "sha256:fa9a127b07c176ff341118ee72cb2be4e0a6677224e01d1a022355e92f5c1c64"
 
 /** Sample period the controller was discretised for, ns. */
@@ -88,6 +89,9 @@ typedef struct
  * @param[in] y0_raw  measured position, raw in the format of ESOSTC_Y_FRAC_BITS
  * @param[in] u0_raw  pressure the valve holds, raw in the format of ESOSTC_U_FRAC_BITS
  */
+/*@ requires \valid(st);
+  @ assigns *st;
+  @*/
 void esostc_init(esostc_state_t *st, int32_t y0_raw, int32_t u0_raw);
 
 /**
@@ -104,6 +108,10 @@ void esostc_init(esostc_state_t *st, int32_t y0_raw, int32_t u0_raw);
  * @param[in] r_ddot_raw  reference acceleration x1d'' (raw, ESOSTC_R_DDOT_FRAC_BITS)
  * @return            the command u (raw, ESOSTC_U_FRAC_BITS), bar
  */
+/*@ requires \valid(st);
+  @ assigns *st;
+  @ ensures ESOSTC_U_MIN_RAW <= \result <= ESOSTC_U_MAX_RAW;
+  @*/
 int32_t esostc_step(esostc_state_t *st,
                     int32_t y_raw,
                     int32_t r_raw,

@@ -2,9 +2,9 @@
  * esostc_pid.h -- PID baseline: interface
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.4.0
+ * generator:     esostc 0.5.0
  * config hash:   sha256:4e6a6ea6ba437a8d3737dd56360ebda44b06ef831511adafc173cb5b6cd66a3f
- * content hash:  sha256:93de9598e5c01e3b696c8a73c16fcb327e169b76d213a2186ffaf7bba35e614c
+ * content hash:  sha256:67e88de0a01a29d36af1be13ff9396fe21de7e9a5689d41f434d01fe5caa1b35
  * number format: fixed
  * method:        filtered difference, forward Euler at T = 0.001 s; Q-format int32, 32-bit partial products
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -26,7 +26,8 @@ extern "C" {
  * Integer-only build: Q-format fixed point on int32_t (32-bit partial products, no 64-bit type).
  * A value v travels as the raw integer round(v * 2^FRAC_BITS) of its format below.
  * Call esostc_pid_init() once, then esostc_pid_step() every 0.001 s.
- * Only <stdint.h> is needed; no dynamic memory, no global state, no floating point.
+ * Only <stdint.h> is needed; no dynamic memory, no global state, no floating point. The comments
+ * opening with an @ are ACSL contracts, ignored by compilers and checked by Frama-C (esostc prove).
  */
 
 /** Number format of this controller, one of the two values below: float values (FLOAT32) or raw
@@ -35,7 +36,7 @@ extern "C" {
 #define ESOSTC_PID_NUMBER_FORMAT_FIXED (2)
 #define ESOSTC_PID_NUMBER_FORMAT (ESOSTC_PID_NUMBER_FORMAT_FIXED)
 /** Version of the generator that wrote this file, and sha256 of the config it was generated from. */
-#define ESOSTC_PID_GENERATOR_VERSION "0.4.0"
+#define ESOSTC_PID_GENERATOR_VERSION "0.5.0"
 #define ESOSTC_PID_CONFIG_HASH "sha256:4e6a6ea6ba437a8d3737dd56360ebda44b06ef831511adafc173cb5b6cd66a3f"
 
 /** Sample period the controller was discretised for, ns. */
@@ -82,6 +83,9 @@ typedef struct
  * @param[in] y0_raw  measured position, raw in the format of ESOSTC_PID_Y_FRAC_BITS
  * @param[in] u0_raw  pressure the valve holds, raw in the format of ESOSTC_PID_U_FRAC_BITS
  */
+/*@ requires \valid(st);
+  @ assigns *st;
+  @*/
 void esostc_pid_init(esostc_pid_state_t *st, int32_t y0_raw, int32_t u0_raw);
 
 /**
@@ -98,6 +102,10 @@ void esostc_pid_init(esostc_pid_state_t *st, int32_t y0_raw, int32_t u0_raw);
  * @param[in] r_ddot_raw  reference acceleration x1d'' (raw, ESOSTC_PID_R_DDOT_FRAC_BITS)
  * @return            the command u (raw, ESOSTC_PID_U_FRAC_BITS), bar
  */
+/*@ requires \valid(st);
+  @ assigns *st;
+  @ ensures ESOSTC_PID_U_MIN_RAW <= \result <= ESOSTC_PID_U_MAX_RAW;
+  @*/
 int32_t esostc_pid_step(esostc_pid_state_t *st,
                         int32_t y_raw,
                         int32_t r_raw,

@@ -2,9 +2,9 @@
  * esostc_stc.c -- STC baseline (no observer): step
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.4.0
+ * generator:     esostc 0.5.0
  * config hash:   sha256:e0add47287acfb960ff6fbb11907308a4ffa6320c240e104c785d471ddb805ed
- * content hash:  sha256:3b44207e26963c1b41f37bb8c74a02d2d7b11cc7cc72475ad7472c212b7708e7
+ * content hash:  sha256:d826fb915b9781cafdc6860a45072d140d6fbd716e15f309a7230ff7b713f12e
  * number format: fixed
  * method:        filtered difference, forward Euler at T = 0.001 s; Q-format int32, 32-bit partial products
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic

@@ -2,9 +2,9 @@
  * esostc_stc.h -- STC baseline (no observer): interface
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.4.0
+ * generator:     esostc 0.5.0
  * config hash:   sha256:e0add47287acfb960ff6fbb11907308a4ffa6320c240e104c785d471ddb805ed
- * content hash:  sha256:7c1f3e86b2022590a7db9ef0540912e5a36c22c6a97ca5ec6afd54d3848729b4
+ * content hash:  sha256:209ff62a67d6a279335587e64d9b562a072a472c029d08830c1c46c75ab6a677
  * number format: fixed
  * method:        filtered difference, forward Euler at T = 0.001 s; Q-format int32, 32-bit partial products
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -27,7 +27,8 @@ extern "C" {
  * Integer-only build: Q-format fixed point on int32_t (32-bit partial products, no 64-bit type).
  * A value v travels as the raw integer round(v * 2^FRAC_BITS) of its format below.
  * Call esostc_stc_init() once, then esostc_stc_step() every 0.001 s.
- * Only <stdint.h> is needed; no dynamic memory, no global state, no floating point.
+ * Only <stdint.h> is needed; no dynamic memory, no global state, no floating point. The comments
+ * opening with an @ are ACSL contracts, ignored by compilers and checked by Frama-C (esostc prove).
  */
 
 /** Number format of this controller, one of the two values below: float values (FLOAT32) or raw
@@ -36,7 +37,7 @@ extern "C" {
 #define ESOSTC_STC_NUMBER_FORMAT_FIXED (2)
 #define ESOSTC_STC_NUMBER_FORMAT (ESOSTC_STC_NUMBER_FORMAT_FIXED)
 /** Version of the generator that wrote this file, and sha256 of the config it was generated from. */
-#define ESOSTC_STC_GENERATOR_VERSION "0.4.0"
+#define ESOSTC_STC_GENERATOR_VERSION "0.5.0"
 #define ESOSTC_STC_CONFIG_HASH "sha256:e0add47287acfb960ff6fbb11907308a4ffa6320c240e104c785d471ddb805ed"
 
 /** Sample period the controller was discretised for, ns. */
@@ -83,6 +84,9 @@ typedef struct
  * @param[in] y0_raw  measured position, raw in the format of ESOSTC_STC_Y_FRAC_BITS
  * @param[in] u0_raw  pressure the valve holds, raw in the format of ESOSTC_STC_U_FRAC_BITS
  */
+/*@ requires \valid(st);
+  @ assigns *st;
+  @*/
 void esostc_stc_init(esostc_stc_state_t *st, int32_t y0_raw, int32_t u0_raw);
 
 /**
@@ -99,6 +103,10 @@ void esostc_stc_init(esostc_stc_state_t *st, int32_t y0_raw, int32_t u0_raw);
  * @param[in] r_ddot_raw  reference acceleration x1d'' (raw, ESOSTC_STC_R_DDOT_FRAC_BITS)
  * @return            the command u (raw, ESOSTC_STC_U_FRAC_BITS), bar
  */
+/*@ requires \valid(st);
+  @ assigns *st;
+  @ ensures ESOSTC_STC_U_MIN_RAW <= \result <= ESOSTC_STC_U_MAX_RAW;
+  @*/
 int32_t esostc_stc_step(esostc_stc_state_t *st,
                         int32_t y_raw,
                         int32_t r_raw,

@@ -2,9 +2,9 @@
  * esostc_test.c -- ESO-STC controller: cmocka test against float64 golden vectors and the bit-exact model
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.4.0
+ * generator:     esostc 0.5.0
  * config hash:   sha256:fa9a127b07c176ff341118ee72cb2be4e0a6677224e01d1a022355e92f5c1c64
- * content hash:  sha256:00111568920073f81af9320937e201adc7bff1b2a51b71a26cfc7c1b6ae4f570
+ * content hash:  sha256:5fa03534a4d5eb723870712c89d1055256b66a0a1f9f9f7aff30a25fd1b382a1
  * number format: fixed
  * method:        observer zoh at T = 0.001 s, spectral radius 0.992844 (limit 0.999000); STC integral forward Euler
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic

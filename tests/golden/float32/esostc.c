@@ -2,9 +2,9 @@
  * esostc.c -- ESO-STC controller: step
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.4.0
+ * generator:     esostc 0.5.0
  * config hash:   sha256:1d443e8f0a29c058e2290dae155f6562268970183e85db6d41c41be5aa2bb848
- * content hash:  sha256:5d1cb470b061b69e4ac524aa4ba489510c26000a54d60f15e31eb83aac76b976
+ * content hash:  sha256:94e29616b1a378becde649108be35351dbf0aedd4cc566fa2199494cac5ab4e9
  * number format: float32
  * method:        observer zoh at T = 0.001 s, spectral radius 0.992844 (limit 0.999000); STC integral forward Euler
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic

@@ -2,9 +2,9 @@
  * esostc.h -- ESO-STC controller: interface
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.4.0
+ * generator:     esostc 0.5.0
  * config hash:   sha256:1d443e8f0a29c058e2290dae155f6562268970183e85db6d41c41be5aa2bb848
- * content hash:  sha256:d4590b334b40a13feb2e3cc0583665a9386bf4a3cfa375985a59f3f8bed377af
+ * content hash:  sha256:c168c0344fc5b27ee6946784493ab014d873bcd0cde1b8af2d499941ebf8979d
  * number format: float32
  * method:        observer zoh at T = 0.001 s, spectral radius 0.992844 (limit 0.999000); STC integral forward Euler
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -20,7 +20,8 @@
  * Stored in bar: d_bar = d_hat / g0, v_bar = v / g0; the observer takes
  * the one input q = d_bar + u (u enters it exactly where d_hat does).
  * Call esostc_init() once, then esostc_step() every 0.001 s.
- * Only standard headers are needed; no dynamic memory, no global state.
+ * Only standard headers are needed; no dynamic memory, no global state. The comments opening
+ * with an @ are ACSL contracts, ignored by compilers and checked by Frama-C (esostc prove).
  */
 
 #include <stdbool.h>
@@ -35,7 +36,7 @@ extern "C" {
 #define ESOSTC_NUMBER_FORMAT_FIXED (2)
 #define ESOSTC_NUMBER_FORMAT (ESOSTC_NUMBER_FORMAT_FLOAT32)
 /** Version of the generator that wrote this file, and sha256 of the config it was generated from. */
-#define ESOSTC_GENERATOR_VERSION "0.4.0"
+#define ESOSTC_GENERATOR_VERSION "0.5.0"
 #define ESOSTC_CONFIG_HASH "sha256:1d443e8f0a29c058e2290dae155f6562268970183e85db6d41c41be5aa2bb848"
 
 /** Sample period the controller was discretised for, s. */
@@ -71,6 +72,9 @@ typedef struct
  * @param[in] y0  measured position, m
  * @param[in] u0  pressure the valve holds, bar
  */
+/*@ requires \valid(st);
+  @ assigns *st;
+  @*/
 void esostc_init(esostc_state_t *st, float y0, float u0);
 
 /**
@@ -94,6 +98,10 @@ void esostc_init(esostc_state_t *st, float y0, float u0);
  * non-finite (esostc_state_is_finite()) and every later step returns
  * ESOSTC_U_MIN until esostc_init().
  */
+/*@ requires \valid(st);
+  @ assigns *st;
+  @ ensures ESOSTC_U_MIN <= \result <= ESOSTC_U_MAX;
+  @*/
 float esostc_step(esostc_state_t *st, float y, float r, float r_dot, float r_ddot);
 
 /**
@@ -105,6 +113,9 @@ float esostc_step(esostc_state_t *st, float y, float r, float r_dot, float r_ddo
  * @param[in] st  controller state; must not be NULL
  * @return    true when the state can be trusted
  */
+/*@ requires \valid_read(st);
+  @ assigns \nothing;
+  @*/
 bool esostc_state_is_finite(const esostc_state_t *st);
 
 #ifdef __cplusplus

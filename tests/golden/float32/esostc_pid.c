@@ -2,9 +2,9 @@
  * esostc_pid.c -- PID baseline: step
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.4.0
+ * generator:     esostc 0.5.0
  * config hash:   sha256:f7eb793859554987560693288e5138b158d9691d0b56da862880c413d9714b38
- * content hash:  sha256:93d74a266bb03be31070ad85672d1ae5362aff34a4a0ad5be589099f5721ae34
+ * content hash:  sha256:004d61dc6e2f4cab68213fa239b5579dab366a637bf403c7055839edc7dae2ee
  * number format: float32
  * method:        filtered difference, forward Euler at T = 0.001 s
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic

@@ -2,9 +2,9 @@
  * esostc_pid.h -- PID baseline: interface
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.4.0
+ * generator:     esostc 0.5.0
  * config hash:   sha256:f7eb793859554987560693288e5138b158d9691d0b56da862880c413d9714b38
- * content hash:  sha256:d3e015e42b04985f0e3ada0db29e1a063fdbd5808839a9a463fb64b65e4385f8
+ * content hash:  sha256:9b47bc773f7191b2cdeab38c40bec25f7e9e37863dfec25feabb72270bf7f0f4
  * number format: float32
  * method:        filtered difference, forward Euler at T = 0.001 s
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -18,7 +18,8 @@
  * Baseline of the paper's comparison: PID with the derivative on the filtered
  * measured velocity (no kick from the reference) and conditional integration.
  * Call esostc_pid_init() once, then esostc_pid_step() every 0.001 s.
- * Only standard headers are needed; no dynamic memory, no global state.
+ * Only standard headers are needed; no dynamic memory, no global state. The comments opening
+ * with an @ are ACSL contracts, ignored by compilers and checked by Frama-C (esostc prove).
  */
 
 #include <stdbool.h>
@@ -33,7 +34,7 @@ extern "C" {
 #define ESOSTC_PID_NUMBER_FORMAT_FIXED (2)
 #define ESOSTC_PID_NUMBER_FORMAT (ESOSTC_PID_NUMBER_FORMAT_FLOAT32)
 /** Version of the generator that wrote this file, and sha256 of the config it was generated from. */
-#define ESOSTC_PID_GENERATOR_VERSION "0.4.0"
+#define ESOSTC_PID_GENERATOR_VERSION "0.5.0"
 #define ESOSTC_PID_CONFIG_HASH "sha256:f7eb793859554987560693288e5138b158d9691d0b56da862880c413d9714b38"
 
 /** Sample period the controller was discretised for, s. */
@@ -67,6 +68,9 @@ typedef struct
  * @param[in] y0  measured position, m
  * @param[in] u0  pressure the valve holds, bar
  */
+/*@ requires \valid(st);
+  @ assigns *st;
+  @*/
 void esostc_pid_init(esostc_pid_state_t *st, float y0, float u0);
 
 /**
@@ -90,6 +94,10 @@ void esostc_pid_init(esostc_pid_state_t *st, float y0, float u0);
  * non-finite (esostc_pid_state_is_finite()) and every later step returns
  * ESOSTC_PID_U_MIN until esostc_pid_init().
  */
+/*@ requires \valid(st);
+  @ assigns *st;
+  @ ensures ESOSTC_PID_U_MIN <= \result <= ESOSTC_PID_U_MAX;
+  @*/
 float esostc_pid_step(esostc_pid_state_t *st, float y, float r, float r_dot, float r_ddot);
 
 /**
@@ -101,6 +109,9 @@ float esostc_pid_step(esostc_pid_state_t *st, float y, float r, float r_dot, flo
  * @param[in] st  controller state; must not be NULL
  * @return    true when the state can be trusted
  */
+/*@ requires \valid_read(st);
+  @ assigns \nothing;
+  @*/
 bool esostc_pid_state_is_finite(const esostc_pid_state_t *st);
 
 #ifdef __cplusplus

@@ -2,9 +2,9 @@
  * esostc_stc.c -- STC baseline (no observer): step
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.4.0
+ * generator:     esostc 0.5.0
  * config hash:   sha256:92bd04845bd41a5b9c3bbcb6cbc7a50332225021f00bd4a99af9cced2de8a83e
- * content hash:  sha256:4e8a0feb9117fd0296327908af78eda21264be2a3288fcb29c7bce221dc0c7a8
+ * content hash:  sha256:a8cdcfce59f357340adeeede083cde715645c8afd3d7b8fc4e32a7d5f4fad3c1
  * number format: float32
  * method:        filtered difference, forward Euler at T = 0.001 s
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic

@@ -2,9 +2,9 @@
  * esostc_stc.h -- STC baseline (no observer): interface
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.4.0
+ * generator:     esostc 0.5.0
  * config hash:   sha256:92bd04845bd41a5b9c3bbcb6cbc7a50332225021f00bd4a99af9cced2de8a83e
- * content hash:  sha256:46887e7f078ff50c8b07238378f94365e2cf761f6956ae99c8e2f8dd1ca61422
+ * content hash:  sha256:2def1b37554c62a9230a54c8795fc4ad821da5f551e37df41174cbf654f26773
  * number format: float32
  * method:        filtered difference, forward Euler at T = 0.001 s
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -19,7 +19,8 @@
  * with the velocity from a filtered difference of the measured position and
  * no disturbance estimate.
  * Call esostc_stc_init() once, then esostc_stc_step() every 0.001 s.
- * Only standard headers are needed; no dynamic memory, no global state.
+ * Only standard headers are needed; no dynamic memory, no global state. The comments opening
+ * with an @ are ACSL contracts, ignored by compilers and checked by Frama-C (esostc prove).
  */
 
 #include <stdbool.h>
@@ -34,7 +35,7 @@ extern "C" {
 #define ESOSTC_STC_NUMBER_FORMAT_FIXED (2)
 #define ESOSTC_STC_NUMBER_FORMAT (ESOSTC_STC_NUMBER_FORMAT_FLOAT32)
 /** Version of the generator that wrote this file, and sha256 of the config it was generated from. */
-#define ESOSTC_STC_GENERATOR_VERSION "0.4.0"
+#define ESOSTC_STC_GENERATOR_VERSION "0.5.0"
 #define ESOSTC_STC_CONFIG_HASH "sha256:92bd04845bd41a5b9c3bbcb6cbc7a50332225021f00bd4a99af9cced2de8a83e"
 
 /** Sample period the controller was discretised for, s. */
@@ -68,6 +69,9 @@ typedef struct
  * @param[in] y0  measured position, m
  * @param[in] u0  pressure the valve holds, bar
  */
+/*@ requires \valid(st);
+  @ assigns *st;
+  @*/
 void esostc_stc_init(esostc_stc_state_t *st, float y0, float u0);
 
 /**
@@ -91,6 +95,10 @@ void esostc_stc_init(esostc_stc_state_t *st, float y0, float u0);
  * non-finite (esostc_stc_state_is_finite()) and every later step returns
  * ESOSTC_STC_U_MIN until esostc_stc_init().
  */
+/*@ requires \valid(st);
+  @ assigns *st;
+  @ ensures ESOSTC_STC_U_MIN <= \result <= ESOSTC_STC_U_MAX;
+  @*/
 float esostc_stc_step(esostc_stc_state_t *st, float y, float r, float r_dot, float r_ddot);
 
 /**
@@ -102,6 +110,9 @@ float esostc_stc_step(esostc_stc_state_t *st, float y, float r, float r_dot, flo
  * @param[in] st  controller state; must not be NULL
  * @return    true when the state can be trusted
  */
+/*@ requires \valid_read(st);
+  @ assigns \nothing;
+  @*/
 bool esostc_stc_state_is_finite(const esostc_stc_state_t *st);
 
 #ifdef __cplusplus
