@@ -34,6 +34,8 @@ def run(args) -> int:
             print(line)
         result.checks.append(Check(f"emulated {cfg.target.name} bit-identical", 0.0 if rep.passed else 1.0,
                                    0.0, rep.passed))
+    print("for every input, not only these vectors: esostc prove --config F proves the step free of run-time "
+          "errors and its command within the limits (Frama-C Eva)")
     bad = [c for c in result.checks if not c.ok]
     for c in bad:
         print(f"FAIL {c.name}: {c.value:.4g} > {c.limit:.4g} {c.note}".rstrip())

@@ -141,10 +141,14 @@ class HarnessResult:
         """The states whose proved range after the step is not within the one assumed on entry."""
         return [n for n, v in self.states.items() if not v.within(*self.state_limits[n])]
 
-    def line(self) -> str:
+    def command_text(self) -> str:
+        """The command's proved range and its limits."""
         unit = " raw" if self.raw else ""
-        cmd = (f"u in {self.command}{unit} (limits [{_g(self.command_limits[0])}, {_g(self.command_limits[1])}])"
-               if self.command is not None else "u not reached")
+        return (f"u in {self.command}{unit} (limits [{_g(self.command_limits[0])}, {_g(self.command_limits[1])}])"
+                if self.command is not None else "u not reached")
+
+    def line(self) -> str:
+        cmd = self.command_text()
         verdict = "proved" if self.proved else "NOT PROVED"
         wide = self.wider()
         inductive = ("every state within its entry range after the step" if not wide else

@@ -42,8 +42,9 @@ from typing import Callable
 from codegen.boards import BOARDS
 from codegen.config import Config, robust_duration
 from codegen.constants import KIND_LABELS, KINDS
-from codegen.errors import EsostcError
+from codegen.errors import EsostcError, MissingPackageError
 from codegen.pipeline import number_format
+from host_sim.checks.prove import prove
 from host_sim.formats import host_format
 from host_sim.loop.margins import controller_margins
 from host_sim.loop.simulate import LoopModule, rendered_for
@@ -51,7 +52,7 @@ from host_sim.loop.simulate import LoopModule, rendered_for
 from .equations import METHOD_TEXT, equation_blocks, matrix_blocks
 from .figures import pole_data, report_figures
 from .identification import identification_info
-from .records import REPORT_KIND, ApiEntry, CodegenReport, MarginRow, MisraInfo, Stage
+from .records import REPORT_KIND, ApiEntry, CodegenReport, MarginRow, MisraInfo, ProofRow, Stage
 from .tables import SIZE_TARGETS, firmware_row, misra_info, size_rows, verify_info
 from .tracing import back_links, trace_file
 from .variables import constant_rows, format_rows
@@ -105,6 +106,9 @@ def gather(cfg: Config, *, run_misra: bool = True, run_firmware: bool = True,
     clock.stage("loop margins", "each controller's linearised loop on [plant]")
     margins = margin_rows(cfg)
 
+    clock.stage("prove", "Frama-C Eva over one step, both number formats")
+    proof, proof_note = proof_rows(cfg)
+
     clock.stage("verify", "host build of the generated C against the float64 reference")
     ver = verify_info(cfg)
     if run_misra:
@@ -139,7 +143,24 @@ def gather(cfg: Config, *, run_misra: bool = True, run_firmware: bool = True,
         variables=variables, constants=constants, api=list(api.values()), poles=poles, figures=figures,
         verify=ver, misra=mis, sizes=sizes, size_errors=size_errors, firmware=fw_rows, firmware_note=fw_note,
         firmware_errors=fw_errors, bound_note=bound_note, untraced=untraced, stages=clock.stages,
-        identification=found, margins=margins, margins_note=MARGINS_NOTE)
+        identification=found, margins=margins, margins_note=MARGINS_NOTE, proof=proof, proof_note=proof_note)
+
+
+def proof_rows(cfg: Config) -> tuple[list[ProofRow], str]:
+    """``esostc prove`` of the ESO-STC in both formats (none, and why, without Frama-C)."""
+    try:
+        results = prove(cfg, (REPORT_KIND,))
+    except MissingPackageError as exc:
+        return [], f"skipped: {exc}"
+    rows = [ProofRow(r.number_format, r.harness, r.proved, "; ".join(map(str, r.alarms)) or "0",
+                     r.command_text(),
+                     ", ".join(r.wider()) or "-", "; ".join([*r.properties, *r.problems]) or "-") for r in results]
+    return rows, ("Frama-C Eva over one step of the generated C (esostc prove, host_sim/checks/prove.py): fixed point "
+                  "with every raw input and state any int32; float32 with the inputs in [ranges] and the state in "
+                  "the verification ranges, and with every input and state any float, NaN and infinities included. "
+                  "A state listed came out wider than its entry range after the step (Eva's intervals; reported). "
+                  "The any-float command's NaN is Frama-C 25's float domain, which keeps a NaN through a "
+                  "comparison.")
 
 
 MARGINS_NOTE = ("Each controller's emitted law linearised (its super-twisting terms by their describing functions at "

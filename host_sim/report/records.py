@@ -209,6 +209,19 @@ class MisraInfo:
 
 
 @dataclass
+class ProofRow:
+    """One harness of ``esostc prove`` (``host_sim.checks.prove``), as the page shows it."""
+
+    number_format: str
+    harness: str
+    proved: bool
+    alarms: str                  # "0", or the alarms by file:line and kind
+    command: str                 # the proved range of the command, and its limits
+    states: str                  # the states wider than their entry range after the step, or "-"
+    notes: str                   # properties not found valid, problems
+
+
+@dataclass
 class MarginRow:
     """One controller's linearised-loop margins (``host_sim.loop.margins``), as the page shows them."""
 
@@ -292,6 +305,8 @@ class CodegenReport:
     stages: list[Stage] = field(default_factory=list)
     identification: IdentificationInfo | None = None   # a config written by esostc identify
     margins: list[MarginRow] = field(default_factory=list)   # each controller's linearised loop
+    proof: list[ProofRow] = field(default_factory=list)      # esostc prove of the ESO-STC, both formats
+    proof_note: str = ""                                     # why there is none (no frama-c)
     margins_note: str = ""
 
     @property

@@ -19,7 +19,7 @@ from helpers import PAPER, ROOT, paper_text, run_cli, tree_digest
 
 # rows for every command
 pytestmark = [pytest.mark.cc, pytest.mark.arm, pytest.mark.cmake, pytest.mark.qemu, pytest.mark.cppcheck,
-              pytest.mark.dask]
+              pytest.mark.dask, pytest.mark.frama_c]
 
 
 def mutate(text: str, config) -> str:

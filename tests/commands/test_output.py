@@ -42,7 +42,7 @@ from helpers import PAPER, paper_text, run_cli, tree_digest
 
 # every command's output folder, each command run
 pytestmark = [pytest.mark.cc, pytest.mark.arm, pytest.mark.riscv, pytest.mark.cmake,
-              pytest.mark.qemu, pytest.mark.cppcheck, pytest.mark.dask]
+              pytest.mark.qemu, pytest.mark.cppcheck, pytest.mark.dask, pytest.mark.frama_c]
 
 # ------------------------------------------------------------------------------ kill harness
 

@@ -12,7 +12,7 @@ from helpers import PAPER, paper_text, run_cli, write_config
 
 # every command's progress lines, each command run
 pytestmark = [pytest.mark.cc, pytest.mark.arm, pytest.mark.riscv, pytest.mark.cmake,
-              pytest.mark.qemu, pytest.mark.cppcheck, pytest.mark.dask]
+              pytest.mark.qemu, pytest.mark.cppcheck, pytest.mark.dask, pytest.mark.frama_c]
 
 STAGE = re.compile(r"^esostc: [a-z].*\.\.\.$")
 

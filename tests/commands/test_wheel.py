@@ -29,7 +29,7 @@ from helpers import ROOT, source_files
 
 # builds a wheel and a virtual environment, runs every command
 pytestmark = [pytest.mark.cc, pytest.mark.arm, pytest.mark.riscv, pytest.mark.cmake,
-              pytest.mark.qemu, pytest.mark.cppcheck, pytest.mark.dask, pytest.mark.slow]
+              pytest.mark.qemu, pytest.mark.cppcheck, pytest.mark.dask, pytest.mark.slow, pytest.mark.frama_c]
 
 # where the wheel puts a source-tree folder (pyproject.toml: [tool.setuptools.package-dir])
 SHIPPED_AS = {"firmware": "codegen/data/firmware", "misra": "codegen/data/misra",

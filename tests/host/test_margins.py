@@ -121,6 +121,7 @@ def test_each_margin_is_where_the_closed_loop_loses_stability(kind):
 
 @pytest.mark.dask
 @pytest.mark.arm
+@pytest.mark.frama_c
 def test_robust_design_and_report_show_each_controllers_margins(tmp_path, capsys):
     cfg = load_config(PAPER)
     want = {k: controller_margins(loop_module(cfg, k), cfg, k, 8.0) for k in ("eso-stc", "stc", "pid")}

@@ -13,6 +13,7 @@ from codegen.config import load_config
 from codegen.emit import GeneratedFile
 from host_sim.checks.prove import frama_c, parse_value, prove, run_harness
 from host_sim.loop.simulate import rendered_for
+from host_sim.report.compose import proof_rows
 
 from helpers import PAPER, paper_text, run_cli, write_config
 
@@ -122,3 +123,13 @@ def test_the_headers_contracts_are_checked():
     assert not got.proved and got.alarms == []
     assert got.properties in ([f"post-condition unknown (esostc.h:{line})"],
                               [f"post-condition invalid (esostc.h:{line})"]), got.properties
+
+
+def test_report_and_verify_show_the_proof(capsys):
+    rows, note = proof_rows(load_config(PAPER))
+    assert [(r.number_format, r.harness, r.proved, r.alarms) for r in rows] == [
+        ("float32", "declared", True, "0"), ("float32", "any-float", True, "0"), ("fixed", "any-int32", True, "0")]
+    assert rows[0].command == "u in [0, 6] (limits [0, 6])" and "Frama-C Eva" in note
+    rc, out, err = run_cli(capsys, "verify", "--config", PAPER, "--vectors", "200", "--quiet")
+    assert rc == 0, err
+    assert "esostc prove --config F proves the step free of run-time errors" in out

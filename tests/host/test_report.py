@@ -33,7 +33,7 @@ from host_sim.report import equations, figures
 from helpers import PAPER, ROOT
 
 pytestmark = [pytest.mark.cc, pytest.mark.arm, pytest.mark.riscv, pytest.mark.unicorn, pytest.mark.cmake,
-              pytest.mark.qemu, pytest.mark.cppcheck]
+              pytest.mark.qemu, pytest.mark.cppcheck, pytest.mark.frama_c]
 
 ARTIFACTS = ROOT / "tests" / "artifacts"
 VOID = {"area", "base", "br", "col", "embed", "hr", "img", "input", "link", "meta", "source", "track", "wbr"}

@@ -36,7 +36,7 @@ from helpers import PAPER, ROOT
 
 # the report builds the controller for its targets (as tests/host/test_report.py); identify runs the C plant
 pytestmark = [pytest.mark.cc, pytest.mark.arm, pytest.mark.riscv, pytest.mark.unicorn, pytest.mark.cmake,
-              pytest.mark.qemu, pytest.mark.cppcheck]
+              pytest.mark.qemu, pytest.mark.cppcheck, pytest.mark.frama_c]
 
 NOMINAL = load_config(PAPER)
 T = NOMINAL.controller.sample_time
