@@ -280,7 +280,9 @@ def _add_prove(sub) -> None:
                    "the inputs in [ranges] and the state in the verification ranges, and again with every "
                    "input and state any float, NaN and infinities included. Prints per controller, format "
                    "and harness the alarms (file:line and kind), the proved range of the command against "
-                   "[u_min, u_max] and each state's proved range after the step against its entry range. "
+                   "[u_min, u_max], each state's proved range after the step against its entry range and "
+                   "the header's ACSL contracts; with the ESO-STC, also the firmware's control path on each "
+                   "board (any ADC reading and status; alarms justified only by firmware/proof/alarms.md). "
                    "Exit status: 0 everything proved, 1 an alarm or a command outside its limits, 2 bad "
                    "input or no frama-c (apt-get install --no-install-recommends frama-c-base).",
                    parents=[CONFIG, controller_option(True, "which law to prove (default eso-stc; all: the "

@@ -17,6 +17,11 @@ within the limits); Eva checks them on the harness's calls (``-then -report`` gi
 and a pre- or postcondition of the header not found valid fails the harness (but the any-float
 harness's postconditions, on the command: see below).
 
+The firmware's control path (issue 25 item 3) is analysed the same way for each board: firmware/src/*.c,
+the board's generated controller and configuration, ``firmware/proof/hal_eva.c`` (every HAL reading any
+value of its type) and ``firmware/proof/main_eva.c`` (init, then three control periods); an alarm there is
+a failure unless a row of ``firmware/proof/alarms.md`` justifies it.
+
 A harness is proved when Eva reports no alarm (no signed overflow, invalid shift, division by zero,
 out-of-bounds access, uninitialised read and, where the contract excludes it, no non-finite float) and the
 command it proves lies within [u_min, u_max].  Beside that, each state's proved range after the step is
@@ -39,11 +44,15 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from codegen import resources
+from codegen.boards import BOARDS
 from codegen.config import Config
 from codegen.emit import write_output
 from codegen.errors import MissingPackageError
-from codegen.pipeline import Rendered, with_target
+from codegen.firmware import firmware_config
+from codegen.pipeline import Rendered, number_format, with_target
 from codegen.vectors import state_sampling_ranges
+from host_sim.firmware.image import firmware_sources
 from host_sim.loop.simulate import rendered_for
 
 INSTALL = "apt-get install --no-install-recommends frama-c-base (scripts/setup.sh installs it)"
@@ -117,21 +126,25 @@ class HarnessResult:
     seconds: float
     problems: list[str] = field(default_factory=list)   # Eva did not finish the analysis cleanly
     raw: bool = False                    # the values are raw fixed-point integers
+    board: str = ""                      # the firmware harness: the board it was built for
     # the header's ACSL properties Eva did not find valid: "function: postcondition unknown" (file:line)
     properties: list[str] = field(default_factory=list)
 
     @property
     def command_proved(self) -> bool:
-        """The command's range within the limits (the any-float harness: not asked, see the module doc)."""
-        if self.harness == "any-float":
+        """The command's range within the limits (the any-float and firmware harnesses: not asked)."""
+        if self.harness in ("any-float", "firmware"):
             return True
         return self.command is not None and self.command.within(*self.command_limits)
 
+    justified: list[Alarm] = field(default_factory=list)   # firmware alarms firmware/proof/alarms.md explains
+
     @property
     def contracts_proved(self) -> bool:
-        """Every ACSL property of the header valid (the any-float harness: its postconditions, on the command,
-        may stay unknown, see the module doc)."""
-        return all(self.harness == "any-float" and p.startswith("post-condition unknown") for p in self.properties)
+        """Every ACSL property of the header valid (the any-float and firmware harnesses: the step's
+        postcondition, on the command, may stay unknown: a NaN reaches it, see the module doc)."""
+        return all(self.harness in ("any-float", "firmware") and p.startswith("post-condition unknown")
+                   for p in self.properties)
 
     @property
     def proved(self) -> bool:
@@ -143,6 +156,8 @@ class HarnessResult:
 
     def command_text(self) -> str:
         """The command's proved range and its limits."""
+        if self.harness == "firmware":
+            return f"{len(self.justified)} alarms justified by firmware/proof/alarms.md"
         unit = " raw" if self.raw else ""
         return (f"u in {self.command}{unit} (limits [{_g(self.command_limits[0])}, {_g(self.command_limits[1])}])"
                 if self.command is not None else "u not reached")
@@ -150,6 +165,10 @@ class HarnessResult:
     def line(self) -> str:
         cmd = self.command_text()
         verdict = "proved" if self.proved else "NOT PROVED"
+        if self.harness == "firmware":
+            extra = "; ".join([*(str(a) for a in self.alarms), *self.problems, *self.properties])
+            return (f"firmware {self.board} ({self.number_format}) control path: {verdict}: {len(self.alarms)} "
+                    f"unjustified alarms; {cmd}; {self.seconds:.1f} s" + (f"; {extra}" if extra else ""))
         wide = self.wider()
         inductive = ("every state within its entry range after the step" if not wide else
                      f"after the step {', '.join(wide)} wider than the entry range (intervals; reported)")
@@ -285,12 +304,63 @@ def read_alarms(out: str) -> list[Alarm]:
     return alarms
 
 
+def justifications(path: Path) -> list[tuple[str, str]]:
+    """(file, kind) of each row of ``firmware/proof/alarms.md``'s table."""
+    rows = []
+    for ln in path.read_text(encoding="utf-8").splitlines():
+        cells = [c.strip() for c in ln.strip().strip("|").split("|")]
+        if ln.startswith("| firmware/") and len(cells) >= 3:
+            rows.append((cells[0], cells[1]))
+    return rows
+
+
+FIRMWARE_SOURCES = ("control_task.c", "controller.c", "fw_float.c", "sensor.c", "valve.c", "trajectory.c",
+                    "plausibility.c", "telemetry.c", "experiment.c")
+
+
+def prove_firmware(cfg: Config, board_name: str, exe: str) -> HarnessResult:
+    """Eva over the firmware's control path on ``board_name``'s configuration (firmware/proof/main_eva.c)."""
+    board = BOARDS[board_name]
+    fw = resources.firmware_dir()
+    files = firmware_sources(cfg, board)
+    fmt = number_format(firmware_config(cfg, board))
+    with tempfile.TemporaryDirectory(prefix="esostc-prove-fw-") as tmp:
+        gen = Path(tmp) / "gen"
+        write_output(files, gen)
+        sources = [fw / "proof" / "main_eva.c", fw / "proof" / "hal_eva.c",
+                   *(fw / "src" / name for name in FIRMWARE_SOURCES), *sorted(gen.glob("*.c"))]
+        includes = f"-I{fw / 'include'} -I{gen}"
+        t0 = time.perf_counter()
+        try:
+            got = subprocess.run([exe, *EVA_OPTIONS, "-cpp-extra-args=" + includes, *map(str, sources), "-main", "main",
+                                  "-then", "-report"], cwd=tmp, capture_output=True, text=True, timeout=TIMEOUT)
+        except subprocess.TimeoutExpired:
+            got = subprocess.CompletedProcess([], 1, "", f"Eva did not finish within {TIMEOUT:g} s")
+        seconds = time.perf_counter() - t0
+    out = got.stdout + got.stderr
+    rows = justifications(fw / "proof" / "alarms.md")
+    justified, alarms = [], []
+    for a in read_alarms(out):
+        rel = a.file.replace("\\", "/")
+        ok = any(rel.endswith(f.removeprefix("firmware/")) and a.kind == kind for f, kind in rows)
+        (justified if ok else alarms).append(a)
+    header = f"{cfg.controller.prefix}.h"
+    properties = [f"{m['what'].lower()} {(m['status'] if m['status'] not in ('', '-') else 'unknown').lower()} "
+                  f"({header}:{m['line']})" for m in map(_REPORTED.match, out.splitlines())
+                  if m and Path(m["file"]).name == header and m["status"] != "Valid"]
+    problems = [] if got.returncode == 0 else [f"frama-c exited {got.returncode}: "
+                                               + " ".join(out.strip().splitlines()[-3:])[:300]]
+    return HarnessResult("firmware", fmt, "firmware", alarms, None, (math.nan, math.nan), {}, {}, seconds, problems,
+                         properties=properties, justified=justified, board=board_name)
+
+
 HARNESSES = {"fixed": ("any-int32",), "float32": ("declared", "any-float")}
 
 
 def prove(cfg: Config, kinds: tuple[str, ...], formats: tuple[str, ...] = ("float32", "fixed"),
-          target: str | None = None, stage=None) -> list[HarnessResult]:
-    """Every harness of every controller in ``kinds`` and number format in ``formats`` (module docstring)."""
+          target: str | None = None, stage=None, firmware: bool = True) -> list[HarnessResult]:
+    """Every harness of every controller in ``kinds`` and number format in ``formats`` (module docstring),
+    then (``firmware`` and the ESO-STC among ``kinds``) the firmware's control path on each board."""
     exe = frama_c()
     base = with_target(cfg, target) if target else cfg
     out = []
@@ -302,4 +372,9 @@ def prove(cfg: Config, kinds: tuple[str, ...], formats: tuple[str, ...] = ("floa
                 if stage is not None:
                     stage(f"{kind} {fmt} {harness}: Frama-C Eva")
                 out.append(run_harness(r, one, kind, harness, exe))
+    if firmware and "eso-stc" in kinds:
+        for board in sorted(BOARDS):
+            if stage is not None:
+                stage(f"firmware {board} control path: Frama-C Eva")
+            out.append(prove_firmware(cfg, board, exe))
     return out

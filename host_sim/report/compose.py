@@ -152,9 +152,9 @@ def proof_rows(cfg: Config) -> tuple[list[ProofRow], str]:
         results = prove(cfg, (REPORT_KIND,))
     except MissingPackageError as exc:
         return [], f"skipped: {exc}"
-    rows = [ProofRow(r.number_format, r.harness, r.proved, "; ".join(map(str, r.alarms)) or "0",
-                     r.command_text(),
-                     ", ".join(r.wider()) or "-", "; ".join([*r.properties, *r.problems]) or "-") for r in results]
+    rows = [ProofRow(r.number_format, f"firmware {r.board}" if r.board else r.harness, r.proved,
+                     "; ".join(map(str, r.alarms)) or "0", r.command_text(), ", ".join(r.wider()) or "-",
+                     "; ".join([*r.properties, *r.problems]) or "-") for r in results]
     return rows, ("Frama-C Eva over one step of the generated C (esostc prove, host_sim/checks/prove.py): fixed point "
                   "with every raw input and state any int32; float32 with the inputs in [ranges] and the state in "
                   "the verification ranges, and with every input and state any float, NaN and infinities included. "

@@ -6,12 +6,15 @@ from __future__ import annotations
 
 import dataclasses
 import re
+from pathlib import Path
 
 import pytest
 
+from codegen import resources
 from codegen.config import load_config
 from codegen.emit import GeneratedFile
-from host_sim.checks.prove import frama_c, parse_value, prove, run_harness
+from host_sim.checks import prove as prove_module
+from host_sim.checks.prove import frama_c, justifications, parse_value, prove, prove_firmware, run_harness
 from host_sim.loop.simulate import rendered_for
 from host_sim.report.compose import proof_rows
 
@@ -29,7 +32,7 @@ def header_limits(r) -> tuple[int, int]:
 
 def test_every_controller_is_proved_in_both_formats():
     cfg = load_config(PAPER)
-    results = prove(cfg, ("eso-stc", "stc", "pid"))
+    results = prove(cfg, ("eso-stc", "stc", "pid"), firmware=False)
     assert [(r.kind, r.number_format, r.harness) for r in results] == [
         (k, "float32", h) for k in ("eso-stc", "stc", "pid") for h in ("declared", "any-float")] + [
         (k, "fixed", "any-int32") for k in ("eso-stc", "stc", "pid")]
@@ -53,7 +56,7 @@ def test_every_controller_is_proved_in_both_formats():
 ])
 def test_configs_written_for_no_test_are_proved(changes):
     cfg = load_config(PAPER).with_changes(**changes)
-    for r in prove(cfg, ("eso-stc", "stc", "pid")):
+    for r in prove(cfg, ("eso-stc", "stc", "pid"), firmware=False):
         assert r.proved, r.line()
 
 
@@ -128,8 +131,30 @@ def test_the_headers_contracts_are_checked():
 def test_report_and_verify_show_the_proof(capsys):
     rows, note = proof_rows(load_config(PAPER))
     assert [(r.number_format, r.harness, r.proved, r.alarms) for r in rows] == [
-        ("float32", "declared", True, "0"), ("float32", "any-float", True, "0"), ("fixed", "any-int32", True, "0")]
+        ("float32", "declared", True, "0"), ("float32", "any-float", True, "0"), ("fixed", "any-int32", True, "0"),
+        ("fixed", "firmware cortex-m0plus", True, "0"), ("float32", "firmware cortex-m4f", True, "0")]
     assert rows[0].command == "u in [0, 6] (limits [0, 6])" and "Frama-C Eva" in note
     rc, out, err = run_cli(capsys, "verify", "--config", PAPER, "--vectors", "200", "--quiet")
     assert rc == 0, err
     assert "esostc prove --config F proves the step free of run-time errors" in out
+
+
+@pytest.mark.parametrize("board", ["cortex-m4f", "cortex-m0plus"])
+def test_the_firmwares_control_path_is_proved_but_its_justified_alarms(board, monkeypatch):
+    """Every alarm Eva raises on the control path (init, then three periods on any ADC reading and status)
+    is one firmware/proof/alarms.md justifies; without the table that one alarm fails the proof, named by
+    file, line and kind."""
+    cfg = load_config(PAPER)
+    got = prove_firmware(cfg, board, frama_c())
+    assert got.proved and got.alarms == [] and got.problems == [], got.line()
+    assert [(Path(a.file).name, a.kind) for a in got.justified] == [
+        ("control_task.c", "trap representation of a _Bool lvalue")]
+    assert got.number_format == ("fixed" if board == "cortex-m0plus" else "float32")
+    monkeypatch.setattr(prove_module, "justifications", lambda path: [])
+    bare = prove_firmware(cfg, board, frama_c())
+    assert not bare.proved and "control_task.c:" in bare.line() and "trap representation" in bare.line()
+
+
+def test_the_justifications_are_the_tables_rows():
+    rows = justifications(resources.firmware_dir() / "proof" / "alarms.md")
+    assert rows == [("firmware/src/control_task.c", "trap representation of a _Bool lvalue")]
