@@ -282,13 +282,17 @@ def _add_prove(sub) -> None:
                    "and harness the alarms (file:line and kind), the proved range of the command against "
                    "[u_min, u_max], each state's proved range after the step against its entry range and "
                    "the header's ACSL contracts; with the ESO-STC, also the firmware's control path on each "
-                   "board (any ADC reading and status; alarms justified only by firmware/proof/alarms.md). "
-                   "Exit status: 0 everything proved, 1 an alarm or a command outside its limits, 2 bad "
+                   "board (any ADC reading and status; alarms justified only by firmware/proof/alarms.md); "
+                   "then a static bound on each step's cycles on each board (the costliest path of the compiled "
+                   "step) beside the emulator's estimate, against [firmware] cycle_budget. "
+                   "Exit status: 0 everything proved, 1 an alarm, a command outside its limits or a bound over "
+                   "budget, 2 bad "
                    "input or no frama-c (apt-get install --no-install-recommends frama-c-base).",
                    parents=[CONFIG, controller_option(True, "which law to prove (default eso-stc; all: the "
                                                             "three)"),
                             target_option("target profile: the analysis takes its 32-bit integer and "
-                                          "pointer sizes (Frama-C machdep x86_32)"), QUIET_STAGES])
+                                          "pointer sizes (Frama-C machdep x86_32), and only that board's "
+                                          "steps are bounded"), QUIET_STAGES])
 
 
 def _add_telemetry(sub) -> None:

@@ -45,6 +45,7 @@ from codegen.constants import KIND_LABELS, KINDS
 from codegen.errors import EsostcError, MissingPackageError
 from codegen.pipeline import number_format
 from host_sim.checks.prove import prove
+from host_sim.emulation.wcet import step_timing
 from host_sim.formats import host_format
 from host_sim.loop.margins import controller_margins
 from host_sim.loop.simulate import LoopModule, rendered_for
@@ -52,7 +53,7 @@ from host_sim.loop.simulate import LoopModule, rendered_for
 from .equations import METHOD_TEXT, equation_blocks, matrix_blocks
 from .figures import pole_data, report_figures
 from .identification import identification_info
-from .records import REPORT_KIND, ApiEntry, CodegenReport, MarginRow, MisraInfo, ProofRow, Stage
+from .records import REPORT_KIND, ApiEntry, CodegenReport, MarginRow, MisraInfo, ProofRow, Stage, WcetRow
 from .tables import SIZE_TARGETS, firmware_row, misra_info, size_rows, verify_info
 from .tracing import back_links, trace_file
 from .variables import constant_rows, format_rows
@@ -108,6 +109,7 @@ def gather(cfg: Config, *, run_misra: bool = True, run_firmware: bool = True,
 
     clock.stage("prove", "Frama-C Eva over one step, both number formats")
     proof, proof_note = proof_rows(cfg)
+    wcet = wcet_rows(cfg) if run_firmware else []
 
     clock.stage("verify", "host build of the generated C against the float64 reference")
     ver = verify_info(cfg)
@@ -143,7 +145,18 @@ def gather(cfg: Config, *, run_misra: bool = True, run_firmware: bool = True,
         variables=variables, constants=constants, api=list(api.values()), poles=poles, figures=figures,
         verify=ver, misra=mis, sizes=sizes, size_errors=size_errors, firmware=fw_rows, firmware_note=fw_note,
         firmware_errors=fw_errors, bound_note=bound_note, untraced=untraced, stages=clock.stages,
-        identification=found, margins=margins, margins_note=MARGINS_NOTE, proof=proof, proof_note=proof_note)
+        identification=found, margins=margins, margins_note=MARGINS_NOTE, proof=proof, proof_note=proof_note, wcet=wcet)
+
+
+def wcet_rows(cfg: Config) -> list[WcetRow]:
+    """The static bound of the ESO-STC step's cycles on each board, beside the emulator's estimates."""
+    rows = []
+    for board in sorted(BOARDS):
+        t = step_timing(cfg, REPORT_KIND, board)
+        lo, med, hi = t.measured
+        rows.append(WcetRow(board, t.number_format, t.bound.cycles, f"{med:g}", hi, f"{t.bound.cycles / hi:.3f}",
+                            f"{t.budget:.0f}", t.within_budget))
+    return rows
 
 
 def proof_rows(cfg: Config) -> tuple[list[ProofRow], str]:

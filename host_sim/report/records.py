@@ -222,6 +222,20 @@ class ProofRow:
 
 
 @dataclass
+class WcetRow:
+    """The static bound of the step's cycles on one board (``host_sim.emulation.wcet``), as the page shows it."""
+
+    target: str
+    number_format: str
+    bound: int
+    median: str
+    maximum: int
+    ratio: str
+    budget: str
+    within: bool
+
+
+@dataclass
 class MarginRow:
     """One controller's linearised-loop margins (``host_sim.loop.margins``), as the page shows them."""
 
@@ -307,6 +321,7 @@ class CodegenReport:
     margins: list[MarginRow] = field(default_factory=list)   # each controller's linearised loop
     proof: list[ProofRow] = field(default_factory=list)      # esostc prove of the ESO-STC, both formats
     proof_note: str = ""                                     # why there is none (no frama-c)
+    wcet: list[WcetRow] = field(default_factory=list)        # the step's static cycle bound per board
     margins_note: str = ""
 
     @property

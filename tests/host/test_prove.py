@@ -20,7 +20,7 @@ from host_sim.report.compose import proof_rows
 
 from helpers import PAPER, paper_text, run_cli, write_config
 
-pytestmark = [pytest.mark.cc, pytest.mark.frama_c]
+pytestmark = [pytest.mark.cc, pytest.mark.frama_c, pytest.mark.arm, pytest.mark.unicorn]   # prove's step bounds
 
 
 def header_limits(r) -> tuple[int, int]:
@@ -99,6 +99,9 @@ def test_the_command_prints_a_line_per_harness_and_exits_0(capsys):
     assert [ln.split(":")[0] for ln in lines[:3]] == ["pid float32 declared", "pid float32 any-float",
                                                       "pid fixed any-int32"]
     assert lines[-1].startswith("prove: 3 of 3 harnesses proved, 0 alarms")
+    assert lines[-1].endswith("2 of 2 step bounds within the cycle budget")
+    assert [ln.split(":")[0] for ln in lines[3:5]] == ["wcet cortex-m0plus pid (fixed)",
+                                                       "wcet cortex-m4f pid (float32)"]
 
 
 def test_bad_input_and_a_missing_frama_c_are_one_line_exit_2(tmp_path, capsys, monkeypatch):
