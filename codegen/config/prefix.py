@@ -42,7 +42,7 @@ PROJECT_FILE_NAMES = frozenset(
     main_pil pil_protocol pil_stm32f405 pil_stm32g071 plausibility sensor startup_cortex_m startup_stm32f405
     startup_stm32g071 stm32f405_core stm32f405_regs stm32g071_core stm32g071_regs hal_stm32f405 hal_stm32g071
     trajectory valve closed_loop fw_loop pma_plant open_loop controller_api experiment experiment_program
-    telemetry""".split()
+    telemetry hal_eva main_eva eva_harness""".split()
 )
 
 

@@ -43,7 +43,7 @@ def test_the_float32_source_refuses_value_unsafe_math(tmp_path, cc):
         for flag in ("-ffast-math", "-ffinite-math-only"):
             got = compile_c(cc, src, flag)
             assert got.returncode != 0
-            assert f'#error "{src.name} needs IEEE-754 semantics: do not build it with {flag}"' in got.stderr
+            assert f'#error "{src.name} needs IEEE-754 semantics: not with {flag}"' in got.stderr
 
 
 @pytest.mark.parametrize("cc", [["gcc"], pytest.param(ARM, marks=pytest.mark.arm)], ids=["gcc", "arm"])

@@ -2,9 +2,9 @@
  * esostc.c -- ESO-STC controller: step
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.5.0
+ * generator:     esostc 0.5.1
  * config hash:   sha256:fa9a127b07c176ff341118ee72cb2be4e0a6677224e01d1a022355e92f5c1c64
- * content hash:  sha256:2d826c4ef6b9ad400fecc1890c0452c2dbdc24229fbec5f82fdb44805c917708
+ * content hash:  sha256:9042a2606928f414ec0cd641db06a83a564c9e3117f8238cf720d52f2276b379
  * number format: fixed
  * method:        observer zoh at T = 0.001 s, spectral radius 0.992844 (limit 0.999000); STC integral forward Euler;
  *                Q-format int32, 32-bit partial products
@@ -24,7 +24,7 @@
 #error "esostc.c needs the exact-width int32_t and uint32_t of <stdint.h>"
 #endif
 #if (UINT_MAX > UINT32_MAX)
-#error "esostc.c needs an unsigned int of at most 32 bits (uint32_t arithmetic must not promote to int)"
+#error "esostc.c needs an unsigned int of at most 32 bits (uint32_t must not promote to int)"
 #endif
 
 /*

@@ -2,9 +2,9 @@
  * esostc_pid.c -- PID baseline: step
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.5.0
+ * generator:     esostc 0.5.1
  * config hash:   sha256:4e6a6ea6ba437a8d3737dd56360ebda44b06ef831511adafc173cb5b6cd66a3f
- * content hash:  sha256:efd385124c60effb831a3c74076a0118a90f023849de2751633ac211a6104438
+ * content hash:  sha256:0d2071c42eaed48f21edbcb1cabbd1137cd9fd332cbcc09fdd97925fe4a01d5d
  * number format: fixed
  * method:        filtered difference, forward Euler at T = 0.001 s; Q-format int32, 32-bit partial products
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -23,7 +23,7 @@
 #error "esostc_pid.c needs the exact-width int32_t and uint32_t of <stdint.h>"
 #endif
 #if (UINT_MAX > UINT32_MAX)
-#error "esostc_pid.c needs an unsigned int of at most 32 bits (uint32_t arithmetic must not promote to int)"
+#error "esostc_pid.c needs an unsigned int of at most 32 bits (uint32_t must not promote to int)"
 #endif
 
 /*

@@ -2,9 +2,9 @@
  * esostc_stc.c -- STC baseline (no observer): step
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.5.0
+ * generator:     esostc 0.5.1
  * config hash:   sha256:e0add47287acfb960ff6fbb11907308a4ffa6320c240e104c785d471ddb805ed
- * content hash:  sha256:d826fb915b9781cafdc6860a45072d140d6fbd716e15f309a7230ff7b713f12e
+ * content hash:  sha256:396a07f6ec570d552927cfe4078a12ca77b94400c6257ea97a34cbb2d5871bad
  * number format: fixed
  * method:        filtered difference, forward Euler at T = 0.001 s; Q-format int32, 32-bit partial products
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -23,7 +23,7 @@
 #error "esostc_stc.c needs the exact-width int32_t and uint32_t of <stdint.h>"
 #endif
 #if (UINT_MAX > UINT32_MAX)
-#error "esostc_stc.c needs an unsigned int of at most 32 bits (uint32_t arithmetic must not promote to int)"
+#error "esostc_stc.c needs an unsigned int of at most 32 bits (uint32_t must not promote to int)"
 #endif
 
 /*

@@ -2,9 +2,9 @@
  * esostc_test.c -- ESO-STC controller: cmocka test against float64 golden vectors and the bit-exact model
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.5.0
+ * generator:     esostc 0.5.1
  * config hash:   sha256:fa9a127b07c176ff341118ee72cb2be4e0a6677224e01d1a022355e92f5c1c64
- * content hash:  sha256:5fa03534a4d5eb723870712c89d1055256b66a0a1f9f9f7aff30a25fd1b382a1
+ * content hash:  sha256:1438c09c52a7a89a04d8167c5436dd24708edf373bc44ae884324f71d099504b
  * number format: fixed
  * method:        observer zoh at T = 0.001 s, spectral radius 0.992844 (limit 0.999000); STC integral forward Euler
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic

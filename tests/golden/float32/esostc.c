@@ -2,9 +2,9 @@
  * esostc.c -- ESO-STC controller: step
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.5.0
+ * generator:     esostc 0.5.1
  * config hash:   sha256:1d443e8f0a29c058e2290dae155f6562268970183e85db6d41c41be5aa2bb848
- * content hash:  sha256:94e29616b1a378becde649108be35351dbf0aedd4cc566fa2199494cac5ab4e9
+ * content hash:  sha256:659fa34413a4d6aecdde2b78ff83fc8238d98dbb4d07e0fbe7bda5a1be5120c5
  * number format: float32
  * method:        observer zoh at T = 0.001 s, spectral radius 0.992844 (limit 0.999000); STC integral forward Euler
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -18,11 +18,11 @@
 /* The non-finite handling below (x - x is NaN for a NaN or an infinity, every comparison with a NaN is
  * false, isfinite) needs IEEE-754 arithmetic; a value-unsafe optimisation mode would fold it away. */
 #if defined(__FAST_MATH__)
-#error "esostc.c needs IEEE-754 semantics: do not build it with -ffast-math"
+#error "esostc.c needs IEEE-754 semantics: not with -ffast-math"
 #endif
 #if defined(__FINITE_MATH_ONLY__)
 #if (__FINITE_MATH_ONLY__ != 0)
-#error "esostc.c needs IEEE-754 semantics: do not build it with -ffinite-math-only"
+#error "esostc.c needs IEEE-754 semantics: not with -ffinite-math-only"
 #endif
 #endif
 

@@ -2,9 +2,9 @@
  * esostc_pid.c -- PID baseline: step
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.5.0
+ * generator:     esostc 0.5.1
  * config hash:   sha256:f7eb793859554987560693288e5138b158d9691d0b56da862880c413d9714b38
- * content hash:  sha256:004d61dc6e2f4cab68213fa239b5579dab366a637bf403c7055839edc7dae2ee
+ * content hash:  sha256:29d6c3cdbaf3e36cb48e15822b53182475dc9f5a0a46548913b602919d92109c
  * number format: float32
  * method:        filtered difference, forward Euler at T = 0.001 s
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -18,11 +18,11 @@
 /* The non-finite handling below (x - x is NaN for a NaN or an infinity, every comparison with a NaN is
  * false, isfinite) needs IEEE-754 arithmetic; a value-unsafe optimisation mode would fold it away. */
 #if defined(__FAST_MATH__)
-#error "esostc_pid.c needs IEEE-754 semantics: do not build it with -ffast-math"
+#error "esostc_pid.c needs IEEE-754 semantics: not with -ffast-math"
 #endif
 #if defined(__FINITE_MATH_ONLY__)
 #if (__FINITE_MATH_ONLY__ != 0)
-#error "esostc_pid.c needs IEEE-754 semantics: do not build it with -ffinite-math-only"
+#error "esostc_pid.c needs IEEE-754 semantics: not with -ffinite-math-only"
 #endif
 #endif
 

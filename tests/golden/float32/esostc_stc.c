@@ -2,9 +2,9 @@
  * esostc_stc.c -- STC baseline (no observer): step
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.5.0
+ * generator:     esostc 0.5.1
  * config hash:   sha256:92bd04845bd41a5b9c3bbcb6cbc7a50332225021f00bd4a99af9cced2de8a83e
- * content hash:  sha256:a8cdcfce59f357340adeeede083cde715645c8afd3d7b8fc4e32a7d5f4fad3c1
+ * content hash:  sha256:c084b6426ff0007aa5693e367c8a3569a4844f30152ec3be54f16f5ee45a67ff
  * number format: float32
  * method:        filtered difference, forward Euler at T = 0.001 s
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -18,11 +18,11 @@
 /* The non-finite handling below (x - x is NaN for a NaN or an infinity, every comparison with a NaN is
  * false, isfinite) needs IEEE-754 arithmetic; a value-unsafe optimisation mode would fold it away. */
 #if defined(__FAST_MATH__)
-#error "esostc_stc.c needs IEEE-754 semantics: do not build it with -ffast-math"
+#error "esostc_stc.c needs IEEE-754 semantics: not with -ffast-math"
 #endif
 #if defined(__FINITE_MATH_ONLY__)
 #if (__FINITE_MATH_ONLY__ != 0)
-#error "esostc_stc.c needs IEEE-754 semantics: do not build it with -ffinite-math-only"
+#error "esostc_stc.c needs IEEE-754 semantics: not with -ffinite-math-only"
 #endif
 #endif
 
