@@ -29,6 +29,9 @@ FW_PLAUS_RESPONSE_TIME_S = 0.01     # a command change is judged once the readin
 FW_PLAUS_COMMAND_FRACTION = 0.1     # a still reading while the command moved by more than 10 % of
 #                                     [u_min, u_max] (0.6 bar) = stuck sensor; nominal and [uncertainty]
 #                                     plants move it by at most 0.31 bar while the reading stands still
+FW_PLAUS_SAME_TIME_S = 0.03         # identical counts this long while the reference travelled more than
+FW_PLAUS_REFERENCE_COUNTS = 3       # 3 counts = stuck sensor: the nominal and [uncertainty] plants, noise-free
+#                                     or not, never read identical counts for 25 periods while it moves
 
 
 def board_values(cfg: Config, target: Board) -> dict:
@@ -95,6 +98,10 @@ def board_values(cfg: Config, target: Board) -> dict:
     if plaus_response > 65535:
         raise ConfigError("controller.sample_time", f"the plausibility monitor's response time of "
                           f"{FW_PLAUS_RESPONSE_TIME_S:g} s is {plaus_response} samples, above 65535")
+    plaus_same = int(round(FW_PLAUS_SAME_TIME_S / T))
+    if plaus_same > 65535:
+        raise ConfigError("controller.sample_time", f"the plausibility monitor's {FW_PLAUS_SAME_TIME_S:g} s of "
+                          f"identical counts are {plaus_same} samples, above 65535")
     return {
         "rate": rate, "dt": T, "core_hz": core_hz, "timer_hz": timer_hz, "budget": budget,
         "adc_bits": bits, "min_counts": margin, "max_counts": full - 1 - margin, "gain": gain, "offset": offset,
@@ -107,6 +114,7 @@ def board_values(cfg: Config, target: Board) -> dict:
         "amplitude": ref.amplitude, "ref_offset": ref.offset, "frequency": ref.frequency,
         "plaus_band": FW_PLAUS_BAND_COUNTS,
         "plaus_response": plaus_response, "plaus_command": FW_PLAUS_COMMAND_FRACTION * (c.u_max - c.u_min),
+        "plaus_same": plaus_same, "plaus_reference": FW_PLAUS_REFERENCE_COUNTS * gain,
     }
 
 
@@ -132,7 +140,7 @@ def render_board_config(cfg: Config, target: Board, experiment: str | None = Non
     lits = {f"{k}_l": float32.literal(v[k]) for k in ("gain", "offset", "pos_lo", "pos_hi", "max_rate", "vref", "amp",
                                            "bar_per_volt", "valve_offset", "p_min", "p_max", "slew", "initial_bar",
                                            "amplitude", "ref_offset", "frequency", "stroke_limit",
-                                           "plaus_command")}
+                                           "plaus_command", "plaus_reference")}
     digest = hashlib.sha256(json.dumps(v, sort_keys=True).encode()).hexdigest()
     text = emit.environment().get_template("board_config.h.j2").render(
         source=Path(cfg.source).name if cfg.source else "the config", generator=GENERATOR, digest=digest,
@@ -141,7 +149,7 @@ def render_board_config(cfg: Config, target: Board, experiment: str | None = Non
         dt=float32.literal(v["dt"]), disable="true" if v["disable"] else "false",
         renorm=v["renorm"], **{k: v[k] for k in ("rate", "core_hz", "budget", "adc_bits",
                                                               "min_counts", "max_counts", "stuck", "dac_bits",
-                                                              "plaus_band", "plaus_response")},
+                                                              "plaus_band", "plaus_response", "plaus_same")},
         **lits)
     return GeneratedFile("board_config.h", text)
 

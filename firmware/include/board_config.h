@@ -98,6 +98,8 @@ extern "C" {
 #define BOARD_PLAUS_BAND_COUNTS       (2U)         /**< reading within +/- this of its anchor = still */
 #define BOARD_PLAUS_RESPONSE_SAMPLES  (10U)        /**< still this long before a command change counts */
 #define BOARD_PLAUS_COMMAND_BAR       (0.6f)       /**< command change while still = stuck, bar; 0 disables */
+#define BOARD_PLAUS_SAME_SAMPLES      (30U)        /**< identical counts this long ... */
+#define BOARD_PLAUS_REFERENCE_M       (1.1444092e-05f) /**< ... while the reference moved more = stuck, m */
 
 /** Initialiser for a sensor_config_t with the defaults. */
 #define BOARD_SENSOR_CONFIG_INIT { \
@@ -144,7 +146,9 @@ extern "C" {
     .band_counts = BOARD_PLAUS_BAND_COUNTS, \
     .response_samples = BOARD_PLAUS_RESPONSE_SAMPLES, \
     .command_bar = BOARD_PLAUS_COMMAND_BAR, \
-    .stroke_limit_m = BOARD_STROKE_LIMIT_M }
+    .stroke_limit_m = BOARD_STROKE_LIMIT_M, \
+    .same_samples = BOARD_PLAUS_SAME_SAMPLES, \
+    .reference_m_max = BOARD_PLAUS_REFERENCE_M }
 
 /* ---- identification experiment (experiment.h): none, normal operation ---- */
 #define BOARD_EXPERIMENT_PROGRAM (NULL)

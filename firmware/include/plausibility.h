@@ -19,6 +19,13 @@
  *    delay and valve lag): a command that jumps, also after a long rest of the muscle (an
  *    identification experiment's held level), is not judged before the reading could have
  *    answered. Disabled when command_bar == 0.
+ *  - reading does not follow the reference: the counts identical (not merely within the band) for
+ *    at least same_samples periods while the reference, the firmware's own (reference_m of each
+ *    update), travelled more than reference_m_max since the first of them (the path, summed over the
+ *    periods): PLAUSIBILITY_FAULT_STUCK. This catches a frozen ADC where the command hardly moves,
+ *    at the turning points of the reference: a muscle that follows the reference changes its
+ *    16-bit reading within a few periods even there, and sensor noise changes it every period.
+ *    Disabled when same_samples == 0; a non-finite reference (a valve program) adds nothing.
  * Both are reported on every update, never latched here (control_task latches them as
  * CONTROL_FAULT_STUCK / CONTROL_FAULT_STROKE). Constant time, no loops.
  *
@@ -59,6 +66,10 @@ typedef struct {
     float    command_bar;      /**< command change, bar, beyond which a still reading is implausible;
                                     finite, >= 0; 0 disables the stuck check */
     float    stroke_limit_m;   /**< highest allowed position, m (finite; the fault is position > limit) */
+    uint16_t same_samples;     /**< periods of identical counts before the reference's path is judged
+                                    (0 disables the reference check) */
+    float    reference_m_max;  /**< the reference's path, m, beyond which identical counts are
+                                    implausible (finite, >= 0) */
 } plausibility_config_t;
 
 /** Monitor instance (statically allocated by the caller; treat members as private). */
@@ -69,6 +80,11 @@ typedef struct {
     uint16_t              still;         /**< periods since the anchor (saturating) */
     uint16_t              away;          /**< periods in a row the command was more than command_bar
                                               from the anchor's (saturating) */
+    float                 ref_last;      /**< the reference of the previous update, m */
+    float                 ref_path;      /**< the reference's path since the counts became identical, m */
+    uint16_t              same_counts;   /**< the counts of the current run of identical readings */
+    uint16_t              same;          /**< periods of that run after its first (saturating) */
+    bool                  has_same;      /**< false until the first update after init/reset */
     bool                  has_anchor;    /**< false until the first update after init/reset */
     bool                  initialised;   /**< true after a successful plausibility_init() */
 } plausibility_t;
@@ -105,9 +121,10 @@ void plausibility_reset(plausibility_t *m);
  * @param[in] counts raw ADC counts of the sample.
  * @param[in] position_m its position, m.
  * @param[in] u_bar  the controller's command of this period, bar (finite).
+ * @param[in] reference_m the reference position of this period, m (non-finite: none).
  * @return PLAUSIBILITY_FAULT_* bitmask, PLAUSIBILITY_FAULT_NONE when plausible.
  */
-uint32_t plausibility_update(plausibility_t *m, uint16_t counts, float position_m, float u_bar);
+uint32_t plausibility_update(plausibility_t *m, uint16_t counts, float position_m, float u_bar, float reference_m);
 
 #ifdef __cplusplus
 }

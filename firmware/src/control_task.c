@@ -164,8 +164,10 @@ static uint16_t control_task_control(control_task_t *task, uint16_t adc, float y
     if (!ok) {
         control_task_latch(task, CONTROL_FAULT_CONTROLLER);
     } else {
-        /* the reading must follow the command, and stay below the stroke limit */
-        const uint32_t implausible = plausibility_update(&task->plaus, adc, y, u);
+        /* the reading must follow the command and the reference (while a valve program plays there is
+           none: a constant one travels nothing), and stay below the stroke limit */
+        const float r_now = control_task_experiment_is(task, EXPERIMENT_VALVE) ? 0.0f : ref->x;
+        const uint32_t implausible = plausibility_update(&task->plaus, adc, y, u, r_now);
         if ((implausible & PLAUSIBILITY_FAULT_STUCK) != 0U) {
             control_task_latch(task, CONTROL_FAULT_STUCK);
         }

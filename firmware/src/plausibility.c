@@ -18,6 +18,8 @@ plausibility_status_t plausibility_config_check(const plausibility_config_t *cfg
         st = PLAUSIBILITY_ERR_CONFIG;
     } else if (!fw_float_is_finite(cfg->stroke_limit_m)) {
         st = PLAUSIBILITY_ERR_CONFIG;
+    } else if ((!fw_float_is_finite(cfg->reference_m_max)) || (cfg->reference_m_max < 0.0f)) {
+        st = PLAUSIBILITY_ERR_CONFIG;
     } else {
         st = PLAUSIBILITY_OK;
     }
@@ -48,7 +50,33 @@ void plausibility_reset(plausibility_t *m)
         m->anchor_u = 0.0f;
         m->still = 0U;
         m->away = 0U;
+        m->ref_last = 0.0f;
+        m->ref_path = 0.0f;
+        m->same_counts = 0U;
+        m->same = 0U;
+        m->has_same = false;
     }
+}
+
+/** The run of identical counts and the reference's path over it; true when that is implausible. */
+static bool plausibility_frozen(plausibility_t *m, uint16_t counts, float reference_m)
+{
+    if (m->has_same && (counts == m->same_counts)) {
+        const float step = reference_m - m->ref_last;
+        if (m->same < UINT16_MAX) {
+            m->same++;
+        }
+        if (fw_float_is_finite(step)) {
+            m->ref_path += fw_float_abs(step);
+        }
+    } else {
+        m->same_counts = counts;
+        m->same = 0U;
+        m->ref_path = 0.0f;
+        m->has_same = true;
+    }
+    m->ref_last = reference_m;
+    return (m->cfg.same_samples > 0U) && (m->same >= m->cfg.same_samples) && (m->ref_path > m->cfg.reference_m_max);
 }
 
 /** Whether the reading left the band around the anchor (or there is no anchor yet). */
@@ -63,7 +91,7 @@ static bool plausibility_moved(const plausibility_t *m, uint16_t counts)
     return moved;
 }
 
-uint32_t plausibility_update(plausibility_t *m, uint16_t counts, float position_m, float u_bar)
+uint32_t plausibility_update(plausibility_t *m, uint16_t counts, float position_m, float u_bar, float reference_m)
 {
     uint32_t faults = PLAUSIBILITY_FAULT_NOT_INIT;
 
@@ -71,6 +99,9 @@ uint32_t plausibility_update(plausibility_t *m, uint16_t counts, float position_
         faults = PLAUSIBILITY_FAULT_NONE;
         if (position_m > m->cfg.stroke_limit_m) {
             faults |= PLAUSIBILITY_FAULT_STROKE;
+        }
+        if (plausibility_frozen(m, counts, reference_m)) {
+            faults |= PLAUSIBILITY_FAULT_STUCK;
         }
         if (plausibility_moved(m, counts)) {
             /* the reading moved: this period is the new anchor */

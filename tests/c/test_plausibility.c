@@ -24,7 +24,7 @@ static int setup(void **state)
 /* one update at 15 mm (well below the stroke limit) */
 static uint32_t upd(uint16_t counts, float u)
 {
-    return plausibility_update(&g_mon, counts, 0.015f, u);
+    return plausibility_update(&g_mon, counts, 0.015f, u, 0.015f);
 }
 
 static void test_board_defaults(void **state)
@@ -68,11 +68,11 @@ static void test_not_initialised(void **state)
     plausibility_config_t c = g_cfg;
     assert_int_equal(plausibility_init(NULL, &c), PLAUSIBILITY_ERR_NULL);
     assert_int_equal(plausibility_init(&m, NULL), PLAUSIBILITY_ERR_NULL);
-    assert_int_equal(plausibility_update(&m, 100U, 0.0f, 0.0f), PLAUSIBILITY_FAULT_NOT_INIT);
+    assert_int_equal(plausibility_update(&m, 100U, 0.0f, 0.0f, 0.015f), PLAUSIBILITY_FAULT_NOT_INIT);
     c.command_bar = -1.0f;
     assert_int_equal(plausibility_init(&m, &c), PLAUSIBILITY_ERR_CONFIG);
-    assert_int_equal(plausibility_update(&m, 100U, 0.0f, 0.0f), PLAUSIBILITY_FAULT_NOT_INIT);
-    assert_int_equal(plausibility_update(NULL, 100U, 0.0f, 0.0f), PLAUSIBILITY_FAULT_NOT_INIT);
+    assert_int_equal(plausibility_update(&m, 100U, 0.0f, 0.0f, 0.015f), PLAUSIBILITY_FAULT_NOT_INIT);
+    assert_int_equal(plausibility_update(NULL, 100U, 0.0f, 0.0f, 0.015f), PLAUSIBILITY_FAULT_NOT_INIT);
     plausibility_reset(NULL); /* ignored */
 }
 
@@ -81,15 +81,15 @@ static void test_stroke_limit(void **state)
 {
     (void)state;
     const float lim = g_cfg.stroke_limit_m;
-    assert_int_equal(plausibility_update(&g_mon, 1000U, lim, 1.0f), PLAUSIBILITY_FAULT_NONE);
-    assert_int_equal(plausibility_update(&g_mon, 1100U, nextafterf(lim, 1.0f), 1.0f), PLAUSIBILITY_FAULT_STROKE);
-    assert_int_equal(plausibility_update(&g_mon, 1200U, 0.09f, 1.0f), PLAUSIBILITY_FAULT_STROKE);
-    assert_int_equal(plausibility_update(&g_mon, 1300U, 0.02f, 1.0f), PLAUSIBILITY_FAULT_NONE);
-    assert_int_equal(plausibility_update(&g_mon, 1400U, -0.04f, 1.0f), PLAUSIBILITY_FAULT_NONE); /* upper limit only */
+    assert_int_equal(plausibility_update(&g_mon, 1000U, lim, 1.0f, 0.015f), PLAUSIBILITY_FAULT_NONE);
+    assert_int_equal(plausibility_update(&g_mon, 1100U, nextafterf(lim, 1.0f), 1.0f, 0.015f), PLAUSIBILITY_FAULT_STROKE);
+    assert_int_equal(plausibility_update(&g_mon, 1200U, 0.09f, 1.0f, 0.015f), PLAUSIBILITY_FAULT_STROKE);
+    assert_int_equal(plausibility_update(&g_mon, 1300U, 0.02f, 1.0f, 0.015f), PLAUSIBILITY_FAULT_NONE);
+    assert_int_equal(plausibility_update(&g_mon, 1400U, -0.04f, 1.0f, 0.015f), PLAUSIBILITY_FAULT_NONE); /* upper limit only */
     /* independent of the stuck check (disabled here) */
     g_cfg.command_bar = 0.0f;
     assert_int_equal(plausibility_init(&g_mon, &g_cfg), PLAUSIBILITY_OK);
-    assert_int_equal(plausibility_update(&g_mon, 1000U, 0.036f, 1.0f), PLAUSIBILITY_FAULT_STROKE);
+    assert_int_equal(plausibility_update(&g_mon, 1000U, 0.036f, 1.0f, 0.015f), PLAUSIBILITY_FAULT_STROKE);
 }
 
 /* A still reading while the command ramps: the fault comes in the first update with at least
@@ -274,12 +274,40 @@ static void test_stuck_and_stroke(void **state)
 {
     (void)state;
     uint32_t k = 0U;
-    assert_int_equal(plausibility_update(&g_mon, 50000U, 0.04f, 3.0f), PLAUSIBILITY_FAULT_STROKE);
+    assert_int_equal(plausibility_update(&g_mon, 50000U, 0.04f, 3.0f, 0.015f), PLAUSIBILITY_FAULT_STROKE);
     for (k = 0U; k < 10U; k++) {
-        (void)plausibility_update(&g_mon, 50000U, 0.04f, 6.0f);
+        (void)plausibility_update(&g_mon, 50000U, 0.04f, 6.0f, 0.015f);
     }
-    assert_int_equal(plausibility_update(&g_mon, 50000U, 0.04f, 6.0f),
+    assert_int_equal(plausibility_update(&g_mon, 50000U, 0.04f, 6.0f, 0.015f),
                      PLAUSIBILITY_FAULT_STROKE | PLAUSIBILITY_FAULT_STUCK);
+}
+
+/* identical counts while the reference travels: STUCK once they lasted same_samples periods and the
+   reference's path since the first of them exceeds reference_m_max (3 counts), whatever the command */
+static void test_identical_counts_while_the_reference_moves(void **state)
+{
+    (void)state;
+    assert_int_equal(g_cfg.same_samples, 30U);
+    const float step = 1.0e-6f;                     /* 1 um a period: 29 um over 29 periods */
+    for (uint32_t k = 0U; k <= 29U; ++k) {
+        const uint32_t f = plausibility_update(&g_mon, 1000U, 0.015f, 1.0f, 0.015f + ((float)k * step));
+        assert_int_equal(f, PLAUSIBILITY_FAULT_NONE);
+    }
+    assert_int_equal(plausibility_update(&g_mon, 1000U, 0.015f, 1.0f, 0.015f + (30.0f * step)),
+                     PLAUSIBILITY_FAULT_STUCK);
+    /* one different count restarts the run */
+    assert_int_equal(plausibility_update(&g_mon, 1001U, 0.015f, 1.0f, 0.016f), PLAUSIBILITY_FAULT_NONE);
+    /* a reference that moves too little (2 counts over 40 periods), or not at all, or is not finite */
+    for (uint32_t k = 1U; k <= 40U; ++k) {
+        const float r = 0.016f + ((float)k * (2.0f * BOARD_SENSOR_GAIN_M_PER_COUNT / 40.0f));
+        assert_int_equal(plausibility_update(&g_mon, 1001U, 0.015f, 1.0f, r), PLAUSIBILITY_FAULT_NONE);
+    }
+    for (uint32_t k = 1U; k <= 40U; ++k) {
+        assert_int_equal(plausibility_update(&g_mon, 1002U, 0.015f, 1.0f, NAN), PLAUSIBILITY_FAULT_NONE);
+    }
+    plausibility_config_t bad = g_cfg;
+    bad.reference_m_max = -1.0f;
+    assert_int_equal(plausibility_config_check(&bad), PLAUSIBILITY_ERR_CONFIG);
 }
 
 #define T(fn) cmocka_unit_test_setup(fn, setup)
@@ -288,6 +316,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         T(test_board_defaults),
+        T(test_identical_counts_while_the_reference_moves),
         T(test_config_check),
         T(test_not_initialised),
         T(test_stroke_limit),

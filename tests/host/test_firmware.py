@@ -305,6 +305,20 @@ def test_host_sim_stuck_vents_within_50_ms(sim, at):
     assert run.x[start:].max() < run.x[start] + 0.002 < sim.board["stroke_limit"]
 
 
+def test_host_sim_stuck_vents_within_50_ms_at_any_onset(sim):
+    """Frozen at every 25 ms of a reference period (3 s and 5 s are its turning points, where the command
+    hardly moves): the monitor vents within 50 ms every time, by the command rule or, at the turns, by the
+    reference rule (identical counts for 30 periods while the reference travelled more than 3 counts)."""
+    T = sim.cfg.controller.sample_time
+    delays = []
+    for at in np.arange(1.0, 5.0, 0.025):
+        start = int(round(at / T))
+        run = sim.run(0.0, fault_flags(start + 120, "stuck", start))
+        hit = np.flatnonzero(run.faults[start:] & 0x80)
+        delays.append(int(hit[0]) if hit.size else 10 ** 6)
+    assert max(delays) <= STUCK_DEADLINE, (max(delays), 1.0 + 0.025 * int(np.argmax(delays)))
+
+
 def test_host_sim_stroke_limit(sim):
     """board_config.h: the stroke limit is the reference's maximum + 5 mm (35 mm for the paper),
     the monitor's thresholds as documented; the paper's run peaks 5 mm below it."""

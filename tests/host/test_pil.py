@@ -160,15 +160,17 @@ def test_pil_m0_fault_latches_as_host(sim_m0, elf_m0, kind):
 
 # ---- plausibility monitor on target: a stuck sensor vents within 50 ms, bit-identical to the host
 
+@pytest.mark.parametrize("at", [2.0, 3.0, 3.6, 5.0])
 @pytest.mark.parametrize("which", ["cortex-m4f", "cortex-m0plus"])
-def test_pil_stuck_vents_within_50_ms_as_host(request, which):
-    """The sensor freezes at the paper's operating point (2 s, the `esostc pil --fault-at` default):
-    on both targets the monitor latches STUCK and vents within 50 periods, in the same period as
-    the host simulation, every command, DAC code and fault word bit-identical to it."""
+def test_pil_stuck_vents_within_50_ms_as_host(request, which, at):
+    """The sensor freezes at the paper's operating point (2 s, the `esostc pil --fault-at` default), at the
+    reference's turning points (3 s, 5 s: the command hardly moves) and between (3.6 s): on both targets
+    the monitor latches STUCK and vents within 50 periods, in the same period as the host simulation,
+    every command, DAC code and fault word bit-identical to it."""
     sim_, elf_, target = ((request.getfixturevalue("sim"), request.getfixturevalue("elf"), TARGET)
                           if which == "cortex-m4f" else
                           (request.getfixturevalue("sim_m0"), request.getfixturevalue("elf_m0"), M0))
-    start = int(round(2.0 / sim_.cfg.controller.sample_time))
+    start = int(round(at / sim_.cfg.controller.sample_time))
     n = start + 300
     flags = fault_flags(n, "stuck", start)
     host = sim_.run(0.0, flags)
