@@ -198,6 +198,23 @@ PLAUSIBILITY_PLANTS = [{}, {"sensor_noise": 5e-6}, {"valve_tau": 0.02, "delay": 
                        {"valve_tau": 0.01, "delay": 0.001, "sensor_noise": 2.5e-6}]
 
 
+def frozen_while_moving(run, board) -> int:
+    """The reference rule (firmware/include/plausibility.h) replayed on a run: the longest run of identical
+    counts (periods after its first) over which the reference travelled more than the rule's path."""
+    counts, r = run.adc.astype(np.int64), run.r
+    limit = board["plaus_reference"]
+    longest, same, path = 0, 0, 0.0
+    for k in range(1, len(counts)):
+        if counts[k] == counts[k - 1]:
+            same += 1
+            path += abs(r[k] - r[k - 1])
+            if path > limit:
+                longest = max(longest, same)
+        else:
+            same, path = 0, 0.0
+    return longest
+
+
 def still_command_change(run, board) -> float:
     """The monitor's rule (firmware/include/plausibility.h) replayed on a run's counts and commands:
     the largest |u - u at the anchor| once the reading had stood within +/- plaus_band counts of the
@@ -240,6 +257,8 @@ def test_host_sim_plausibility_no_false_trip(load_sims, load):
             run = sim.run(8.0)
             assert not run.faults.any(), (plant, int(np.flatnonzero(run.faults)[0]))
             assert still_command_change(run, sim.board) < 0.75 * sim.board["plaus_command"], plant
+            # identical counts while the reference moves: never 25 periods (the rule trips at 30)
+            assert frozen_while_moving(run, sim.board) < 25, plant
             assert run.x.max() < sim.board["stroke_limit"] - 0.002, plant
         # a broken wire for 0.1 s vents the valve; 2 s later, the muscle at rest at about -42 mm, the
         # fault is cleared at the reference's minimum and the controller restarts from 0 bar with the
@@ -268,6 +287,7 @@ def test_host_sim_plausibility_uncertain_plants(sim):
             run = sim.run(8.0)
             assert not run.faults.any(), plant
             assert still_command_change(run, sim.board) < sim.board["plaus_command"], plant
+            assert frozen_while_moving(run, sim.board) < 25, plant
             sim.cfg = cfg
     finally:
         sim.cfg = cfg
