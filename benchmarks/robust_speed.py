@@ -183,10 +183,8 @@ def per_run_issue_tree(config: str, samples: int, repeats: int) -> float | None:
         subprocess.run(["tar", "-x", "-C", str(tree)], input=archive.stdout, check=True)
         # its own templates as its codegen.templates (else the editable install's mapping finds this
         # checkout's, which the old code does not render)
-        for package, folder in (("templates", "templates"),):
-            link = tree / "codegen" / package
-            if not link.exists():
-                link.symlink_to(tree / folder, target_is_directory=True)
+        if not (tree / "codegen" / "templates").exists():
+            (tree / "codegen" / "templates").symlink_to(tree / "templates", target_is_directory=True)
         env = dict(os.environ, PYTHONPATH=str(tree), ESOSTC_CACHE=str(Path(tmp) / "cache"))
         out = subprocess.run([sys.executable, "-c", _OLD_TREE_RUNS, str(Path(config).resolve()), repr(VALVE_TAU),
                               str(samples), str(repeats)], cwd=tmp, env=env, capture_output=True, text=True)

@@ -8,7 +8,7 @@ from esostc import api
 from esostc.progress import stages
 from host_sim.checks.prove import prove
 from host_sim.emulation.cycles import CycleModel, model_for
-from host_sim.emulation.wcet import step_timing
+from host_sim.emulation.timing import step_timing
 
 WCET_VECTORS = 300      # emulated steps the bound is set beside
 

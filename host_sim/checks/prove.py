@@ -59,6 +59,7 @@ INSTALL = "apt-get install --no-install-recommends frama-c-base (scripts/setup.s
 EVA_OPTIONS = ("-eva", "-eva-precision", "2", "-eva-no-show-progress", "-eva-domains", "equality")
 TIMEOUT = 300.0          # s per harness
 HARNESS = "eva_harness.c"
+NAN_HARNESSES = ("any-float", "firmware")   # a NaN reaches the step there (HarnessResult.nan_reaches_command)
 _ALARM = re.compile(r"^\[eva:alarm\] (?P<file>[^:\s]+):(?P<line>\d+): Warning:\s*(?P<rest>.*)$")
 _KIND = re.compile(r"^(?P<kind>[^.]+)\.\s*(?P<text>.*)$")
 _PROPERTY = re.compile(r"^function (?P<function>\w+): (?P<what>\w+) got status (?P<status>\w+)")
@@ -127,24 +128,26 @@ class HarnessResult:
     problems: list[str] = field(default_factory=list)   # Eva did not finish the analysis cleanly
     raw: bool = False                    # the values are raw fixed-point integers
     board: str = ""                      # the firmware harness: the board it was built for
-    # the header's ACSL properties Eva did not find valid: "function: postcondition unknown" (file:line)
+    # the header's ACSL properties Eva did not find valid: "post-condition unknown (esostc.h:103)"
     properties: list[str] = field(default_factory=list)
-
-    @property
-    def command_proved(self) -> bool:
-        """The command's range within the limits (the any-float and firmware harnesses: not asked)."""
-        if self.harness in ("any-float", "firmware"):
-            return True
-        return self.command is not None and self.command.within(*self.command_limits)
-
     justified: list[Alarm] = field(default_factory=list)   # firmware alarms firmware/proof/alarms.md explains
 
     @property
+    def nan_reaches_command(self) -> bool:
+        """Whether a NaN reaches the step here (any-float: its inputs; firmware: a sensor fault), so that
+        Frama-C 25 cannot prove the command's range (see the module doc): not asked of these harnesses."""
+        return self.harness in NAN_HARNESSES
+
+    @property
+    def command_proved(self) -> bool:
+        """The command's range within the limits (not asked where a NaN reaches it)."""
+        return self.nan_reaches_command or (self.command is not None and self.command.within(*self.command_limits))
+
+    @property
     def contracts_proved(self) -> bool:
-        """Every ACSL property of the header valid (the any-float and firmware harnesses: the step's
-        postcondition, on the command, may stay unknown: a NaN reaches it, see the module doc)."""
-        return all(self.harness in ("any-float", "firmware") and p.startswith("post-condition unknown")
-                   for p in self.properties)
+        """Every ACSL property of the header valid (where a NaN reaches the command, its postcondition may
+        stay unknown)."""
+        return all(self.nan_reaches_command and p.startswith("post-condition unknown") for p in self.properties)
 
     @property
     def proved(self) -> bool:
@@ -165,16 +168,16 @@ class HarnessResult:
     def line(self) -> str:
         cmd = self.command_text()
         verdict = "proved" if self.proved else "NOT PROVED"
+        extra = "; ".join([*(str(a) for a in self.alarms), *self.problems, *self.properties])
+        tail = f"{self.seconds:.1f} s" + (f"; {extra}" if extra else "")
         if self.harness == "firmware":
-            extra = "; ".join([*(str(a) for a in self.alarms), *self.problems, *self.properties])
             return (f"firmware {self.board} ({self.number_format}) control path: {verdict}: {len(self.alarms)} "
-                    f"unjustified alarms; {cmd}; {self.seconds:.1f} s" + (f"; {extra}" if extra else ""))
+                    f"unjustified alarms; {cmd}; {tail}")
         wide = self.wider()
         inductive = ("every state within its entry range after the step" if not wide else
                      f"after the step {', '.join(wide)} wider than the entry range (intervals; reported)")
-        extra = "; ".join([*(str(a) for a in self.alarms), *self.problems, *self.properties])
-        return (f"{self.kind} {self.number_format} {self.harness}: {verdict}: {len(self.alarms)} alarms; {cmd}; "
-                f"{inductive}; {self.seconds:.1f} s" + (f"; {extra}" if extra else ""))
+        return f"{self.kind} {self.number_format} {self.harness}: {verdict}: {len(self.alarms)} alarms; {cmd}; " \
+               f"{inductive}; {tail}"
 
 
 def _g(x: float) -> str:
@@ -237,6 +240,31 @@ def _limits(r: Rendered, cfg: Config, harness: str) -> tuple[tuple[float, float]
     return (c.u_min, c.u_max), ranges
 
 
+def _run_eva(exe: str, options: list[str], sources: list[Path], cwd: Path) -> tuple[str, list[str], float]:
+    """Eva over ``sources`` from ``main`` with the property report: (its output, problems, seconds). Paths
+    are absolute: frama-c reads relative ones against $PWD, not the process's folder."""
+    t0 = time.perf_counter()
+    try:
+        got = subprocess.run([exe, *options, *map(str, sources), "-main", "main", "-then", "-report"], cwd=cwd,
+                             capture_output=True, text=True, timeout=TIMEOUT)
+    except subprocess.TimeoutExpired:
+        got = subprocess.CompletedProcess([], 1, "", f"Eva did not finish within {TIMEOUT:g} s")
+    seconds = time.perf_counter() - t0
+    out = got.stdout + got.stderr
+    problems = [] if got.returncode == 0 else [f"frama-c exited {got.returncode}: "
+                                               + " ".join(out.strip().splitlines()[-3:])[:300]]
+    return out, problems, seconds
+
+
+def _header_properties(out: str, header: str) -> tuple[list[str], bool]:
+    """The pre- and postconditions of ``header`` that ``-report`` does not list as valid ("post-condition
+    unknown (esostc.h:103)"), and whether it lists any postcondition of it at all."""
+    contract = [m for m in map(_REPORTED.match, out.splitlines()) if m and Path(m["file"]).name == header]
+    properties = [f"{m['what'].lower()} {(m['status'] if m['status'] not in ('', '-') else 'unknown').lower()} "
+                  f"({header}:{m['line']})" for m in contract if m["status"] != "Valid"]
+    return properties, any(m["what"] == "Post-condition" for m in contract)
+
+
 def run_harness(r: Rendered, cfg: Config, kind: str, harness: str, exe: str) -> HarnessResult:
     """Generate, write the harness, run Eva, read its alarms and shown values (a target: Eva's 32-bit
     machine model)."""
@@ -244,19 +272,10 @@ def run_harness(r: Rendered, cfg: Config, kind: str, harness: str, exe: str) -> 
     if cfg.target.name:
         options += ["-machdep", "x86_32"]       # ILP32, as every target profile
     with tempfile.TemporaryDirectory(prefix="esostc-prove-") as tmp:
-        folder = Path(tmp)
-        write_output(list(r.files), folder / "c")
-        (folder / "c" / HARNESS).write_text(harness_source(r, cfg, harness), encoding="utf-8")
-        t0 = time.perf_counter()
-        try:
-            # absolute paths: frama-c reads relative ones against $PWD, not the process's folder
-            c = folder / "c"
-            got = subprocess.run([exe, *options, str(c / HARNESS), str(c / f"{r.law.prefix}.c"), "-main", "main",
-                                  "-then", "-report"], cwd=c, capture_output=True, text=True, timeout=TIMEOUT)
-        except subprocess.TimeoutExpired:
-            got = subprocess.CompletedProcess([], 1, "", f"Eva did not finish within {TIMEOUT:g} s")
-        seconds = time.perf_counter() - t0
-    out = got.stdout + got.stderr
+        c = Path(tmp) / "c"
+        write_output(list(r.files), c)
+        (c / HARNESS).write_text(harness_source(r, cfg, harness), encoding="utf-8")
+        out, problems, seconds = _run_eva(exe, options, [c / HARNESS, c / f"{r.law.prefix}.c"], c)
     alarms = read_alarms(out)
     shown: dict[str, Value] = {}
     for ln in out.splitlines():
@@ -265,18 +284,13 @@ def run_harness(r: Rendered, cfg: Config, kind: str, harness: str, exe: str) -> 
             v = parse_value(m["value"])
             old = shown.get(m["name"])
             shown[m["name"]] = v if old is None else Value(min(old.lo, v.lo), max(old.hi, v.hi), old.nan or v.nan)
-    problems = []
-    if got.returncode != 0:
-        problems.append(f"frama-c exited {got.returncode}: " + " ".join(out.strip().splitlines()[-3:])[:300])
     counted = [int(m["n"]) for m in map(_COUNT.match, out.splitlines()) if m]
-    if got.returncode == 0 and counted != [len(alarms)]:
+    if not problems and counted != [len(alarms)]:
         problems.append(f"Eva's summary counts {counted or 'no'} alarms, {len(alarms)} read")
     header = f"{r.law.prefix}.h"
-    contract = [m for m in map(_REPORTED.match, out.splitlines()) if m and Path(m["file"]).name == header]
-    if got.returncode == 0 and not any(m["what"] == "Post-condition" for m in contract):
+    properties, has_post = _header_properties(out, header)
+    if not problems and not has_post:
         problems.append(f"no postcondition of {header} was evaluated: the header carries no ACSL contract")
-    properties = [f"{m['what'].lower()} {(m['status'] if m['status'] not in ('', '-') else 'unknown').lower()} "
-                   f"({header}:{m['line']})" for m in contract if m["status"] != "Valid"]
     if "degeneration" in out.lower():
         problems.append("Eva degenerated (the analysis is incomplete)")
     u_limits, state_limits = _limits(r, cfg, harness)
@@ -330,26 +344,14 @@ def prove_firmware(cfg: Config, board_name: str, exe: str) -> HarnessResult:
         sources = [fw / "proof" / "main_eva.c", fw / "proof" / "hal_eva.c",
                    *(fw / "src" / name for name in FIRMWARE_SOURCES), *sorted(gen.glob("*.c"))]
         includes = f"-I{fw / 'include'} -I{gen}"
-        t0 = time.perf_counter()
-        try:
-            got = subprocess.run([exe, *EVA_OPTIONS, "-cpp-extra-args=" + includes, *map(str, sources), "-main", "main",
-                                  "-then", "-report"], cwd=tmp, capture_output=True, text=True, timeout=TIMEOUT)
-        except subprocess.TimeoutExpired:
-            got = subprocess.CompletedProcess([], 1, "", f"Eva did not finish within {TIMEOUT:g} s")
-        seconds = time.perf_counter() - t0
-    out = got.stdout + got.stderr
+        out, problems, seconds = _run_eva(exe, [*EVA_OPTIONS, "-cpp-extra-args=" + includes], sources, Path(tmp))
     rows = justifications(fw / "proof" / "alarms.md")
     justified, alarms = [], []
     for a in read_alarms(out):
         rel = a.file.replace("\\", "/")
         ok = any(rel.endswith(f.removeprefix("firmware/")) and a.kind == kind for f, kind in rows)
         (justified if ok else alarms).append(a)
-    header = f"{cfg.controller.prefix}.h"
-    properties = [f"{m['what'].lower()} {(m['status'] if m['status'] not in ('', '-') else 'unknown').lower()} "
-                  f"({header}:{m['line']})" for m in map(_REPORTED.match, out.splitlines())
-                  if m and Path(m["file"]).name == header and m["status"] != "Valid"]
-    problems = [] if got.returncode == 0 else [f"frama-c exited {got.returncode}: "
-                                               + " ".join(out.strip().splitlines()[-3:])[:300]]
+    properties, _ = _header_properties(out, f"{cfg.controller.prefix}.h")
     return HarnessResult("firmware", fmt, "firmware", alarms, None, (math.nan, math.nan), {}, {}, seconds, problems,
                          properties=properties, justified=justified, board=board_name)
 

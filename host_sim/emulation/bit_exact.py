@@ -44,6 +44,7 @@ from .emulator import (
     TargetEmulator,
     f32_bits,
 )
+from .wcet import Bound, step_bound
 
 # this module's names, and those callers import from here (from emulator, target_build)
 __all__ = [
@@ -69,6 +70,7 @@ class EmulateReport:
     notes: list[str] = field(default_factory=list)
     cycles: list[int] = field(default_factory=list)     # estimated per step (host_sim.emulation.cycles), if modelled
     cycle_model: str = ""
+    bound: Bound | None = None     # the static bound of the same image's step (``bound=True``; host_sim.emulation.wcet)
 
     @property
     def passed(self) -> bool:
@@ -118,6 +120,7 @@ class HostTargetPair:
         self.buf = ffi.buffer(self.st)
         self.cycle_model = None          # with a traced emulator: host_sim.emulation.cycles model and the image's code
         self.code: dict = {}
+        self.image: Path | None = None   # the linked target image ``build_pair`` built
         self.cycles: list[int] = []      # estimated cycles of every step ``run`` made
 
     def _bits(self, x) -> int:
@@ -208,6 +211,7 @@ def build_pair(rendered, target: str, work: Path, host_c_edit=None, fpscr: int =
         notes.append(f"sqrtf -> {'vsqrt.f32 (inline)' if 'vsqrt.f32' in mn else 'library call'}"
                      f"{'; the step calls functions' if calls else '; the step calls nothing'}")
     pair = HostTargetPair(module, emu, prefix, names, fixed)
+    pair.image = elf
     if trace and model is not None:
         pair.cycle_model, pair.code = model, cycle_models.disassemble(elf, target)
     return pair, notes, sizes
@@ -220,12 +224,13 @@ def vectors_for(rendered, cfg, n: int, seed: int) -> tuple[dict, list]:
 
 
 def compare_with_host(cfg, kind: str, target: str, n: int, *, seed: int | None = None,
-                      host_c_edit=None, keep: Path | None = None, fpscr: int = 0) -> EmulateReport:
+                      host_c_edit=None, keep: Path | None = None, fpscr: int = 0, bound: bool = False) -> EmulateReport:
     """Step the host cffi build and the emulated target build of the same files on ``n`` vectors.
 
     ``host_c_edit`` (text -> text) edits the host's copy of ``<prefix>.c`` only: tests use it to
     show that a difference is detected; so does ``fpscr`` (the target's FPSCR, e.g. flush-to-zero
-    or another rounding mode). ``keep`` keeps the C and the image there.
+    or another rounding mode). ``keep`` keeps the C and the image there. ``bound``: also the static
+    bound of the emulated image's step (``EmulateReport.bound``; a target with an instruction cycle model).
     """
     t0 = time.perf_counter()
     tcfg = with_target(cfg, target)
@@ -240,9 +245,12 @@ def compare_with_host(cfg, kind: str, target: str, n: int, *, seed: int | None =
         law = rendered.law    # u0: both limits and the middle of the command range
         u0s = [rendered.to_c(law.output.name, x) for x in (law.u_min, 0.5 * (law.u_min + law.u_max), law.u_max)]
         init_ok = all(pair.init_matches(y0, u0) for y0, u0 in zip((y[0], y[len(y) // 2], y[-1]), u0s))
+        if bound and not isinstance(pair.cycle_model, cycle_models.CycleModel):
+            raise EmulateError(f"wcet: no instruction cycle model of {target}")
+        step = step_bound(pair.image, rendered.law.prefix, pair.code, pair.cycle_model) if bound else None
     return EmulateReport(target, kind, rendered.number_format, MODEL_NOTES[target], len(y), insns, sizes,
                          shown, count, init_ok, time.perf_counter() - t0, notes, list(pair.cycles),
-                         pair.cycle_model.name if pair.cycle_model is not None else "")
+                         pair.cycle_model.name if pair.cycle_model is not None else "", step)
 
 
 def emulate_report(cfg, kind: str, target: str, n: int) -> list[str]:

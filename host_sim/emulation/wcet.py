@@ -15,20 +15,12 @@ A loop (a back edge) has no bound here: it is refused, naming its address.
 from __future__ import annotations
 
 import re
-import sys
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from codegen.boards import BOARDS
-from codegen.emit import write_output
 from codegen.errors import EmulateError
-from host_sim.loop.simulate import rendered_for
 from host_sim.toolchain.elf import read_image
-from host_sim.toolchain.emulator_image import build_target_object
 
-from . import cycles
-from .bit_exact import compare_with_host
 from .cycles import CONDITIONS, CycleModel, Insn, _base, _writes_pc
 
 _TARGET = re.compile(r"^\s*([0-9a-f]+)\b")
@@ -58,9 +50,35 @@ def _returns(insn: Insn, model: CycleModel) -> bool:
     return (base == "bx" and "lr" in insn.operands) or (base in ("pop", "ldm", "ldmia") and _writes_pc(insn.operands))
 
 
+def _edges(name: str, addr: int, insn: Insn, model: CycleModel, table: dict[int, Insn],
+           symbols: dict[str, tuple[int, int]], stack: tuple[str, ...]) -> list[tuple[int, int, int | None]]:
+    """The edges leaving ``addr``: (cycles, instructions, next address; None: the function returns)."""
+    nxt = addr + insn.size
+    base = _base(insn.mnemonic, model.known)
+    target = _branch_target(insn)
+    if _returns(insn, model):
+        return [(model.cost(insn, True), 1, None)]
+    if base in ("bx", "blx") and target is None:
+        raise EmulateError(f"wcet: {name} branches through a register at 0x{addr:x}: no bound")
+    if base in ("bl", "blx"):
+        callee = next((n for n, (v, size) in symbols.items() if size > 0 and v & ~1 == target), None)
+        if callee is None:
+            raise EmulateError(f"wcet: {name} calls 0x{target:x}, which is no function")
+        inner = function_bound(callee, table, symbols, model, stack + (name,))
+        return [(model.cost(insn, True) + inner.cycles, 1 + inner.instructions, nxt)]
+    if model.is_branch(insn):
+        if target is None:
+            raise EmulateError(f"wcet: {name} branches through a register at 0x{addr:x}: no bound")
+        out = [(model.cost(insn, True), 1, target)]
+        return out + ([(model.cost(insn, False), 1, nxt)] if _is_conditional(insn, model) else [])
+    return [(model.cost(insn, False), 1, nxt)]
+
+
 def function_bound(name: str, table: dict[int, Insn], symbols: dict[str, tuple[int, int]], model: CycleModel,
                    stack: tuple[str, ...] = ()) -> Bound:
-    """The costliest path of function ``name`` (module docstring)."""
+    """The costliest path of function ``name`` (module docstring): a depth-first walk of its graph with an
+    explicit stack (a step's graph is hundreds of instructions deep), each address's costliest path to a
+    return memoised once all its successors have theirs."""
     if name in stack:
         raise EmulateError(f"wcet: {name} calls itself (through {' -> '.join(stack)}): no bound")
     if name not in symbols:
@@ -68,101 +86,33 @@ def function_bound(name: str, table: dict[int, Insn], symbols: dict[str, tuple[i
     value, size = symbols[name]
     start = value & ~1                       # the Thumb bit
     end = start + size
-    by_addr = {v & ~1: n for n, (v, s) in symbols.items() if s > 0}
-    memo: dict[int, tuple[int, int]] = {}
+    best: dict[int, tuple[int, int]] = {}    # address -> (cycles, instructions) of its costliest path
+    edges: dict[int, list[tuple[int, int, int | None]]] = {}
     on_path: set[int] = set()
-    sys.setrecursionlimit(max(sys.getrecursionlimit(), 20000))
-
-    def cost_from(addr: int) -> tuple[int, int]:
-        """(cycles, instructions) of the costliest path from ``addr`` to a return."""
-        if addr in memo:
-            return memo[addr]
-        if addr in on_path:
-            raise EmulateError(f"wcet: {name} loops at 0x{addr:x}: no bound")
-        if addr not in table or not start <= addr < end:
-            raise EmulateError(f"wcet: {name} leaves its code at 0x{addr:x}")
-        on_path.add(addr)
-        insn = table[addr]
-        nxt = addr + insn.size
-        base = _base(insn.mnemonic, model.known)
-        if _returns(insn, model):
-            best = (model.cost(insn, True), 1)
-        elif base in ("bx", "blx") and _branch_target(insn) is None:
-            raise EmulateError(f"wcet: {name} branches through a register at 0x{addr:x}: no bound")
-        elif base in ("bl", "blx") and _branch_target(insn) is not None:
-            callee = by_addr.get(_branch_target(insn))
-            if callee is None:
-                raise EmulateError(f"wcet: {name} calls 0x{_branch_target(insn):x}, which is no function")
-            inner = function_bound(callee, table, symbols, model, stack + (name,))
-            rest = cost_from(nxt)
-            best = (model.cost(insn, True) + inner.cycles + rest[0], 1 + inner.instructions + rest[1])
-        elif model.is_branch(insn):
-            target = _branch_target(insn)
-            if target is None:
-                raise EmulateError(f"wcet: {name} branches through a register at 0x{addr:x}: no bound")
-            taken = cost_from(target)
-            best = (model.cost(insn, True) + taken[0], 1 + taken[1])
-            if _is_conditional(insn, model):
-                fall = cost_from(nxt)
-                best = max(best, (model.cost(insn, False) + fall[0], 1 + fall[1]))
-        else:
-            rest = cost_from(nxt)
-            best = (model.cost(insn, False) + rest[0], 1 + rest[1])
+    todo = [start]
+    while todo:
+        addr = todo[-1]
+        if addr not in edges:                # first visit: its edges, then its successors
+            if addr not in table or not start <= addr < end:
+                raise EmulateError(f"wcet: {name} leaves its code at 0x{addr:x}")
+            edges[addr] = _edges(name, addr, table[addr], model, table, symbols, stack)
+            on_path.add(addr)
+            for _, _, nxt in edges[addr]:
+                if nxt is not None and nxt not in best:
+                    if nxt in on_path:
+                        raise EmulateError(f"wcet: {name} loops at 0x{nxt:x}: no bound")
+                    todo.append(nxt)
+            continue
+        todo.pop()
+        if addr in best:
+            continue
+        best[addr] = max((c + (best[n][0] if n is not None else 0), k + (best[n][1] if n is not None else 0))
+                         for c, k, n in edges[addr])
         on_path.discard(addr)
-        memo[addr] = best
-        return best
-
-    cycles, n = cost_from(start)
+    cycles, n = best[start]
     return Bound(name, cycles, n)
 
 
 def step_bound(elf: Path, prefix: str, table: dict[int, Insn], model: CycleModel) -> Bound:
     """The static bound of ``<prefix>_step`` in the linked image ``elf``."""
     return function_bound(f"{prefix}_step", table, read_image(elf).symbols, model)
-
-
-@dataclass(frozen=True)
-class StepTiming:
-    """One controller's step on one target: the static bound beside the emulated steps' estimates."""
-
-    kind: str
-    target: str
-    number_format: str
-    bound: Bound
-    measured: tuple[int, float, int]         # min, median, max estimated cycles over ``vectors`` steps
-    vectors: int
-    budget: float                            # cycles: [firmware] cycle_budget of a period at the core clock
-    clock_hz: int
-
-    @property
-    def within_budget(self) -> bool:
-        return self.bound.cycles <= self.budget
-
-    def line(self) -> str:
-        lo, med, hi = self.measured
-        verdict = "within" if self.within_budget else "OVER"
-        return (f"wcet {self.target} {self.kind} ({self.number_format}): bound {self.bound.cycles} cycles over every "
-                f"path of the compiled step ({self.bound.instructions} instructions on the costliest); measured "
-                f"median {med:g}, max {hi} over {self.vectors} vectors (bound / max {self.bound.cycles / hi:.3f}); "
-                f"budget {self.budget:.0f} cycles ({verdict})")
-
-
-def step_timing(cfg, kind: str, target: str, vectors: int = 300) -> StepTiming:
-    """``step_bound`` of ``kind`` for ``target`` in the target's number format, beside the emulator's estimates
-    of ``vectors`` steps (``bit_exact.compare_with_host``) and the budget of ``[firmware] cycle_budget``."""
-    one = cfg.with_changes(target={"name": target})
-    r = rendered_for(one, kind)
-    model = cycles.model_for(target)
-    if not isinstance(model, CycleModel):
-        raise EmulateError(f"wcet: no instruction cycle model of {target}")
-    with tempfile.TemporaryDirectory(prefix="esostc-wcet-") as tmp:
-        c = Path(tmp) / "c"
-        write_output(list(r.files), c)
-        elf = build_target_object(c, r.law.prefix, target, Path(tmp) / "target")
-        bound = step_bound(elf, r.law.prefix, cycles.disassemble(elf, target), model)
-    rep = compare_with_host(one, kind, target, vectors)
-    if rep.cycle_stats is None:
-        raise EmulateError(f"wcet: the emulator estimated no cycles on {target}")
-    clock = cfg.firmware.core_clock_hz or BOARDS[target].core_hz
-    budget = cfg.firmware.cycle_budget * cfg.controller.sample_time * clock
-    return StepTiming(kind, target, r.fmt.name, bound, rep.cycle_stats, vectors, budget, clock)

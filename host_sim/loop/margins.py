@@ -181,8 +181,9 @@ def _bisect(f, lo: float, hi: float, steps: int = 60) -> float:
     flo = f(lo)
     for _ in range(steps):
         mid = 0.5 * (lo + hi)
-        if (f(mid) > 0.0) == (flo > 0.0):
-            lo, flo = mid, f(mid)
+        fmid = f(mid)                        # one evaluation a step: each is a closed loop's eigenvalues
+        if (fmid > 0.0) == (flo > 0.0):
+            lo, flo = mid, fmid
         else:
             hi = mid
     return 0.5 * (lo + hi)

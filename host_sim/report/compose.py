@@ -45,7 +45,7 @@ from codegen.constants import KIND_LABELS, KINDS
 from codegen.errors import EsostcError, MissingPackageError
 from codegen.pipeline import number_format
 from host_sim.checks.prove import prove
-from host_sim.emulation.wcet import step_timing
+from host_sim.emulation.timing import step_timing
 from host_sim.formats import host_format
 from host_sim.loop.margins import controller_margins
 from host_sim.loop.simulate import LoopModule, rendered_for

@@ -10,7 +10,8 @@ import pytest
 from codegen.config import load_config
 from codegen.errors import EmulateError
 from host_sim.emulation.cycles import M0PLUS, M4F, Insn
-from host_sim.emulation.wcet import function_bound, step_timing
+from host_sim.emulation.timing import step_timing
+from host_sim.emulation.wcet import function_bound
 from host_sim.report.compose import wcet_rows
 
 from helpers import PAPER
