@@ -1,4 +1,4 @@
 """esostc: symbolic ESO-STC controller -> discretised law -> verified embedded C."""
 
-__version__ = "0.5.1"
+__version__ = "0.6.0"
 GENERATOR = f"esostc {__version__}"

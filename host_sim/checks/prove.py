@@ -14,8 +14,10 @@ Per controller and number format, the C is generated into a temporary folder bes
 
 The headers carry ACSL contracts (``requires \valid(st)``, ``assigns *st``, the step ``ensures`` its command
 within the limits); Eva checks them on the harness's calls (``-then -report`` gives each property's status),
-and a pre- or postcondition of the header not found valid fails the harness (but the any-float
-harness's postconditions, on the command: see below).
+and a pre- or postcondition of the header not found valid fails the harness.  The float32 step's command
+passes a guard on its bit pattern (``codegen.formats.float32.command_guard``) that Eva reads exactly, so the
+command's range is proved for every input there too: Eva 25 alone keeps a NaN on both branches of a float
+comparison, so over the saturation alone it could not.
 
 The firmware's control path (issue 25 item 3) is analysed the same way for each board: firmware/src/*.c,
 the board's generated controller and configuration, ``firmware/proof/hal_eva.c`` (every HAL reading any
@@ -28,10 +30,10 @@ command it proves lies within [u_min, u_max].  Beside that, each state's proved 
 compared with the range the step assumes on entry (the fixed-point plan's stored ranges; the float32
 sampling ranges): "within" says one step is an inductive invariant over intervals.  Eva's intervals do
 not see that a state cancels against itself (x1_hat + 0.17 (y - x1_hat)), so a wider range there is
-reported, not counted as a failure: the fixed-point step limits every state on entry, and the any-float
-harness covers every state there is.  Eva 25 does not remove a NaN through a comparison (``f > 0`` keeps
-NaN on its true branch), so the any-float command's range includes NaN; that harness proves the absence
-of run-time errors, the declared one the command's range.
+reported, not counted as a failure: the fixed-point step limits every state on entry and the any-int32
+harness covers every state there is, as the any-float harness does for float32, so one step maps every
+representable state to a representable state without a run-time error and with the command in its limits:
+the whole type is the inductive invariant.
 """
 from __future__ import annotations
 
@@ -52,6 +54,7 @@ from codegen.errors import MissingPackageError
 from codegen.firmware import firmware_config
 from codegen.pipeline import Rendered, number_format, with_target
 from codegen.vectors import state_sampling_ranges
+from host_sim.checks.box_witness import Witness, leaving_states
 from host_sim.firmware.image import firmware_sources
 from host_sim.loop.simulate import rendered_for
 
@@ -59,7 +62,6 @@ INSTALL = "apt-get install --no-install-recommends frama-c-base (scripts/setup.s
 EVA_OPTIONS = ("-eva", "-eva-precision", "2", "-eva-no-show-progress", "-eva-domains", "equality")
 TIMEOUT = 300.0          # s per harness
 HARNESS = "eva_harness.c"
-NAN_HARNESSES = ("any-float", "firmware")   # a NaN reaches the step there (HarnessResult.nan_reaches_command)
 _ALARM = re.compile(r"^\[eva:alarm\] (?P<file>[^:\s]+):(?P<line>\d+): Warning:\s*(?P<rest>.*)$")
 _KIND = re.compile(r"^(?P<kind>[^.]+)\.\s*(?P<text>.*)$")
 _PROPERTY = re.compile(r"^function (?P<function>\w+): (?P<what>\w+) got status (?P<status>\w+)")
@@ -131,23 +133,18 @@ class HarnessResult:
     # the header's ACSL properties Eva did not find valid: "post-condition unknown (esostc.h:103)"
     properties: list[str] = field(default_factory=list)
     justified: list[Alarm] = field(default_factory=list)   # firmware alarms firmware/proof/alarms.md explains
-
-    @property
-    def nan_reaches_command(self) -> bool:
-        """Whether a NaN reaches the step here (any-float: its inputs; firmware: a sensor fault), so that
-        Frama-C 25 cannot prove the command's range (see the module doc): not asked of these harnesses."""
-        return self.harness in NAN_HARNESSES
+    # of the wider states, those the compiled step takes out of the entry box from a start inside it
+    witnesses: dict[str, Witness] = field(default_factory=dict)
 
     @property
     def command_proved(self) -> bool:
-        """The command's range within the limits (not asked where a NaN reaches it)."""
-        return self.nan_reaches_command or (self.command is not None and self.command.within(*self.command_limits))
+        """The command's range within the limits (the firmware harness: through the step's postcondition)."""
+        return self.harness == "firmware" or (self.command is not None and self.command.within(*self.command_limits))
 
     @property
     def contracts_proved(self) -> bool:
-        """Every ACSL property of the header valid (where a NaN reaches the command, its postcondition may
-        stay unknown)."""
-        return all(self.nan_reaches_command and p.startswith("post-condition unknown") for p in self.properties)
+        """Every ACSL property of the header valid."""
+        return not self.properties
 
     @property
     def proved(self) -> bool:
@@ -173,11 +170,28 @@ class HarnessResult:
         if self.harness == "firmware":
             return (f"firmware {self.board} ({self.number_format}) control path: {verdict}: {len(self.alarms)} "
                     f"unjustified alarms; {cmd}; {tail}")
-        wide = self.wider()
-        inductive = ("every state within its entry range after the step" if not wide else
-                     f"after the step {', '.join(wide)} wider than the entry range (intervals; reported)")
         return f"{self.kind} {self.number_format} {self.harness}: {verdict}: {len(self.alarms)} alarms; {cmd}; " \
-               f"{inductive}; {tail}"
+               f"{self.invariant_text()}; {tail}"
+
+    def invariant_text(self) -> str:
+        """What one step does to the entry ranges of the states: within them (an inductive invariant), out
+        of them from a start the compiled step found (``witnesses``: the law's, not the analysis's), or
+        wider over the intervals only."""
+        if self.harness == "any-float":
+            return "every state any float32 on entry (the whole type is the invariant)"
+        wide = self.wider()
+        if not wide:
+            return "every state within its entry range after the step (an inductive invariant)"
+        parts = []
+        left = [n for n in wide if n in self.witnesses]
+        if left:
+            parts.append(f"{', '.join(left)} leave the entry ranges ("
+                         + ", ".join(f"{self.witnesses[n].value:.6g}" + (" raw" if self.raw else "") for n in left)
+                         + " after a start in them, run in the compiled step: the law's, not the analysis's)")
+        rest = [n for n in wide if n not in self.witnesses]
+        if rest:
+            parts.append(f"{', '.join(rest)} wider over the intervals only")
+        return "after the step " + "; ".join(parts)
 
 
 def _g(x: float) -> str:
@@ -276,6 +290,24 @@ def run_harness(r: Rendered, cfg: Config, kind: str, harness: str, exe: str) -> 
         write_output(list(r.files), c)
         (c / HARNESS).write_text(harness_source(r, cfg, harness), encoding="utf-8")
         out, problems, seconds = _run_eva(exe, options, [c / HARNESS, c / f"{r.law.prefix}.c"], c)
+        result = _read_harness(r, cfg, kind, harness, out, problems, seconds)
+        wide = result.wider()
+        if wide and harness != "any-float":
+            inputs = ({n: (float(a), float(b)) for n, (a, b) in r.plan.entry.items() if n in result_inputs(r)}
+                      if result.raw else {i.name: i.range for i in r.law.inputs})
+            result.witnesses = leaving_states(c, r.law.prefix, result.state_limits, inputs, result_inputs(r),
+                                              result.raw, wide)
+    return result
+
+
+def result_inputs(r: Rendered) -> list[str]:
+    """The step's inputs in the order of its parameters."""
+    return [i.name for i in r.law.inputs]
+
+
+def _read_harness(r: Rendered, cfg: Config, kind: str, harness: str, out: str, problems: list[str],
+                  seconds: float) -> HarnessResult:
+    """The harness's result from Eva's output: alarms, shown values, the header's properties."""
     alarms = read_alarms(out)
     shown: dict[str, Value] = {}
     for ln in out.splitlines():

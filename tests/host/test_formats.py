@@ -62,10 +62,10 @@ def test_fixed_helpers_are_exactly_those_the_printed_c_calls(fixed_rendered, kin
     r = fixed_rendered[kind]
     pr = r.fmt.printer(r.law, r.plan)
     text = "\n".join(pr.rhs(op) for op in r.plan.ops + r.plan.init_ops)
-    called = {h for h in ("out", "mul_sign", "sgn", "sqrt") if re.search(rf"_q_{h}\(", text)}
+    called = {h for h in ("out", "offset", "mul_sign", "sgn", "sqrt") if re.search(rf"_q_{h}\(", text)}
     assert pr.helpers() == called
     source = next(f.text for f in r.files if f.name.endswith(".c"))
-    for h in ("out", "mul_sign", "sgn", "sqrt"):
+    for h in ("out", "offset", "mul_sign", "sgn", "sqrt"):
         defined = re.search(rf"^static \w+ {r.law.prefix}_q_{h}\(", source, re.M) is not None
         assert defined == (h in called), h
 

@@ -141,11 +141,13 @@ def test_no_unjustified_finding_anywhere(report_and_sources):
 
 
 def test_generated_c_deviates_from_no_required_rule(report_and_sources):
-    """Both number formats: only the advisory 2.5 (published macros) and 8.7 (the API) are justified in the
-    generated C; the fixed point's rounding shifts an offset unsigned value (no 10.1)."""
+    """Both number formats: only the advisory 2.5 (published macros), 8.7 (the API) and, in float32, 19.2 (the
+    command guard's union) are justified in the generated C; the fixed point's rounding shifts an offset
+    unsigned value (no 10.1)."""
     rep, base = report_and_sources
     generated = [f for f, _ in rep.justified if f.file.startswith(("generated/", "generated-fixed/"))]
-    assert generated and {f.rule for f in generated} <= {"2.5", "8.7"}
+    assert generated and {f.rule for f in generated} <= {"2.5", "8.7", "19.2"}
+    assert all(f.file.startswith("generated/") for f in generated if f.rule == "19.2")
     fixed_c = list((base / "generated-fixed").glob("*.c"))
     assert fixed_c and all("int64_t" not in p.read_text() for p in fixed_c)
 
@@ -157,7 +159,7 @@ def test_justified_findings_are_the_documented_deviations(report_and_sources):
     assert {("2.5", "generated-fixed/*.h"), ("8.7", "generated-fixed/*.c")} <= rules
     for f, _ in rep.justified:
         if f.file.startswith("generated/"):
-            assert (f.rule == "8.7" and f.file.endswith(".c")) or (f.rule == "2.5" and f.file.endswith(".h"))
+            assert (f.rule in ("8.7", "19.2") and f.file.endswith(".c")) or (f.rule == "2.5" and f.file.endswith(".h"))
         if f.file.startswith("generated-fixed/"):
             assert (f.rule == "8.7" and f.file.endswith(".c")) or (f.rule == "2.5" and f.file.endswith(".h"))
     assert not rep.unused, rep.unused                   # every deviation is still needed

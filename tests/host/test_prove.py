@@ -73,7 +73,11 @@ def test_an_overflow_is_an_alarm_naming_its_line():
     line = next(i for i, ln in enumerate(text.splitlines(), start=1) if "(y_raw * 2)" in ln)
     # the doubling overflows both ways, and the sums y feeds unlimited downstream
     assert [(a.line, a.kind) for a in got.alarms[:2]] == [(line, "signed overflow")] * 2
-    assert all(a.file.endswith("/esostc.c") and a.kind == "signed overflow" and a.line >= line for a in got.alarms)
+    # the rest downstream of it: in the step after it, or in the offset helper the step calls
+    lines = text.splitlines()
+    helper = next(i for i, ln in enumerate(lines, start=1) if ln.startswith("static uint32_t esostc_q_offset("))
+    assert all(a.file.endswith("/esostc.c") and a.kind == "signed overflow" and (a.line >= line or helper < a.line
+                                                                                 < helper + 5) for a in got.alarms)
     assert "NOT PROVED" in got.line() and f"esostc.c:{got.alarms[0].line}: {got.alarms[0].kind}" in got.line()
 
 

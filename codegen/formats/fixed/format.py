@@ -76,6 +76,7 @@ class FixedFormat(NumberFormat):
         units = {i.name: i.unit for i in law.inputs}
         descr = {i.name: i.description for i in law.inputs}
         u_clamp = next(op for op in plan.ops if op.target == plan.output)
+        stored = plan.stored_limits()
         io = [{"NAME": n.upper(), "frac": frac[n], "q": q_name(frac[n]), "lo": f"{rng[n].lo:g}",
                "hi": f"{rng[n].hi:g}", "unit": units[n], "doc": descr[n]} for n in plan.inputs]
         io.append({"NAME": "U", "frac": frac[plan.output], "q": q_name(frac[plan.output]),
@@ -83,7 +84,8 @@ class FixedFormat(NumberFormat):
         states = [{"name": s.name, "unit": s.unit, "description": s.description, "q": q_name(frac[s.name]),
                    "frac": frac[s.name], "init_equation": s.init_equation,
                    "lo": f"{rng[s.name].lo:.6g}", "hi": f"{rng[s.name].hi:.6g}",
-                   "lo_raw": int_literal(plan.entry[s.name][0]), "hi_raw": int_literal(plan.entry[s.name][1])}
+                   "lo_raw": int_literal(plan.entry[s.name][0]), "hi_raw": int_literal(plan.entry[s.name][1]),
+                   "stored_lo_raw": int_literal(stored[s.name][0]), "stored_hi_raw": int_literal(stored[s.name][1])}
                   for s in law.states]
         init_doc = {"y0": ("measured position", "the declared range of y", "m"),
                     "u0": ("pressure the valve holds", "the command range [u_min, u_max]", "bar")}
@@ -104,7 +106,7 @@ class FixedFormat(NumberFormat):
             "states": states, "inputs": inputs,
             "unused_inputs": [f"{n}_raw" for n in plan.inputs if n not in used],
             "ops": [block(op) for op in plan.ops], "output": plan.output, "sqrt": _sqrt_context(plan),
-            "uses_sqrt": "sqrt" in helpers, "uses_out": "out" in helpers, "uses_mul_sign": "mul_sign" in helpers,
+            "uses_sqrt": "sqrt" in helpers, "uses_out": "out" in helpers, "uses_offset": "offset" in helpers, "uses_mul_sign": "mul_sign" in helpers,
             "uses_sgn": "sgn" in helpers, "product_helpers": pr.product_helpers(),
             "init_ops": [block(op) for op in plan.init_ops], "init_inputs": init_inputs,
         }

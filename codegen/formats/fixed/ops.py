@@ -10,6 +10,7 @@ import dataclasses
 from dataclasses import dataclass
 
 from ...discretize import DiscreteLaw
+from .qformat import RAW_MAX
 
 M32 = 2 ** 32 - 1              # uint32 arithmetic wraps modulo 2^32
 
@@ -40,6 +41,14 @@ class Term:
     sign: int
     err: float
     center: float
+    span: int = 2 ** 32      # the factor's raw range's width (hi - lo); unknown: as wide as uint32_t
+
+    @property
+    def signed_offset(self) -> bool:
+        """Whether ``factor - offset`` is formed in int32_t before the cast: the offset and the
+        operand's whole range fit in it. An analyser's intervals then see the operand's range (a
+        cast of a range that straddles 0 to uint32_t reads as every uint32_t value)."""
+        return self.offset != 0 and self.span <= RAW_MAX and -RAW_MAX <= self.offset <= RAW_MAX
 
     @property
     def mult(self) -> int:

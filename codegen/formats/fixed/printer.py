@@ -8,6 +8,7 @@ from .qformat import q_name
 STATEMENT_INDENT = " " * 4      # the templates' indentation of a statement in a function body
 CONTINUATION = STATEMENT_INDENT * 2
 HELPER_FORMS = ("mul2", "mul3", "mul4")   # the product forms of more than one partial product
+HELPER_LINE = 100     # a helper's return statement longer than this is broken at its sums (120 columns in all)
 _HOW = {"mul2": "from two 32-bit products",
         "mul3": "from three 16 x 16-bit partial products of the halves of x (the low halves' product, below one "
                 "unit of the sum, left out)",
@@ -54,8 +55,8 @@ class FixedPrinter:
 
     def helpers(self) -> frozenset[str]:
         """The helpers the step and init call besides q_clamp (always emitted) and the product
-        helpers (``product_helpers``): any of "out", "mul_sign", "sgn" and "sqrt" (which brings
-        q_abs)."""
+        helpers (``product_helpers``): any of "out", "offset", "mul_sign", "sgn" and "sqrt"
+        (which brings q_abs)."""
         used = set()
         for op in self.plan.ops + self.plan.init_ops:
             if op.kind == "lin" and not self._is_constant(op) and self._exact_signed(op) is None:
@@ -68,20 +69,41 @@ class FixedPrinter:
                 used.add("mul_sign")
             elif op.kind == "sqrt_abs":
                 used.add("sqrt")
+            if op.kind == "lin" and not self._is_constant(op) and self._exact_signed(op) is None \
+                    and any(t.form != "zero" and t.signed_offset for t in op.terms):
+                used.add("offset")
+            if op.kind == "clamp" and op.out_shift < 0 and self._clamp_offset_signed(op):
+                used.add("offset")
         return frozenset(used)
+
+    def _clamp_offset_signed(self, op) -> bool:
+        """Whether a clamp into a coarser format forms its offset sum in int32_t (``Term.signed_offset``):
+        over the clamped value's proved range (the clamp's limits and its operand's range)."""
+        x, lo, hi = op.args
+        xlo, xhi = self.plan.raw_ranges.get(x, (lo, hi))
+        lo, hi = max(lo, xlo), min(hi, xhi)
+        return 0 <= lo + op.const_raw and hi + op.const_raw <= RAW_LIMIT and op.const_raw <= RAW_LIMIT
 
     def _is_constant(self, op) -> bool:
         return op.arith_err == 0.0   # a lowered sum always has its constant's rounding
 
-    @staticmethod
-    def _offset_operand(t) -> str:
-        """The term's factor minus the low end of its raw range, as uint32_t (never negative)."""
+    def _offset_operand(self, t) -> str:
+        """The term's factor minus the low end of its raw range, as uint32_t (never negative): formed
+        in int32_t where it fits (``Term.signed_offset``), else modulo 2^32."""
+        if t.signed_offset:
+            return f"{self.p}_q_offset({t.factors[0]}, {_int_literal(-t.offset)})"
         xo = f"(uint32_t){t.factors[0]}"
         if t.offset > 0:
             return f"{xo} - {_u32(t.offset)}"
         if t.offset < 0:
             return f"{xo} + {_u32(-t.offset)}"
         return xo
+
+    @staticmethod
+    def _offset_text(t) -> str:
+        """The offset operand as arithmetic, for a comment."""
+        x = t.factors[0]
+        return f"{x} - {t.offset}" if t.offset > 0 else (f"{x} + {-t.offset}" if t.offset < 0 else x)
 
     def _helper_name(self, op, t) -> str:
         return f"{self.p}_{op.target}_{t.factors[0]}_product"
@@ -91,9 +113,10 @@ class FixedPrinter:
         xo = self._offset_operand(t)
         if t.form in HELPER_FORMS:
             return f"{self._helper_name(op, t)}({xo})"
+        wrapped = f"({xo})" if t.offset and not t.signed_offset else xo     # a sum, or one call
         if t.pre:
-            return _times(f"(({xo}) >> {t.pre}U)", t.k[0])
-        return _times(f"({xo})" if t.offset else xo, t.k[0])
+            return _times(f"({wrapped} >> {t.pre}U)", t.k[0])
+        return _times(wrapped, t.k[0])
 
     def product_helpers(self) -> list[dict]:
         """The ``static inline`` helper of each product of ``HELPER_FORMS`` the init and the step
@@ -107,7 +130,7 @@ class FixedPrinter:
                 if t.form not in HELPER_FORMS:
                     continue
                 doc = (f"The product of {t.factors[0]} in {op.target}: x * {t.scale():.6g} on the offset operand "
-                       f"x = {self._offset_operand(t).removeprefix('(uint32_t)')}, {_HOW[t.form]}.")
+                       f"x = {self._offset_text(t)}, {_HOW[t.form]}.")
                 out.append({"name": self._helper_name(op, t), "doc": doc, "lines": self._product_body(t)})
         return out
 
@@ -124,17 +147,21 @@ class FixedPrinter:
             parts.append(shifted(_times(xr, t.k[1]), t.k[2]))
             return lines + [f"return {' + '.join(parts)};"]
         s = 16 - t.pre
+        # the halves as expressions of x, not locals: an analyser's intervals then see that both come
+        # from one x (Eva bounds the sum of the partial products to the product's range)
+        hi, lo = "(x >> 16U)", "(x & 65535U)"
         parts = []
         if t.k[0]:
             # times 2^pre, not << pre: gcc -Os then forms the sum exactly as from the products inline
-            parts += [_times(_times("x_hi", t.k[0]), 1 << t.pre), shifted(_times("x_lo", t.k[0]), s)]
+            parts += [_times(_times(hi, t.k[0]), 1 << t.pre), shifted(_times(lo, t.k[0]), s)]
         if t.k[1]:
-            parts.append(shifted(_times("x_hi", t.k[1]), s))
+            parts.append(shifted(_times(hi, t.k[1]), s))
             if t.form == "mul4":
-                parts.append(shifted(_times("x_lo", t.k[1]), 32 - t.pre))
-        text = " + ".join(parts)
-        lines = [f"const uint32_t {v} = {e};" for v, e in (("x_hi", "x >> 16U"), ("x_lo", "x & 65535U")) if v in text]
-        return lines + [f"return {text or '0U'};"]
+                parts.append(shifted(_times(lo, t.k[1]), 32 - t.pre))
+        one = f"return {' + '.join(parts) or '0U'};"
+        if len(one) <= HELPER_LINE:
+            return [one]
+        return [f"return {parts[0]}", *(f"    + {x}" for x in parts[1:-1]), f"    + {parts[-1]};"]
 
     def _exact_signed(self, op) -> str | None:
         """An exact sum of power-of-two multiples (no shift back, no rounding: e = y - x1_hat) as
@@ -186,8 +213,14 @@ class FixedPrinter:
             if op.out_shift > 0:   # exact: the clamped value fits the finer format by construction
                 return f"({clamped} * {_int_literal(1 << op.out_shift)})"
             if op.out_shift < 0:
-                return _wrapped_call(f"{p}_q_out", [f"(uint32_t){clamped} + {_u32(op.const_raw)}"],
-                                     f"{-op.out_shift}U, {_int_literal(op.sum_off)}")
+                if self._clamp_offset_signed(op):
+                    call = f"{p}_q_offset("
+                    operand = [f"{call}{clamped}, {_int_literal(op.const_raw)})"]
+                    if len(CONTINUATION + operand[0]) > HELPER_LINE:     # the offset under the clamp
+                        operand = [f"{call}{clamped},", f"{' ' * len(call)}{_int_literal(op.const_raw)})"]
+                else:
+                    operand = [f"(uint32_t){clamped} + {_u32(op.const_raw)}"]
+                return _wrapped_call(f"{p}_q_out", operand, f"{-op.out_shift}U, {_int_literal(op.sum_off)}")
             return clamped
         if op.kind == "gate":
             dv, ueq, u, sense = op.args

@@ -61,7 +61,7 @@ def choose_product(coef: float, x: str, gamma: float, xlo: int, xhi: int, tol: f
     ok = [c for c in cands if c[1] <= tol]
     best = min(ok, key=lambda c: (c[0], c[1])) if ok else min(cands, key=lambda c: (c[1], c[0]))
     _, err, form, a, k, off, lo, hi = best
-    t = Term(coef, (x,), form, a, k, off, 1 if gamma > 0 else -1, err, (lo + hi) / 2.0)
+    t = Term(coef, (x,), form, a, k, off, 1 if gamma > 0 else -1, err, (lo + hi) / 2.0, xhi - xlo)
     if xlo <= 0 <= xhi:
         # centred on the deficit at x = 0, so a sum of zeros is exactly zero (an equilibrium stays
         # one, sgn(0) stays 0): at most the deficit's whole spread instead of half of it

@@ -1,9 +1,9 @@
 # CMakeLists.txt -- CMake library targets of esostc, esostc_stc, esostc_pid
 # Generated code: do not edit. Change the config and regenerate instead.
 #
-# generator:     esostc 0.5.1
+# generator:     esostc 0.6.0
 # config hash:   sha256:c33ff3c58f8f73372002ec372d8f20dedc9d065f84814ad86068f7331c9018c3
-# content hash:  sha256:b53b78fd038b5b381f44897fee11482f5e01cf1665e24fdc09d8a91e0ce09eb4
+# content hash:  sha256:5c3163fd97d86b7df431410b11c65ece4f22d84a8e107540d6409837caec7100
 # number format: fixed
 # method:        one static library per controller, named after its prefix
 # source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic

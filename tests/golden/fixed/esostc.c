@@ -2,9 +2,9 @@
  * esostc.c -- ESO-STC controller: step
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.5.1
+ * generator:     esostc 0.6.0
  * config hash:   sha256:fa9a127b07c176ff341118ee72cb2be4e0a6677224e01d1a022355e92f5c1c64
- * content hash:  sha256:9042a2606928f414ec0cd641db06a83a564c9e3117f8238cf720d52f2276b379
+ * content hash:  sha256:f4847cb1320aeb4eb4895836e80dca676ec0235f338ffa9fcbef57c187589fd5
  * number format: fixed
  * method:        observer zoh at T = 0.001 s, spectral radius 0.992844 (limit 0.999000); STC integral forward Euler;
  *                Q-format int32, 32-bit partial products
@@ -45,16 +45,24 @@ static int32_t esostc_q_out(uint32_t s, uint32_t n, int32_t m)
     return (int32_t)q + m;
 }
 
-/* The product of ey in s: x * 2.71719 on the offset operand x = ey + 536870913U, from three 16 x 16-bit partial
+/* x + m as uint32_t, formed in int32_t (x + m in [0, 2^31), proved): an operand's offset form where its
+ * whole range fits int32_t, so that an analyser's intervals see its range and not every uint32_t. */
+static uint32_t esostc_q_offset(int32_t x, int32_t m)
+{
+    const int32_t t = x + m;
+    return (uint32_t)t;
+}
+
+/* The product of ey in s: x * 2.71719 on the offset operand x = ey + 536870913, from three 16 x 16-bit partial
  * products of the halves of x (the low halves' product, below one unit of the sum, left out). */
 static inline uint32_t esostc_s_ey_product(uint32_t x)
 {
-    const uint32_t x_hi = x >> 16U;
-    const uint32_t x_lo = x & 65535U;
-    return ((x_hi * 44518U) * 4U) + ((x_lo * 44518U) >> 14U) + ((x_hi * 26214U) >> 14U);
+    return (((x >> 16U) * 44518U) * 4U)
+        + (((x & 65535U) * 44518U) >> 14U)
+        + (((x >> 16U) * 26214U) >> 14U);
 }
 
-/* The product of r_ddot in w_bar: x * 0.0199203 on the offset operand x = r_ddot + 671088640U, from two 32-bit
+/* The product of r_ddot in w_bar: x * 0.0199203 on the offset operand x = r_ddot + 671088640, from two 32-bit
  * products. */
 static inline uint32_t esostc_w_bar_r_ddot_product(uint32_t x)
 {
@@ -62,43 +70,43 @@ static inline uint32_t esostc_w_bar_r_ddot_product(uint32_t x)
     return (xr * 5U) + ((xr * 51U) >> 9U);
 }
 
-/* The product of e2 in u_eq: x * 0.108254 on the offset operand x = e2 + 691131521U, from two 32-bit products. */
+/* The product of e2 in u_eq: x * 0.108254 on the offset operand x = e2 + 691131521, from two 32-bit products. */
 static inline uint32_t esostc_u_eq_e2_product(uint32_t x)
 {
     const uint32_t xr = x >> 10U;
     return (xr * 110U) + ((xr * 1746U) >> 11U);
 }
 
-/* The product of ssq in u_eq: x * 81.2876 on the offset operand x = ssq + 435305U, from two 32-bit products. */
+/* The product of ssq in u_eq: x * 81.2876 on the offset operand x = ssq + 435305, from two 32-bit products. */
 static inline uint32_t esostc_u_eq_ssq_product(uint32_t x)
 {
     return (x * 81U) + ((x * 1178U) >> 12U);
 }
 
-/* The product of u_eq_t2 in u_eq: x * 87.1514 on the offset operand x = u_eq_t2 + 10775439U, from three 16 x 16-bit
+/* The product of u_eq_t2 in u_eq: x * 87.1514 on the offset operand x = u_eq_t2 + 10775439, from three 16 x 16-bit
  * partial products of the halves of x (the low halves' product, below one unit of the sum, left out). */
 static inline uint32_t esostc_u_eq_u_eq_t2_product(uint32_t x)
 {
-    const uint32_t x_hi = x >> 16U;
-    const uint32_t x_lo = x & 65535U;
-    return ((x_hi * 44621U) * 128U) + ((x_lo * 44621U) >> 9U) + ((x_hi * 33682U) >> 9U);
+    return (((x >> 16U) * 44621U) * 128U)
+        + (((x & 65535U) * 44621U) >> 9U)
+        + (((x >> 16U) * 33682U) >> 9U);
 }
 
-/* The product of e in x1_hat_next: x * 2.74446 on the offset operand x = e + 536870964U, from two 32-bit products. */
+/* The product of e in x1_hat_next: x * 2.74446 on the offset operand x = e + 536870964, from two 32-bit products. */
 static inline uint32_t esostc_x1_hat_next_e_product(uint32_t x)
 {
     const uint32_t xr = x >> 7U;
     return (xr * 351U) + ((xr * 149U) >> 9U);
 }
 
-/* The product of e in x2_hat_next: x * 2.02747 on the offset operand x = e + 536870964U, from two 32-bit products. */
+/* The product of e in x2_hat_next: x * 2.02747 on the offset operand x = e + 536870964, from two 32-bit products. */
 static inline uint32_t esostc_x2_hat_next_e_product(uint32_t x)
 {
     const uint32_t xr = x >> 9U;
     return (xr * 1038U) + ((xr * 135U) >> 11U);
 }
 
-/* The product of e in d_bar_next: x * 2.29941 on the offset operand x = e + 536870964U, from two 32-bit products. */
+/* The product of e in d_bar_next: x * 2.29941 on the offset operand x = e + 536870964, from two 32-bit products. */
 static inline uint32_t esostc_d_bar_next_e_product(uint32_t x)
 {
     const uint32_t xr = x >> 7U;
@@ -211,7 +219,7 @@ void esostc_init(esostc_state_t *st, int32_t y0_raw, int32_t u0_raw)
     /* eq. (7) at rest: d_hat = -g0 u0, the disturbance the held pressure balances; stored as d_bar = d_hat / g0:
      * initial d_bar, limited to its proved range; Q6.25, proved range [-6, 0], raw [-201326592, 0] */
     st->d_bar = esostc_q_out(
-        (uint32_t)esostc_q_clamp(d_bar_init_t3, -1610612736, 805306368) + 805306370U,
+        esostc_q_offset(esostc_q_clamp(d_bar_init_t3, -1610612736, 805306368), 805306370),
         2U, -201326592);
     /* eq. (23): v = 0, so that u = -d_hat / g0 = u0 at s = 0; stored as v_bar = v / g0: initial v_bar; Q0.31, proved
      * range [0, 0], raw [0, 0] */
@@ -254,8 +262,8 @@ int32_t esostc_step(esostc_state_t *st,
      * Q6.25, products e2: shift, ey: mul3 */
     const int32_t s = esostc_q_out(
         6U
-        + (((uint32_t)e2 + 691131521U) >> 5U)
-        + esostc_s_ey_product((uint32_t)ey + 536870913U),
+        + (esostc_q_offset(e2, 691131521) >> 5U)
+        + esostc_s_ey_product(esostc_q_offset(ey, 536870913)),
         1U, -740188399);
     /* eq. (23): sgn(s), with sgn(0) = 0; Q31.0, proved range [-1, 1], raw [-1, 1] */
     const int32_t sg = esostc_q_sgn(s);
@@ -268,9 +276,9 @@ int32_t esostc_step(esostc_state_t *st,
      * shift */
     const int32_t w_bar = esostc_q_out(
         2476480717U
-        - (((uint32_t)d_bar + 402653184U) * 4U)
-        + esostc_w_bar_r_ddot_product((uint32_t)r_ddot + 671088640U)
-        - (((uint32_t)v_bar + 542466304U) >> 4U),
+        - (esostc_q_offset(d_bar, 402653184) * 4U)
+        + esostc_w_bar_r_ddot_product(esostc_q_offset(r_ddot, 671088640))
+        - (esostc_q_offset(v_bar, 542466304) >> 4U),
         1U, -422666078);
     /* eq. (23): unsaturated command (e limited to [-0.0100354, 0.0100403], where the command saturates either way);
      * Q1.30, proved range [-0.0100354, 0.0100403], raw [-10775439, 10780642] */
@@ -280,10 +288,10 @@ int32_t esostc_step(esostc_state_t *st,
      * mul2, u_eq_t2: mul3, w_bar: shift */
     const int32_t u_eq = esostc_q_out(
         2102218482U
-        - esostc_u_eq_e2_product((uint32_t)e2 + 691131521U)
-        - esostc_u_eq_ssq_product((uint32_t)ssq + 435305U)
-        - esostc_u_eq_u_eq_t2_product((uint32_t)u_eq_t2 + 10775439U)
-        + ((uint32_t)w_bar + 422666078U),
+        - esostc_u_eq_e2_product(esostc_q_offset(e2, 691131521))
+        - esostc_u_eq_ssq_product(esostc_q_offset(ssq, 435305))
+        - esostc_u_eq_u_eq_t2_product(esostc_q_offset(u_eq_t2, 10775439))
+        + esostc_q_offset(w_bar, 422666078),
         1U, -737793560);
     /* saturation: applied command, limited to [u_min, u_max]; Q6.25, proved range [0, 6], raw [0, 201326592] */
     const int32_t u = esostc_q_clamp(u_eq, 0, 201326592);
@@ -298,31 +306,31 @@ int32_t esostc_step(esostc_state_t *st,
      * [-414969881, 576058227]; sum in Q-3.34, products e: mul2, q: mul1, x2_hat: mul1 */
     st->x1_hat = x1_hat + esostc_q_out(
         2426U
-        + esostc_x1_hat_next_e_product((uint32_t)e + 536870964U)
-        + ((((uint32_t)q + 805306369U) >> 15U) * 401U)
-        + ((((uint32_t)x2_hat + 1205161U) >> 6U) * 121U),
+        + esostc_x1_hat_next_e_product(esostc_q_offset(e, 536870964))
+        + ((esostc_q_offset(q, 805306369) >> 15U) * 401U)
+        + ((esostc_q_offset(x2_hat, 1205161) >> 6U) * 121U),
         4U, -92847321);
     /* eq. (6)-(8), zoh: observer update of x2_hat (merged input q); Q8.23, proved range [-66.2118, 66.2373], raw
      * [-555426821, 555640261]; sum in Q7.24, products e: mul2, q: mul1, x2_hat: mul1 */
     st->x2_hat = x2_hat + esostc_q_out(
         354321U
-        + esostc_x2_hat_next_e_product((uint32_t)e + 536870964U)
-        + ((((uint32_t)q + 805306369U) >> 13U) * 201U)
-        - ((((uint32_t)x2_hat + 1205161U) >> 10U) * 137U),
+        + esostc_x2_hat_next_e_product(esostc_q_offset(e, 536870964))
+        + ((esostc_q_offset(q, 805306369) >> 13U) * 201U)
+        - ((esostc_q_offset(x2_hat, 1205161) >> 10U) * 137U),
         1U, -554221660);
     /* eq. (6)-(8), zoh: observer update of d_bar (merged input q); Q6.25, proved range [-16.6016, 10.6014], raw
      * [-557056657, 355725716]; sum in Q3.28, products e: mul2, q: mul1, x2_hat: mul1 */
     st->d_bar = d_bar + esostc_q_out(
         1443988U
-        + esostc_d_bar_next_e_product((uint32_t)e + 536870964U)
-        - ((((uint32_t)q + 805306369U) >> 18U) * 169U)
-        - ((((uint32_t)x2_hat + 1205161U) >> 10U) * 155U),
+        + esostc_d_bar_next_e_product(esostc_q_offset(e, 536870964))
+        - ((esostc_q_offset(q, 805306369) >> 18U) * 169U)
+        - ((esostc_q_offset(x2_hat, 1205161) >> 10U) * 155U),
         3U, -154403473);
     /* eq. (23), forward Euler: STC integral; Q0.31, proved range [-0.254534, 0.200542], raw [-546607270, 430660326];
      * sum in Q0.31, products sgi: mul1 */
     st->v_bar = v_bar + esostc_q_out(
         2U
-        + (((uint32_t)sgi + 1U) * 4140964U),
+        + (esostc_q_offset(sgi, 1) * 4140964U),
         0U, -4140966);
 
     return u;

@@ -2,9 +2,9 @@
  * esostc.h -- ESO-STC controller: interface
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.5.1
+ * generator:     esostc 0.6.0
  * config hash:   sha256:fa9a127b07c176ff341118ee72cb2be4e0a6677224e01d1a022355e92f5c1c64
- * content hash:  sha256:7ec90563b5d1467e632b1f131af6a41326ae2a5e2b82ef40285a3928c6d39c1d
+ * content hash:  sha256:773829855195925700116b190387196de7ede401ef836ecc651ba90540dc3c6e
  * number format: fixed
  * method:        observer zoh at T = 0.001 s, spectral radius 0.992844 (limit 0.999000); STC integral forward Euler;
  *                Q-format int32, 32-bit partial products
@@ -39,7 +39,7 @@ extern "C" {
 #define ESOSTC_NUMBER_FORMAT_FIXED (2)
 #define ESOSTC_NUMBER_FORMAT (ESOSTC_NUMBER_FORMAT_FIXED)
 /** Version of the generator that wrote this file, and sha256 of the config it was generated from. */
-#define ESOSTC_GENERATOR_VERSION "0.5.1"
+#define ESOSTC_GENERATOR_VERSION "0.6.0"
 #define ESOSTC_CONFIG_HASH "sha256:fa9a127b07c176ff341118ee72cb2be4e0a6677224e01d1a022355e92f5c1c64"
 
 /** Sample period the controller was discretised for, ns. */
@@ -91,6 +91,10 @@ typedef struct
  */
 /*@ requires \valid(st);
   @ assigns *st;
+  @ ensures -414969881 <= st->x1_hat <= 576058227;
+  @ ensures -555426821 <= st->x2_hat <= 555640261;
+  @ ensures -557056657 <= st->d_bar <= 355725716;
+  @ ensures -546607270 <= st->v_bar <= 430660326;
   @*/
 void esostc_init(esostc_state_t *st, int32_t y0_raw, int32_t u0_raw);
 
@@ -99,7 +103,9 @@ void esostc_init(esostc_state_t *st, int32_t y0_raw, int32_t u0_raw);
  * saturate it to [ESOSTC_U_MIN_RAW, ESOSTC_U_MAX_RAW], then advance the
  * state with the applied command (the integral is held while it would deepen saturation).
  * Every input and every state is limited to its proved range on entry, so any content of *st
- * is safe.
+ * is safe. The contract's state ranges are those a step or the init can leave in *st (wider
+ * than the entry limits): one step from any state ends there, which makes them an inductive
+ * invariant (esostc prove).
  *
  * @param[in,out] st          controller state; must not be NULL
  * @param[in] y_raw       measured position x1 (raw, ESOSTC_Y_FRAC_BITS)
@@ -111,6 +117,10 @@ void esostc_init(esostc_state_t *st, int32_t y0_raw, int32_t u0_raw);
 /*@ requires \valid(st);
   @ assigns *st;
   @ ensures ESOSTC_U_MIN_RAW <= \result <= ESOSTC_U_MAX_RAW;
+  @ ensures -414969881 <= st->x1_hat <= 576058227;
+  @ ensures -555426821 <= st->x2_hat <= 555640261;
+  @ ensures -557056657 <= st->d_bar <= 355725716;
+  @ ensures -546607270 <= st->v_bar <= 430660326;
   @*/
 int32_t esostc_step(esostc_state_t *st,
                     int32_t y_raw,

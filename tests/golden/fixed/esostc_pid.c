@@ -2,9 +2,9 @@
  * esostc_pid.c -- PID baseline: step
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.5.1
+ * generator:     esostc 0.6.0
  * config hash:   sha256:4e6a6ea6ba437a8d3737dd56360ebda44b06ef831511adafc173cb5b6cd66a3f
- * content hash:  sha256:0d2071c42eaed48f21edbcb1cabbd1137cd9fd332cbcc09fdd97925fe4a01d5d
+ * content hash:  sha256:0d3bd8de2350ebe042422cab75d9b50773f00f83feada378eaf9f04093e2a174
  * number format: fixed
  * method:        filtered difference, forward Euler at T = 0.001 s; Q-format int32, 32-bit partial products
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -44,16 +44,24 @@ static int32_t esostc_pid_q_out(uint32_t s, uint32_t n, int32_t m)
     return (int32_t)q + m;
 }
 
-/* The product of dy in vn: x * 2.83233 on the offset operand x = dy + 536870963U, from three 16 x 16-bit partial
+/* x + m as uint32_t, formed in int32_t (x + m in [0, 2^31), proved): an operand's offset form where its
+ * whole range fits int32_t, so that an analyser's intervals see its range and not every uint32_t. */
+static uint32_t esostc_pid_q_offset(int32_t x, int32_t m)
+{
+    const int32_t t = x + m;
+    return (uint32_t)t;
+}
+
+/* The product of dy in vn: x * 2.83233 on the offset operand x = dy + 536870963, from three 16 x 16-bit partial
  * products of the halves of x (the low halves' product, below one unit of the sum, left out). */
 static inline uint32_t esostc_pid_vn_dy_product(uint32_t x)
 {
-    const uint32_t x_hi = x >> 16U;
-    const uint32_t x_lo = x & 65535U;
-    return ((x_hi * 46404U) * 4U) + ((x_lo * 46404U) >> 14U) + ((x_hi * 60766U) >> 14U);
+    return (((x >> 16U) * 46404U) * 4U)
+        + (((x & 65535U) * 46404U) >> 14U)
+        + (((x >> 16U) * 60766U) >> 14U);
 }
 
-/* The product of v_f in vn: x * 1.63746 on the offset operand x = v_f + 640258U, from two 32-bit products. */
+/* The product of v_f in vn: x * 1.63746 on the offset operand x = v_f + 640258, from two 32-bit products. */
 static inline uint32_t esostc_pid_vn_v_f_product(uint32_t x)
 {
     const uint32_t xr = x >> 3U;
@@ -111,30 +119,30 @@ int32_t esostc_pid_step(esostc_pid_state_t *st,
      * Q0.31, products y: shift, y_prev: shift */
     const int32_t dy = esostc_pid_q_out(
         1610612865U
-        + ((uint32_t)y + 107374182U)
-        - ((uint32_t)y_prev + 644245120U),
+        + esostc_pid_q_offset(y, 107374182)
+        - esostc_pid_q_offset(y_prev, 644245120),
         1U, -536870963);
     /* PID: velocity by filtered difference; Q8.23, proved range [-90.6971, 90.7], raw [-760822607, 760846417]; sum
      * in Q7.24, products dy: mul3, v_f: mul2 */
     const int32_t vn = esostc_pid_q_out(
         24U
-        + esostc_pid_vn_dy_product((uint32_t)dy + 536870963U)
-        + esostc_pid_vn_v_f_product((uint32_t)v_f + 640258U),
+        + esostc_pid_vn_dy_product(esostc_pid_q_offset(dy, 536870963))
+        + esostc_pid_vn_v_f_product(esostc_pid_q_offset(v_f, 640258)),
         1U, -760822607);
     /* PID: derivative of the error (reference rate minus filtered y'); Q8.23, proved range [-91.2, 91.1971], raw
      * [-765040722, 765016912]; sum in Q7.24, products r_dot: shift, vn: shift */
     const int32_t ed = esostc_pid_q_out(
         3043338051U
-        + (((uint32_t)r_dot + 536870912U) >> 6U)
-        - (((uint32_t)vn + 760822607U) * 2U),
+        + (esostc_pid_q_offset(r_dot, 536870912) >> 6U)
+        - (esostc_pid_q_offset(vn, 760822607) * 2U),
         1U, -765040722);
     /* PID: unsaturated command; Q9.22, proved range [-228.4, 244.394], raw [-957978718, 1025063772]; sum in Q8.23,
      * products e_i: mul1, ed: shift, i_pid: shift */
     const int32_t u_eq = esostc_pid_q_out(
         45U
-        + ((((uint32_t)e_i + 429496731U) >> 5U) * 25U)
-        + (((uint32_t)ed + 765040722U) * 2U)
-        + (((uint32_t)i_pid + 402653184U) >> 3U),
+        + ((esostc_pid_q_offset(e_i, 429496731) >> 5U) * 25U)
+        + (esostc_pid_q_offset(ed, 765040722) * 2U)
+        + (esostc_pid_q_offset(i_pid, 402653184) >> 3U),
         1U, -957978718);
     /* saturation: applied command, limited to [u_min, u_max]; Q9.22, proved range [0, 6], raw [0, 25165824] */
     const int32_t u = esostc_pid_q_clamp(u_eq, 0, 25165824);
@@ -151,7 +159,7 @@ int32_t esostc_pid_step(esostc_pid_state_t *st,
      * products e_g: shift */
     st->i_pid = i_pid + esostc_pid_q_out(
         4U
-        + (((uint32_t)e_g + 429496731U) * 4U),
+        + (esostc_pid_q_offset(e_g, 429496731) * 4U),
         5U, -53687091);
 
     return u;

@@ -2,9 +2,9 @@
  * esostc_pid.h -- PID baseline: interface
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.5.1
+ * generator:     esostc 0.6.0
  * config hash:   sha256:4e6a6ea6ba437a8d3737dd56360ebda44b06ef831511adafc173cb5b6cd66a3f
- * content hash:  sha256:77437ccfb01a490c5781658eaeba49693d08b8fa43704181b17bb4e8e1cbd776
+ * content hash:  sha256:70af8556cadc1137f4edbcf73008c9a0e3f4ad572e41eac940949641dea03923
  * number format: fixed
  * method:        filtered difference, forward Euler at T = 0.001 s; Q-format int32, 32-bit partial products
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -36,7 +36,7 @@ extern "C" {
 #define ESOSTC_PID_NUMBER_FORMAT_FIXED (2)
 #define ESOSTC_PID_NUMBER_FORMAT (ESOSTC_PID_NUMBER_FORMAT_FIXED)
 /** Version of the generator that wrote this file, and sha256 of the config it was generated from. */
-#define ESOSTC_PID_GENERATOR_VERSION "0.5.1"
+#define ESOSTC_PID_GENERATOR_VERSION "0.6.0"
 #define ESOSTC_PID_CONFIG_HASH "sha256:4e6a6ea6ba437a8d3737dd56360ebda44b06ef831511adafc173cb5b6cd66a3f"
 
 /** Sample period the controller was discretised for, ns. */
@@ -85,6 +85,9 @@ typedef struct
  */
 /*@ requires \valid(st);
   @ assigns *st;
+  @ ensures -107374183 <= st->y_prev <= 429496731;
+  @ ensures -760822608 <= st->v_f <= 760846418;
+  @ ensures -456340275 <= st->i_pid <= 872415232;
   @*/
 void esostc_pid_init(esostc_pid_state_t *st, int32_t y0_raw, int32_t u0_raw);
 
@@ -93,7 +96,9 @@ void esostc_pid_init(esostc_pid_state_t *st, int32_t y0_raw, int32_t u0_raw);
  * saturate it to [ESOSTC_PID_U_MIN_RAW, ESOSTC_PID_U_MAX_RAW], then advance the
  * state with the applied command (the integral is held while it would deepen saturation).
  * Every input and every state is limited to its proved range on entry, so any content of *st
- * is safe.
+ * is safe. The contract's state ranges are those a step or the init can leave in *st (wider
+ * than the entry limits): one step from any state ends there, which makes them an inductive
+ * invariant (esostc prove).
  *
  * @param[in,out] st          controller state; must not be NULL
  * @param[in] y_raw       measured position x1 (raw, ESOSTC_PID_Y_FRAC_BITS)
@@ -105,6 +110,9 @@ void esostc_pid_init(esostc_pid_state_t *st, int32_t y0_raw, int32_t u0_raw);
 /*@ requires \valid(st);
   @ assigns *st;
   @ ensures ESOSTC_PID_U_MIN_RAW <= \result <= ESOSTC_PID_U_MAX_RAW;
+  @ ensures -107374183 <= st->y_prev <= 429496731;
+  @ ensures -760822608 <= st->v_f <= 760846418;
+  @ ensures -456340275 <= st->i_pid <= 872415232;
   @*/
 int32_t esostc_pid_step(esostc_pid_state_t *st,
                         int32_t y_raw,

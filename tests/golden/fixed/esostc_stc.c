@@ -2,9 +2,9 @@
  * esostc_stc.c -- STC baseline (no observer): step
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.5.1
+ * generator:     esostc 0.6.0
  * config hash:   sha256:e0add47287acfb960ff6fbb11907308a4ffa6320c240e104c785d471ddb805ed
- * content hash:  sha256:396a07f6ec570d552927cfe4078a12ca77b94400c6257ea97a34cbb2d5871bad
+ * content hash:  sha256:085d19430a813bc882a8781ad75c4081857ec6094c64e3bb1ef0645aea9201b6
  * number format: fixed
  * method:        filtered difference, forward Euler at T = 0.001 s; Q-format int32, 32-bit partial products
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -44,62 +44,69 @@ static int32_t esostc_stc_q_out(uint32_t s, uint32_t n, int32_t m)
     return (int32_t)q + m;
 }
 
+/* x + m as uint32_t, formed in int32_t (x + m in [0, 2^31), proved): an operand's offset form where its
+ * whole range fits int32_t, so that an analyser's intervals see its range and not every uint32_t. */
+static uint32_t esostc_stc_q_offset(int32_t x, int32_t m)
+{
+    const int32_t t = x + m;
+    return (uint32_t)t;
+}
+
 /* The product of u0 in v_init_t3: x * 12.55 on the offset operand x = u0, from all four 16 x 16-bit partial products
  * of the halves of x. */
 static inline uint32_t esostc_stc_v_init_t3_u0_product(uint32_t x)
 {
-    const uint32_t x_hi = x >> 16U;
-    const uint32_t x_lo = x & 65535U;
-    return ((x_hi * 51404U) * 16U) + ((x_lo * 51404U) >> 12U) + ((x_hi * 52429U) >> 12U) + ((x_lo * 52429U) >> 28U);
+    return (((x >> 16U) * 51404U) * 16U)
+        + (((x & 65535U) * 51404U) >> 12U)
+        + (((x >> 16U) * 52429U) >> 12U)
+        + (((x & 65535U) * 52429U) >> 28U);
 }
 
-/* The product of dy in x2n: x * 3.07398 on the offset operand x = dy + 536870963U, from three 16 x 16-bit partial
+/* The product of dy in x2n: x * 3.07398 on the offset operand x = dy + 536870963, from three 16 x 16-bit partial
  * products of the halves of x (the low halves' product, below one unit of the sum, left out). */
 static inline uint32_t esostc_stc_x2n_dy_product(uint32_t x)
 {
-    const uint32_t x_hi = x >> 16U;
-    const uint32_t x_lo = x & 65535U;
-    return ((x_hi * 50364U) * 4U) + ((x_lo * 50364U) >> 14U) + ((x_hi * 4952U) >> 14U);
+    return (((x >> 16U) * 50364U) * 4U)
+        + (((x & 65535U) * 50364U) >> 14U)
+        + (((x >> 16U) * 4952U) >> 14U);
 }
 
-/* The product of x2_f in x2n: x * 1.21306 on the offset operand x = x2_f + 316331U, from two 32-bit products. */
+/* The product of x2_f in x2n: x * 1.21306 on the offset operand x = x2_f + 316331, from two 32-bit products. */
 static inline uint32_t esostc_stc_x2n_x2_f_product(uint32_t x)
 {
     const uint32_t xr = x >> 2U;
     return (xr * 4U) + ((xr * 13963U) >> 14U);
 }
 
-/* The product of ey in s: x * 0.679297 on the offset operand x = ey + 536870913U, from three 16 x 16-bit partial
+/* The product of ey in s: x * 0.679297 on the offset operand x = ey + 536870913, from three 16 x 16-bit partial
  * products of the halves of x (the low halves' product, below one unit of the sum, left out). */
 static inline uint32_t esostc_stc_s_ey_product(uint32_t x)
 {
-    const uint32_t x_hi = x >> 16U;
-    const uint32_t x_lo = x & 65535U;
-    return (x_hi * 44518U) + ((x_lo * 44518U) >> 16U) + ((x_hi * 26214U) >> 16U);
+    return ((x >> 16U) * 44518U) + (((x & 65535U) * 44518U) >> 16U) + (((x >> 16U) * 26214U) >> 16U);
 }
 
-/* The product of ssq in u_eq: x * 162.575 on the offset operand x = ssq + 508440U, from two 32-bit products. */
+/* The product of ssq in u_eq: x * 162.575 on the offset operand x = ssq + 508440, from two 32-bit products. */
 static inline uint32_t esostc_stc_u_eq_ssq_product(uint32_t x)
 {
     return (x * 162U) + ((x * 2356U) >> 12U);
 }
 
-/* The product of u_eq_t2 in u_eq: x * 27.7131 on the offset operand x = u_eq_t2 + 32297040U, from three 16 x 16-bit
+/* The product of u_eq_t2 in u_eq: x * 27.7131 on the offset operand x = u_eq_t2 + 32297040, from three 16 x 16-bit
  * partial products of the halves of x (the low halves' product, below one unit of the sum, left out). */
 static inline uint32_t esostc_stc_u_eq_u_eq_t2_product(uint32_t x)
 {
-    const uint32_t x_hi = x >> 16U;
-    const uint32_t x_lo = x & 65535U;
-    return ((x_hi * 56756U) * 32U) + ((x_lo * 56756U) >> 11U) + ((x_hi * 34465U) >> 11U);
+    return (((x >> 16U) * 56756U) * 32U)
+        + (((x & 65535U) * 56756U) >> 11U)
+        + (((x >> 16U) * 34465U) >> 11U);
 }
 
-/* The product of w in u_eq: x * 1.2749 on the offset operand x = w + 321073984U, from three 16 x 16-bit partial
+/* The product of w in u_eq: x * 1.2749 on the offset operand x = w + 321073984, from three 16 x 16-bit partial
  * products of the halves of x (the low halves' product, below one unit of the sum, left out). */
 static inline uint32_t esostc_stc_u_eq_w_product(uint32_t x)
 {
-    const uint32_t x_hi = x >> 16U;
-    const uint32_t x_lo = x & 65535U;
-    return ((x_hi * 41775U) * 2U) + ((x_lo * 41775U) >> 15U) + ((x_hi * 61358U) >> 15U);
+    return (((x >> 16U) * 41775U) * 2U)
+        + (((x & 65535U) * 41775U) >> 15U)
+        + (((x >> 16U) * 61358U) >> 15U);
 }
 
 /* s * x for s in {-1, 0, 1}: a conditional negation (x is never INT32_MIN). */
@@ -210,7 +217,7 @@ void esostc_stc_init(esostc_stc_state_t *st, int32_t y0_raw, int32_t u0_raw)
     /* eq. (23) at s = 0: u = -v / g0, so v = -g0 u0 gives u = u0: initial v, limited to its proved range; Q12.19,
      * proved range [-602.4, 0], raw [-315831091, 1] */
     st->v = esostc_stc_q_out(
-        (uint32_t)esostc_stc_q_clamp(v_init_t3, -1263324416, 631662208) + 631662183U,
+        esostc_stc_q_offset(esostc_stc_q_clamp(v_init_t3, -1263324416, 631662208), 631662183),
         1U, -315831091);
 }
 
@@ -239,22 +246,22 @@ int32_t esostc_stc_step(esostc_stc_state_t *st,
      * sum in Q0.31, products y: shift, y_prev: shift */
     const int32_t dy = esostc_stc_q_out(
         1610612865U
-        + ((uint32_t)y + 107374182U)
-        - ((uint32_t)y_prev + 644245120U),
+        + esostc_stc_q_offset(y, 107374182)
+        - esostc_stc_q_offset(y_prev, 644245120),
         1U, -536870963);
     /* baseline: velocity by filtered difference; Q9.22, proved range [-196.78, 196.781], raw [-825356960,
      * 825359728]; sum in Q8.23, products dy: mul3, x2_f: mul2 */
     const int32_t x2n = esostc_stc_q_out(
         13U
-        + esostc_stc_x2n_dy_product((uint32_t)dy + 536870963U)
-        + esostc_stc_x2n_x2_f_product((uint32_t)x2_f + 316331U),
+        + esostc_stc_x2n_dy_product(esostc_stc_q_offset(dy, 536870963))
+        + esostc_stc_x2n_x2_f_product(esostc_stc_q_offset(x2_f, 316331)),
         1U, -825356960);
     /* eq. (19): velocity error; Q9.22, proved range [-197.28, 197.281], raw [-827454113, 827456881]; sum in Q8.23,
      * products r_dot: shift, x2n: shift */
     const int32_t e2 = esostc_stc_q_out(
         8388611U
-        - (((uint32_t)r_dot + 536870912U) >> 7U)
-        + (((uint32_t)x2n + 825356960U) * 2U),
+        - (esostc_stc_q_offset(r_dot, 536870912) >> 7U)
+        + (esostc_stc_q_offset(x2n, 825356960) * 2U),
         1U, -827454113);
     /* eq. (19): position error; Q0.31, proved range [-0.25, 0.2], raw [-536870913, 429496731]; sum in Q0.31,
      * products r: shift, y: shift */
@@ -263,8 +270,8 @@ int32_t esostc_stc_step(esostc_stc_state_t *st,
      * Q8.23, products e2: shift, ey: mul3 */
     const int32_t s = esostc_stc_q_out(
         5U
-        + (((uint32_t)e2 + 827454113U) * 2U)
-        + esostc_stc_s_ey_product((uint32_t)ey + 536870913U),
+        + (esostc_stc_q_offset(e2, 827454113) * 2U)
+        + esostc_stc_s_ey_product(esostc_stc_q_offset(ey, 536870913)),
         1U, -1009801481);
     /* eq. (23): sgn(s), with sgn(0) = 0; Q31.0, proved range [-1, 1], raw [-1, 1] */
     const int32_t sg = esostc_stc_q_sgn(s);
@@ -276,8 +283,8 @@ int32_t esostc_stc_step(esostc_stc_state_t *st,
      * in Q10.21, products r_ddot: shift, v: shift */
     const int32_t w = esostc_stc_q_out(
         3789973250U
-        + (((uint32_t)r_ddot + 671088640U) >> 5U)
-        - (((uint32_t)v + 631662208U) * 4U),
+        + (esostc_stc_q_offset(r_ddot, 671088640) >> 5U)
+        - (esostc_stc_q_offset(v, 631662208) * 4U),
         2U, -321073984);
     /* eq. (23) without d_hat: unsaturated command (e2 limited to [-7.70021, 7.70021], where the command saturates
      * either way); Q9.22, proved range [-7.70021, 7.70021], raw [-32297040, 32297041] */
@@ -287,9 +294,9 @@ int32_t esostc_stc_step(esostc_stc_state_t *st,
      * mul2, u_eq_t2: mul3, w: mul3 */
     const int32_t u_eq = esostc_stc_q_out(
         1955424864U
-        - esostc_stc_u_eq_ssq_product((uint32_t)ssq + 508440U)
-        - esostc_stc_u_eq_u_eq_t2_product((uint32_t)u_eq_t2 + 32297040U)
-        + esostc_stc_u_eq_w_product((uint32_t)w + 321073984U),
+        - esostc_stc_u_eq_ssq_product(esostc_stc_q_offset(ssq, 508440))
+        - esostc_stc_u_eq_u_eq_t2_product(esostc_stc_q_offset(u_eq_t2, 32297040))
+        + esostc_stc_u_eq_w_product(esostc_stc_q_offset(w, 321073984)),
         1U, -693524932);
     /* saturation: applied command, limited to [u_min, u_max]; Q6.25, proved range [0, 6], raw [0, 201326592] */
     const int32_t u = esostc_stc_q_clamp(u_eq, 0, 201326592);
@@ -306,7 +313,7 @@ int32_t esostc_stc_step(esostc_stc_state_t *st,
      * sum in Q12.19, products sgi: mul1 */
     st->v = v + esostc_stc_q_out(
         1U
-        + (((uint32_t)sgi + 1U) * 101502U),
+        + (esostc_stc_q_offset(sgi, 1) * 101502U),
         0U, -101503);
 
     return u;

@@ -2,9 +2,9 @@
  * esostc_stc.h -- STC baseline (no observer): interface
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.5.1
+ * generator:     esostc 0.6.0
  * config hash:   sha256:e0add47287acfb960ff6fbb11907308a4ffa6320c240e104c785d471ddb805ed
- * content hash:  sha256:ec9e58a78e660c28eb1d9bf3c84a29eea5ea1306a33d3159920b3d2ed6ea46e6
+ * content hash:  sha256:ff80ac2513c16e2a47f765854c2b2ab9e35294df9e1dd82674520f6c14b9609a
  * number format: fixed
  * method:        filtered difference, forward Euler at T = 0.001 s; Q-format int32, 32-bit partial products
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -37,7 +37,7 @@ extern "C" {
 #define ESOSTC_STC_NUMBER_FORMAT_FIXED (2)
 #define ESOSTC_STC_NUMBER_FORMAT (ESOSTC_STC_NUMBER_FORMAT_FIXED)
 /** Version of the generator that wrote this file, and sha256 of the config it was generated from. */
-#define ESOSTC_STC_GENERATOR_VERSION "0.5.1"
+#define ESOSTC_STC_GENERATOR_VERSION "0.6.0"
 #define ESOSTC_STC_CONFIG_HASH "sha256:e0add47287acfb960ff6fbb11907308a4ffa6320c240e104c785d471ddb805ed"
 
 /** Sample period the controller was discretised for, ns. */
@@ -86,6 +86,9 @@ typedef struct
  */
 /*@ requires \valid(st);
   @ assigns *st;
+  @ ensures -107374183 <= st->y_prev <= 429496731;
+  @ ensures -825356961 <= st->x2_f <= 825359729;
+  @ ensures -631763711 <= st->v <= 315932607;
   @*/
 void esostc_stc_init(esostc_stc_state_t *st, int32_t y0_raw, int32_t u0_raw);
 
@@ -94,7 +97,9 @@ void esostc_stc_init(esostc_stc_state_t *st, int32_t y0_raw, int32_t u0_raw);
  * saturate it to [ESOSTC_STC_U_MIN_RAW, ESOSTC_STC_U_MAX_RAW], then advance the
  * state with the applied command (the integral is held while it would deepen saturation).
  * Every input and every state is limited to its proved range on entry, so any content of *st
- * is safe.
+ * is safe. The contract's state ranges are those a step or the init can leave in *st (wider
+ * than the entry limits): one step from any state ends there, which makes them an inductive
+ * invariant (esostc prove).
  *
  * @param[in,out] st          controller state; must not be NULL
  * @param[in] y_raw       measured position x1 (raw, ESOSTC_STC_Y_FRAC_BITS)
@@ -106,6 +111,9 @@ void esostc_stc_init(esostc_stc_state_t *st, int32_t y0_raw, int32_t u0_raw);
 /*@ requires \valid(st);
   @ assigns *st;
   @ ensures ESOSTC_STC_U_MIN_RAW <= \result <= ESOSTC_STC_U_MAX_RAW;
+  @ ensures -107374183 <= st->y_prev <= 429496731;
+  @ ensures -825356961 <= st->x2_f <= 825359729;
+  @ ensures -631763711 <= st->v <= 315932607;
   @*/
 int32_t esostc_stc_step(esostc_stc_state_t *st,
                         int32_t y_raw,

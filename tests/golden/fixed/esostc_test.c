@@ -2,9 +2,9 @@
  * esostc_test.c -- ESO-STC controller: cmocka test against float64 golden vectors and the bit-exact model
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.5.1
+ * generator:     esostc 0.6.0
  * config hash:   sha256:fa9a127b07c176ff341118ee72cb2be4e0a6677224e01d1a022355e92f5c1c64
- * content hash:  sha256:1438c09c52a7a89a04d8167c5436dd24708edf373bc44ae884324f71d099504b
+ * content hash:  sha256:b080901d702fabbdcad33857fab1b81f1488c06910c60c2032548726313e39d5
  * number format: fixed
  * method:        observer zoh at T = 0.001 s, spectral radius 0.992844 (limit 0.999000); STC integral forward Euler
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic

@@ -1,9 +1,9 @@
 # CMakeLists.txt -- CMake library targets of esostc, esostc_stc, esostc_pid
 # Generated code: do not edit. Change the config and regenerate instead.
 #
-# generator:     esostc 0.5.1
+# generator:     esostc 0.6.0
 # config hash:   sha256:ce95fcc81b44d84482e76b36c55436ac355a2f6a3fbf5c128624a134d39c7659
-# content hash:  sha256:eec4f207771ffbbd470a3dd842756943385fd2ede3ad67c535aca39aafe3f0b4
+# content hash:  sha256:c442f1e7c43af2334ede059e8f9c2d8f23646a2f2023b12ef6137c61ad609e70
 # number format: float32
 # method:        one static library per controller, named after its prefix
 # source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic

@@ -2,9 +2,9 @@
  * esostc.c -- ESO-STC controller: step
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.5.1
+ * generator:     esostc 0.6.0
  * config hash:   sha256:1d443e8f0a29c058e2290dae155f6562268970183e85db6d41c41be5aa2bb848
- * content hash:  sha256:659fa34413a4d6aecdde2b78ff83fc8238d98dbb4d07e0fbe7bda5a1be5120c5
+ * content hash:  sha256:594a08998e269f6ebbf24490a52ebc31f3e4971553b3906ee8adee198c78ef65
  * number format: float32
  * method:        observer zoh at T = 0.001 s, spectral radius 0.992844 (limit 0.999000); STC integral forward Euler
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -13,7 +13,18 @@
 
 #include "esostc.h"
 
+#include <float.h>
 #include <math.h>
+#include <stdint.h>
+#include <string.h>
+
+/* The command guard reads the command's bit pattern as a uint32_t: float must be IEEE-754 binary32
+ * (<float.h> defines the three; the test of FLT_MANT_DIG lets a checker without the library's headers pass). */
+#if defined(FLT_MANT_DIG)
+#if (FLT_RADIX != 2) || (FLT_MANT_DIG != 24) || (FLT_MAX_EXP != 128)
+#error "esostc.c needs float to be IEEE-754 binary32"
+#endif
+#endif
 
 /* The non-finite handling below (x - x is NaN for a NaN or an infinity, every comparison with a NaN is
  * false, isfinite) needs IEEE-754 arithmetic; a value-unsafe optimisation mode would fold it away. */
@@ -128,5 +139,15 @@ float esostc_step(esostc_state_t *st, float y, float r, float r_dot, float r_ddo
     /* eq. (23), forward Euler: STC integral; dvg includes nf (non-finite) after a non-finite input or state */
     st->v_bar = dvg + v_bar;
 
-    return u;
+    /* command guard: the command's bit pattern one of [0x00000000U, 0x40C00000U], the patterns of [u_min, u_max],
+     * else u_min. The saturation above already does so at run time (a NaN fails its comparisons); the unsigned
+     * comparison lets the range proof (esostc prove) hold for every input, NaN included */
+    uint32_t u_bits = 0U;
+    (void)memcpy(&u_bits, &u, sizeof u_bits);
+    if (u_bits > 0x40C00000U) {
+        u_bits = 0x00000000U;
+    }
+    float u_checked = 0.0f;
+    (void)memcpy(&u_checked, &u_bits, sizeof u_checked);
+    return u_checked;
 }

@@ -2,9 +2,9 @@
  * esostc_pid.c -- PID baseline: step
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.5.1
+ * generator:     esostc 0.6.0
  * config hash:   sha256:f7eb793859554987560693288e5138b158d9691d0b56da862880c413d9714b38
- * content hash:  sha256:29d6c3cdbaf3e36cb48e15822b53182475dc9f5a0a46548913b602919d92109c
+ * content hash:  sha256:5576c47e8e8ce3687ff39711461635d91d9034398d85837f104e74cdd8f69bb1
  * number format: float32
  * method:        filtered difference, forward Euler at T = 0.001 s
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -13,7 +13,18 @@
 
 #include "esostc_pid.h"
 
+#include <float.h>
 #include <math.h>
+#include <stdint.h>
+#include <string.h>
+
+/* The command guard reads the command's bit pattern as a uint32_t: float must be IEEE-754 binary32
+ * (<float.h> defines the three; the test of FLT_MANT_DIG lets a checker without the library's headers pass). */
+#if defined(FLT_MANT_DIG)
+#if (FLT_RADIX != 2) || (FLT_MANT_DIG != 24) || (FLT_MAX_EXP != 128)
+#error "esostc_pid.c needs float to be IEEE-754 binary32"
+#endif
+#endif
 
 /* The non-finite handling below (x - x is NaN for a NaN or an infinity, every comparison with a NaN is
  * false, isfinite) needs IEEE-754 arithmetic; a value-unsafe optimisation mode would fold it away. */
@@ -82,5 +93,15 @@ float esostc_pid_step(esostc_pid_state_t *st, float y, float r, float r_dot, flo
     /* PID, forward Euler: integral term; non-finite (nf) after a non-finite input or state */
     st->i_pid = (4.0f*e_g) + (i_pid + nf);
 
-    return u;
+    /* command guard: the command's bit pattern one of [0x00000000U, 0x40C00000U], the patterns of [u_min, u_max],
+     * else u_min. The saturation above already does so at run time (a NaN fails its comparisons); the unsigned
+     * comparison lets the range proof (esostc prove) hold for every input, NaN included */
+    uint32_t u_bits = 0U;
+    (void)memcpy(&u_bits, &u, sizeof u_bits);
+    if (u_bits > 0x40C00000U) {
+        u_bits = 0x00000000U;
+    }
+    float u_checked = 0.0f;
+    (void)memcpy(&u_checked, &u_bits, sizeof u_checked);
+    return u_checked;
 }

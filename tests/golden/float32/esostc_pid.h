@@ -2,9 +2,9 @@
  * esostc_pid.h -- PID baseline: interface
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.5.1
+ * generator:     esostc 0.6.0
  * config hash:   sha256:f7eb793859554987560693288e5138b158d9691d0b56da862880c413d9714b38
- * content hash:  sha256:2928a00bed140591c3d6fe2d90045b090e212592b6c58712d2639cb07fb6a8ca
+ * content hash:  sha256:1010ed74d4c915040b5ebfa0fc03075afa8233e86c2ef3296acdd027a7c1ca22
  * number format: float32
  * method:        filtered difference, forward Euler at T = 0.001 s
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -34,7 +34,7 @@ extern "C" {
 #define ESOSTC_PID_NUMBER_FORMAT_FIXED (2)
 #define ESOSTC_PID_NUMBER_FORMAT (ESOSTC_PID_NUMBER_FORMAT_FLOAT32)
 /** Version of the generator that wrote this file, and sha256 of the config it was generated from. */
-#define ESOSTC_PID_GENERATOR_VERSION "0.5.1"
+#define ESOSTC_PID_GENERATOR_VERSION "0.6.0"
 #define ESOSTC_PID_CONFIG_HASH "sha256:f7eb793859554987560693288e5138b158d9691d0b56da862880c413d9714b38"
 
 /** Sample period the controller was discretised for, s. */

@@ -2,9 +2,9 @@
  * esostc_stc.c -- STC baseline (no observer): step
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.5.1
+ * generator:     esostc 0.6.0
  * config hash:   sha256:92bd04845bd41a5b9c3bbcb6cbc7a50332225021f00bd4a99af9cced2de8a83e
- * content hash:  sha256:c084b6426ff0007aa5693e367c8a3569a4844f30152ec3be54f16f5ee45a67ff
+ * content hash:  sha256:6729b7f976764cf549ae0a4e11847dbe62c2e8e5056e8fabf658e54b08d2c825
  * number format: float32
  * method:        filtered difference, forward Euler at T = 0.001 s
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -13,7 +13,18 @@
 
 #include "esostc_stc.h"
 
+#include <float.h>
 #include <math.h>
+#include <stdint.h>
+#include <string.h>
+
+/* The command guard reads the command's bit pattern as a uint32_t: float must be IEEE-754 binary32
+ * (<float.h> defines the three; the test of FLT_MANT_DIG lets a checker without the library's headers pass). */
+#if defined(FLT_MANT_DIG)
+#if (FLT_RADIX != 2) || (FLT_MANT_DIG != 24) || (FLT_MAX_EXP != 128)
+#error "esostc_stc.c needs float to be IEEE-754 binary32"
+#endif
+#endif
 
 /* The non-finite handling below (x - x is NaN for a NaN or an infinity, every comparison with a NaN is
  * false, isfinite) needs IEEE-754 arithmetic; a value-unsafe optimisation mode would fold it away. */
@@ -110,5 +121,15 @@ float esostc_stc_step(esostc_stc_state_t *st, float y, float r, float r_dot, flo
     /* eq. (23), forward Euler: STC integral; dvg includes nf (non-finite) after a non-finite input or state */
     st->v = dvg + v;
 
-    return u;
+    /* command guard: the command's bit pattern one of [0x00000000U, 0x40C00000U], the patterns of [u_min, u_max],
+     * else u_min. The saturation above already does so at run time (a NaN fails its comparisons); the unsigned
+     * comparison lets the range proof (esostc prove) hold for every input, NaN included */
+    uint32_t u_bits = 0U;
+    (void)memcpy(&u_bits, &u, sizeof u_bits);
+    if (u_bits > 0x40C00000U) {
+        u_bits = 0x00000000U;
+    }
+    float u_checked = 0.0f;
+    (void)memcpy(&u_checked, &u_bits, sizeof u_checked);
+    return u_checked;
 }

@@ -2,9 +2,9 @@
  * esostc_test.c -- ESO-STC controller: cmocka test against float64 golden vectors
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.5.1
+ * generator:     esostc 0.6.0
  * config hash:   sha256:1d443e8f0a29c058e2290dae155f6562268970183e85db6d41c41be5aa2bb848
- * content hash:  sha256:8e3b8f3510084a9f4714b2b36127bb21f9b3cd70a79c8f2f5c4b24ab92f16d4d
+ * content hash:  sha256:075e57b2c9dea7a5f7a2d6601064c6ad9faff466acbe2495bcfb87b3a07d17ea
  * number format: float32
  * method:        observer zoh at T = 0.001 s, spectral radius 0.992844 (limit 0.999000); STC integral forward Euler
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
