@@ -40,8 +40,8 @@ def _inward(lo: float, hi: float, integer: bool) -> tuple[float, float]:
     if integer:
         return float(np.ceil(lo)), float(np.floor(hi))
     a, b = np.float32(lo), np.float32(hi)
-    a = a if a >= lo else np.nextafter(a, np.float32(np.inf))
-    b = b if b <= hi else np.nextafter(b, np.float32(-np.inf))
+    a = a if float(a) >= lo else np.nextafter(a, np.float32(np.inf))     # compared in float64
+    b = b if float(b) <= hi else np.nextafter(b, np.float32(-np.inf))
     return float(a), float(b)
 
 

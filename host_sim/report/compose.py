@@ -171,9 +171,9 @@ def proof_rows(cfg: Config) -> tuple[list[ProofRow], str]:
     return rows, ("Frama-C Eva over one step of the generated C (esostc prove, host_sim/checks/prove.py): fixed point "
                   "with every raw input and state any int32; float32 with the inputs in [ranges] and the state in "
                   "the verification ranges, and with every input and state any float, NaN and infinities included. "
-                  "A state listed came out wider than its entry range after the step (Eva's intervals; reported). "
-                  "The any-float command's NaN is Frama-C 25's float domain, which keeps a NaN through a "
-                  "comparison.")
+                  "A state listed came out wider than its entry range after the step: for the declared float32 "
+                  "ranges the compiled step takes a start in them out (they are not invariant; the any-float "
+                  "harness covers every state), and for fixed point every state stays in its stored range.")
 
 
 MARGINS_NOTE = ("Each controller's emitted law linearised (its super-twisting terms by their describing functions at "

@@ -164,8 +164,9 @@ def test_fixed_perturbed_multiplier_fails(generated_fixed, tmp_path):
     """A 1e-4 relative change of the beta2/g0 multiplier of u_eq (of the limited e) fails both the reference and
     the exact check."""
     src = (generated_fixed / "esostc.c").read_text()
-    # the product of the offset, limited e in u_eq (its helper), by its first, high partial multiplier: `x_hi * K`
-    m = re.search(r"_u_eq_u_eq_t\d+_product\(uint32_t x\)\n\{\n.*?\(x_hi \* (\d+)U\)", src, re.S)
+    # the product of the offset, limited e in u_eq (its helper), by its first, high partial multiplier:
+    # `(x >> 16U) * K`
+    m = re.search(r"_u_eq_u_eq_t\d+_product\(uint32_t x\)\n\{\n.*?\(\(x >> 16U\) \* (\d+)U\)", src, re.S)
     assert m, "u_eq = ... e * <multiplier> not found"
     k = int(m.group(1))
     bad = tmp_path / "esostc.c"

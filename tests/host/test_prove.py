@@ -6,17 +6,19 @@ from __future__ import annotations
 
 import dataclasses
 import re
+import tempfile
 from pathlib import Path
 
 import pytest
 
 from codegen import resources
 from codegen.config import load_config
-from codegen.emit import GeneratedFile
+from codegen.emit import GeneratedFile, write_output
 from host_sim.checks import prove as prove_module
 from host_sim.checks.prove import frama_c, justifications, parse_value, prove, prove_firmware, run_harness
 from host_sim.loop.simulate import rendered_for
 from host_sim.report.compose import proof_rows
+from host_sim.toolchain.host_module import build_controller
 
 from helpers import PAPER, paper_text, run_cli, write_config
 
@@ -44,8 +46,9 @@ def test_every_controller_is_proved_in_both_formats():
         if r.number_format == "fixed":
             lo, hi = header_limits(rendered_for(fixed, r.kind))
             assert (r.command.lo, r.command.hi) == (lo, hi) and not r.command.nan     # the saturation's ends
-        elif r.harness == "declared":
-            assert (r.command.lo, r.command.hi) == (cfg.controller.u_min, cfg.controller.u_max)
+            assert r.wider() == [] and r.witnesses == {}     # one step keeps the stored ranges: proved
+        else:   # the command guard: the limits for every float, NaN included
+            assert (r.command.lo, r.command.hi, r.command.nan) == (cfg.controller.u_min, cfg.controller.u_max, False)
 
 
 @pytest.mark.parametrize("changes", [
@@ -53,11 +56,42 @@ def test_every_controller_is_proved_in_both_formats():
     {"controller": {"sample_time": 0.002, "k1": 15.0, "k2": 400.0, "c1": 90.0}},
     {"controller": {"beta1": 60.0, "beta2": 1.2e3, "beta3": 8e3, "u_max": 4.0},
      "ranges": {"y": [-0.02, 0.15], "r": [0.0, 0.15], "r_dot": [-0.2, 0.2]}},
+    {"plant": {"p_min": -1.0}, "controller": {"u_min": -1.0, "u_max": 5.0}},     # limits straddling zero
 ])
 def test_configs_written_for_no_test_are_proved(changes):
     cfg = load_config(PAPER).with_changes(**changes)
     for r in prove(cfg, ("eso-stc", "stc", "pid"), firmware=False):
         assert r.proved, r.line()
+        if r.harness != "declared":
+            assert r.command.within(cfg.controller.u_min if r.harness == "any-float" else r.command_limits[0],
+                                    cfg.controller.u_max if r.harness == "any-float" else r.command_limits[1])
+        if r.harness == "any-int32":
+            assert r.wider() == [], r.line()
+
+
+def test_a_declared_range_left_is_shown_by_a_start_the_compiled_step_takes_out():
+    """The float32 declared harness: where Eva's intervals widen a state, a witness is a start inside every
+    entry range (states and inputs) whose successor, computed again here by the compiled step, lies outside
+    the state's range: x2_hat of the ESO-STC gains 129.8 m/s per metre of output error."""
+    cfg = load_config(PAPER)
+    r = rendered_for(cfg, "eso-stc")
+    got = run_harness(r, cfg, "eso-stc", "declared", frama_c())
+    assert got.proved and "x2_hat" in got.witnesses
+    assert set(got.witnesses) <= set(got.wider())
+    with tempfile.TemporaryDirectory() as tmp:
+        write_output(list(r.files), Path(tmp) / "c")
+        m = build_controller(Path(tmp) / "c", "esostc")
+        for name, w in got.witnesses.items():
+            st = m.ffi.new("esostc_state_t *")
+            for k, (lo, hi) in got.state_limits.items():
+                assert lo <= w.start[k] <= hi
+                setattr(st, k, w.start[k])
+            ranges = {i.name: i.range for i in r.law.inputs}
+            assert all(ranges[k][0] <= w.start[k] <= ranges[k][1] for k in ranges)
+            m.lib.esostc_step(st, *(w.start[i.name] for i in r.law.inputs))
+            lo, hi = got.state_limits[name]
+            assert getattr(st, name) == pytest.approx(w.value) and not lo <= getattr(st, name) <= hi
+    assert "leave the entry ranges" in got.line() and "the law's, not the analysis's" in got.line()
 
 
 def test_an_overflow_is_an_alarm_naming_its_line():
@@ -133,6 +167,16 @@ def test_the_headers_contracts_are_checked():
     assert not got.proved and got.alarms == []
     assert got.properties in ([f"post-condition unknown (esostc.h:{line})"],
                               [f"post-condition invalid (esostc.h:{line})"]), got.properties
+    # the states' stored ranges, stated for init and step, are proved; one narrowed below Eva's bound is not
+    lo, hi = r.plan.stored_limits()["x2_hat"]
+    stated = f"@ ensures {lo} <= st->x2_hat <= {hi};"
+    assert head.text.count(stated) == 2
+    bound = run_harness(r, cfg, "eso-stc", "any-int32", frama_c()).states["x2_hat"].hi
+    assert 0 < bound <= hi
+    tight = head.text.replace(stated, f"@ ensures {lo} <= st->x2_hat <= {int(bound) - 1};")
+    narrowed = dataclasses.replace(r, files=tuple(GeneratedFile(f.name, tight) if f is head else f for f in r.files))
+    got = run_harness(narrowed, cfg, "eso-stc", "any-int32", frama_c())
+    assert not got.proved and len(got.properties) >= 1 and all("post-condition" in p for p in got.properties)
 
 
 def test_report_and_verify_show_the_proof(capsys):

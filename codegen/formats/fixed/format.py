@@ -106,8 +106,9 @@ class FixedFormat(NumberFormat):
             "states": states, "inputs": inputs,
             "unused_inputs": [f"{n}_raw" for n in plan.inputs if n not in used],
             "ops": [block(op) for op in plan.ops], "output": plan.output, "sqrt": _sqrt_context(plan),
-            "uses_sqrt": "sqrt" in helpers, "uses_out": "out" in helpers, "uses_offset": "offset" in helpers, "uses_mul_sign": "mul_sign" in helpers,
-            "uses_sgn": "sgn" in helpers, "product_helpers": pr.product_helpers(),
+            "uses_sqrt": "sqrt" in helpers, "uses_out": "out" in helpers, "uses_offset": "offset" in helpers,
+            "uses_mul_sign": "mul_sign" in helpers, "uses_sgn": "sgn" in helpers,
+            "product_helpers": pr.product_helpers(),
             "init_ops": [block(op) for op in plan.init_ops], "init_inputs": init_inputs,
         }
 

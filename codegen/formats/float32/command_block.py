@@ -8,6 +8,7 @@ import re
 import sympy as sp
 
 from ... import model
+from . import command_guard
 from .printer import Float32Printer
 
 # Locals of the printed sign and saturation block (``command_blocks``).
@@ -50,6 +51,79 @@ def _sign_saturation_pattern(law):
             "poison": poison}
 
 
+PATTERN_NOTE = ("; decided on the command's binary32 pattern: a non-negative value's grows with the value up to "
+                "+inf's, a negative value's and a NaN's lie above it (unsigned comparisons, which a proof reads "
+                "exactly)")
+
+
+def float_saturation_lines(u: str, uc: str, lo: str, hi: str, tail: str) -> list[str]:
+    """The saturation and the anti-windup decision by float comparisons (limits of any sign; the
+    template's command guard follows)."""
+    return [
+        f"float {u} = {uc};",
+        "float dvg; /* the integral's increment, T k2 sgi */",
+        f"if ({uc} > {lo}) {{",
+        "    dvg = dvh + dvl;",
+        f"    if ({uc} > {hi}) {{",
+        f"        {u} = {hi};",
+        "        dvg = dvh;",
+        "    }",
+        "} else {",
+        f"    {u} = {lo};",
+        f"    dvg = ({uc} < {lo}) ? dvl : {tail};",
+        "}",
+    ]
+
+
+def pattern_saturation_lines(pat, u: str, uc: str, lo: str) -> list[str]:
+    """The same decisions on the command's bit pattern (limits >= 0, ``command_guard``): a pattern
+    within those of (u_min, u_max] (of [+0, u_max] for u_min = 0) is the value itself; one at most
+    u_min's (u_min > 0) a value at most u_min; one above u_max's up to +inf's a value above u_max;
+    one above +inf's a negative value (-0 included) or a NaN, which go to u_min as the float
+    comparisons send them. Unsigned comparisons on every path, the common one first and empty, and
+    Eva reads the command's range exactly (no guard after it).
+
+    Below the lower limit the integral takes dvl, at it (u_eq = u_min) dvh + dvl, and a NaN poisons
+    it (``tail``). With u_min = 0 and the poison the lower branch tells them apart on the pattern too:
+    there u_eq is finite or NaN (never infinite: the finiteness check made it NaN), so -0's pattern is
+    the one value at the limit, and nf is +0 for a finite u_eq and NaN otherwise."""
+    word, bits = command_guard.WORD_NAME, command_guard.BITS_NAME
+    b_lo, b_hi = command_guard.hex_pattern(float(pat["lo"])), command_guard.hex_pattern(float(pat["hi"]))
+    tail = "(dvg + nf)" if pat["poison"] else "dvg"
+    float_lower = [f"    {bits} = {b_lo};", f"    dvg = ({uc} < {lo}) ? dvl : {tail};"]
+    if pat["poison"] and float(pat["lo"]) == 0.0:
+        negative = [f"    dvg = ({bits} == {command_guard.hex_pattern(-0.0)}) ? {tail} : (dvl + nf);",
+                    f"    {bits} = {b_lo};"]
+    else:
+        negative = float_lower
+    within = f"{bits} <= {b_hi}" if float(pat["lo"]) == 0.0 else f"({bits} > {b_lo}) && ({bits} <= {b_hi})"
+    lines = [
+        "float dvg = dvh + dvl; /* the integral's increment, T k2 sgi */",
+        *command_guard.union_lines(uc),
+        # the common case first: a compiler then lays it out on the straight path
+        f"if ({within}) {{ /* within the limits: the value itself, and dvh + dvl */",
+    ]
+    if float(pat["lo"]) > 0.0:
+        lines += [f"}} else if ({bits} <= {b_lo}) {{ /* at most u_min */", *float_lower]
+    return [
+        *lines,
+        f"}} else if ({bits} <= {command_guard.hex_pattern(float('inf'))}) {{ /* above u_max, +inf included */",
+        f"    {bits} = {b_hi};",
+        "    dvg = dvh;",
+        "} else { /* below zero (-0 included) or a NaN */",
+        *negative,
+        "}",
+        f"const float {u} = {word}.value;",
+    ]
+
+
+def saturates_on_pattern(law) -> bool:
+    """Whether ``command_blocks`` saturates the command on its bit pattern (the sliding-mode shape with
+    limits >= 0), so that the template's command guard is not needed after it."""
+    pat = _sign_saturation_pattern(law)
+    return pat is not None and command_guard.pattern_saturation(float(pat["lo"]), float(pat["hi"]))
+
+
 def command_blocks(law, pr) -> tuple[list, list]:
     """The steps and updates to print, with the sliding-mode chain as statements.
 
@@ -84,21 +158,10 @@ def command_blocks(law, pr) -> tuple[list, list]:
         "}",
     ]
     tail = "((dvh + dvl) + nf)" if pat["poison"] else "(dvh + dvl)"
-    sat_lines = [
-        f"float {u} = {uc};",
-        "float dvg; /* the integral's increment, T k2 sgi */",
-        f"if ({uc} > {lo}) {{",
-        "    dvg = dvh + dvl;",
-        f"    if ({uc} > {hi}) {{",
-        f"        {u} = {hi};",
-        "        dvg = dvh;",
-        "    }",
-        "} else {",
-        f"    {u} = {lo};",
-        f"    dvg = ({uc} < {lo}) ? dvl : {tail};",
-        "}",
-    ]
+    sat_lines = (pattern_saturation_lines(pat, u, uc, lo) if saturates_on_pattern(law)
+                 else float_saturation_lines(u, uc, lo, hi, tail))
     sg, ssq, out, gate, upd = pat["sg"], pat["ssq"], pat["u"], pat["gate"], pat["update"]
+
 
     def lines_block(first, second, lines, of_second):
         """The block printing steps ``first`` and ``second``; ``statements``: (step printed, assigned
@@ -117,7 +180,10 @@ def command_blocks(law, pr) -> tuple[list, list]:
         if st is sg:
             steps.append(lines_block(sg, ssq, sign_lines, {str(ssq.target)}))
         elif st is out:
-            steps.append(lines_block(out, gate, sat_lines, {"dvg"}))
+            block = lines_block(out, gate, sat_lines, {"dvg"})
+            if saturates_on_pattern(law):
+                block["comment"] += PATTERN_NOTE
+            steps.append(block)
         elif st is not ssq and st is not gate:
             steps.append(st)
     dvg = sp.Symbol("dvg", real=True)

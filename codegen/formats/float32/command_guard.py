@@ -1,16 +1,20 @@
-"""The float32 step's command guard: the command's binary32 bit pattern checked against those of
-[u_min, u_max] before it is returned, u_min in its place otherwise.
+"""The float32 command's range decided on its binary32 bit pattern, so that an analyser proves it.
 
-At run time the guard never changes a value: the saturation before it already takes every
-command, NaN included (a NaN fails both comparisons), into the limits.  The pattern is read
-through a union of the command and a uint32_t (C99 6.5.2.3: the member read reinterprets the
-stored representation), MISRA's advisory Rule 19.2 deviated for it (misra/deviations.md).  It is there for the
-proof: Frama-C 25's Eva keeps a NaN on both branches of a float comparison, so over the
-saturation alone it cannot prove that a NaN input gives a command within the limits.  On the
-bit pattern the same decision is an unsigned integer comparison, which Eva reads exactly, and
-the contract ``U_MIN <= \\result <= U_MAX`` is then proved for every input and state, NaN and
-infinities included (``esostc prove``'s any-float harness).  It costs an integer compare and a
-select (two register moves where the float and integer registers differ).
+Frama-C 25's Eva keeps a NaN on both branches of a float comparison, so over a float saturation it
+cannot prove that a NaN input gives a command within the limits.  On the bit pattern the same
+decisions are unsigned integer comparisons, which Eva reads exactly: the contract ``U_MIN <=
+\\result <= U_MAX`` is then proved for every input and state, NaN and infinities included
+(``esostc prove``'s any-float harness).  Two forms, neither changing a value:
+
+* the sliding-mode block of the ESO-STC and the STC saturates on the pattern itself where both
+  limits are >= 0 (``pattern_saturation``; ``command_block.pattern_saturation_lines`` prints it);
+* elsewhere (the PID, limits below zero) the float saturation stays and the step ends with a guard
+  (``command_guard``): the pattern kept when it is a value of [u_min, u_max], u_min's otherwise.
+  At run time it changes nothing (the saturation already takes a NaN to u_min).
+
+The pattern is read through a union of the command and a uint32_t (C99 6.5.2.3: the member read
+reinterprets the stored representation), MISRA's advisory Rule 19.2 deviated for it
+(misra/deviations.md).
 
 A non-negative binary32 value's bit pattern grows with the value from 0 (+0) to 0x7F800000
 (+inf); a negative one's grows with the magnitude from 0x80000000 (-0) to 0xFF800000 (-inf); the
@@ -24,6 +28,7 @@ import struct
 from .binary32 import to_float32
 
 SIGN = 0x80000000
+INF = 0x7F800000              # +inf's pattern: the largest of a non-negative value
 WORD_NAME = "u_word"          # the C's union of the command and its pattern (checked against the law's names)
 BITS_NAME = f"{WORD_NAME}.bits"
 
@@ -35,8 +40,9 @@ def bit_pattern(x: float) -> int:
 
 def pattern_intervals(u_min: float, u_max: float) -> list[tuple[int, int]]:
     """The bit-pattern intervals of the binary32 values in [u_min, u_max] the saturation can
-    return: +0 for a zero limit (the C's ``0.0f``), no -0 (the saturation returns a limit's
-    literal or a value strictly between the limits)."""
+    return: both zeros where zero lies strictly inside (an unsaturated -0 passes), +0 only where
+    zero is the lower limit (the saturation then returns the limit's ``0.0f`` for a -0; a -0
+    reaching the guard would give u_min, +0, the same value)."""
     lo, hi = to_float32(u_min), to_float32(u_max)
     if not lo < hi:
         raise ValueError(f"command limits [{u_min}, {u_max}] are not increasing in binary32")
@@ -44,12 +50,28 @@ def pattern_intervals(u_min: float, u_max: float) -> list[tuple[int, int]]:
         return [(bit_pattern(lo), bit_pattern(hi))]
     if hi < 0.0:
         return [(bit_pattern(hi), bit_pattern(lo))]
-    # lo < 0 <= hi: the non-negative values [+0, hi], the negative ones (-0, lo]
-    return [(0, bit_pattern(hi)), (SIGN + 1, bit_pattern(lo))]
+    # lo < 0 <= hi: the non-negative values [+0, hi], the negative ones [-0, lo]
+    return [(0, bit_pattern(hi)), (SIGN, bit_pattern(lo))]
 
 
 def _hex(n: int) -> str:
     return f"0x{n:08X}U"
+
+
+def hex_pattern(x: float) -> str:
+    """x's binary32 pattern as a C unsigned literal (+inf's: 0x7F800000U)."""
+    return _hex(INF if x == float("inf") else bit_pattern(x))
+
+
+def pattern_saturation(u_min: float, u_max: float) -> bool:
+    """Whether the sliding-mode command block saturates on the pattern itself (limits >= 0: the
+    patterns of [+0, +inf] grow with the value), so that no guard follows it."""
+    return to_float32(u_min) >= 0.0 and to_float32(u_max) > to_float32(u_min)
+
+
+def union_lines(value: str) -> list[str]:
+    """The union of a float and its pattern, initialised with ``value``."""
+    return ["union {", "    float value;", "    uint32_t bits;", f"}} {WORD_NAME} = {{ {value} }};"]
 
 
 def _outside_one(lo: int, hi: int) -> str:

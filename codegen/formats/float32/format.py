@@ -11,7 +11,7 @@ from ... import model
 from ...transform import guard_nonfinite, merge_observer_input
 from ..base import NumberFormat, Templates
 from .binary32 import literal
-from .command_block import command_blocks
+from .command_block import command_blocks, saturates_on_pattern
 from .command_guard import command_guard, guard_names
 from .printer import Float32Printer
 
@@ -68,7 +68,8 @@ class Float32Format(NumberFormat):
             "steps": [x if isinstance(x, dict) else block(x) for x in steps],
             "updates": [x if isinstance(x, dict) else block(x) for x in updates],
             "output": str(law.output),
-            "command_guard": command_guard(law.u_min, law.u_max),
+            # the guard after the step's saturation, unless that saturates on the pattern already
+            "command_guard": None if saturates_on_pattern(law) else command_guard(law.u_min, law.u_max),
             "summary": law.summary,
             "unused_inputs": [i.name for i in law.inputs if i.name not in used],
             # the state member a non-finite value makes NaN (codegen.transform.guard_nonfinite)

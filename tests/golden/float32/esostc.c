@@ -4,7 +4,7 @@
  *
  * generator:     esostc 0.6.0
  * config hash:   sha256:1d443e8f0a29c058e2290dae155f6562268970183e85db6d41c41be5aa2bb848
- * content hash:  sha256:594a08998e269f6ebbf24490a52ebc31f3e4971553b3906ee8adee198c78ef65
+ * content hash:  sha256:dadddf47676060708b116063b280a7d4ef6c23a3135ffe8a913b85692d3553c5
  * number format: float32
  * method:        observer zoh at T = 0.001 s, spectral radius 0.992844 (limit 0.999000); STC integral forward Euler
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -16,7 +16,6 @@
 #include <float.h>
 #include <math.h>
 #include <stdint.h>
-#include <string.h>
 
 /* The command guard reads the command's bit pattern as a uint32_t: float must be IEEE-754 binary32
  * (<float.h> defines the three; the test of FLT_MANT_DIG lets a checker without the library's headers pass). */
@@ -113,19 +112,23 @@ float esostc_step(esostc_state_t *st, float y, float r, float r_dot, float r_ddo
     /* non-finite values: unsaturated command, NaN when anything is non-finite (the saturation takes NaN to u_min) */
     const float u_eq_ck = u_eq + nf;
     /* saturation: applied command, limited to [u_min, u_max]; anti-windup: sgn(s) while integrating, 0 while the
-     * integral would deepen saturation */
-    float u = u_eq_ck;
-    float dvg; /* the integral's increment, T k2 sgi */
-    if (u_eq_ck > 0.0f) {
-        dvg = dvh + dvl;
-        if (u_eq_ck > 6.0f) {
-            u = 6.0f;
-            dvg = dvh;
-        }
-    } else {
-        u = 0.0f;
-        dvg = (u_eq_ck < 0.0f) ? dvl : ((dvh + dvl) + nf);
+     * integral would deepen saturation; decided on the command's binary32 pattern: a non-negative value's grows with
+     * the value up to +inf's, a negative value's and a NaN's lie above it (unsigned comparisons, which a proof reads
+     * exactly) */
+    float dvg = dvh + dvl; /* the integral's increment, T k2 sgi */
+    union {
+        float value;
+        uint32_t bits;
+    } u_word = { u_eq_ck };
+    if (u_word.bits <= 0x40C00000U) { /* within the limits: the value itself, and dvh + dvl */
+    } else if (u_word.bits <= 0x7F800000U) { /* above u_max, +inf included */
+        u_word.bits = 0x40C00000U;
+        dvg = dvh;
+    } else { /* below zero (-0 included) or a NaN */
+        dvg = (u_word.bits == 0x80000000U) ? (dvg + nf) : (dvl + nf);
+        u_word.bits = 0x00000000U;
     }
+    const float u = u_word.value;
     /* eq. (6)-(8), zoh: observer input: disturbance estimate plus applied command, in bar (u enters the observer
      * exactly where d_hat does) */
     const float q = d_bar + u;
@@ -139,15 +142,5 @@ float esostc_step(esostc_state_t *st, float y, float r, float r_dot, float r_ddo
     /* eq. (23), forward Euler: STC integral; dvg includes nf (non-finite) after a non-finite input or state */
     st->v_bar = dvg + v_bar;
 
-    /* command guard: the command's bit pattern one of [0x00000000U, 0x40C00000U], the patterns of [u_min, u_max],
-     * else u_min. The saturation above already does so at run time (a NaN fails its comparisons); the unsigned
-     * comparison lets the range proof (esostc prove) hold for every input, NaN included */
-    uint32_t u_bits = 0U;
-    (void)memcpy(&u_bits, &u, sizeof u_bits);
-    if (u_bits > 0x40C00000U) {
-        u_bits = 0x00000000U;
-    }
-    float u_checked = 0.0f;
-    (void)memcpy(&u_checked, &u_bits, sizeof u_checked);
-    return u_checked;
+    return u;
 }

@@ -4,7 +4,7 @@
  *
  * generator:     esostc 0.6.0
  * config hash:   sha256:f7eb793859554987560693288e5138b158d9691d0b56da862880c413d9714b38
- * content hash:  sha256:5576c47e8e8ce3687ff39711461635d91d9034398d85837f104e74cdd8f69bb1
+ * content hash:  sha256:1c3dc2a1191cf4dd836b44def068bf63271b5b6304eda616063b4465479b857d
  * number format: float32
  * method:        filtered difference, forward Euler at T = 0.001 s
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -16,7 +16,6 @@
 #include <float.h>
 #include <math.h>
 #include <stdint.h>
-#include <string.h>
 
 /* The command guard reads the command's bit pattern as a uint32_t: float must be IEEE-754 binary32
  * (<float.h> defines the three; the test of FLT_MANT_DIG lets a checker without the library's headers pass). */
@@ -96,12 +95,12 @@ float esostc_pid_step(esostc_pid_state_t *st, float y, float r, float r_dot, flo
     /* command guard: the command's bit pattern one of [0x00000000U, 0x40C00000U], the patterns of [u_min, u_max],
      * else u_min. The saturation above already does so at run time (a NaN fails its comparisons); the unsigned
      * comparison lets the range proof (esostc prove) hold for every input, NaN included */
-    uint32_t u_bits = 0U;
-    (void)memcpy(&u_bits, &u, sizeof u_bits);
-    if (u_bits > 0x40C00000U) {
-        u_bits = 0x00000000U;
+    union {
+        float value;
+        uint32_t bits;
+    } u_word = { u };
+    if (u_word.bits > 0x40C00000U) {
+        u_word.bits = 0x00000000U;
     }
-    float u_checked = 0.0f;
-    (void)memcpy(&u_checked, &u_bits, sizeof u_checked);
-    return u_checked;
+    return u_word.value;
 }
