@@ -166,14 +166,16 @@ def proof_rows(cfg: Config) -> tuple[list[ProofRow], str]:
     except MissingPackageError as exc:
         return [], f"skipped: {exc}"
     rows = [ProofRow(r.number_format, f"firmware {r.board}" if r.board else r.harness, r.proved,
-                     "; ".join(map(str, r.alarms)) or "0", r.command_text(), ", ".join(r.wider()) or "-",
+                     "; ".join(map(str, r.alarms)) or "0", r.command_text(),
+                     "-" if r.board else r.invariant_text(),
                      "; ".join([*r.properties, *r.problems]) or "-") for r in results]
     return rows, ("Frama-C Eva over one step of the generated C (esostc prove, host_sim/checks/prove.py): fixed point "
                   "with every raw input and state any int32; float32 with the inputs in [ranges] and the state in "
                   "the verification ranges, and with every input and state any float, NaN and infinities included. "
-                  "A state listed came out wider than its entry range after the step: for the declared float32 "
-                  "ranges the compiled step takes a start in them out (they are not invariant; the any-float "
-                  "harness covers every state), and for fixed point every state stays in its stored range.")
+                  "The states column says what one step does to the entry ranges: fixed point keeps every state "
+                  "in the range the plan stores (an inductive invariant, the header's ensures); the declared "
+                  "float32 ranges are left from a start the compiled step finds (not invariant; the any-float "
+                  "harness covers every state).")
 
 
 MARGINS_NOTE = ("Each controller's emitted law linearised (its super-twisting terms by their describing functions at "

@@ -217,7 +217,7 @@ class ProofRow:
     proved: bool
     alarms: str                  # "0", or the alarms by file:line and kind
     command: str                 # the proved range of the command, and its limits
-    states: str                  # the states wider than their entry range after the step, or "-"
+    states: str                  # what one step does to the states' entry ranges (prove's line), or "-"
     notes: str                   # properties not found valid, problems
 
 

@@ -185,6 +185,9 @@ def test_report_and_verify_show_the_proof(capsys):
         ("float32", "declared", True, "0"), ("float32", "any-float", True, "0"), ("fixed", "any-int32", True, "0"),
         ("fixed", "firmware cortex-m0plus", True, "0"), ("float32", "firmware cortex-m4f", True, "0")]
     assert rows[0].command == "u in [0, 6] (limits [0, 6])" and "Frama-C Eva" in note
+    assert rows[1].command == "u in [0, 6] (limits [0, 6])"                 # any float, NaN included
+    assert "leave the entry ranges" in rows[0].states and "inductive invariant" in rows[2].states
+    assert rows[3].states == rows[4].states == "-"
     rc, out, err = run_cli(capsys, "verify", "--config", PAPER, "--vectors", "200", "--quiet")
     assert rc == 0, err
     assert "esostc prove --config F proves the step free of run-time errors" in out
