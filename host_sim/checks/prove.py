@@ -14,10 +14,10 @@ Per controller and number format, the C is generated into a temporary folder bes
 
 The headers carry ACSL contracts (``requires \valid(st)``, ``assigns *st``, the step ``ensures`` its command
 within the limits); Eva checks them on the harness's calls (``-then -report`` gives each property's status),
-and a pre- or postcondition of the header not found valid fails the harness.  The float32 step's command
-passes a guard on its bit pattern (``codegen.formats.float32.command_guard``) that Eva reads exactly, so the
-command's range is proved for every input there too: Eva 25 alone keeps a NaN on both branches of a float
-comparison, so over the saturation alone it could not.
+and a pre- or postcondition of the header not found valid fails the harness.  The float32 step decides its
+command on its bit pattern (``codegen.formats.float32.command_guard``), which Eva reads exactly, so the
+command's range is proved for every input there too: Eva 25 keeps a NaN on both branches of a float
+comparison, so over a float saturation it could not.
 
 The firmware's control path (issue 25 item 3) is analysed the same way for each board: firmware/src/*.c,
 the board's generated controller and configuration, ``firmware/proof/hal_eva.c`` (every HAL reading any
@@ -28,12 +28,13 @@ A harness is proved when Eva reports no alarm (no signed overflow, invalid shift
 out-of-bounds access, uninitialised read and, where the contract excludes it, no non-finite float) and the
 command it proves lies within [u_min, u_max].  Beside that, each state's proved range after the step is
 compared with the range the step assumes on entry (the fixed-point plan's stored ranges; the float32
-sampling ranges): "within" says one step is an inductive invariant over intervals.  Eva's intervals do
-not see that a state cancels against itself (x1_hat + 0.17 (y - x1_hat)), so a wider range there is
-reported, not counted as a failure: the fixed-point step limits every state on entry and the any-int32
-harness covers every state there is, as the any-float harness does for float32, so one step maps every
-representable state to a representable state without a run-time error and with the command in its limits:
-the whole type is the inductive invariant.
+sampling ranges).  For fixed point every state comes out within its stored range, which the header states
+as ``ensures`` (so a wider one fails the contract): with the entry limits, those ranges are an inductive
+invariant.  The any-float harness starts from every float32 state, so there the whole type is the
+invariant.  The declared float32 ranges are not invariant (the observer's gain of 129.8 on an output error
+that the declared y range makes up to 0.3 m): where Eva widens a state, ``box_witness.leaving_states`` runs
+the compiled step from the box's vertices and seeded points inside it and reports the start whose
+successor lies furthest outside, so the line tells the law's widening from the intervals' own.
 """
 from __future__ import annotations
 
@@ -293,14 +294,14 @@ def run_harness(r: Rendered, cfg: Config, kind: str, harness: str, exe: str) -> 
         result = _read_harness(r, cfg, kind, harness, out, problems, seconds)
         wide = result.wider()
         if wide and harness != "any-float":
-            inputs = ({n: (float(a), float(b)) for n, (a, b) in r.plan.entry.items() if n in result_inputs(r)}
+            inputs = ({n: (float(a), float(b)) for n, (a, b) in r.plan.entry.items() if n in step_inputs(r)}
                       if result.raw else {i.name: i.range for i in r.law.inputs})
-            result.witnesses = leaving_states(c, r.law.prefix, result.state_limits, inputs, result_inputs(r),
+            result.witnesses = leaving_states(c, r.law.prefix, result.state_limits, inputs, step_inputs(r),
                                               result.raw, wide)
     return result
 
 
-def result_inputs(r: Rendered) -> list[str]:
+def step_inputs(r: Rendered) -> list[str]:
     """The step's inputs in the order of its parameters."""
     return [i.name for i in r.law.inputs]
 
