@@ -247,10 +247,8 @@ def harness_source(r: Rendered, cfg: Config, harness: str) -> str:
 def _limits(r: Rendered, cfg: Config, harness: str) -> tuple[tuple[float, float], dict[str, tuple[float, float]]]:
     c = cfg.controller
     if harness == "any-int32":
-        plan = r.plan
-        u_clamp = next(s.expr for s in plan.law.steps if s.target.name == "u")
-        lo, hi = (plan.raw("u", float(u_clamp.args[1])), plan.raw("u", float(u_clamp.args[2])))
-        return (float(lo), float(hi)), {k: (float(a), float(b)) for k, (a, b) in plan.stored_limits().items()}
+        lo, hi = r.plan.init_limits()["u0"]          # the saturation's raw limits, U_MIN_RAW .. U_MAX_RAW
+        return (float(lo), float(hi)), {k: (float(a), float(b)) for k, (a, b) in r.plan.stored_limits().items()}
     ranges = state_sampling_ranges(r.law, cfg)
     return (c.u_min, c.u_max), ranges
 
@@ -294,16 +292,11 @@ def run_harness(r: Rendered, cfg: Config, kind: str, harness: str, exe: str) -> 
         result = _read_harness(r, cfg, kind, harness, out, problems, seconds)
         wide = result.wider()
         if wide and harness != "any-float":
-            inputs = ({n: (float(a), float(b)) for n, (a, b) in r.plan.entry.items() if n in step_inputs(r)}
+            order = [i.name for i in r.law.inputs]             # the step's parameters
+            inputs = ({n: (float(a), float(b)) for n, (a, b) in r.plan.entry.items() if n in order}
                       if result.raw else {i.name: i.range for i in r.law.inputs})
-            result.witnesses = leaving_states(c, r.law.prefix, result.state_limits, inputs, step_inputs(r),
-                                              result.raw, wide)
+            result.witnesses = leaving_states(c, r.law.prefix, result.state_limits, inputs, order, result.raw, wide)
     return result
-
-
-def step_inputs(r: Rendered) -> list[str]:
-    """The step's inputs in the order of its parameters."""
-    return [i.name for i in r.law.inputs]
 
 
 def _read_harness(r: Rendered, cfg: Config, kind: str, harness: str, out: str, problems: list[str],

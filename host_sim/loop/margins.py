@@ -39,6 +39,11 @@ from codegen.operating_point import holding_pressure
 from .excitation import excitation
 from .plant import delay_split
 
+# what the margins are of, for the summaries and the report
+METHOD = ("the emitted law linearised (its super-twisting terms by their describing functions at the amplitude of s "
+          "on the nominal run) around the plant linearised at the operating pressure, sampled as the loop samples "
+          "it; the delay margin is the extra valve delay at which that loop loses stability")
+
 GRID = 4000                 # frequencies of the response, log-spaced up to pi / T
 DELAY_SCAN = 100            # sample periods the delay margin is looked for within
 GAIN_SCAN_MAX = 1e4         # the largest gain factor looked at
@@ -151,6 +156,14 @@ class LoopMargins:
     @property
     def gain_margin_db(self) -> float:
         return 20.0 * math.log10(self.gain_margin) if self.gain_margin > 0.0 else math.nan
+
+    def cells(self) -> tuple[str, str, str, str, str]:
+        """Gain margin (dB), phase margin (deg), crossover (rad/s), delay margin (ms) and the s amplitude for
+        a table: "-" where one is not defined (an unstable loop, a law without s)."""
+        def shown(x: float, spec: str) -> str:
+            return "-" if math.isnan(x) else format(x, spec)
+        return (shown(self.gain_margin_db, ".3g"), shown(self.phase_margin, ".3g"), shown(self.crossover, ".4g"),
+                shown(1e3 * self.delay_margin, ".3g"), "-" if self.amplitude is None else f"{self.amplitude:.3g}")
 
     def text(self) -> str:
         if not self.stable:

@@ -35,7 +35,6 @@ every file with its hash).
 """
 from __future__ import annotations
 
-import math
 import time
 from typing import Callable
 
@@ -47,6 +46,7 @@ from codegen.pipeline import number_format
 from host_sim.checks.prove import prove
 from host_sim.emulation.timing import step_timing
 from host_sim.formats import host_format
+from host_sim.loop.margins import METHOD as MARGIN_METHOD
 from host_sim.loop.margins import controller_margins
 from host_sim.loop.simulate import LoopModule, rendered_for
 
@@ -178,10 +178,7 @@ def proof_rows(cfg: Config) -> tuple[list[ProofRow], str]:
                   "harness covers every state).")
 
 
-MARGINS_NOTE = ("Each controller's emitted law linearised (its super-twisting terms by their describing functions at "
-                "the amplitude of s on the nominal run) around [plant] linearised at the operating pressure, "
-                "sampled as the loop samples it; the delay margin is the extra valve delay at which that loop loses "
-                "stability (host_sim.loop.margins).")
+MARGINS_NOTE = f"Each controller: {MARGIN_METHOD} (host_sim.loop.margins)."
 
 
 def margin_rows(cfg: Config) -> list[MarginRow]:
@@ -189,13 +186,5 @@ def margin_rows(cfg: Config) -> list[MarginRow]:
     rows = []
     for kind in KINDS:
         m = controller_margins(LoopModule.build(cfg, kind), cfg, kind, robust_duration(cfg))
-        rows.append(MarginRow(KIND_LABELS[kind], m.stable, _shown(m.gain_margin_db, ".3g"),
-                              _shown(m.phase_margin, ".3g"), _shown(m.crossover, ".4g"),
-                              _shown(1e3 * m.delay_margin, ".3g"),
-                              "-" if m.amplitude is None else f"{m.amplitude:.3g}"))
+        rows.append(MarginRow(KIND_LABELS[kind], m.stable, *m.cells()))
     return rows
-
-
-def _shown(x: float, spec: str) -> str:
-    """A margin for the page: "-" where it is not defined (an unstable loop)."""
-    return "-" if math.isnan(x) else format(x, spec)

@@ -7,6 +7,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from codegen.config.schema import CASE_PLANT_KEYS
+from host_sim.loop.margins import METHOD as MARGIN_METHOD
 
 from .robust import METRICS, SETTLED_B, WORST_LISTED, RobustResult, column_label, column_parts, column_spec
 
@@ -145,15 +146,11 @@ def summary_markdown(result: RobustResult, figures: Sequence[str]) -> str:
     out += ["", "Quantiles are order statistics (numpy `inverted_cdf`); a non-finite run counts as +inf."]
     if result.margins:
         out += ["", "## Linearised loop on the nominal plant", "",
-                "The emitted law linearised (its super-twisting terms by their describing functions at the amplitude "
-                "of s on the nominal run) around the plant linearised at the operating pressure, sampled as the "
-                "loop samples it; the delay margin is the extra valve delay at which that loop loses stability.", "",
+                f"{MARGIN_METHOD[0].upper()}{MARGIN_METHOD[1:]}.", "",
                 "| controller | stable | gain margin (dB) | phase margin (deg) | crossover (rad/s) | delay margin (ms) "
                 "| s amplitude |", "|---|---|---|---|---|---|---|"]
         for kind, mg in result.margins.items():
-            out.append(f"| {column_label(kind)} | {'yes' if mg.stable else 'NO'} | {mg.gain_margin_db:.3g} | "
-                       f"{mg.phase_margin:.3g} | {mg.crossover:.4g} | {1e3 * mg.delay_margin:.3g} | "
-                       + ("-" if mg.amplitude is None else f"{mg.amplitude:.3g}") + " |")
+            out.append(f"| {column_label(kind)} | {'yes' if mg.stable else 'NO'} | " + " | ".join(mg.cells()) + " |")
     out += ["", "## Figures", ""]
     out += [f"- ![{name}]({name})" for name in figures]
     out += ["", "All runs: `runs.csv`.", ""]

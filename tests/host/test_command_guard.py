@@ -58,7 +58,7 @@ def test_the_patterns_kept_are_the_values_within_the_limits(lo, hi):
 def test_the_printed_condition_is_the_intervals(lo, hi, tmp_path):
     """The C condition command_guard prints, compiled with the project's strict flags, rejects exactly the
     patterns outside the intervals."""
-    guard = command_guard(lo, hi)
+    guard = command_guard(lo, hi, "u")
     patterns = edge_patterns(lo, hi)
     cond = guard["outside"].replace(f"{guard['word']}.bits", "bits")
     src = tmp_path / "guard.c"

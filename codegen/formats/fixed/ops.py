@@ -15,6 +15,14 @@ from .qformat import RAW_MAX
 M32 = 2 ** 32 - 1              # uint32 arithmetic wraps modulo 2^32
 
 
+def offset_fits_int32(lo: int, hi: int, add: int) -> bool:
+    """Whether an operand of raw range [lo, hi] plus the constant ``add`` is formed in int32_t before its
+    cast to uint32_t: the constant and the sum's whole range, which starts at 0 or above, fit in it. An
+    analyser's intervals then see the operand's range (a cast of a range straddling 0 to uint32_t reads as
+    every uint32_t value)."""
+    return -RAW_MAX <= add <= RAW_MAX and 0 <= lo + add and hi + add <= RAW_MAX
+
+
 @dataclass(frozen=True)
 class Term:
     """One product ``coef * factor`` of a sum, formed on the offset operand ``xo = factor - offset``
@@ -45,10 +53,8 @@ class Term:
 
     @property
     def signed_offset(self) -> bool:
-        """Whether ``factor - offset`` is formed in int32_t before the cast: the offset and the
-        operand's whole range fit in it. An analyser's intervals then see the operand's range (a
-        cast of a range that straddles 0 to uint32_t reads as every uint32_t value)."""
-        return self.offset != 0 and self.span <= RAW_MAX and -RAW_MAX <= self.offset <= RAW_MAX
+        """Whether ``factor - offset`` is formed in int32_t before the cast (``offset_fits_int32``)."""
+        return self.offset != 0 and offset_fits_int32(self.offset, self.offset + self.span, -self.offset)
 
     @property
     def mult(self) -> int:

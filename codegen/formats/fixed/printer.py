@@ -1,6 +1,7 @@
 """The fixed-point C printer: the operations of a ``FixedPlan`` as integer-only C99."""
 from __future__ import annotations
 
+from .ops import offset_fits_int32
 from .qformat import RAW_MAX as RAW_LIMIT
 from .qformat import int_literal as _int_literal
 from .qformat import q_name
@@ -8,7 +9,7 @@ from .qformat import q_name
 STATEMENT_INDENT = " " * 4      # the templates' indentation of a statement in a function body
 CONTINUATION = STATEMENT_INDENT * 2
 HELPER_FORMS = ("mul2", "mul3", "mul4")   # the product forms of more than one partial product
-HELPER_LINE = 100     # a helper's return statement longer than this is broken at its sums (120 columns in all)
+HELPER_LINE = 100     # a helper's return or a clamp's offset operand longer than this is broken (120 columns in all)
 _HOW = {"mul2": "from two 32-bit products",
         "mul3": "from three 16 x 16-bit partial products of the halves of x (the low halves' product, below one "
                 "unit of the sum, left out)",
@@ -59,7 +60,8 @@ class FixedPrinter:
         (which brings q_abs)."""
         used = set()
         for op in self.plan.ops + self.plan.init_ops:
-            if op.kind == "lin" and not self._is_constant(op) and self._exact_signed(op) is None:
+            summed = op.kind == "lin" and not self._is_constant(op) and self._exact_signed(op) is None
+            if summed:
                 used.add("out")
             elif op.kind == "clamp" and op.out_shift < 0:
                 used.add("out")
@@ -69,10 +71,8 @@ class FixedPrinter:
                 used.add("mul_sign")
             elif op.kind == "sqrt_abs":
                 used.add("sqrt")
-            if op.kind == "lin" and not self._is_constant(op) and self._exact_signed(op) is None \
-                    and any(t.form != "zero" and t.signed_offset for t in op.terms):
-                used.add("offset")
-            if op.kind == "clamp" and op.out_shift < 0 and self._clamp_offset_signed(op):
+            if (summed and any(t.form != "zero" and t.signed_offset for t in op.terms)) or \
+                    (op.kind == "clamp" and op.out_shift < 0 and self._clamp_offset_signed(op)):
                 used.add("offset")
         return frozenset(used)
 
@@ -81,8 +81,7 @@ class FixedPrinter:
         over the clamped value's proved range (the clamp's limits and its operand's range)."""
         x, lo, hi = op.args
         xlo, xhi = self.plan.raw_ranges.get(x, (lo, hi))
-        lo, hi = max(lo, xlo), min(hi, xhi)
-        return 0 <= lo + op.const_raw and hi + op.const_raw <= RAW_LIMIT and op.const_raw <= RAW_LIMIT
+        return offset_fits_int32(max(lo, xlo), min(hi, xhi), op.const_raw)
 
     def _is_constant(self, op) -> bool:
         return op.arith_err == 0.0   # a lowered sum always has its constant's rounding

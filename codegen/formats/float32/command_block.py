@@ -43,12 +43,11 @@ def _sign_saturation_pattern(law):
         return None
     nf = sp.Symbol("nf", real=True)
     poison = nf in rest.free_symbols and sp.expand(rest).coeff(nf) == 1
-    names = {x.name for st in law.steps + law.updates for x in st.expr.free_symbols | {st.target}}
-    if names & set(_BLOCK_NAMES):
+    if command_guard.law_names(law) & set(_BLOCK_NAMES):
         return None
     return {"s": s, "sg": by[sg], "ssq": ssq, "u": out, "gate": gate, "update": ups[0], "k": float(k),
             "sense": int(sense), "uc": uc, "lo": lo, "hi": hi, "rest": rest - nf if poison else rest,
-            "poison": poison}
+            "poison": poison, "on_pattern": command_guard.pattern_saturation(float(lo), float(hi))}
 
 
 PATTERN_NOTE = ("; decided on the command's binary32 pattern: a non-negative value's grows with the value up to "
@@ -121,7 +120,7 @@ def saturates_on_pattern(law) -> bool:
     """Whether ``command_blocks`` saturates the command on its bit pattern (the sliding-mode shape with
     limits >= 0), so that the template's command guard is not needed after it."""
     pat = _sign_saturation_pattern(law)
-    return pat is not None and command_guard.pattern_saturation(float(pat["lo"]), float(pat["hi"]))
+    return pat is not None and pat["on_pattern"]
 
 
 def command_blocks(law, pr) -> tuple[list, list]:
@@ -158,10 +157,9 @@ def command_blocks(law, pr) -> tuple[list, list]:
         "}",
     ]
     tail = "((dvh + dvl) + nf)" if pat["poison"] else "(dvh + dvl)"
-    sat_lines = (pattern_saturation_lines(pat, u, uc, lo) if saturates_on_pattern(law)
+    sat_lines = (pattern_saturation_lines(pat, u, uc, lo) if pat["on_pattern"]
                  else float_saturation_lines(u, uc, lo, hi, tail))
     sg, ssq, out, gate, upd = pat["sg"], pat["ssq"], pat["u"], pat["gate"], pat["update"]
-
 
     def lines_block(first, second, lines, of_second):
         """The block printing steps ``first`` and ``second``; ``statements``: (step printed, assigned
@@ -181,7 +179,7 @@ def command_blocks(law, pr) -> tuple[list, list]:
             steps.append(lines_block(sg, ssq, sign_lines, {str(ssq.target)}))
         elif st is out:
             block = lines_block(out, gate, sat_lines, {"dvg"})
-            if saturates_on_pattern(law):
+            if pat["on_pattern"]:
                 block["comment"] += PATTERN_NOTE
             steps.append(block)
         elif st is not ssq and st is not gate:

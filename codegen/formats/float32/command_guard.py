@@ -28,7 +28,6 @@ import struct
 from .binary32 import to_float32
 
 SIGN = 0x80000000
-INF = 0x7F800000              # +inf's pattern: the largest of a non-negative value
 WORD_NAME = "u_word"          # the C's union of the command and its pattern (checked against the law's names)
 BITS_NAME = f"{WORD_NAME}.bits"
 
@@ -60,7 +59,7 @@ def _hex(n: int) -> str:
 
 def hex_pattern(x: float) -> str:
     """x's binary32 pattern as a C unsigned literal (+inf's: 0x7F800000U)."""
-    return _hex(INF if x == float("inf") else bit_pattern(x))
+    return _hex(bit_pattern(x))
 
 
 def pattern_saturation(u_min: float, u_max: float) -> bool:
@@ -80,22 +79,28 @@ def _outside_one(lo: int, hi: int) -> str:
     return above if lo == 0 else f"({BITS_NAME} < {_hex(lo)}) || ({above})"
 
 
-def command_guard(u_min: float, u_max: float) -> dict:
-    """What the template prints: ``outside``, the C condition true when the pattern is not a
-    value of [u_min, u_max]; ``fallback``, u_min's pattern; ``intervals``, the patterns
-    accepted (for the comment)."""
+def command_guard(u_min: float, u_max: float, value: str) -> dict:
+    """What the template prints after the saturation of the command ``value``: ``lines``, the union and the
+    replacement; ``outside``, the C condition true when the pattern is not a value of [u_min, u_max];
+    ``fallback``, u_min's pattern; ``intervals``, the patterns accepted (for the comment)."""
     spans = pattern_intervals(u_min, u_max)
     if len(spans) == 1:
         outside = _outside_one(*spans[0])
     else:
         outside = f"({_outside_one(*spans[0])}) && ({_outside_one(*spans[1])})"
-    return {"outside": outside, "fallback": _hex(bit_pattern(u_min)), "word": WORD_NAME,
+    fallback = _hex(bit_pattern(u_min))
+    return {"outside": outside, "fallback": fallback, "word": WORD_NAME,
+            "lines": [*union_lines(value), f"if ({outside}) {{", f"    {BITS_NAME} = {fallback};", "}"],
             "intervals": ", ".join(f"[{_hex(a)}, {_hex(b)}]" for a, b in spans)}
+
+
+def law_names(law) -> set[str]:
+    """Every name the law's steps and updates use or assign (the printed C's locals must not be one)."""
+    return {x.name for st in law.steps + law.updates for x in st.expr.free_symbols | {st.target}}
 
 
 def guard_names(law) -> None:
     """Refuse a law whose own names collide with the guard's locals."""
-    names = {x.name for st in law.steps + law.updates for x in st.expr.free_symbols | {st.target}}
-    clash = names & {WORD_NAME}
+    clash = law_names(law) & {WORD_NAME}
     if clash:
         raise ValueError(f"the law uses {sorted(clash)}, the float32 command guard's local names")

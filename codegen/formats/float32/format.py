@@ -69,7 +69,8 @@ class Float32Format(NumberFormat):
             "updates": [x if isinstance(x, dict) else block(x) for x in updates],
             "output": str(law.output),
             # the guard after the step's saturation, unless that saturates on the pattern already
-            "command_guard": None if saturates_on_pattern(law) else command_guard(law.u_min, law.u_max),
+            "command_guard": (None if saturates_on_pattern(law)
+                              else command_guard(law.u_min, law.u_max, str(law.output))),
             "summary": law.summary,
             "unused_inputs": [i.name for i in law.inputs if i.name not in used],
             # the state member a non-finite value makes NaN (codegen.transform.guard_nonfinite)
