@@ -9,12 +9,14 @@ Prints, on the paper config with a 10 ms valve lag (the case issue 23 measured):
   (2) the closed-loop step, controller + plant + metrics, per control period: "before" is the path
       robust took until issue 23 (the fixed RK4 grid of [plant] substeps, the C loop filling the trace
       arrays, the metrics in numpy), "after" the metrics-only C loop on the current integrator;
-      "after" over (1) (goal: within 4x);
+      "after" over (1) (goal: within 4x); on the config's own plant (the case the issue measured) and
+      averaged over the sampled plants of (3) (their lags, delays and sensor noise drawn);
   (3) the per-run cost of a robust study over the sampled [uncertainty] plants: "before" is robust's
       own per-run path (run_chunk) in the tree the issue was filed against (ISSUE_TREE, taken from
       this checkout's git history and run in a subprocess; without the history, its reconstruction
-      on today's code), "after" today's, on the same plants (goal: after <= 1/5 of before); and the
-      engine (run_robust, local Dask cluster, on the [reference] alone) with one and two workers;
+      on today's code), "after" today's run_chunk, on the same plants, each drawn as it runs (goal:
+      after <= 1/5 of before); and the engine (run_robust, local Dask cluster, on the [reference]
+      alone) with one and two workers;
   (4) the tune overhead: `tune_config`'s wall time over the C time of its runs divided by the
       workers (the C time: what the workers measured around their runs; goal <= 1.3x);
   (5) the client's peak memory (its own process's maxrss, from wait4) of `esostc robust --scheduler`
@@ -57,7 +59,7 @@ from codegen.pipeline import render_full  # noqa: E402
 from host_sim.loop.plant import c_x0, params_to_c  # noqa: E402
 from host_sim.loop.simulate import _start, time_base  # noqa: E402
 from host_sim.studies.cluster import dask_client  # noqa: E402
-from host_sim.studies.robust import loop_module, run_metrics, run_robust, sample_config  # noqa: E402
+from host_sim.studies.robust import loop_module, run_chunk, run_metrics, run_robust, sample_config  # noqa: E402
 from host_sim.studies.tune import tune_config  # noqa: E402
 
 MARKER = "robust-speed"                # its section of RESULTS.md (benchmarks/results_md.py)
@@ -204,6 +206,18 @@ def per_run(lm, configs: list[Config], duration: float, before: bool, repeats: i
             else:
                 lm.run_metrics(c, duration)
         best = min(best, (time.perf_counter() - t0) / len(configs))
+    return best
+
+
+def per_run_chunk(cfg: Config, samples: int, duration: float, repeats: int) -> float:
+    """The fastest mean seconds per run of today's ``run_chunk`` over ``samples`` plants (one process, one
+    core): each run's plant drawn as it runs, as in the issue's tree (``_OLD_TREE_RUNS``)."""
+    run_chunk(cfg, KIND, 0, 1, cfg.robust.seed, duration)        # built (or imported) first
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        run_chunk(cfg, KIND, 0, samples, cfg.robust.seed, duration)
+        best = min(best, (time.perf_counter() - t0) / samples)
     return best
 
 
@@ -358,25 +372,30 @@ def main() -> int:
     step_ns = controller_step_ns(cfg, inputs, args.repeats)
     before = per_run(lm, configs, dur, True, args.repeats)
     after = per_run(lm, configs, dur, False, args.repeats)
+    own_before = per_run(lm, [cfg], dur, True, 10 * args.repeats)
+    own_after = per_run(lm, [cfg], dur, False, 10 * args.repeats)
+    chunk = per_run_chunk(cfg, args.samples, dur, args.repeats)
     issue_tree = per_run_issue_tree(args.config, args.samples, args.repeats)
-    step_before, step_after = before / steps * 1e9, after / steps * 1e9
     print(f"(1) controller step alone          {step_ns:9.1f} ns")
-    print(f"(2) closed-loop step before        {step_before:9.1f} ns  ({step_before / step_ns:.1f}x the step)")
-    print(f"    closed-loop step after         {step_after:9.1f} ns  ({step_after / step_ns:.1f}x the step; "
-          "goal <= 4x)")
     rows.append(("controller step alone (C loop over a run's inputs)", f"{step_ns:.0f} ns", "-", "-"))
-    rows.append(("closed-loop step (controller + plant + metrics), after / the step alone",
-                 f"{step_after:.0f} ns = {step_after / step_ns:.2f}x (before {step_before:.0f} ns)", "<= 4x",
-                 "met" if step_after <= 4 * step_ns else "MISSED"))
+    for label, b, a in ((f"the config's plant ({VALVE_TAU * 1e3:g} ms lag)", own_before, own_after),
+                        (f"mean over the {args.samples} sampled plants", before, after)):
+        step_before, step_after = b / steps * 1e9, a / steps * 1e9
+        print(f"(2) {label}: closed-loop step before {step_before:.1f} ns ({step_before / step_ns:.1f}x the step), "
+              f"after {step_after:.1f} ns ({step_after / step_ns:.1f}x the step; goal <= 4x)")
+        rows.append((f"closed-loop step (controller + plant + metrics), {label}, after / the step alone",
+                     f"{step_after:.0f} ns = {step_after / step_ns:.2f}x (before {step_before:.0f} ns)", "<= 4x",
+                     "met" if step_after <= 4 * step_ns else "MISSED"))
     # the goal's "today": robust's per-run path in the tree the issue was filed against when the history
     # is here; otherwise its reconstruction on today's code (the fixed grid, traces, numpy metrics)
     today, what = (issue_tree, f"robust's run_chunk at {ISSUE_TREE}") if issue_tree else (before, "reconstructed")
-    ratio = today / after
+    ratio = today / chunk
     print(f"(3) per run, one core: before {today * 1e3:.2f} ms ({what}; reconstructed on today's code "
-          f"{before * 1e3:.2f} ms), after {after * 1e3:.2f} ms: {ratio:.1f}x cheaper (goal >= 5x)")
-    rows.append((f"robust per run ({args.samples} sampled plants, {dur:g} s), before ({what}) / after",
-                 f"{today * 1e3:.2f} ms / {after * 1e3:.2f} ms = {ratio:.1f}x (before reconstructed on today's "
-                 f"code: {before * 1e3:.2f} ms, {before / after:.1f}x)", ">= 5x",
+          f"{before * 1e3:.2f} ms), after {chunk * 1e3:.2f} ms (today's run_chunk; the C loop alone "
+          f"{after * 1e3:.2f} ms): {ratio:.1f}x cheaper (goal >= 5x)")
+    rows.append((f"robust per run ({args.samples} sampled plants, {dur:g} s), before ({what}) / after (run_chunk)",
+                 f"{today * 1e3:.2f} ms / {chunk * 1e3:.2f} ms = {ratio:.2f}x (before reconstructed on today's "
+                 f"code: {before * 1e3:.2f} ms, {before / chunk:.1f}x)", ">= 5x",
                  "met" if ratio >= 5 else "MISSED"))
     one, setup = engine_per_run(cfg, args.samples, 1, args.repeats)
     two, _ = engine_per_run(cfg, args.samples, 2, args.repeats)
