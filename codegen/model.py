@@ -3,7 +3,7 @@
 This module is the single source of truth of the mathematics: the discretisation turns
 it into a ``DiscreteLaw``, from which both the emitted C and the float64 reference come.
 
-Equations (numbers as in ../shared/paper.md):
+Equations (numbers as in the paper: Actuators 2021, 10(2), 35):
   observer (6)-(8):  x1_hat' = x2_hat + beta1 e,  x2_hat' = d_hat + beta2 e + g0 u,
                      d_hat' = beta3 e,            e = y - x1_hat
   sliding variable (19): s = c1 (y - r) + (x2_hat - r_dot)
@@ -115,7 +115,7 @@ def observer_matrices() -> tuple[sp.Matrix, sp.Matrix]:
 
 
 def control_law_paper() -> sp.Expr:
-    """Eq. (23) as printed (with e1' read as e2 = x2_hat - r_dot, see paper.md)."""
+    """Eq. (23) as printed (with e1' read as e2 = x2_hat - r_dot: the printed e1' is the velocity error)."""
     s_expr = c1 * (y - r) + (x2_hat - r_dot)
     return (r_ddot - c1 * (x2_hat - r_dot) - beta2 * (y - x1_hat)
             - k1 * sp.sqrt(sp.Abs(s_expr)) * sp.sign(s_expr) - v - d_hat) / g0

@@ -6,7 +6,8 @@ here on first use, so that the command line (``esostc --version``, ``--help``) d
 the generator and the simulator. The error classes (``EsostcError`` and its subclasses
 ``ConfigError``, ``UsageError``, ``OutputError``, ...) are those of ``codegen.errors``: every
 error the API raises is an ``EsostcError``. ``PAPER_CONFIG`` is the path of the shipped example
-config examples/paper.toml (``codegen.resources.example_config("paper")``, looked up on first use).
+config examples/paper.toml (``codegen.resources.example_config("paper")``, looked up on first use);
+``StudyInterrupted`` the ``KeyboardInterrupt`` a study raises on Ctrl-C, carrying the finished runs.
 """
 from __future__ import annotations
 
@@ -21,7 +22,7 @@ _API = {"check_config", "experiment", "generate", "identify", "load_config", "re
 _ERRORS = sorted(name for name, obj in vars(_errors).items() if not name.startswith("_") and isinstance(obj, type)
                  and issubclass(obj, _errors.EsostcError))
 globals().update({name: getattr(_errors, name) for name in _ERRORS})
-__all__ = ["PAPER_CONFIG", "__version__", *sorted(_API), *_ERRORS]
+__all__ = ["PAPER_CONFIG", "StudyInterrupted", "__version__", *sorted(_API), *_ERRORS]
 
 
 def __getattr__(name: str):
@@ -29,4 +30,6 @@ def __getattr__(name: str):
         return getattr(importlib.import_module("esostc.api"), name)
     if name == "PAPER_CONFIG":   # the paper's controller and plant, as shipped (examples/paper.toml)
         return importlib.import_module("codegen.resources").example_config("paper")
+    if name == "StudyInterrupted":   # a study stopped by Ctrl-C (a KeyboardInterrupt carrying .result)
+        return importlib.import_module("host_sim.studies.robust").StudyInterrupted
     raise AttributeError(f"module 'esostc' has no attribute {name!r}")

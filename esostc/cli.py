@@ -176,7 +176,8 @@ def _add_design(sub) -> None:
         "design", allow_abbrev=False,
         help="choose ESO-STC gains (w_o or betas; eq. 30-31 or k1, k2), check the closed loop, write a config",
         description=(
-            "Start from --base (default: the package defaults, i.e. examples/paper.toml), replace the "
+            "Start from --base (default: the package defaults, the values of examples/paper.toml without its "
+            "[uncertainty] and [[envelope.case]] tables, so no robust check: give --base for them), replace the "
             "[controller] gains, validate the config as `generate` does (observer Hurwitz and stable at "
             "the sample time), simulate the generated C in closed loop on the configured [plant] and "
             "write the config to --out. Observer: --w-o W gives beta1 = 3W, beta2 = 3W^2, beta3 = W^3; "
@@ -397,7 +398,8 @@ def _add_tune(sub) -> None:
     tn = sub.add_parser(
         "tune", help="tune the ESO-STC gains (CMA-ES) for the p95 settled Error_b over [uncertainty]; write a config",
         description="Search the ESO-STC gains (default: the observer bandwidth w_o, c1, k1, k2; in log space within "
-        "bounds from the sample time, README 'Gain tuning') with CMA-ES for the lowest p95 settled Error_b over "
+        "bounds from the sample time, docs/studies.md 'Gain tuning') with CMA-ES for the lowest p95 settled Error_b "
+        "over "
         "[tune] samples plants of [uncertainty] (the same plants for every candidate), subject to a stable discrete "
         "observer, the command rate within [tune] max_command_rate (default 1.5x the starting gains') and every "
         "sample within the [robust] spec. Candidates run as in `esostc robust`, one Dask cluster for the whole "

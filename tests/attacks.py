@@ -7,7 +7,7 @@ an empty folder of the test (the current folder is another empty folder, ``{tmp}
 to its first match (multi-line regex; ``APPEND`` adds text at the end), or a callable returning the
 whole text.  ``exit`` is the expected status; ``fragment`` must appear in the one line on stderr
 (exit 2) or on stdout (exit 0).  ``setup`` names an environment of tests/commands/test_attacks.py
-(``"no-matplotlib"``).  A new attack is one line here.
+(``"no-matplotlib"``, ``"no-unicorn"``).  A new attack is one line here.
 """
 from __future__ import annotations
 
@@ -200,6 +200,10 @@ ATTACKS: tuple[Attack, ...] = (
            "needs matplotlib", setup="no-matplotlib"),
     Attack("simulate-plot-without-matplotlib", _sim("--plot", "{tmp}/p.png"), (), 2, "--plot needs matplotlib",
            setup="no-matplotlib"),
+    Attack("verify-target-without-unicorn", ("verify", "--config", "{config}", "--target", "cortex-m4f", "--quiet"), (),
+           2, "the instruction-set emulator needs unicorn", setup="no-unicorn"),
+    Attack("prove-without-unicorn", ("prove", "--config", "{config}", "--quiet"), (), 2,
+           "the instruction-set emulator needs unicorn", setup="no-unicorn"),
     # --- a run too short for the settled metrics says so (exit 0)
     Attack("simulate-shorter-than-a-period", _sim("--duration", "2"), (), 0, "they need --duration 4.001 s or more"),
     # --- issue 20 (nothing lost, nothing hangs), items 1 and 8: --config reads a regular file of at most

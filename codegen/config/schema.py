@@ -177,7 +177,7 @@ class ReferenceConfig:
 
 @dataclass(frozen=True)
 class PlantConfig:
-    """Three-element PMA model (paper eq. 1-2) with valve and sensor; nominal values of paper.md."""
+    """Three-element PMA model (paper eq. 1-2) with valve and sensor; the paper's nominal values."""
 
     mass: float = setting(2.9, "kg", "moving mass without load", sign="positive")
     load: float = setting(0.0, "kg", "extra load mass", sign="nonneg", hi=LOAD_MAX,

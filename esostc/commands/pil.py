@@ -40,7 +40,9 @@ def run(args) -> int:
     check_firmware(cfg, target)   # refused before any stage line
     if program is not None:       # and so is a program the board cannot play
         fw_cfg = firmware_config(cfg, target)
-        knot_table(program, fw_cfg, board_values(fw_cfg, target), target)
+        values = board_values(fw_cfg, target)
+        knot_table(program, fw_cfg, values, target)
+        refuse_noise_free_lead_in(cfg, values)
     stage = stages(args)
     stage("building the host simulation of the firmware (cffi)" +
           (f", playing {args.experiment}" if program is not None else ""))
@@ -84,6 +86,10 @@ def run(args) -> int:
         print(f"fault {args.fault} at {args.fault_at:g} s: host latched {fault_names(int(host.faults[-1]))}, "
               f"PIL latched {fault_names(int(pil.faults[-1]))}; DAC at vent from period "
               f"{int(np.flatnonzero(pr.faults != 0)[0]) if np.any(pr.faults) else -1}")
+    elif np.any(pr.faults):
+        first = int(np.flatnonzero(pr.faults != 0)[0])
+        print(f"faults: the firmware latched {fault_names(int(pil.faults[-1]))} and vented from period {first} "
+              f"(t = {first * T:g} s; the host simulation latched {fault_names(int(host.faults[-1]))})")
     if program is not None and program.column == "u":
         print("experiment: the valve followed the program (the controller rests): no tracking errors")
     for name, r in (() if program is not None and program.column == "u" else (("host sim", host), ("PIL     ", pr))):
@@ -101,6 +107,19 @@ def run(args) -> int:
         return 0
     print(f"FAIL: first mismatch at period {cmp_.first_mismatch}")
     return 1
+
+
+def refuse_noise_free_lead_in(cfg, values: dict) -> None:
+    """A program starts after a lead-in that holds the valve: a noise-free simulated sensor then repeats
+    its count, and past the firmware's stuck-sensor window the image vents before the program plays
+    (a real sensor's noise moves the count; the simulated one needs its noise for the rehearsal)."""
+    T = cfg.controller.sample_time
+    lead_in = lead_in_periods(T)
+    if cfg.plant.sensor_noise == 0.0 and 0 < values["stuck"] < lead_in:
+        raise ConfigError("plant.sensor_noise", f"0 m: a noise-free simulated sensor repeats its count through the "
+                                                f"program's {lead_in * T:g} s lead-in, longer than firmware.stuck_time "
+                                                f"({values['stuck_time']:g} s), and the firmware vents (SENSOR) "
+                                                "before the program plays; give it your sensor's noise (e.g. 4e-06 m)")
 
 
 def _write_log(args, path, pil: PilRun, sim: FirmwareSim, board: str) -> str:

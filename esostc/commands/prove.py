@@ -8,6 +8,7 @@ from esostc import api
 from esostc.progress import stages
 from host_sim.checks.prove import prove
 from host_sim.emulation.cycles import CycleModel, model_for
+from host_sim.emulation.emulator import require_unicorn
 from host_sim.emulation.timing import step_timing
 
 WCET_VECTORS = 300      # emulated steps the bound is set beside
@@ -23,6 +24,8 @@ def timed_targets(target: str | None) -> list[str]:
 def run(args) -> int:
     cfg = api.load_config(args.config)
     kinds = KINDS if args.controller == "all" else (args.controller,)
+    if timed_targets(args.target):
+        require_unicorn()       # the cycle bounds are set beside emulated steps: refused before any work
     stage = stages(args)
     results = prove(cfg, kinds, target=args.target, stage=stage)
     for res in results:

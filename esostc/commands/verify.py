@@ -8,6 +8,7 @@ from esostc import args as check
 from esostc.progress import stages
 from host_sim.checks.verify import Check
 from host_sim.emulation import bit_exact as emulate
+from host_sim.emulation.emulator import require_unicorn
 
 
 def run(args) -> int:
@@ -15,6 +16,8 @@ def run(args) -> int:
     check.count("--emulate-vectors", args.emulate_vectors, 10, VECTORS_MAX)
     keep = check.output_dir("--keep", args.keep) if args.keep else None
     cfg = api.load_config(args.config, target=args.target, vectors=args.vectors)
+    if cfg.target.name:
+        require_unicorn()       # the emulated run comes last: refused before any work
     stage = stages(args)
     try:
         result, law = api.verify(cfg, kind=args.controller, keep=keep, stage=stage)

@@ -48,7 +48,7 @@ from pathlib import Path
 
 import numpy as np
 
-from codegen.errors import BuildError, EmulateError
+from codegen.errors import BuildError, EmulateError, MissingPackageError
 from codegen.targets import TARGETS
 from host_sim.toolchain.elf import read_image
 from host_sim.toolchain.emulator_image import RAM_BASE, RAM_IMAGE_SIZE, RAM_SIZE, ROM_BASE, ROM_SIZE
@@ -82,14 +82,23 @@ class StepResult:
     trace: tuple[int, ...] | None = None   # their addresses in order (TargetEmulator(trace=True))
 
 
+def require_unicorn():
+    """The unicorn module, or a one-line refusal: unicorn is an optional (test) extra, imported only when an
+    emulation is asked for (importing this module, for esostc verify or --help, must not need it)."""
+    try:
+        import unicorn  # noqa: PLC0415
+    except ImportError as exc:
+        raise MissingPackageError(f"the instruction-set emulator needs unicorn, which is not installed ({exc}): "
+                                  "pip install unicorn (the test extra; scripts/setup.sh installs it)") from None
+    return unicorn
+
+
 class TargetEmulator:
     """One Unicorn instance holding one target image; ``step`` calls ``<prefix>_step`` once."""
 
     def __init__(self, elf: Path, prefix: str, target: str, float_args: bool, count: bool = True,
                  fpscr: int = 0, trace: bool = False):
-        # Imported here, not at the top: unicorn is an optional (test) extra, needed only for
-        # --target emulation; importing this module (esostc verify, --help) must not need it.
-        import unicorn  # noqa: PLC0415
+        unicorn = require_unicorn()
         from unicorn import arm_const, riscv_const  # noqa: PLC0415
 
         self._uc_error = unicorn.UcError

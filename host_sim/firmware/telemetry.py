@@ -118,7 +118,9 @@ def bench_log(frames: Frames, board: dict, dt: float, field: str = "--log") -> t
                      f"{int(frames.period[faulted[0]])})")
     idx = np.flatnonzero(keep)
     if idx.size < 2:
-        raise ConfigError(field, "fewer than two telemetry frames before the first fault")
+        where = (f" (0x{int(frames.faults[faulted[0]]):x} in period {int(frames.period[faulted[0]])})"
+                 if faulted.size else "")
+        raise ConfigError(field, f"fewer than two telemetry frames to log before the first fault{where}")
     y0, gain, u0, bar = calibration(board)
     t = (frames.period[idx] - frames.period[idx[0]]).astype(float) * dt
     log = BenchLog(t=t, u=u0 + bar * frames.dac[idx].astype(float), y=y0 + gain * frames.adc[idx].astype(float),

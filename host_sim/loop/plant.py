@@ -1,6 +1,6 @@
 """Pure-Python model of the pneumatic muscle actuator plant (host simulation only).
 
-Plant (paper.md, eq. 1-2; SI units, pressure in bar)::
+Plant (the paper's eq. 1-2; SI units, pressure in bar)::
 
     m x'' + b(P, dir) x' + (k0 + k1 P) x = f0 + f1 P - m g + F_ext - F_c tanh(x' / v_c),   m = mass + load
     b = b0i + b1i P  while inflating  (x' >= 0)

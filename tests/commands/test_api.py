@@ -36,6 +36,10 @@ def test_every_error_class_is_exported_and_is_esostcs():
     for name in public:
         assert getattr(esostc, name) is getattr(codegen_errors, name) and name in esostc.__all__
     assert issubclass(esostc.ConfigError, esostc.EsostcError)
+    # a study's Ctrl-C: docs/python-api.md names it as esostc's; a KeyboardInterrupt, not an EsostcError
+    from host_sim.studies.robust import StudyInterrupted  # noqa: PLC0415
+    assert esostc.StudyInterrupted is StudyInterrupted and "StudyInterrupted" in esostc.__all__
+    assert issubclass(StudyInterrupted, KeyboardInterrupt) and not issubclass(StudyInterrupted, esostc.EsostcError)
 
 
 def test_the_shipped_examples_survive_revalidation_unchanged():

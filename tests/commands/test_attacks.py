@@ -42,6 +42,12 @@ def _hide_matplotlib(monkeypatch) -> None:
         monkeypatch.delitem(sys.modules, name)
 
 
+def _hide_unicorn(monkeypatch) -> None:
+    monkeypatch.setitem(sys.modules, "unicorn", None)      # import unicorn raises ImportError
+    for name in [m for m in sys.modules if m.startswith("unicorn.")]:
+        monkeypatch.delitem(sys.modules, name)
+
+
 def _fifo(monkeypatch) -> None:
     os.mkfifo("ctl.fifo")                          # in the current folder, {tmp}/cwd
 
@@ -67,7 +73,8 @@ def _foreign(name: str) -> Callable:
     return setup
 
 
-SETUPS = {"": lambda monkeypatch: None, "no-matplotlib": _hide_matplotlib, "fifo": _fifo,
+SETUPS = {"": lambda monkeypatch: None, "no-matplotlib": _hide_matplotlib, "no-unicorn": _hide_unicorn,
+          "fifo": _fifo,
           "foreign-esostc-c": _foreign_esostc_c, "foreign-runs-csv": _foreign_runs_csv,
           "foreign-index-html": _foreign("index.html"), "foreign-report-md": _foreign("report.md"),
           "foreign-esostc-fw-elf": _foreign("esostc_fw.elf")}

@@ -37,7 +37,7 @@ def test_observer_matrices_match_eq_6_8():
 
 
 def test_paper_observer_poles():
-    """paper.md: poles about -7.2 and -53.1 +/- 369.3j."""
+    """The paper: poles about -7.2 and -53.1 +/- 369.3j."""
     A, _ = _paper_A_B()
     poles = sorted(np.linalg.eigvals(A), key=lambda z: z.imag)
     assert poles[1].real == pytest.approx(-7.2, abs=0.05)
@@ -247,13 +247,13 @@ def test_euler_at_1khz_is_refused_and_zoh_accepted():
     with pytest.raises(ConfigError) as exc:
         discretize(_cfg(discretization="euler"))
     assert exc.value.field == "controller.discretization"
-    assert "1.016" in exc.value.reason        # the spectral radius paper.md quotes
+    assert "1.016" in exc.value.reason        # the spectral radius the paper quotes
     discretize(_cfg(discretization="zoh"))
     discretize(_cfg(discretization="tustin"))
 
 
 def test_euler_stability_boundary_near_0p76_ms():
-    """paper.md: forward Euler is unstable above about 0.76 ms."""
+    """The paper: forward Euler is unstable above about 0.76 ms."""
     discretize(_cfg(discretization="euler", sample_time=0.0007, stability_margin=0.0))
     with pytest.raises(ConfigError):
         discretize(_cfg(discretization="euler", sample_time=0.0008, stability_margin=0.0))

@@ -3,6 +3,7 @@ firmware playing it (host simulation and PIL), the telemetry frames decoded into
 and the loop experiment -> pil --experiment --log -> identify recovering the config's own muscle."""
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import tomllib
 
@@ -13,7 +14,8 @@ from codegen.boards import BOARDS
 from codegen.config import load_config
 from codegen.errors import ConfigError
 from codegen.experiment_program import ExperimentProgram, knot_table, knots, lead_in_periods
-from codegen.firmware import board_values
+from codegen.firmware import board_values, firmware_config
+from esostc.commands.pil import refuse_noise_free_lead_in
 from host_sim.firmware.host_loop import FirmwareSim
 from host_sim.firmware.telemetry import FRAME_SIZE, bench_log, crc16, decode_frames
 from host_sim.identify.log import read_log
@@ -209,6 +211,28 @@ def test_a_bad_program_is_one_line_exit_2_and_nothing_written(tmp_path, capsys, 
     rc, out, err = run_cli(capsys, command, "--config", PAPER, "--experiment", prog, *extra, "--quiet")
     assert rc == 2 and out == "" and err.count("\n") == 1 and "--experiment: " in err and said in err, err
     assert tree_digest(tmp_path) == before
+
+
+def test_pil_refuses_a_program_on_a_noise_free_sensor(tmp_path, capsys):
+    """The paper's plant has no sensor noise: through the program's lead-in its count never moves, the
+    firmware's stuck-sensor check would vent before the program plays (it did, and --log then had
+    nothing to decode): refused up front, naming the key and the remedy, nothing written."""
+    prog = tmp_path / "prog.csv"
+    prog.write_text("t,u\n0,1\n0.001,1\n", encoding="utf-8")
+    before = tree_digest(tmp_path)
+    rc, out, err = run_cli(capsys, "pil", "--config", PAPER, "--experiment", prog, "--log", tmp_path / "log.csv")
+    assert rc == 2 and out == "" and err.count("\n") == 1, err
+    assert "plant.sensor_noise: 0 m" in err and "firmware.stuck_time (0.5 s)" in err and "SENSOR" in err, err
+    assert tree_digest(tmp_path) == before
+    # the rule: a noise-free sensor and a stuck window shorter than the lead-in; off (0 s), or noise: not refused
+    cfg = load_config(PAPER)
+    values = board_values(firmware_config(cfg, BOARDS["cortex-m4f"]), BOARDS["cortex-m4f"])
+    assert 0 < values["stuck"] < lead_in_periods(cfg.controller.sample_time)
+    with pytest.raises(ConfigError):
+        refuse_noise_free_lead_in(cfg, values)
+    refuse_noise_free_lead_in(cfg, dict(values, stuck=0))
+    noisy = dataclasses.replace(cfg, plant=dataclasses.replace(cfg.plant, sensor_noise=4e-6))
+    refuse_noise_free_lead_in(noisy, values)
 
 
 # ------------------------------------------------------------------ the loop on the emulated board

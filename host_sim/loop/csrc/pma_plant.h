@@ -1,7 +1,7 @@
 /*
  * pma_plant.h - host-only simulation of a pneumatic muscle actuator (PMA).
  *
- * Plant (SI units, pressure in bar), the three-element model of paper.md (eq. 1-2):
+ * Plant (SI units, pressure in bar), the paper's three-element model (eq. 1-2):
  *
  *     m x'' + b(P, dir) x' + (k0 + k1 P) x = f0 + f1 P - m g + F_ext - F_c tanh(x' / v_c),  m = mass + load
  *     b = b0i + b1i P  while inflating  (x' >= 0)
