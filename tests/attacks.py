@@ -200,6 +200,15 @@ ATTACKS: tuple[Attack, ...] = (
            "needs matplotlib", setup="no-matplotlib"),
     Attack("simulate-plot-without-matplotlib", _sim("--plot", "{tmp}/p.png"), (), 2, "--plot needs matplotlib",
            setup="no-matplotlib"),
+    # --- the build cache's folder: ESOSTC_CACHE naming a regular file (it gave a traceback)
+    Attack("simulate-cache-is-a-file", _sim("--duration", "1", "--quiet"), (), 2, "ESOSTC_CACHE: the build cache",
+           setup="cache-is-a-file"),
+    Attack("cache-command-cache-is-a-file", ("cache",), (), 2, "is not a folder", setup="cache-is-a-file"),
+    # --- a tool the machine lacks: one line, exit 2 (not set up), before anything is written
+    Attack("generate-target-without-cross-compiler", _gen("--target", "cortex-m4f"), (), 2,
+           "arm-none-eabi-gcc not found (scripts/setup.sh installs it)", setup="no-tools"),
+    Attack("verify-target-without-cross-compiler", ("verify", "--config", "{config}", "--target", "cortex-m0plus",
+                                                    "--quiet"), (), 2, "arm-none-eabi-gcc not found", setup="no-tools"),
     Attack("verify-target-without-unicorn", ("verify", "--config", "{config}", "--target", "cortex-m4f", "--quiet"), (),
            2, "the instruction-set emulator needs unicorn", setup="no-unicorn"),
     Attack("prove-without-unicorn", ("prove", "--config", "{config}", "--quiet"), (), 2,

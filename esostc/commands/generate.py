@@ -5,12 +5,14 @@ from codegen.config import KINDS
 from codegen.targets import TARGETS
 from esostc import api
 from esostc import args as check
-from host_sim.toolchain.cross import build_sizes
+from host_sim.toolchain.cross import build_sizes, require_compiler
 
 
 def run(args) -> int:
     out = check.output_dir("--out", args.out)
     cfg = api.load_config(args.config, target=args.target)
+    if cfg.target.name:
+        require_compiler(cfg.target.name)     # before DIR is written
     kinds = KINDS if args.controller == "all" else (args.controller,)
     files = api.generate(cfg, out, kinds, with_tests=args.tests, force=args.force)
     for f in files:

@@ -1,22 +1,24 @@
 """``esostc identify``: the user's muscle from logged experiments, written as a config (ID.toml)."""
 from __future__ import annotations
 
-import os
+import dataclasses
 from pathlib import Path
 
 from codegen import output
 from codegen.config import read_config_text
+from codegen.config.schema import ControllerConfig, PlantConfig, spec_of
 from codegen.errors import ConfigError
 from esostc import api
-from esostc.args import existing_path, new_file, plots_module
+from esostc.args import existing_path, new_file, plots_module, refuse_an_input
 from esostc.progress import stages
 from host_sim.identify.estimate import Identification, LogFit, check_free, identify, parse_free
 from host_sim.identify.id_config import id_text, identification_record
 from host_sim.identify.log import read_log
 
 EXIT_OK, EXIT_POOR_FIT = 0, 1   # 1 too for a residual that is not white (the model leaves structure)
-UNITS = {"f0": "N", "f1": "N/bar", "k0": "N/m", "k1": "N/(m bar)", "b0i": "N s/m", "b1i": "N s/(m bar)",
-         "b0d": "N s/m", "b1d": "N s/(m bar)", "valve_tau": "s", "delay": "s", "g0": "(m/s^2)/bar"}
+# each estimate's unit as the schema declares it (every [plant] key --free takes, and [controller] g0)
+UNITS = {**{f.name: spec_of(f).unit for f in dataclasses.fields(PlantConfig)},
+         "g0": next(spec_of(f).unit for f in dataclasses.fields(ControllerConfig) if f.name == "g0")}
 
 
 def free_keys(values: list[str] | None, default: tuple[str, ...]) -> tuple[str, ...]:
@@ -24,23 +26,6 @@ def free_keys(values: list[str] | None, default: tuple[str, ...]) -> tuple[str, 
     if not values:
         return check_free(default, "identify.free")
     return parse_free(values, "--free")
-
-
-def refuse_an_input(option: str, path, roles: list[tuple[str, str]]) -> None:
-    """Refuse ``path`` when it is one of the inputs (the same file: a hard link too), naming that
-    input's role (``roles``: (role, path), the config first); a symbolic link is left to the output
-    rules, which refuse it as a link."""
-    try:
-        st = os.lstat(path)
-    except OSError:
-        return
-    for role, p in roles:
-        try:
-            pst = os.stat(p)
-        except OSError:
-            continue
-        if (pst.st_dev, pst.st_ino) == (st.st_dev, st.st_ino):
-            raise ConfigError(option, f"{path} is the {role} {p}; refusing to overwrite it")
 
 
 def run(args) -> int:

@@ -13,11 +13,12 @@ from host_sim.identify.log import read_log_bytes, write_log
 
 def run(args) -> int:
     log = check.new_file("--log", args.log)
+    check.refuse_an_input("--log", log, [("config file", args.config), ("--capture file", args.capture)])
     output.check_file(log, force=args.force, option="--log", protect=(args.config, args.capture))
     cfg = api.load_config(args.config)
     target = BOARDS[args.target]
     board = board_values(firmware_config(cfg, target), target)
-    raw = read_log_bytes(args.capture, "--capture")
+    raw = read_log_bytes(args.capture, "--capture", "the capture of the telemetry UART (its bytes, a file)")
     frames = decode_frames(raw)
     bench, kept = bench_log(frames, board, cfg.controller.sample_time, field="--capture")
     comments = [f"esostc telemetry: {args.capture}, {frames.period.size} frames of the {target.name} firmware "

@@ -9,6 +9,7 @@ from esostc.progress import stages
 from host_sim.checks.verify import Check
 from host_sim.emulation import bit_exact as emulate
 from host_sim.emulation.emulator import require_unicorn
+from host_sim.toolchain.cross import require_compiler
 
 
 def run(args) -> int:
@@ -16,8 +17,9 @@ def run(args) -> int:
     check.count("--emulate-vectors", args.emulate_vectors, 10, VECTORS_MAX)
     keep = check.output_dir("--keep", args.keep) if args.keep else None
     cfg = api.load_config(args.config, target=args.target, vectors=args.vectors)
-    if cfg.target.name:
-        require_unicorn()       # the emulated run comes last: refused before any work
+    if cfg.target.name:         # the emulated run comes last: what it needs is checked before any work
+        require_compiler(cfg.target.name)
+        require_unicorn()
     stage = stages(args)
     try:
         result, law = api.verify(cfg, kind=args.controller, keep=keep, stage=stage)

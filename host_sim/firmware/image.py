@@ -36,7 +36,7 @@ from codegen import GENERATOR, output, resources
 from codegen.boards import BOARDS, IMAGE_NAMES, Board
 from codegen.config import Config, ConfigError
 from codegen.emit import CMAKE_LISTS, GeneratedFile
-from codegen.errors import BuildError
+from codegen.errors import BuildError, MissingPackageError
 from codegen.experiment_program import PROGRAM_FILE, ExperimentProgram, knot_table
 from codegen.firmware import API_HEADER, board_values, check_firmware, firmware_config, render_sources
 from codegen.pipeline import number_format
@@ -57,7 +57,8 @@ def _run(cmd: list[str], what: str, cwd: Path | None = None) -> str:
     try:
         proc = subprocess.run(cmd, capture_output=True, text=True, cwd=cwd)
     except FileNotFoundError as exc:
-        raise BuildError(f"firmware build: {what}: {exc.filename} not found (run scripts/setup.sh)") from None
+        raise MissingPackageError(f"firmware build: {what}: {exc.filename} not found (scripts/setup.sh installs "
+                                  "it)") from None
     log = proc.stdout + proc.stderr
     if proc.returncode != 0:
         tail = "\n".join(log.strip().splitlines()[-25:])

@@ -41,7 +41,7 @@ import numpy as np
 from codegen import output, resources
 from codegen.boards import IMAGE_NAMES, Board
 from codegen.config import Config
-from codegen.errors import BuildError, PilError
+from codegen.errors import MissingPackageError, PilError
 from codegen.experiment_program import ExperimentProgram
 from host_sim.loop.simulate import reference_signal
 from host_sim.toolchain import cache
@@ -124,7 +124,7 @@ def build_image(cfg: Config, target: Board, port: str | None = None, fault_injec
     if elf.is_file():
         cache.touch(root)               # used: the least recently used entries leave a full cache first
         return elf
-    root.parent.mkdir(parents=True, exist_ok=True)
+    cache.make_dir(root.parent)
     cache.prune_builds(root.parent)     # build folders of killed builds
     with tempfile.TemporaryDirectory(prefix=cache.build_prefix("pil"), dir=root.parent) as tmp:
         src = Path(tmp) / "src"
@@ -154,7 +154,7 @@ class PilSession:
 
     def __init__(self, target: Board, elf: Path, timeout: float):
         if shutil.which("qemu-system-arm") is None:
-            raise BuildError("pil: qemu-system-arm not found (run scripts/setup.sh)")
+            raise MissingPackageError("qemu-system-arm not found (scripts/setup.sh installs it)")
         self.timeout = timeout
         self.err = tempfile.TemporaryFile()
         self.proc = subprocess.Popen(qemu_command(target, elf), stdin=subprocess.PIPE, stdout=subprocess.PIPE,

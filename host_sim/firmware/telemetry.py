@@ -101,6 +101,10 @@ def bench_log(frames: Frames, board: dict, dt: float, field: str = "--log") -> t
     up to the period before the first fault; an ``r`` column unless the valve followed a program."""
     if frames.period.size == 0:
         raise ConfigError(field, "no telemetry frame in the stream")
+    repeated = np.flatnonzero(np.diff(frames.period) == 0)
+    if repeated.size:
+        raise ConfigError(field, f"frame {int(repeated[0]) + 1} repeats the sequence number of the one before "
+                                 f"(period {int(frames.period[repeated[0]])}): a capture has each period once")
     if frames.gaps:
         raise ConfigError(field, f"{frames.gaps} telemetry frames are missing between period {int(frames.period[0])} "
                                  f"and {int(frames.period[-1])}; a log needs every period")
@@ -121,6 +125,10 @@ def bench_log(frames: Frames, board: dict, dt: float, field: str = "--log") -> t
         where = (f" (0x{int(frames.faults[faulted[0]]):x} in period {int(frames.period[faulted[0]])})"
                  if faulted.size else "")
         raise ConfigError(field, f"fewer than two telemetry frames to log before the first fault{where}")
+    if with_reference and not np.all(np.isfinite(frames.r[idx])):
+        bad = int(idx[np.flatnonzero(~np.isfinite(frames.r[idx]))[0]])
+        raise ConfigError(field, f"the frame of period {int(frames.period[bad])} carries the reference r = "
+                                 f"{float(frames.r[bad])}: a log holds finite numbers only")
     y0, gain, u0, bar = calibration(board)
     t = (frames.period[idx] - frames.period[idx[0]]).astype(float) * dt
     log = BenchLog(t=t, u=u0 + bar * frames.dac[idx].astype(float), y=y0 + gain * frames.adc[idx].astype(float),

@@ -164,6 +164,10 @@ def identify(cfg: Config, logs: Sequence[BenchLog], free: Sequence[str], validat
     free = check_free(free)
     if not logs:
         raise ConfigError("--log", "no log given")
+    for log in logs:
+        _check_moves(log, "--log")
+    if validate is not None:
+        _check_moves(validate, "--validate")
     dt = cfg.controller.sample_time
     base = cfg.plant
     # the search on a coarser integration (FAST_SUBSTEPS), the last iterations on the config's own
@@ -196,7 +200,7 @@ def identify(cfg: Config, logs: Sequence[BenchLog], free: Sequence[str], validat
     # more with that start's mechanical lag and delay, the valve lag it found kept
     found, x0s = coords.plant(res.x)
     drift = mechanical_lag(found) / mechanical_lag(origin)
-    if _leaves_structure(res.fun, logs) and max(drift, 1.0 / drift) > SCALE_DRIFT_MAX:
+    if _leaves_structure(res.fun, logs) and drift > 0.0 and max(drift, 1.0 / drift) > SCALE_DRIFT_MAX:
         third = dataclasses.replace(scaled_mechanics(found, tuple(k for k in free if k in MECHANICAL_KEYS), drift),
                                     delay=origin.delay)
         again(third, f"at the start's mechanical lag and delay (the search ended at {drift:.3g}x that lag)")
@@ -277,8 +281,23 @@ class _OutputError:
     def fit(self, coords: FitCoordinates, c0: np.ndarray, substeps: int, max_nfev: int) -> OptimizeResult:
         """``scipy.optimize.least_squares`` from ``c0`` (clipped to the bounds) in ``coords``."""
         lower, upper = coords.bounds()
-        return least_squares(self.residual, np.clip(c0, lower, upper), bounds=(lower, upper), x_scale="jac",
+        x0 = np.clip(c0, lower, upper)
+        if not np.all(np.isfinite(self.residual(x0, coords, substeps))):
+            raise ConfigError("--log", "the model's response to the logs is not finite at the search's start (the "
+                                       "plant blew up on their commands): check the logs' u and y columns and the "
+                                       "config's [plant]")
+        return least_squares(self.residual, x0, bounds=(lower, upper), x_scale="jac",
                              method="trf", max_nfev=max_nfev, args=(coords, substeps))
+
+
+def _check_moves(log: BenchLog, field: str) -> None:
+    """ConfigError for a log whose position never changes: a railed or disconnected sensor, or a muscle that
+    did not move, tells nothing of the plant (the fit would divide by its zero response)."""
+    y = np.asarray(log.y, dtype=float)
+    if y.size and not np.ptp(y) > 0.0:
+        name = f"{log.source}: " if log.source else ""
+        raise ConfigError(field, f"{name}the position never moves (y = {y[0]:g} m in every row): nothing to identify "
+                                 "(a railed or disconnected sensor reads one value); log a run where the muscle moves")
 
 
 def _check_excited(jac: np.ndarray, names: list[str]) -> tuple[np.ndarray, np.ndarray]:

@@ -64,9 +64,9 @@ class BenchLog:
         return LOG_COLUMNS + tuple(c for c in OPTIONAL_COLUMNS if getattr(self, c) is not None)
 
 
-def read_log_bytes(path: Path, field: str) -> bytes:
+def read_log_bytes(path: Path, field: str, what: str = "a CSV file") -> bytes:
     """The bytes of log ``path``: a regular file of at most ``LOG_MAX_BYTES`` (checked before it is
-    opened and on the open file, as the config reader does)."""
+    opened and on the open file, as the config reader does); ``what`` the file the refusal asks for."""
     def refuse(reason: str) -> ConfigError:
         return ConfigError(field, f"{path}: {reason}")
 
@@ -76,13 +76,13 @@ def read_log_bytes(path: Path, field: str) -> bytes:
     try:
         st = os.stat(path)
         if not stat.S_ISREG(st.st_mode):
-            raise refuse("is not a regular file; give a CSV file")
+            raise refuse(f"is not a regular file; give {what}")
         if st.st_size > LOG_MAX_BYTES:
             raise too_big(st.st_size)
         fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0))
         with os.fdopen(fd, "rb") as fh:
             if not stat.S_ISREG(os.fstat(fh.fileno()).st_mode):   # the file opened, not one swapped in
-                raise refuse("is not a regular file; give a CSV file")
+                raise refuse(f"is not a regular file; give {what}")
             raw = fh.read(LOG_MAX_BYTES + 1)
             output.reading(fh.fileno())   # an output folder holding the log keeps it
     except FileNotFoundError:

@@ -42,6 +42,7 @@ from codegen.output import sha256_file
 
 DEFAULT_MAX_MB = 256               # MiB: a default `esostc tune` adds about 18 MB
 MAX_ENV = "ESOSTC_CACHE_MAX_MB"
+ROOT_ENV = "ESOSTC_CACHE"
 STALE_AGE = 24 * 3600.0            # s: a build folder older than this is stale whoever made it
 CHECKSUM = ".sha256"
 _HOST = hashlib.sha256(socket.gethostname().encode()).hexdigest()[:8]
@@ -54,16 +55,30 @@ _RESULT_RE = re.compile(r"\A[0-9a-f]{64}\.json\Z")                  # write_resu
 
 
 def cache_root() -> Path:
-    """The cache folder (not created)."""
-    return Path(os.environ.get("ESOSTC_CACHE") or os.path.join(
+    """The cache folder (not created); ``ESOSTC_CACHE`` naming something that is not a folder is refused."""
+    root = Path(os.environ.get(ROOT_ENV) or os.path.join(
         os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "esostc"))
+    if root.exists() and not root.is_dir():
+        raise ConfigError(ROOT_ENV if os.environ.get(ROOT_ENV) else "XDG_CACHE_HOME",
+                          f"the build cache {str(root)[:200]} is not a folder")
+    return root
+
+
+def make_dir(path: Path) -> Path:
+    """``path`` and its parents created (a folder of the cache); a folder that cannot be made is refused,
+    naming the cache's variable (the build cache is the only place esostc writes unasked)."""
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        field = ROOT_ENV if os.environ.get(ROOT_ENV) else "XDG_CACHE_HOME"
+        raise ConfigError(field, f"cannot create the build cache folder {str(path)[:200]}: "
+                                 f"{exc.strerror or exc}") from None
+    return path
 
 
 def cache_dir() -> Path:
     """The folder of the compiled modules (created)."""
-    path = cache_root() / "cffi"
-    path.mkdir(parents=True, exist_ok=True)
-    return path
+    return make_dir(cache_root() / "cffi")
 
 
 def max_bytes() -> int:
@@ -247,7 +262,7 @@ def write_result(part: str, key: str, value: Any) -> Path:
     """Store ``value`` (JSON data) under ``key`` in ``part`` (atomically: written in a build folder
     of this process, then renamed into place), then bound the cache, keeping it."""
     path = _result_path(part, key)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    make_dir(path.parent)
     prune_builds(path.parent)
     with tempfile.TemporaryDirectory(prefix=build_prefix(part), dir=path.parent) as tmp:
         staged = Path(tmp) / path.name

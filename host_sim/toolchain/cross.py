@@ -8,7 +8,7 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from codegen.errors import CrossBuildError
+from codegen.errors import CrossBuildError, MissingPackageError
 from codegen.targets import TARGETS
 
 from .elf import sizes
@@ -22,10 +22,16 @@ class ObjectSize:
     bss: int
 
 
-def compile_for_target(c_file: Path, target: str, out_obj: Path) -> None:
+def require_compiler(target: str) -> None:
+    """A missing cross compiler of ``target`` is one line (exit 2: the machine is not set up)."""
     t = TARGETS[target]
     if shutil.which(t.compiler) is None:
-        raise CrossBuildError(f"{t.compiler} not found (scripts/setup.sh installs it)")
+        raise MissingPackageError(f"{t.compiler} not found (scripts/setup.sh installs it)")
+
+
+def compile_for_target(c_file: Path, target: str, out_obj: Path) -> None:
+    t = TARGETS[target]
+    require_compiler(target)
     cmd = [t.compiler, *t.cflags, "-c", str(c_file), "-o", str(out_obj)]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0 or proc.stderr.strip():

@@ -12,7 +12,7 @@ import subprocess
 import tempfile
 from pathlib import Path
 
-from codegen.errors import EmulateError
+from codegen.errors import EmulateError, MissingPackageError
 from codegen.targets import TARGETS, Target
 
 # Memory layout of the freestanding image (the emulator maps the same two regions).
@@ -53,7 +53,7 @@ def build_target_object(c_dir: Path, prefix: str, target: str, out_dir: Path | N
     if not src.is_file():
         raise EmulateError(f"{src}: generated file missing")
     if shutil.which(t.compiler) is None:
-        raise EmulateError(f"{t.compiler}: not installed")
+        raise MissingPackageError(f"{t.compiler} not found (scripts/setup.sh installs it)")
     out = Path(out_dir) if out_dir is not None else Path(tempfile.mkdtemp(prefix=f"esostc-emu-{target}-"))
     out.mkdir(parents=True, exist_ok=True)
     obj = out / f"{prefix}.o"

@@ -21,7 +21,7 @@ from types import ModuleType
 import cffi
 import cffi.recompiler as cffi_recompiler
 
-from codegen.errors import BuildError
+from codegen.errors import BuildError, MissingPackageError
 from codegen.targets import STRICT_FLAGS
 
 from . import cache
@@ -86,7 +86,7 @@ def _build(modname: str, name: str, cdef: str, sources: list[Path], include_dirs
         for i, src in enumerate(sources):
             obj = Path(tmp) / f"src{i}_{Path(src).stem}.o"
             cmd = [os.environ.get("CC", "gcc"), *flags, "-fPIC", *incs, "-c", str(src), "-o", str(obj)]
-            proc = subprocess.run(cmd, capture_output=True, text=True)
+            proc = _compiler(cmd)
             if proc.returncode != 0:
                 raise BuildError(f"host build of {src} failed:\n{proc.stderr.strip()}")
             objects.append(str(obj))
@@ -103,12 +103,21 @@ def _build(modname: str, name: str, cdef: str, sources: list[Path], include_dirs
         built = Path(tmp) / so_path.name
         cmd = [os.environ.get("CC", "gcc"), "-O2", "-fPIC", "-shared", f"-I{sysconfig.get_paths()['include']}",
                *incs, str(wrapper), *objects, "-lm", "-o", str(built)]
-        proc = subprocess.run(cmd, capture_output=True, text=True)
+        proc = _compiler(cmd)
         if proc.returncode != 0:
             raise BuildError(f"host build of {name} failed:\n{proc.stderr.strip()}")
         os.replace(built, so_path)      # atomic: a process loading the old file keeps it
         cache.record(so_path)
     cache.evict(keep=so_path)
+
+
+def _compiler(cmd: list[str]) -> subprocess.CompletedProcess:
+    """Run the host C compiler (``CC``, default gcc); a compiler that is not there is one line (exit 2)."""
+    try:
+        return subprocess.run(cmd, capture_output=True, text=True)
+    except OSError as exc:
+        raise MissingPackageError(f"the host C compiler {cmd[0]} cannot be run ({exc.strerror or exc}): set CC, or "
+                                  "scripts/setup.sh installs gcc") from None
 
 
 def _load(modname: str, so_path: Path) -> ModuleType:

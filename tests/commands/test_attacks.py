@@ -48,6 +48,16 @@ def _hide_unicorn(monkeypatch) -> None:
         monkeypatch.delitem(sys.modules, name)
 
 
+def _cache_is_a_file(monkeypatch) -> None:
+    Path("afile").write_text("not a folder\n")     # in {tmp}/cwd: ESOSTC_CACHE names a regular file
+    monkeypatch.setenv("ESOSTC_CACHE", str(Path("afile").resolve()))
+
+
+def _no_tools(monkeypatch) -> None:
+    os.mkdir("emptybin")                           # a PATH with no compiler, qemu, cppcheck or frama-c
+    monkeypatch.setenv("PATH", str(Path("emptybin").resolve()))
+
+
 def _fifo(monkeypatch) -> None:
     os.mkfifo("ctl.fifo")                          # in the current folder, {tmp}/cwd
 
@@ -74,6 +84,7 @@ def _foreign(name: str) -> Callable:
 
 
 SETUPS = {"": lambda monkeypatch: None, "no-matplotlib": _hide_matplotlib, "no-unicorn": _hide_unicorn,
+          "cache-is-a-file": _cache_is_a_file, "no-tools": _no_tools,
           "fifo": _fifo,
           "foreign-esostc-c": _foreign_esostc_c, "foreign-runs-csv": _foreign_runs_csv,
           "foreign-index-html": _foreign("index.html"), "foreign-report-md": _foreign("report.md"),

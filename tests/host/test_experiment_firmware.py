@@ -17,7 +17,7 @@ from codegen.experiment_program import ExperimentProgram, knot_table, knots, lea
 from codegen.firmware import board_values, firmware_config
 from esostc.commands.pil import refuse_noise_free_lead_in
 from host_sim.firmware.host_loop import FirmwareSim
-from host_sim.firmware.telemetry import FRAME_SIZE, bench_log, crc16, decode_frames
+from host_sim.firmware.telemetry import BODY, FRAME_SIZE, PHASE_DONE, SYNC, bench_log, crc16, decode_frames
 from host_sim.identify.log import read_log
 from host_sim.identify.program import read_program
 
@@ -315,5 +315,21 @@ def test_telemetry_command_decodes_a_capture(tmp_path, capsys):
     rc, out, err = run_cli(capsys, "telemetry", "--config", cfg_path, "--capture", capture, "--log", tmp_path / "m.csv")
     assert rc == 2 and err.count("\n") == 1 and "--capture: 1 telemetry frames are missing" in err, err
     rc, out, err = run_cli(capsys, "telemetry", "--config", cfg_path, "--capture", capture, "--log", capture, "--force")
-    assert rc == 2 and "--log" in err, err
+    assert rc == 2 and f"--log: {capture} is the --capture file {capture}; refusing" in err, err
     assert tree_digest(tmp_path) == before
+    # a frame sent twice (its sequence number repeated), not a negative count of missing ones
+    doubled = bytearray(run.telemetry.tobytes())
+    doubled[FRAME_SIZE * 2500:FRAME_SIZE * 2500] = doubled[FRAME_SIZE * 2500:FRAME_SIZE * 2501]
+    capture.write_bytes(bytes(doubled))
+    rc, out, err = run_cli(capsys, "telemetry", "--config", cfg_path, "--capture", capture, "--log", tmp_path / "m.csv")
+    assert rc == 2 and err.count("\n") == 1 and "--capture: frame 2501 repeats the sequence number" in err, err
+    # closed loop (an r column): a frame whose reference is NaN, with a good CRC, is not written into the log
+    frames = [BODY.pack(SYNC, k, 30000 + k, 2000, float("nan") if k == 7 else 0.015, 0, PHASE_DONE, 0)
+              for k in range(20)]
+    capture.write_bytes(b"".join(f + crc16(f).to_bytes(2, "little") for f in frames))
+    rc, out, err = run_cli(capsys, "telemetry", "--config", cfg_path, "--capture", capture, "--log", tmp_path / "m.csv")
+    assert rc == 2 and err.count("\n") == 1 and "the frame of period 7 carries the reference r = nan" in err, err
+    rc, out, err = run_cli(capsys, "telemetry", "--config", cfg_path, "--capture", tmp_path, "--log",
+                           tmp_path / "m.csv")
+    assert rc == 2 and "is not a regular file; give the capture of the telemetry UART" in err, err
+    assert not (tmp_path / "m.csv").exists()

@@ -16,6 +16,7 @@ import pytest
 
 from codegen.config import load_config
 from codegen.config.write import config_to_toml
+from codegen.errors import ConfigError
 from host_sim.identify import experiment
 from host_sim.identify.estimate import ESTIMABLE_KEYS, identify
 from host_sim.identify.log import BenchLog, read_log, write_log
@@ -226,6 +227,29 @@ def test_a_key_the_log_does_not_excite_is_refused(tmp_path, capsys):
     assert err.count("\n") == 1 and err.startswith("esostc: error: --log: ") and "valve_tau" in err
     assert "excitation" in err
     assert not out.exists()
+
+
+def test_a_log_whose_position_never_moves_is_refused_before_the_fit():
+    """A railed or disconnected sensor (y one value) under a moving command: refused by name, as --log or
+    --validate (the fit divided by its zero response, or met NaNs, and crashed)."""
+    t = np.arange(3000) * NOMINAL.controller.sample_time
+    u = np.where(t < 1.5, 0.0, 3.0)
+    for y_value in (0.0, 0.2):
+        flat = BenchLog(t=t, u=u, y=np.full(t.shape, y_value), p=None, r=None, source="rail.csv")
+        with pytest.raises(ConfigError) as exc:
+            identify(NOMINAL, [flat], ("f0", "k0"))
+        assert exc.value.field == "--log" and "rail.csv: the position never moves" in exc.value.reason
+    moving = BenchLog(t=t, u=u, y=0.01 + 0.001 * np.sin(t), p=None, r=None, source="ok.csv")
+    with pytest.raises(ConfigError) as exc:
+        identify(NOMINAL, [moving], ("f0",), validate=dataclasses.replace(moving, y=np.full(t.shape, 0.01)))
+    assert exc.value.field == "--validate" and "never moves" in exc.value.reason
+
+
+def test_every_key_identify_estimates_has_its_unit_from_the_schema():
+    """--free friction crashed on a unit table that missed it: the units now come from the schema."""
+    from esostc.commands.identify import UNITS  # noqa: PLC0415
+    assert set(ESTIMABLE_KEYS) | {"g0"} <= set(UNITS)
+    assert UNITS["friction"] == "N" and UNITS["k1"] == "N/(m bar)" and UNITS["g0"] == "(m/s^2)/bar"
 
 
 @pytest.mark.slow

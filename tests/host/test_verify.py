@@ -8,10 +8,11 @@ import pytest
 
 from codegen.config import load_config
 from codegen.emit import write_output
+from codegen.errors import MissingPackageError
 from codegen.pipeline import render_full
 from host_sim.checks.verify import CController, verify
 from host_sim.loop.closed_loop_module import build_closed_loop as build_controller
-from host_sim.toolchain.host_module import header_macros
+from host_sim.toolchain.host_module import build_module, header_macros
 
 from helpers import PAPER, paper_text, run_cli, write_config
 
@@ -33,6 +34,14 @@ def test_cli_verify_passes_and_prints_figures(capsys, cache_env):
     assert "PASS" in out.splitlines()[-1]
     for word in ("open loop: 10000 random", "max abs err", "max rel err", "Error_a", "Error_b"):
         assert word in out
+
+
+def test_a_host_compiler_that_cannot_run_is_one_line_exit_2(tmp_path, capsys, monkeypatch):
+    """CC naming no program gave a FileNotFoundError traceback from the build."""
+    monkeypatch.setenv("CC", str(tmp_path / "no-such-gcc"))
+    monkeypatch.setenv("ESOSTC_CACHE", str(tmp_path / "cache"))    # an empty cache: the module is built
+    with pytest.raises(MissingPackageError, match="the host C compiler .*no-such-gcc cannot be run"):
+        build_module("cc_probe", "int cc_probe(void);", [], [], "int cc_probe(void) { return 1; }\n")
 
 
 def test_open_and_closed_loop_equivalence(paper_build):
