@@ -248,9 +248,12 @@ def _constants(law: DiscreteLaw, steps, updates, g: float) -> tuple[Constant, ..
     """The folded constants the transformed steps use, for the files' documentation: the law's own
     (those still used), those divided by g0 (named .../g0), then any new coefficient."""
     used = _floats(list(steps) + list(updates))
-    before = {abs(float(np.float32(c))) for c in _floats(law.steps + law.updates)}
+
     def key(x: float) -> float:
-        return abs(float(np.float32(x)))
+        with np.errstate(over="ignore"):     # a constant beyond float32 is inf here: a key, not a warning
+            return abs(float(np.float32(x)))
+
+    before = {key(c) for c in _floats(law.steps + law.updates)}
 
     f32 = {key(c) for c in used}
     out: list[Constant] = []

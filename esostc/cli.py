@@ -250,7 +250,7 @@ def _add_pil(sub) -> None:
     p.add_argument("--timeout", type=float, default=PIL_TIMEOUT, metavar="S",
                    help=f"longest wait for one reply of qemu, s (default {PIL_TIMEOUT:g})")
     p.add_argument("--fault", choices=FAULTS, help="inject a fault (both sides)")
-    p.add_argument("--fault-at", type=float, default=2.0, metavar="S", help="when, s (default 2)")
+    p.add_argument("--fault-at", type=float, default=None, metavar="S", help="when, s (default 2; only with --fault)")
     p.add_argument("--samples", metavar="FILE", help="write the PIL samples as CSV (also those received "
                    "before a failure)")
     p.add_argument("--log", metavar="FILE", help="write the run as a bench log, decoded from the firmware's "
@@ -268,9 +268,10 @@ def _add_misra(sub) -> None:
                        "only by misra/suppressions.txt (reasons: misra/deviations.md). Exit status: 0 "
                        "no unjustified finding, 1 unjustified findings, 2 bad input or no cppcheck.",
                        parents=[CONFIG, QUIET_STAGES])
-    m.add_argument("--firmware", metavar="DIR",
-                   help="firmware folder (default: the firmware/ esostc ships, the source tree's own)")
-    m.add_argument("--no-firmware", action="store_true", help="check only the generated C")
+    which = m.add_mutually_exclusive_group()
+    which.add_argument("--firmware", metavar="DIR",
+                       help="firmware folder (default: the firmware/ esostc ships, the source tree's own)")
+    which.add_argument("--no-firmware", action="store_true", help="check only the generated C")
 
 
 def _add_prove(sub) -> None:

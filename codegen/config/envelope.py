@@ -200,6 +200,8 @@ def validate_envelope(cfg: Any) -> None:
                 raise ConfigError(f"{name}.frequency", f"{f:g} Hz is above half the sample rate")
         if c.force == "none" and c.force_amplitude != 0.0:
             raise ConfigError(f"{name}.force_amplitude", "is set but force is \"none\" (say step or sine)")
+        if c.force == "none" and c.force_at is not None:
+            raise ConfigError(f"{name}.force_at", "is set but force is \"none\" (say step or sine)")
         for key in CASE_PLANT_KEYS:
             value = getattr(c, key)
             if value is not None:

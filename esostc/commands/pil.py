@@ -18,6 +18,7 @@ from host_sim.identify.log import write_log
 from host_sim.identify.program import read_program
 
 TIMEOUT_MAX = 600.0   # s, longest wait for one reply of qemu
+FAULT_AT_DEFAULT = 2.0   # s, when --fault strikes unless --fault-at says
 
 
 def run(args) -> int:
@@ -29,7 +30,10 @@ def run(args) -> int:
     check.duration("--duration", args.duration, cfg)
     if not (0.0 < args.timeout <= TIMEOUT_MAX):   # also refuses nan
         raise UsageError(f"--timeout: must be in (0, {TIMEOUT_MAX:g}] s, got {args.timeout:g}")
-    check.real("--fault-at", args.fault_at)   # finite, also when no --fault uses it
+    if args.fault_at is not None and not args.fault:
+        raise UsageError("--fault-at: needs --fault (the fault to inject then)")
+    args.fault_at = FAULT_AT_DEFAULT if args.fault_at is None else args.fault_at
+    check.real("--fault-at", args.fault_at)
     T = cfg.controller.sample_time
     duration = args.duration if args.duration is not None else (
         (lead_in_periods(T) + program.values.size) * T if program is not None else DEFAULT_DURATION)

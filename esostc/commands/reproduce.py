@@ -4,6 +4,7 @@ from __future__ import annotations
 import importlib
 
 from codegen import resources
+from codegen.discretize import discretize
 from codegen.errors import ConfigError, DivergedError
 from esostc import api
 from esostc import args as check
@@ -14,7 +15,9 @@ from host_sim.studies.reproduce import PLANTS, default_tuned
 
 def _load_tuned(path):
     try:
-        return api.load_config(path)
+        cfg = api.load_config(path)
+        discretize(cfg)       # the law reproduce runs: an observer it refuses is --tuned's, before any stage
+        return cfg
     except ConfigError as exc:
         if exc.field == "--config":
             raise ConfigError("--tuned", exc.reason) from None

@@ -103,3 +103,15 @@ def test_other_gains_are_detected_too():
     law = discretize(_cfg(beta1=150.0, beta2=9000.0, beta3=120000.0, g0=80.0))
     assert transform.input_gain(law) == pytest.approx(80.0, rel=1e-12)
     assert transform.merge_observer_input(law).scaled_states[0][2] == pytest.approx(80.0, rel=1e-12)
+
+
+def test_a_constant_beyond_float32_documents_without_a_numpy_warning():
+    """g0 = 1e-18 (in range) makes the constants over g0 overflow float32: the folded-constant table keys them
+    as inf; its RuntimeWarning reached stderr beside the command's own lines."""
+    law = discretize(_cfg(g0=1e-18))
+    import warnings  # noqa: PLC0415
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        new = transform.merge_observer_input(law)
+    assert new is not law and any(k.name.endswith("/g0") for k in new.constants)
+

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...errors import UsageError
+from ...errors import ConfigError, UsageError
 from ...transform import merge_observer_input
 from ..base import NumberFormat, Templates
 from .bounds import check_feasible
@@ -35,6 +35,20 @@ def _sqrt_context(plan: FixedPlan) -> dict | None:
     return template_constants(extras.pop())
 
 
+def _check_every_value_is_used(plan: FixedPlan) -> None:
+    """A step value no later operation reads: every product of it fell below its sum's tolerance (a gain far
+    from the others, so the law loses a term at the format's resolution), and the C would carry an unused
+    variable (which the strict flags refuse). Refused, naming the value and its equation."""
+    read = ({f for op in plan.ops for t in op.terms if t.form != "zero" for f in t.factors}
+            | {a for op in plan.ops for a in op.args if isinstance(a, str)} | {op.base for op in plan.ops if op.base})
+    for op in plan.ops:
+        if not op.is_update and op.target != plan.output and op.target not in read:
+            raise ConfigError("controller.number_format",
+                              f"fixed point: {op.target} ({op.equation}: {op.comment}) adds nothing to the step at the "
+                              "format's resolution (its products are below their sums' tolerance: a gain or range "
+                              "far from the others); use number_format = \"float32\", or gains nearer the paper's")
+
+
 class FixedFormat(NumberFormat):
     """Q-format int32 C: the law lowered to a ``FixedPlan``, values passed as raw integers."""
 
@@ -55,6 +69,7 @@ class FixedFormat(NumberFormat):
         law = merge_observer_input(law)
         plan = build_plan(law, state_ranges_from(law, state_ranges.as_dict(), cfg.ranges.y))
         check_feasible(plan, cfg.ranges.max_command_error)
+        _check_every_value_is_used(plan)
         return plan.law, plan
 
     def printer(self, law, plan):
