@@ -178,6 +178,8 @@ ATTACKS: tuple[Attack, ...] = (
     Attack("reproduce-tuned-unstable", ("reproduce", "--tuned", "{config}", "--out", "{tmp}/r"),
            ((r"^beta3 = 1.0e6", "beta3 = 1e12"),), 2, "(in --tuned "),
     Attack("pil-fault-at-without-fault", _pil("--fault-at", "1"), (), 2, "--fault-at: needs --fault"),
+    Attack("misra-firmware-without-sources", ("misra", "--config", "{config}", "--firmware", "{tmp}"), (), 2,
+           "holds no firmware sources (src/*.c)"),
     Attack("misra-firmware-and-no-firmware", ("misra", "--config", "{config}", "--firmware", "{tmp}", "--no-firmware"),
            (), 2, "not allowed with argument"),
     Attack("envelope-force-at-without-force", _gen(), ((r"^frequency = 0.5$", "frequency = 0.5\nforce_at = 1.0"),),
@@ -302,6 +304,9 @@ ATTACKS: tuple[Attack, ...] = (
     Attack("identify-free-unknown", _identify("--out", "{tmp}/id.toml", "--free", "gain"), (), 2,
            "--free: 'gain' is not a key identify estimates"),
     # a log (the mutated config file) at another period: named with the option, or outside its bounds
+    Attack("identify-log-digit-separator", _identify_on_log(),
+           lambda _: "t,u,y\n" + "".join(f"{k * 1e-3!r},1_0,0.015\n" for k in range(100)), 2,
+           "line 2: u = '1_0' is not a number"),
     Attack("identify-log-at-2-ms", _identify_on_log(), _uniform_log(2e-3, 1000), 2,
            "sample_time 0.001 s (log at the control rate, or resample it: esostc identify --resample)"),
     Attack("identify-resample-too-slow", _identify_on_log("--resample"), _uniform_log(5e-3, 500), 2,

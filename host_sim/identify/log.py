@@ -64,6 +64,13 @@ class BenchLog:
         return LOG_COLUMNS + tuple(c for c in OPTIONAL_COLUMNS if getattr(self, c) is not None)
 
 
+def csv_number(cell: str) -> float:
+    """A CSV cell as a float: Python's float syntax less its digit separators (float("1_0") is 10)."""
+    if "_" in cell:
+        raise ValueError(cell)
+    return float(cell)
+
+
 def read_log_bytes(path: Path, field: str, what: str = "a CSV file") -> bytes:
     """The bytes of log ``path``: a regular file of at most ``LOG_MAX_BYTES`` (checked before it is
     opened and on the open file, as the config reader does); ``what`` the file the refusal asks for."""
@@ -131,7 +138,7 @@ def _parse(text: str, refuse) -> tuple[list[str], np.ndarray, np.ndarray, tuple[
         row = []
         for name, cell in zip(names, cells):
             try:
-                value = float(cell)
+                value = csv_number(cell)
             except ValueError:
                 raise refuse(f"line {number}: {name} = {shown(cell)} is not a number") from None
             if not math.isfinite(value):

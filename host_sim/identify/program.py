@@ -18,7 +18,7 @@ from codegen.config import Config
 from codegen.errors import ConfigError
 from codegen.experiment_program import FIELD, KINDS, ExperimentProgram
 
-from .log import PERIOD_RTOL, read_log_bytes
+from .log import PERIOD_RTOL, csv_number, read_log_bytes
 
 
 def read_program(path: str | Path, cfg: Config, field: str = FIELD) -> ExperimentProgram:
@@ -48,7 +48,7 @@ def read_program(path: str | Path, cfg: Config, field: str = FIELD) -> Experimen
         if len(cells) != 2:
             raise refuse(f"line {number}: {len(cells)} cells, the header has 2")
         try:
-            rows.append((float(cells[0]), float(cells[1])))
+            rows.append((csv_number(cells[0]), csv_number(cells[1])))
         except ValueError:
             raise refuse(f"line {number}: not a number: {line[:60]!r}") from None
     if header is None:
