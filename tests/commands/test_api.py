@@ -13,7 +13,8 @@ import pytest
 
 import esostc
 from codegen import errors as codegen_errors
-from codegen.config import Config, load_config
+from codegen.config import Config, load_config, parse_config
+from codegen.config.write import config_table
 from host_sim.studies import mainguard
 
 from attacks import API_ATTACKS, ApiAttack
@@ -43,9 +44,12 @@ def test_every_error_class_is_exported_and_is_esostcs():
 
 
 def test_the_shipped_examples_survive_revalidation_unchanged():
+    # parsed again from the table check_config builds (check_config itself answers a config it validated
+    # before from its cache, so comparing its result with the loaded one compared the object with itself)
     for name in ("paper", "tuned"):
         loaded = load_config(ROOT / "examples" / f"{name}.toml")
-        assert esostc.check_config(loaded) == loaded
+        again = parse_config(config_table(loaded), source=loaded.source)
+        assert again is not loaded and again == loaded
 
 
 @pytest.mark.parametrize("entry", ["generate", "verify", "simulate", "render", "run_robust", "tune_config"])

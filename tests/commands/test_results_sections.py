@@ -69,9 +69,12 @@ def test_run_replaces_the_unmarked_head_of_an_old_file(tmp_path):
     assert new.endswith(old[old.index(fixed):])
 
 
+@pytest.mark.unicorn
 def test_run_and_fixed_cost_write_their_sections(tmp_path):
-    run = pytest.importorskip("run")          # needs unicorn and sympy, as the benchmarks do
-    fixed_cost = pytest.importorskip("fixed_cost")
+    # plain imports: they need unicorn and sympy, as the benchmarks do (importorskip turned an import
+    # error inside the scripts into a skip)
+    import fixed_cost  # noqa: PLC0415
+    import run  # noqa: PLC0415
     path = _file(tmp_path)
     before = path.read_text(encoding="utf-8")
     run.write_results(path, "# esostc benchmarks\n\nnew run text")
@@ -96,8 +99,9 @@ def _rows(m0_insns=340.0, m0_cycles=470.0, m0_text=1150, helpers=(), f32_insns=6
             row("cortex-m0plus", "soft float", "esostc", 3734.5, 4892.5, 760)]
 
 
+@pytest.mark.unicorn
 def test_the_goal_verdicts_are_computed_from_the_measurement():
-    run = pytest.importorskip("run")
+    import run  # noqa: PLC0415
     host = {"generate": 0.9}
     goals = run.goal_rows(_rows(), host)
     text = "\n".join(f"{g} | {m} | {v}" for g, m, v in goals)

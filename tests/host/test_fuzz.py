@@ -118,7 +118,9 @@ def test_fuzz_fixed_step(generated_fixed, tmp_path, prefix):
     cfg_h = (exe.parent / "fuzz_fixed_config.h").read_text()
     # the ranges the harness checks are the ones the generated source states
     src = (generated_fixed / f"{prefix}.c").read_text()
-    for name, lo, hi in re.findall(r"X\((\w+), (-?\d+|INT32_MIN), (-?\d+)\)", cfg_h):
+    checked = re.findall(r"X\((\w+), (-?\d+|INT32_MIN), (-?\d+)\)", cfg_h)
+    assert checked, cfg_h[:2000]          # the loop below must not pass empty
+    for name, lo, hi in checked:
         assert f"st->{name} = " in src
     run = subprocess.run([str(exe), str(N_CI_FIXED), "7"], capture_output=True, text=True, timeout=120)
     assert not SANITIZER_RE.search(run.stderr + run.stdout), run.stderr[-3000:]

@@ -8,7 +8,6 @@ from __future__ import annotations
 import dataclasses
 import re
 import shutil
-import time
 from pathlib import Path
 
 import numpy as np
@@ -254,13 +253,10 @@ def test_every_key_identify_estimates_has_its_unit_from_the_schema():
 
 @pytest.mark.slow
 def test_default_free_set_on_a_20_s_log(tmp_path):
-    """The default [identify] free set on 20 s at 1 kHz (the goal: within 30 s on 2 cores)."""
+    """The default [identify] free set on 20 s at 1 kHz (its time, the 30 s goal: benchmarks/identify_goal.py)."""
     fit_log = read_log(simulated_log(tmp_path / "fit.csv", TRUE, 20.0, 21), NOMINAL)
     check = read_log(simulated_log(tmp_path / "check.csv", TRUE, 5.0, 22), NOMINAL, "--validate")
-    began = time.monotonic()
     ident = identify(NOMINAL, [fit_log], NOMINAL.identify.free, check)
-    seconds = time.monotonic() - began
-    assert seconds <= 30.0
     for e in ident.estimates:
         truth = getattr(TRUE, e.key)
         assert e.low <= truth <= e.high, (e, truth)

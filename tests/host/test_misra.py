@@ -209,7 +209,7 @@ def test_cppcheck_itself_honours_the_suppressions_file(report_and_sources, gen_d
 
 def test_cli_summary_and_exit_status(capsys, cache_env):
     rc, out, err = run_cli(capsys, "misra", "--config", PAPER, "--no-firmware")
-    assert rc in (0, 1), err
+    assert rc == 0, out + err           # every finding of the paper's generated C is justified
     assert re.search(r"^checked 6 C files", out, re.M), out
     # float32: _init, _step and _state_is_finite of each of the 3 controllers; fixed: _init and _step:
     # public API, justified
