@@ -282,12 +282,14 @@ class _OutputError:
         """``scipy.optimize.least_squares`` from ``c0`` (clipped to the bounds) in ``coords``."""
         lower, upper = coords.bounds()
         x0 = np.clip(c0, lower, upper)
-        if not np.all(np.isfinite(self.residual(x0, coords, substeps))):
-            raise ConfigError("--log", "the model's response to the logs is not finite at the search's start (the "
-                                       "plant blew up on their commands): check the logs' u and y columns and the "
-                                       "config's [plant]")
-        return least_squares(self.residual, x0, bounds=(lower, upper), x_scale="jac",
-                             method="trf", max_nfev=max_nfev, args=(coords, substeps))
+        # a candidate whose response blows up is a step the search rejects, not a warning for the user
+        with np.errstate(over="ignore", invalid="ignore"):
+            if not np.all(np.isfinite(self.residual(x0, coords, substeps))):
+                raise ConfigError("--log", "the model's response to the logs is not finite at the search's start "
+                                           "(the plant blew up on their commands): check the logs' u and y columns "
+                                           "and the config's [plant]")
+            return least_squares(self.residual, x0, bounds=(lower, upper), x_scale="jac",
+                                 method="trf", max_nfev=max_nfev, args=(coords, substeps))
 
 
 def _check_moves(log: BenchLog, field: str) -> None:

@@ -122,9 +122,11 @@ def _feasible(plant: PlantConfig, values: dict[str, float]) -> PlantConfig:
 
 
 def output_cost(plant: PlantConfig, dt: float, logs: Sequence[BenchLog]) -> float:
-    """The sum of squared misses of ``plant``'s response from each log's first position."""
-    return sum(float(np.sum((log.y - measured(plant, dt, log.u, log.y, initial_position(log.y, plant))) ** 2))
-               for log in logs)
+    """The sum of squared misses of ``plant``'s response from each log's first position (inf for a candidate
+    whose response blows up: compared, not warned about)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        return sum(float(np.sum((log.y - measured(plant, dt, log.u, log.y, initial_position(log.y, plant))) ** 2))
+                   for log in logs)
 
 
 def scaled_mechanics(plant: PlantConfig, free_mech: tuple[str, ...], factor: float) -> PlantConfig:

@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 import os
 import textwrap
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -51,11 +52,12 @@ def _drawn(samples: int) -> np.ndarray:
     return drawn
 
 
-def _figures(result: RobustResult) -> dict[str, object]:
+def _figures(result: RobustResult) -> Iterator[tuple[str, object]]:
+    """The study's figures one at a time (each saved and closed before the next is drawn: a study of many
+    columns kept every worst-run figure open at once)."""
     plt = plots.plt
     mm = plots.MM
     spec_b = result.cfg.robust.error_b_max * mm
-    figs: dict[str, object] = {}
 
     fig, axes = plt.subplots(len(result.kinds), 1, figsize=(8, 2.6 * len(result.kinds) + 0.6),
                              constrained_layout=True, squeeze=False)
@@ -70,7 +72,7 @@ def _figures(result: RobustResult) -> dict[str, object]:
         ax.set_ylabel("samples")
         ax.legend(loc="upper right")
     axes[-1, 0].set_xlabel("Error_b after the first period (mm)")
-    figs["hist_error_b_settled.png"] = fig
+    yield "hist_error_b_settled.png", fig
 
     if result.keys:
         ncols = min(3, len(result.keys))
@@ -93,7 +95,7 @@ def _figures(result: RobustResult) -> dict[str, object]:
         step = _scatter_step(result.samples)
         fig.suptitle("Settled Error_b against each sampled parameter"
                      + (f" (every {step}th of {result.samples} samples drawn)" if step > 1 else ""))
-        figs["error_b_vs_parameters.png"] = fig
+        yield "error_b_vs_parameters.png", fig
 
     for kind in result.kinds:
         worst = result.worst(kind, 1)
@@ -109,8 +111,7 @@ def _figures(result: RobustResult) -> dict[str, object]:
         fig = plots.single(c, run, "")
         fig.axes[0].set_title(f"{column_label(kind)}, worst sample {i} ({what})\n"
                               + "\n".join(textwrap.wrap(params_text(result, i, kind), 110)), fontsize=8)
-        figs[f"worst_{kind}.png"] = fig
-    return figs
+        yield f"worst_{kind}.png", fig
 
 
 def write_summary(stage: Path, result: RobustResult, figures: bool = True) -> list[str]:
@@ -119,7 +120,7 @@ def write_summary(stage: Path, result: RobustResult, figures: bool = True) -> li
     figures are drawn or saved leaves none of them in the stage."""
     names: list[str] = []
     try:
-        for name, fig in (_figures(result) if figures else {}).items():
+        for name, fig in (_figures(result) if figures else ()):
             names.append(name)
             plots.save(fig, stage / name)
     except KeyboardInterrupt:
