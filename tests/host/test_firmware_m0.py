@@ -133,7 +133,7 @@ def test_m0_image_has_no_vfp_and_the_step_no_soft_float(m0_out):
     vfp = sorted(x for x in mnemonics if x.startswith("v"))     # vadd, vmul, vldr, vmov, vmrs, ...
     assert vfp == [], vfp
     funcs = _functions(dis)
-    # everything esostc_step reaches: integer only (__aeabi_lmul is the 64-bit product)
+    # everything esostc_step reaches: integer only
     seen, todo = set(), ["esostc_step"]
     while todo:
         fn = todo.pop()
