@@ -5,6 +5,7 @@ closed loop).
 """
 from __future__ import annotations
 
+import csv
 import dataclasses
 import math
 
@@ -127,7 +128,8 @@ def test_robust_design_and_report_show_each_controllers_margins(tmp_path, capsys
     want = {k: controller_margins(loop_module(cfg, k), cfg, k, 8.0) for k in ("eso-stc", "stc", "pid")}
     rc, stdout, err = run_cli(capsys, "robust", "--config", PAPER, "--controller", "all", "--samples", "2",
                               "--workers", "1", "--out", tmp_path / "study", "--quiet")
-    assert rc in (0, 1), err
+    rows = list(csv.DictReader((tmp_path / "study" / "runs.csv").open()))
+    assert rows and rc == (0 if all(r["ok"] == "true" for r in rows) else 1), err   # 1 iff a run misses its spec
     for kind, label in (("eso-stc", "ESO-STC"), ("stc", "STC"), ("pid", "PID")):
         assert f"{label} linearised loop on the nominal plant: {want[kind].text()}" in stdout.splitlines()
     summary = (tmp_path / "study" / "summary.md").read_text()

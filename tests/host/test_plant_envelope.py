@@ -272,9 +272,9 @@ def test_robust_runs_every_sample_on_the_reference_and_each_case(capsys, tmp_pat
     out = tmp_path / "study"
     rc, stdout, err = run_cli(capsys, "robust", "--config", cfg_path, "--samples", "3", "--workers", "1",
                               "--out", out, "--quiet")
-    assert rc in (0, 1), err
     cfg = load_config(cfg_path)
     rows = list(csv.DictReader((out / "runs.csv").open()))
+    assert rc == (0 if all(r["ok"] == "true" for r in rows) else 1), err   # exit 1 iff a run misses its spec
     columns = ["eso-stc", *(f"eso-stc@{c.name}" for c in cfg.envelope.cases)]
     assert [r["controller"] for r in rows] == [c for c in columns for _ in range(3)]
     lm = loop_module(cfg, "eso-stc")
