@@ -1,4 +1,4 @@
-"""The float32 step's command guard (generated C 0.6.0): the command's binary32 bit pattern is kept when it
+"""The float32 step's command guard (generated C 0.6.0 and later): the command's binary32 bit pattern is kept when it
 is a value of [u_min, u_max], replaced by u_min's otherwise. Checked against numpy's reading of the same
 patterns (every edge pattern and 10^6 random ones) for limits of either sign and straddling zero, and the
 condition the C prints is compiled and run on the edge patterns."""

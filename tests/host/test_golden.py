@@ -117,3 +117,26 @@ def test_update_refuses_changed_goldens_under_the_same_version(tmp_path, monkeyp
         _update({"float32/a.c": "int b;\n"})
     assert (golden / "float32" / "a.c").read_text() == "int a;\n"
     assert Path(golden / MANIFEST).read_text() == manifest_text(files)
+
+
+# a local declared in a function body without an initialiser: a type, a name, ";" (struct and union members
+# are skipped: they sit between "typedef struct" or "union {" and the closing "}")
+_BARE_LOCAL = re.compile(r"^\s+(?:const\s+)?(?:size_t|float|int|bool|u?int(?:8|16|32|64)_t|\w+_t)\s+\w+(?:\[\w*\])?;$")
+
+
+def test_every_local_of_the_generated_c_is_initialised_at_its_declaration():
+    """The standard: every variable initialised. The generated tests declared their loop counters,
+    states and commands bare (0.6.0); the controllers never did. Over every golden .c file."""
+    files = sorted(GOLDEN.glob("*/*.c"))
+    assert len(files) >= 8
+    bare = []
+    for path in files:
+        in_struct = False
+        for number, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
+            if line.startswith(("typedef struct", "struct ")) or line.strip() in ("union {", "struct {"):
+                in_struct = True            # members, of a typedef or of a local union (the command's bits)
+            elif in_struct and line.strip().startswith("}"):
+                in_struct = False
+            elif not in_struct and _BARE_LOCAL.match(line):
+                bare.append(f"{path.relative_to(GOLDEN)}:{number}: {line.strip()}")
+    assert bare == [], bare

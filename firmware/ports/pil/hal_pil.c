@@ -47,7 +47,7 @@ static uint32_t hal_pil_block(const uint32_t *p)
 static uint32_t hal_pil_open_mode(uint32_t mode)
 {
     static const uint8_t tt[3] = { (uint8_t)':', (uint8_t)'t', (uint8_t)'t' };
-    uint32_t blk[3];
+    uint32_t blk[3] = { 0U, 0U, 0U };
     blk[0] = hal_pil_addr(tt);
     blk[1] = mode;
     blk[2] = (uint32_t)sizeof(tt);
@@ -66,7 +66,7 @@ bool hal_pil_read(uint8_t *buf, uint32_t n)
     uint32_t got = 0U;
     uint32_t tries = 0U;
     while ((got < n) && (tries < PIL_READ_TRIES)) {
-        uint32_t blk[3];
+        uint32_t blk[3] = { 0U, 0U, 0U };
         uint32_t left = 0U;
         blk[0] = s_fd_in;
         blk[1] = hal_pil_addr(&buf[got]);
@@ -84,7 +84,7 @@ bool hal_pil_read(uint8_t *buf, uint32_t n)
 
 bool hal_pil_write(const uint8_t *buf, uint32_t n)
 {
-    uint32_t blk[3];
+    uint32_t blk[3] = { 0U, 0U, 0U };
     blk[0] = s_fd_out;
     blk[1] = hal_pil_addr(buf);
     blk[2] = n;

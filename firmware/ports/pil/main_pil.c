@@ -59,11 +59,10 @@ static bool main_refused(const uint8_t *cmd)
 /** Handle one command frame; returns false when the session ends. */
 static bool main_serve(const uint8_t *cmd)
 {
-    uint8_t reply[PIL_REPLY_SIZE];
+    uint8_t reply[PIL_REPLY_SIZE] = { 0 };
     bool more = true;
     const uint16_t seq = (uint16_t)((uint16_t)cmd[6] | (uint16_t)((uint16_t)cmd[7] << 8U));
 
-    (void)memset(reply, 0, sizeof reply);
     reply[0] = (uint8_t)PIL_REPLY_MAGIC;
     main_put_u16(&reply[2], seq);
     if ((cmd[0] != (uint8_t)PIL_CMD_MAGIC) || (cmd[1] != (uint8_t)PIL_CMD_STEP) || main_refused(cmd)) {
@@ -85,7 +84,6 @@ static bool main_serve(const uint8_t *cmd)
     } else {
         const uint8_t flags = cmd[2];
         const uint16_t counts = (uint16_t)((uint16_t)cmd[4] | (uint16_t)((uint16_t)cmd[5] << 8U));
-        control_task_telemetry_t tm;
         if ((flags & (uint8_t)PIL_FLAG_CLEAR) != 0U) {
             (void)control_task_fault_clear(&s_task);
         }
@@ -97,7 +95,7 @@ static bool main_serve(const uint8_t *cmd)
         hal_pil_set_inputs(counts, (flags & (uint8_t)PIL_FLAG_ADC_FAIL) != 0U,
                            (flags & (uint8_t)PIL_FLAG_OVERRUN) != 0U);
         (void)hal_pil_tick();
-        tm = control_task_telemetry(&s_task);
+        const control_task_telemetry_t tm = control_task_telemetry(&s_task);
         reply[1] = (uint8_t)'s';
         main_put_u16(&reply[4], hal_pil_dac());
         reply[6] = hal_pil_valve_enabled() ? 1U : 0U;
@@ -112,8 +110,8 @@ static bool main_serve(const uint8_t *cmd)
 int main(void)
 {
     const control_task_config_t cfg = BOARD_CONTROL_TASK_CONFIG_INIT;
-    uint8_t hello[PIL_HELLO_SIZE];
-    uint8_t cmd[PIL_CMD_SIZE];
+    uint8_t hello[PIL_HELLO_SIZE] = { 0 };
+    uint8_t cmd[PIL_CMD_SIZE] = { 0 };
     control_task_status_t st = CONTROL_TASK_OK;
     bool more = true;
 
@@ -124,8 +122,6 @@ int main(void)
     if (!hal_pil_open()) {
         hal_pil_exit(false);
     }
-    (void)memset(hello, 0, sizeof hello);
-    (void)memset(cmd, 0, sizeof cmd);
     hello[0] = (uint8_t)'E';
     hello[1] = (uint8_t)'P';
     hello[2] = (uint8_t)'I';

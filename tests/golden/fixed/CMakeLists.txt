@@ -1,13 +1,14 @@
 # CMakeLists.txt -- CMake library targets of esostc, esostc_stc, esostc_pid
 # Generated code: do not edit. Change the config and regenerate instead.
 #
-# generator:     esostc 0.6.0
+# generator:     esostc 0.6.1
 # config hash:   sha256:c33ff3c58f8f73372002ec372d8f20dedc9d065f84814ad86068f7331c9018c3
-# content hash:  sha256:5c3163fd97d86b7df431410b11c65ece4f22d84a8e107540d6409837caec7100
+# content hash:  sha256:9e1f7d047c1e9e7053bfd335a9941141079038705554aab108463071114a6507
 # number format: fixed
 # method:        one static library per controller, named after its prefix
 # source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
-#                Muscle Actuators, Actuators 2021, 10(2), 35 (equation numbers below).
+#                Muscle Actuators, Actuators 2021, 10(2), 35 (each block that implements
+#                one of its equations names it).
 #
 # Use from your project (host compiler or a cross toolchain file alike):
 #   add_subdirectory(<this folder>)
@@ -49,6 +50,7 @@ if(NOT CMAKE_CROSSCOMPILING)
     if(ESOSTC_CMOCKA_INCLUDE_DIR AND ESOSTC_CMOCKA_LIBRARY)
         enable_testing()
         add_executable(esostc_test ${CMAKE_CURRENT_SOURCE_DIR}/esostc_test.c)
+        set_target_properties(esostc_test PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
         target_include_directories(esostc_test PRIVATE ${ESOSTC_CMOCKA_INCLUDE_DIR})
         target_link_libraries(esostc_test PRIVATE esostc ${ESOSTC_CMOCKA_LIBRARY})
         add_test(NAME esostc_test COMMAND esostc_test)

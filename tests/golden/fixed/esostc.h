@@ -2,14 +2,15 @@
  * esostc.h -- ESO-STC controller: interface
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.6.0
+ * generator:     esostc 0.6.1
  * config hash:   sha256:fa9a127b07c176ff341118ee72cb2be4e0a6677224e01d1a022355e92f5c1c64
- * content hash:  sha256:773829855195925700116b190387196de7ede401ef836ecc651ba90540dc3c6e
+ * content hash:  sha256:46aaf71d1e66b42f2e3448913d0398cdd1d92f4d1199d4312660cf52a952f7c8
  * number format: fixed
  * method:        observer zoh at T = 0.001 s, spectral radius 0.992844 (limit 0.999000); STC integral forward Euler;
  *                Q-format int32, 32-bit partial products
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
- *                Muscle Actuators, Actuators 2021, 10(2), 35 (equation numbers below).
+ *                Muscle Actuators, Actuators 2021, 10(2), 35 (each block that implements
+ *                one of its equations names it).
  */
 
 #ifndef ESOSTC_H
@@ -39,7 +40,7 @@ extern "C" {
 #define ESOSTC_NUMBER_FORMAT_FIXED (2)
 #define ESOSTC_NUMBER_FORMAT (ESOSTC_NUMBER_FORMAT_FIXED)
 /** Version of the generator that wrote this file, and sha256 of the config it was generated from. */
-#define ESOSTC_GENERATOR_VERSION "0.6.0"
+#define ESOSTC_GENERATOR_VERSION "0.6.1"
 #define ESOSTC_CONFIG_HASH "sha256:fa9a127b07c176ff341118ee72cb2be4e0a6677224e01d1a022355e92f5c1c64"
 
 /** Sample period the controller was discretised for, ns. */

@@ -2,13 +2,14 @@
  * esostc_pid.c -- PID baseline: step
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.6.0
+ * generator:     esostc 0.6.1
  * config hash:   sha256:4e6a6ea6ba437a8d3737dd56360ebda44b06ef831511adafc173cb5b6cd66a3f
- * content hash:  sha256:0d3bd8de2350ebe042422cab75d9b50773f00f83feada378eaf9f04093e2a174
+ * content hash:  sha256:9b82e96ba0deec24d1b2210c9ce70c2a627fa6059dbee84d0b8fb249b288a758
  * number format: fixed
  * method:        filtered difference, forward Euler at T = 0.001 s; Q-format int32, 32-bit partial products
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
- *                Muscle Actuators, Actuators 2021, 10(2), 35 (equation numbers below).
+ *                Muscle Actuators, Actuators 2021, 10(2), 35 (each block that implements
+ *                one of its equations names it).
  */
 
 #include "esostc_pid.h"

@@ -2,13 +2,14 @@
  * esostc_pid.h -- PID baseline: interface
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.6.0
+ * generator:     esostc 0.6.1
  * config hash:   sha256:4e6a6ea6ba437a8d3737dd56360ebda44b06ef831511adafc173cb5b6cd66a3f
- * content hash:  sha256:70af8556cadc1137f4edbcf73008c9a0e3f4ad572e41eac940949641dea03923
+ * content hash:  sha256:27ae7a1ad6f30de0fbd8a52e30d74549b37aee323e5ba5fef7e114a4031c4e57
  * number format: fixed
  * method:        filtered difference, forward Euler at T = 0.001 s; Q-format int32, 32-bit partial products
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
- *                Muscle Actuators, Actuators 2021, 10(2), 35 (equation numbers below).
+ *                Muscle Actuators, Actuators 2021, 10(2), 35 (each block that implements
+ *                one of its equations names it).
  */
 
 #ifndef ESOSTC_PID_H
@@ -36,7 +37,7 @@ extern "C" {
 #define ESOSTC_PID_NUMBER_FORMAT_FIXED (2)
 #define ESOSTC_PID_NUMBER_FORMAT (ESOSTC_PID_NUMBER_FORMAT_FIXED)
 /** Version of the generator that wrote this file, and sha256 of the config it was generated from. */
-#define ESOSTC_PID_GENERATOR_VERSION "0.6.0"
+#define ESOSTC_PID_GENERATOR_VERSION "0.6.1"
 #define ESOSTC_PID_CONFIG_HASH "sha256:4e6a6ea6ba437a8d3737dd56360ebda44b06ef831511adafc173cb5b6cd66a3f"
 
 /** Sample period the controller was discretised for, ns. */

@@ -2,13 +2,14 @@
  * esostc_stc.c -- STC baseline (no observer): step
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.6.0
+ * generator:     esostc 0.6.1
  * config hash:   sha256:e0add47287acfb960ff6fbb11907308a4ffa6320c240e104c785d471ddb805ed
- * content hash:  sha256:085d19430a813bc882a8781ad75c4081857ec6094c64e3bb1ef0645aea9201b6
+ * content hash:  sha256:58c34441981edc7c151f7492719a37fc56e9338e32c436e49879b10b79d9976a
  * number format: fixed
  * method:        filtered difference, forward Euler at T = 0.001 s; Q-format int32, 32-bit partial products
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
- *                Muscle Actuators, Actuators 2021, 10(2), 35 (equation numbers below).
+ *                Muscle Actuators, Actuators 2021, 10(2), 35 (each block that implements
+ *                one of its equations names it).
  */
 
 #include "esostc_stc.h"

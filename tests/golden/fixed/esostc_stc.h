@@ -2,13 +2,14 @@
  * esostc_stc.h -- STC baseline (no observer): interface
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.6.0
+ * generator:     esostc 0.6.1
  * config hash:   sha256:e0add47287acfb960ff6fbb11907308a4ffa6320c240e104c785d471ddb805ed
- * content hash:  sha256:ff80ac2513c16e2a47f765854c2b2ab9e35294df9e1dd82674520f6c14b9609a
+ * content hash:  sha256:15c2bf24c05296dbd2c0ae51e30c699dc94598c8a6ac9136d534d5e3cf7d08da
  * number format: fixed
  * method:        filtered difference, forward Euler at T = 0.001 s; Q-format int32, 32-bit partial products
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
- *                Muscle Actuators, Actuators 2021, 10(2), 35 (equation numbers below).
+ *                Muscle Actuators, Actuators 2021, 10(2), 35 (each block that implements
+ *                one of its equations names it).
  */
 
 #ifndef ESOSTC_STC_H
@@ -37,7 +38,7 @@ extern "C" {
 #define ESOSTC_STC_NUMBER_FORMAT_FIXED (2)
 #define ESOSTC_STC_NUMBER_FORMAT (ESOSTC_STC_NUMBER_FORMAT_FIXED)
 /** Version of the generator that wrote this file, and sha256 of the config it was generated from. */
-#define ESOSTC_STC_GENERATOR_VERSION "0.6.0"
+#define ESOSTC_STC_GENERATOR_VERSION "0.6.1"
 #define ESOSTC_STC_CONFIG_HASH "sha256:e0add47287acfb960ff6fbb11907308a4ffa6320c240e104c785d471ddb805ed"
 
 /** Sample period the controller was discretised for, ns. */

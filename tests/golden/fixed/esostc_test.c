@@ -2,13 +2,14 @@
  * esostc_test.c -- ESO-STC controller: cmocka test against float64 golden vectors and the bit-exact model
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.6.0
+ * generator:     esostc 0.6.1
  * config hash:   sha256:fa9a127b07c176ff341118ee72cb2be4e0a6677224e01d1a022355e92f5c1c64
- * content hash:  sha256:b080901d702fabbdcad33857fab1b81f1488c06910c60c2032548726313e39d5
+ * content hash:  sha256:5e123597e279c2a97ddaff6320d59b2fd46af00632589f0edbb16cc5dd6f423c
  * number format: fixed
  * method:        observer zoh at T = 0.001 s, spectral radius 0.992844 (limit 0.999000); STC integral forward Euler
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
- *                Muscle Actuators, Actuators 2021, 10(2), 35 (equation numbers below).
+ *                Muscle Actuators, Actuators 2021, 10(2), 35 (each block that implements
+ *                one of its equations names it).
  */
 
 /*
@@ -659,11 +660,11 @@ static int32_t step(const golden_vector_t *g, esostc_state_t *st)
 static void test_golden_vectors_reference(void **cm_state)
 {
     size_t failures = 0U;
-    size_t i;
+    size_t i = 0U;
     (void)cm_state;
     for (i = 0U; i < N_VECTORS; i++) {
         const golden_vector_t *g = &k_vectors[i];
-        esostc_state_t st;
+        esostc_state_t st = { 0 };
         const int32_t u = step(g, &st);
         int ok = 1;
         ok &= within("u", i, u, g->u, g->u_tol);
@@ -684,11 +685,11 @@ static void test_golden_vectors_reference(void **cm_state)
 static void test_golden_vectors_exact(void **cm_state)
 {
     size_t failures = 0U;
-    size_t i;
+    size_t i = 0U;
     (void)cm_state;
     for (i = 0U; i < N_VECTORS; i++) {
         const golden_vector_t *g = &k_vectors[i];
-        esostc_state_t st;
+        esostc_state_t st = { 0 };
         const int32_t u = step(g, &st);
         int ok = 1;
         ok &= equal("u", i, u, g->u_exact);
@@ -708,10 +709,10 @@ static void test_golden_vectors_exact(void **cm_state)
 
 static void test_command_within_limits(void **cm_state)
 {
-    size_t i;
+    size_t i = 0U;
     (void)cm_state;
     for (i = 0U; i < N_VECTORS; i++) {
-        esostc_state_t st;
+        esostc_state_t st = { 0 };
         const int32_t u = step(&k_vectors[i], &st);
         assert_true((u >= ESOSTC_U_MIN_RAW) && (u <= ESOSTC_U_MAX_RAW));
     }
@@ -721,10 +722,10 @@ static void test_command_within_limits(void **cm_state)
  * 2 LSB) and the bit-exact model (exactly). */
 static void test_init(void **cm_state)
 {
-    esostc_state_t st;
+    esostc_state_t st = { 0 };
     const int32_t y0 = 80530637; /* 0.075 m */
     const int32_t u0 = 39530384; /* 1.1781 bar */
-    int64_t d;
+    int64_t d = 0;
     (void)cm_state;
     esostc_init(&st, y0, u0);
     d = (int64_t)st.x1_hat - (int64_t)80530637;
@@ -745,10 +746,10 @@ static void test_init(void **cm_state)
  * the first command is u0, within 2 LSB (and equal to the bit-exact model's). */
 static void test_first_command_is_u0(void **cm_state)
 {
-    esostc_state_t st;
+    esostc_state_t st = { 0 };
     const int32_t u0 = 39530384;
-    int32_t u;
-    int64_t d;
+    int32_t u = 0;
+    int64_t d = 0;
     (void)cm_state;
     esostc_init(&st, 80530637, u0);
     u = esostc_step(&st, 80530637, 80530637, 0, 0);
@@ -761,12 +762,12 @@ static void test_first_command_is_u0(void **cm_state)
 static void test_init_extreme_inputs(void **cm_state)
 {
     static const int32_t k_raw[] = { INT32_MIN, -2147483647, -1, 0, 1, 2147483647 };
-    size_t i;
-    size_t j;
+    size_t i = 0U;
+    size_t j = 0U;
     (void)cm_state;
     for (i = 0U; i < (sizeof k_raw / sizeof k_raw[0]); i++) {
         for (j = 0U; j < (sizeof k_raw / sizeof k_raw[0]); j++) {
-            esostc_state_t st;
+            esostc_state_t st = { 0 };
             esostc_init(&st, k_raw[i], k_raw[j]);
             assert_true((st.x1_hat >= -322122560) && (st.x1_hat <= 483183872));
             assert_true((st.x2_hat >= -1205162) && (st.x2_hat <= 1433924));

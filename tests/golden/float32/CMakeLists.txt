@@ -1,13 +1,14 @@
 # CMakeLists.txt -- CMake library targets of esostc, esostc_stc, esostc_pid
 # Generated code: do not edit. Change the config and regenerate instead.
 #
-# generator:     esostc 0.6.0
+# generator:     esostc 0.6.1
 # config hash:   sha256:ce95fcc81b44d84482e76b36c55436ac355a2f6a3fbf5c128624a134d39c7659
-# content hash:  sha256:c442f1e7c43af2334ede059e8f9c2d8f23646a2f2023b12ef6137c61ad609e70
+# content hash:  sha256:91836eb9462bb461e64f2de21d21a84bf961484ff64ea15c696b070b7eae5775
 # number format: float32
 # method:        one static library per controller, named after its prefix
 # source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
-#                Muscle Actuators, Actuators 2021, 10(2), 35 (equation numbers below).
+#                Muscle Actuators, Actuators 2021, 10(2), 35 (each block that implements
+#                one of its equations names it).
 #
 # Use from your project (host compiler or a cross toolchain file alike):
 #   add_subdirectory(<this folder>)
@@ -58,6 +59,7 @@ if(NOT CMAKE_CROSSCOMPILING)
     if(ESOSTC_CMOCKA_INCLUDE_DIR AND ESOSTC_CMOCKA_LIBRARY)
         enable_testing()
         add_executable(esostc_test ${CMAKE_CURRENT_SOURCE_DIR}/esostc_test.c)
+        set_target_properties(esostc_test PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
         target_include_directories(esostc_test PRIVATE ${ESOSTC_CMOCKA_INCLUDE_DIR})
         target_link_libraries(esostc_test PRIVATE esostc ${ESOSTC_CMOCKA_LIBRARY})
         add_test(NAME esostc_test COMMAND esostc_test)

@@ -2,13 +2,14 @@
  * esostc.c -- ESO-STC controller: step
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.6.0
+ * generator:     esostc 0.6.1
  * config hash:   sha256:1d443e8f0a29c058e2290dae155f6562268970183e85db6d41c41be5aa2bb848
- * content hash:  sha256:dadddf47676060708b116063b280a7d4ef6c23a3135ffe8a913b85692d3553c5
+ * content hash:  sha256:8bf996996b3dc5e67d5a11ae1cc50504e1442e9d0971f5096f330f721c357796
  * number format: float32
  * method:        observer zoh at T = 0.001 s, spectral radius 0.992844 (limit 0.999000); STC integral forward Euler
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
- *                Muscle Actuators, Actuators 2021, 10(2), 35 (equation numbers below).
+ *                Muscle Actuators, Actuators 2021, 10(2), 35 (each block that implements
+ *                one of its equations names it).
  */
 
 #include "esostc.h"

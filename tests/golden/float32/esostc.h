@@ -2,13 +2,14 @@
  * esostc.h -- ESO-STC controller: interface
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.6.0
+ * generator:     esostc 0.6.1
  * config hash:   sha256:1d443e8f0a29c058e2290dae155f6562268970183e85db6d41c41be5aa2bb848
- * content hash:  sha256:64915f18a32769e407207bd6c6b3ed8ad9dd2cb9e6bdebdad48c9365fedea556
+ * content hash:  sha256:94240eb3a35775e0372beb07f4456f375e0c1bec8074b5fcd8a8f1b0b27fc069
  * number format: float32
  * method:        observer zoh at T = 0.001 s, spectral radius 0.992844 (limit 0.999000); STC integral forward Euler
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
- *                Muscle Actuators, Actuators 2021, 10(2), 35 (equation numbers below).
+ *                Muscle Actuators, Actuators 2021, 10(2), 35 (each block that implements
+ *                one of its equations names it).
  */
 
 #ifndef ESOSTC_H
@@ -36,7 +37,7 @@ extern "C" {
 #define ESOSTC_NUMBER_FORMAT_FIXED (2)
 #define ESOSTC_NUMBER_FORMAT (ESOSTC_NUMBER_FORMAT_FLOAT32)
 /** Version of the generator that wrote this file, and sha256 of the config it was generated from. */
-#define ESOSTC_GENERATOR_VERSION "0.6.0"
+#define ESOSTC_GENERATOR_VERSION "0.6.1"
 #define ESOSTC_CONFIG_HASH "sha256:1d443e8f0a29c058e2290dae155f6562268970183e85db6d41c41be5aa2bb848"
 
 /** Sample period the controller was discretised for, s. */

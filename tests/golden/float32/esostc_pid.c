@@ -2,13 +2,14 @@
  * esostc_pid.c -- PID baseline: step
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.6.0
+ * generator:     esostc 0.6.1
  * config hash:   sha256:f7eb793859554987560693288e5138b158d9691d0b56da862880c413d9714b38
- * content hash:  sha256:1c3dc2a1191cf4dd836b44def068bf63271b5b6304eda616063b4465479b857d
+ * content hash:  sha256:d01be53009fd377ab74e4f58e9ddd58508e89445a6376d2de994304faae7e15c
  * number format: float32
  * method:        filtered difference, forward Euler at T = 0.001 s
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
- *                Muscle Actuators, Actuators 2021, 10(2), 35 (equation numbers below).
+ *                Muscle Actuators, Actuators 2021, 10(2), 35 (each block that implements
+ *                one of its equations names it).
  */
 
 #include "esostc_pid.h"

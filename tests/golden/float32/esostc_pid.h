@@ -2,13 +2,14 @@
  * esostc_pid.h -- PID baseline: interface
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.6.0
+ * generator:     esostc 0.6.1
  * config hash:   sha256:f7eb793859554987560693288e5138b158d9691d0b56da862880c413d9714b38
- * content hash:  sha256:1010ed74d4c915040b5ebfa0fc03075afa8233e86c2ef3296acdd027a7c1ca22
+ * content hash:  sha256:07a10278efece223637d231f6dd15b7661197439bc58a2a8ac0e19f77f85c625
  * number format: float32
  * method:        filtered difference, forward Euler at T = 0.001 s
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
- *                Muscle Actuators, Actuators 2021, 10(2), 35 (equation numbers below).
+ *                Muscle Actuators, Actuators 2021, 10(2), 35 (each block that implements
+ *                one of its equations names it).
  */
 
 #ifndef ESOSTC_PID_H
@@ -34,7 +35,7 @@ extern "C" {
 #define ESOSTC_PID_NUMBER_FORMAT_FIXED (2)
 #define ESOSTC_PID_NUMBER_FORMAT (ESOSTC_PID_NUMBER_FORMAT_FLOAT32)
 /** Version of the generator that wrote this file, and sha256 of the config it was generated from. */
-#define ESOSTC_PID_GENERATOR_VERSION "0.6.0"
+#define ESOSTC_PID_GENERATOR_VERSION "0.6.1"
 #define ESOSTC_PID_CONFIG_HASH "sha256:f7eb793859554987560693288e5138b158d9691d0b56da862880c413d9714b38"
 
 /** Sample period the controller was discretised for, s. */

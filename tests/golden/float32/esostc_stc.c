@@ -2,13 +2,14 @@
  * esostc_stc.c -- STC baseline (no observer): step
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.6.0
+ * generator:     esostc 0.6.1
  * config hash:   sha256:92bd04845bd41a5b9c3bbcb6cbc7a50332225021f00bd4a99af9cced2de8a83e
- * content hash:  sha256:33ea980584aedff46fbb477ecbfcf6148bf68e8904f9ba23e08b84a2670b804f
+ * content hash:  sha256:64d25853df31bf6d000fbe1f2446b1517636b0b711d1bf69078ca9080c70e5e6
  * number format: float32
  * method:        filtered difference, forward Euler at T = 0.001 s
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
- *                Muscle Actuators, Actuators 2021, 10(2), 35 (equation numbers below).
+ *                Muscle Actuators, Actuators 2021, 10(2), 35 (each block that implements
+ *                one of its equations names it).
  */
 
 #include "esostc_stc.h"

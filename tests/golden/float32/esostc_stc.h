@@ -2,13 +2,14 @@
  * esostc_stc.h -- STC baseline (no observer): interface
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.6.0
+ * generator:     esostc 0.6.1
  * config hash:   sha256:92bd04845bd41a5b9c3bbcb6cbc7a50332225021f00bd4a99af9cced2de8a83e
- * content hash:  sha256:9b2f1ba9ffde181cd9135ffe64200a45496b20dcbc5370f0d4e3af9eb28243be
+ * content hash:  sha256:76cb18abbeeac84b57bef9ffdf2ad42b098e634ca86a34f17b108a70c42481e5
  * number format: float32
  * method:        filtered difference, forward Euler at T = 0.001 s
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
- *                Muscle Actuators, Actuators 2021, 10(2), 35 (equation numbers below).
+ *                Muscle Actuators, Actuators 2021, 10(2), 35 (each block that implements
+ *                one of its equations names it).
  */
 
 #ifndef ESOSTC_STC_H
@@ -35,7 +36,7 @@ extern "C" {
 #define ESOSTC_STC_NUMBER_FORMAT_FIXED (2)
 #define ESOSTC_STC_NUMBER_FORMAT (ESOSTC_STC_NUMBER_FORMAT_FLOAT32)
 /** Version of the generator that wrote this file, and sha256 of the config it was generated from. */
-#define ESOSTC_STC_GENERATOR_VERSION "0.6.0"
+#define ESOSTC_STC_GENERATOR_VERSION "0.6.1"
 #define ESOSTC_STC_CONFIG_HASH "sha256:92bd04845bd41a5b9c3bbcb6cbc7a50332225021f00bd4a99af9cced2de8a83e"
 
 /** Sample period the controller was discretised for, s. */

@@ -2,13 +2,14 @@
  * esostc_test.c -- ESO-STC controller: cmocka test against float64 golden vectors
  * Generated code: do not edit. Change the config and regenerate instead.
  *
- * generator:     esostc 0.6.0
+ * generator:     esostc 0.6.1
  * config hash:   sha256:1d443e8f0a29c058e2290dae155f6562268970183e85db6d41c41be5aa2bb848
- * content hash:  sha256:075e57b2c9dea7a5f7a2d6601064c6ad9faff466acbe2495bcfb87b3a07d17ea
+ * content hash:  sha256:d365541e3065b90759b2900a84f199be70d94c1775d7ba6c0270c5029999c49d
  * number format: float32
  * method:        observer zoh at T = 0.001 s, spectral radius 0.992844 (limit 0.999000); STC integral forward Euler
  * source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
- *                Muscle Actuators, Actuators 2021, 10(2), 35 (equation numbers below).
+ *                Muscle Actuators, Actuators 2021, 10(2), 35 (each block that implements
+ *                one of its equations names it).
  */
 
 /*
@@ -934,12 +935,12 @@ static void load(const golden_vector_t *g, esostc_state_t *st)
 static void test_golden_vectors(void **cm_state)
 {
     size_t failures = 0U;
-    size_t i;
+    size_t i = 0U;
     (void)cm_state;
     for (i = 0U; i < N_VECTORS; i++) {
         const golden_vector_t *g = &k_vectors[i];
-        esostc_state_t st;
-        float u;
+        esostc_state_t st = { 0 };
+        float u = 0.0f;
         int ok = 1;
         load(g, &st);
         u = esostc_step(&st, g->y, g->r, g->r_dot, g->r_ddot);
@@ -960,12 +961,12 @@ static void test_golden_vectors(void **cm_state)
 
 static void test_command_within_limits(void **cm_state)
 {
-    size_t i;
+    size_t i = 0U;
     (void)cm_state;
     for (i = 0U; i < N_VECTORS; i++) {
         const golden_vector_t *g = &k_vectors[i];
-        esostc_state_t st;
-        float u;
+        esostc_state_t st = { 0 };
+        float u = 0.0f;
         load(g, &st);
         u = esostc_step(&st, g->y, g->r, g->r_dot, g->r_ddot);
         assert_true((u >= ESOSTC_U_MIN) && (u <= ESOSTC_U_MAX));
@@ -976,7 +977,7 @@ static void test_command_within_limits(void **cm_state)
  * constant, else within a few ulp of the float64 reference). */
 static void test_init(void **cm_state)
 {
-    esostc_state_t st;
+    esostc_state_t st = { 0 };
     const float y0 = 0.075f;
     const float u0 = 1.1780972f;
     (void)cm_state;
@@ -991,10 +992,10 @@ static void test_init(void **cm_state)
  * the first command is u0 to float32 rounding. */
 static void test_first_command_is_u0(void **cm_state)
 {
-    esostc_state_t st;
+    esostc_state_t st = { 0 };
     const float y0 = 0.075f;
     const float u0 = 1.1780972f;
-    float u;
+    float u = 0.0f;
     (void)cm_state;
     esostc_init(&st, y0, u0);
     u = esostc_step(&st, y0, y0, 0.0f, 0.0f);
@@ -1003,9 +1004,9 @@ static void test_first_command_is_u0(void **cm_state)
 
 static void test_nan_measurement_vents(void **cm_state)
 {
-    esostc_state_t st;
+    esostc_state_t st = { 0 };
     const float y0 = 0.075f;
-    float u;
+    float u = 0.0f;
     (void)cm_state;
     esostc_init(&st, y0, 1.1780972f);
     u = esostc_step(&st, (float)NAN, y0, 0.0f, 0.0f);
