@@ -206,8 +206,8 @@ ATTACKS: tuple[Attack, ...] = (
     Attack("plot-not-png", _sim("--plot", "{tmp}/x.pdf"), (), 2, "--plot: 'x.pdf' does not end in .png"),
     Attack("keep-unwritable-names-keep", _verify("--keep", "/proc/esostc-keep"), (), 2, "--keep: "),
     Attack("keep-dot", _verify("--keep", "."), (), 2, "--keep: '.' is the current folder"),
-    Attack("misra-firmware-missing", ("misra", "--config", "{config}", "--firmware", "/nonexistent"), (), 2,
-           "--firmware: /nonexistent: no such folder"),
+    Attack("misra-firmware-missing", ("misra", "--config", "{config}", "--firmware", "{tmp}/no-such-folder"), (), 2,
+           "no-such-folder: no such folder"),
     Attack("design-out-name-300-chars", ("design", "--out", "d" * 300 + ".toml"), (), 2, "--out: file name"),
     # --- a missing package is one line too
     Attack("reproduce-without-matplotlib", ("reproduce", "--config", "{config}", "--out", "{tmp}/r"), (), 2,

@@ -3,7 +3,7 @@
 #
 # generator:     esostc 0.6.1
 # config hash:   sha256:c33ff3c58f8f73372002ec372d8f20dedc9d065f84814ad86068f7331c9018c3
-# content hash:  sha256:9e1f7d047c1e9e7053bfd335a9941141079038705554aab108463071114a6507
+# content hash:  sha256:ea2b11fbc83092fd26c5ff99f5a31d11a054577930032de5198743e437579ab5
 # number format: fixed
 # method:        one static library per controller, named after its prefix
 # source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -50,7 +50,8 @@ if(NOT CMAKE_CROSSCOMPILING)
     if(ESOSTC_CMOCKA_INCLUDE_DIR AND ESOSTC_CMOCKA_LIBRARY)
         enable_testing()
         add_executable(esostc_test ${CMAKE_CURRENT_SOURCE_DIR}/esostc_test.c)
-        set_target_properties(esostc_test PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
+        set_target_properties(esostc_test PROPERTIES
+                              C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
         target_include_directories(esostc_test PRIVATE ${ESOSTC_CMOCKA_INCLUDE_DIR})
         target_link_libraries(esostc_test PRIVATE esostc ${ESOSTC_CMOCKA_LIBRARY})
         add_test(NAME esostc_test COMMAND esostc_test)

@@ -3,7 +3,7 @@
 #
 # generator:     esostc 0.6.1
 # config hash:   sha256:ce95fcc81b44d84482e76b36c55436ac355a2f6a3fbf5c128624a134d39c7659
-# content hash:  sha256:91836eb9462bb461e64f2de21d21a84bf961484ff64ea15c696b070b7eae5775
+# content hash:  sha256:9cc143f85b2d1677fad20c3ec84a1fe9bacbfae31117d734211a4c45bf62535c
 # number format: float32
 # method:        one static library per controller, named after its prefix
 # source:        Extended-State-Observer-Based Super Twisting Control for Pneumatic
@@ -59,7 +59,8 @@ if(NOT CMAKE_CROSSCOMPILING)
     if(ESOSTC_CMOCKA_INCLUDE_DIR AND ESOSTC_CMOCKA_LIBRARY)
         enable_testing()
         add_executable(esostc_test ${CMAKE_CURRENT_SOURCE_DIR}/esostc_test.c)
-        set_target_properties(esostc_test PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
+        set_target_properties(esostc_test PROPERTIES
+                              C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
         target_include_directories(esostc_test PRIVATE ${ESOSTC_CMOCKA_INCLUDE_DIR})
         target_link_libraries(esostc_test PRIVATE esostc ${ESOSTC_CMOCKA_LIBRARY})
         add_test(NAME esostc_test COMMAND esostc_test)
