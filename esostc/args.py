@@ -145,20 +145,3 @@ def plots_module(opt: str, module: str = "host_sim.studies.plots"):
     except ImportError as exc:
         raise MissingPackageError(f"{opt} needs matplotlib, which is not installed ({exc}): "
                                   "pip install matplotlib (scripts/setup.sh installs it)") from None
-
-
-def refuse_an_input(option: str, path, roles: list[tuple[str, str]]) -> None:
-    """Refuse ``path`` when it is one of the inputs (the same file: a hard link too), naming that
-    input's role (``roles``: (role, path), the config first); a symbolic link is left to the output
-    rules, which refuse it as a link."""
-    try:
-        st = os.lstat(path)
-    except OSError:
-        return
-    for role, p in roles:
-        try:
-            pst = os.stat(p)
-        except OSError:
-            continue
-        if (pst.st_dev, pst.st_ino) == (st.st_dev, st.st_ino):
-            raise ConfigError(option, f"{path} is the {role} {p}; refusing to overwrite it")

@@ -52,8 +52,9 @@ Folder swap (``staged_dir``, ``write_dir``)
 Single file (``staged_file``, ``write_file``)
     Written into a stage container beside it, fsync'ed, then installed with ``os.link`` (fails
     if the file appeared meanwhile: never clobbers) or, with ``force``, ``os.replace`` (atomic).
-    An existing file is refused without ``force``; the file the run reads its config from
-    (``protect``: same inode) is refused even with ``force``; a symlink or folder always.
+    An existing file is refused without ``force``; a file the run reads (``protect``: same inode; a
+    path is the config file, a ``(role, path)`` pair says what else it is) is refused even with
+    ``force``; a symlink or folder always.
 
 Kill safety is tested by ``tests/commands/test_output.py``: the process is SIGKILLed before every file
 system step of a run (an audit hook; the exchange raises the audit event

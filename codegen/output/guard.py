@@ -202,7 +202,9 @@ def check_file_target(path: Path, force: bool, option: str, protect: Iterable, f
         raise refuse(option, f"{shown} is a directory")
     if not stat.S_ISREG(st.st_mode):
         raise refuse(option, f"{shown} is not a regular file")
-    for p in protect:
+    for item in protect:
+        # an input: its path (the config file), or (role, path) naming what it is
+        role, p = item if isinstance(item, tuple) else ("config file", item)
         if p is None:
             continue
         try:
@@ -210,6 +212,6 @@ def check_file_target(path: Path, force: bool, option: str, protect: Iterable, f
         except OSError:
             continue
         if (pst.st_dev, pst.st_ino) == (st.st_dev, st.st_ino):
-            raise refuse(option, f"{shown} is the config file {p}; refusing to overwrite it")
+            raise refuse(option, f"{shown} is the {role} {p}; refusing to overwrite it")
     if not force:
         raise refuse(option, f"{shown} exists" + (f" (use {force_flag} to overwrite)" if force_flag else ""))

@@ -9,7 +9,7 @@ from codegen.config import read_config_text
 from codegen.config.schema import ControllerConfig, PlantConfig, spec_of
 from codegen.errors import ConfigError
 from esostc import api
-from esostc.args import existing_path, new_file, plots_module, refuse_an_input
+from esostc.args import existing_path, new_file, plots_module
 from esostc.progress import stages
 from host_sim.identify.estimate import Identification, LogFit, check_free, identify, parse_free
 from host_sim.identify.id_config import id_text, identification_record
@@ -33,15 +33,13 @@ def run(args) -> int:
     config = existing_path("--config", args.config)
     logs = [existing_path("--log", p) for p in args.log]
     validate = existing_path("--validate", args.validate) if args.validate is not None else None
-    roles = [("config file", config), *(("--log file", p) for p in logs),
-             *((("--validate file", validate),) if validate is not None else ())]
-    inputs = tuple(p for _, p in roles)
+    # the inputs no output may be, each named by its role
+    inputs = (("config file", config), *(("--log file", p) for p in logs),
+              *((("--validate file", validate),) if validate is not None else ()))
     out = new_file("--out", args.out)
-    refuse_an_input("--out", out, roles)
     output.check_file(out, force=args.force, option="--out", protect=inputs)
     plot = new_file("--plot", args.plot, (".png",)) if args.plot is not None else None
     if plot is not None:
-        refuse_an_input("--plot", plot, roles)
         output.check_file(plot, force=args.force, option="--plot", protect=inputs)
         if Path(plot).resolve() == Path(out).resolve():
             raise ConfigError("--plot", f"{plot} is also the --out file")

@@ -12,7 +12,7 @@ from host_sim.checks.misra import check, summary
 def run(args) -> int:
     fw = None if args.no_firmware else resources.firmware_dir() if args.firmware is None else \
         existing_dir("--firmware", args.firmware)
-    if args.firmware is not None and fw is not None and not any((fw / "src").glob("*.c")):
+    if args.firmware is not None and not any((fw / "src").glob("*.c")):   # (--firmware excludes --no-firmware)
         raise UsageError(f"--firmware: {args.firmware} holds no firmware sources (src/*.c); give the firmware "
                          "folder, or --no-firmware to check only the generated C")
     cfg = api.load_config(args.config)

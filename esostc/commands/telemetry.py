@@ -13,8 +13,8 @@ from host_sim.identify.log import read_log_bytes, write_log
 
 def run(args) -> int:
     log = check.new_file("--log", args.log)
-    check.refuse_an_input("--log", log, [("config file", args.config), ("--capture file", args.capture)])
-    output.check_file(log, force=args.force, option="--log", protect=(args.config, args.capture))
+    inputs = (("config file", args.config), ("--capture file", args.capture))
+    output.check_file(log, force=args.force, option="--log", protect=inputs)
     cfg = api.load_config(args.config)
     target = BOARDS[args.target]
     board = board_values(firmware_config(cfg, target), target)
@@ -27,8 +27,7 @@ def run(args) -> int:
                 "t: s, from the frames' sequence; u: bar, the valve command of the DAC code; y: m, the ADC counts "
                 "through the sensor calibration" + ("; r: m, the firmware's reference" if bench.r is not None else ""),
                 "no p column: the telemetry frame carries no muscle pressure"]
-    with output.staged_file(log, force=args.force, option="--log", protect=(args.config, args.capture),
-                            purpose="log") as tmp:
+    with output.staged_file(log, force=args.force, option="--log", protect=inputs, purpose="log") as tmp:
         write_log(tmp, bench, comments)
     print(f"telemetry: {frames.period.size} frames in {args.capture} ({frames.rejected} bytes skipped), "
           f"periods {int(frames.period[0])}..{int(frames.period[-1])}; kept {kept}")

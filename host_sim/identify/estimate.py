@@ -284,12 +284,15 @@ class _OutputError:
         x0 = np.clip(c0, lower, upper)
         # a candidate whose response blows up is a step the search rejects, not a warning for the user
         with np.errstate(over="ignore", invalid="ignore"):
-            if not np.all(np.isfinite(self.residual(x0, coords, substeps))):
+            try:
+                return least_squares(self.residual, x0, bounds=(lower, upper), x_scale="jac",
+                                     method="trf", max_nfev=max_nfev, args=(coords, substeps))
+            except ValueError:      # least_squares refuses a start whose residual is not finite
+                if np.all(np.isfinite(self.residual(x0, coords, substeps))):
+                    raise
                 raise ConfigError("--log", "the model's response to the logs is not finite at the search's start "
                                            "(the plant blew up on their commands): check the logs' u and y columns "
-                                           "and the config's [plant]")
-            return least_squares(self.residual, x0, bounds=(lower, upper), x_scale="jac",
-                                 method="trf", max_nfev=max_nfev, args=(coords, substeps))
+                                           "and the config's [plant]") from None
 
 
 def _check_moves(log: BenchLog, field: str) -> None:

@@ -59,9 +59,13 @@ def cache_root() -> Path:
     root = Path(os.environ.get(ROOT_ENV) or os.path.join(
         os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "esostc"))
     if root.exists() and not root.is_dir():
-        raise ConfigError(ROOT_ENV if os.environ.get(ROOT_ENV) else "XDG_CACHE_HOME",
-                          f"the build cache {str(root)[:200]} is not a folder")
+        raise ConfigError(_root_variable(), f"the build cache {str(root)[:200]} is not a folder")
     return root
+
+
+def _root_variable() -> str:
+    """The environment variable that placed the cache, for a refusal to name."""
+    return ROOT_ENV if os.environ.get(ROOT_ENV) else "XDG_CACHE_HOME"
 
 
 def make_dir(path: Path) -> Path:
@@ -70,9 +74,8 @@ def make_dir(path: Path) -> Path:
     try:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        field = ROOT_ENV if os.environ.get(ROOT_ENV) else "XDG_CACHE_HOME"
-        raise ConfigError(field, f"cannot create the build cache folder {str(path)[:200]}: "
-                                 f"{exc.strerror or exc}") from None
+        raise ConfigError(_root_variable(), f"cannot create the build cache folder {str(path)[:200]}: "
+                                            f"{exc.strerror or exc}") from None
     return path
 
 

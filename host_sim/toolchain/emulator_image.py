@@ -7,13 +7,14 @@ Sizes of the object and of the image: ``host_sim.toolchain.elf.sizes``.
 """
 from __future__ import annotations
 
-import shutil
 import subprocess
 import tempfile
 from pathlib import Path
 
-from codegen.errors import EmulateError, MissingPackageError
+from codegen.errors import EmulateError
 from codegen.targets import TARGETS, Target
+
+from .cross import require_compiler
 
 # Memory layout of the freestanding image (the emulator maps the same two regions).
 ROM_BASE, ROM_SIZE = 0x00000000, 0x00100000      # .text/.rodata
@@ -52,8 +53,7 @@ def build_target_object(c_dir: Path, prefix: str, target: str, out_dir: Path | N
     src = c_dir / f"{prefix}.c"
     if not src.is_file():
         raise EmulateError(f"{src}: generated file missing")
-    if shutil.which(t.compiler) is None:
-        raise MissingPackageError(f"{t.compiler} not found (scripts/setup.sh installs it)")
+    require_compiler(target)
     out = Path(out_dir) if out_dir is not None else Path(tempfile.mkdtemp(prefix=f"esostc-emu-{target}-"))
     out.mkdir(parents=True, exist_ok=True)
     obj = out / f"{prefix}.o"

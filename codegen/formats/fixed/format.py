@@ -35,12 +35,18 @@ def _sqrt_context(plan: FixedPlan) -> dict | None:
     return template_constants(extras.pop())
 
 
+def _reads(ops) -> set[str]:
+    """The names the printed C of ``ops`` reads: a product below its sum's tolerance ("zero") is folded into
+    the sum's constant, so its factor is not read."""
+    return ({f for op in ops for t in op.terms if t.form != "zero" for f in t.factors}
+            | {a for op in ops for a in op.args if isinstance(a, str)} | {op.base for op in ops if op.base})
+
+
 def _check_every_value_is_used(plan: FixedPlan) -> None:
     """A step value no later operation reads: every product of it fell below its sum's tolerance (a gain far
     from the others, so the law loses a term at the format's resolution), and the C would carry an unused
     variable (which the strict flags refuse). Refused, naming the value and its equation."""
-    read = ({f for op in plan.ops for t in op.terms if t.form != "zero" for f in t.factors}
-            | {a for op in plan.ops for a in op.args if isinstance(a, str)} | {op.base for op in plan.ops if op.base})
+    read = _reads(plan.ops)
     for op in plan.ops:
         if not op.is_update and op.target != plan.output and op.target not in read:
             raise ConfigError("controller.number_format",
@@ -83,11 +89,7 @@ class FixedFormat(NumberFormat):
             return {"target": op.target, "rhs": pr.rhs(op), "equation": op.equation, "comment": op.comment,
                     "fmt": pr.describe(op), "store": stored_state(op.target) if op.is_update else None}
 
-        def read(ops) -> set[str]:
-            return {f for op in ops for t in op.terms for f in t.factors} | \
-                {a for op in ops for a in op.args if isinstance(a, str)}
-
-        used, init_used = read(plan.ops), read(plan.init_ops)
+        used, init_used = _reads(plan.ops), _reads(plan.init_ops)
         units = {i.name: i.unit for i in law.inputs}
         descr = {i.name: i.description for i in law.inputs}
         u_clamp = next(op for op in plan.ops if op.target == plan.output)
